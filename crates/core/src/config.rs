@@ -1,0 +1,137 @@
+//! Scheduler configuration: policy, margins, thresholds, footprints and limits.
+
+use crate::kinematics::Limits;
+use crate::path::Footprint;
+use crate::time::Dur;
+use serde::{Deserialize, Serialize};
+
+/// How the intersection is shared.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Policy {
+    /// Leases: advance reservations of time windows per block.
+    Lease,
+    /// The baseline: one participant in the intersection at a time, first come first
+    /// served, taken only at the edge and held until the holder has left.
+    Lock,
+}
+
+/// Everything the scheduler needs besides the intersection and the inputs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SchedulerConfig {
+    /// Lease or lock.
+    pub policy: Policy,
+    /// Padding on each side of a connected car's window (paper's code: 200 ms).
+    pub v2v_margin: Dur,
+    /// Padding on each side of a perceived non-V2V car's window (paper's code: 500 ms).
+    pub non_v2v_margin: Dur,
+    /// Padding on each side of a perceived pedestrian's window.
+    pub pedestrian_margin: Dur,
+    /// A car applies once its zone is this close, metres.
+    pub apply_distance: f64,
+    /// Under the lock, a car asks for the lock only this close to the zone, metres.
+    pub lock_request_distance: f64,
+    /// While crossing, extend when fewer than this remain on a block's window.
+    pub extend_threshold: Dur,
+    /// How much an extension adds.
+    pub extend_by: Dur,
+    /// Bring a lease forward only if it gains more than this (paper's code: 100 ms).
+    pub bring_forward_min_gain: Dur,
+    /// How far past its planned entry a car may still enter within its lease.
+    pub late_tolerance: Dur,
+    /// Perceived participants standing still near or inside the zone hold it this long.
+    pub stationary_hold: Dur,
+    /// Below this speed a perceived participant counts as standing still, m/s.
+    pub stationary_speed: f64,
+    /// Longest window given to a perceived participant, refreshed while it is seen.
+    pub max_priority_window: Dur,
+    /// Give up placing a lease further ahead than this (the car then stops and retries).
+    pub max_horizon: Dur,
+    /// A car waiting without a lease stops this far before its first block, metres.
+    pub stop_buffer: f64,
+    /// Fraction of `limits.accel` assumed while crossing from a standstill (the
+    /// conservative exit estimate).
+    pub crossing_accel_factor: f64,
+    /// Connected cars' limits.
+    pub limits: Limits,
+    /// Connected cars' footprint.
+    pub v2v_footprint: Footprint,
+    /// Non-V2V cars' footprint.
+    pub non_v2v_footprint: Footprint,
+    /// Pedestrians' footprint.
+    pub pedestrian_footprint: Footprint,
+}
+
+impl SchedulerConfig {
+    /// Defaults for QCars on the lab mat.
+    pub fn lab(policy: Policy) -> SchedulerConfig {
+        SchedulerConfig {
+            policy,
+            v2v_margin: Dur::ms(200),
+            non_v2v_margin: Dur::ms(500),
+            pedestrian_margin: Dur::ms(1000),
+            apply_distance: 1.5,
+            lock_request_distance: 0.25,
+            extend_threshold: Dur::ms(500),
+            extend_by: Dur::ms(1000),
+            bring_forward_min_gain: Dur::ms(100),
+            late_tolerance: Dur::ms(200),
+            stationary_hold: Dur::ms(2000),
+            stationary_speed: 0.02,
+            max_priority_window: Dur::ms(20_000),
+            max_horizon: Dur::ms(300_000),
+            stop_buffer: 0.02,
+            crossing_accel_factor: 0.5,
+            limits: Limits::QCAR,
+            v2v_footprint: Footprint::QCAR,
+            non_v2v_footprint: Footprint::QCAR,
+            pedestrian_footprint: Footprint { head: 0.03, tail: 0.03, width: 0.06 },
+        }
+    }
+
+    /// Defaults for full-size cars at a city crossroads.
+    pub fn city(policy: Policy) -> SchedulerConfig {
+        SchedulerConfig {
+            apply_distance: 120.0,
+            lock_request_distance: 8.0,
+            stationary_speed: 0.3,
+            stop_buffer: 0.5,
+            limits: Limits::CITY,
+            v2v_footprint: Footprint::CITY_CAR,
+            non_v2v_footprint: Footprint::CITY_CAR,
+            pedestrian_footprint: Footprint::PEDESTRIAN,
+            ..SchedulerConfig::lab(policy)
+        }
+    }
+
+    /// Checks ranges; the message names the field.
+    pub fn validate(&self) -> Result<(), crate::Error> {
+        let bad = |field: &'static str, why: String| Err(crate::Error::InvalidSpec { field, why });
+        for (field, d) in [
+            ("v2v_margin", self.v2v_margin),
+            ("non_v2v_margin", self.non_v2v_margin),
+            ("pedestrian_margin", self.pedestrian_margin),
+            ("late_tolerance", self.late_tolerance),
+        ] {
+            if d.0 < 0 {
+                return bad(field, format!("must be >= 0 ms, got {}", d.0));
+            }
+        }
+        if self.extend_by.0 <= 0 {
+            return bad("extend_by", "must be > 0 ms".into());
+        }
+        let l = &self.limits;
+        for (field, v) in [("limits.v_max", l.v_max), ("limits.accel", l.accel), ("limits.brake", l.brake), ("limits.emergency_brake", l.emergency_brake)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(field, format!("must be positive, got {v}"));
+            }
+        }
+        if !(self.crossing_accel_factor > 0.0 && self.crossing_accel_factor <= 1.0) {
+            return bad("crossing_accel_factor", format!("must be in (0, 1], got {}", self.crossing_accel_factor));
+        }
+        if !(self.apply_distance > 0.0) {
+            return bad("apply_distance", format!("must be positive, got {}", self.apply_distance));
+        }
+        Ok(())
+    }
+}

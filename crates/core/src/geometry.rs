@@ -1,0 +1,174 @@
+//! Plane geometry in the intersection frame: origin at the centre of the crossroads,
+//! x east, y north, metres.
+
+use serde::{Deserialize, Serialize};
+use std::ops::{Add, Mul, Sub};
+
+/// A point or vector in the plane.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Vec2 {
+    /// East.
+    pub x: f64,
+    /// North.
+    pub y: f64,
+}
+
+impl Vec2 {
+    /// A vector.
+    pub const fn new(x: f64, y: f64) -> Vec2 {
+        Vec2 { x, y }
+    }
+    /// Unit vector at `heading` radians counter-clockwise from east.
+    pub fn from_heading(heading: f64) -> Vec2 {
+        Vec2::new(heading.cos(), heading.sin())
+    }
+    /// Dot product.
+    pub fn dot(self, o: Vec2) -> f64 {
+        self.x * o.x + self.y * o.y
+    }
+    /// Euclidean length.
+    pub fn norm(self) -> f64 {
+        self.dot(self).sqrt()
+    }
+    /// Rotated counter-clockwise by `a` radians.
+    pub fn rotated(self, a: f64) -> Vec2 {
+        let (s, c) = a.sin_cos();
+        Vec2::new(c * self.x - s * self.y, s * self.x + c * self.y)
+    }
+    /// Perpendicular (rotated +90 degrees).
+    pub fn perp(self) -> Vec2 {
+        Vec2::new(-self.y, self.x)
+    }
+}
+
+impl Add for Vec2 {
+    type Output = Vec2;
+    fn add(self, o: Vec2) -> Vec2 {
+        Vec2::new(self.x + o.x, self.y + o.y)
+    }
+}
+impl Sub for Vec2 {
+    type Output = Vec2;
+    fn sub(self, o: Vec2) -> Vec2 {
+        Vec2::new(self.x - o.x, self.y - o.y)
+    }
+}
+impl Mul<f64> for Vec2 {
+    type Output = Vec2;
+    fn mul(self, k: f64) -> Vec2 {
+        Vec2::new(self.x * k, self.y * k)
+    }
+}
+
+/// An axis-aligned rectangle.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rect {
+    /// Lower-left corner.
+    pub min: Vec2,
+    /// Upper-right corner.
+    pub max: Vec2,
+}
+
+impl Rect {
+    /// The rectangle spanned by two corners in any order.
+    pub fn from_corners(a: Vec2, b: Vec2) -> Rect {
+        Rect {
+            min: Vec2::new(a.x.min(b.x), a.y.min(b.y)),
+            max: Vec2::new(a.x.max(b.x), a.y.max(b.y)),
+        }
+    }
+    /// Centre point.
+    pub fn center(&self) -> Vec2 {
+        (self.min + self.max) * 0.5
+    }
+    /// True when `p` lies inside or on the border.
+    pub fn contains(&self, p: Vec2) -> bool {
+        p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
+    }
+    fn corners(&self) -> [Vec2; 4] {
+        [self.min, Vec2::new(self.max.x, self.min.y), self.max, Vec2::new(self.min.x, self.max.y)]
+    }
+}
+
+/// An oriented rectangle: a participant's footprint at one pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrientedBox {
+    /// Centre.
+    pub center: Vec2,
+    /// Unit vector along the length.
+    pub axis: Vec2,
+    /// Half of the length.
+    pub half_len: f64,
+    /// Half of the width.
+    pub half_width: f64,
+}
+
+impl OrientedBox {
+    /// Its four corners.
+    pub fn corners(&self) -> [Vec2; 4] {
+        let a = self.axis * self.half_len;
+        let b = self.axis.perp() * self.half_width;
+        [self.center + a + b, self.center + a - b, self.center - a - b, self.center - a + b]
+    }
+
+    /// Separating-axis test against an axis-aligned rectangle. Touching counts as
+    /// overlap, so that the test errs on the safe side.
+    pub fn overlaps_rect(&self, r: &Rect) -> bool {
+        let mine = self.corners();
+        let theirs = r.corners();
+        let axes = [Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0), self.axis, self.axis.perp()];
+        axes.iter().all(|ax| {
+            let (a0, a1) = project(&mine, *ax);
+            let (b0, b1) = project(&theirs, *ax);
+            a0 <= b1 && b0 <= a1
+        })
+    }
+
+    /// Separating-axis test between two oriented boxes (footprint collision check).
+    pub fn overlaps(&self, o: &OrientedBox) -> bool {
+        let mine = self.corners();
+        let theirs = o.corners();
+        let axes = [self.axis, self.axis.perp(), o.axis, o.axis.perp()];
+        axes.iter().all(|ax| {
+            let (a0, a1) = project(&mine, *ax);
+            let (b0, b1) = project(&theirs, *ax);
+            a0 < b1 && b0 < a1
+        })
+    }
+}
+
+fn project(pts: &[Vec2; 4], ax: Vec2) -> (f64, f64) {
+    pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+        let d = p.dot(ax);
+        (lo.min(d), hi.max(d))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotated_box_corner_touches_rect() {
+        let r = Rect::from_corners(Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0));
+        let b = OrientedBox {
+            center: Vec2::new(1.6, 0.5),
+            axis: Vec2::from_heading(std::f64::consts::FRAC_PI_4),
+            half_len: 0.5,
+            half_width: 0.5,
+        };
+        // Diagonal half-extent is 0.707: reaches x = 0.893 < 1, so it overlaps.
+        assert!(b.overlaps_rect(&r));
+        let far = OrientedBox { center: Vec2::new(1.8, 0.5), ..b };
+        assert!(!far.overlaps_rect(&r));
+    }
+
+    #[test]
+    fn boxes_side_by_side_do_not_overlap() {
+        let a = OrientedBox { center: Vec2::new(0.0, 0.0), axis: Vec2::new(1.0, 0.0), half_len: 1.0, half_width: 0.5 };
+        let b = OrientedBox { center: Vec2::new(0.0, 1.01), ..a };
+        assert!(!a.overlaps(&b));
+        let c = OrientedBox { center: Vec2::new(0.0, 0.9), ..a };
+        assert!(a.overlaps(&c));
+    }
+}

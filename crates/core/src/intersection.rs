@@ -1,0 +1,456 @@
+//! The crossroads: its blocks (conflict zones) and its paths (movements), and the
+//! stretch of each path on which a footprint occupies each block.
+
+use crate::geometry::{Rect, Vec2};
+use crate::path::{Footprint, Polyline};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Index of a block in its intersection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct BlockId(pub u16);
+
+/// Index of a path in its intersection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct PathId(pub u16);
+
+/// Where an approach comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Approach {
+    /// From the south, heading north.
+    South,
+    /// From the east, heading west.
+    East,
+    /// From the north, heading south.
+    North,
+    /// From the west, heading east.
+    West,
+}
+
+impl Approach {
+    /// All four, in counter-clockwise order starting from the south.
+    pub const ALL: [Approach; 4] = [Approach::South, Approach::East, Approach::North, Approach::West];
+    /// Rotation from the canonical south approach, radians counter-clockwise.
+    pub fn rotation(self) -> f64 {
+        match self {
+            Approach::South => 0.0,
+            Approach::East => FRAC_PI_2,
+            Approach::North => PI,
+            Approach::West => -FRAC_PI_2,
+        }
+    }
+    /// One-letter name used in block and path names.
+    pub fn letter(self) -> char {
+        match self {
+            Approach::South => 's',
+            Approach::East => 'e',
+            Approach::North => 'n',
+            Approach::West => 'w',
+        }
+    }
+}
+
+/// What a movement does at the crossroads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Turn {
+    /// Straight across.
+    Straight,
+    /// Left turn (crossing the opposite traffic; right-hand traffic).
+    Left,
+    /// Right turn.
+    Right,
+    /// A pedestrian walking a crosswalk.
+    Walk,
+}
+
+/// How the conflict area is cut into blocks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum BlockLayout {
+    /// The whole box is one block: the paper's lease.
+    Single,
+    /// An `n` x `n` grid: the paper's "improved lease".
+    Grid {
+        /// Blocks per side.
+        n: u16,
+    },
+}
+
+/// The parameters an intersection is built from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IntersectionSpec {
+    /// Name, used in etcd keys.
+    pub name: String,
+    /// Width of one lane, metres.
+    pub lane_width: f64,
+    /// Lanes per direction on each arm.
+    pub lanes: u16,
+    /// Length of each arm from the box edge to the end of the modelled road, metres.
+    pub arm_length: f64,
+    /// Block layout of the box.
+    pub layout: BlockLayout,
+    /// Whether each arm has a crosswalk block just outside the box.
+    pub crosswalks: bool,
+    /// Width of a crosswalk along the road, metres.
+    pub crosswalk_width: f64,
+    /// Sampling step for occupancy spans, metres; spans are widened by one step.
+    pub sample_step: f64,
+    /// Clearance added around every footprint when computing spans, metres.
+    pub clearance: f64,
+}
+
+impl IntersectionSpec {
+    /// The lab mat of the paper's code: a 0.8 m x 0.8 m box (two 0.4 m lanes), arms
+    /// reaching the edge of the 4.5 m mat.
+    pub fn lab(layout: BlockLayout) -> IntersectionSpec {
+        IntersectionSpec {
+            name: "lab".into(),
+            lane_width: 0.4,
+            lanes: 1,
+            arm_length: 1.85,
+            layout,
+            crosswalks: false,
+            crosswalk_width: 0.3,
+            sample_step: 0.01,
+            clearance: 0.02,
+        }
+    }
+    /// A city crossroads: two 3.2 m lanes per direction, 4 m crosswalks, 150 m arms.
+    pub fn city(layout: BlockLayout) -> IntersectionSpec {
+        IntersectionSpec {
+            name: "city".into(),
+            lane_width: 3.2,
+            lanes: 2,
+            arm_length: 150.0,
+            layout,
+            crosswalks: true,
+            crosswalk_width: 4.0,
+            sample_step: 0.1,
+            clearance: 0.3,
+        }
+    }
+    /// Half the side of the box.
+    pub fn half(&self) -> f64 {
+        self.lane_width * self.lanes as f64
+    }
+}
+
+/// A conflict zone with its own leases.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Block {
+    /// Its index.
+    pub id: BlockId,
+    /// Its name in keys and tables, e.g. `g1_2` or `cw_n`.
+    pub name: String,
+    /// Where it is.
+    pub rect: Rect,
+    /// True for a crosswalk block.
+    pub crosswalk: bool,
+}
+
+/// A movement through the crossroads.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Path {
+    /// Its index.
+    pub id: PathId,
+    /// Its name, e.g. `s0-left` or `walk-n-e`.
+    pub name: String,
+    /// Where it starts.
+    pub from: Approach,
+    /// Lane index from the right (0 is the kerb lane).
+    pub lane: u16,
+    /// What it does.
+    pub turn: Turn,
+    /// Its centreline.
+    pub line: Polyline,
+}
+
+/// Where, along a path, a footprint occupies a block: the reference point's arc
+/// length on entering and on leaving.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BlockSpan {
+    /// The block.
+    pub block: BlockId,
+    /// Arc length at which the footprint first touches the block.
+    pub s_enter: f64,
+    /// Arc length at which the footprint has left it.
+    pub s_exit: f64,
+}
+
+/// The crossroads, built once from a spec.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Intersection {
+    /// What it was built from.
+    pub spec: IntersectionSpec,
+    /// Its blocks; `blocks[i].id == BlockId(i)`.
+    pub blocks: Vec<Block>,
+    /// Its paths; `paths[i].id == PathId(i)`.
+    pub paths: Vec<Path>,
+}
+
+impl Intersection {
+    /// Builds blocks and paths from the spec.
+    pub fn build(spec: IntersectionSpec) -> Result<Intersection, crate::Error> {
+        validate(&spec)?;
+        let h = spec.half();
+        let mut blocks = Vec::new();
+        let mut push = |name: String, rect: Rect, crosswalk: bool| {
+            let id = BlockId(blocks.len() as u16);
+            blocks.push(Block { id, name, rect, crosswalk });
+        };
+        match spec.layout {
+            BlockLayout::Single => push("box".into(), Rect::from_corners(Vec2::new(-h, -h), Vec2::new(h, h)), false),
+            BlockLayout::Grid { n } => {
+                let side = 2.0 * h / n as f64;
+                for row in 0..n {
+                    for col in 0..n {
+                        let min = Vec2::new(-h + col as f64 * side, -h + row as f64 * side);
+                        push(format!("g{row}_{col}"), Rect::from_corners(min, min + Vec2::new(side, side)), false);
+                    }
+                }
+            }
+        }
+        if spec.crosswalks {
+            let w = spec.crosswalk_width;
+            for a in Approach::ALL {
+                // The south arm's crosswalk, rotated onto arm `a`.
+                let c1 = Vec2::new(-h, -h - w).rotated(a.rotation());
+                let c2 = Vec2::new(h, -h).rotated(a.rotation());
+                push(format!("cw_{}", a.letter()), Rect::from_corners(c1, c2), true);
+            }
+        }
+        let mut paths = Vec::new();
+        for a in Approach::ALL {
+            for lane in 0..spec.lanes {
+                let turns: &[Turn] = match (spec.lanes, lane) {
+                    (1, _) => &[Turn::Straight, Turn::Left, Turn::Right],
+                    (_, 0) => &[Turn::Straight, Turn::Right],
+                    (n, l) if l + 1 == n => &[Turn::Straight, Turn::Left],
+                    _ => &[Turn::Straight],
+                };
+                for &turn in turns {
+                    let line = vehicle_line(&spec, lane, turn, a);
+                    let name = format!("{}{}-{}", a.letter(), lane, turn_name(turn));
+                    paths.push(Path { id: PathId(paths.len() as u16), name, from: a, lane, turn, line });
+                }
+            }
+        }
+        if spec.crosswalks {
+            for a in Approach::ALL {
+                for (dir, tag) in [(1.0, "ccw"), (-1.0, "cw")] {
+                    // The south crosswalk walked west->east (ccw) or east->west.
+                    let y = -h - 0.5 * spec.crosswalk_width;
+                    let x0 = -(h + 1.5) * dir;
+                    let pts = vec![Vec2::new(x0, y), Vec2::new(-x0, y)];
+                    let line = Polyline::new(pts.into_iter().map(|p| p.rotated(a.rotation())).collect());
+                    let name = format!("walk-{}-{}", a.letter(), tag);
+                    paths.push(Path { id: PathId(paths.len() as u16), name, from: a, lane: 0, turn: Turn::Walk, line });
+                }
+            }
+        }
+        Ok(Intersection { spec, blocks, paths })
+    }
+
+    /// The block called `name`.
+    pub fn block_by_name(&self, name: &str) -> Option<&Block> {
+        self.blocks.iter().find(|b| b.name == name)
+    }
+
+    /// The path called `name`.
+    pub fn path_by_name(&self, name: &str) -> Option<&Path> {
+        self.paths.iter().find(|p| p.name == name)
+    }
+
+    /// The path a vehicle from `from`, lane `lane`, doing `turn` follows.
+    pub fn find_path(&self, from: Approach, lane: u16, turn: Turn) -> Option<&Path> {
+        self.paths.iter().find(|p| p.from == from && p.lane == lane && p.turn == turn)
+    }
+
+    /// The spans, ordered by entry, in which `fp` on `path` occupies blocks. Sampled
+    /// every `sample_step` and widened by one step on each side, with the footprint
+    /// grown by the spec's clearance, so the spans over-approximate the true ones.
+    pub fn spans(&self, path: PathId, fp: &Footprint) -> Vec<BlockSpan> {
+        let line = &self.paths[path.0 as usize].line;
+        let step = self.spec.sample_step;
+        let grow = self.spec.clearance + step;
+        let n = (line.length() / step).ceil() as usize;
+        let mut spans: Vec<Option<(f64, f64)>> = vec![None; self.blocks.len()];
+        for i in 0..=n {
+            let s = i as f64 * step;
+            let (pos, dir) = line.pose_at(s);
+            let fpbox = fp.at(pos, dir, grow);
+            for b in &self.blocks {
+                if fpbox.overlaps_rect(&b.rect) {
+                    let e = spans[b.id.0 as usize].get_or_insert((s, s));
+                    e.1 = s;
+                }
+            }
+        }
+        let mut out: Vec<BlockSpan> = spans
+            .iter()
+            .enumerate()
+            .filter_map(|(i, sp)| {
+                sp.map(|(a, b)| BlockSpan { block: BlockId(i as u16), s_enter: (a - step).max(0.0), s_exit: b + step })
+            })
+            .collect();
+        out.sort_by(|a, b| a.s_enter.total_cmp(&b.s_enter).then(a.block.cmp(&b.block)));
+        out
+    }
+
+    /// The path best matching a participant seen at `pos` moving along `dir` (unit
+    /// vector), with its arc length; `None` when no path passes within `max_dist`.
+    /// Used to give perceived non-V2V participants a route.
+    pub fn locate(&self, pos: Vec2, dir: Vec2, walking: bool, max_dist: f64) -> Option<(PathId, f64)> {
+        let mut best: Option<(PathId, f64, f64)> = None;
+        for p in &self.paths {
+            if (p.turn == Turn::Walk) != walking {
+                continue;
+            }
+            let (s, d) = p.line.project(pos);
+            if d > max_dist {
+                continue;
+            }
+            let (_, tangent) = p.line.pose_at(s);
+            if tangent.dot(dir) < 0.7 {
+                continue;
+            }
+            // Among straight-ahead candidates prefer going straight: a perceived car's
+            // turn is unknown until it turns, and straight is the common case.
+            let penalty = if p.turn == Turn::Straight || p.turn == Turn::Walk { 0.0 } else { 0.05 };
+            let score = d + penalty;
+            if best.map_or(true, |(_, _, bs)| score < bs) {
+                best = Some((p.id, s, score));
+            }
+        }
+        best.map(|(id, s, _)| (id, s))
+    }
+}
+
+fn turn_name(t: Turn) -> &'static str {
+    match t {
+        Turn::Straight => "straight",
+        Turn::Left => "left",
+        Turn::Right => "right",
+        Turn::Walk => "walk",
+    }
+}
+
+/// Centreline of a vehicle movement, built for the south approach and rotated.
+fn vehicle_line(spec: &IntersectionSpec, lane: u16, turn: Turn, a: Approach) -> Polyline {
+    let h = spec.half();
+    let l = spec.arm_length;
+    let x = spec.lane_width * (lane as f64 + 0.5); // right-hand traffic: east half
+    let mut pts = vec![Vec2::new(x, -h - l), Vec2::new(x, -h)];
+    const ARC: usize = 24;
+    match turn {
+        Turn::Straight | Turn::Walk => pts.push(Vec2::new(x, h + l)),
+        Turn::Right => {
+            let (c, r) = (Vec2::new(h, -h), h - x);
+            for k in 1..=ARC {
+                let t = PI - FRAC_PI_2 * k as f64 / ARC as f64; // from west of centre to north
+                pts.push(c + Vec2::new(t.cos(), t.sin()) * r);
+            }
+            pts.push(Vec2::new(h + l, -h + r));
+        }
+        Turn::Left => {
+            let (c, r) = (Vec2::new(-h, -h), h + x);
+            for k in 1..=ARC {
+                let t = FRAC_PI_2 * k as f64 / ARC as f64; // from east of centre to north
+                pts.push(c + Vec2::new(t.cos(), t.sin()) * r);
+            }
+            pts.push(Vec2::new(-h - l, -h + r));
+        }
+    }
+    Polyline::new(pts.into_iter().map(|p| p.rotated(a.rotation())).collect())
+}
+
+fn validate(spec: &IntersectionSpec) -> Result<(), crate::Error> {
+    let bad = |field: &'static str, why: String| Err(crate::Error::InvalidSpec { field, why });
+    if !(spec.lane_width > 0.0 && spec.lane_width.is_finite()) {
+        return bad("lane_width", format!("must be a positive length, got {}", spec.lane_width));
+    }
+    if spec.lanes == 0 || spec.lanes > 8 {
+        return bad("lanes", format!("must be 1..=8, got {}", spec.lanes));
+    }
+    if !(spec.arm_length > 0.0 && spec.arm_length.is_finite()) {
+        return bad("arm_length", format!("must be a positive length, got {}", spec.arm_length));
+    }
+    if let BlockLayout::Grid { n } = spec.layout {
+        if n == 0 || n > 16 {
+            return bad("layout.n", format!("grid side must be 1..=16, got {n}"));
+        }
+    }
+    if !(spec.sample_step > 0.0 && spec.sample_step <= spec.lane_width / 4.0) {
+        return bad("sample_step", format!("must be in (0, lane_width/4], got {}", spec.sample_step));
+    }
+    if !(spec.clearance >= 0.0 && spec.clearance.is_finite()) {
+        return bad("clearance", format!("must be >= 0, got {}", spec.clearance));
+    }
+    if spec.crosswalks && !(spec.crosswalk_width > 0.0) {
+        return bad("crosswalk_width", format!("must be positive, got {}", spec.crosswalk_width));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lab_single_block_spans_cover_box_plus_footprint() {
+        let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+        let p = ix.find_path(Approach::South, 0, Turn::Straight).unwrap();
+        let sp = ix.spans(p.id, &Footprint::QCAR);
+        assert_eq!(sp.len(), 1);
+        // Box edge at s = 1.85; the head (0.23 m) reaches it 0.23 m earlier.
+        let expect_enter = 1.85 - 0.23 - 0.02;
+        assert!((sp[0].s_enter - expect_enter).abs() < 0.03, "{:?}", sp[0]);
+        let expect_exit = 1.85 + 0.8 + 0.19 + 0.02;
+        assert!((sp[0].s_exit - expect_exit).abs() < 0.03, "{:?}", sp[0]);
+    }
+
+    #[test]
+    fn grid_straight_path_touches_only_its_column() {
+        let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
+        let p = ix.find_path(Approach::South, 0, Turn::Straight).unwrap();
+        let names: Vec<_> = ix.spans(p.id, &Footprint::QCAR).iter().map(|s| ix.blocks[s.block.0 as usize].name.clone()).collect();
+        assert_eq!(names, vec!["g0_1", "g1_1"]);
+        let e = ix.find_path(Approach::East, 0, Turn::Straight).unwrap();
+        let names: Vec<_> = ix.spans(e.id, &Footprint::QCAR).iter().map(|s| ix.blocks[s.block.0 as usize].name.clone()).collect();
+        assert_eq!(names, vec!["g1_1", "g1_0"]);
+    }
+
+    #[test]
+    fn right_turn_ends_in_the_right_lane() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+        let p = ix.find_path(Approach::South, 0, Turn::Right).unwrap();
+        let end = *p.line.points().last().unwrap();
+        assert!(end.x > 100.0 && (end.y + 1.6).abs() < 1e-9, "{end:?}");
+        let l = ix.find_path(Approach::South, 1, Turn::Left).unwrap();
+        let end = *l.line.points().last().unwrap();
+        assert!(end.x < -100.0 && (end.y - 4.8).abs() < 1e-9, "{end:?}");
+    }
+
+    #[test]
+    fn locate_finds_the_approach_lane() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
+        let (pid, s) = ix.locate(Vec2::new(-40.0, 1.5), Vec2::new(-1.0, 0.0), false, 2.0).unwrap();
+        let p = &ix.paths[pid.0 as usize];
+        assert_eq!((p.from, p.lane, p.turn), (Approach::East, 0, Turn::Straight));
+        assert!((s - (156.4 + 40.0)).abs() < 0.2, "{s}");
+    }
+
+    #[test]
+    fn rejects_bad_spec() {
+        let mut s = IntersectionSpec::lab(BlockLayout::Grid { n: 0 });
+        assert!(Intersection::build(s.clone()).is_err());
+        s.layout = BlockLayout::Single;
+        s.lane_width = -1.0;
+        let e = Intersection::build(s).unwrap_err().to_string();
+        assert!(e.contains("lane_width"), "{e}");
+    }
+}

@@ -1,0 +1,198 @@
+//! Leases and the lease table: per block, a list of non-overlapping windows.
+
+use crate::intersection::BlockId;
+use crate::time::{Time, Window};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Who holds a lease: a connected car's name, or the canonical name of a perceived
+/// non-V2V participant.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct ParticipantId(pub String);
+
+impl fmt::Display for ParticipantId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl From<&str> for ParticipantId {
+    fn from(s: &str) -> Self {
+        ParticipantId(s.to_string())
+    }
+}
+
+/// What kind of traffic participant it is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ParticipantKind {
+    /// A connected car that applies for its own leases.
+    V2v,
+    /// A car without V2V, known only through perception.
+    NonV2v,
+    /// A pedestrian, known only through perception.
+    Pedestrian,
+}
+
+impl ParticipantKind {
+    /// True for participants that get priority: their leases are never postponed.
+    pub fn has_priority(self) -> bool {
+        !matches!(self, ParticipantKind::V2v)
+    }
+}
+
+/// One participant's window on one block.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Lease {
+    /// The holder.
+    pub owner: ParticipantId,
+    /// The holder's kind.
+    pub kind: ParticipantKind,
+    /// The window.
+    #[serde(flatten)]
+    pub window: Window,
+}
+
+/// Version of one block's lease list as read from the store (etcd's mod revision;
+/// 0 for a block never written). A commit names the versions it read so that it
+/// fails if anyone changed those blocks in between.
+pub type Version = i64;
+
+/// The lease list of one block, sorted by start, windows pairwise disjoint.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BlockLeases {
+    /// The leases.
+    pub leases: Vec<Lease>,
+    /// The version it was read at.
+    #[serde(skip)]
+    pub version: Version,
+}
+
+impl BlockLeases {
+    /// The first lease overlapping `w` not held by `except`. Binary search: since the
+    /// list is sorted and disjoint, the ends are sorted too.
+    pub fn first_conflict(&self, w: &Window, except: Option<&ParticipantId>) -> Option<&Lease> {
+        let i = self.leases.partition_point(|l| l.window.end <= w.start);
+        self.leases[i..]
+            .iter()
+            .take_while(|l| l.window.start < w.end)
+            .find(|l| Some(&l.owner) != except)
+    }
+
+    /// The same question answered by looking at every lease: the oracle the fast
+    /// check is tested against.
+    pub fn first_conflict_brute(&self, w: &Window, except: Option<&ParticipantId>) -> Option<&Lease> {
+        self.leases
+            .iter()
+            .filter(|l| Some(&l.owner) != except && l.window.overlaps(w))
+            .min_by_key(|l| l.window.start)
+    }
+
+    /// `owner`'s lease here.
+    pub fn of(&self, owner: &ParticipantId) -> Option<&Lease> {
+        self.leases.iter().find(|l| &l.owner == owner)
+    }
+
+    /// Inserts keeping the order. The caller has checked for conflicts.
+    pub fn insert(&mut self, lease: Lease) {
+        let i = self.leases.partition_point(|l| l.window.start <= lease.window.start);
+        self.leases.insert(i, lease);
+    }
+
+    /// Removes `owner`'s lease, returning it.
+    pub fn remove(&mut self, owner: &ParticipantId) -> Option<Lease> {
+        let i = self.leases.iter().position(|l| &l.owner == owner)?;
+        Some(self.leases.remove(i))
+    }
+
+    /// True when no two leases overlap and the list is sorted.
+    pub fn is_consistent(&self) -> bool {
+        self.leases.windows(2).all(|p| p[0].window.end <= p[1].window.start)
+    }
+}
+
+/// The lease table of one intersection: a lease list per block.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LeaseTable {
+    /// Indexed by `BlockId`.
+    pub blocks: Vec<BlockLeases>,
+}
+
+impl LeaseTable {
+    /// An empty table of `n` blocks.
+    pub fn new(n: usize) -> LeaseTable {
+        LeaseTable { blocks: vec![BlockLeases::default(); n] }
+    }
+
+    /// A block's list.
+    pub fn block(&self, b: BlockId) -> &BlockLeases {
+        &self.blocks[b.0 as usize]
+    }
+
+    /// A block's list, mutable.
+    pub fn block_mut(&mut self, b: BlockId) -> &mut BlockLeases {
+        &mut self.blocks[b.0 as usize]
+    }
+
+    /// Every `(block, window)` held by `owner`, in block order.
+    pub fn windows_of(&self, owner: &ParticipantId) -> Vec<(BlockId, Window)> {
+        self.blocks
+            .iter()
+            .enumerate()
+            .filter_map(|(i, bl)| bl.of(owner).map(|l| (BlockId(i as u16), l.window)))
+            .collect()
+    }
+
+    /// Removes all of `owner`'s leases; true if there were any.
+    pub fn remove_owner(&mut self, owner: &ParticipantId) -> bool {
+        let mut any = false;
+        for b in &mut self.blocks {
+            any |= b.remove(owner).is_some();
+        }
+        any
+    }
+
+    /// Every owner in the table with its kind, sorted, each once.
+    pub fn owners(&self) -> Vec<(ParticipantId, ParticipantKind)> {
+        let mut v: Vec<_> = self.blocks.iter().flat_map(|b| b.leases.iter().map(|l| (l.owner.clone(), l.kind))).collect();
+        v.sort();
+        v.dedup();
+        v
+    }
+
+    /// Drops leases that ended at or before `now`; returns how many.
+    pub fn expire(&mut self, now: Time) -> usize {
+        let mut n = 0;
+        for b in &mut self.blocks {
+            let before = b.leases.len();
+            b.leases.retain(|l| l.window.end > now);
+            n += before - b.leases.len();
+        }
+        n
+    }
+
+    /// Pairs of overlapping leases on any block, found by comparing every pair: the
+    /// safety invariant is that this is empty.
+    pub fn overlaps(&self) -> Vec<(BlockId, Lease, Lease)> {
+        let mut out = Vec::new();
+        for (i, b) in self.blocks.iter().enumerate() {
+            for (x, l1) in b.leases.iter().enumerate() {
+                for l2 in &b.leases[x + 1..] {
+                    if l1.window.overlaps(&l2.window) {
+                        out.push((BlockId(i as u16), l1.clone(), l2.clone()));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The blocks whose lease lists differ between `self` and `other`.
+    pub fn changed_blocks(&self, other: &LeaseTable) -> Vec<BlockId> {
+        (0..self.blocks.len())
+            .filter(|&i| self.blocks[i].leases != other.blocks[i].leases)
+            .map(|i| BlockId(i as u16))
+            .collect()
+    }
+}

@@ -1,0 +1,34 @@
+//! leaseway's pure core: the crossroads model, the lease table and the lease
+//! scheduler. Nothing here does I/O or reads a clock; time comes in as [`Time`].
+#![deny(missing_docs)]
+
+mod config;
+mod geometry;
+mod intersection;
+mod kinematics;
+mod lease;
+mod path;
+mod scheduler;
+mod time;
+
+pub use config::{Policy, SchedulerConfig};
+pub use geometry::{OrientedBox, Rect, Vec2};
+pub use intersection::{Approach, Block, BlockId, BlockLayout, BlockSpan, Intersection, IntersectionSpec, Path, PathId, Turn};
+pub use kinematics::{earliest_time, speed_for_arrival, stop_speed, time_at_speed, Limits};
+pub use lease::{BlockLeases, Lease, LeaseTable, ParticipantId, ParticipantKind, Version};
+pub use path::{Footprint, Polyline};
+pub use scheduler::{Command, Decision, Event, EventKind, Participant, Phase, Reason, Scheduler};
+pub use time::{Dur, Time, Window};
+
+/// Errors of the core: only invalid configuration; the scheduler itself cannot fail.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum Error {
+    /// A parameter is out of range.
+    #[error("invalid `{field}`: {why}")]
+    InvalidSpec {
+        /// The parameter.
+        field: &'static str,
+        /// What is wrong with it.
+        why: String,
+    },
+}

@@ -1,0 +1,536 @@
+//! The lease scheduler: a pure state machine. Snapshots of participants, the time and
+//! the lease table go in; the new table, what happened, and a speed for each connected
+//! car come out. No I/O, no clock: the store adapter commits the table changes.
+
+use crate::config::{Policy, SchedulerConfig};
+use crate::intersection::{BlockId, BlockSpan, Intersection, PathId};
+use crate::kinematics::{earliest_time, speed_for_arrival, stop_speed};
+use crate::lease::{Lease, LeaseTable, ParticipantId, ParticipantKind};
+use crate::path::Footprint;
+use crate::time::{Dur, Time, Window};
+use serde::{Deserialize, Serialize};
+
+/// One participant as the scheduler sees it: on a path, at arc length `s` of its
+/// reference point, moving at `speed`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Participant {
+    /// Its id (perceived participants: their canonical, de-duplicated id).
+    pub id: ParticipantId,
+    /// Its kind.
+    pub kind: ParticipantKind,
+    /// Its path.
+    pub path: PathId,
+    /// Arc length of its reference point along the path, metres.
+    pub s: f64,
+    /// Speed along the path, m/s.
+    pub speed: f64,
+}
+
+/// Where a connected car is relative to its zone (the blocks on its path).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Phase {
+    /// Before its first block.
+    Planning,
+    /// In the zone.
+    Crossing,
+    /// Past its last block.
+    PostCrossing,
+}
+
+/// Why a car got the speed it got.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Reason {
+    /// No lease needed yet, or already past: drive at the recommended speed.
+    Cruise,
+    /// Timing the arrival to the lease.
+    FollowLease,
+    /// No usable lease: stop before the first block.
+    WaitAtEdge,
+    /// Inside the zone without a valid window (preempted by a priority participant).
+    Preempted,
+}
+
+/// A speed command for a connected car.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Command {
+    /// The car.
+    pub id: ParticipantId,
+    /// Target speed, m/s.
+    pub speed: f64,
+    /// Brake as hard as the body allows to reach it.
+    pub emergency: bool,
+    /// Why.
+    pub reason: Reason,
+    /// The car's phase.
+    pub phase: Phase,
+}
+
+/// What happened to a lease, for counters and traces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EventKind {
+    /// A new lease was registered.
+    Applied,
+    /// A lease was placed later than asked, or moved later by another participant.
+    Postponed,
+    /// A lease was moved earlier into a freed gap.
+    BroughtForward,
+    /// A crossing car's window was lengthened.
+    Extended,
+    /// A lease was given up (after crossing, or because it became unreachable).
+    Cancelled,
+    /// A perceived participant's lease was created or refreshed.
+    Observed,
+}
+
+/// One event.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Whose lease.
+    pub owner: ParticipantId,
+    /// What happened.
+    pub kind: EventKind,
+}
+
+/// The scheduler's output for one step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decision {
+    /// The lease table after this step; commit the blocks that differ from the input.
+    pub table: LeaseTable,
+    /// What happened.
+    pub events: Vec<Event>,
+    /// A command for each connected participant in the input.
+    pub commands: Vec<Command>,
+}
+
+/// Offsets of one block's window from the planned zone entry time.
+#[derive(Clone, Copy, Debug)]
+struct Offset {
+    block: BlockId,
+    start: Dur,
+    end: Dur,
+}
+
+/// The scheduler for one intersection. Holds only derived, immutable data (the
+/// occupancy spans of every path), so `decide` is a function of its arguments.
+#[derive(Clone, Debug)]
+pub struct Scheduler {
+    ix: Intersection,
+    cfg: SchedulerConfig,
+    spans: [Vec<Vec<BlockSpan>>; 3],
+}
+
+fn kind_index(k: ParticipantKind) -> usize {
+    match k {
+        ParticipantKind::V2v => 0,
+        ParticipantKind::NonV2v => 1,
+        ParticipantKind::Pedestrian => 2,
+    }
+}
+
+impl Scheduler {
+    /// Builds the scheduler, precomputing spans for every path and footprint.
+    pub fn new(ix: Intersection, cfg: SchedulerConfig) -> Result<Scheduler, crate::Error> {
+        cfg.validate()?;
+        let fps: [Footprint; 3] = [cfg.v2v_footprint, cfg.non_v2v_footprint, cfg.pedestrian_footprint];
+        let spans = fps.map(|fp| ix.paths.iter().map(|p| ix.spans(p.id, &fp)).collect());
+        Ok(Scheduler { ix, cfg, spans })
+    }
+
+    /// The intersection.
+    pub fn intersection(&self) -> &Intersection {
+        &self.ix
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SchedulerConfig {
+        &self.cfg
+    }
+
+    /// The spans of `path` for a participant of kind `kind`.
+    pub fn spans(&self, kind: ParticipantKind, path: PathId) -> &[BlockSpan] {
+        &self.spans[kind_index(kind)][path.0 as usize]
+    }
+
+    /// The phase of a participant.
+    pub fn phase(&self, p: &Participant) -> Phase {
+        let sp = self.spans(p.kind, p.path);
+        let (first, last) = zone(sp);
+        if p.s < first {
+            Phase::Planning
+        } else if p.s < last {
+            Phase::Crossing
+        } else {
+            Phase::PostCrossing
+        }
+    }
+
+    /// One step. `participants` holds every connected car this decision is for and
+    /// every perceived priority participant; `table` is the lease table as read.
+    /// Connected cars decide in order of their earliest arrival (first come, first
+    /// served), ties by id, so the result does not depend on input order.
+    pub fn decide(&self, now: Time, participants: &[Participant], table: &LeaseTable) -> Decision {
+        let mut t = table.clone();
+        t.expire(now);
+        let mut events = Vec::new();
+        let mut prio: Vec<&Participant> = participants.iter().filter(|p| p.kind.has_priority()).collect();
+        prio.sort_by(|a, b| a.id.cmp(&b.id));
+        for p in &prio {
+            t.remove_owner(&p.id);
+        }
+        for p in prio {
+            self.observe_priority(now, p, &mut t, &mut events);
+        }
+        let mut cars: Vec<(f64, &Participant)> = participants
+            .iter()
+            .filter(|p| !p.kind.has_priority())
+            .map(|p| {
+                let (first, _) = zone(self.spans(p.kind, p.path));
+                let l = &self.cfg.limits;
+                (earliest_time(first - p.s, p.speed, l.accel, l.v_max), p)
+            })
+            .collect();
+        cars.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.id.cmp(&b.1.id)));
+        let commands = cars.into_iter().map(|(_, p)| self.drive(now, p, &mut t, &mut events)).collect();
+        Decision { table: t, events, commands }
+    }
+
+    /// Window offsets of a connected car's blocks from its zone entry: the earliest
+    /// start assumes it crosses at the speed limit; the latest exit assumes it crosses
+    /// from a standstill at reduced acceleration. Any crossing in between stays inside.
+    fn offsets(&self, path: PathId, margin: Dur) -> Vec<Offset> {
+        let sp = self.spans(ParticipantKind::V2v, path);
+        let (first, _) = zone(sp);
+        let l = &self.cfg.limits;
+        let a_slow = l.accel * self.cfg.crossing_accel_factor;
+        sp.iter()
+            .map(|b| {
+                let fast = (b.s_enter - first) / l.v_max;
+                let slow = earliest_time(b.s_exit - first, 0.0, a_slow, l.v_max);
+                Offset {
+                    block: b.block,
+                    start: Dur((fast * 1000.0).floor() as i64 - margin.0),
+                    end: Dur((slow * 1000.0).ceil() as i64 + margin.0),
+                }
+            })
+            .collect()
+    }
+
+    /// The earliest entry time at or after `t_min` at which every offset window is
+    /// free (of leases not held by `owner`), or `None` beyond the horizon.
+    fn place(&self, now: Time, owner: &ParticipantId, offs: &[Offset], t_min: Time, t: &LeaseTable) -> Option<Time> {
+        let mut te = t_min;
+        let limit = now + self.cfg.max_horizon;
+        loop {
+            if te > limit {
+                return None;
+            }
+            let mut next = te;
+            for o in offs {
+                let w = Window::new(te + o.start, te + o.end);
+                if let Some(c) = t.block(o.block).first_conflict(&w, Some(owner)) {
+                    next = next.max(c.window.end - o.start);
+                }
+            }
+            if next == te {
+                return Some(te);
+            }
+            te = next;
+        }
+    }
+
+    fn insert_at(&self, owner: &ParticipantId, offs: &[Offset], te: Time, t: &mut LeaseTable) {
+        for o in offs {
+            let window = Window::new(te + o.start, te + o.end);
+            t.block_mut(o.block).insert(Lease { owner: owner.clone(), kind: ParticipantKind::V2v, window });
+        }
+    }
+
+    /// Moves a connected car's lease to the first free slot at or after its current
+    /// entry (after something of higher precedence took its place).
+    fn postpone(&self, now: Time, owner: &ParticipantId, t: &mut LeaseTable, events: &mut Vec<Event>) {
+        let old = t.windows_of(owner);
+        if t.remove_owner(owner) {
+            self.displace(now, owner, old, t, events);
+        }
+    }
+
+    /// Places `old` (a connected car's windows, already out of the table) at the first
+    /// free slot at or after its own start, keeping its shape.
+    fn displace(&self, now: Time, owner: &ParticipantId, old: Vec<(BlockId, Window)>, t: &mut LeaseTable, events: &mut Vec<Event>) {
+        let Some(start) = old.iter().map(|(_, w)| w.start).min() else { return };
+        let offs: Vec<Offset> =
+            old.iter().map(|(b, w)| Offset { block: *b, start: w.start - start, end: w.end - start }).collect();
+        match self.place(now, owner, &offs, start, t) {
+            Some(te) => {
+                self.insert_at(owner, &offs, te, t);
+                events.push(Event { owner: owner.clone(), kind: EventKind::Postponed });
+            }
+            None => events.push(Event { owner: owner.clone(), kind: EventKind::Cancelled }),
+        }
+    }
+
+    /// Registers a perceived participant's predicted windows. They take precedence:
+    /// connected leases in the way are postponed; overlapping priority windows are
+    /// merged so that the table covers both and stays free of overlaps.
+    fn observe_priority(&self, now: Time, p: &Participant, t: &mut LeaseTable, events: &mut Vec<Event>) {
+        let sp = self.spans(p.kind, p.path);
+        let (first, _) = zone(sp);
+        if first - p.s > self.cfg.apply_distance {
+            return;
+        }
+        let margin = if p.kind == ParticipantKind::Pedestrian { self.cfg.pedestrian_margin } else { self.cfg.non_v2v_margin };
+        let cap = now + self.cfg.max_priority_window;
+        let moving = p.speed > self.cfg.stationary_speed;
+        let mut any = false;
+        for b in sp.iter().filter(|b| b.s_exit > p.s) {
+            let w = if moving {
+                let t_in = now + Dur::from_secs_ceil((b.s_enter - p.s).max(0.0) / p.speed) - margin;
+                let t_out = now + Dur::from_secs_ceil((b.s_exit - p.s) / p.speed) + margin;
+                Window::new(t_in.max(now), t_out.min(cap))
+            } else {
+                Window::new(now, now + self.cfg.stationary_hold)
+            };
+            if w.is_empty() {
+                continue;
+            }
+            any = true;
+            // Connected leases in the way give way: take them out, register this
+            // window, then put each back at its first free slot after it.
+            let displaced: Vec<(ParticipantId, Vec<(BlockId, Window)>)> = t
+                .block(b.block)
+                .leases
+                .iter()
+                .filter(|l| l.kind == ParticipantKind::V2v && l.window.overlaps(&w))
+                .map(|l| (l.owner.clone(), t.windows_of(&l.owner)))
+                .collect();
+            for (o, _) in &displaced {
+                t.remove_owner(o);
+            }
+            let bl = t.block_mut(b.block);
+            if bl.leases.iter().any(|l| l.window.overlaps(&w)) {
+                // Only priority windows remain here: two uncontrolled participants can
+                // genuinely conflict, so cover their union instead of overlapping.
+                for l in bl.leases.iter_mut().filter(|l| l.window.overlaps(&w)) {
+                    l.window = Window::new(l.window.start.min(w.start), l.window.end.max(w.end));
+                }
+                fold_overlaps(bl);
+            } else {
+                bl.insert(Lease { owner: p.id.clone(), kind: p.kind, window: w });
+            }
+            for (o, old) in displaced {
+                self.displace(now, &o, old, t, events);
+            }
+        }
+        if any {
+            events.push(Event { owner: p.id.clone(), kind: EventKind::Observed });
+        }
+    }
+
+    /// Lease maintenance and the speed command for one connected car.
+    fn drive(&self, now: Time, p: &Participant, t: &mut LeaseTable, events: &mut Vec<Event>) -> Command {
+        let sp = self.spans(p.kind, p.path);
+        let (first, _) = zone(sp);
+        let phase = self.phase(p);
+        let l = self.cfg.limits;
+        let cmd = |speed: f64, emergency: bool, reason: Reason| Command { id: p.id.clone(), speed, emergency, reason, phase };
+        let d = first - p.s;
+        match phase {
+            Phase::PostCrossing => {
+                if t.remove_owner(&p.id) {
+                    events.push(Event { owner: p.id.clone(), kind: EventKind::Cancelled });
+                }
+                cmd(l.v_max, false, Reason::Cruise)
+            }
+            Phase::Crossing => self.cross(now, p, t, events, phase),
+            Phase::Planning => {
+                let offs = self.offsets(p.path, self.cfg.v2v_margin);
+                let t_arrive = now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
+                let mine = t.windows_of(&p.id);
+                let entry = mine.iter().map(|(_, w)| w.start).min().map(|s| s + self.cfg.v2v_margin);
+                let entry = match (self.cfg.policy, entry) {
+                    (Policy::Lock, Some(_)) => return cmd(l.v_max, false, Reason::FollowLease),
+                    (Policy::Lock, None) => {
+                        if d <= self.cfg.lock_request_distance && self.try_lock(now, p, t, t_arrive) {
+                            events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
+                            return cmd(l.v_max, false, Reason::FollowLease);
+                        }
+                        None
+                    }
+                    (Policy::Lease, Some(e)) => self.maintain(now, p, &offs, e, t_arrive, t, events),
+                    (Policy::Lease, None) if d <= self.cfg.apply_distance => {
+                        match self.place(now, &p.id, &offs, t_arrive, t) {
+                            Some(te) => {
+                                self.insert_at(&p.id, &offs, te, t);
+                                events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
+                                if te > t_arrive {
+                                    events.push(Event { owner: p.id.clone(), kind: EventKind::Postponed });
+                                }
+                                Some(te)
+                            }
+                            None => None,
+                        }
+                    }
+                    (Policy::Lease, None) => return cmd(self.edge_speed(d, l.v_max), false, Reason::Cruise),
+                };
+                match entry {
+                    Some(te) => {
+                        // Aim at the middle of the allowed entry range [te, te + tolerance].
+                        let target = te + Dur(self.cfg.late_tolerance.0 / 2);
+                        let v = speed_for_arrival(d, (target - now).secs(), p.speed, l.accel, l.v_max);
+                        // Never enter before the window opens: keep the stop line unless
+                        // the window opens by the time the car gets there.
+                        let opens = te - self.cfg.v2v_margin;
+                        let v = if now >= opens { v } else { v.min(self.edge_speed(d, l.v_max).max(gate_speed(d, (opens - now).secs()))) };
+                        cmd(v, false, Reason::FollowLease)
+                    }
+                    None => cmd(self.edge_speed(d, l.v_max), false, Reason::WaitAtEdge),
+                }
+            }
+        }
+    }
+
+    /// The fastest speed that still stops before the first block.
+    fn edge_speed(&self, d: f64, v_max: f64) -> f64 {
+        let v = stop_speed(d - self.cfg.stop_buffer, self.cfg.limits.brake);
+        if v < 0.02 * v_max { 0.0 } else { v.min(v_max) }
+    }
+
+    /// Planning-phase upkeep of a held lease: give it up when it can no longer be met,
+    /// bring it forward into a freed gap. Returns the entry time to aim at.
+    #[allow(clippy::too_many_arguments)]
+    fn maintain(&self, now: Time, p: &Participant, offs: &[Offset], entry: Time, t_arrive: Time, t: &mut LeaseTable, events: &mut Vec<Event>) -> Option<Time> {
+        if t_arrive > entry + self.cfg.late_tolerance {
+            // Unreachable within the car's limits: cancel and reapply.
+            t.remove_owner(&p.id);
+            events.push(Event { owner: p.id.clone(), kind: EventKind::Cancelled });
+            let te = self.place(now, &p.id, offs, t_arrive, t)?;
+            self.insert_at(&p.id, offs, te, t);
+            events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
+            events.push(Event { owner: p.id.clone(), kind: EventKind::Postponed });
+            return Some(te);
+        }
+        if t_arrive + self.cfg.bring_forward_min_gain < entry {
+            if let Some(te) = self.place(now, &p.id, offs, t_arrive, t) {
+                if te + self.cfg.bring_forward_min_gain < entry {
+                    t.remove_owner(&p.id);
+                    self.insert_at(&p.id, offs, te, t);
+                    events.push(Event { owner: p.id.clone(), kind: EventKind::BroughtForward });
+                    return Some(te);
+                }
+            }
+        }
+        Some(entry)
+    }
+
+    /// The lock: free only if nobody holds any window from now until this car would be
+    /// out; then held as one window from now.
+    fn try_lock(&self, now: Time, p: &Participant, t: &mut LeaseTable, t_arrive: Time) -> bool {
+        let offs = self.offsets(p.path, self.cfg.v2v_margin);
+        let end = offs.iter().map(|o| o.end).max().unwrap_or(Dur(0));
+        let w = Window::new(now, t_arrive + end);
+        if offs.iter().any(|o| t.block(o.block).first_conflict(&w, Some(&p.id)).is_some()) {
+            return false;
+        }
+        for o in &offs {
+            t.block_mut(o.block).insert(Lease { owner: p.id.clone(), kind: ParticipantKind::V2v, window: w });
+        }
+        true
+    }
+
+    /// Crossing-phase upkeep: extend windows that are about to run out on blocks not yet
+    /// left (postponing later connected leases), and stop if preempted.
+    fn cross(&self, now: Time, p: &Participant, t: &mut LeaseTable, events: &mut Vec<Event>, phase: Phase) -> Command {
+        let l = self.cfg.limits;
+        let sp = self.spans(p.kind, p.path);
+        let remaining: Vec<&BlockSpan> = sp.iter().filter(|b| b.s_exit > p.s).collect();
+        let mut preempted = false;
+        let mut extended = false;
+        for b in remaining {
+            let cur = t.block(b.block).of(&p.id).map(|l| l.window);
+            let inside_now = b.s_enter <= p.s;
+            let need_until = now + self.cfg.extend_threshold;
+            let w = match cur {
+                Some(w) if w.end > need_until && (!inside_now || w.start <= now) => continue,
+                Some(w) => w,
+                // Inside the zone without a window on this block (lease lost or never
+                // granted): claim it from now.
+                None => Window::new(now, now),
+            };
+            let want = Window::new(w.start.min(now), w.end.max(now) + self.cfg.extend_by);
+            // Priority windows are never moved: cap the extension at the first one.
+            let cap = t
+                .block(b.block)
+                .leases
+                .iter()
+                .filter(|x| x.kind.has_priority() && x.window.end > want.start && x.window.start < want.end)
+                .map(|x| x.window.start)
+                .min();
+            let want = match cap {
+                Some(c) if c <= now => {
+                    preempted = true;
+                    continue;
+                }
+                Some(c) => {
+                    preempted |= c < need_until;
+                    Window::new(want.start, c)
+                }
+                None => want,
+            };
+            t.block_mut(b.block).remove(&p.id);
+            let others: Vec<ParticipantId> = t
+                .block(b.block)
+                .leases
+                .iter()
+                .filter(|x| x.window.overlaps(&want))
+                .map(|x| x.owner.clone())
+                .collect();
+            t.block_mut(b.block).insert(Lease { owner: p.id.clone(), kind: ParticipantKind::V2v, window: want });
+            for o in others {
+                self.postpone(now, &o, t, events);
+            }
+            extended = true;
+        }
+        if extended {
+            events.push(Event { owner: p.id.clone(), kind: EventKind::Extended });
+        }
+        if preempted {
+            Command { id: p.id.clone(), speed: 0.0, emergency: true, reason: Reason::Preempted, phase }
+        } else {
+            Command { id: p.id.clone(), speed: l.v_max, emergency: false, reason: Reason::FollowLease, phase }
+        }
+    }
+}
+
+/// Arc lengths at which the zone (union of the spans) begins and ends.
+fn zone(sp: &[BlockSpan]) -> (f64, f64) {
+    let first = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let last = sp.iter().map(|b| b.s_exit).fold(f64::NEG_INFINITY, f64::max);
+    (first, last)
+}
+
+/// Speed at which `d` metres take at least `secs` seconds.
+fn gate_speed(d: f64, secs: f64) -> f64 {
+    if secs <= 0.0 { f64::INFINITY } else { (d / secs).max(0.0) }
+}
+
+fn fold_overlaps(bl: &mut crate::lease::BlockLeases) {
+    bl.leases.sort_by_key(|l| l.window.start);
+    let mut i = 0;
+    while i + 1 < bl.leases.len() {
+        if bl.leases[i].window.end > bl.leases[i + 1].window.start {
+            let end = bl.leases[i].window.end.max(bl.leases[i + 1].window.end);
+            bl.leases[i].window.end = end;
+            bl.leases[i + 1].window.start = end;
+            bl.leases[i + 1].window.end = bl.leases[i + 1].window.end.max(end);
+            if bl.leases[i + 1].window.is_empty() {
+                bl.leases.remove(i + 1);
+                continue;
+            }
+        }
+        i += 1;
+    }
+}
+

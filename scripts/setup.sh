@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Idempotent set-up of everything leaseway needs on a fresh Debian machine:
+# etcd (Debian etcd-server/etcd-client 3.4.x), protoc (for the etcd-client crate),
+# the X/GL libraries SUMO's wheels load even headless, and the project virtualenv
+# (.venv) with SUMO 1.28 pinned from PyPI. Safe to run again: it only installs what is missing.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+need_apt=()
+command -v etcd    >/dev/null 2>&1 || need_apt+=(etcd-server)
+command -v etcdctl >/dev/null 2>&1 || need_apt+=(etcd-client)
+command -v protoc  >/dev/null 2>&1 || need_apt+=(protobuf-compiler)
+for lib in libx11-6 libxext6 libxrender1 libgl1; do
+  dpkg -s "$lib" >/dev/null 2>&1 || need_apt+=("$lib")
+done
+if [ ${#need_apt[@]} -gt 0 ]; then
+  log "installing Debian packages: ${need_apt[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq "${need_apt[@]}" >/dev/null
+fi
+
+venv="$root/.venv"
+py="${LEASEWAY_PYTHON:-python3}"
+if [ ! -x "$venv/bin/python" ]; then
+  log "creating virtualenv $venv"
+  "$py" -m venv "$venv"
+fi
+if ! "$venv/bin/python" -c 'import importlib.metadata as m, libsumo, traci, sumolib; assert all(m.version(p) == "1.28.0" for p in ("eclipse-sumo", "libsumo", "traci", "sumolib"))' >/dev/null 2>&1; then
+  log "installing SUMO 1.28 into $venv (about 1 GB, a few minutes cold)"
+  "$venv/bin/pip" install -q --disable-pip-version-check \
+    eclipse-sumo==1.28.0 libsumo==1.28.0 traci==1.28.0 sumolib==1.28.0 numpy
+fi
+log "ok: etcd $(etcd --version 2>/dev/null | head -1 | awk '{print $3}'), SUMO $("$venv/bin/python" -c 'import importlib.metadata as m; print(m.version("eclipse-sumo"))')"
