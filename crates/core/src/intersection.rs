@@ -116,7 +116,7 @@ impl IntersectionSpec {
             crosswalks: false,
             crosswalk_width: 0.3,
             sample_step: 0.01,
-            clearance: 0.02,
+            clearance: 0.01,
         }
     }
     /// A city crossroads: two 3.2 m lanes per direction, 4 m crosswalks, 150 m arms.
@@ -407,9 +407,9 @@ mod tests {
         let sp = ix.spans(p.id, &Footprint::QCAR);
         assert_eq!(sp.len(), 1);
         // Box edge at s = 1.85; the head (0.23 m) reaches it 0.23 m earlier.
-        let expect_enter = 1.85 - 0.23 - 0.02;
+        let expect_enter = 1.85 - 0.23 - 0.01;
         assert!((sp[0].s_enter - expect_enter).abs() < 0.03, "{:?}", sp[0]);
-        let expect_exit = 1.85 + 0.8 + 0.19 + 0.02;
+        let expect_exit = 1.85 + 0.8 + 0.19 + 0.01;
         assert!((sp[0].s_exit - expect_exit).abs() < 0.03, "{:?}", sp[0]);
     }
 

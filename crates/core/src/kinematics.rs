@@ -114,3 +114,92 @@ mod tests {
         assert!((stop_speed(0.5, 1.0) - 1.0).abs() < 1e-12);
     }
 }
+
+/// A plan for arriving `d` metres ahead after `t` seconds, starting at `v0`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArrivalPlan {
+    /// The speed to command now.
+    pub command: f64,
+    /// The speed the car will have on arrival.
+    pub entry_speed: f64,
+}
+
+/// Plans an arrival after exactly `t` seconds (or as soon as possible), preferring to
+/// arrive at `v_max`: slow to a holding speed, then speed up again so as to reach the
+/// line at full speed (as AIM's cars do); when the wait is too long for that, slow
+/// once and arrive at the holding speed.
+pub fn plan_arrival(d: f64, t: f64, v0: f64, a: f64, v_max: f64) -> ArrivalPlan {
+    let d = d.max(0.0);
+    if earliest_time(d, v0, a, v_max) >= t {
+        let entry = (v0 * v0 + 2.0 * a * d).sqrt().min(v_max.max(v0));
+        return ArrivalPlan { command: v_max, entry_speed: entry };
+    }
+    // Three phases: v0 -> v, hold v, v -> v_max ending on the line.
+    let three = |v: f64| -> Option<f64> {
+        let t1 = (v0 - v).abs() / a;
+        let d1 = 0.5 * (v0 + v) * t1;
+        let t3 = (v_max - v) / a;
+        let d3 = 0.5 * (v + v_max) * t3;
+        let hold = d - d1 - d3;
+        if hold < 0.0 || v <= 0.0 {
+            return None;
+        }
+        Some(t1 + hold / v + t3)
+    };
+    let (mut lo, mut hi) = (0.0_f64, v_max);
+    let mut found = None;
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        match three(mid) {
+            Some(tt) if tt > t => lo = mid,
+            Some(_) => {
+                hi = mid;
+                found = Some(mid);
+            }
+            None => {
+                // Too slow a hold to fit both changes, or too fast: narrow toward v_max
+                // only if the profile fails because the changes are too long.
+                lo = mid;
+            }
+        }
+    }
+    if let Some(v) = found {
+        if three(v).is_some_and(|tt| (tt - t).abs() < 0.05 * t.max(0.1)) {
+            return ArrivalPlan { command: v, entry_speed: v_max };
+        }
+    }
+    let v = speed_for_arrival(d, t, v0, a, v_max);
+    ArrivalPlan { command: v, entry_speed: v }
+}
+
+#[cfg(test)]
+mod plan_tests {
+    use super::*;
+
+    #[test]
+    fn short_wait_arrives_at_full_speed() {
+        // 1.25 m at 0.3 m/s takes 4.17 s; asked for 5 s it can slow and speed up again.
+        let p = plan_arrival(1.25, 5.0, 0.3, 0.5, 0.3);
+        assert_eq!(p.entry_speed, 0.3);
+        assert!(p.command < 0.3 && p.command > 0.15, "{p:?}");
+    }
+
+    #[test]
+    fn long_wait_crawls_then_speeds_up() {
+        let p = plan_arrival(1.25, 60.0, 0.3, 0.5, 0.3);
+        assert!(p.entry_speed == 0.3 && p.command < 0.05, "{p:?}");
+    }
+
+    #[test]
+    fn too_close_to_slow_and_recover_arrives_slow() {
+        // 0.1 m is too short to slow from 0.3 and speed up again: slow once.
+        let p = plan_arrival(0.1, 10.0, 0.3, 0.5, 0.3);
+        assert!(p.entry_speed < 0.3 && p.command == p.entry_speed, "{p:?}");
+    }
+
+    #[test]
+    fn no_time_means_full_speed() {
+        let p = plan_arrival(1.0, 1.0, 0.3, 0.5, 0.3);
+        assert_eq!(p.command, 0.3);
+    }
+}

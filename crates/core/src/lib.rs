@@ -8,15 +8,17 @@ mod intersection;
 mod kinematics;
 mod lease;
 mod path;
+mod pointmass;
 mod scheduler;
 mod time;
 
 pub use config::{Policy, SchedulerConfig};
 pub use geometry::{OrientedBox, Rect, Vec2};
 pub use intersection::{Approach, Block, BlockId, BlockLayout, BlockSpan, Intersection, IntersectionSpec, Path, PathId, Turn};
-pub use kinematics::{earliest_time, speed_for_arrival, stop_speed, time_at_speed, Limits};
+pub use kinematics::{earliest_time, plan_arrival, ArrivalPlan, speed_for_arrival, stop_speed, time_at_speed, Limits};
 pub use lease::{BlockLeases, Lease, LeaseTable, ParticipantId, ParticipantKind, Version};
 pub use path::{Footprint, Polyline};
+pub use pointmass::{Body, PointMassWorld};
 pub use scheduler::{Command, Decision, Event, EventKind, Participant, Phase, Reason, Scheduler};
 pub use time::{Dur, Time, Window};
 

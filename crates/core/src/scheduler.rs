@@ -4,7 +4,7 @@
 
 use crate::config::{Policy, SchedulerConfig};
 use crate::intersection::{BlockId, BlockSpan, Intersection, PathId};
-use crate::kinematics::{earliest_time, speed_for_arrival, stop_speed};
+use crate::kinematics::{earliest_time, plan_arrival, stop_speed, ArrivalPlan};
 use crate::lease::{Lease, LeaseTable, ParticipantId, ParticipantKind};
 use crate::path::Footprint;
 use crate::time::{Dur, Time, Window};
@@ -198,9 +198,10 @@ impl Scheduler {
     }
 
     /// Window offsets of a connected car's blocks from its zone entry: the earliest
-    /// start assumes it crosses at the speed limit; the latest exit assumes it crosses
-    /// from a standstill at reduced acceleration. Any crossing in between stays inside.
-    fn offsets(&self, path: PathId, margin: Dur) -> Vec<Offset> {
+    /// start assumes it crosses at the speed limit; the latest exit assumes it enters at
+    /// `v_entry` and then speeds up at reduced acceleration. Any crossing in between
+    /// stays inside. With `v_entry = 0` this is the standstill bound.
+    fn offsets(&self, path: PathId, margin: Dur, v_entry: f64) -> Vec<Offset> {
         let sp = self.spans(ParticipantKind::V2v, path);
         let (first, _) = zone(sp);
         let l = &self.cfg.limits;
@@ -208,7 +209,7 @@ impl Scheduler {
         sp.iter()
             .map(|b| {
                 let fast = (b.s_enter - first) / l.v_max;
-                let slow = earliest_time(b.s_exit - first, 0.0, a_slow, l.v_max);
+                let slow = earliest_time(b.s_exit - first, v_entry, a_slow, l.v_max);
                 Offset {
                     block: b.block,
                     start: Dur((fast * 1000.0).floor() as i64 - margin.0),
@@ -216,6 +217,41 @@ impl Scheduler {
                 }
             })
             .collect()
+    }
+
+    /// The time a car aims to enter when its lease says `te`: a little into the
+    /// allowed range `[te, te + late_tolerance]`, so small delays stay inside it.
+    fn aim(&self, te: Time) -> Time {
+        te + Dur(self.cfg.late_tolerance.0 / 4)
+    }
+
+    /// The speed a car `d` metres from its zone, at `v0`, will enter with when it
+    /// times its arrival for entry `te`.
+    fn entry_speed(&self, now: Time, d: f64, v0: f64, te: Time) -> f64 {
+        self.arrival(now, d, v0, te).entry_speed
+    }
+
+    fn arrival(&self, now: Time, d: f64, v0: f64, te: Time) -> ArrivalPlan {
+        let l = &self.cfg.limits;
+        plan_arrival(d, (self.aim(te) - now).secs(), v0, l.accel, l.v_max)
+    }
+
+    /// Places a connected car's lease at the earliest feasible entry at or after
+    /// `t_min`, with window lengths matched to the speed it will enter with. The later
+    /// the entry, the slower the arrival and the longer the windows, so iterate; fall
+    /// back to the standstill bound if that does not settle.
+    fn place_car(&self, now: Time, p: &Participant, d: f64, t_min: Time, t: &LeaseTable) -> Option<(Time, Vec<Offset>)> {
+        let mut te = t_min;
+        for _ in 0..4 {
+            let offs = self.offsets(p.path, self.cfg.v2v_margin, self.entry_speed(now, d, p.speed, te));
+            let next = self.place(now, &p.id, &offs, te, t)?;
+            if next == te {
+                return Some((te, offs));
+            }
+            te = next;
+        }
+        let offs = self.offsets(p.path, self.cfg.v2v_margin, 0.0);
+        self.place(now, &p.id, &offs, te, t).map(|te| (te, offs))
     }
 
     /// The earliest entry time at or after `t_min` at which every offset window is
@@ -346,10 +382,9 @@ impl Scheduler {
             }
             Phase::Crossing => self.cross(now, p, t, events, phase),
             Phase::Planning => {
-                let offs = self.offsets(p.path, self.cfg.v2v_margin);
                 let t_arrive = now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
-                let mine = t.windows_of(&p.id);
-                let entry = mine.iter().map(|(_, w)| w.start).min().map(|s| s + self.cfg.v2v_margin);
+                let held = t.windows_of(&p.id);
+                let entry = held.iter().map(|(_, w)| w.start).min().map(|s| s + self.cfg.v2v_margin);
                 let entry = match (self.cfg.policy, entry) {
                     (Policy::Lock, Some(_)) => return cmd(l.v_max, false, Reason::FollowLease),
                     (Policy::Lock, None) => {
@@ -359,27 +394,23 @@ impl Scheduler {
                         }
                         None
                     }
-                    (Policy::Lease, Some(e)) => self.maintain(now, p, &offs, e, t_arrive, t, events),
+                    (Policy::Lease, Some(e)) => self.maintain(now, p, d, &held, e, t_arrive, t, events),
                     (Policy::Lease, None) if d <= self.cfg.apply_distance => {
-                        match self.place(now, &p.id, &offs, t_arrive, t) {
-                            Some(te) => {
-                                self.insert_at(&p.id, &offs, te, t);
-                                events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
-                                if te > t_arrive {
-                                    events.push(Event { owner: p.id.clone(), kind: EventKind::Postponed });
-                                }
-                                Some(te)
+                        let placed = self.place_car(now, p, d, t_arrive, t);
+                        placed.map(|(te, offs)| {
+                            self.insert_at(&p.id, &offs, te, t);
+                            events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
+                            if te > t_arrive {
+                                events.push(Event { owner: p.id.clone(), kind: EventKind::Postponed });
                             }
-                            None => None,
-                        }
+                            te
+                        })
                     }
                     (Policy::Lease, None) => return cmd(self.edge_speed(d, l.v_max), false, Reason::Cruise),
                 };
                 match entry {
                     Some(te) => {
-                        // Aim at the middle of the allowed entry range [te, te + tolerance].
-                        let target = te + Dur(self.cfg.late_tolerance.0 / 2);
-                        let v = speed_for_arrival(d, (target - now).secs(), p.speed, l.accel, l.v_max);
+                        let v = self.arrival(now, d, p.speed, te).command;
                         // Never enter before the window opens: keep the stop line unless
                         // the window opens by the time the car gets there.
                         let opens = te - self.cfg.v2v_margin;
@@ -398,25 +429,39 @@ impl Scheduler {
         if v < 0.02 * v_max { 0.0 } else { v.min(v_max) }
     }
 
-    /// Planning-phase upkeep of a held lease: give it up when it can no longer be met,
-    /// bring it forward into a freed gap. Returns the entry time to aim at.
+    /// Planning-phase upkeep of a held lease: give it up when it can no longer be met
+    /// or no longer covers the crossing the car will make (it was postponed and the car
+    /// will now arrive slower), bring it forward into a freed gap. Returns the entry
+    /// time to aim at.
     #[allow(clippy::too_many_arguments)]
-    fn maintain(&self, now: Time, p: &Participant, offs: &[Offset], entry: Time, t_arrive: Time, t: &mut LeaseTable, events: &mut Vec<Event>) -> Option<Time> {
-        if t_arrive > entry + self.cfg.late_tolerance {
-            // Unreachable within the car's limits: cancel and reapply.
+    fn maintain(&self, now: Time, p: &Participant, d: f64, held: &[(BlockId, Window)], entry: Time, t_arrive: Time, t: &mut LeaseTable, events: &mut Vec<Event>) -> Option<Time> {
+        let need = self.offsets(p.path, self.cfg.v2v_margin, self.entry_speed(now, d, p.speed, entry));
+        // Re-estimates wobble step to step; half a margin of slack keeps a lease from
+        // being re-placed for noise while the other half still pads it.
+        let slack = Dur(self.cfg.v2v_margin.0 / 2);
+        let covers = need.iter().all(|o| {
+            held.iter().any(|(b, w)| *b == o.block && w.start <= entry + o.start + slack && entry + o.end <= w.end + slack)
+        });
+        let late = t_arrive > entry + self.cfg.late_tolerance;
+        if late || !covers {
+            // Unreachable within the car's limits, or too short: cancel and reapply.
             t.remove_owner(&p.id);
             events.push(Event { owner: p.id.clone(), kind: EventKind::Cancelled });
-            let te = self.place(now, &p.id, offs, t_arrive, t)?;
-            self.insert_at(&p.id, offs, te, t);
+            let (te, offs) = self.place_car(now, p, d, t_arrive.max(if late { t_arrive } else { entry }), t)?;
+            self.insert_at(&p.id, &offs, te, t);
             events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
-            events.push(Event { owner: p.id.clone(), kind: EventKind::Postponed });
+            if te > entry {
+                events.push(Event { owner: p.id.clone(), kind: EventKind::Postponed });
+            }
             return Some(te);
         }
         if t_arrive + self.cfg.bring_forward_min_gain < entry {
-            if let Some(te) = self.place(now, &p.id, offs, t_arrive, t) {
+            let mut without = t.clone();
+            without.remove_owner(&p.id);
+            if let Some((te, offs)) = self.place_car(now, p, d, t_arrive, &without) {
                 if te + self.cfg.bring_forward_min_gain < entry {
-                    t.remove_owner(&p.id);
-                    self.insert_at(&p.id, offs, te, t);
+                    *t = without;
+                    self.insert_at(&p.id, &offs, te, t);
                     events.push(Event { owner: p.id.clone(), kind: EventKind::BroughtForward });
                     return Some(te);
                 }
@@ -428,7 +473,7 @@ impl Scheduler {
     /// The lock: free only if nobody holds any window from now until this car would be
     /// out; then held as one window from now.
     fn try_lock(&self, now: Time, p: &Participant, t: &mut LeaseTable, t_arrive: Time) -> bool {
-        let offs = self.offsets(p.path, self.cfg.v2v_margin);
+        let offs = self.offsets(p.path, self.cfg.v2v_margin, 0.0);
         let end = offs.iter().map(|o| o.end).max().unwrap_or(Dur(0));
         let w = Window::new(now, t_arrive + end);
         if offs.iter().any(|o| t.block(o.block).first_conflict(&w, Some(&p.id)).is_some()) {
@@ -452,8 +497,12 @@ impl Scheduler {
             let cur = t.block(b.block).of(&p.id).map(|l| l.window);
             let inside_now = b.s_enter <= p.s;
             let need_until = now + self.cfg.extend_threshold;
+            // When it will be out of this block at its current speed (or speeding up).
+            let out_by = now + Dur::from_secs_ceil(earliest_time(b.s_exit - p.s, p.speed, l.accel * self.cfg.crossing_accel_factor, l.v_max));
             let w = match cur {
                 Some(w) if w.end > need_until && (!inside_now || w.start <= now) => continue,
+                // About to run out, but it will be out in time: no extension needed.
+                Some(w) if out_by <= w.end && (!inside_now || w.start <= now) => continue,
                 Some(w) => w,
                 // Inside the zone without a window on this block (lease lost or never
                 // granted): claim it from now.
