@@ -49,6 +49,9 @@ pub struct SchedulerConfig {
     pub max_horizon: Dur,
     /// A car waiting without a lease stops this far before its first block, metres.
     pub stop_buffer: f64,
+    /// How often commands are updated: a command holds this long, so the stop-line
+    /// speed leaves room for one period at that speed before braking starts.
+    pub control_period: Dur,
     /// Fraction of `limits.accel` assumed while crossing from a standstill (the
     /// conservative exit estimate).
     pub crossing_accel_factor: f64,
@@ -81,6 +84,7 @@ impl SchedulerConfig {
             max_priority_window: Dur::ms(20_000),
             max_horizon: Dur::ms(300_000),
             stop_buffer: 0.02,
+            control_period: Dur::ms(100),
             crossing_accel_factor: 0.5,
             limits: Limits::QCAR,
             v2v_footprint: Footprint::QCAR,

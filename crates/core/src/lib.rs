@@ -8,6 +8,7 @@ mod intersection;
 mod kinematics;
 mod lease;
 mod path;
+mod perceived;
 mod pointmass;
 mod scheduler;
 mod time;
@@ -18,6 +19,7 @@ pub use intersection::{Approach, Block, BlockId, BlockLayout, BlockSpan, Interse
 pub use kinematics::{earliest_time, plan_arrival, ArrivalPlan, speed_for_arrival, stop_speed, time_at_speed, Limits};
 pub use lease::{BlockLeases, Lease, LeaseTable, ParticipantId, ParticipantKind, Version};
 pub use path::{Footprint, Polyline};
+pub use perceived::{fuse_observations, Observation, PerceivedObject};
 pub use pointmass::{Body, PointMassWorld};
 pub use scheduler::{Command, Decision, Event, EventKind, Participant, Phase, Reason, Scheduler};
 pub use time::{Dur, Time, Window};

@@ -4,7 +4,7 @@
 
 use crate::config::{Policy, SchedulerConfig};
 use crate::intersection::{BlockId, BlockSpan, Intersection, PathId};
-use crate::kinematics::{earliest_time, plan_arrival, stop_speed, ArrivalPlan};
+use crate::kinematics::{earliest_time, plan_arrival, ArrivalPlan};
 use crate::lease::{Lease, LeaseTable, ParticipantId, ParticipantKind};
 use crate::path::Footprint;
 use crate::time::{Dur, Time, Window};
@@ -425,7 +425,10 @@ impl Scheduler {
 
     /// The fastest speed that still stops before the first block.
     fn edge_speed(&self, d: f64, v_max: f64) -> f64 {
-        let v = stop_speed(d - self.cfg.stop_buffer, self.cfg.limits.brake);
+        // Largest v with v*T + v^2/(2b) <= distance: one control period at v, then braking.
+        let (b, tp) = (self.cfg.limits.brake, self.cfg.control_period.secs());
+        let room = d - self.cfg.stop_buffer;
+        let v = if room <= 0.0 { 0.0 } else { -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt() };
         if v < 0.02 * v_max { 0.0 } else { v.min(v_max) }
     }
 

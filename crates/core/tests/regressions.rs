@@ -1,0 +1,137 @@
+//! One test per defect of the paper's published code (see the reference notes), named
+//! after the defect, so each stays fixed.
+
+use leaseway_core::*;
+
+fn lease(owner: &str, s: i64, e: i64) -> Lease {
+    Lease { owner: ParticipantId(owner.into()), kind: ParticipantKind::V2v, window: Window::new(Time(s), Time(e)) }
+}
+
+fn car(id: &str, ix: &Intersection, from: Approach, turn: Turn, s: f64, v: f64) -> Participant {
+    Participant { id: id.into(), kind: ParticipantKind::V2v, path: ix.find_path(from, 0, turn).unwrap().id, s, speed: v }
+}
+
+#[test]
+fn overlap_test_catches_new_lease_containing_a_shorter_one() {
+    let mut bl = BlockLeases::default();
+    bl.insert(lease("short", 2000, 2500));
+    let containing = Window::new(Time(1000), Time(4000));
+    assert!(bl.first_conflict(&containing, None).is_some());
+    assert!(containing.overlaps(&Window::new(Time(2000), Time(2500))));
+    // Touching ends are not an overlap: half-open windows.
+    assert!(bl.first_conflict(&Window::new(Time(2500), Time(3000)), None).is_none());
+}
+
+#[test]
+fn bring_forward_keeps_window_lengths() {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let a = car("a", &ix, Approach::South, Turn::Straight, 1.0, 0.3);
+    let b = car("b", &ix, Approach::West, Turn::Straight, 1.0, 0.3);
+    let d = sched.decide(Time(0), &[a.clone(), b.clone()], &LeaseTable::new(1));
+    let before = d.table.windows_of(&b.id)[0].1;
+    // `a` leaves the study (cancels): `b` must move forward with the same length.
+    let mut t = d.table.clone();
+    t.remove_owner(&a.id);
+    let d2 = sched.decide(Time(100), &[Participant { s: 1.03, ..b.clone() }], &t);
+    let after = d2.table.windows_of(&b.id)[0].1;
+    assert!(d2.events.iter().any(|e| e.kind == EventKind::BroughtForward), "{:?}", d2.events);
+    assert!(after.start < before.start);
+    assert!((after.len().0 - before.len().0).abs() <= 5, "{before:?} -> {after:?}");
+}
+
+#[test]
+fn extension_postpones_every_later_overlapping_lease_not_every_other() {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let mut t = LeaseTable::new(1);
+    // `x` is inside the box, crawling, its window nearly over; three leases queue behind.
+    t.block_mut(BlockId(0)).insert(lease("x", 0, 1200));
+    t.block_mut(BlockId(0)).insert(lease("q1", 1200, 2000));
+    t.block_mut(BlockId(0)).insert(lease("q2", 2000, 2800));
+    t.block_mut(BlockId(0)).insert(lease("q3", 2800, 3600));
+    let x = car("x", &ix, Approach::South, Turn::Straight, 2.0, 0.05);
+    let d = sched.decide(Time(1000), &[x], &t);
+    assert!(d.events.iter().any(|e| e.kind == EventKind::Extended));
+    assert!(d.table.overlaps().is_empty(), "{:?}", d.table.overlaps());
+    for q in ["q1", "q2", "q3"] {
+        assert!(d.table.windows_of(&q.into()).len() == 1, "{q} lost");
+    }
+    let xend = d.table.windows_of(&"x".into())[0].1.end;
+    assert!(xend >= Time(2200));
+}
+
+#[test]
+fn times_are_milliseconds_everywhere() {
+    assert_eq!(Time::from_secs(1.5), Time(1500));
+    let mut t = LeaseTable::new(1);
+    t.block_mut(BlockId(0)).insert(lease("a", 0, 1500));
+    assert_eq!(t.expire(Time(1499)), 0);
+    assert_eq!(t.expire(Time(1500)), 1);
+}
+
+#[test]
+fn multi_block_leases_work() {
+    let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
+    let p = Participant { id: "c".into(), kind: ParticipantKind::V2v, path: ix.find_path(Approach::South, 1, Turn::Left).unwrap().id, s: 100.0, speed: 10.0 };
+    let d = sched.decide(Time(0), &[p], &LeaseTable::new(ix.blocks.len()));
+    let w = d.table.windows_of(&"c".into());
+    assert!(w.len() >= 5, "a left turn crosses several grid blocks and two crosswalks: {w:?}");
+}
+
+#[test]
+fn two_observers_of_one_car_make_one_lease() {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let obs = |observer: &str, dx: f64| Observation {
+        observer: observer.into(),
+        track: "7".into(),
+        kind: ParticipantKind::NonV2v,
+        pos: Vec2::new(-1.2 + dx, -0.2),
+        vel: Vec2::new(0.3, 0.0),
+    };
+    let mut next = 0;
+    let fused = fuse_observations(&[obs("car1", 0.0), obs("car2", 0.04)], &[], 0.1, 0.3, &mut next);
+    assert_eq!(fused.len(), 1);
+    let o = &fused[0];
+    let (path, s) = ix.locate(o.pos, Vec2::new(1.0, 0.0), false, 0.2).unwrap();
+    let p = Participant { id: o.id.clone(), kind: o.kind, path, s, speed: 0.3 };
+    let d = sched.decide(Time(0), &[p.clone(), p], &LeaseTable::new(1));
+    assert_eq!(d.table.block(BlockId(0)).leases.len(), 1);
+    // The next step keeps the id.
+    let again = fuse_observations(&[obs("car2", 0.07)], &fused, 0.1, 0.3, &mut next);
+    assert_eq!(again[0].id, fused[0].id);
+}
+
+#[test]
+fn infeasible_window_stops_the_car_instead_of_crashing() {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let mut cfg = SchedulerConfig::lab(Policy::Lease);
+    cfg.max_horizon = Dur::ms(5_000);
+    let sched = Scheduler::new(ix.clone(), cfg).unwrap();
+    let mut t = LeaseTable::new(1);
+    t.block_mut(BlockId(0)).insert(Lease { owner: "ped".into(), kind: ParticipantKind::Pedestrian, window: Window::new(Time(0), Time(60_000)) });
+    // Close to the edge: it must be told to slow for the stop line.
+    let c = car("c", &ix, Approach::South, Turn::Straight, 1.55, 0.3);
+    let d = sched.decide(Time(0), &[c], &t);
+    assert!(d.table.windows_of(&"c".into()).is_empty());
+    assert_eq!(d.commands[0].reason, Reason::WaitAtEdge);
+    assert!(d.commands[0].speed < 0.3);
+}
+
+#[test]
+fn non_v2v_preempts_connected_lease_never_the_reverse() {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let c = car("c", &ix, Approach::South, Turn::Straight, 1.0, 0.3);
+    let d = sched.decide(Time(0), &[c.clone()], &LeaseTable::new(1));
+    let before = d.table.windows_of(&c.id)[0].1;
+    let nv = Participant { id: "nv".into(), kind: ParticipantKind::NonV2v, path: ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id, s: 1.0, speed: 0.3 };
+    let d2 = sched.decide(Time(100), &[nv.clone(), Participant { s: 1.03, ..c.clone() }], &d.table);
+    let after = d2.table.windows_of(&c.id)[0].1;
+    let nvw = d2.table.windows_of(&nv.id)[0].1;
+    assert!(after.start >= nvw.end, "connected lease moved behind the non-V2V one");
+    assert!(after.start > before.start);
+    assert!(d2.table.overlaps().is_empty());
+}
