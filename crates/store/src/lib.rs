@@ -1,1 +1,40 @@
+//! The lease table and environment pool in a store: etcd (a real cluster, guarded
+//! transactions, watches) or in memory, with the same semantics.
+#![deny(missing_docs)]
 
+mod etcd;
+mod kv;
+mod memory;
+mod table;
+
+pub use etcd::{shared_runtime, EtcdKv, EtcdServer};
+pub use kv::{Guard, KeyValue, Kv, WatchEvent};
+pub use memory::MemoryKv;
+pub use table::{BlockDoc, CommitOutcome, Layout, LeaseStore, OpCounts, SurroundingObject, VehicleState};
+
+/// What can go wrong talking to a store.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// The store cannot be reached (after retries with backoff).
+    #[error("store unavailable at {endpoint}: {why}")]
+    Unavailable {
+        /// Where.
+        endpoint: String,
+        /// Why.
+        why: String,
+    },
+    /// A value under the lease prefix does not decode.
+    #[error("cannot decode `{key}`: {why}")]
+    Decode {
+        /// The key.
+        key: String,
+        /// Why.
+        why: String,
+    },
+    /// Every attempt lost a race.
+    #[error("lease table contended: gave up after {attempts} attempts")]
+    Contended {
+        /// How many.
+        attempts: u32,
+    },
+}

@@ -1,0 +1,84 @@
+//! An in-memory store with etcd's transaction and revision semantics.
+
+use crate::kv::{Guard, KeyValue, Kv, WatchEvent};
+use crate::StoreError;
+use std::collections::BTreeMap;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Mutex;
+
+#[derive(Default)]
+struct Inner {
+    revision: i64,
+    data: BTreeMap<String, (Vec<u8>, i64)>,
+    watchers: Vec<(String, Sender<WatchEvent>)>,
+}
+
+/// A store in this process: for unit tests and fast studies.
+#[derive(Default)]
+pub struct MemoryKv {
+    inner: Mutex<Inner>,
+}
+
+impl MemoryKv {
+    /// An empty store at revision 1 (etcd starts there too).
+    pub fn new() -> MemoryKv {
+        MemoryKv { inner: Mutex::new(Inner { revision: 1, ..Inner::default() }) }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
+        // A panic elsewhere while holding the lock leaves consistent data: every
+        // mutation below completes before it can panic.
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Inner {
+    fn apply(&mut self, puts: &[(String, Vec<u8>)]) -> i64 {
+        self.revision += 1;
+        let rev = self.revision;
+        for (k, v) in puts {
+            self.data.insert(k.clone(), (v.clone(), rev));
+            self.watchers.retain(|(p, tx)| !k.starts_with(p.as_str()) || tx.send(WatchEvent { key: k.clone(), value: Some(v.clone()), revision: rev }).is_ok());
+        }
+        rev
+    }
+}
+
+impl Kv for MemoryKv {
+    fn get_prefix(&self, prefix: &str) -> Result<(Vec<KeyValue>, i64), StoreError> {
+        let g = self.lock();
+        let kvs = g
+            .data
+            .range(prefix.to_string()..)
+            .take_while(|(k, _)| k.starts_with(prefix))
+            .map(|(k, (v, r))| KeyValue { key: k.clone(), value: v.clone(), mod_revision: *r })
+            .collect();
+        Ok((kvs, g.revision))
+    }
+
+    fn txn(&self, guards: &[Guard], puts: &[(String, Vec<u8>)]) -> Result<Option<i64>, StoreError> {
+        let mut g = self.lock();
+        let holds = guards.iter().all(|gd| match gd {
+            Guard::ModRevision(k, r) => g.data.get(k).is_some_and(|(_, m)| m == r),
+            Guard::Absent(k) => !g.data.contains_key(k),
+        });
+        if !holds {
+            return Ok(None);
+        }
+        Ok(Some(g.apply(puts)))
+    }
+
+    fn put(&self, key: &str, value: &[u8]) -> Result<i64, StoreError> {
+        Ok(self.lock().apply(&[(key.to_string(), value.to_vec())]))
+    }
+
+    fn watch_prefix(&self, prefix: &str, _after: i64) -> Result<Receiver<WatchEvent>, StoreError> {
+        let (tx, rx) = channel();
+        self.lock().watchers.push((prefix.to_string(), tx));
+        Ok(rx)
+    }
+
+    fn describe(&self) -> String {
+        "memory store".into()
+    }
+}

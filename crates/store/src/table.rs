@@ -1,0 +1,234 @@
+//! The lease table and environment pool laid out in a key-value store.
+//!
+//! Layout under one prefix (default `/leaseway`), JSON values readable with
+//! `etcdctl get --prefix /leaseway`:
+//! - `{prefix}/lease/{intersection}/{block}`: `{"block": .., "leases": [{owner, kind, start, end}]}`
+//!   with times in milliseconds on the intersection's time base;
+//! - `{prefix}/car/{id}/state`: a [`VehicleState`];
+//! - `{prefix}/car/{id}/surrounding/{object}`: a [`SurroundingObject`];
+//! - `{prefix}/clock`: the time base published by the co-simulation.
+//!
+//! Each block is one key, so every lease change is one transaction that compares the
+//! mod revision of every block it read and rewrites: two cars racing for a block can
+//! never both win, and nobody's lease is overwritten (the original did get-modify-put).
+
+use crate::kv::{Guard, Kv, WatchEvent};
+use crate::StoreError;
+use leaseway_core::{BlockLeases, Decision, Intersection, Lease, LeaseTable, Participant, Scheduler, Time};
+use serde::{Deserialize, Serialize};
+use std::sync::mpsc::Receiver;
+use std::sync::Arc;
+
+/// Key names.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Layout {
+    /// The prefix every key starts with.
+    pub prefix: String,
+}
+
+impl Default for Layout {
+    fn default() -> Self {
+        Layout { prefix: "/leaseway".into() }
+    }
+}
+
+impl Layout {
+    /// Prefix of an intersection's lease table.
+    pub fn lease_prefix(&self, ix: &str) -> String {
+        format!("{}/lease/{ix}/", self.prefix)
+    }
+    /// Key of one block's lease list.
+    pub fn block_key(&self, ix: &str, block: &str) -> String {
+        format!("{}{block}", self.lease_prefix(ix))
+    }
+    /// Key of a car's state.
+    pub fn state_key(&self, car: &str) -> String {
+        format!("{}/car/{car}/state", self.prefix)
+    }
+    /// Key of one object a car perceives.
+    pub fn surrounding_key(&self, car: &str, object: &str) -> String {
+        format!("{}/car/{car}/surrounding/{object}", self.prefix)
+    }
+    /// Key of the published time base.
+    pub fn clock_key(&self) -> String {
+        format!("{}/clock", self.prefix)
+    }
+}
+
+/// One block's document.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockDoc {
+    /// The block's name.
+    pub block: String,
+    /// Its leases, sorted by start.
+    pub leases: Vec<Lease>,
+}
+
+/// A car's published state (the paper's `state`: metadata and dynamics).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VehicleState {
+    /// Name.
+    pub name: String,
+    /// `v2v`, `non-v2v` or `pedestrian`.
+    pub kind: leaseway_core::ParticipantKind,
+    /// Position in the intersection frame, metres.
+    pub location: [f64; 2],
+    /// Velocity, m/s.
+    pub speed: [f64; 2],
+    /// Heading, radians counter-clockwise from east.
+    pub heading: f64,
+    /// Path name.
+    pub path: String,
+    /// Arc length along the path.
+    pub s: f64,
+    /// `planning`, `crossing` or `post-crossing`.
+    pub stage: leaseway_core::Phase,
+    /// When this state was measured, ms on the intersection's time base.
+    pub time: Time,
+}
+
+/// One object a car perceives.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SurroundingObject {
+    /// `non-v2v` or `pedestrian`.
+    pub kind: leaseway_core::ParticipantKind,
+    /// Position, metres.
+    pub location: [f64; 2],
+    /// Velocity, m/s.
+    pub speed: [f64; 2],
+    /// Time of the last detection, ms on the intersection's time base.
+    pub time: Time,
+}
+
+/// What a commit did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CommitOutcome {
+    /// Nothing to write.
+    Unchanged,
+    /// Written at this revision.
+    Committed(i64),
+    /// Someone changed a block in between; nothing written: read again.
+    Conflict,
+}
+
+/// Counters of store traffic, for reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct OpCounts {
+    /// Reads.
+    pub reads: u64,
+    /// Transactions tried.
+    pub txns: u64,
+    /// Transactions that lost a race.
+    pub conflicts: u64,
+    /// Bytes written.
+    pub bytes_written: u64,
+    /// Bytes read.
+    pub bytes_read: u64,
+}
+
+/// The lease table of one intersection in a store.
+pub struct LeaseStore {
+    kv: Arc<dyn Kv>,
+    layout: Layout,
+    ix: Intersection,
+}
+
+impl LeaseStore {
+    /// The table of `ix` in `kv` under `layout`.
+    pub fn new(kv: Arc<dyn Kv>, layout: Layout, ix: Intersection) -> LeaseStore {
+        LeaseStore { kv, layout, ix }
+    }
+
+    /// The underlying store.
+    pub fn kv(&self) -> &Arc<dyn Kv> {
+        &self.kv
+    }
+
+    /// The key layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Reads the whole table with each block's version. A value that does not decode
+    /// (written by another tool, or by a different intersection layout) is an error
+    /// naming the key: the caller must not act on a table it cannot read.
+    pub fn read(&self, ops: &mut OpCounts) -> Result<LeaseTable, StoreError> {
+        let (kvs, _rev) = self.kv.get_prefix(&self.layout.lease_prefix(&self.ix.spec.name))?;
+        ops.reads += 1;
+        let mut t = LeaseTable::new(self.ix.blocks.len());
+        for kv in kvs {
+            ops.bytes_read += (kv.key.len() + kv.value.len()) as u64;
+            let decode = |why: String| StoreError::Decode { key: kv.key.clone(), why };
+            let name = kv.key.rsplit('/').next().unwrap_or_default();
+            let block = self.ix.block_by_name(name).ok_or_else(|| decode(format!("no block `{name}` in intersection `{}`", self.ix.spec.name)))?;
+            let doc: BlockDoc = serde_json::from_slice(&kv.value).map_err(|e| decode(e.to_string()))?;
+            if doc.block != name {
+                return Err(decode(format!("document names block `{}`", doc.block)));
+            }
+            let bl = BlockLeases { leases: doc.leases, version: kv.mod_revision };
+            if !bl.is_consistent() {
+                return Err(decode("leases overlap or are out of order".into()));
+            }
+            *t.block_mut(block.id) = bl;
+        }
+        Ok(t)
+    }
+
+    /// Writes the blocks that differ between `read` and `new` in one transaction
+    /// guarded by the versions in `read`.
+    pub fn commit(&self, read: &LeaseTable, new: &LeaseTable, ops: &mut OpCounts) -> Result<CommitOutcome, StoreError> {
+        let changed = read.changed_blocks(new);
+        if changed.is_empty() {
+            return Ok(CommitOutcome::Unchanged);
+        }
+        let mut guards = Vec::with_capacity(changed.len());
+        let mut puts = Vec::with_capacity(changed.len());
+        for b in changed {
+            let name = &self.ix.blocks[b.0 as usize].name;
+            let key = self.layout.block_key(&self.ix.spec.name, name);
+            let v = read.block(b).version;
+            guards.push(if v == 0 { Guard::Absent(key.clone()) } else { Guard::ModRevision(key.clone(), v) });
+            let doc = BlockDoc { block: name.clone(), leases: new.block(b).leases.clone() };
+            let bytes = serde_json::to_vec(&doc).expect("lease documents always serialize");
+            ops.bytes_written += (key.len() + bytes.len()) as u64;
+            puts.push((key, bytes));
+        }
+        ops.txns += 1;
+        match self.kv.txn(&guards, &puts)? {
+            Some(rev) => Ok(CommitOutcome::Committed(rev)),
+            None => {
+                ops.conflicts += 1;
+                Ok(CommitOutcome::Conflict)
+            }
+        }
+    }
+
+    /// One agent step against the store: read, decide, commit; on a lost race read
+    /// again and decide again (up to `attempts` times). Returns the decision that was
+    /// committed, or an error; nothing is written unless the whole decision is.
+    pub fn step(&self, sched: &Scheduler, now: Time, participants: &[Participant], attempts: u32, ops: &mut OpCounts) -> Result<Decision, StoreError> {
+        for _ in 0..attempts.max(1) {
+            let read = self.read(ops)?;
+            let d = sched.decide(now, participants, &read);
+            match self.commit(&read, &d.table, ops)? {
+                CommitOutcome::Conflict => continue,
+                CommitOutcome::Unchanged | CommitOutcome::Committed(_) => return Ok(d),
+            }
+        }
+        Err(StoreError::Contended { attempts })
+    }
+
+    /// Publishes a car's state.
+    pub fn put_state(&self, st: &VehicleState, ops: &mut OpCounts) -> Result<(), StoreError> {
+        let key = self.layout.state_key(&st.name);
+        let v = serde_json::to_vec(st).expect("states always serialize");
+        ops.bytes_written += (key.len() + v.len()) as u64;
+        self.kv.put(&key, &v).map(|_| ())
+    }
+
+    /// Watches the lease table for changes after revision `after`.
+    pub fn watch(&self, after: i64) -> Result<Receiver<WatchEvent>, StoreError> {
+        self.kv.watch_prefix(&self.layout.lease_prefix(&self.ix.spec.name), after)
+    }
+}

@@ -1,0 +1,107 @@
+//! The same cases against the in-memory store and a real etcd.
+
+mod common;
+use leaseway_core::*;
+use leaseway_store::*;
+
+fn lab() -> (Intersection, Scheduler) {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
+    let s = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    (ix, s)
+}
+
+fn car(ix: &Intersection, id: &str, from: Approach) -> Participant {
+    Participant { id: id.into(), kind: ParticipantKind::V2v, path: ix.find_path(from, 0, Turn::Straight).unwrap().id, s: 0.5, speed: 0.3 }
+}
+
+#[test]
+fn commit_then_read_round_trips() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        let d = store.step(&sched, Time(0), &[car(&ix, "a", Approach::South)], 3, &mut ops).unwrap();
+        let back = store.read(&mut ops).unwrap();
+        assert_eq!(back.windows_of(&"a".into()), d.table.windows_of(&"a".into()), "{}", b.name);
+        assert!(back.blocks.iter().any(|bl| bl.version > 0), "{}: versions read", b.name);
+    }
+}
+
+#[test]
+fn stale_read_loses_the_race_and_writes_nothing() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        let read = store.read(&mut ops).unwrap();
+        // Two cars decide on the same read; the second commit must fail.
+        let da = sched.decide(Time(0), &[car(&ix, "a", Approach::South)], &read);
+        let db = sched.decide(Time(0), &[car(&ix, "b", Approach::West)], &read);
+        assert!(matches!(store.commit(&read, &da.table, &mut ops).unwrap(), CommitOutcome::Committed(_)), "{}", b.name);
+        assert_eq!(store.commit(&read, &db.table, &mut ops).unwrap(), CommitOutcome::Conflict, "{}", b.name);
+        let now = store.read(&mut ops).unwrap();
+        assert!(now.windows_of(&"b".into()).is_empty(), "{}: loser wrote nothing", b.name);
+        assert!(!now.windows_of(&"a".into()).is_empty(), "{}: winner kept", b.name);
+        // Retrying through `step` resolves it.
+        store.step(&sched, Time(0), &[car(&ix, "b", Approach::West)], 3, &mut ops).unwrap();
+        let t = store.read(&mut ops).unwrap();
+        assert!(!t.windows_of(&"a".into()).is_empty() && !t.windows_of(&"b".into()).is_empty());
+        assert!(t.overlaps().is_empty(), "{}", b.name);
+    }
+}
+
+#[test]
+fn undecodable_value_is_reported_with_its_key_and_nothing_is_lost() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        store.step(&sched, Time(0), &[car(&ix, "a", Approach::South)], 3, &mut ops).unwrap();
+        let bad_key = Layout::default().block_key("lab", "g1_0");
+        b.kv.put(&bad_key, b"leases: [yaml from another tool]").unwrap();
+        let err = store.read(&mut ops).unwrap_err().to_string();
+        assert!(err.contains(&bad_key), "{}: {err}", b.name);
+        // The good blocks are still there, untouched.
+        let (kvs, _) = b.kv.get_prefix(&Layout::default().lease_prefix("lab")).unwrap();
+        let good: Vec<_> = kvs.iter().filter(|k| k.key != bad_key).collect();
+        assert!(good.iter().any(|k| String::from_utf8_lossy(&k.value).contains("\"owner\":\"a\"")), "{}", b.name);
+        // An unknown block name is reported too.
+        b.kv.put(&bad_key, br#"{"block":"g1_0","leases":[]}"#).unwrap();
+        b.kv.put(&Layout::default().block_key("lab", "zz"), br#"{"block":"zz","leases":[]}"#).unwrap();
+        let err = store.read(&mut ops).unwrap_err().to_string();
+        assert!(err.contains("no block `zz`"), "{}: {err}", b.name);
+    }
+}
+
+#[test]
+fn watch_sees_every_commit_in_order() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let rx = store.watch(0).unwrap();
+        let mut ops = OpCounts::default();
+        for (i, from) in [Approach::South, Approach::West, Approach::North].into_iter().enumerate() {
+            store.step(&sched, Time(0), &[car(&ix, &format!("c{i}"), from)], 5, &mut ops).unwrap();
+        }
+        let mut revs = Vec::new();
+        while let Ok(ev) = rx.recv_timeout(std::time::Duration::from_secs(3)) {
+            revs.push(ev.revision);
+            if String::from_utf8_lossy(ev.value.as_deref().unwrap_or_default()).contains("c2") {
+                break;
+            }
+        }
+        assert!(revs.len() >= 3, "{}: {revs:?}", b.name);
+        assert!(revs.windows(2).all(|w| w[0] <= w[1]), "{}: in order {revs:?}", b.name);
+    }
+}
+
+#[test]
+fn unreachable_etcd_is_a_clear_error() {
+    let rt = shared_runtime().unwrap();
+    // A port nobody listens on.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let url = format!("http://127.0.0.1:{port}");
+    let r = EtcdKv::connect(rt, &[url.clone()]).and_then(|kv| kv.get_prefix("/x").map(|_| ()));
+    let err = r.unwrap_err().to_string();
+    assert!(err.contains(&url) && err.contains("unavailable"), "{err}");
+}
