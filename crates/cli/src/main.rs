@@ -1,1 +1,30 @@
-fn main(){}
+//! The `leaseway` binary: maps `run()` to an exit code.
+
+mod bench;
+mod cli;
+mod leases;
+mod study;
+
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("LEASEWAY_LOG").unwrap_or_else(|_| "warn".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    match run(cli::Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("leaseway: error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
+    match cli.command {
+        cli::Command::Study(a) => study::run(a),
+        cli::Command::Leases(a) => leases::run(a),
+        cli::Command::Bench(a) => bench::run(a),
+    }
+}

@@ -1,0 +1,122 @@
+//! Command-line arguments: raw flags here, validated into configs by each command.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// leaseway: lease-based scheduling of a cooperative intersection, with its lease
+/// table in etcd.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run connected cars through the crossroads under lock, lease and grid lease,
+    /// with the lease table in etcd (started here unless --etcd is given) or in
+    /// memory; prints a summary table and writes report.json.
+    Study(StudyArgs),
+    /// Print the live lease table of an intersection, per block (--watch: on every change).
+    Leases(LeasesArgs),
+    /// Benchmarks: scheduler decision time, and lease operations through the etcd
+    /// store against raw etcd puts of the same size, at 1, 8 and 60 clients.
+    Bench(BenchArgs),
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    /// The QCar mat: 0.8 m box, QCar footprint, 0.3 m/s.
+    Lab,
+    /// A city crossroads: two lanes per approach, crosswalks, 50 km/h.
+    City,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StoreKind {
+    /// A real etcd.
+    Etcd,
+    /// In this process, same semantics.
+    Memory,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PolicyArg {
+    /// One car in the intersection at a time.
+    Lock,
+    /// Single-block lease (the paper).
+    Lease,
+    /// Lease on a grid of blocks (the paper's "improved lease").
+    LeaseGrid,
+}
+
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    /// Number of connected cars. 2 is the paper's first experiment: two cars from
+    /// orthogonal approaches arriving at the same time. More: random arrivals.
+    #[arg(long, default_value_t = 2)]
+    pub cars: usize,
+    /// Lab mat or city crossroads.
+    #[arg(long, value_enum, default_value_t = Scale::Lab)]
+    pub scale: Scale,
+    /// Policies to compare (comma-separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [PolicyArg::Lock, PolicyArg::Lease, PolicyArg::LeaseGrid])]
+    pub policy: Vec<PolicyArg>,
+    /// Grid side for lease-grid.
+    #[arg(long, default_value_t = 2)]
+    pub grid: u16,
+    /// Where the lease table lives.
+    #[arg(long, value_enum, default_value_t = StoreKind::Etcd)]
+    pub store: StoreKind,
+    /// Join this etcd cluster (comma-separated URLs) instead of starting one.
+    #[arg(long, value_delimiter = ',')]
+    pub etcd: Vec<String>,
+    /// Key prefix in etcd.
+    #[arg(long, default_value = "/leaseway")]
+    pub prefix: String,
+    /// Seed for random arrivals.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Simulation step, milliseconds.
+    #[arg(long, default_value_t = 50)]
+    pub step_ms: i64,
+    /// Give up after this much simulated time, seconds.
+    #[arg(long, default_value_t = 600.0)]
+    pub max_seconds: f64,
+    /// Output directory for report.json.
+    #[arg(long, default_value = "out/study")]
+    pub out: PathBuf,
+    /// Pace each step to the wall clock (to watch `leaseway leases --watch`).
+    #[arg(long)]
+    pub realtime: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct LeasesArgs {
+    /// etcd endpoints (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "http://127.0.0.1:2379")]
+    pub etcd: Vec<String>,
+    /// Key prefix.
+    #[arg(long, default_value = "/leaseway")]
+    pub prefix: String,
+    /// Lab mat or city crossroads (names the intersection and its blocks).
+    #[arg(long, value_enum, default_value_t = Scale::Lab)]
+    pub scale: Scale,
+    /// Block layout: 0 for a single block, N for an N x N grid.
+    #[arg(long, default_value_t = 2)]
+    pub grid: u16,
+    /// Keep printing the table on every change.
+    #[arg(long)]
+    pub watch: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Lease operations per client and level.
+    #[arg(long, default_value_t = 300)]
+    pub ops: usize,
+    /// Skip the etcd part.
+    #[arg(long)]
+    pub no_etcd: bool,
+}
