@@ -1,3 +1,5 @@
+//! Prints the lease table and commands step by step for the two-car experiment:
+//! `cargo run -p leaseway-core --example trace [grid]`.
 use leaseway_core::*;
 fn main() {
     let grid = std::env::args().nth(1).as_deref() == Some("grid");
