@@ -459,11 +459,11 @@ impl Scheduler {
             return Some(te);
         }
         if t_arrive + self.cfg.bring_forward_min_gain < entry {
-            let mut without = t.clone();
-            without.remove_owner(&p.id);
-            if let Some((te, offs)) = self.place_car(now, p, d, t_arrive, &without) {
+            // Try without its own lease (place ignores the owner's windows anyway);
+            // keep the held one unless the gain is worth it.
+            if let Some((te, offs)) = self.place_car(now, p, d, t_arrive, t) {
                 if te + self.cfg.bring_forward_min_gain < entry {
-                    *t = without;
+                    t.remove_owner(&p.id);
                     self.insert_at(&p.id, &offs, te, t);
                     events.push(Event { owner: p.id.clone(), kind: EventKind::BroughtForward });
                     return Some(te);
