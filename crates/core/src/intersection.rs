@@ -343,7 +343,8 @@ fn turn_name(t: Turn) -> &'static str {
 fn vehicle_line(spec: &IntersectionSpec, lane: u16, turn: Turn, a: Approach) -> Polyline {
     let h = spec.half();
     let l = spec.arm_length;
-    let x = spec.lane_width * (lane as f64 + 0.5); // right-hand traffic: east half
+    // Right-hand traffic, heading north on the east half; lane 0 is the kerb lane.
+    let x = spec.lane_width * (spec.lanes - lane) as f64 - 0.5 * spec.lane_width;
     let mut pts = vec![Vec2::new(x, -h - l), Vec2::new(x, -h)];
     const ARC: usize = 24;
     match turn {
@@ -429,10 +430,12 @@ mod tests {
         let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
         let p = ix.find_path(Approach::South, 0, Turn::Right).unwrap();
         let end = *p.line.points().last().unwrap();
-        assert!(end.x > 100.0 && (end.y + 1.6).abs() < 1e-9, "{end:?}");
+        // From the kerb lane (x = 4.8) into the east exit's kerb lane (y = -4.8).
+        assert!(end.x > 100.0 && (end.y + 4.8).abs() < 1e-9, "{end:?}");
         let l = ix.find_path(Approach::South, 1, Turn::Left).unwrap();
         let end = *l.line.points().last().unwrap();
-        assert!(end.x < -100.0 && (end.y - 4.8).abs() < 1e-9, "{end:?}");
+        // From the inner lane (x = 1.6) into the west exit's inner lane (y = 1.6).
+        assert!(end.x < -100.0 && (end.y - 1.6).abs() < 1e-9, "{end:?}");
     }
 
     #[test]
@@ -440,7 +443,8 @@ mod tests {
         let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
         let (pid, s) = ix.locate(Vec2::new(-40.0, 1.5), Vec2::new(-1.0, 0.0), false, 2.0).unwrap();
         let p = &ix.paths[pid.0 as usize];
-        assert_eq!((p.from, p.lane, p.turn), (Approach::East, 0, Turn::Straight));
+        // y = 1.5 is the inner lane (1) of westbound traffic.
+        assert_eq!((p.from, p.lane, p.turn), (Approach::East, 1, Turn::Straight));
         assert!((s - (156.4 + 40.0)).abs() < 0.2, "{s}");
     }
 

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Regenerates every committed SUMO network from its sources: bash sumo/generate.sh
+set -euo pipefail
+cd "$(dirname "$0")"
+NETCONVERT="${NETCONVERT:-../.venv/bin/netconvert}"
+[ -x "$NETCONVERT" ] || { echo "netconvert not found at $NETCONVERT: run scripts/setup.sh first" >&2; exit 1; }
+for scale in lab city; do
+  extra=(); radius=0
+  if [ "$scale" = city ]; then extra=(--crossings.guess --default.crossing-width 4 --walkingareas); radius=4; fi
+  for variant in leaseway priority traffic_light allway_stop; do
+    type=$variant; [ "$variant" = leaseway ] && type=priority
+    sed "s/JUNCTION_TYPE/$type/" "$scale/crossroads.nod.xml" > "/tmp/leaseway-$scale-$variant.nod.xml"
+    "$NETCONVERT" --node-files "/tmp/leaseway-$scale-$variant.nod.xml" --edge-files "$scale/crossroads.edg.xml" \
+      --output-file "$scale/$variant.net.xml" --no-turnarounds --offset.disable-normalization true \
+      --default.junctions.radius "$radius" --tls.default-type static --no-warnings true \
+      "${extra[@]}" >/dev/null
+    rm -f "/tmp/leaseway-$scale-$variant.nod.xml"
+    echo "wrote sumo/$scale/$variant.net.xml"
+  done
+done
