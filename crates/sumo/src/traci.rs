@@ -260,10 +260,16 @@ impl TraciBackend {
         if self.closed {
             return Err(SumoError::Closed("the TraCI connection is already closed".into()));
         }
+        if self.queue.is_empty() {
+            return Ok(Vec::new()); // SUMO does not answer an empty message
+        }
         let mut out = ((self.msg.len() + 4) as i32).to_be_bytes().to_vec();
         out.extend_from_slice(&self.msg);
         self.msg.clear();
         let queue = std::mem::take(&mut self.queue);
+        if std::env::var_os("LEASEWAY_TRACI_DEBUG").is_some() {
+            eprintln!("traci send {:?}", queue.iter().map(|p| p.what.as_str()).take(3).collect::<Vec<_>>());
+        }
         let lost = |e: std::io::Error| SumoError::Closed(format!("TraCI peer: {e}"));
         self.stream.write_all(&out).map_err(lost)?;
         let mut len = [0u8; 4];
