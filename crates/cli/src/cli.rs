@@ -14,6 +14,16 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Run a scenario (scenarios/*.toml) in lockstep with SUMO: SUMO generates the
+    /// traffic, each connected car's agent keeps its lease in etcd (started here unless
+    /// --etcd is given) and commands its speed. Writes SUMO's tripinfo.xml and
+    /// collisions.xml and leaseway's report.json to --out, prints a summary table, and
+    /// exits 1 when an expectation of the scenario fails (2 on an error).
+    Run(RunArgs),
+    /// Run a scenario's demand under leaseway (lease-grid, lock) and SUMO's own junctions
+    /// (traffic light, all-way stop, priority); write compare.md, compare.json and
+    /// compare.svg (delay and throughput per policy) to --out.
+    Compare(CompareArgs),
     /// Run connected cars through the crossroads under lock, lease and grid lease,
     /// with the lease table in etcd (started here unless --etcd is given) or in
     /// memory; prints a summary table and writes report.json.
@@ -119,4 +129,60 @@ pub struct BenchArgs {
     /// Skip the etcd part.
     #[arg(long)]
     pub no_etcd: bool,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BackendArg {
+    /// SUMO in this process through pyo3 (fastest; needs a build with --features libsumo).
+    Libsumo,
+    /// SUMO as a separate process over TCP.
+    Traci,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct SimArgs {
+    /// Where the lease table lives.
+    #[arg(long, value_enum, default_value_t = StoreKind::Etcd)]
+    pub store: StoreKind,
+    /// Join this etcd cluster (comma-separated client URLs) instead of starting one.
+    #[arg(long, value_delimiter = ',')]
+    pub etcd: Vec<String>,
+    /// Key prefix in the store.
+    #[arg(long, default_value = "/leaseway")]
+    pub prefix: String,
+    /// How to drive SUMO (default: libsumo when built in, else traci).
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendArg>,
+    /// Overrides the scenario's seed (demand and SUMO).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Overrides the scenario's duration, simulated seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The scenario file, e.g. scenarios/city-60.toml.
+    pub scenario: PathBuf,
+    /// Output directory.
+    #[arg(long, default_value = "out/run")]
+    pub out: PathBuf,
+    /// Run only this policy at a leaseway junction (lock, lease, lease-grid) instead of
+    /// the scenario's runs.
+    #[arg(long)]
+    pub policy: Option<String>,
+    #[command(flatten)]
+    pub sim: SimArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// The scenario file whose demand is compared.
+    pub scenario: PathBuf,
+    /// Output directory.
+    #[arg(long, default_value = "out/compare")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub sim: SimArgs,
 }

@@ -2,7 +2,9 @@
 
 mod bench;
 mod cli;
+mod compare;
 mod leases;
+mod runcmd;
 mod study;
 
 use clap::Parser;
@@ -23,6 +25,8 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
     match cli.command {
+        cli::Command::Run(a) => runcmd::run(a),
+        cli::Command::Compare(a) => compare::run(a),
         cli::Command::Study(a) => study::run(a),
         cli::Command::Leases(a) => leases::run(a),
         cli::Command::Bench(a) => bench::run(a),

@@ -115,7 +115,7 @@ impl IntersectionSpec {
             layout,
             crosswalks: false,
             crosswalk_width: 0.3,
-            sample_step: 0.01,
+            sample_step: 0.005,
             clearance: 0.01,
         }
     }

@@ -125,6 +125,24 @@ pub struct OpCounts {
     pub bytes_written: u64,
     /// Bytes read.
     pub bytes_read: u64,
+    /// Plain puts (state and surroundings).
+    pub puts: u64,
+}
+
+impl OpCounts {
+    /// Every request sent to the store.
+    pub fn total(&self) -> u64 {
+        self.reads + self.txns + self.puts
+    }
+    /// Adds another counter.
+    pub fn add(&mut self, o: &OpCounts) {
+        self.reads += o.reads;
+        self.txns += o.txns;
+        self.conflicts += o.conflicts;
+        self.bytes_written += o.bytes_written;
+        self.bytes_read += o.bytes_read;
+        self.puts += o.puts;
+    }
 }
 
 /// The lease table of one intersection in a store.
@@ -224,6 +242,16 @@ impl LeaseStore {
         let key = self.layout.state_key(&st.name);
         let v = serde_json::to_vec(st).expect("states always serialize");
         ops.bytes_written += (key.len() + v.len()) as u64;
+        ops.puts += 1;
+        self.kv.put(&key, &v).map(|_| ())
+    }
+
+    /// Publishes one object `car` perceives.
+    pub fn put_surrounding(&self, car: &str, object: &str, o: &SurroundingObject, ops: &mut OpCounts) -> Result<(), StoreError> {
+        let key = self.layout.surrounding_key(car, object);
+        let v = serde_json::to_vec(o).expect("objects always serialize");
+        ops.bytes_written += (key.len() + v.len()) as u64;
+        ops.puts += 1;
         self.kv.put(&key, &v).map(|_| ())
     }
 

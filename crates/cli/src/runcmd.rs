@@ -1,0 +1,101 @@
+//! `leaseway run SCENARIO`: one scenario, its runs, its expectations.
+
+use crate::cli::{BackendArg, RunArgs, SimArgs, StoreKind};
+use anyhow::{Context, Result};
+use leaseway_cosim::run::StartSumo;
+use leaseway_cosim::scenario::{PolicyName, Scenario};
+use leaseway_cosim::{run_scenario, RunOptions};
+use leaseway_store::{shared_runtime, EtcdKv, EtcdServer, Kv, MemoryKv};
+use leaseway_sumo::{find_sumo_home, SumoBackend, SumoLaunch};
+use std::sync::Arc;
+
+/// The store for a run: a memory store, an etcd of our own, or a cluster to join.
+/// The server (if ours) is stopped when this is dropped.
+pub struct Store {
+    pub kv: Arc<dyn Kv>,
+    _server: Option<EtcdServer>,
+}
+
+pub fn open_store(a: &SimArgs) -> Result<Store> {
+    Ok(match a.store {
+        StoreKind::Memory => Store { kv: Arc::new(MemoryKv::new()), _server: None },
+        StoreKind::Etcd => {
+            let (server, urls) = if a.etcd.is_empty() {
+                let s = EtcdServer::start().context("starting etcd (is etcd-server installed? run scripts/setup.sh)")?;
+                let u = vec![s.client_url.clone()];
+                (Some(s), u)
+            } else {
+                (None, a.etcd.clone())
+            };
+            let kv = EtcdKv::connect(shared_runtime()?, &urls).with_context(|| format!("connecting to etcd at {}", urls.join(",")))?;
+            Store { kv: Arc::new(kv), _server: server }
+        }
+    })
+}
+
+pub fn backend_name(a: &SimArgs) -> Result<BackendArg> {
+    match a.backend {
+        Some(BackendArg::Libsumo) if !cfg!(feature = "libsumo") => {
+            anyhow::bail!("this leaseway was built without libsumo: build with `cargo build --release --features libsumo` (run.sh does), or pass --backend traci")
+        }
+        Some(b) => Ok(b),
+        None if cfg!(feature = "libsumo") => Ok(BackendArg::Libsumo),
+        None => Ok(BackendArg::Traci),
+    }
+}
+
+/// A SUMO starter for the chosen backend.
+pub fn starter(b: BackendArg) -> Result<Box<StartSumo<'static>>> {
+    let home = find_sumo_home().context("finding SUMO")?;
+    Ok(match b {
+        BackendArg::Traci => Box::new(move |l: &SumoLaunch| l.start_traci(&home).map(|t| Box::new(t) as Box<dyn SumoBackend>)),
+        BackendArg::Libsumo => libsumo_starter(home),
+    })
+}
+
+#[cfg(feature = "libsumo")]
+fn libsumo_starter(home: std::path::PathBuf) -> Box<StartSumo<'static>> {
+    Box::new(move |l: &SumoLaunch| leaseway_libsumo::LibsumoBackend::start(l, &home).map(|t| Box::new(t) as Box<dyn SumoBackend>))
+}
+
+#[cfg(not(feature = "libsumo"))]
+fn libsumo_starter(_home: std::path::PathBuf) -> Box<StartSumo<'static>> {
+    Box::new(|_l: &SumoLaunch| Err(leaseway_sumo::SumoError::Start("built without libsumo".into())))
+}
+
+pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
+    let mut sc = Scenario::load(path)?;
+    if let Some(s) = a.seed {
+        sc.seed = s;
+    }
+    if let Some(d) = a.duration {
+        anyhow::ensure!(d > 0.0 && d.is_finite(), "--duration must be a positive number of seconds, got {d}");
+        sc.duration_s = d;
+    }
+    Ok(sc)
+}
+
+pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
+    let policy = a.policy.as_deref().map(PolicyName::parse).transpose().map_err(anyhow::Error::msg).context("--policy")?;
+    let sc = load(&a.scenario, &a.sim)?;
+    let backend = backend_name(&a.sim)?;
+    let mut start = starter(backend)?;
+    let store = open_store(&a.sim)?;
+    let opt = RunOptions {
+        kv: store.kv.clone(),
+        prefix: format!("{}/{}", a.sim.prefix, sc.name),
+        out: &a.out,
+        policy,
+        backend: format!("{backend:?}").to_lowercase(),
+        print: true,
+    };
+    let report = run_scenario(&sc, &opt, &mut *start).with_context(|| format!("scenario {}", a.scenario.display()))?;
+    println!("\nreport: {}", a.out.join("report.json").display());
+    let failed: Vec<_> = report.expectations.iter().filter(|e| !e.holds).map(|e| e.name.as_str()).collect();
+    if failed.is_empty() {
+        Ok(std::process::ExitCode::SUCCESS)
+    } else {
+        eprintln!("leaseway: {} expectation(s) failed: {}", failed.len(), failed.join("; "));
+        Ok(std::process::ExitCode::from(1))
+    }
+}

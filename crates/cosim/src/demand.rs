@@ -1,0 +1,217 @@
+//! The demand file SUMO loads: vTypes for connected, non-V2V and blind cars and for
+//! pedestrians, one route per movement, explicit vehicles and seeded random flows.
+//! Written by leaseway for every run, so the same scenario and seed give the same file.
+
+use crate::scenario::{Scale, Scenario, VehicleKind};
+use leaseway_core::{Approach, Turn};
+use leaseway_sumo::netfile::{exit_side, NetInfo};
+use rand::{Rng, SeedableRng};
+use std::fmt::Write;
+
+/// `south`... -> the approach.
+pub fn side(s: &str) -> Result<Approach, String> {
+    match s {
+        "south" => Ok(Approach::South),
+        "east" => Ok(Approach::East),
+        "north" => Ok(Approach::North),
+        "west" => Ok(Approach::West),
+        _ => Err(format!("\"{s}\" is not one of south, east, north, west")),
+    }
+}
+
+/// `straight`... -> the turn.
+pub fn turn(s: &str) -> Result<Turn, String> {
+    match s {
+        "straight" => Ok(Turn::Straight),
+        "left" => Ok(Turn::Left),
+        "right" => Ok(Turn::Right),
+        _ => Err(format!("\"{s}\" is not one of straight, left, right")),
+    }
+}
+
+/// The vType id of a kind (the co-simulation tells kinds apart by it).
+pub fn vtype_of(k: VehicleKind) -> &'static str {
+    match k {
+        VehicleKind::V2v => "v2v",
+        VehicleKind::NonV2v => "non-v2v",
+        VehicleKind::Blind => "blind",
+    }
+}
+
+/// The kind of a vType id.
+pub fn kind_of_vtype(t: &str) -> Option<VehicleKind> {
+    match t {
+        "v2v" => Some(VehicleKind::V2v),
+        "non-v2v" => Some(VehicleKind::NonV2v),
+        "blind" => Some(VehicleKind::Blind),
+        _ => None,
+    }
+}
+
+fn name(a: Approach) -> &'static str {
+    match a {
+        Approach::South => "s",
+        Approach::East => "e",
+        Approach::North => "n",
+        Approach::West => "w",
+    }
+}
+
+fn turn_name(t: Turn) -> &'static str {
+    match t {
+        Turn::Left => "left",
+        Turn::Right => "right",
+        _ => "straight",
+    }
+}
+
+struct Veh {
+    id: String,
+    kind: VehicleKind,
+    from: Approach,
+    turn: Turn,
+    depart: f64,
+    pos: f64,
+    speed: Option<f64>,
+    lane: u16,
+}
+
+/// The counts written.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DemandCounts {
+    /// Connected cars.
+    pub v2v: usize,
+    /// Non-connected cars (yielding or blind).
+    pub non_v2v: usize,
+    /// Pedestrians.
+    pub pedestrians: usize,
+}
+
+/// Writes the routes XML for `sc` on `net`.
+pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
+    let lanes: u16 = if sc.scale == Scale::City { 2 } else { 1 };
+    let sidewalk: u16 = if sc.scale == Scale::City { 1 } else { 0 };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(sc.seed);
+    let lane_for = |t: Turn, rng: &mut rand_chacha::ChaCha8Rng| -> u16 {
+        match (lanes, t) {
+            (1, _) => 0,
+            (_, Turn::Right) => 0,
+            (n, Turn::Left) => n - 1,
+            (n, _) => rng.gen_range(0..n),
+        }
+    };
+    let mut vehs = Vec::new();
+    for v in &sc.demand.vehicle {
+        let t = turn(&v.turn).expect("checked on load");
+        let lane = v.lane.unwrap_or_else(|| lane_for(t, &mut rng));
+        vehs.push(Veh { id: v.id.clone(), kind: v.kind, from: side(&v.from).expect("checked"), turn: t, depart: v.depart_s, pos: v.depart_pos_m, speed: v.depart_speed, lane });
+    }
+    // Persons and vehicles go into one list sorted by departure (SUMO reads ahead only so far).
+    let mut persons: Vec<(f64, String, String)> = Vec::new();
+    let mut counts = DemandCounts::default();
+    if let Some(f) = &sc.demand.flows {
+        let end = f.end_s.unwrap_or((sc.duration_s - 60.0).max(sc.duration_s * 0.5));
+        let total: f64 = f.turn_shares.iter().sum();
+        for a in Approach::ALL {
+            let rate = f.veh_per_h_per_approach / 3600.0;
+            let mut t = 0.0;
+            let mut n = 0;
+            while rate > 0.0 {
+                t += -(1.0 - rng.gen::<f64>()).ln() / rate;
+                if t > end {
+                    break;
+                }
+                let kind = if rng.gen::<f64>() < f.penetration { VehicleKind::V2v } else { f.non_v2v_behaviour };
+                let u = rng.gen::<f64>() * total;
+                let tr = if u < f.turn_shares[0] {
+                    Turn::Straight
+                } else if u < f.turn_shares[0] + f.turn_shares[1] {
+                    Turn::Left
+                } else {
+                    Turn::Right
+                };
+                let lane = lane_for(tr, &mut rng);
+                vehs.push(Veh { id: format!("{}.{}{n}", vtype_of(kind), name(a)), kind, from: a, turn: tr, depart: (t * 10.0).round() / 10.0, pos: 0.0, speed: None, lane });
+                n += 1;
+            }
+        }
+        if f.pedestrians_per_h_per_crossing > 0.0 {
+            let mut peds = Vec::new();
+            for a in Approach::ALL {
+                let rate = f.pedestrians_per_h_per_crossing / 3600.0;
+                let mut t = 0.0;
+                let mut n = 0;
+                loop {
+                    t += -(1.0 - rng.gen::<f64>()).ln() / rate;
+                    if t > end {
+                        break;
+                    }
+                    let (inc, out) = (net.incoming_from(a), net.outgoing_to(a));
+                    // Across arm `a`: between the sidewalks of its two edges, 10 m from the corner.
+                    let walk = if rng.gen::<bool>() {
+                        format!("<walk from=\"{inc}\" to=\"{out}\" departPos=\"-10\" arrivalPos=\"10\"/>")
+                    } else {
+                        format!("<walk from=\"{out}\" to=\"{inc}\" departPos=\"10\" arrivalPos=\"-10\"/>")
+                    };
+                    peds.push(((t * 10.0).round() / 10.0, format!("ped.{}{n}", name(a)), walk));
+                    n += 1;
+                }
+            }
+            counts.pedestrians = peds.len();
+            for (t, id, walk) in peds {
+                let line = format!("  <person id=\"{id}\" type=\"ped\" depart=\"{t:.1}\">{walk}</person>\n");
+                persons.push((t, id, line));
+            }
+        }
+    }
+    let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<!-- Written by leaseway for scenario ");
+    let _ = writeln!(x, "{} (seed {}). -->\n<routes>", sc.name, sc.seed);
+    // tau >= the step, or SUMO reports false collisions.
+    let tau = sc.step_s.max(1.0);
+    match sc.scale {
+        Scale::Lab => {
+            // The QCar at scale 10: 0.425 x 0.192 m, 0.3 m/s, 0.5 / 0.6 m/s^2.
+            let qcar = "length=\"4.25\" width=\"1.92\" minGap=\"1.0\" maxSpeed=\"3.0\" accel=\"5.0\" decel=\"6.0\" emergencyDecel=\"20.0\" speedFactor=\"1\" speedDev=\"0\" sigma=\"0\"";
+            let _ = writeln!(x, "  <vType id=\"v2v\" {qcar} tau=\"{tau}\" color=\"0,0.4,1\"/>");
+            let _ = writeln!(x, "  <vType id=\"non-v2v\" {qcar} tau=\"{tau}\" color=\"1,0.6,0\"/>");
+            let _ = writeln!(x, "  <vType id=\"blind\" {qcar} tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
+        }
+        Scale::City => {
+            let car = "length=\"5.0\" width=\"1.8\" minGap=\"2.5\" maxSpeed=\"13.89\" accel=\"2.6\" decel=\"4.5\" emergencyDecel=\"9.0\"";
+            let _ = writeln!(x, "  <vType id=\"v2v\" {car} speedFactor=\"1\" speedDev=\"0\" sigma=\"0\" tau=\"{tau}\" color=\"0,0.4,1\"/>");
+            let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0.6,0\"/>");
+            let _ = writeln!(x, "  <vType id=\"blind\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
+        }
+    }
+    let _ = writeln!(x, "  <vType id=\"ped\" vClass=\"pedestrian\"/>");
+    for a in Approach::ALL {
+        for t in [Turn::Straight, Turn::Left, Turn::Right] {
+            let _ = writeln!(x, "  <route id=\"{}-{}\" edges=\"{} {}\"/>", name(a), turn_name(t), net.incoming_from(a), net.outgoing_to(exit_side(a, t)));
+        }
+    }
+    let mut entries = persons;
+    for v in &vehs {
+        match v.kind {
+            VehicleKind::V2v => counts.v2v += 1,
+            _ => counts.non_v2v += 1,
+        }
+        let speed = v.speed.map_or("max".to_string(), |s| format!("{s}"));
+        let line = format!(
+            "  <vehicle id=\"{}\" type=\"{}\" route=\"{}-{}\" depart=\"{:.1}\" departLane=\"{}\" departPos=\"{}\" departSpeed=\"{speed}\"/>",
+            v.id,
+            vtype_of(v.kind),
+            name(v.from),
+            turn_name(v.turn),
+            v.depart,
+            v.lane + sidewalk,
+            v.pos
+        );
+        entries.push((v.depart, v.id.clone(), line + "\n"));
+    }
+    entries.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for (_, _, line) in entries {
+        x.push_str(&line);
+    }
+    x.push_str("</routes>\n");
+    (x, counts)
+}

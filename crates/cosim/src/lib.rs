@@ -1,0 +1,89 @@
+//! The co-simulation of leaseway's scheduler with SUMO: scenario files, the demand
+//! leaseway writes for SUMO, the per-car agents, collision checks and reports.
+#![deny(missing_docs)]
+
+pub mod demand;
+pub mod perception;
+pub mod report;
+pub mod run;
+pub mod scenario;
+pub mod world;
+
+use leaseway_store::Kv;
+use report::{evaluate, print_table, ScenarioReport};
+use run::{run_variant, RunError, StartSumo};
+use scenario::{PolicyName, Scenario};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+
+/// How to run a scenario.
+pub struct RunOptions<'a> {
+    /// The store.
+    pub kv: Arc<dyn Kv>,
+    /// Key prefix for this invocation.
+    pub prefix: String,
+    /// Output directory.
+    pub out: &'a Path,
+    /// Overrides the scenario's runs with one run of this policy.
+    pub policy: Option<PolicyName>,
+    /// Name of the SUMO backend, for the report.
+    pub backend: String,
+    /// Print the summary table.
+    pub print: bool,
+}
+
+/// Runs every variant of `sc`, evaluates the expectations, writes `report.json`
+/// (each run's SUMO outputs in `out/{run}/`), prints the table.
+pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> Result<ScenarioReport, RunError> {
+    let variants = sc.variants(opt.policy);
+    let multi = indicatif::MultiProgress::new();
+    let mut runs = BTreeMap::new();
+    let mut order = Vec::new();
+    for v in &variants {
+        let bar = multi.add(indicatif::ProgressBar::new(1));
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>18} [{bar:30}] {percent:>3}% of {len} steps, {elapsed} ({eta} left)")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        let dir = if variants.len() == 1 { opt.out.to_path_buf() } else { opt.out.join(&v.name) };
+        let prefix = format!("{}/{}", opt.prefix, v.name);
+        let mut r = run_variant(sc, v, opt.kv.clone(), &prefix, &dir, start, &bar)?;
+        bar.finish();
+        r.backend = opt.backend.clone();
+        order.push(v.name.clone());
+        runs.insert(v.name.clone(), r);
+    }
+    let lock = variants.iter().find(|v| v.junction == scenario::Junction::Leaseway && v.policy == PolicyName::Lock && v.communication).map(|v| v.name.clone());
+    let mut savings = BTreeMap::new();
+    if let Some(l) = lock.and_then(|l| runs[&l].crossing_time_s) {
+        for v in variants.iter().filter(|v| v.junction == scenario::Junction::Leaseway && v.policy != PolicyName::Lock && v.communication) {
+            if let Some(c) = runs[&v.name].crossing_time_s {
+                let s = 1.0 - c / l;
+                savings.insert(v.name.clone(), s);
+                runs.get_mut(&v.name).expect("run").lease_saving_vs_lock = Some(s);
+            }
+        }
+    }
+    let primary = runs[&order[0]].clone();
+    let mut report = ScenarioReport {
+        scenario: sc.name.clone(),
+        policy: primary.policy.clone().unwrap_or_else(|| primary.name.clone()),
+        store: opt.kv.describe(),
+        backend: opt.backend.clone(),
+        seed: sc.seed,
+        primary,
+        lease_saving_vs_lock: savings,
+        runs,
+        expectations: Vec::new(),
+    };
+    let json = serde_json::to_value(&report).expect("reports serialize");
+    report.expectations = evaluate(&json, &sc.expect);
+    let path = opt.out.join("report.json");
+    std::fs::create_dir_all(opt.out).map_err(|e| RunError::Input(format!("creating {}: {e}", opt.out.display())))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&report).expect("reports serialize")).map_err(|e| RunError::Input(format!("writing {}: {e}", path.display())))?;
+    if opt.print {
+        print_table(&report, &order);
+    }
+    Ok(report)
+}

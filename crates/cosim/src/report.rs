@@ -1,0 +1,214 @@
+//! `report.json`, the expectations, and the summary table.
+
+use crate::scenario::{Expectation, Junction};
+use leaseway_core::EventKind;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Vehicles by kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Vehicles {
+    /// Connected.
+    pub v2v: usize,
+    /// Not connected (yielding or blind).
+    pub non_v2v: usize,
+}
+
+/// Lease events over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct LeaseCounts {
+    /// New leases.
+    pub applied: usize,
+    /// Placed or moved later.
+    pub postponed: usize,
+    /// Moved earlier.
+    pub brought_forward: usize,
+    /// Lengthened while crossing.
+    pub extended: usize,
+    /// Given up.
+    pub cancelled: usize,
+    /// Priority (non-V2V, pedestrian, obstacle) leases created or refreshed.
+    pub observed: usize,
+    /// Distinct pairs of leases on one block that overlapped in time in a committed table.
+    pub overlaps: usize,
+}
+
+impl LeaseCounts {
+    /// Counts one event.
+    pub fn count(&mut self, k: EventKind) {
+        match k {
+            EventKind::Applied => self.applied += 1,
+            EventKind::Postponed => self.postponed += 1,
+            EventKind::BroughtForward => self.brought_forward += 1,
+            EventKind::Extended => self.extended += 1,
+            EventKind::Cancelled => self.cancelled += 1,
+            EventKind::Observed => self.observed += 1,
+        }
+    }
+}
+
+/// Store latency of an agent's step (state, surroundings, lease), wall clock at the edge.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Latency {
+    /// Median, ms.
+    pub p50: f64,
+    /// 99th percentile, ms.
+    pub p99: f64,
+}
+
+/// Communication.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Comm {
+    /// Bytes to and from the store per connected car per second it was active.
+    pub bytes_per_vehicle_per_s: f64,
+    /// Requests to the store (reads, transactions, puts).
+    pub etcd_ops: u64,
+    /// Lease transactions.
+    pub txns: u64,
+    /// Transactions that lost a race and were retried.
+    pub conflicts: u64,
+    /// Latency of one agent step.
+    pub latency_ms: Latency,
+}
+
+/// One run's results.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunReport {
+    /// Run name.
+    pub name: String,
+    /// Junction control.
+    pub junction: Junction,
+    /// leaseway policy (leaseway junctions).
+    pub policy: Option<String>,
+    /// Whether connected cars communicated.
+    pub communication: bool,
+    /// SUMO backend.
+    pub backend: String,
+    /// Simulated seconds.
+    pub sim_seconds: f64,
+    /// Wall seconds.
+    pub wall_seconds: f64,
+    /// Vehicles in the demand.
+    pub vehicles: Vehicles,
+    /// Pedestrians that walked.
+    pub pedestrians: usize,
+    /// Vehicles that arrived.
+    pub arrived: usize,
+    /// Distinct colliding pairs, SUMO's and leaseway's checks together.
+    pub collisions: usize,
+    /// Pairs SUMO reported.
+    pub collisions_sumo: usize,
+    /// Pairs whose footprints overlapped.
+    pub collisions_footprint: usize,
+    /// Who collided with whom.
+    pub colliding_pairs: Vec<String>,
+    /// Mean SUMO time loss of arrived vehicles, s.
+    pub mean_delay_s: f64,
+    /// Arrived vehicles per hour.
+    pub throughput_veh_per_h: f64,
+    /// First connected car into its zone to the last one out (None: one never crossed).
+    pub crossing_time_s: Option<f64>,
+    /// Lease events.
+    pub leases: LeaseCounts,
+    /// Communication.
+    pub comm: Comm,
+    /// 1 - crossing time / the lock's, when the scenario also ran the lock.
+    pub lease_saving_vs_lock: Option<f64>,
+}
+
+/// An evaluated expectation.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ExpectationResult {
+    /// What it checks.
+    pub name: String,
+    /// The metric's path.
+    pub metric: String,
+    /// Whether it holds.
+    pub holds: bool,
+    /// The value found (None: the metric is missing or not a number).
+    pub value: Option<f64>,
+    /// Lower bound.
+    pub min: Option<f64>,
+    /// Upper bound.
+    pub max: Option<f64>,
+}
+
+/// Looks up a dotted path (`runs.lock.collisions`) in a JSON value.
+pub fn lookup(v: &serde_json::Value, path: &str) -> Option<f64> {
+    let mut cur = v;
+    for part in path.split('.') {
+        cur = cur.get(part)?;
+    }
+    match cur {
+        serde_json::Value::Bool(b) => Some(if *b { 1.0 } else { 0.0 }),
+        other => other.as_f64(),
+    }
+}
+
+/// Evaluates expectations against a report as JSON.
+pub fn evaluate(report: &serde_json::Value, expect: &[Expectation]) -> Vec<ExpectationResult> {
+    expect
+        .iter()
+        .map(|e| {
+            let value = lookup(report, &e.metric);
+            let holds = value.is_some_and(|x| e.min.is_none_or(|m| x >= m) && e.max.is_none_or(|m| x <= m));
+            ExpectationResult { name: e.name.clone(), metric: e.metric.clone(), holds, value, min: e.min, max: e.max }
+        })
+        .collect()
+}
+
+/// The whole report: the first run's numbers at the top level, every run under `runs`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScenarioReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// The first run's policy (or junction).
+    pub policy: String,
+    /// Store description.
+    pub store: String,
+    /// SUMO backend.
+    pub backend: String,
+    /// Seed.
+    pub seed: u64,
+    /// The first run's results.
+    #[serde(flatten)]
+    pub primary: RunReport,
+    /// Savings of each lease run against the lock run.
+    pub lease_saving_vs_lock: BTreeMap<String, f64>,
+    /// Every run by name.
+    pub runs: BTreeMap<String, RunReport>,
+    /// Expectations.
+    pub expectations: Vec<ExpectationResult>,
+}
+
+/// Prints the summary table.
+pub fn print_table(r: &ScenarioReport, order: &[String]) {
+    println!();
+    println!("scenario {} (seed {}, store {}, backend {})", r.scenario, r.seed, r.store, r.backend);
+    println!(
+        "{:<18} {:>7} {:>8} {:>6} {:>9} {:>9} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9}",
+        "run", "sim s", "arrived", "coll.", "delay s", "veh/h", "cross s", "saving", "overl.", "applied", "postp.", "p99 ms"
+    );
+    for name in order {
+        let x = &r.runs[name];
+        let saving = r.lease_saving_vs_lock.get(name).map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s));
+        let cross = x.crossing_time_s.map_or("-".to_string(), |c| format!("{c:.2}"));
+        println!(
+            "{:<18} {:>7.1} {:>8} {:>6} {:>9.2} {:>9.0} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9.3}",
+            name, x.sim_seconds, x.arrived, x.collisions, x.mean_delay_s, x.throughput_veh_per_h, cross, saving, x.leases.overlaps, x.leases.applied, x.leases.postponed, x.comm.latency_ms.p99
+        );
+    }
+    if !r.expectations.is_empty() {
+        println!();
+        for e in &r.expectations {
+            let v = e.value.map_or("missing".to_string(), |v| format!("{v:.3}"));
+            let bounds = match (e.min, e.max) {
+                (Some(a), Some(b)) => format!("in [{a}, {b}]"),
+                (Some(a), None) => format!(">= {a}"),
+                (None, Some(b)) => format!("<= {b}"),
+                (None, None) => String::new(),
+            };
+            println!("  [{}] {} ({} = {v}, want {bounds})", if e.holds { "ok" } else { "FAIL" }, e.name, e.metric);
+        }
+    }
+}

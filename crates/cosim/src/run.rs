@@ -1,0 +1,329 @@
+//! One run of a scenario variant: SUMO advances, each connected car's agent reads its
+//! own state and what it perceives, publishes them, maintains its lease through the
+//! store, and commands its speed in SUMO. Lockstep, on simulation time.
+
+use crate::demand::{kind_of_vtype, routes_xml};
+use crate::perception::{participants, Seen};
+use crate::report::{Comm, LeaseCounts, Latency, RunReport, Vehicles};
+use crate::scenario::{Junction, PolicyName, Scale, Scenario, Variant, VehicleKind};
+use crate::world::{obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked};
+use leaseway_core::*;
+use leaseway_store::{Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, VehicleState};
+use leaseway_sumo::frames::dir_from_sumo_angle;
+use leaseway_sumo::netfile::NetInfo;
+use leaseway_sumo::{SumoBackend, SumoError, SumoLaunch, SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Why a run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The network or scenario is unusable.
+    #[error("{0}")]
+    Input(String),
+    /// SUMO failed (did not start, died, refused a command).
+    #[error("run {run} at t = {t:.1} s: {source}")]
+    Sumo {
+        /// Run name.
+        run: String,
+        /// Simulation time.
+        t: f64,
+        /// What SUMO said.
+        source: SumoError,
+    },
+    /// The store failed.
+    #[error("run {run} at t = {t:.1} s: store: {source}")]
+    Store {
+        /// Run name.
+        run: String,
+        /// Simulation time.
+        t: f64,
+        /// What failed.
+        source: StoreError,
+    },
+}
+
+/// Starts a SUMO for a launch (libsumo or TraCI: the caller's choice).
+pub type StartSumo<'a> = dyn FnMut(&SumoLaunch) -> Result<Box<dyn SumoBackend>, SumoError> + 'a;
+
+/// The scheduler set-up of a variant.
+pub fn scheduler_for(sc: &Scenario, policy: PolicyName) -> Result<Scheduler, RunError> {
+    let layout = if policy == PolicyName::LeaseGrid { BlockLayout::Grid { n: sc.grid } } else { BlockLayout::Single };
+    let pol = if policy == PolicyName::Lock { Policy::Lock } else { Policy::Lease };
+    let (spec, cfg) = match sc.scale {
+        Scale::Lab => (IntersectionSpec::lab(layout), SchedulerConfig::lab(pol)),
+        Scale::City => (IntersectionSpec::city(layout), SchedulerConfig::city(pol)),
+    };
+    let ix = Intersection::build(spec).map_err(|e| RunError::Input(e.to_string()))?;
+    Scheduler::new(ix, cfg).map_err(|e| RunError::Input(e.to_string()))
+}
+
+/// Runs one variant into `out_dir`.
+pub fn run_variant(
+    sc: &Scenario,
+    v: &Variant,
+    kv: Arc<dyn Kv>,
+    prefix: &str,
+    out_dir: &Path,
+    start: &mut StartSumo,
+    bar: &indicatif::ProgressBar,
+) -> Result<RunReport, RunError> {
+    let wall = Instant::now();
+    let net_file = sc.network(v.junction);
+    let net = NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
+    std::fs::create_dir_all(out_dir).map_err(|e| RunError::Input(format!("creating {}: {e}", out_dir.display())))?;
+    let (xml, counts) = routes_xml(sc, &net);
+    let routes = out_dir.join("routes.rou.xml");
+    std::fs::write(&routes, xml).map_err(|e| RunError::Input(format!("writing {}: {e}", routes.display())))?;
+    let launch = SumoLaunch { net: net_file.clone(), routes: vec![routes], step_s: sc.step_s, seed: sc.seed, end_s: sc.duration_s, out_dir: out_dir.to_path_buf() };
+    let sumo_err = |t: f64| move |source: SumoError| RunError::Sumo { run: v.name.clone(), t, source };
+    let mut sim = start(&launch).map_err(sumo_err(0.0))?;
+    let sched = scheduler_for(sc, v.policy)?;
+    let ix = sched.intersection().clone();
+    let cfg = sched.config().clone();
+    let scale = if sc.scale == Scale::Lab { 10.0 } else { 1.0 };
+    let frames = net.frames(scale);
+    let range = sc.perception_range_m.unwrap_or(if sc.scale == Scale::Lab { 3.0 } else { 60.0 });
+    let store = LeaseStore::new(kv.clone(), Layout { prefix: prefix.to_string() }, ix.clone());
+    let leaseway = v.junction == Junction::Leaseway && v.communication;
+    let v2v_head = cfg.v2v_footprint.head;
+    let nv_head = cfg.non_v2v_footprint.head;
+
+    let mut tracked: BTreeMap<String, Tracked> = BTreeMap::new();
+    let mut ops = OpCounts::default();
+    let mut leases = LeaseCounts::default();
+    let mut overlap_set: BTreeSet<(u16, String, String)> = BTreeSet::new();
+    let (mut sumo_pairs, mut footprint_pairs) = (BTreeSet::new(), BTreeSet::new());
+    let mut latencies: Vec<f64> = Vec::new();
+    let mut agent_seconds = 0.0;
+    let mut pedestrians_seen = BTreeSet::new();
+    let steps = (sc.duration_s / sc.step_s).round() as u64;
+    bar.set_length(steps);
+    bar.set_position(0);
+    bar.set_message(v.name.clone());
+    let mut t = 0.0;
+    // LEASEWAY_TRACE=1: every agent's decision on stderr, for debugging a scenario.
+    let trace = std::env::var_os("LEASEWAY_TRACE").is_some();
+    for _ in 0..steps {
+        t = sim.step().map_err(sumo_err(t))?;
+        let now = Time::from_secs(t);
+        let vehicles = sim.vehicles().map_err(sumo_err(t))?;
+        let persons = sim.persons().map_err(sumo_err(t))?;
+        for c in sim.collisions().map_err(sumo_err(t))? {
+            sumo_pairs.insert(pair(&c.collider, &c.victim));
+        }
+        for p in &persons {
+            pedestrians_seen.insert(p.id.clone());
+        }
+        // New vehicles: kind, movement, and who drives them.
+        for veh in &vehicles {
+            if tracked.contains_key(&veh.id) {
+                continue;
+            }
+            let kind = kind_of_vtype(&veh.vtype).ok_or_else(|| RunError::Input(format!("vehicle {} has vType {} that leaseway did not write", veh.id, veh.vtype)))?;
+            let route = sim.route(&veh.id).map_err(sumo_err(t))?;
+            let movement = net.movement(&route);
+            let owner = if kind == VehicleKind::V2v && leaseway { Owner::LeasewaySpeed } else { Owner::Sumo };
+            let mut tr = Tracked { kind, owner, movement, path: None, entered: None, exited: None, released: false, last_speed: None, last_mode: -1, prev: None };
+            let ignores_rules = kind == VehicleKind::Blind || (kind == VehicleKind::V2v && v.junction == Junction::Leaseway);
+            if ignores_rules {
+                sim.set_speed_mode(&veh.id, SPEED_MODE_IGNORE_JUNCTION).map_err(sumo_err(t))?;
+                tr.last_mode = SPEED_MODE_IGNORE_JUNCTION;
+            }
+            tracked.insert(veh.id.clone(), tr);
+        }
+        // What perception can see this step.
+        let mut seen: Vec<Seen> = Vec::new();
+        for veh in vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v) {
+            let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, nv_head);
+            seen.push(Seen { id: veh.id.clone(), kind: ParticipantKind::NonV2v, pos, dir, speed: frames.speed_to_ix(veh.speed), obstacle: false });
+        }
+        for p in &persons {
+            seen.push(Seen { id: p.id.clone(), kind: ParticipantKind::Pedestrian, pos: frames.net_to_ix(p.x, p.y), dir: dir_from_sumo_angle(p.angle), speed: frames.speed_to_ix(p.speed), obstacle: false });
+        }
+        for (i, o) in sc.obstacle.iter().enumerate() {
+            if t >= o.appears_s && t < o.clears_s {
+                seen.push(Seen { id: format!("obstacle{i}"), kind: ParticipantKind::NonV2v, pos: Vec2::new(o.x, o.y), dir: Vec2::new(1.0, 0.0), speed: 0.0, obstacle: true });
+            }
+        }
+        // Each connected car's agent, in id order.
+        for veh in &vehicles {
+            let tr = tracked.get_mut(&veh.id).expect("tracked above");
+            if tr.kind != VehicleKind::V2v {
+                continue;
+            }
+            let Some((from, turn)) = tr.movement else { continue };
+            let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, v2v_head);
+            if tr.path.is_none() {
+                // The approach lane from the lateral offset (lane 0 is the kerb lane).
+                let local = pos.rotated(-from.rotation());
+                let lanes = ix.spec.lanes as f64;
+                let lane = ((lanes - local.x / ix.spec.lane_width - 0.5).round().clamp(0.0, lanes - 1.0)) as u16;
+                let p = ix.find_path(from, lane, turn).or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn)));
+                tr.path = p.map(|p| p.id);
+            }
+            let Some(path) = tr.path else { continue };
+            let s = ix.paths[path.0 as usize].line.project(pos).0;
+            let me = Participant { id: ParticipantId(veh.id.clone()), kind: ParticipantKind::V2v, path, s, speed: frames.speed_to_ix(veh.speed) };
+            let phase = sched.phase(&me);
+            {
+                // Zone entry and exit times, interpolated between steps (a 0.1 s step would
+                // otherwise quantize a 6 s crossing by up to 3%).
+                let sp = sched.spans(ParticipantKind::V2v, path);
+                let first = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+                let last = sp.iter().map(|b| b.s_exit).fold(f64::NEG_INFINITY, f64::max);
+                let at = |line: f64| -> Time {
+                    match tr.prev {
+                        Some((t0, s0)) if s > s0 && s0 < line => Time::from_secs(t0 + (t - t0) * ((line - s0) / (s - s0)).clamp(0.0, 1.0)),
+                        _ => now,
+                    }
+                };
+                if phase != Phase::Planning && tr.entered.is_none() {
+                    tr.entered = Some(at(first));
+                }
+                if phase == Phase::PostCrossing && tr.exited.is_none() {
+                    tr.exited = Some(at(last));
+                }
+                tr.prev = Some((t, s));
+            }
+            if tr.owner != Owner::LeasewaySpeed {
+                if !v.communication && tr.last_speed.is_none() {
+                    // No communication: it drives through at its speed, trusting nobody comes.
+                    sim.set_speed(&veh.id, frames.speed_to_net(cfg.limits.v_max)).map_err(sumo_err(t))?;
+                    tr.last_speed = Some(cfg.limits.v_max);
+                }
+                continue;
+            }
+            if tr.released {
+                continue;
+            }
+            agent_seconds += sc.step_s;
+            let sp = sched.spans(ParticipantKind::V2v, path);
+            let zone_start = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+            let far = phase == Phase::Planning && zone_start - s > cfg.apply_distance * 1.25;
+            let mut ps = vec![me.clone()];
+            let mut mine: Vec<&Seen> = Vec::new();
+            if !far {
+                for o in seen.iter().filter(|o| (o.pos - pos).norm() <= range) {
+                    ps.extend(participants(&ix, o));
+                    mine.push(o);
+                }
+            }
+            let started = Instant::now();
+            let st = VehicleState {
+                name: veh.id.clone(),
+                kind: ParticipantKind::V2v,
+                location: [pos.x, pos.y],
+                speed: [dir.x * me.speed, dir.y * me.speed],
+                heading: dir.y.atan2(dir.x),
+                path: ix.paths[path.0 as usize].name.clone(),
+                s,
+                stage: phase,
+                time: now,
+            };
+            let store_err = |source: StoreError| RunError::Store { run: v.name.clone(), t, source };
+            store.put_state(&st, &mut ops).map_err(store_err)?;
+            for o in &mine {
+                let so = SurroundingObject { kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed], time: now };
+                store.put_surrounding(&veh.id, &o.id, &so, &mut ops).map_err(store_err)?;
+            }
+            if far {
+                // Nothing to lease yet: SUMO drives it (car following at its top speed).
+                if tr.last_speed.is_some() {
+                    sim.set_speed(&veh.id, -1.0).map_err(sumo_err(t))?;
+                    tr.last_speed = None;
+                }
+                latencies.push(started.elapsed().as_secs_f64() * 1e3);
+                continue;
+            }
+            let d = store.step(&sched, now, &ps, 20, &mut ops).map_err(store_err)?;
+            latencies.push(started.elapsed().as_secs_f64() * 1e3);
+            for e in &d.events {
+                leases.count(e.kind);
+            }
+            for (b, x, y) in d.table.overlaps() {
+                overlap_set.insert((b.0, x.owner.0.clone(), y.owner.0.clone()));
+            }
+            let cmd = d.commands.iter().find(|c| c.id == me.id).expect("a command for every connected participant");
+            if trace {
+                eprintln!("trace t={t:.1} {} s={s:.3} v={:.3} cmd={:.3} {:?} {:?} {:?}", veh.id, me.speed, cmd.speed, cmd.reason, phase, d.table.windows_of(&me.id));
+            }
+            if phase == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
+                // Lease cancelled after crossing: hand the car back to SUMO.
+                tr.released = true;
+                sim.set_speed(&veh.id, -1.0).map_err(sumo_err(t))?;
+                continue;
+            }
+            let mode = if cmd.emergency { SPEED_MODE_EMERGENCY } else { SPEED_MODE_IGNORE_JUNCTION };
+            if mode != tr.last_mode {
+                sim.set_speed_mode(&veh.id, mode).map_err(sumo_err(t))?;
+                tr.last_mode = mode;
+            }
+            let want = if cmd.reason == Reason::Cruise { None } else { Some(cmd.speed) };
+            if want != tr.last_speed {
+                sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x))).map_err(sumo_err(t))?;
+                tr.last_speed = want;
+            }
+        }
+        // leaseway's own collision check: every footprint against every other.
+        let mut shapes: Vec<_> = vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
+        shapes.extend(persons.iter().map(|p| person_shape(p, &frames)));
+        for (i, o) in sc.obstacle.iter().enumerate() {
+            if t >= o.appears_s && t < o.clears_s {
+                shapes.push(obstacle_shape(i, o));
+            }
+        }
+        footprint_pairs.extend(overlapping_pairs(&shapes));
+        bar.inc(1);
+        if t > 1.0 && sim.min_expected().map_err(sumo_err(t))? == 0 {
+            break;
+        }
+    }
+    sim.close().map_err(sumo_err(t))?;
+    drop(sim);
+    let trips = leaseway_sumo::tripinfo::read(&out_dir.join("tripinfo.xml")).map_err(RunError::Input)?;
+    let veh_trips: Vec<_> = trips.iter().filter(|x| !x.person).collect();
+    let mean_delay_s = if veh_trips.is_empty() { 0.0 } else { veh_trips.iter().map(|x| x.time_loss).sum::<f64>() / veh_trips.len() as f64 };
+    let v2v: Vec<&Tracked> = tracked.values().filter(|x| x.kind == VehicleKind::V2v).collect();
+    let first = v2v.iter().filter_map(|x| x.entered).min();
+    let last = v2v.iter().filter_map(|x| x.exited).max();
+    let crossing_time_s = match (first, last) {
+        (Some(a), Some(b)) if v2v.iter().all(|x| x.exited.is_some()) => Some((b - a).secs()),
+        _ => None,
+    };
+    let all_pairs: BTreeSet<_> = sumo_pairs.union(&footprint_pairs).cloned().collect();
+    latencies.sort_by(f64::total_cmp);
+    let pct = |q: f64| if latencies.is_empty() { 0.0 } else { latencies[((latencies.len() - 1) as f64 * q).round() as usize] };
+    leases.overlaps = overlap_set.len();
+    let bytes = ops.bytes_read + ops.bytes_written;
+    Ok(RunReport {
+        name: v.name.clone(),
+        junction: v.junction,
+        policy: if v.junction == Junction::Leaseway { Some(v.policy.as_str().to_string()) } else { None },
+        communication: v.communication,
+        backend: String::new(),
+        sim_seconds: t,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        vehicles: Vehicles { v2v: counts.v2v, non_v2v: counts.non_v2v },
+        pedestrians: pedestrians_seen.len(),
+        arrived: veh_trips.len(),
+        collisions: all_pairs.len(),
+        collisions_sumo: sumo_pairs.len(),
+        collisions_footprint: footprint_pairs.len(),
+        colliding_pairs: all_pairs.into_iter().map(|(a, b)| format!("{a} x {b}")).collect(),
+        mean_delay_s,
+        throughput_veh_per_h: if t > 0.0 { veh_trips.len() as f64 * 3600.0 / t } else { 0.0 },
+        crossing_time_s,
+        leases,
+        comm: Comm {
+            bytes_per_vehicle_per_s: if agent_seconds > 0.0 { bytes as f64 / agent_seconds } else { 0.0 },
+            etcd_ops: ops.total(),
+            txns: ops.txns,
+            conflicts: ops.conflicts,
+            latency_ms: Latency { p50: pct(0.5), p99: pct(0.99) },
+        },
+        lease_saving_vs_lock: None,
+    })
+}

@@ -1,0 +1,429 @@
+//! Scenario files (`scenarios/*.toml`): network, demand, policy, duration and the
+//! expectations a run must meet. Unknown keys are errors, reported with file, line and
+//! key; values are range-checked on load, not at step 10,000.
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Lab mat (networks at scale 10) or city crossroads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scale {
+    /// The QCar mat.
+    Lab,
+    /// Full-size cars.
+    City,
+}
+
+/// Who controls the junction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Junction {
+    /// Connected cars follow leaseway's leases; SUMO's rules stay on for the others.
+    Leaseway,
+    /// SUMO priority junction, every car by SUMO's rules.
+    Priority,
+    /// SUMO fixed-time traffic light.
+    TrafficLight,
+    /// SUMO all-way stop.
+    AllwayStop,
+}
+
+impl Junction {
+    /// The network variant's file stem.
+    pub fn net_stem(self) -> &'static str {
+        match self {
+            Junction::Leaseway => "leaseway",
+            Junction::Priority => "priority",
+            Junction::TrafficLight => "traffic_light",
+            Junction::AllwayStop => "allway_stop",
+        }
+    }
+}
+
+/// leaseway's policy at a leaseway junction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyName {
+    /// One car in the box at a time (the baseline).
+    Lock,
+    /// The paper's single-block lease.
+    Lease,
+    /// Leases on an N x N grid of blocks.
+    LeaseGrid,
+}
+
+impl PolicyName {
+    /// As written in files and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PolicyName::Lock => "lock",
+            PolicyName::Lease => "lease",
+            PolicyName::LeaseGrid => "lease-grid",
+        }
+    }
+    /// Parses `lock`, `lease`, `lease-grid`.
+    pub fn parse(s: &str) -> Result<PolicyName, String> {
+        match s {
+            "lock" => Ok(PolicyName::Lock),
+            "lease" => Ok(PolicyName::Lease),
+            "lease-grid" => Ok(PolicyName::LeaseGrid),
+            _ => Err(format!("unknown policy \"{s}\" (expected lock, lease or lease-grid)")),
+        }
+    }
+}
+
+/// A vehicle's kind in the demand.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VehicleKind {
+    /// Connected: has an agent and a lease.
+    V2v,
+    /// Not connected, drives by SUMO's rules (yields).
+    NonV2v,
+    /// Not connected and ignores right of way (the paper's occluded car).
+    Blind,
+}
+
+/// One explicitly placed vehicle.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleSpec {
+    /// Its id.
+    pub id: String,
+    /// Its kind.
+    pub kind: VehicleKind,
+    /// `south`, `east`, `north`, `west`.
+    pub from: String,
+    /// `straight`, `left`, `right`.
+    #[serde(default = "straight")]
+    pub turn: String,
+    /// Depart time, s.
+    #[serde(default)]
+    pub depart_s: f64,
+    /// Depart position of the front bumper along the approach, network metres.
+    #[serde(default)]
+    pub depart_pos_m: f64,
+    /// Depart speed, network m/s (default: the lane's maximum).
+    pub depart_speed: Option<f64>,
+    /// Approach lane (0 = kerb); default: the lane for the turn.
+    pub lane: Option<u16>,
+}
+
+fn straight() -> String {
+    "straight".into()
+}
+
+/// Random flows: vehicles per approach, connected share, turn shares, pedestrians.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlowSpec {
+    /// Vehicles per hour per approach.
+    pub veh_per_h_per_approach: f64,
+    /// Share of connected cars, 0..=1.
+    pub penetration: f64,
+    /// Shares of straight, left and right (normalised).
+    #[serde(default = "default_turns")]
+    pub turn_shares: [f64; 3],
+    /// How non-connected cars drive: `non-v2v` (SUMO's yielding) or `blind`.
+    #[serde(default = "default_human")]
+    pub non_v2v_behaviour: VehicleKind,
+    /// Pedestrians per hour per crossing (city networks have crossings).
+    #[serde(default)]
+    pub pedestrians_per_h_per_crossing: f64,
+    /// Last departure, s (default: the scenario's duration minus 60 s).
+    pub end_s: Option<f64>,
+}
+
+fn default_turns() -> [f64; 3] {
+    [0.6, 0.2, 0.2]
+}
+fn default_human() -> VehicleKind {
+    VehicleKind::NonV2v
+}
+
+/// An obstacle that appears on the mat (the paper's fourth experiment).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    /// Centre, intersection frame, metres.
+    pub x: f64,
+    /// Centre, intersection frame, metres.
+    pub y: f64,
+    /// Side of its square footprint, intersection-frame metres.
+    pub size: f64,
+    /// When it appears, s.
+    pub appears_s: f64,
+    /// When it is removed, s.
+    pub clears_s: f64,
+}
+
+/// One run of the scenario (several give a comparison in one report).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Name in the report (`runs.{name}`); default: the policy or junction.
+    pub name: Option<String>,
+    /// Overrides the scenario's junction.
+    pub junction: Option<Junction>,
+    /// Overrides the scenario's policy.
+    pub policy: Option<PolicyName>,
+    /// Overrides the scenario's `communication`.
+    pub communication: Option<bool>,
+}
+
+/// One expectation: a number in the report (dotted path) within bounds.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Expectation {
+    /// What it checks, in words.
+    pub name: String,
+    /// Dotted path into `report.json`, e.g. `collisions` or `runs.lock.crossing_time_s`.
+    pub metric: String,
+    /// Lower bound (inclusive).
+    pub min: Option<f64>,
+    /// Upper bound (inclusive).
+    pub max: Option<f64>,
+}
+
+/// Demand: explicit vehicles, flows, or both.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Demand {
+    /// Explicit vehicles.
+    #[serde(default)]
+    pub vehicle: Vec<VehicleSpec>,
+    /// Random flows.
+    pub flows: Option<FlowSpec>,
+}
+
+/// A scenario file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Its name.
+    pub name: String,
+    /// One line on what it shows.
+    #[serde(default)]
+    pub description: String,
+    /// Lab or city.
+    pub scale: Scale,
+    /// Junction control.
+    #[serde(default = "default_junction")]
+    pub junction: Junction,
+    /// leaseway's policy (at a leaseway junction).
+    #[serde(default = "default_policy")]
+    pub policy: PolicyName,
+    /// Grid side for `lease-grid`.
+    #[serde(default = "default_grid")]
+    pub grid: u16,
+    /// Simulated seconds (the run also ends when every vehicle has arrived).
+    pub duration_s: f64,
+    /// Co-simulation step, s.
+    #[serde(default = "default_step")]
+    pub step_s: f64,
+    /// Seed for demand and SUMO.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Connected cars use leases and share perception; false: they just drive.
+    #[serde(default = "default_true")]
+    pub communication: bool,
+    /// Range of each connected car's perception, intersection-frame metres.
+    pub perception_range_m: Option<f64>,
+    /// Network directory override (default `sumo/{scale}`), relative to the scenario file.
+    pub network_dir: Option<PathBuf>,
+    /// Demand.
+    #[serde(default)]
+    pub demand: Demand,
+    /// Obstacles.
+    #[serde(default)]
+    pub obstacle: Vec<ObstacleSpec>,
+    /// Runs (default: one run with the fields above).
+    #[serde(default)]
+    pub run: Vec<RunSpec>,
+    /// Expectations.
+    #[serde(default)]
+    pub expect: Vec<Expectation>,
+    /// Where it was loaded from.
+    #[serde(skip)]
+    pub file: PathBuf,
+}
+
+fn default_junction() -> Junction {
+    Junction::Leaseway
+}
+fn default_policy() -> PolicyName {
+    PolicyName::LeaseGrid
+}
+fn default_grid() -> u16 {
+    2
+}
+fn default_step() -> f64 {
+    0.1
+}
+fn default_seed() -> u64 {
+    1
+}
+fn default_true() -> bool {
+    true
+}
+
+/// A scenario that could not be loaded: which file, and why (with line and key).
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {why}")]
+pub struct ScenarioError {
+    /// The file.
+    pub file: String,
+    /// What is wrong.
+    pub why: String,
+}
+
+/// One fully resolved run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variant {
+    /// Its name in the report.
+    pub name: String,
+    /// Junction control.
+    pub junction: Junction,
+    /// leaseway's policy (used when `junction` is leaseway).
+    pub policy: PolicyName,
+    /// Whether connected cars use leases.
+    pub communication: bool,
+}
+
+impl Scenario {
+    /// Loads and checks a scenario file.
+    pub fn load(file: &Path) -> Result<Scenario, ScenarioError> {
+        let err = |why: String| ScenarioError { file: file.display().to_string(), why };
+        let text = std::fs::read_to_string(file).map_err(|e| err(format!("cannot read: {e}")))?;
+        let mut s: Scenario = toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().to_string()))?;
+        s.file = file.to_path_buf();
+        s.check().map_err(err)?;
+        Ok(s)
+    }
+
+    /// The network directory.
+    pub fn network_dir(&self) -> PathBuf {
+        let base = self.file.parent().unwrap_or(Path::new("."));
+        match &self.network_dir {
+            Some(d) => base.join(d),
+            None => base.join("..").join("sumo").join(match self.scale {
+                Scale::Lab => "lab",
+                Scale::City => "city",
+            }),
+        }
+    }
+
+    /// The network file of a junction variant.
+    pub fn network(&self, j: Junction) -> PathBuf {
+        self.network_dir().join(format!("{}.net.xml", j.net_stem()))
+    }
+
+    /// The runs, resolved; `policy` (from the command line) replaces them with one run.
+    pub fn variants(&self, policy: Option<PolicyName>) -> Vec<Variant> {
+        let base = Variant { name: String::new(), junction: self.junction, policy: self.policy, communication: self.communication };
+        let name = |v: &Variant| match (v.junction, v.communication) {
+            (_, false) => "no-communication".to_string(),
+            (Junction::Leaseway, true) => v.policy.as_str().to_string(),
+            (j, true) => j.net_stem().replace('_', "-"),
+        };
+        if let Some(p) = policy {
+            let mut v = Variant { policy: p, junction: Junction::Leaseway, ..base };
+            v.name = name(&v);
+            return vec![v];
+        }
+        if self.run.is_empty() {
+            let mut v = base;
+            v.name = name(&v);
+            return vec![v];
+        }
+        self.run
+            .iter()
+            .map(|r| {
+                let mut v = Variant {
+                    name: String::new(),
+                    junction: r.junction.unwrap_or(self.junction),
+                    policy: r.policy.unwrap_or(self.policy),
+                    communication: r.communication.unwrap_or(self.communication),
+                };
+                v.name = r.name.clone().unwrap_or_else(|| name(&v));
+                v
+            })
+            .collect()
+    }
+
+    fn check(&self) -> Result<(), String> {
+        let pos = |v: f64, f: &str| if v > 0.0 && v.is_finite() { Ok(()) } else { Err(format!("{f} must be a positive number, got {v}")) };
+        pos(self.duration_s, "duration_s")?;
+        pos(self.step_s, "step_s")?;
+        if self.step_s > 1.0 {
+            return Err(format!("step_s must be at most 1 s, got {}", self.step_s));
+        }
+        if ((self.step_s * 1000.0).round() - self.step_s * 1000.0).abs() > 1e-9 {
+            return Err(format!("step_s must be a whole number of milliseconds, got {}", self.step_s));
+        }
+        if self.grid == 0 || self.grid > 16 {
+            return Err(format!("grid must be 1..=16, got {}", self.grid));
+        }
+        if let Some(r) = self.perception_range_m {
+            pos(r, "perception_range_m")?;
+        }
+        let net = self.network(self.junction);
+        for v in self.variants(None) {
+            let n = self.network(v.junction);
+            if !n.is_file() {
+                return Err(format!("run {}: network {} does not exist (run `bash sumo/generate.sh`?)", v.name, n.display()));
+            }
+        }
+        let _ = net;
+        let mut names: Vec<String> = self.variants(None).into_iter().map(|v| v.name).collect();
+        names.sort();
+        if names.windows(2).any(|w| w[0] == w[1]) {
+            return Err("two runs have the same name; give them `name = ...`".into());
+        }
+        for (i, v) in self.demand.vehicle.iter().enumerate() {
+            let at = format!("demand.vehicle[{i}] ({})", v.id);
+            crate::demand::side(&v.from).map_err(|e| format!("{at}: from: {e}"))?;
+            crate::demand::turn(&v.turn).map_err(|e| format!("{at}: turn: {e}"))?;
+            if v.depart_s < 0.0 || v.depart_pos_m < 0.0 {
+                return Err(format!("{at}: depart_s and depart_pos_m must not be negative"));
+            }
+        }
+        let mut ids: Vec<&str> = self.demand.vehicle.iter().map(|v| v.id.as_str()).collect();
+        ids.sort();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(format!("demand.vehicle: id \"{}\" is used twice", w[0]));
+        }
+        if let Some(f) = &self.demand.flows {
+            if !(0.0..=1.0).contains(&f.penetration) {
+                return Err(format!("demand.flows.penetration must be within 0..=1, got {}", f.penetration));
+            }
+            if !(f.veh_per_h_per_approach >= 0.0 && f.veh_per_h_per_approach < 3600.0) {
+                return Err(format!("demand.flows.veh_per_h_per_approach must be within 0..3600, got {}", f.veh_per_h_per_approach));
+            }
+            if f.turn_shares.iter().any(|x| *x < 0.0) || f.turn_shares.iter().sum::<f64>() <= 0.0 {
+                return Err("demand.flows.turn_shares must be three non-negative numbers, not all zero".into());
+            }
+            if f.non_v2v_behaviour == VehicleKind::V2v {
+                return Err("demand.flows.non_v2v_behaviour must be non-v2v or blind".into());
+            }
+            if f.pedestrians_per_h_per_crossing < 0.0 {
+                return Err("demand.flows.pedestrians_per_h_per_crossing must not be negative".into());
+            }
+            if f.pedestrians_per_h_per_crossing > 0.0 && self.scale == Scale::Lab {
+                return Err("demand.flows.pedestrians_per_h_per_crossing: the lab network has no crossings".into());
+            }
+        }
+        for (i, o) in self.obstacle.iter().enumerate() {
+            if !(o.size > 0.0) || o.clears_s <= o.appears_s {
+                return Err(format!("obstacle[{i}]: needs size > 0 and clears_s > appears_s"));
+            }
+        }
+        for (i, e) in self.expect.iter().enumerate() {
+            if e.min.is_none() && e.max.is_none() {
+                return Err(format!("expect[{i}] ({}): give min, max or both", e.name));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,125 @@
+//! What the co-simulation knows about each participant, and the footprint-overlap
+//! collision check that runs beside SUMO's own.
+
+use crate::scenario::{ObstacleSpec, VehicleKind};
+use leaseway_core::{OrientedBox, PathId, Time, Turn, Vec2, Approach};
+use leaseway_sumo::frames::{dir_from_sumo_angle, Frames};
+use leaseway_sumo::{PersonObs, VehicleObs};
+use std::collections::BTreeSet;
+
+/// Which simulator moves a vehicle. Recorded in one place ([`Tracked::owner`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Owner {
+    /// SUMO's own models (non-V2V cars, and connected cars at SUMO-controlled junctions).
+    Sumo,
+    /// SUMO moves it at the speed leaseway's scheduler commands.
+    LeasewaySpeed,
+}
+
+/// One vehicle the co-simulation has seen.
+#[derive(Clone, Debug)]
+pub struct Tracked {
+    /// Its kind (from its vType).
+    pub kind: VehicleKind,
+    /// Who moves it.
+    pub owner: Owner,
+    /// Its movement through the junction, from its route.
+    pub movement: Option<(Approach, Turn)>,
+    /// The core path it follows (connected cars, once on the approach).
+    pub path: Option<PathId>,
+    /// When it entered its zone.
+    pub entered: Option<Time>,
+    /// When it left its zone.
+    pub exited: Option<Time>,
+    /// Its agent has cancelled its lease after crossing and handed the car back.
+    pub released: bool,
+    /// The last speed sent to SUMO (None: SUMO's own).
+    pub last_speed: Option<f64>,
+    /// The last speed mode sent.
+    pub last_mode: i32,
+    /// Time and arc length at the previous step (connected cars).
+    pub prev: Option<(f64, f64)>,
+}
+
+/// An object's footprint for the overlap check, in the intersection frame.
+#[derive(Clone, Debug)]
+pub struct Shape {
+    /// Id (vehicle, person or obstacle).
+    pub id: String,
+    /// Footprint.
+    pub obb: OrientedBox,
+    /// Bounding radius around the centre.
+    pub radius: f64,
+    /// A pedestrian (pedestrians may overlap each other in SUMO's striping model).
+    pub person: bool,
+}
+
+/// A vehicle's footprint: SUMO's position is the front bumper.
+pub fn vehicle_shape(v: &VehicleObs, f: &Frames) -> Shape {
+    let dir = dir_from_sumo_angle(v.angle);
+    let front = f.net_to_ix(v.x, v.y);
+    let (len, w) = (v.length / f.scale, v.width / f.scale);
+    let obb = OrientedBox { center: front - dir * (0.5 * len), axis: dir, half_len: 0.5 * len, half_width: 0.5 * w };
+    Shape { id: v.id.clone(), radius: 0.5 * (len * len + w * w).sqrt(), obb, person: false }
+}
+
+/// A pedestrian's footprint (0.5 m square at city scale; SUMO's default person).
+pub fn person_shape(p: &PersonObs, f: &Frames) -> Shape {
+    let dir = dir_from_sumo_angle(p.angle);
+    let h = 0.25 / f.scale;
+    Shape { id: p.id.clone(), obb: OrientedBox { center: f.net_to_ix(p.x, p.y), axis: dir, half_len: h, half_width: h }, radius: h * 1.5, person: true }
+}
+
+/// An obstacle's footprint.
+pub fn obstacle_shape(i: usize, o: &ObstacleSpec) -> Shape {
+    let h = 0.5 * o.size;
+    Shape { id: format!("obstacle{i}"), obb: OrientedBox { center: Vec2::new(o.x, o.y), axis: Vec2::new(1.0, 0.0), half_len: h, half_width: h }, radius: h * 1.5, person: false }
+}
+
+/// Unordered pairs whose footprints overlap.
+pub fn overlapping_pairs(shapes: &[Shape]) -> BTreeSet<(String, String)> {
+    let mut out = BTreeSet::new();
+    for (i, a) in shapes.iter().enumerate() {
+        for b in &shapes[i + 1..] {
+            if a.person && b.person {
+                continue;
+            }
+            if (a.obb.center - b.obb.center).norm() > a.radius + b.radius {
+                continue;
+            }
+            if a.obb.overlaps(&b.obb) {
+                out.insert(pair(&a.id, &b.id));
+            }
+        }
+    }
+    out
+}
+
+/// An unordered pair, smaller id first.
+pub fn pair(a: &str, b: &str) -> (String, String) {
+    if a <= b {
+        (a.to_string(), b.to_string())
+    } else {
+        (b.to_string(), a.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn veh(id: &str, x: f64, y: f64, angle: f64) -> VehicleObs {
+        VehicleObs { id: id.into(), vtype: "v2v".into(), x, y, angle, speed: 0.0, road: String::new(), lane: 0, length: 5.0, width: 1.8 }
+    }
+
+    #[test]
+    fn crossing_cars_overlap_following_cars_do_not() {
+        let f = Frames { net_offset: Vec2::new(0.0, 0.0), centre: Vec2::new(0.0, 0.0), scale: 1.0 };
+        // a heading north with its front at (0, 2); b heading east through (0, 0).
+        let shapes = vec![vehicle_shape(&veh("a", 0.0, 2.0, 0.0), &f), vehicle_shape(&veh("b", 2.0, 0.0, 90.0), &f), vehicle_shape(&veh("c", 0.0, -5.5, 0.0), &f)];
+        let p = overlapping_pairs(&shapes);
+        assert!(p.contains(&pair("a", "b")), "{p:?}");
+        assert!(!p.contains(&pair("a", "c")), "0.5 m gap behind a: {p:?}");
+    }
+}
