@@ -108,6 +108,10 @@ pub struct RunReport {
     pub throughput_veh_per_h: f64,
     /// First connected car into its zone to the last one out (None: one never crossed).
     pub crossing_time_s: Option<f64>,
+    /// When the first connected car entered its zone, simulation s.
+    pub first_entry_s: Option<f64>,
+    /// When the last connected car left its zone, simulation s.
+    pub last_exit_s: Option<f64>,
     /// Lease events.
     pub leases: LeaseCounts,
     /// Communication.

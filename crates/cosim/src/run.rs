@@ -3,7 +3,7 @@
 //! store, and commands its speed in SUMO. Lockstep, on simulation time.
 
 use crate::demand::{kind_of_vtype, routes_xml};
-use crate::perception::{participants, Seen};
+use crate::perception::{corner_buildings, participants, visible, Seen};
 use crate::report::{Comm, LeaseCounts, Latency, RunReport, Vehicles};
 use crate::scenario::{Junction, PolicyName, Scale, Scenario, Variant, VehicleKind};
 use crate::world::{obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked};
@@ -86,6 +86,7 @@ pub fn run_variant(
     let scale = if sc.scale == Scale::Lab { 10.0 } else { 1.0 };
     let frames = net.frames(scale);
     let range = sc.perception_range_m.unwrap_or(if sc.scale == Scale::Lab { 3.0 } else { 60.0 });
+    let buildings = if sc.buildings { corner_buildings(&ix, if sc.scale == Scale::Lab { 0.1 } else { 3.0 }) } else { Vec::new() };
     let store = LeaseStore::new(kv.clone(), Layout { prefix: prefix.to_string() }, ix.clone());
     let leaseway = v.junction == Junction::Leaseway && v.communication;
     let v2v_head = cfg.v2v_footprint.head;
@@ -206,7 +207,7 @@ pub fn run_variant(
             let mut ps = vec![me.clone()];
             let mut mine: Vec<&Seen> = Vec::new();
             if !far {
-                for o in seen.iter().filter(|o| (o.pos - pos).norm() <= range) {
+                for o in seen.iter().filter(|o| visible(pos, o.pos, range, &buildings)) {
                     ps.extend(participants(&ix, o));
                     mine.push(o);
                 }
@@ -316,6 +317,8 @@ pub fn run_variant(
         mean_delay_s,
         throughput_veh_per_h: if t > 0.0 { veh_trips.len() as f64 * 3600.0 / t } else { 0.0 },
         crossing_time_s,
+        first_entry_s: first.map(|x| x.secs()),
+        last_exit_s: last.map(|x| x.secs()),
         leases,
         comm: Comm {
             bytes_per_vehicle_per_s: if agent_seconds > 0.0 { bytes as f64 / agent_seconds } else { 0.0 },

@@ -230,6 +230,9 @@ pub struct Scenario {
     pub communication: bool,
     /// Range of each connected car's perception, intersection-frame metres.
     pub perception_range_m: Option<f64>,
+    /// Buildings on the corners block perception (line of sight).
+    #[serde(default)]
+    pub buildings: bool,
     /// Network directory override (default `sumo/{scale}`), relative to the scenario file.
     pub network_dir: Option<PathBuf>,
     /// Demand.
