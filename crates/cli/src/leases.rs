@@ -41,6 +41,7 @@ fn print(ix: &Intersection, t: &LeaseTable) {
                 ParticipantKind::V2v => "v2v",
                 ParticipantKind::NonV2v => "non-v2v",
                 ParticipantKind::Pedestrian => "pedestrian",
+                ParticipantKind::Obstacle => "obstacle",
             };
             println!("{:<8} {:<14} {:<11} {:>9.3} {:>9.3} {:>8.3}", b.name, l.owner.0, kind, l.window.start.secs(), l.window.end.secs(), l.window.len().secs());
         }

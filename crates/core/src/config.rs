@@ -97,6 +97,10 @@ impl SchedulerConfig {
     pub fn city(policy: Policy) -> SchedulerConfig {
         SchedulerConfig {
             apply_distance: 120.0,
+            // Full-size cars under automatic control reach nearly their rated acceleration
+            // from the line; assuming half of it made every standing start hold the box
+            // for 6 s and cut the crossroads' capacity in half.
+            crossing_accel_factor: 0.9,
             lock_request_distance: 8.0,
             stationary_speed: 0.3,
             stop_buffer: 0.5,

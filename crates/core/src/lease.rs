@@ -33,6 +33,8 @@ pub enum ParticipantKind {
     NonV2v,
     /// A pedestrian, known only through perception.
     Pedestrian,
+    /// An obstacle that appeared on the road (it never yields; it holds what is ahead of it).
+    Obstacle,
 }
 
 impl ParticipantKind {

@@ -125,7 +125,7 @@ pub struct Scheduler {
 fn kind_index(k: ParticipantKind) -> usize {
     match k {
         ParticipantKind::V2v => 0,
-        ParticipantKind::NonV2v => 1,
+        ParticipantKind::NonV2v | ParticipantKind::Obstacle => 1,
         ParticipantKind::Pedestrian => 2,
     }
 }
@@ -180,8 +180,15 @@ impl Scheduler {
         for p in &prio {
             t.remove_owner(&p.id);
         }
+        // Blocks a crossing connected car in this decision still has ahead of it: it is
+        // physically committed to them.
+        let committed: Vec<BlockId> = participants
+            .iter()
+            .filter(|p| !p.kind.has_priority() && self.phase(p) == Phase::Crossing)
+            .flat_map(|p| self.spans(p.kind, p.path).iter().filter(|b| b.s_exit > p.s).map(|b| b.block))
+            .collect();
         for p in prio {
-            self.observe_priority(now, p, &mut t, &mut events);
+            self.observe_priority(now, p, &committed, &mut t, &mut events);
         }
         let mut cars: Vec<(f64, &Participant)> = participants
             .iter()
@@ -311,7 +318,7 @@ impl Scheduler {
     /// Registers a perceived participant's predicted windows. They take precedence:
     /// connected leases in the way are postponed; overlapping priority windows are
     /// merged so that the table covers both and stays free of overlaps.
-    fn observe_priority(&self, now: Time, p: &Participant, t: &mut LeaseTable, events: &mut Vec<Event>) {
+    fn observe_priority(&self, now: Time, p: &Participant, committed: &[BlockId], t: &mut LeaseTable, events: &mut Vec<Event>) {
         let sp = self.spans(p.kind, p.path);
         let (first, _) = zone(sp);
         if first - p.s > self.cfg.apply_distance {
@@ -319,7 +326,7 @@ impl Scheduler {
         }
         let margin = if p.kind == ParticipantKind::Pedestrian { self.cfg.pedestrian_margin } else { self.cfg.non_v2v_margin };
         let cap = now + self.cfg.max_priority_window;
-        let moving = p.speed > self.cfg.stationary_speed;
+        let moving = p.speed > self.cfg.stationary_speed && p.kind != ParticipantKind::Obstacle;
         let mut any = false;
         for b in sp.iter().filter(|b| b.s_exit > p.s) {
             let w = if moving {
@@ -328,6 +335,24 @@ impl Scheduler {
                 Window::new(t_in.max(now), t_out.min(cap))
             } else {
                 Window::new(now, now + self.cfg.stationary_hold)
+            };
+            let w = if moving || p.kind == ParticipantKind::Obstacle {
+                w
+            } else {
+                // A participant standing still does not take the block from a connected car
+                // inside the zone with the block ahead of it, nor from one that holds it: it gets the block up to the next connected lease (none if
+                // one holds it now). Displacing would deadlock the two when the one standing
+                // waits for that car (a driver yielding to a car already in the junction);
+                // once it moves it is observed as moving and takes precedence again.
+                if committed.contains(&b.block) {
+                    continue;
+                }
+                let next_v2v = t.block(b.block).leases.iter().filter(|l| l.kind == ParticipantKind::V2v && l.window.end > w.start).map(|l| l.window.start).min();
+                match next_v2v {
+                    Some(s) if s <= w.start => continue,
+                    Some(s) => Window::new(w.start, w.end.min(s)),
+                    None => w,
+                }
             };
             if w.is_empty() {
                 continue;
@@ -410,7 +435,18 @@ impl Scheduler {
                 };
                 match entry {
                     Some(te) => {
-                        let v = self.arrival(now, d, p.speed, te).command;
+                        let plan = self.arrival(now, d, p.speed, te);
+                        // A long wait would have the car crawl towards the box for tens of
+                        // seconds (and block the traffic behind it and SUMO's drivers, who
+                        // see it coming). Instead it drives up to the stop line, waits there
+                        // and leaves when full acceleration just makes its entry time. The
+                        // windows were sized for a slow entry, so the faster start fits them.
+                        let v = if plan.entry_speed < CRAWL_SHARE * l.v_max && d > 2.0 * self.cfg.stop_buffer {
+                            let slack = (self.aim(te) - now).secs() - earliest_time(d, p.speed, l.accel, l.v_max);
+                            if slack <= self.cfg.control_period.secs() { l.v_max } else { self.edge_speed(d, l.v_max) }
+                        } else {
+                            plan.command
+                        };
                         // Never enter before the window opens: keep the stop line unless
                         // the window opens by the time the car gets there.
                         let opens = te - self.cfg.v2v_margin;
@@ -421,6 +457,12 @@ impl Scheduler {
                 }
             }
         }
+    }
+
+    /// The fastest speed at which a car `d` metres before its first block can still
+    /// stop before it (one control period of reaction, then braking).
+    pub fn stop_line_speed(&self, d: f64) -> f64 {
+        self.edge_speed(d, self.cfg.limits.v_max)
     }
 
     /// The fastest speed that still stops before the first block.
@@ -564,6 +606,9 @@ fn zone(sp: &[BlockSpan]) -> (f64, f64) {
 }
 
 /// Speed at which `d` metres take at least `secs` seconds.
+/// Below this share of the top speed, an arrival is a crawl: wait at the line instead.
+const CRAWL_SHARE: f64 = 0.25;
+
 fn gate_speed(d: f64, secs: f64) -> f64 {
     if secs <= 0.0 { f64::INFINITY } else { (d / secs).max(0.0) }
 }

@@ -179,7 +179,10 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
         Scale::City => {
             let car = "length=\"5.0\" width=\"1.8\" minGap=\"2.5\" maxSpeed=\"13.89\" accel=\"2.6\" decel=\"4.5\" emergencyDecel=\"9.0\"";
             let _ = writeln!(x, "  <vType id=\"v2v\" {car} speedFactor=\"1\" speedDev=\"0\" sigma=\"0\" tau=\"{tau}\" color=\"0,0.4,1\"/>");
-            let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0.6,0\"/>");
+            // impatience: a driver waiting at the line goes when a car with right of way stands
+            // still there (a connected car waiting for its lease), as people do; without it
+            // both would wait for each other for ever.
+            let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\" impatience=\"1\" color=\"1,0.6,0\"/>");
             let _ = writeln!(x, "  <vType id=\"blind\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }
     }

@@ -86,8 +86,10 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
                 let (s, d) = p.line.project(o.pos);
                 let (start, tangent) = p.line.pose_at(0.0);
                 let on_it = d < 0.6 * ix.spec.crosswalk_width && tangent.dot(o.dir) > 0.3 && s > 0.0 && s < p.line.length();
-                // At the corner where it starts: may step onto it at any moment.
-                let at_corner = (o.pos - start).norm() < 0.75 * ix.spec.crosswalk_width;
+                // Near the corner where it starts, walking towards it or standing: may step
+                // onto it within seconds (two crosswalk widths is about 7 s of walking).
+                let to_start = start - o.pos;
+                let at_corner = to_start.norm() < 2.0 * ix.spec.crosswalk_width && (o.speed < 0.2 || to_start.dot(o.dir) > 0.0 || to_start.norm() < 0.75 * ix.spec.crosswalk_width);
                 if on_it || at_corner {
                     push(p, s.max(0.0), o.speed.max(1.0));
                 }

@@ -137,7 +137,14 @@ pub fn run_variant(
         }
         // What perception can see this step.
         let mut seen: Vec<Seen> = Vec::new();
-        for veh in vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v) {
+        // A car queued behind another on its approach lane cannot reach the box first:
+        // only the first in each lane is given a priority lease (else a non-V2V car
+        // stuck behind a connected car would hold the blocks that car waits for).
+        let queued = |x: &leaseway_sumo::VehicleObs| {
+            net.incoming.contains_key(&x.road)
+                && vehicles.iter().any(|o| o.id != x.id && o.road == x.road && o.lane == x.lane && frames.net_to_ix(o.x, o.y).norm() < frames.net_to_ix(x.x, x.y).norm())
+        };
+        for veh in vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v && !queued(x)) {
             let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, nv_head);
             seen.push(Seen { id: veh.id.clone(), kind: ParticipantKind::NonV2v, pos, dir, speed: frames.speed_to_ix(veh.speed), obstacle: false });
         }
@@ -146,9 +153,15 @@ pub fn run_variant(
         }
         for (i, o) in sc.obstacle.iter().enumerate() {
             if t >= o.appears_s && t < o.clears_s {
-                seen.push(Seen { id: format!("obstacle{i}"), kind: ParticipantKind::NonV2v, pos: Vec2::new(o.x, o.y), dir: Vec2::new(1.0, 0.0), speed: 0.0, obstacle: true });
+                seen.push(Seen { id: format!("obstacle{i}"), kind: ParticipantKind::Obstacle, pos: Vec2::new(o.x, o.y), dir: Vec2::new(1.0, 0.0), speed: 0.0, obstacle: true });
             }
         }
+        if trace {
+            for x in vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v) {
+                eprintln!("human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={}", x.id, x.road, x.lane, x.speed, frames.net_to_ix(x.x, x.y), queued(x));
+            }
+        }
+        let first_v2v = vehicles.iter().find(|x| tracked[&x.id].kind == VehicleKind::V2v).map(|x| x.id.clone());
         // Each connected car's agent, in id order.
         for veh in &vehicles {
             let tr = tracked.get_mut(&veh.id).expect("tracked above");
@@ -203,7 +216,12 @@ pub fn run_variant(
             agent_seconds += sc.step_s;
             let sp = sched.spans(ParticipantKind::V2v, path);
             let zone_start = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
-            let far = phase == Phase::Planning && zone_start - s > cfg.apply_distance * 1.25;
+            // Queued behind another car in its lane: it cannot enter before that car, so a
+            // lease of its own now would be out of order (FCFS by arrival would hand it a
+            // slot its leader blocks). It follows, never faster than it could stop at the
+            // line, and applies once it is first.
+            let behind = phase == Phase::Planning && queued(veh);
+            let far = phase == Phase::Planning && (behind || zone_start - s > cfg.apply_distance * 1.25);
             let mut ps = vec![me.clone()];
             let mut mine: Vec<&Seen> = Vec::new();
             if !far {
@@ -231,10 +249,13 @@ pub fn run_variant(
                 store.put_surrounding(&veh.id, &o.id, &so, &mut ops).map_err(store_err)?;
             }
             if far {
-                // Nothing to lease yet: SUMO drives it (car following at its top speed).
-                if tr.last_speed.is_some() {
-                    sim.set_speed(&veh.id, -1.0).map_err(sumo_err(t))?;
-                    tr.last_speed = None;
+                // Nothing to lease yet: SUMO drives it (car following at its top speed),
+                // capped so that it can stop at the line if it is still without a lease.
+                let cap = sched.stop_line_speed(zone_start - s);
+                let want = if cap < cfg.limits.v_max { Some(cap) } else { None };
+                if want != tr.last_speed {
+                    sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x))).map_err(sumo_err(t))?;
+                    tr.last_speed = want;
                 }
                 latencies.push(started.elapsed().as_secs_f64() * 1e3);
                 continue;
@@ -248,6 +269,12 @@ pub fn run_variant(
                 overlap_set.insert((b.0, x.owner.0.clone(), y.owner.0.clone()));
             }
             let cmd = d.commands.iter().find(|c| c.id == me.id).expect("a command for every connected participant");
+            if trace && std::env::var("LEASEWAY_TRACE_TABLE").is_ok_and(|x| x.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05)) && Some(veh.id.as_str()) == first_v2v.as_deref() {
+                for (bi, b) in d.table.blocks.iter().enumerate() {
+                    let ls: Vec<String> = b.leases.iter().map(|l| format!("{}[{:.1},{:.1}]", l.owner.0, l.window.start.secs(), l.window.end.secs())).collect();
+                    eprintln!("table {} {}", ix.blocks[bi].name, ls.join(" "));
+                }
+            }
             if trace {
                 eprintln!("trace t={t:.1} {} s={s:.3} v={:.3} cmd={:.3} {:?} {:?} {:?}", veh.id, me.speed, cmd.speed, cmd.reason, phase, d.table.windows_of(&me.id));
             }
