@@ -223,6 +223,11 @@ impl TraciBackend {
         }
     }
 
+    /// The pid of the SUMO this connection started, if it did.
+    pub fn child_pid(&self) -> Option<u32> {
+        self.child.as_ref().map(|c| c.id())
+    }
+
     fn check_version(&mut self) -> Result<(), SumoError> {
         self.queue_cmd(CMD_GETVERSION, &[], "getVersion", true);
         let r = self.flush()?;
@@ -267,9 +272,6 @@ impl TraciBackend {
         out.extend_from_slice(&self.msg);
         self.msg.clear();
         let queue = std::mem::take(&mut self.queue);
-        if std::env::var_os("LEASEWAY_TRACI_DEBUG").is_some() {
-            eprintln!("traci send {:?}", queue.iter().map(|p| p.what.as_str()).take(3).collect::<Vec<_>>());
-        }
         let lost = |e: std::io::Error| SumoError::Closed(format!("TraCI peer: {e}"));
         self.stream.write_all(&out).map_err(lost)?;
         let mut len = [0u8; 4];

@@ -1,0 +1,77 @@
+//! Bad input gets a clear error naming the file and the field, a non-zero exit, and no panic.
+
+mod common;
+use common::*;
+
+fn write(dir: &std::path::Path, name: &str, body: &str) -> String {
+    let f = dir.join(name);
+    std::fs::write(&f, body).unwrap();
+    f.to_str().unwrap().to_string()
+}
+
+const GOOD: &str = "name = \"x\"\nscale = \"lab\"\nduration_s = 10\nnetwork_dir = \"NET\"\n";
+
+fn good(dir: &std::path::Path) -> String {
+    GOOD.replace("NET", repo().join("sumo/lab").to_str().unwrap())
+}
+
+#[test]
+fn unknown_key_names_file_line_and_key() {
+    let d = tmp("bad-key");
+    let f = write(&d, "s.toml", &format!("{}durashun = 3\n", good(&d)));
+    let o = leaseway(&["run", &f, "--store", "memory", "--out", d.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("s.toml") && t.contains("durashun") && !t.contains("panicked"), "{t}");
+}
+
+#[test]
+fn missing_network_is_named() {
+    let d = tmp("bad-net");
+    let f = write(&d, "s.toml", "name = \"x\"\nscale = \"lab\"\nduration_s = 10\nnetwork_dir = \"nowhere\"\n");
+    let o = leaseway(&["run", &f, "--store", "memory"]);
+    assert_eq!(o.status.code(), Some(2));
+    let t = text(&o);
+    assert!(t.contains("nowhere") && t.contains("does not exist"), "{t}");
+}
+
+#[test]
+fn unknown_policy_is_rejected() {
+    let d = tmp("bad-policy");
+    let f = write(&d, "s.toml", &format!("{}policy = \"fastest\"\n", good(&d)));
+    let o = leaseway(&["run", &f, "--store", "memory"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("fastest"), "{}", text(&o));
+    let o = leaseway(&["run", &good_file(&d), "--store", "memory", "--policy", "fastest"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("unknown policy \"fastest\""), "{}", text(&o));
+}
+
+fn good_file(d: &std::path::Path) -> String {
+    write(d, "good.toml", &good(d))
+}
+
+#[test]
+fn out_of_range_values_are_rejected_on_load() {
+    let d = tmp("bad-range");
+    for (extra, needle) in [("step_s = 0\n", "step_s"), ("grid = 40\n", "grid"), ("[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1.5\n", "penetration")] {
+        let f = write(&d, "s.toml", &format!("{}{extra}", good(&d)));
+        let o = leaseway(&["run", &f, "--store", "memory"]);
+        assert_eq!(o.status.code(), Some(2), "{extra}");
+        assert!(text(&o).contains(needle), "{extra}: {}", text(&o));
+    }
+}
+
+#[test]
+fn a_failed_expectation_exits_1_and_names_it_and_keeps_outputs() {
+    let d = tmp("bad-expect");
+    let body = format!(
+        "{}[[demand.vehicle]]\nid = \"a\"\nkind = \"v2v\"\nfrom = \"south\"\n[[expect]]\nname = \"impossible throughput\"\nmetric = \"throughput_veh_per_h\"\nmin = 1e9\n",
+        good(&d)
+    );
+    let f = write(&d, "s.toml", &body);
+    let o = leaseway(&["run", &f, "--store", "memory", "--out", d.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("impossible throughput"));
+    assert!(d.join("report.json").is_file() && d.join("tripinfo.xml").is_file());
+}

@@ -1,0 +1,52 @@
+//! Helpers for the end-to-end tests: run the real `leaseway` binary on a real SUMO and a
+//! real etcd (started by leaseway itself), read its report.
+
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::Output;
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+pub fn scenario(name: &str) -> PathBuf {
+    repo().join("scenarios").join(format!("{name}.toml"))
+}
+
+pub fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("leaseway-e2e-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+pub fn leaseway(args: &[&str]) -> Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_leaseway")).args(args).current_dir(repo()).output().expect("leaseway runs")
+}
+
+pub fn report(dir: &std::path::Path) -> serde_json::Value {
+    let f = dir.join("report.json");
+    serde_json::from_str(&std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()))).unwrap()
+}
+
+pub fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+/// The report without what legitimately differs between runs (wall time, latencies,
+/// which backend drove SUMO).
+pub fn comparable(mut v: serde_json::Value) -> serde_json::Value {
+    fn strip(v: &mut serde_json::Value) {
+        if let Some(o) = v.as_object_mut() {
+            for k in ["wall_seconds", "backend", "latency_ms", "store"] {
+                o.remove(k);
+            }
+            for (_, x) in o.iter_mut() {
+                strip(x);
+            }
+        }
+    }
+    strip(&mut v);
+    v
+}

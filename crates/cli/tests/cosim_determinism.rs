@@ -1,0 +1,50 @@
+//! Same scenario and seed, same report (wall time aside), on libsumo and on TraCI; and
+//! a shortened city-60 with pedestrians and non-V2V cars on a real etcd.
+
+mod common;
+use common::*;
+
+fn run(name: &str, tag: &str, extra: &[&str]) -> serde_json::Value {
+    let out = tmp(tag);
+    let mut args = vec!["run", scenario(name).to_str().unwrap().to_string().leak() as &str, "--out", out.to_str().unwrap().to_string().leak()];
+    args.extend_from_slice(extra);
+    let o = leaseway(&args);
+    assert!(o.status.code() == Some(0) || o.status.code() == Some(1), "{name} {extra:?}:\n{}", text(&o));
+    report(&out)
+}
+
+#[test]
+fn same_report_on_libsumo_and_traci_and_on_a_rerun() {
+    // Built without libsumo (plain `cargo test`), TraCI is compared with itself.
+    let first = if cfg!(feature = "libsumo") { "libsumo" } else { "traci" };
+    let lib = run("paper-3-non-v2v", "det-lib", &["--store", "memory", "--backend", first]);
+    let tr = run("paper-3-non-v2v", "det-traci", &["--store", "memory", "--backend", "traci"]);
+    let again = run("paper-3-non-v2v", "det-lib2", &["--store", "memory", "--backend", first]);
+    assert_eq!(lib["backend"], first);
+    assert_eq!(tr["backend"], "traci");
+    assert!(lib["runs"]["no-communication"]["collisions"].as_u64().unwrap() > 0, "the comparison covers a collision");
+    assert_eq!(comparable(lib.clone()), comparable(tr), "{first} and TraCI differ");
+    assert_eq!(comparable(lib), comparable(again), "a rerun differs");
+}
+
+#[test]
+fn a_different_seed_gives_different_city_traffic() {
+    let a = run("city-60", "seed-a", &["--store", "memory", "--duration", "30", "--seed", "1"]);
+    let b = run("city-60", "seed-b", &["--store", "memory", "--duration", "30", "--seed", "2"]);
+    assert_ne!(comparable(a), comparable(b));
+}
+
+#[test]
+fn shortened_city_60_on_etcd_reports_and_never_overlaps_leases() {
+    let r = run("city-60", "city", &["--duration", "150"]);
+    assert!(r["store"].as_str().unwrap().contains("etcd"));
+    assert!(r["vehicles"]["v2v"].as_u64().unwrap() > 50, "{}", r["vehicles"]);
+    assert!(r["vehicles"]["non_v2v"].as_u64().unwrap() > 5, "{}", r["vehicles"]);
+    assert!(r["pedestrians"].as_u64().unwrap() > 0, "pedestrians walked: {}", r["pedestrians"]);
+    assert_eq!(r["leases"]["overlaps"], 0, "no two leases on one block overlap");
+    assert!(r["leases"]["applied"].as_u64().unwrap() > 10);
+    assert!(r["leases"]["observed"].as_u64().unwrap() > 0, "non-V2V cars and pedestrians got priority leases");
+    assert!(r["comm"]["etcd_ops"].as_u64().unwrap() > 1000);
+    assert!(r["comm"]["bytes_per_vehicle_per_s"].as_f64().unwrap() > 0.0);
+    assert!(r["sim_seconds"].as_f64().unwrap() >= 149.9);
+}

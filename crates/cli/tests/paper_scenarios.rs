@@ -1,0 +1,65 @@
+//! The paper's four experiments, end to end: `leaseway run` with its own etcd and the
+//! default SUMO backend; every expectation of each scenario must hold.
+
+mod common;
+use common::*;
+
+const FIELDS: [&str; 17] = [
+    "scenario", "policy", "store", "backend", "seed", "sim_seconds", "wall_seconds", "vehicles", "pedestrians", "arrived", "collisions", "mean_delay_s",
+    "throughput_veh_per_h", "leases", "comm", "expectations", "runs",
+];
+
+fn run_paper(name: &str) -> serde_json::Value {
+    let out = tmp(name);
+    let o = leaseway(&["run", scenario(name).to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{name} failed:\n{}", text(&o));
+    let r = report(&out);
+    for f in FIELDS {
+        assert!(r.get(f).is_some(), "{name}: report.json lacks {f}");
+    }
+    for f in ["applied", "postponed", "brought_forward", "extended", "cancelled", "overlaps"] {
+        assert!(r["leases"].get(f).is_some(), "{name}: leases.{f}");
+    }
+    assert!(r["comm"]["latency_ms"]["p99"].as_f64().is_some());
+    assert!(r["store"].as_str().unwrap().contains("etcd"), "default store is a real etcd: {}", r["store"]);
+    let exps = r["expectations"].as_array().unwrap();
+    assert!(!exps.is_empty());
+    for e in exps {
+        assert_eq!(e["holds"], true, "{name}: {e}");
+    }
+    // SUMO's own outputs beside the report.
+    let dir = if r["runs"].as_object().unwrap().len() > 1 { out.join(r["runs"].as_object().unwrap().keys().next().unwrap()) } else { out.clone() };
+    assert!(dir.join("tripinfo.xml").is_file() && dir.join("collisions.xml").is_file(), "{}", dir.display());
+    r
+}
+
+#[test]
+fn paper_1_grid_lease_saves_30_percent_against_the_lock() {
+    let r = run_paper("paper-1-efficiency");
+    let grid = r["lease_saving_vs_lock"]["lease-grid"].as_f64().unwrap();
+    assert!(grid >= 0.30, "{grid}");
+    let lock = r["runs"]["lock"]["crossing_time_s"].as_f64().unwrap();
+    let g = r["runs"]["lease-grid"]["crossing_time_s"].as_f64().unwrap();
+    assert!(g < lock);
+}
+
+#[test]
+fn paper_2_two_cars_never_collide() {
+    let r = run_paper("paper-2-safety");
+    assert_eq!(r["collisions"], 0);
+    assert_eq!(r["leases"]["overlaps"], 0);
+}
+
+#[test]
+fn paper_3_blind_car_crashes_without_v2v_and_not_with_it() {
+    let r = run_paper("paper-3-non-v2v");
+    assert!(r["runs"]["no-communication"]["collisions"].as_u64().unwrap() >= 1);
+    assert_eq!(r["runs"]["lease"]["collisions"], 0);
+}
+
+#[test]
+fn paper_4_cars_stop_for_the_obstacle_and_recover() {
+    let r = run_paper("paper-4-obstacle");
+    assert!(r["first_entry_s"].as_f64().unwrap() >= 9.0);
+    assert_eq!(r["arrived"], 2);
+}
