@@ -6,7 +6,7 @@ NETCONVERT="${NETCONVERT:-../.venv/bin/netconvert}"
 [ -x "$NETCONVERT" ] || { echo "netconvert not found at $NETCONVERT: run scripts/setup.sh first" >&2; exit 1; }
 for scale in lab city; do
   extra=(); radius=0
-  if [ "$scale" = city ]; then extra=(--crossings.guess --default.crossing-width 4 --walkingareas); radius=4; fi
+  if [ "$scale" = city ]; then extra=(--connection-files city/crossroads.con.xml --walkingareas); radius=4; fi
   for variant in leaseway priority traffic_light allway_stop; do
     type=$variant; [ "$variant" = leaseway ] && type=priority
     sed "s/JUNCTION_TYPE/$type/" "$scale/crossroads.nod.xml" > "/tmp/leaseway-$scale-$variant.nod.xml"

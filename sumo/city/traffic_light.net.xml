@@ -1,11 +1,12 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-12T13:44:51.637191+00:00 by Eclipse SUMO netconvert 1.28.0
+<!-- generated on 2026-12-12T14:25:41.358491+00:00 by Eclipse SUMO netconvert 1.28.0
 <netconvertConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/netconvertConfiguration.xsd">
 
     <input>
         <node-files value="/tmp/leaseway-city-traffic_light.nod.xml"/>
         <edge-files value="city/crossroads.edg.xml"/>
+        <connection-files value="city/crossroads.con.xml"/>
     </input>
 
     <output>
@@ -17,7 +18,6 @@
     </processing>
 
     <building_defaults>
-        <default.crossing-width value="4"/>
         <default.junctions.radius value="4"/>
     </building_defaults>
 
@@ -30,7 +30,6 @@
     </junctions>
 
     <pedestrian>
-        <crossings.guess value="true"/>
         <walkingareas value="true"/>
     </pedestrian>
 

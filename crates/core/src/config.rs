@@ -63,6 +63,10 @@ pub struct SchedulerConfig {
     pub non_v2v_footprint: Footprint,
     /// Pedestrians' footprint.
     pub pedestrian_footprint: Footprint,
+    /// Walking speed assumed for when a pedestrian will be off a block, m/s, when it is
+    /// slower now: its window is re-estimated every step it is seen, so a slow walker is
+    /// covered; a stale window (it walked off elsewhere) stays short.
+    pub pedestrian_exit_speed: f64,
 }
 
 impl SchedulerConfig {
@@ -90,6 +94,7 @@ impl SchedulerConfig {
             v2v_footprint: Footprint::QCAR,
             non_v2v_footprint: Footprint::QCAR,
             pedestrian_footprint: Footprint { head: 0.03, tail: 0.03, width: 0.06 },
+            pedestrian_exit_speed: 0.1,
         }
     }
 
@@ -108,6 +113,7 @@ impl SchedulerConfig {
             v2v_footprint: Footprint::CITY_CAR,
             non_v2v_footprint: Footprint::CITY_CAR,
             pedestrian_footprint: Footprint::PEDESTRIAN,
+            pedestrian_exit_speed: 1.0,
             ..SchedulerConfig::lab(policy)
         }
     }
@@ -124,6 +130,9 @@ impl SchedulerConfig {
             if d.0 < 0 {
                 return bad(field, format!("must be >= 0 ms, got {}", d.0));
             }
+        }
+        if !(self.pedestrian_exit_speed > 0.0 && self.pedestrian_exit_speed.is_finite()) {
+            return bad("pedestrian_exit_speed", format!("must be a positive speed, got {}", self.pedestrian_exit_speed));
         }
         if self.extend_by.0 <= 0 {
             return bad("extend_by", "must be > 0 ms".into());

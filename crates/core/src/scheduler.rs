@@ -331,7 +331,8 @@ impl Scheduler {
         for b in sp.iter().filter(|b| b.s_exit > p.s) {
             let w = if moving {
                 let t_in = now + Dur::from_secs_ceil((b.s_enter - p.s).max(0.0) / p.speed) - margin;
-                let t_out = now + Dur::from_secs_ceil((b.s_exit - p.s) / p.speed) + margin;
+                let v_out = if p.kind == ParticipantKind::Pedestrian { p.speed.max(self.cfg.pedestrian_exit_speed) } else { p.speed };
+                let t_out = now + Dur::from_secs_ceil((b.s_exit - p.s) / v_out) + margin;
                 Window::new(t_in.max(now), t_out.min(cap))
             } else {
                 Window::new(now, now + self.cfg.stationary_hold)
@@ -488,6 +489,13 @@ impl Scheduler {
             held.iter().any(|(b, w)| *b == o.block && w.start <= entry + o.start + slack && entry + o.end <= w.end + slack)
         });
         let late = t_arrive > entry + self.cfg.late_tolerance;
+        // Too close to stop before its zone: it will enter whatever the table says, so it
+        // keeps the lease it has (re-placing it later would let it in without one). If it
+        // overstays, the crossing phase extends it.
+        let committed = d < p.speed * self.cfg.control_period.secs() + p.speed * p.speed / (2.0 * self.cfg.limits.brake) + self.cfg.stop_buffer;
+        if committed {
+            return Some(entry);
+        }
         if late || !covers {
             // Unreachable within the car's limits, or too short: cancel and reapply.
             t.remove_owner(&p.id);
@@ -537,6 +545,7 @@ impl Scheduler {
         let sp = self.spans(p.kind, p.path);
         let remaining: Vec<&BlockSpan> = sp.iter().filter(|b| b.s_exit > p.s).collect();
         let mut preempted = false;
+        let mut clearing = false;
         let mut extended = false;
         for b in remaining {
             let cur = t.block(b.block).of(&p.id).map(|l| l.window);
@@ -564,8 +573,31 @@ impl Scheduler {
                 .min();
             let want = match cap {
                 Some(c) if c <= now => {
-                    preempted = true;
-                    continue;
+                    // Stop if it still can before this block; a car already in it, or too
+                    // close to stop, clears it instead: stopping in the box would trap the
+                    // participant it yields to (who waits for the box to clear).
+                    let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
+                    if b.s_enter - p.s > stop {
+                        preempted = true;
+                        continue;
+                    }
+                    clearing = true;
+                    // It will still be in the block when the priority window ends: hold the
+                    // block from then on, so no connected car is let in behind it.
+                    let prio_end = t
+                        .block(b.block)
+                        .leases
+                        .iter()
+                        .filter(|x| x.kind.has_priority() && x.window.start <= now && x.window.end > now)
+                        .map(|x| x.window.end)
+                        .max()
+                        .unwrap_or(now);
+                    let until = out_by + self.cfg.v2v_margin;
+                    let later_prio = t.block(b.block).leases.iter().any(|x| x.kind.has_priority() && x.window.start >= prio_end && x.window.start < until);
+                    if until <= prio_end || later_prio {
+                        continue;
+                    }
+                    Window::new(prio_end, until)
                 }
                 Some(c) => {
                     preempted |= c < need_until;
@@ -590,7 +622,7 @@ impl Scheduler {
         if extended {
             events.push(Event { owner: p.id.clone(), kind: EventKind::Extended });
         }
-        if preempted {
+        if preempted && !clearing {
             Command { id: p.id.clone(), speed: 0.0, emergency: true, reason: Reason::Preempted, phase }
         } else {
             Command { id: p.id.clone(), speed: l.v_max, emergency: false, reason: Reason::FollowLease, phase }

@@ -148,10 +148,11 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
                     }
                     let (inc, out) = (net.incoming_from(a), net.outgoing_to(a));
                     // Across arm `a`: between the sidewalks of its two edges, 10 m from the corner.
+                    let near_end = net.edge_length.get(inc).copied().unwrap_or(20.0) - 10.0;
                     let walk = if rng.gen::<bool>() {
-                        format!("<walk from=\"{inc}\" to=\"{out}\" departPos=\"-10\" arrivalPos=\"10\"/>")
+                        format!("<walk from=\"{inc}\" to=\"{out}\" departPos=\"{near_end:.1}\" arrivalPos=\"10\"/>")
                     } else {
-                        format!("<walk from=\"{out}\" to=\"{inc}\" departPos=\"10\" arrivalPos=\"-10\"/>")
+                        format!("<walk from=\"{out}\" to=\"{inc}\" departPos=\"10\" arrivalPos=\"{near_end:.1}\"/>")
                     };
                     peds.push(((t * 10.0).round() / 10.0, format!("ped.{}{n}", name(a)), walk));
                     n += 1;

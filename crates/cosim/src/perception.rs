@@ -91,7 +91,7 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
                 let to_start = start - o.pos;
                 let at_corner = to_start.norm() < 2.0 * ix.spec.crosswalk_width && (o.speed < 0.2 || to_start.dot(o.dir) > 0.0 || to_start.norm() < 0.75 * ix.spec.crosswalk_width);
                 if on_it || at_corner {
-                    push(p, s.max(0.0), o.speed.max(1.0));
+                    push(p, s.max(0.0), o.speed);
                 }
             }
         }

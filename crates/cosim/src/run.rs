@@ -86,6 +86,7 @@ pub fn run_variant(
     let scale = if sc.scale == Scale::Lab { 10.0 } else { 1.0 };
     let frames = net.frames(scale);
     let range = sc.perception_range_m.unwrap_or(if sc.scale == Scale::Lab { 3.0 } else { 60.0 });
+    let check_radius = ix.spec.half() + if ix.spec.crosswalks { ix.spec.crosswalk_width } else { 0.0 } + 0.3 * ix.spec.arm_length;
     let buildings = if sc.buildings { corner_buildings(&ix, if sc.scale == Scale::Lab { 0.1 } else { 3.0 }) } else { Vec::new() };
     let store = LeaseStore::new(kv.clone(), Layout { prefix: prefix.to_string() }, ix.clone());
     let leaseway = v.junction == Junction::Leaseway && v.communication;
@@ -96,7 +97,8 @@ pub fn run_variant(
     let mut ops = OpCounts::default();
     let mut leases = LeaseCounts::default();
     let mut overlap_set: BTreeSet<(u16, String, String)> = BTreeSet::new();
-    let (mut sumo_pairs, mut footprint_pairs) = (BTreeSet::new(), BTreeSet::new());
+    // Colliding pairs and when each was first seen.
+    let (mut sumo_pairs, mut footprint_pairs): (BTreeMap<(String, String), f64>, BTreeMap<(String, String), f64>) = (BTreeMap::new(), BTreeMap::new());
     let mut latencies: Vec<f64> = Vec::new();
     let mut agent_seconds = 0.0;
     let mut pedestrians_seen = BTreeSet::new();
@@ -113,7 +115,7 @@ pub fn run_variant(
         let vehicles = sim.vehicles().map_err(sumo_err(t))?;
         let persons = sim.persons().map_err(sumo_err(t))?;
         for c in sim.collisions().map_err(sumo_err(t))? {
-            sumo_pairs.insert(pair(&c.collider, &c.victim));
+            sumo_pairs.entry(pair(&c.collider, &c.victim)).or_insert(t);
         }
         for p in &persons {
             pedestrians_seen.insert(p.id.clone());
@@ -161,7 +163,7 @@ pub fn run_variant(
                 eprintln!("human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={}", x.id, x.road, x.lane, x.speed, frames.net_to_ix(x.x, x.y), queued(x));
             }
         }
-        let first_v2v = vehicles.iter().find(|x| tracked[&x.id].kind == VehicleKind::V2v).map(|x| x.id.clone());
+        let mut table_dumped = false;
         // Each connected car's agent, in id order.
         for veh in &vehicles {
             let tr = tracked.get_mut(&veh.id).expect("tracked above");
@@ -269,7 +271,7 @@ pub fn run_variant(
                 overlap_set.insert((b.0, x.owner.0.clone(), y.owner.0.clone()));
             }
             let cmd = d.commands.iter().find(|c| c.id == me.id).expect("a command for every connected participant");
-            if trace && std::env::var("LEASEWAY_TRACE_TABLE").is_ok_and(|x| x.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05)) && Some(veh.id.as_str()) == first_v2v.as_deref() {
+            if trace && std::env::var("LEASEWAY_TRACE_TABLE").is_ok_and(|x| x.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05)) && !std::mem::replace(&mut table_dumped, true) {
                 for (bi, b) in d.table.blocks.iter().enumerate() {
                     let ls: Vec<String> = b.leases.iter().map(|l| format!("{}[{:.1},{:.1}]", l.owner.0, l.window.start.secs(), l.window.end.secs())).collect();
                     eprintln!("table {} {}", ix.blocks[bi].name, ls.join(" "));
@@ -295,15 +297,19 @@ pub fn run_variant(
                 tr.last_speed = want;
             }
         }
-        // leaseway's own collision check: every footprint against every other.
-        let mut shapes: Vec<_> = vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
-        shapes.extend(persons.iter().map(|p| person_shape(p, &frames)));
+        // leaseway's own collision check: every footprint against every other, around the
+        // crossroads (at the network's dead ends SUMO's walking areas overlap the road).
+        let near = |s: &crate::world::Shape| s.obb.center.norm() <= check_radius;
+        let mut shapes: Vec<_> = vehicles.iter().map(|x| vehicle_shape(x, &frames)).filter(near).collect();
+        shapes.extend(persons.iter().map(|p| person_shape(p, &frames)).filter(near));
         for (i, o) in sc.obstacle.iter().enumerate() {
             if t >= o.appears_s && t < o.clears_s {
                 shapes.push(obstacle_shape(i, o));
             }
         }
-        footprint_pairs.extend(overlapping_pairs(&shapes));
+        for p in overlapping_pairs(&shapes) {
+            footprint_pairs.entry(p).or_insert(t);
+        }
         bar.inc(1);
         if t > 1.0 && sim.min_expected().map_err(sumo_err(t))? == 0 {
             break;
@@ -321,7 +327,11 @@ pub fn run_variant(
         (Some(a), Some(b)) if v2v.iter().all(|x| x.exited.is_some()) => Some((b - a).secs()),
         _ => None,
     };
-    let all_pairs: BTreeSet<_> = sumo_pairs.union(&footprint_pairs).cloned().collect();
+    let mut all_pairs = footprint_pairs.clone();
+    for (k, v) in &sumo_pairs {
+        let e = all_pairs.entry(k.clone()).or_insert(*v);
+        *e = e.min(*v);
+    }
     latencies.sort_by(f64::total_cmp);
     let pct = |q: f64| if latencies.is_empty() { 0.0 } else { latencies[((latencies.len() - 1) as f64 * q).round() as usize] };
     leases.overlaps = overlap_set.len();
@@ -340,7 +350,17 @@ pub fn run_variant(
         collisions: all_pairs.len(),
         collisions_sumo: sumo_pairs.len(),
         collisions_footprint: footprint_pairs.len(),
-        colliding_pairs: all_pairs.into_iter().map(|(a, b)| format!("{a} x {b}")).collect(),
+        colliding_pairs: all_pairs
+            .into_iter()
+            .map(|((a, b), at)| {
+                let by = match (sumo_pairs.contains_key(&(a.clone(), b.clone())), footprint_pairs.contains_key(&(a.clone(), b.clone()))) {
+                    (true, true) => "sumo+footprint",
+                    (true, false) => "sumo",
+                    _ => "footprint",
+                };
+                format!("{a} x {b} at {at:.1} s ({by})")
+            })
+            .collect(),
         mean_delay_s,
         throughput_veh_per_h: if t > 0.0 { veh_trips.len() as f64 * 3600.0 / t } else { 0.0 },
         crossing_time_s,

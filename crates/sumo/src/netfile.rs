@@ -19,6 +19,8 @@ pub struct NetInfo {
     pub outgoing: BTreeMap<String, Approach>,
     /// The junction's type (`priority`, `traffic_light`, `allway_stop`, ...).
     pub junction_type: String,
+    /// Length of each normal edge (its first lane), metres.
+    pub edge_length: BTreeMap<String, f64>,
 }
 
 /// Why a network could not be used.
@@ -84,12 +86,15 @@ impl NetInfo {
                 Approach::West
             }
         };
-        let (mut incoming, mut outgoing) = (BTreeMap::new(), BTreeMap::new());
+        let (mut incoming, mut outgoing, mut edge_length) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
         for e in root.children().filter(|n| n.has_tag_name("edge")) {
             if e.attribute("function").is_some() {
                 continue; // internal edges, crossings, walking areas
             }
             let (id, from, to) = (e.attribute("id").unwrap_or_default(), e.attribute("from").unwrap_or_default(), e.attribute("to").unwrap_or_default());
+            if let Some(lane) = e.children().find(|n| n.has_tag_name("lane")) {
+                edge_length.insert(id.to_string(), num(&lane, "length")?);
+            }
             if to == junction {
                 let p = nodes.get(from).ok_or_else(|| format!("edge {id} starts at unknown node {from}"))?;
                 incoming.insert(id.to_string(), side(*p));
@@ -101,7 +106,7 @@ impl NetInfo {
         if incoming.len() != 4 || outgoing.len() != 4 {
             return Err(format!("junction {junction} has {} incoming and {} outgoing edges; leaseway needs a four-arm crossroads", incoming.len(), outgoing.len()));
         }
-        Ok(NetInfo { net_offset, centre, incoming, outgoing, junction_type })
+        Ok(NetInfo { net_offset, centre, incoming, outgoing, junction_type, edge_length })
     }
 
     /// Frames for this network at `scale` network metres per intersection metre.
