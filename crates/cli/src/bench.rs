@@ -9,6 +9,9 @@ use std::sync::{Arc, Barrier};
 use std::time::Instant;
 
 pub fn run(args: BenchArgs) -> Result<std::process::ExitCode> {
+    if let Some(sc) = &args.cosim {
+        return crate::benchcosim::run(sc, args.duration);
+    }
     decision_bench()?;
     if !args.no_etcd {
         etcd_bench(args.ops)?;

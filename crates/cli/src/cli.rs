@@ -129,6 +129,13 @@ pub struct BenchArgs {
     /// Skip the etcd part.
     #[arg(long)]
     pub no_etcd: bool,
+    /// Co-simulation benchmark instead: this scenario (e.g. scenarios/city-60.toml) with
+    /// SUMO alone, then with leaseway on the memory store and on etcd, libsumo and TraCI.
+    #[arg(long)]
+    pub cosim: Option<PathBuf>,
+    /// Simulated seconds for --cosim (default: the scenario's duration).
+    #[arg(long)]
+    pub duration: Option<f64>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

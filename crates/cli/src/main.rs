@@ -1,6 +1,7 @@
 //! The `leaseway` binary: maps `run()` to an exit code.
 
 mod bench;
+mod benchcosim;
 mod cli;
 mod compare;
 mod leases;

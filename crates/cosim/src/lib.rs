@@ -87,3 +87,29 @@ pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> R
     }
     Ok(report)
 }
+
+/// SUMO alone on the scenario's demand and its first run's network: SUMO steps, nothing
+/// else. Returns (simulated seconds, wall seconds). The baseline of the co-simulation
+/// benchmark.
+pub fn sumo_alone(sc: &Scenario, out: &Path, start: &mut StartSumo) -> Result<(f64, f64), RunError> {
+    let v = &sc.variants(None)[0];
+    let net_file = sc.network(v.junction);
+    let net = leaseway_sumo::netfile::NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
+    std::fs::create_dir_all(out).map_err(|e| RunError::Input(format!("creating {}: {e}", out.display())))?;
+    let routes = out.join("routes.rou.xml");
+    std::fs::write(&routes, demand::routes_xml(sc, &net).0).map_err(|e| RunError::Input(e.to_string()))?;
+    let launch = leaseway_sumo::SumoLaunch { net: net_file, routes: vec![routes], step_s: sc.step_s, seed: sc.seed, end_s: sc.duration_s, out_dir: out.to_path_buf() };
+    let wall = std::time::Instant::now();
+    let err = |t: f64| move |source| RunError::Sumo { run: "sumo-alone".into(), t, source };
+    let mut sim = start(&launch).map_err(err(0.0))?;
+    let steps = (sc.duration_s / sc.step_s).round() as u64;
+    let mut t = 0.0;
+    for _ in 0..steps {
+        t = sim.step().map_err(err(t))?;
+        if t > 1.0 && sim.min_expected().map_err(err(t))? == 0 {
+            break;
+        }
+    }
+    sim.close().map_err(err(t))?;
+    Ok((t, wall.elapsed().as_secs_f64()))
+}

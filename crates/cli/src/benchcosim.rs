@@ -1,0 +1,47 @@
+//! `leaseway bench --cosim SCENARIO`: real-time factor of the co-simulation against SUMO
+//! alone on the same demand, memory store vs etcd, libsumo vs TraCI, all in one run.
+
+use crate::cli::{BackendArg, SimArgs, StoreKind};
+use crate::runcmd::{load, open_store, starter};
+use anyhow::{Context, Result};
+use leaseway_cosim::{run_scenario, sumo_alone, RunOptions};
+
+/// Peak resident memory of this process so far (libsumo runs inside it), MiB.
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process::ExitCode> {
+    let sim = |store: StoreKind, backend: BackendArg| SimArgs { store, etcd: vec![], prefix: "/leaseway-bench".into(), backend: Some(backend), seed: None, duration };
+    let base = sim(StoreKind::Memory, BackendArg::Libsumo);
+    let mut sc = load(path, &base)?;
+    sc.expect.clear();
+    sc.run.truncate(1);
+    let out = std::path::PathBuf::from("target/bench-cosim");
+    let backends: Vec<BackendArg> = if cfg!(feature = "libsumo") { vec![BackendArg::Libsumo, BackendArg::Traci] } else { vec![BackendArg::Traci] };
+    let mut rows: Vec<(String, f64, f64, f64)> = Vec::new();
+    for &b in &backends {
+        let mut start = starter(b)?;
+        let (t, w) = sumo_alone(&sc, &out.join(format!("alone-{b:?}")), &mut *start).context("SUMO alone")?;
+        rows.push((format!("SUMO alone ({b:?})"), t, w, peak_rss_mib()));
+    }
+    for (store, b) in backends.iter().flat_map(|&b| [(StoreKind::Memory, b), (StoreKind::Etcd, b)]) {
+        let a = sim(store, b);
+        let st = open_store(&a)?;
+        let mut start = starter(b)?;
+        let opt = RunOptions { kv: st.kv.clone(), prefix: format!("/leaseway-bench/{store:?}-{b:?}"), out: &out.join(format!("{store:?}-{b:?}")), policy: None, backend: format!("{b:?}"), print: false };
+        let r = run_scenario(&sc, &opt, &mut *start)?;
+        rows.push((format!("leaseway, {store:?} store ({b:?})"), r.primary.sim_seconds, r.primary.wall_seconds, peak_rss_mib()));
+    }
+    let alone = rows[0].2;
+    println!("\nco-simulation benchmark: {} ({} s simulated, step {} s)", sc.name, sc.duration_s, sc.step_s);
+    println!("{:<34} {:>8} {:>8} {:>14} {:>12} {:>14}", "run", "sim s", "wall s", "x real time", "vs SUMO alone", "peak RSS MiB");
+    for (name, t, w, rss) in &rows {
+        println!("{:<34} {:>8.1} {:>8.2} {:>14.1} {:>11.2}x {:>14.0}", name, t, w, t / w, w / alone, rss);
+    }
+    println!("(peak RSS is this process's high-water mark so far: libsumo runs in-process, a TraCI SUMO is a separate process)");
+    Ok(std::process::ExitCode::SUCCESS)
+}
