@@ -215,7 +215,12 @@ impl Scheduler {
         let a_slow = l.accel * self.cfg.crossing_accel_factor;
         sp.iter()
             .map(|b| {
-                let fast = (b.s_enter - first) / l.v_max;
+                // Earliest arrival at the block: full acceleration from the entry speed (plus
+                // what a car held at the line gains over its stop buffer). A car entering at
+                // speed is at v_max already; one starting from the line is seconds later at
+                // the far blocks, which is what makes a standing start not hold the whole box.
+                let v_in = (v_entry + (2.0 * l.accel * self.cfg.stop_buffer).sqrt()).min(l.v_max);
+                let fast = earliest_time(b.s_enter - first, v_in, l.accel, l.v_max);
                 let slow = earliest_time(b.s_exit - first, v_entry, a_slow, l.v_max);
                 Offset {
                     block: b.block,

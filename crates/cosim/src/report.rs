@@ -88,12 +88,16 @@ pub struct RunReport {
     pub sim_seconds: f64,
     /// Wall seconds.
     pub wall_seconds: f64,
-    /// Vehicles in the demand.
+    /// Vehicles that entered the network.
     pub vehicles: Vehicles,
     /// Pedestrians that walked.
     pub pedestrians: usize,
     /// Vehicles that arrived.
     pub arrived: usize,
+    /// Arrived vehicles over the vehicles that entered the network.
+    pub demand_served: f64,
+    /// Most vehicles at once on the approaches within the scheduler's apply distance.
+    pub peak_vehicles_approaching: usize,
     /// Distinct colliding pairs, SUMO's and leaseway's checks together.
     pub collisions: usize,
     /// Pairs SUMO reported.

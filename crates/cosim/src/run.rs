@@ -101,6 +101,7 @@ pub fn run_variant(
     let (mut sumo_pairs, mut footprint_pairs): (BTreeMap<(String, String), f64>, BTreeMap<(String, String), f64>) = (BTreeMap::new(), BTreeMap::new());
     let mut latencies: Vec<f64> = Vec::new();
     let mut agent_seconds = 0.0;
+    let mut peak_approaching = 0;
     let mut pedestrians_seen = BTreeSet::new();
     let steps = (sc.duration_s / sc.step_s).round() as u64;
     bar.set_length(steps);
@@ -164,6 +165,11 @@ pub fn run_variant(
             }
         }
         let mut table_dumped = false;
+        let approaching = vehicles
+            .iter()
+            .filter(|x| net.incoming.contains_key(&x.road) && frames.net_to_ix(x.x, x.y).norm() <= cfg.apply_distance + ix.spec.half() + 10.0 / frames.scale)
+            .count();
+        peak_approaching = peak_approaching.max(approaching);
         // Each connected car's agent, in id order.
         for veh in &vehicles {
             let tr = tracked.get_mut(&veh.id).expect("tracked above");
@@ -278,7 +284,7 @@ pub fn run_variant(
                 }
             }
             if trace {
-                eprintln!("trace t={t:.1} {} s={s:.3} v={:.3} cmd={:.3} {:?} {:?} {:?}", veh.id, me.speed, cmd.speed, cmd.reason, phase, d.table.windows_of(&me.id));
+                eprintln!("trace t={t:.1} {} s={s:.3} v={:.3} cmd={:.3} {:?} {:?} {:?} events {:?}", veh.id, me.speed, cmd.speed, cmd.reason, phase, d.table.windows_of(&me.id), d.events.iter().map(|e| format!("{}:{:?}", e.owner.0, e.kind)).collect::<Vec<_>>());
             }
             if phase == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
                 // Lease cancelled after crossing: hand the car back to SUMO.
@@ -344,9 +350,12 @@ pub fn run_variant(
         backend: String::new(),
         sim_seconds: t,
         wall_seconds: wall.elapsed().as_secs_f64(),
-        vehicles: Vehicles { v2v: counts.v2v, non_v2v: counts.non_v2v },
+        // Vehicles that entered the network during the run, by kind.
+        vehicles: Vehicles { v2v: v2v.len(), non_v2v: tracked.len() - v2v.len() },
         pedestrians: pedestrians_seen.len(),
         arrived: veh_trips.len(),
+        demand_served: veh_trips.len() as f64 / tracked.len().max(1) as f64,
+        peak_vehicles_approaching: peak_approaching,
         collisions: all_pairs.len(),
         collisions_sumo: sumo_pairs.len(),
         collisions_footprint: footprint_pairs.len(),
