@@ -373,6 +373,13 @@ impl Scheduler {
                 .filter(|l| l.kind == ParticipantKind::V2v && l.window.overlaps(&w))
                 .map(|l| (l.owner.clone(), t.windows_of(&l.owner)))
                 .collect();
+            // A car whose lease has begun is crossing: it cannot be postponed. It loses only
+            // this block (and so is preempted on it); the rest of its lease stays where it
+            // is, so nobody is let into the blocks it is about to cross.
+            let (active, displaced): (Vec<_>, Vec<_>) = displaced.into_iter().partition(|(_, ws)| ws.iter().any(|(_, w)| w.start <= now));
+            for (o, _) in &active {
+                t.block_mut(b.block).remove(o);
+            }
             for (o, _) in &displaced {
                 t.remove_owner(o);
             }
@@ -608,6 +615,19 @@ impl Scheduler {
                     preempted |= c < need_until;
                     Window::new(want.start, c)
                 }
+                None => want,
+            };
+            // Another car crossing right now cannot be postponed: stop at its window.
+            let crossing_other = t
+                .block(b.block)
+                .leases
+                .iter()
+                .filter(|x| x.owner != p.id && !x.kind.has_priority() && x.window.overlaps(&want) && t.windows_of(&x.owner).iter().any(|(_, w)| w.start <= now))
+                .map(|x| x.window.start)
+                .min();
+            let want = match crossing_other {
+                Some(c) if c <= want.start => continue,
+                Some(c) => Window::new(want.start, c),
                 None => want,
             };
             t.block_mut(b.block).remove(&p.id);
