@@ -164,6 +164,8 @@ pub fn run_variant(
                 eprintln!("human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={}", x.id, x.road, x.lane, x.speed, frames.net_to_ix(x.x, x.y), queued(x));
             }
         }
+        // Each object's candidate paths, once per step (not once per observer).
+        let seen_parts: Vec<Vec<Participant>> = seen.iter().map(|o| participants(&ix, o)).collect();
         let mut table_dumped = false;
         let approaching = vehicles
             .iter()
@@ -233,8 +235,8 @@ pub fn run_variant(
             let mut ps = vec![me.clone()];
             let mut mine: Vec<&Seen> = Vec::new();
             if !far {
-                for o in seen.iter().filter(|o| visible(pos, o.pos, range, &buildings)) {
-                    ps.extend(participants(&ix, o));
+                for (o, parts) in seen.iter().zip(&seen_parts).filter(|(o, _)| visible(pos, o.pos, range, &buildings)) {
+                    ps.extend(parts.iter().cloned());
                     mine.push(o);
                 }
             }
