@@ -23,18 +23,33 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
     let out = std::path::PathBuf::from("target/bench-cosim");
     let backends: Vec<BackendArg> = if cfg!(feature = "libsumo") { vec![BackendArg::Libsumo, BackendArg::Traci] } else { vec![BackendArg::Traci] };
     let mut rows: Vec<(String, f64, f64, f64)> = Vec::new();
+    // Fast runs: best of three (the first also warms up libsumo's import and the page
+    // cache); etcd runs take a minute each: one.
     for &b in &backends {
         let mut start = starter(b)?;
-        let (t, w) = sumo_alone(&sc, &out.join(format!("alone-{b:?}")), &mut *start).context("SUMO alone")?;
-        rows.push((format!("SUMO alone ({b:?})"), t, w, peak_rss_mib()));
+        let mut best = (0.0, f64::INFINITY);
+        for k in 0..3 {
+            let (t, w) = sumo_alone(&sc, &out.join(format!("alone-{b:?}-{k}")), &mut *start).context("SUMO alone")?;
+            if w < best.1 {
+                best = (t, w);
+            }
+        }
+        rows.push((format!("SUMO alone ({b:?})"), best.0, best.1, peak_rss_mib()));
     }
     for (store, b) in backends.iter().flat_map(|&b| [(StoreKind::Memory, b), (StoreKind::Etcd, b)]) {
-        let a = sim(store, b);
-        let st = open_store(&a)?;
-        let mut start = starter(b)?;
-        let opt = RunOptions { kv: st.kv.clone(), prefix: format!("/leaseway-bench/{store:?}-{b:?}"), out: &out.join(format!("{store:?}-{b:?}")), policy: None, backend: format!("{b:?}"), print: false };
-        let r = run_scenario(&sc, &opt, &mut *start)?;
-        rows.push((format!("leaseway, {store:?} store ({b:?})"), r.primary.sim_seconds, r.primary.wall_seconds, peak_rss_mib()));
+        let reps = if store == StoreKind::Memory { 3 } else { 1 };
+        let mut best = (0.0, f64::INFINITY);
+        for k in 0..reps {
+            let a = sim(store, b);
+            let st = open_store(&a)?;
+            let mut start = starter(b)?;
+            let opt = RunOptions { kv: st.kv.clone(), prefix: format!("/leaseway-bench/{store:?}-{b:?}-{k}"), out: &out.join(format!("{store:?}-{b:?}-{k}")), policy: None, backend: format!("{b:?}"), print: false };
+            let r = run_scenario(&sc, &opt, &mut *start)?;
+            if r.primary.wall_seconds < best.1 {
+                best = (r.primary.sim_seconds, r.primary.wall_seconds);
+            }
+        }
+        rows.push((format!("leaseway, {store:?} store ({b:?})"), best.0, best.1, peak_rss_mib()));
     }
     let alone = rows[0].2;
     println!("\nco-simulation benchmark: {} ({} s simulated, step {} s)", sc.name, sc.duration_s, sc.step_s);

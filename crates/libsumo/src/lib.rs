@@ -6,9 +6,21 @@
 use leaseway_sumo::launch::find_venv;
 use leaseway_sumo::{CollisionObs, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs};
 use pyo3::prelude::*;
-use pyo3::types::PyList;
+use pyo3::types::{PyDict, PyList};
 use pyo3::{intern, Py, PyAny};
 use std::path::Path;
+
+// TraCI variable ids (SUMO's constants.py).
+const VAR_SPEED: u8 = 0x40;
+const VAR_POSITION: u8 = 0x42;
+const VAR_ANGLE: u8 = 0x43;
+const VAR_LENGTH: u8 = 0x44;
+const VAR_WIDTH: u8 = 0x4d;
+const VAR_TYPE: u8 = 0x4f;
+const VAR_ROAD_ID: u8 = 0x50;
+const VAR_LANE_INDEX: u8 = 0x52;
+const VEHICLE_VARS: [u8; 8] = [VAR_TYPE, VAR_POSITION, VAR_ANGLE, VAR_SPEED, VAR_ROAD_ID, VAR_LANE_INDEX, VAR_LENGTH, VAR_WIDTH];
+const PERSON_VARS: [u8; 4] = [VAR_POSITION, VAR_ANGLE, VAR_SPEED, VAR_ROAD_ID];
 
 /// A running in-process SUMO. Only one per process (libsumo is a singleton).
 pub struct LibsumoBackend {
@@ -66,46 +78,64 @@ impl SumoBackend for LibsumoBackend {
         Python::attach(|py| {
             let s = self.simulation.bind(py);
             s.call_method0(intern!(py, "step")).map_err(py_err("simulation.step"))?;
+            // Subscribe what departed, so `vehicles`/`persons` read everything in one call.
+            let e = py_err("subscribe");
+            let vars = PyList::new(py, VEHICLE_VARS).map_err(&e)?;
+            for id in s.call_method0(intern!(py, "getDepartedIDList")).map_err(&e)?.try_iter().map_err(&e)? {
+                self.vehicle.bind(py).call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &vars)).map_err(&e)?;
+            }
+            let pvars = PyList::new(py, PERSON_VARS).map_err(&e)?;
+            for id in s.call_method0(intern!(py, "getDepartedPersonIDList")).map_err(&e)?.try_iter().map_err(&e)? {
+                self.person.bind(py).call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &pvars)).map_err(&e)?;
+            }
             s.call_method0(intern!(py, "getTime")).and_then(|t| t.extract()).map_err(py_err("simulation.getTime"))
         })
     }
 
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
+        // One call for every subscribed vehicle (subscribed on departure, in `step`).
         Python::attach(|py| {
-            let v = self.vehicle.bind(py);
-            let mut ids: Vec<String> = v.call_method0(intern!(py, "getIDList")).and_then(|x| x.extract()).map_err(py_err("vehicle.getIDList"))?;
-            ids.sort();
-            let mut out = Vec::with_capacity(ids.len());
-            for id in ids {
-                let e = py_err("vehicle getter");
-                let vtype: String = v.call_method1(intern!(py, "getTypeID"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let (x, y): (f64, f64) = v.call_method1(intern!(py, "getPosition"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let angle: f64 = v.call_method1(intern!(py, "getAngle"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let speed: f64 = v.call_method1(intern!(py, "getSpeed"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let road: String = v.call_method1(intern!(py, "getRoadID"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let lane: i32 = v.call_method1(intern!(py, "getLaneIndex"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let length: f64 = v.call_method1(intern!(py, "getLength"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let width: f64 = v.call_method1(intern!(py, "getWidth"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                out.push(VehicleObs { id, vtype, x, y, angle, speed, road, lane, length, width });
+            let e = py_err("vehicle.getAllSubscriptionResults");
+            let all = self.vehicle.bind(py).call_method0(intern!(py, "getAllSubscriptionResults")).map_err(&e)?;
+            let all = all.cast::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription results: {x}")))?;
+            let mut out = Vec::with_capacity(all.len());
+            for (k, v) in all.iter() {
+                let id: String = k.extract().map_err(&e)?;
+                let v = v.cast::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription of {id}: {x}")))?;
+                let get = |var: u8| v.get_item(var).map_err(&e)?.ok_or_else(|| SumoError::Protocol(format!("{id}: variable 0x{var:02x} missing")));
+                let (x, y): (f64, f64) = get(VAR_POSITION)?.extract().map_err(&e)?;
+                out.push(VehicleObs {
+                    vtype: get(VAR_TYPE)?.extract().map_err(&e)?,
+                    x,
+                    y,
+                    angle: get(VAR_ANGLE)?.extract().map_err(&e)?,
+                    speed: get(VAR_SPEED)?.extract().map_err(&e)?,
+                    road: get(VAR_ROAD_ID)?.extract().map_err(&e)?,
+                    lane: get(VAR_LANE_INDEX)?.extract().map_err(&e)?,
+                    length: get(VAR_LENGTH)?.extract().map_err(&e)?,
+                    width: get(VAR_WIDTH)?.extract().map_err(&e)?,
+                    id,
+                });
             }
+            out.sort_by(|a, b| a.id.cmp(&b.id));
             Ok(out)
         })
     }
 
     fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
         Python::attach(|py| {
-            let p = self.person.bind(py);
-            let mut ids: Vec<String> = p.call_method0(intern!(py, "getIDList")).and_then(|x| x.extract()).map_err(py_err("person.getIDList"))?;
-            ids.sort();
-            let mut out = Vec::with_capacity(ids.len());
-            for id in ids {
-                let e = py_err("person getter");
-                let (x, y): (f64, f64) = p.call_method1(intern!(py, "getPosition"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let angle: f64 = p.call_method1(intern!(py, "getAngle"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let speed: f64 = p.call_method1(intern!(py, "getSpeed"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                let road: String = p.call_method1(intern!(py, "getRoadID"), (&id,)).and_then(|x| x.extract()).map_err(&e)?;
-                out.push(PersonObs { id, x, y, angle, speed, road });
+            let e = py_err("person.getAllSubscriptionResults");
+            let all = self.person.bind(py).call_method0(intern!(py, "getAllSubscriptionResults")).map_err(&e)?;
+            let all = all.cast::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription results: {x}")))?;
+            let mut out = Vec::with_capacity(all.len());
+            for (k, v) in all.iter() {
+                let id: String = k.extract().map_err(&e)?;
+                let v = v.cast::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription of {id}: {x}")))?;
+                let get = |var: u8| v.get_item(var).map_err(&e)?.ok_or_else(|| SumoError::Protocol(format!("{id}: variable 0x{var:02x} missing")));
+                let (x, y): (f64, f64) = get(VAR_POSITION)?.extract().map_err(&e)?;
+                out.push(PersonObs { x, y, angle: get(VAR_ANGLE)?.extract().map_err(&e)?, speed: get(VAR_SPEED)?.extract().map_err(&e)?, road: get(VAR_ROAD_ID)?.extract().map_err(&e)?, id });
             }
+            out.sort_by(|a, b| a.id.cmp(&b.id));
             Ok(out)
         })
     }
