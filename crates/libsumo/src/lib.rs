@@ -54,6 +54,12 @@ impl LibsumoBackend {
             .ok_or_else(|| SumoError::Start(format!("no libsumo in {}: run scripts/setup.sh", venv.display())))?;
         // SAFETY: set before any thread of ours reads the environment (SUMO reads it at start).
         unsafe { std::env::set_var("SUMO_HOME", sumo_home) };
+        // libsumo's import pulls in numpy, whose OpenBLAS would otherwise start a spinning
+        // thread per core that competes with the simulation for the CPU.
+        if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() {
+            // SAFETY: as above, before the interpreter starts.
+            unsafe { std::env::set_var("OPENBLAS_NUM_THREADS", "1") };
+        }
         Python::attach(|py| -> Result<LibsumoBackend, SumoError> {
             let sys = py.import("sys").map_err(py_err("import sys"))?;
             let path = sys.getattr("path").map_err(py_err("sys.path"))?;

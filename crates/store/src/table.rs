@@ -150,12 +150,15 @@ pub struct LeaseStore {
     kv: Arc<dyn Kv>,
     layout: Layout,
     ix: Intersection,
+    /// Decoded blocks by mod revision: a block that did not change is not decoded again.
+    decoded: std::sync::Mutex<Vec<Option<(i64, BlockLeases)>>>,
 }
 
 impl LeaseStore {
     /// The table of `ix` in `kv` under `layout`.
     pub fn new(kv: Arc<dyn Kv>, layout: Layout, ix: Intersection) -> LeaseStore {
-        LeaseStore { kv, layout, ix }
+        let decoded = std::sync::Mutex::new(vec![None; ix.blocks.len()]);
+        LeaseStore { kv, layout, ix, decoded }
     }
 
     /// The underlying store.
@@ -180,6 +183,13 @@ impl LeaseStore {
             let decode = |why: String| StoreError::Decode { key: kv.key.clone(), why };
             let name = kv.key.rsplit('/').next().unwrap_or_default();
             let block = self.ix.block_by_name(name).ok_or_else(|| decode(format!("no block `{name}` in intersection `{}`", self.ix.spec.name)))?;
+            let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some((rev, bl)) = &cache[block.id.0 as usize] {
+                if *rev == kv.mod_revision {
+                    *t.block_mut(block.id) = bl.clone();
+                    continue;
+                }
+            }
             let doc: BlockDoc = serde_json::from_slice(&kv.value).map_err(|e| decode(e.to_string()))?;
             if doc.block != name {
                 return Err(decode(format!("document names block `{}`", doc.block)));
@@ -188,6 +198,7 @@ impl LeaseStore {
             if !bl.is_consistent() {
                 return Err(decode("leases overlap or are out of order".into()));
             }
+            cache[block.id.0 as usize] = Some((kv.mod_revision, bl.clone()));
             *t.block_mut(block.id) = bl;
         }
         Ok(t)
