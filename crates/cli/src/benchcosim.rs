@@ -26,15 +26,18 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
     // Fast runs: best of three (the first also warms up libsumo's import and the page
     // cache); etcd runs take a minute each: one.
     for &b in &backends {
-        let mut start = starter(b)?;
-        let mut best = (0.0, f64::INFINITY);
-        for k in 0..3 {
-            let (t, w) = sumo_alone(&sc, &out.join(format!("alone-{b:?}-{k}")), &mut *start).context("SUMO alone")?;
-            if w < best.1 {
-                best = (t, w);
+        for read in [false, true] {
+            let mut start = starter(b)?;
+            let mut best = (0.0, f64::INFINITY);
+            for k in 0..3 {
+                let (t, w) = sumo_alone(&sc, &out.join(format!("alone-{b:?}-{read}-{k}")), &mut *start, read).context("SUMO alone")?;
+                if w < best.1 {
+                    best = (t, w);
+                }
             }
+            let name = if read { format!("SUMO + reading all ({b:?})") } else { format!("SUMO alone ({b:?})") };
+            rows.push((name, best.0, best.1, peak_rss_mib()));
         }
-        rows.push((format!("SUMO alone ({b:?})"), best.0, best.1, peak_rss_mib()));
     }
     for (store, b) in backends.iter().flat_map(|&b| [(StoreKind::Memory, b), (StoreKind::Etcd, b)]) {
         let reps = if store == StoreKind::Memory { 3 } else { 1 };

@@ -91,7 +91,8 @@ pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> R
 /// SUMO alone on the scenario's demand and its first run's network: SUMO steps, nothing
 /// else. Returns (simulated seconds, wall seconds). The baseline of the co-simulation
 /// benchmark.
-pub fn sumo_alone(sc: &Scenario, out: &Path, start: &mut StartSumo) -> Result<(f64, f64), RunError> {
+/// With `read`, every vehicle and person is also read each step (what any coupling must do).
+pub fn sumo_alone(sc: &Scenario, out: &Path, start: &mut StartSumo, read: bool) -> Result<(f64, f64), RunError> {
     let v = &sc.variants(None)[0];
     let net_file = sc.network(v.junction);
     let net = leaseway_sumo::netfile::NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
@@ -106,6 +107,10 @@ pub fn sumo_alone(sc: &Scenario, out: &Path, start: &mut StartSumo) -> Result<(f
     let mut t = 0.0;
     for _ in 0..steps {
         t = sim.step().map_err(err(t))?;
+        if read {
+            std::hint::black_box(sim.vehicles().map_err(err(t))?);
+            std::hint::black_box(sim.persons().map_err(err(t))?);
+        }
         if t > 1.0 && sim.min_expected().map_err(err(t))? == 0 {
             break;
         }

@@ -253,11 +253,11 @@ pub fn run_variant(
                 time: now,
             };
             let store_err = |source: StoreError| RunError::Store { run: v.name.clone(), t, source };
-            store.put_state(&st, &mut ops).map_err(store_err)?;
-            for o in &mine {
-                let so = SurroundingObject { kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed], time: now };
-                store.put_surrounding(&veh.id, &o.id, &so, &mut ops).map_err(store_err)?;
-            }
+            let objects: Vec<(&str, SurroundingObject)> = mine
+                .iter()
+                .map(|o| (o.id.as_str(), SurroundingObject { kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed], time: now }))
+                .collect();
+            store.publish(&st, &objects, &mut ops).map_err(store_err)?;
             if far {
                 // Nothing to lease yet: SUMO drives it (car following at its top speed),
                 // capped so that it can stop at the line if it is still without a lease.

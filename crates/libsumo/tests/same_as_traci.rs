@@ -45,6 +45,13 @@ fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
         }
         if k == 120 {
             log.push(format!("{:?}", sumo.route("extra").unwrap()));
+            // An external vehicle placed by leaseway (as a physical car would be).
+            sumo.move_to_xy("extra", "S2C", 1, 4.8, -100.0, 0.0, 1).unwrap();
+        }
+        if k == 121 {
+            let v = sumo.vehicles().unwrap();
+            let e = v.iter().find(|v| v.id == "extra").expect("extra is in the network");
+            assert!((e.x - 4.8).abs() < 0.01 && (e.y + 100.0).abs() < 0.5, "moved to x/y: {e:?}");
         }
         log.push(format!("{t:.1} {vs:?} {:?} {:?}", sumo.persons().unwrap(), sumo.collisions().unwrap()));
     }

@@ -257,6 +257,19 @@ impl LeaseStore {
         self.kv.put(&key, &v).map(|_| ())
     }
 
+    /// Publishes a car's state and everything it perceives in one request (one
+    /// unguarded transaction: the paper's one package per car per control period).
+    pub fn publish(&self, st: &VehicleState, objects: &[(&str, SurroundingObject)], ops: &mut OpCounts) -> Result<(), StoreError> {
+        let mut puts = Vec::with_capacity(1 + objects.len());
+        puts.push((self.layout.state_key(&st.name), serde_json::to_vec(st).expect("states always serialize")));
+        for (id, o) in objects {
+            puts.push((self.layout.surrounding_key(&st.name, id), serde_json::to_vec(o).expect("objects always serialize")));
+        }
+        ops.bytes_written += puts.iter().map(|(k, v)| (k.len() + v.len()) as u64).sum::<u64>();
+        ops.puts += 1;
+        self.kv.txn(&[], &puts).map(|_| ())
+    }
+
     /// Publishes one object `car` perceives.
     pub fn put_surrounding(&self, car: &str, object: &str, o: &SurroundingObject, ops: &mut OpCounts) -> Result<(), StoreError> {
         let key = self.layout.surrounding_key(car, object);
