@@ -105,3 +105,37 @@ fn unreachable_etcd_is_a_clear_error() {
     let err = r.unwrap_err().to_string();
     assert!(err.contains(&url) && err.contains("unavailable"), "{err}");
 }
+
+#[test]
+fn publish_writes_state_and_surroundings_in_one_request() {
+    let (ix, _) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        let st = VehicleState {
+            name: "a".into(),
+            kind: ParticipantKind::V2v,
+            location: [0.2, -1.0],
+            speed: [0.0, 0.3],
+            heading: 1.57,
+            path: "s0-straight".into(),
+            s: 1.2,
+            stage: Phase::Planning,
+            time: Time(500),
+        };
+        let seen = SurroundingObject { kind: ParticipantKind::Pedestrian, location: [1.0, 1.0], speed: [0.0, 0.0], time: Time(500) };
+        store.publish(&st, &[("p1", seen.clone()), ("p2", seen.clone())], &mut ops).unwrap();
+        assert_eq!(ops.puts, 1, "{}: one request", b.name);
+        let (kvs, _) = b.kv.get_prefix("/leaseway/car/a/").unwrap();
+        let keys: Vec<&str> = kvs.iter().map(|k| k.key.as_str()).collect();
+        assert_eq!(keys, ["/leaseway/car/a/state", "/leaseway/car/a/surrounding/p1", "/leaseway/car/a/surrounding/p2"], "{}", b.name);
+        let back: VehicleState = serde_json::from_slice(&kvs[0].value).unwrap();
+        assert_eq!(back, st, "{}", b.name);
+        // Changed blocks are decoded again: a second writer's lease is seen.
+        let mut other = store.read(&mut ops).unwrap();
+        other.block_mut(BlockId(0)).insert(Lease { owner: "z".into(), kind: ParticipantKind::V2v, window: Window::new(Time(0), Time(10)) });
+        let before = store.read(&mut ops).unwrap();
+        assert!(matches!(store.commit(&before, &other, &mut ops).unwrap(), CommitOutcome::Committed(_)));
+        assert!(store.read(&mut ops).unwrap().block(BlockId(0)).of(&"z".into()).is_some(), "{}", b.name);
+    }
+}
