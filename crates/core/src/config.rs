@@ -67,6 +67,9 @@ pub struct SchedulerConfig {
     /// slower now: its window is re-estimated every step it is seen, so a slow walker is
     /// covered; a stale window (it walked off elsewhere) stays short.
     pub pedestrian_exit_speed: f64,
+    /// Acceleration assumed for when a non-V2V car will be off a block, m/s^2 (0: it
+    /// keeps its speed). Re-estimated every step it is seen.
+    pub non_v2v_exit_accel: f64,
 }
 
 impl SchedulerConfig {
@@ -95,6 +98,7 @@ impl SchedulerConfig {
             non_v2v_footprint: Footprint::QCAR,
             pedestrian_footprint: Footprint { head: 0.03, tail: 0.03, width: 0.06 },
             pedestrian_exit_speed: 0.1,
+            non_v2v_exit_accel: 0.0,
         }
     }
 
@@ -114,6 +118,7 @@ impl SchedulerConfig {
             non_v2v_footprint: Footprint::CITY_CAR,
             pedestrian_footprint: Footprint::PEDESTRIAN,
             pedestrian_exit_speed: 1.0,
+            non_v2v_exit_accel: 1.0,
             ..SchedulerConfig::lab(policy)
         }
     }
@@ -133,6 +138,9 @@ impl SchedulerConfig {
         }
         if !(self.pedestrian_exit_speed > 0.0 && self.pedestrian_exit_speed.is_finite()) {
             return bad("pedestrian_exit_speed", format!("must be a positive speed, got {}", self.pedestrian_exit_speed));
+        }
+        if !(self.non_v2v_exit_accel >= 0.0 && self.non_v2v_exit_accel.is_finite()) {
+            return bad("non_v2v_exit_accel", format!("must be >= 0, got {}", self.non_v2v_exit_accel));
         }
         if self.extend_by.0 <= 0 {
             return bad("extend_by", "must be > 0 ms".into());

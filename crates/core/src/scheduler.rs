@@ -337,7 +337,14 @@ impl Scheduler {
             let w = if moving {
                 let t_in = now + Dur::from_secs_ceil((b.s_enter - p.s).max(0.0) / p.speed) - margin;
                 let v_out = if p.kind == ParticipantKind::Pedestrian { p.speed.max(self.cfg.pedestrian_exit_speed) } else { p.speed };
-                let t_out = now + Dur::from_secs_ceil((b.s_exit - p.s) / v_out) + margin;
+                // A car is assumed to pick up speed gently (its window is re-estimated every
+                // step it is seen, so one that does not is still covered).
+                let t_exit = if p.kind == ParticipantKind::NonV2v {
+                    earliest_time(b.s_exit - p.s, p.speed, self.cfg.non_v2v_exit_accel, self.cfg.limits.v_max)
+                } else {
+                    (b.s_exit - p.s) / v_out
+                };
+                let t_out = now + Dur::from_secs_ceil(t_exit) + margin;
                 Window::new(t_in.max(now), t_out.min(cap))
             } else {
                 Window::new(now, now + self.cfg.stationary_hold)
@@ -617,12 +624,16 @@ impl Scheduler {
                 }
                 None => want,
             };
-            // Another car crossing right now cannot be postponed: stop at its window.
+            // Another car crossing right now, or whose window opens sooner than a car can
+            // stop from full speed, cannot be postponed (it would enter anyway): the
+            // extension stops at its window.
+            let firm_by = now + self.cfg.control_period + Dur::from_secs_ceil(l.v_max / l.brake);
             let crossing_other = t
                 .block(b.block)
                 .leases
                 .iter()
-                .filter(|x| x.owner != p.id && !x.kind.has_priority() && x.window.overlaps(&want) && t.windows_of(&x.owner).iter().any(|(_, w)| w.start <= now))
+                .filter(|x| x.owner != p.id && !x.kind.has_priority() && x.window.overlaps(&want))
+                .filter(|x| x.window.start <= firm_by || t.windows_of(&x.owner).iter().any(|(_, w)| w.start <= now))
                 .map(|x| x.window.start)
                 .min();
             let want = match crossing_other {

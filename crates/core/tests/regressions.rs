@@ -45,11 +45,12 @@ fn extension_postpones_every_later_overlapping_lease_not_every_other() {
     let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
     let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
     let mut t = LeaseTable::new(1);
-    // `x` is inside the box, crawling, its window nearly over; three leases queue behind.
+    // `x` is inside the box, crawling, its window nearly over; three leases queue behind,
+    // the first opening later than a car needs to stop (so it can still be postponed).
     t.block_mut(BlockId(0)).insert(lease("x", 0, 1200));
-    t.block_mut(BlockId(0)).insert(lease("q1", 1200, 2000));
-    t.block_mut(BlockId(0)).insert(lease("q2", 2000, 2800));
-    t.block_mut(BlockId(0)).insert(lease("q3", 2800, 3600));
+    t.block_mut(BlockId(0)).insert(lease("q1", 1800, 2600));
+    t.block_mut(BlockId(0)).insert(lease("q2", 2600, 3400));
+    t.block_mut(BlockId(0)).insert(lease("q3", 3400, 4200));
     let x = car("x", &ix, Approach::South, Turn::Straight, 2.0, 0.05);
     let d = sched.decide(Time(1000), &[x], &t);
     assert!(d.events.iter().any(|e| e.kind == EventKind::Extended));
@@ -59,6 +60,23 @@ fn extension_postpones_every_later_overlapping_lease_not_every_other() {
     }
     let xend = d.table.windows_of(&"x".into())[0].1.end;
     assert!(xend >= Time(2200));
+    assert!(d.table.windows_of(&"q1".into())[0].1.start >= xend, "q1 postponed behind x");
+}
+
+#[test]
+fn an_extension_never_postpones_a_car_too_close_to_stop() {
+    // Found in city-60: a car stopped in the box extended its window and postponed a car
+    // 15 m from the line at 50 km/h, which could not stop and drove into it.
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let mut t = LeaseTable::new(1);
+    t.block_mut(BlockId(0)).insert(lease("x", 0, 1200));
+    // q opens 200 ms from now: less than the 0.6 s a QCar needs to stop from 0.3 m/s.
+    t.block_mut(BlockId(0)).insert(lease("q", 1200, 2000));
+    let x = car("x", &ix, Approach::South, Turn::Straight, 2.0, 0.05);
+    let d = sched.decide(Time(1000), &[x], &t);
+    assert_eq!(d.table.windows_of(&"q".into()), vec![(BlockId(0), Window::new(Time(1200), Time(2000)))], "q keeps its window");
+    assert!(d.table.overlaps().is_empty());
 }
 
 #[test]
