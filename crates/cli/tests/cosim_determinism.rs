@@ -48,3 +48,12 @@ fn shortened_city_60_on_etcd_reports_and_never_overlaps_leases() {
     assert!(r["comm"]["bytes_per_vehicle_per_s"].as_f64().unwrap() > 0.0);
     assert!(r["sim_seconds"].as_f64().unwrap() >= 149.9);
 }
+
+#[test]
+fn city_traffic_is_the_same_on_both_backends() {
+    let first = if cfg!(feature = "libsumo") { "libsumo" } else { "traci" };
+    let a = run("city-60", "city-lib", &["--store", "memory", "--duration", "60", "--backend", first]);
+    let b = run("city-60", "city-traci", &["--store", "memory", "--duration", "60", "--backend", "traci"]);
+    assert!(a["vehicles"]["v2v"].as_u64().unwrap() > 10 && a["pedestrians"].as_u64().unwrap() > 0, "non-trivial traffic");
+    assert_eq!(comparable(a), comparable(b), "{first} and TraCI differ on city traffic");
+}

@@ -456,13 +456,15 @@ impl SumoBackend for TraciBackend {
     }
 
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
+        // Sent with the next command that needs an answer (one round trip per step, not
+        // one per car); an error is reported then, naming this command.
         self.queue_set(VAR_SPEED, vehicle, &Value::Double(speed), format!("vehicle.setSpeed({vehicle})"));
-        self.flush().map(|_| ())
+        Ok(())
     }
 
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
         self.queue_set(VAR_SPEEDSETMODE, vehicle, &Value::Int(mode), format!("vehicle.setSpeedMode({vehicle})"));
-        self.flush().map(|_| ())
+        Ok(())
     }
 
     fn move_to_xy(&mut self, vehicle: &str, edge: &str, lane: i32, x: f64, y: f64, angle: f64, keep_route: i32) -> Result<(), SumoError> {

@@ -55,8 +55,10 @@ fn traci_steps_reads_commands_and_sees_the_collision() {
         }
     }
     assert!(!seen.is_empty(), "two cars driving through each other must collide");
-    let err = sumo.set_speed("nobody", 1.0).unwrap_err().to_string();
-    assert!(err.contains("nobody"), "{err}");
+    // Setters travel with the next request; an error names the command that failed.
+    sumo.set_speed("nobody", 1.0).unwrap();
+    let err = sumo.step().unwrap_err().to_string();
+    assert!(err.contains("setSpeed(nobody)"), "{err}");
     sumo.close().unwrap();
     assert!(dir.join("tripinfo.xml").is_file());
     let trips = leaseway_sumo::tripinfo::read(&dir.join("tripinfo.xml")).unwrap();
