@@ -563,8 +563,11 @@ impl Scheduler {
         let l = self.cfg.limits;
         let sp = self.spans(p.kind, p.path);
         let remaining: Vec<&BlockSpan> = sp.iter().filter(|b| b.s_exit > p.s).collect();
+        let standing = p.speed <= self.cfg.stationary_speed;
         let mut preempted = false;
         let mut clearing = false;
+        // Distance to the nearest block it must stop before.
+        let mut stop_room = f64::INFINITY;
         let mut extended = false;
         for b in remaining {
             let cur = t.block(b.block).of(&p.id).map(|l| l.window);
@@ -573,6 +576,12 @@ impl Scheduler {
             // When it will be out of this block at its current speed (or speeding up).
             let out_by = now + Dur::from_secs_ceil(earliest_time(b.s_exit - p.s, p.speed, l.accel * self.cfg.crossing_accel_factor, l.v_max));
             let w = match cur {
+                // A car standing in the zone (preempted) keeps every block it still needs a
+                // full extension beyond the time it needs to be out from standstill, renewed
+                // every step: others then book far enough behind it that they can still be
+                // postponed when it is held longer (extending only when its window was about
+                // to run out let a car book right behind it that could no longer stop).
+                Some(w) if standing && w.end < out_by + self.cfg.extend_by => w,
                 Some(w) if w.end > need_until && (!inside_now || w.start <= now) => continue,
                 // About to run out, but it will be out in time: no extension needed.
                 Some(w) if out_by <= w.end && (!inside_now || w.start <= now) => continue,
@@ -581,7 +590,7 @@ impl Scheduler {
                 // granted): claim it from now.
                 None => Window::new(now, now),
             };
-            let want = Window::new(w.start.min(now), w.end.max(now) + self.cfg.extend_by);
+            let want = Window::new(w.start.min(now), (w.end.max(now) + self.cfg.extend_by).max(if standing { out_by + self.cfg.extend_by } else { now }));
             // Priority windows are never moved: cap the extension at the first one.
             let cap = t
                 .block(b.block)
@@ -598,6 +607,7 @@ impl Scheduler {
                     let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
                     if b.s_enter - p.s > stop {
                         preempted = true;
+                        stop_room = stop_room.min(b.s_enter - p.s);
                         continue;
                     }
                     clearing = true;
@@ -659,7 +669,14 @@ impl Scheduler {
             events.push(Event { owner: p.id.clone(), kind: EventKind::Extended });
         }
         if preempted && !clearing {
-            Command { id: p.id.clone(), speed: 0.0, emergency: true, reason: Reason::Preempted, phase }
+            // Stop right before the block it must not enter, not where it is: stopping at
+            // once in the middle of the box would leave it on blocks it was about to clear
+            // and that others hold next.
+            let room = stop_room - self.cfg.stop_buffer;
+            let (b, tp) = (l.brake, self.cfg.control_period.secs());
+            let v = if room > 0.0 { -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt() } else { 0.0 };
+            let gentle = v >= p.speed - l.brake * tp && v > 0.05 * l.v_max;
+            Command { id: p.id.clone(), speed: if gentle { v.min(l.v_max) } else { 0.0 }, emergency: !gentle, reason: Reason::Preempted, phase }
         } else {
             Command { id: p.id.clone(), speed: l.v_max, emergency: false, reason: Reason::FollowLease, phase }
         }

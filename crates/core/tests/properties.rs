@@ -101,6 +101,14 @@ fn run(layout: BlockLayout, policy: Policy, city: bool, arr: &[Arrival], steps: 
                 b.p.speed *= 0.9;
             }
         }
+        // LW_DEBUG=1: every participant and event per step, to debug a failing case.
+        if std::env::var_os("LW_DEBUG").is_some() {
+            for b in w.bodies.iter().filter(|b| b.finished.is_none()) {
+                let c = d.commands.iter().find(|c| c.id == b.p.id);
+                eprintln!("{step} {} {:?} {} s={:.2} v={:.2} {:?} cmd={:?} {:?}", b.p.id.0, b.p.kind, ix.paths[b.p.path.0 as usize].name, b.p.s, b.p.speed, sched.phase(&b.p), c.map(|c| (c.speed, c.reason)), table.windows_of(&b.p.id).iter().map(|(bl, w)| format!("{}:{}-{}", ix.blocks[bl.0 as usize].name, w.start.0, w.end.0)).collect::<Vec<_>>());
+            }
+            for e in &d.events { eprintln!("{step} event {} {:?}", e.owner.0, e.kind); }
+        }
         w.step(&ix, dt, &d.commands);
         for (a, b) in w.collisions(&ix) {
             let kind = |id: &ParticipantId| w.bodies.iter().find(|x| &x.p.id == id).unwrap().p.kind;
@@ -108,7 +116,7 @@ fn run(layout: BlockLayout, policy: Policy, city: bool, arr: &[Arrival], steps: 
             // Rear-end contact on one lane is car following, not the scheduler's job.
             if kind(&a) == ParticipantKind::V2v && kind(&b) == ParticipantKind::V2v && same_path(&a) != same_path(&b) {
                 let inside = |id: &ParticipantId| { let x = w.bodies.iter().find(|x| &x.p.id == id).unwrap(); sched.phase(&x.p) == Phase::Crossing };
-                if inside(&a) && inside(&b) { v2v_collisions += 1; }
+                if inside(&a) && inside(&b) { v2v_collisions += 1; if std::env::var_os("LW_DEBUG").is_some() { eprintln!("{step} COLLISION {} {}", a.0, b.0); } }
             }
         }
     }
@@ -152,3 +160,4 @@ proptest! {
         }
     }
 }
+
