@@ -75,3 +75,40 @@ fn a_failed_expectation_exits_1_and_names_it_and_keeps_outputs() {
     assert!(text(&o).contains("impossible throughput"));
     assert!(d.join("report.json").is_file() && d.join("tripinfo.xml").is_file());
 }
+
+#[test]
+fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
+    let d = tmp("sumo-dies");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
+        .args(["run", scenario("city-60").to_str().unwrap(), "--backend", "traci", "--duration", "300", "--out", d.to_str().unwrap()])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // Wait for its SUMO (started with our output directory in its arguments), then kill it.
+    let needle = d.join("tripinfo.xml").display().to_string();
+    let mut killed = false;
+    for _ in 0..300 {
+        let out = std::process::Command::new("pgrep").args(["-f", &needle]).output().unwrap();
+        let pids = String::from_utf8_lossy(&out.stdout).to_string();
+        if let Some(sumo) = pids.split_whitespace().find(|p| *p != pid.to_string()) {
+            std::thread::sleep(std::time::Duration::from_millis(500));
+            std::process::Command::new("kill").args(["-9", sumo]).status().unwrap();
+            killed = true;
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    assert!(killed, "SUMO never started");
+    let o = child.wait_with_output().unwrap();
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    assert!(t.contains("SUMO connection lost") && t.contains("run lease-grid at t ="), "{t}");
+    assert!(!t.contains("panicked"), "{t}");
+    // What was written so far is kept, and leaseway's etcd went with it.
+    assert!(d.join("routes.rou.xml").is_file());
+    let etcd = std::process::Command::new("pgrep").args(["-f", &format!("leaseway-etcd-{pid}-")]).output().unwrap();
+    assert!(String::from_utf8_lossy(&etcd.stdout).trim().is_empty(), "etcd of pid {pid} still running");
+}
