@@ -40,7 +40,7 @@ pub fn run(a: CompareArgs) -> Result<std::process::ExitCode> {
 
 /// Two bar charts side by side: mean delay and throughput per junction.
 fn svg(title: &str, rows: &[&RunReport]) -> String {
-    let (w, h, pad) = (760.0, 360.0, 50.0);
+    let (w, h, pad) = (960.0, 380.0, 50.0);
     let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n");
     let _ = writeln!(s, "<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">{title}: leaseway vs SUMO junctions</text>", w / 2.0);
     let colours = ["#1f77b4", "#6baed6", "#ff7f0e", "#2ca02c", "#9467bd"];

@@ -63,3 +63,20 @@ fn paper_4_cars_stop_for_the_obstacle_and_recover() {
     assert!(r["first_entry_s"].as_f64().unwrap() >= 9.0);
     assert_eq!(r["arrived"], 2);
 }
+
+#[test]
+fn compare_writes_a_table_and_a_plot_for_every_junction() {
+    let out = tmp("compare");
+    let o = leaseway(&["compare", scenario("paper-2-safety").to_str().unwrap(), "--store", "memory", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    for j in ["lease-grid", "lock", "traffic-light", "allway-stop", "priority"] {
+        assert!(md.lines().any(|l| l.starts_with(&format!("| {j} |"))), "{j} missing:\n{md}");
+    }
+    let svg = std::fs::read_to_string(out.join("compare.svg")).unwrap();
+    // Background plus one bar per junction in each of the two panels.
+    assert_eq!(svg.matches("<rect").count(), 1 + 2 * 5, "{svg}");
+    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 5);
+    assert!(rows.as_array().unwrap().iter().all(|r| r["collisions"] == 0));
+}
