@@ -1,7 +1,7 @@
 //! `leaseway bench --cosim SCENARIO`: real-time factor of the co-simulation against SUMO
 //! alone on the same demand, memory store vs etcd, libsumo vs TraCI, all in one run.
 
-use crate::cli::{BackendArg, SimArgs, StoreKind};
+use crate::cli::{BackendArg, SimArgs, StoreArgs, StoreKind};
 use crate::runcmd::{load, open_store, starter};
 use anyhow::{Context, Result};
 use leaseway_cosim::{run_scenario, sumo_alone, RunOptions};
@@ -15,7 +15,7 @@ fn peak_rss_mib() -> f64 {
 }
 
 pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process::ExitCode> {
-    let sim = |store: StoreKind, backend: BackendArg| SimArgs { store, etcd: vec![], prefix: "/leaseway-bench".into(), backend: Some(backend), seed: None, duration };
+    let sim = |store: StoreKind, backend: BackendArg| SimArgs { store: StoreArgs { kind: store, etcd: vec![], prefix: "/leaseway-bench".into() }, backend: Some(backend), seed: None, duration };
     let base = sim(StoreKind::Memory, BackendArg::Libsumo);
     let mut sc = load(path, &base)?;
     sc.expect.clear();
@@ -44,7 +44,7 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
         let mut best = (0.0, f64::INFINITY);
         for k in 0..reps {
             let a = sim(store, b);
-            let st = open_store(&a)?;
+            let st = open_store(&a.store)?;
             let mut start = starter(b)?;
             let opt = RunOptions { kv: st.kv.clone(), prefix: format!("/leaseway-bench/{store:?}-{b:?}-{k}"), out: &out.join(format!("{store:?}-{b:?}-{k}")), policy: None, backend: format!("{b:?}"), print: false };
             let r = run_scenario(&sc, &opt, &mut *start)?;

@@ -76,15 +76,8 @@ pub struct StudyArgs {
     /// Grid side for lease-grid.
     #[arg(long, default_value_t = 2)]
     pub grid: u16,
-    /// Where the lease table lives.
-    #[arg(long, value_enum, default_value_t = StoreKind::Etcd)]
-    pub store: StoreKind,
-    /// Join this etcd cluster (comma-separated URLs) instead of starting one.
-    #[arg(long, value_delimiter = ',')]
-    pub etcd: Vec<String>,
-    /// Key prefix in etcd.
-    #[arg(long, default_value = "/leaseway")]
-    pub prefix: String,
+    #[command(flatten)]
+    pub store: StoreArgs,
     /// Seed for random arrivals.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -138,6 +131,20 @@ pub struct BenchArgs {
     pub duration: Option<f64>,
 }
 
+/// Where the lease table lives (shared by every command that runs cars).
+#[derive(Args, Debug, Clone)]
+pub struct StoreArgs {
+    /// Where the lease table lives.
+    #[arg(long = "store", value_name = "STORE", value_enum, default_value_t = StoreKind::Etcd)]
+    pub kind: StoreKind,
+    /// Join this etcd cluster (comma-separated client URLs) instead of starting one.
+    #[arg(long, value_delimiter = ',')]
+    pub etcd: Vec<String>,
+    /// Key prefix in the store.
+    #[arg(long, default_value = "/leaseway")]
+    pub prefix: String,
+}
+
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BackendArg {
     /// SUMO in this process through pyo3 (fastest; needs a build with --features libsumo).
@@ -148,15 +155,8 @@ pub enum BackendArg {
 
 #[derive(Args, Debug, Clone)]
 pub struct SimArgs {
-    /// Where the lease table lives.
-    #[arg(long, value_enum, default_value_t = StoreKind::Etcd)]
-    pub store: StoreKind,
-    /// Join this etcd cluster (comma-separated client URLs) instead of starting one.
-    #[arg(long, value_delimiter = ',')]
-    pub etcd: Vec<String>,
-    /// Key prefix in the store.
-    #[arg(long, default_value = "/leaseway")]
-    pub prefix: String,
+    #[command(flatten)]
+    pub store: StoreArgs,
     /// How to drive SUMO (default: libsumo when built in, else traci).
     #[arg(long, value_enum)]
     pub backend: Option<BackendArg>,

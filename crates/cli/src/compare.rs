@@ -21,8 +21,8 @@ pub fn run(a: CompareArgs) -> Result<std::process::ExitCode> {
     sc.expect.clear();
     let backend = backend_name(&a.sim)?;
     let mut start = starter(backend)?;
-    let store = open_store(&a.sim)?;
-    let opt = RunOptions { kv: store.kv.clone(), prefix: format!("{}/compare-{}", a.sim.prefix, sc.name), out: &a.out, policy: None, backend: format!("{backend:?}").to_lowercase(), print: true };
+    let store = open_store(&a.sim.store)?;
+    let opt = RunOptions { kv: store.kv.clone(), prefix: format!("{}/compare-{}", a.sim.store.prefix, sc.name), out: &a.out, policy: None, backend: format!("{backend:?}").to_lowercase(), print: true };
     let report = run_scenario(&sc, &opt, &mut *start).with_context(|| format!("scenario {}", a.scenario.display()))?;
     let order = ["lease-grid", "lock", "traffic-light", "allway-stop", "priority"];
     let rows: Vec<&RunReport> = order.iter().map(|n| &report.runs[*n]).collect();

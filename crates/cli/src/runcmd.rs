@@ -1,6 +1,6 @@
 //! `leaseway run SCENARIO`: one scenario, its runs, its expectations.
 
-use crate::cli::{BackendArg, RunArgs, SimArgs, StoreKind};
+use crate::cli::{BackendArg, RunArgs, SimArgs, StoreArgs, StoreKind};
 use anyhow::{Context, Result};
 use leaseway_cosim::run::StartSumo;
 use leaseway_cosim::scenario::{PolicyName, Scenario};
@@ -16,8 +16,8 @@ pub struct Store {
     _server: Option<EtcdServer>,
 }
 
-pub fn open_store(a: &SimArgs) -> Result<Store> {
-    Ok(match a.store {
+pub fn open_store(a: &StoreArgs) -> Result<Store> {
+    Ok(match a.kind {
         StoreKind::Memory => Store { kv: Arc::new(MemoryKv::new()), _server: None },
         StoreKind::Etcd => {
             let (server, urls) = if a.etcd.is_empty() {
@@ -80,10 +80,10 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
     let sc = load(&a.scenario, &a.sim)?;
     let backend = backend_name(&a.sim)?;
     let mut start = starter(backend)?;
-    let store = open_store(&a.sim)?;
+    let store = open_store(&a.sim.store)?;
     let opt = RunOptions {
         kv: store.kv.clone(),
-        prefix: format!("{}/{}", a.sim.prefix, sc.name),
+        prefix: format!("{}/{}", a.sim.store.prefix, sc.name),
         out: &a.out,
         policy,
         backend: format!("{backend:?}").to_lowercase(),

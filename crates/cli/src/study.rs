@@ -1,7 +1,7 @@
 //! `leaseway study`: connected point-mass cars through the crossroads, each car's
 //! agent committing its own lease changes to the store, under each policy in turn.
 
-use crate::cli::{PolicyArg, Scale, StoreKind, StudyArgs};
+use crate::cli::{PolicyArg, Scale, StudyArgs};
 use anyhow::{bail, Context, Result};
 use leaseway_core::*;
 use leaseway_store::*;
@@ -82,24 +82,12 @@ pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
     if args.step_ms <= 0 || args.step_ms > 1000 {
         bail!("--step-ms must be in 1..=1000, got {}", args.step_ms);
     }
-    let (_server, kv): (Option<EtcdServer>, Arc<dyn Kv>) = match args.store {
-        StoreKind::Memory => (None, Arc::new(MemoryKv::new())),
-        StoreKind::Etcd => {
-            let (server, urls) = if args.etcd.is_empty() {
-                let s = EtcdServer::start().context("starting etcd")?;
-                let u = vec![s.client_url.clone()];
-                (Some(s), u)
-            } else {
-                (None, args.etcd.clone())
-            };
-            let kv = EtcdKv::connect(shared_runtime()?, &urls).context("connecting to etcd")?;
-            (server, Arc::new(kv))
-        }
-    };
+    let store = crate::runcmd::open_store(&args.store)?;
+    let kv = store.kv.clone();
     let mut reports = Vec::new();
     for (k, &pol) in args.policy.iter().enumerate() {
         // Each policy in its own key space so the runs do not see each other.
-        let layout = Layout { prefix: format!("{}/study-{k}", args.prefix) };
+        let layout = Layout { prefix: format!("{}/study-{k}", args.store.prefix) };
         reports.push(run_policy(&args, pol, kv.clone(), layout)?);
     }
     let lock = reports.iter().find(|r| r.policy == "lock").map(|r| r.crossing_time_s);

@@ -76,19 +76,8 @@ struct Veh {
     lane: u16,
 }
 
-/// The counts written.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct DemandCounts {
-    /// Connected cars.
-    pub v2v: usize,
-    /// Non-connected cars (yielding or blind).
-    pub non_v2v: usize,
-    /// Pedestrians.
-    pub pedestrians: usize,
-}
-
 /// Writes the routes XML for `sc` on `net`.
-pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
+pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
     let lanes: u16 = if sc.scale == Scale::City { 2 } else { 1 };
     let sidewalk: u16 = if sc.scale == Scale::City { 1 } else { 0 };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(sc.seed);
@@ -108,7 +97,6 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
     }
     // Persons and vehicles go into one list sorted by departure (SUMO reads ahead only so far).
     let mut persons: Vec<(f64, String, String)> = Vec::new();
-    let mut counts = DemandCounts::default();
     if let Some(f) = &sc.demand.flows {
         let end = f.end_s.unwrap_or((sc.duration_s - 60.0).max(sc.duration_s * 0.5));
         let total: f64 = f.turn_shares.iter().sum();
@@ -116,7 +104,10 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
             let rate = f.veh_per_h_per_approach / 3600.0;
             let mut t = 0.0;
             let mut n = 0;
-            while rate > 0.0 {
+            if rate <= 0.0 {
+                continue;
+            }
+            loop {
                 t += -(1.0 - rng.gen::<f64>()).ln() / rate;
                 if t > end {
                     break;
@@ -158,7 +149,6 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
                     n += 1;
                 }
             }
-            counts.pedestrians = peds.len();
             for (t, id, walk) in peds {
                 let line = format!("  <person id=\"{id}\" type=\"ped\" depart=\"{t:.1}\">{walk}</person>\n");
                 persons.push((t, id, line));
@@ -195,10 +185,6 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
     }
     let mut entries = persons;
     for v in &vehs {
-        match v.kind {
-            VehicleKind::V2v => counts.v2v += 1,
-            _ => counts.non_v2v += 1,
-        }
         let speed = v.speed.map_or("max".to_string(), |s| format!("{s}"));
         let line = format!(
             "  <vehicle id=\"{}\" type=\"{}\" route=\"{}-{}\" depart=\"{:.1}\" departLane=\"{}\" departPos=\"{}\" departSpeed=\"{speed}\"/>",
@@ -217,5 +203,5 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> (String, DemandCounts) {
         x.push_str(&line);
     }
     x.push_str("</routes>\n");
-    (x, counts)
+    x
 }

@@ -98,7 +98,7 @@ pub fn sumo_alone(sc: &Scenario, out: &Path, start: &mut StartSumo, read: bool) 
     let net = leaseway_sumo::netfile::NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
     std::fs::create_dir_all(out).map_err(|e| RunError::Input(format!("creating {}: {e}", out.display())))?;
     let routes = out.join("routes.rou.xml");
-    std::fs::write(&routes, demand::routes_xml(sc, &net).0).map_err(|e| RunError::Input(e.to_string()))?;
+    std::fs::write(&routes, demand::routes_xml(sc, &net)).map_err(|e| RunError::Input(e.to_string()))?;
     let launch = leaseway_sumo::SumoLaunch { net: net_file, routes: vec![routes], step_s: sc.step_s, seed: sc.seed, end_s: sc.duration_s, out_dir: out.to_path_buf() };
     let wall = std::time::Instant::now();
     let err = |t: f64| move |source| RunError::Sumo { run: "sumo-alone".into(), t, source };

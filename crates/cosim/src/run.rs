@@ -74,7 +74,7 @@ pub fn run_variant(
     let net_file = sc.network(v.junction);
     let net = NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
     std::fs::create_dir_all(out_dir).map_err(|e| RunError::Input(format!("creating {}: {e}", out_dir.display())))?;
-    let (xml, _planned) = routes_xml(sc, &net);
+    let xml = routes_xml(sc, &net);
     let routes = out_dir.join("routes.rou.xml");
     std::fs::write(&routes, xml).map_err(|e| RunError::Input(format!("writing {}: {e}", routes.display())))?;
     let launch = SumoLaunch { net: net_file.clone(), routes: vec![routes], step_s: sc.step_s, seed: sc.seed, end_s: sc.duration_s, out_dir: out_dir.to_path_buf() };

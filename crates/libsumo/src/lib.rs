@@ -10,17 +10,7 @@ use pyo3::types::{PyDict, PyList};
 use pyo3::{intern, Py, PyAny};
 use std::path::Path;
 
-// TraCI variable ids (SUMO's constants.py).
-const VAR_SPEED: u8 = 0x40;
-const VAR_POSITION: u8 = 0x42;
-const VAR_ANGLE: u8 = 0x43;
-const VAR_LENGTH: u8 = 0x44;
-const VAR_WIDTH: u8 = 0x4d;
-const VAR_TYPE: u8 = 0x4f;
-const VAR_ROAD_ID: u8 = 0x50;
-const VAR_LANE_INDEX: u8 = 0x52;
-const VEHICLE_VARS: [u8; 8] = [VAR_TYPE, VAR_POSITION, VAR_ANGLE, VAR_SPEED, VAR_ROAD_ID, VAR_LANE_INDEX, VAR_LENGTH, VAR_WIDTH];
-const PERSON_VARS: [u8; 4] = [VAR_POSITION, VAR_ANGLE, VAR_SPEED, VAR_ROAD_ID];
+use leaseway_sumo::traci::var;
 
 /// A running in-process SUMO. Only one per process (libsumo is a singleton).
 pub struct LibsumoBackend {
@@ -75,6 +65,26 @@ impl LibsumoBackend {
     }
 }
 
+/// Every object of a libsumo domain's subscription results, built by `make` from its id
+/// and a getter of its subscribed variables.
+fn subscribed<'py, T>(
+    domain: &Bound<'py, PyAny>,
+    make: impl Fn(String, &dyn Fn(u8) -> Result<Bound<'py, PyAny>, SumoError>) -> Result<T, SumoError>,
+) -> Result<Vec<T>, SumoError> {
+    let py = domain.py();
+    let e = py_err("getAllSubscriptionResults");
+    let all = domain.call_method0(intern!(py, "getAllSubscriptionResults")).map_err(&e)?;
+    let all = all.cast_into::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription results: {x}")))?;
+    let mut out = Vec::with_capacity(all.len());
+    for (k, v) in all.iter() {
+        let id: String = k.extract().map_err(&e)?;
+        let v = v.cast_into::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription of {id}: {x}")))?;
+        let get = |var: u8| v.get_item(var).map_err(&e)?.ok_or_else(|| SumoError::Protocol(format!("{id}: variable 0x{var:02x} missing")));
+        out.push(make(id.clone(), &get)?);
+    }
+    Ok(out)
+}
+
 impl SumoBackend for LibsumoBackend {
     fn name(&self) -> &'static str {
         "libsumo"
@@ -86,11 +96,11 @@ impl SumoBackend for LibsumoBackend {
             s.call_method0(intern!(py, "step")).map_err(py_err("simulation.step"))?;
             // Subscribe what departed, so `vehicles`/`persons` read everything in one call.
             let e = py_err("subscribe");
-            let vars = PyList::new(py, VEHICLE_VARS).map_err(&e)?;
+            let vars = PyList::new(py, var::VEHICLE).map_err(&e)?;
             for id in s.call_method0(intern!(py, "getDepartedIDList")).map_err(&e)?.try_iter().map_err(&e)? {
                 self.vehicle.bind(py).call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &vars)).map_err(&e)?;
             }
-            let pvars = PyList::new(py, PERSON_VARS).map_err(&e)?;
+            let pvars = PyList::new(py, var::PERSON).map_err(&e)?;
             for id in s.call_method0(intern!(py, "getDepartedPersonIDList")).map_err(&e)?.try_iter().map_err(&e)? {
                 self.person.bind(py).call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &pvars)).map_err(&e)?;
             }
@@ -101,28 +111,22 @@ impl SumoBackend for LibsumoBackend {
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
         // One call for every subscribed vehicle (subscribed on departure, in `step`).
         Python::attach(|py| {
-            let e = py_err("vehicle.getAllSubscriptionResults");
-            let all = self.vehicle.bind(py).call_method0(intern!(py, "getAllSubscriptionResults")).map_err(&e)?;
-            let all = all.cast::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription results: {x}")))?;
-            let mut out = Vec::with_capacity(all.len());
-            for (k, v) in all.iter() {
-                let id: String = k.extract().map_err(&e)?;
-                let v = v.cast::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription of {id}: {x}")))?;
-                let get = |var: u8| v.get_item(var).map_err(&e)?.ok_or_else(|| SumoError::Protocol(format!("{id}: variable 0x{var:02x} missing")));
-                let (x, y): (f64, f64) = get(VAR_POSITION)?.extract().map_err(&e)?;
-                out.push(VehicleObs {
-                    vtype: get(VAR_TYPE)?.extract().map_err(&e)?,
+            let e = py_err("vehicle subscription");
+            let mut out = subscribed(self.vehicle.bind(py), |id, get| {
+                let (x, y): (f64, f64) = get(var::POSITION)?.extract().map_err(&e)?;
+                Ok(VehicleObs {
+                    vtype: get(var::TYPE)?.extract().map_err(&e)?,
                     x,
                     y,
-                    angle: get(VAR_ANGLE)?.extract().map_err(&e)?,
-                    speed: get(VAR_SPEED)?.extract().map_err(&e)?,
-                    road: get(VAR_ROAD_ID)?.extract().map_err(&e)?,
-                    lane: get(VAR_LANE_INDEX)?.extract().map_err(&e)?,
-                    length: get(VAR_LENGTH)?.extract().map_err(&e)?,
-                    width: get(VAR_WIDTH)?.extract().map_err(&e)?,
+                    angle: get(var::ANGLE)?.extract().map_err(&e)?,
+                    speed: get(var::SPEED)?.extract().map_err(&e)?,
+                    road: get(var::ROAD_ID)?.extract().map_err(&e)?,
+                    lane: get(var::LANE_INDEX)?.extract().map_err(&e)?,
+                    length: get(var::LENGTH)?.extract().map_err(&e)?,
+                    width: get(var::WIDTH)?.extract().map_err(&e)?,
                     id,
-                });
-            }
+                })
+            })?;
             out.sort_by(|a, b| a.id.cmp(&b.id));
             Ok(out)
         })
@@ -130,17 +134,11 @@ impl SumoBackend for LibsumoBackend {
 
     fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
         Python::attach(|py| {
-            let e = py_err("person.getAllSubscriptionResults");
-            let all = self.person.bind(py).call_method0(intern!(py, "getAllSubscriptionResults")).map_err(&e)?;
-            let all = all.cast::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription results: {x}")))?;
-            let mut out = Vec::with_capacity(all.len());
-            for (k, v) in all.iter() {
-                let id: String = k.extract().map_err(&e)?;
-                let v = v.cast::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription of {id}: {x}")))?;
-                let get = |var: u8| v.get_item(var).map_err(&e)?.ok_or_else(|| SumoError::Protocol(format!("{id}: variable 0x{var:02x} missing")));
-                let (x, y): (f64, f64) = get(VAR_POSITION)?.extract().map_err(&e)?;
-                out.push(PersonObs { x, y, angle: get(VAR_ANGLE)?.extract().map_err(&e)?, speed: get(VAR_SPEED)?.extract().map_err(&e)?, road: get(VAR_ROAD_ID)?.extract().map_err(&e)?, id });
-            }
+            let e = py_err("person subscription");
+            let mut out = subscribed(self.person.bind(py), |id, get| {
+                let (x, y): (f64, f64) = get(var::POSITION)?.extract().map_err(&e)?;
+                Ok(PersonObs { x, y, angle: get(var::ANGLE)?.extract().map_err(&e)?, speed: get(var::SPEED)?.extract().map_err(&e)?, road: get(var::ROAD_ID)?.extract().map_err(&e)?, id })
+            })?;
             out.sort_by(|a, b| a.id.cmp(&b.id));
             Ok(out)
         })

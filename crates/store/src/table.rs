@@ -270,15 +270,6 @@ impl LeaseStore {
         self.kv.txn(&[], &puts).map(|_| ())
     }
 
-    /// Publishes one object `car` perceives.
-    pub fn put_surrounding(&self, car: &str, object: &str, o: &SurroundingObject, ops: &mut OpCounts) -> Result<(), StoreError> {
-        let key = self.layout.surrounding_key(car, object);
-        let v = serde_json::to_vec(o).expect("objects always serialize");
-        ops.bytes_written += (key.len() + v.len()) as u64;
-        ops.puts += 1;
-        self.kv.put(&key, &v).map(|_| ())
-    }
-
     /// Watches the lease table for changes after revision `after`.
     pub fn watch(&self, after: i64) -> Result<Receiver<WatchEvent>, StoreError> {
         self.kv.watch_prefix(&self.layout.lease_prefix(&self.ix.spec.name), after)

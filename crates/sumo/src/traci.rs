@@ -17,14 +17,30 @@ const CMD_SET_VEHICLE: u8 = 0xc4;
 const CMD_GET_SIM: u8 = 0xab;
 const CMD_GET_PERSON: u8 = 0xae;
 const ID_LIST: u8 = 0x00;
-const VAR_SPEED: u8 = 0x40;
-const VAR_POSITION: u8 = 0x42;
-const VAR_ANGLE: u8 = 0x43;
-const VAR_LENGTH: u8 = 0x44;
-const VAR_WIDTH: u8 = 0x4d;
-const VAR_TYPE: u8 = 0x4f;
-const VAR_ROAD_ID: u8 = 0x50;
-const VAR_LANE_INDEX: u8 = 0x52;
+/// TraCI variable ids (SUMO's `constants.py`) that both backends read.
+pub mod var {
+    /// Speed.
+    pub const SPEED: u8 = 0x40;
+    /// Position (front bumper for vehicles).
+    pub const POSITION: u8 = 0x42;
+    /// Angle, degrees clockwise from north.
+    pub const ANGLE: u8 = 0x43;
+    /// Length.
+    pub const LENGTH: u8 = 0x44;
+    /// Width.
+    pub const WIDTH: u8 = 0x4d;
+    /// vType id.
+    pub const TYPE: u8 = 0x4f;
+    /// Edge id.
+    pub const ROAD_ID: u8 = 0x50;
+    /// Lane index.
+    pub const LANE_INDEX: u8 = 0x52;
+    /// What leaseway reads of a vehicle, in [`crate::VehicleObs`] order.
+    pub const VEHICLE: [u8; 8] = [TYPE, POSITION, ANGLE, SPEED, ROAD_ID, LANE_INDEX, LENGTH, WIDTH];
+    /// What leaseway reads of a person, in [`crate::PersonObs`] order.
+    pub const PERSON: [u8; 4] = [POSITION, ANGLE, SPEED, ROAD_ID];
+}
+use var::SPEED as VAR_SPEED;
 const VAR_EDGES: u8 = 0x54;
 const VAR_SPEEDSETMODE: u8 = 0xb3;
 const MOVE_TO_XY: u8 = 0xb4;
@@ -384,9 +400,8 @@ impl SumoBackend for TraciBackend {
 
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
         let ids = self.id_list(CMD_GET_VEHICLE)?;
-        const VARS: [u8; 8] = [VAR_TYPE, VAR_POSITION, VAR_ANGLE, VAR_SPEED, VAR_ROAD_ID, VAR_LANE_INDEX, VAR_LENGTH, VAR_WIDTH];
         for id in &ids {
-            for v in VARS {
+            for v in var::VEHICLE {
                 self.queue_get(CMD_GET_VEHICLE, v, id);
             }
         }
@@ -411,7 +426,7 @@ impl SumoBackend for TraciBackend {
     fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
         let ids = self.id_list(CMD_GET_PERSON)?;
         for id in &ids {
-            for v in [VAR_POSITION, VAR_ANGLE, VAR_SPEED, VAR_ROAD_ID] {
+            for v in var::PERSON {
                 self.queue_get(CMD_GET_PERSON, v, id);
             }
         }
