@@ -104,7 +104,7 @@ fn etcd_bench(ops: usize) -> Result<()> {
             let mut new = read.clone();
             let bl = new.block_mut(BlockId(0));
             bl.leases.clear();
-            bl.insert(Lease { owner: ParticipantId(format!("car{c}")), kind: ParticipantKind::V2v, window: Window::new(Time(i as i64 * 100), Time(i as i64 * 100 + 2500)) });
+            bl.insert(Lease::new(ParticipantId(format!("car{c}")), ParticipantKind::V2v, Window::new(Time(i as i64 * 100), Time(i as i64 * 100 + 2500))));
             match st.commit(&read, &new, &mut ops)? {
                 CommitOutcome::Committed(rev) => {
                     new.block_mut(BlockId(0)).version = rev;

@@ -54,6 +54,17 @@ pub struct Lease {
     /// The window.
     #[serde(flatten)]
     pub window: Window,
+    /// Set by a connected car that can no longer stop before the block (or is in the
+    /// zone): its lease must not be postponed, whoever asks.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub committed: bool,
+}
+
+impl Lease {
+    /// A lease that is not (yet) committed.
+    pub fn new(owner: ParticipantId, kind: ParticipantKind, window: Window) -> Lease {
+        Lease { owner, kind, window, committed: false }
+    }
 }
 
 /// Version of one block's lease list as read from the store (etcd's mod revision;
@@ -100,6 +111,13 @@ impl BlockLeases {
     pub fn insert(&mut self, lease: Lease) {
         let i = self.leases.partition_point(|l| l.window.start <= lease.window.start);
         self.leases.insert(i, lease);
+    }
+
+    /// Marks `owner`'s lease committed (it can no longer stop before this block).
+    pub fn commit(&mut self, owner: &ParticipantId) {
+        if let Some(l) = self.leases.iter_mut().find(|l| &l.owner == owner) {
+            l.committed = true;
+        }
     }
 
     /// Removes `owner`'s lease, returning it.

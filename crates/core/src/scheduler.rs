@@ -200,7 +200,25 @@ impl Scheduler {
             })
             .collect();
         cars.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.id.cmp(&b.1.id)));
-        let commands = cars.into_iter().map(|(_, p)| self.drive(now, p, &mut t, &mut events)).collect();
+        let commands = cars
+            .into_iter()
+            .map(|(_, p)| {
+                let c = self.drive(now, p, &mut t, &mut events);
+                // A moving car that can no longer stop before its zone is committed to its
+                // whole lease; one standing (at the line, or held in the zone) only to the
+                // blocks it is in: it can wait for the others.
+                if p.speed <= self.cfg.stationary_speed {
+                    for b in self.committed_blocks(p) {
+                        t.block_mut(b).commit(&p.id);
+                    }
+                } else if self.cannot_stop(p) {
+                    for b in self.spans(p.kind, p.path) {
+                        t.block_mut(b.block).commit(&p.id);
+                    }
+                }
+                c
+            })
+            .collect();
         Decision { table: t, events, commands }
     }
 
@@ -292,7 +310,7 @@ impl Scheduler {
     fn insert_at(&self, owner: &ParticipantId, offs: &[Offset], te: Time, t: &mut LeaseTable) {
         for o in offs {
             let window = Window::new(te + o.start, te + o.end);
-            t.block_mut(o.block).insert(Lease { owner: owner.clone(), kind: ParticipantKind::V2v, window });
+            t.block_mut(o.block).insert(Lease::new(owner.clone(), ParticipantKind::V2v, window));
         }
     }
 
@@ -399,7 +417,7 @@ impl Scheduler {
                 }
                 fold_overlaps(bl);
             } else {
-                bl.insert(Lease { owner: p.id.clone(), kind: p.kind, window: w });
+                bl.insert(Lease::new(p.id.clone(), p.kind, w));
             }
             for (o, old) in displaced {
                 self.displace(now, &o, old, t, events);
@@ -511,8 +529,7 @@ impl Scheduler {
         // Too close to stop before its zone: it will enter whatever the table says, so it
         // keeps the lease it has (re-placing it later would let it in without one). If it
         // overstays, the crossing phase extends it.
-        let committed = d < p.speed * self.cfg.control_period.secs() + p.speed * p.speed / (2.0 * self.cfg.limits.brake) + self.cfg.stop_buffer;
-        if committed {
+        if self.cannot_stop(p) {
             return Some(entry);
         }
         if late || !covers {
@@ -552,7 +569,7 @@ impl Scheduler {
             return false;
         }
         for o in &offs {
-            t.block_mut(o.block).insert(Lease { owner: p.id.clone(), kind: ParticipantKind::V2v, window: w });
+            t.block_mut(o.block).insert(Lease::new(p.id.clone(), ParticipantKind::V2v, w));
         }
         true
     }
@@ -569,6 +586,8 @@ impl Scheduler {
         // Distance to the nearest block it must stop before.
         let mut stop_room = f64::INFINITY;
         let mut extended = false;
+        // When the participants it yields to will have left (if it stops for them).
+        let mut hold_until = now;
         for b in remaining {
             let cur = t.block(b.block).of(&p.id).map(|l| l.window);
             let inside_now = b.s_enter <= p.s;
@@ -608,19 +627,13 @@ impl Scheduler {
                     if b.s_enter - p.s > stop {
                         preempted = true;
                         stop_room = stop_room.min(b.s_enter - p.s);
+                        hold_until = hold_until.max(self.priority_end(now, b.block, t));
                         continue;
                     }
                     clearing = true;
                     // It will still be in the block when the priority window ends: hold the
                     // block from then on, so no connected car is let in behind it.
-                    let prio_end = t
-                        .block(b.block)
-                        .leases
-                        .iter()
-                        .filter(|x| x.kind.has_priority() && x.window.start <= now && x.window.end > now)
-                        .map(|x| x.window.end)
-                        .max()
-                        .unwrap_or(now);
+                    let prio_end = self.priority_end(now, b.block, t);
                     let until = out_by + self.cfg.v2v_margin;
                     let later_prio = t.block(b.block).leases.iter().any(|x| x.kind.has_priority() && x.window.start >= prio_end && x.window.start < until);
                     if until <= prio_end || later_prio {
@@ -634,36 +647,35 @@ impl Scheduler {
                 }
                 None => want,
             };
-            // Another car crossing right now, or whose window opens sooner than a car can
-            // stop from full speed, cannot be postponed (it would enter anyway): the
-            // extension stops at its window.
-            let firm_by = now + self.cfg.control_period + Dur::from_secs_ceil(l.v_max / l.brake);
-            let crossing_other = t
-                .block(b.block)
-                .leases
-                .iter()
-                .filter(|x| x.owner != p.id && !x.kind.has_priority() && x.window.overlaps(&want))
-                .filter(|x| x.window.start <= firm_by || t.windows_of(&x.owner).iter().any(|(_, w)| w.start <= now))
-                .map(|x| x.window.start)
-                .min();
-            let want = match crossing_other {
-                Some(c) if c <= want.start => continue,
-                Some(c) => Window::new(want.start, c),
-                None => want,
-            };
-            t.block_mut(b.block).remove(&p.id);
-            let others: Vec<ParticipantId> = t
-                .block(b.block)
-                .leases
-                .iter()
-                .filter(|x| x.window.overlaps(&want))
-                .map(|x| x.owner.clone())
-                .collect();
-            t.block_mut(b.block).insert(Lease { owner: p.id.clone(), kind: ParticipantKind::V2v, window: want });
-            for o in others {
-                self.postpone(now, &o, t, events);
+            extended |= self.extend(now, p, b.block, want, t, events);
+        }
+        // A car that stops inside the zone stands on the blocks before the one it yields
+        // to until that participant is gone: hold them that long now, while whoever
+        // booked them next can still stop (extending step by step once it stands let a
+        // car book right behind it that no longer could).
+        if preempted && !clearing && hold_until > now {
+            let stop_s = p.s + (stop_room - self.cfg.stop_buffer).max(0.0);
+            for b in sp.iter().filter(|b| b.s_exit > p.s && b.s_enter < p.s + stop_room) {
+                let out = hold_until
+                    + Dur::from_secs_ceil(earliest_time(b.s_exit - stop_s, 0.0, l.accel * self.cfg.crossing_accel_factor, l.v_max))
+                    + self.cfg.v2v_margin;
+                let cur = t.block(b.block).of(&p.id).map(|l| l.window);
+                if cur.is_some_and(|w| w.end >= out) {
+                    continue;
+                }
+                let start = cur.map_or(now, |w| w.start.min(now));
+                let cap = t
+                    .block(b.block)
+                    .leases
+                    .iter()
+                    .filter(|x| x.kind.has_priority() && x.window.end > start && x.window.start < out)
+                    .map(|x| x.window.start)
+                    .min();
+                let want = Window::new(start, cap.map_or(out, |c| c.min(out)));
+                if want.end > cur.map_or(start, |w| w.end) {
+                    extended |= self.extend(now, p, b.block, want, t, events);
+                }
             }
-            extended = true;
         }
         if extended {
             events.push(Event { owner: p.id.clone(), kind: EventKind::Extended });
@@ -680,6 +692,62 @@ impl Scheduler {
         } else {
             Command { id: p.id.clone(), speed: l.v_max, emergency: false, reason: Reason::FollowLease, phase }
         }
+    }
+    /// How far a car moves before it can stop (one control period, then braking).
+    fn stopping_distance(&self, p: &Participant) -> f64 {
+        p.speed * self.cfg.control_period.secs() + p.speed * p.speed / (2.0 * self.cfg.limits.brake) + self.cfg.stop_buffer
+    }
+
+    /// True when a connected car can no longer stop before its zone (or is in it).
+    fn cannot_stop(&self, p: &Participant) -> bool {
+        let (first, last) = zone(self.spans(p.kind, p.path));
+        p.s < last && first - p.s < self.stopping_distance(p)
+    }
+
+    /// The blocks a connected car is in, or can no longer stop before: its leases on
+    /// them are marked committed in the table, for every other car to respect.
+    fn committed_blocks(&self, p: &Participant) -> Vec<BlockId> {
+        let d = self.stopping_distance(p);
+        self.spans(p.kind, p.path).iter().filter(|b| b.s_exit > p.s && b.s_enter - p.s < d).map(|b| b.block).collect()
+    }
+
+    /// When the priority windows on `block` that hold it now end.
+    fn priority_end(&self, now: Time, block: BlockId, t: &LeaseTable) -> Time {
+        t.block(block)
+            .leases
+            .iter()
+            .filter(|x| x.kind.has_priority() && x.window.start <= now && x.window.end > now)
+            .map(|x| x.window.end)
+            .max()
+            .unwrap_or(now)
+    }
+
+    /// Gives `p` the window `want` on `block` (an extension), postponing the connected
+    /// cars in the way. A committed car (in the zone, or too close to stop before it)
+    /// cannot be postponed (it would enter anyway): the extension stops at its window.
+    /// Returns whether the table changed.
+    fn extend(&self, now: Time, p: &Participant, block: BlockId, want: Window, t: &mut LeaseTable, events: &mut Vec<Event>) -> bool {
+        let crossing_other = t
+            .block(block)
+            .leases
+            .iter()
+            .filter(|x| x.owner != p.id && !x.kind.has_priority() && x.committed && x.window.overlaps(&want))
+            .map(|x| x.window.start)
+            .min();
+        let want = match crossing_other {
+            Some(c) if c <= want.start => return false,
+            Some(c) => Window::new(want.start, c),
+            None => want,
+        };
+        let was = t.block_mut(block).remove(&p.id);
+        let others: Vec<ParticipantId> =
+            t.block(block).leases.iter().filter(|x| x.window.overlaps(&want)).map(|x| x.owner.clone()).collect();
+        let committed = was.is_some_and(|l| l.committed);
+        t.block_mut(block).insert(Lease { committed, ..Lease::new(p.id.clone(), ParticipantKind::V2v, want) });
+        for o in others {
+            self.postpone(now, &o, t, events);
+        }
+        true
     }
 }
 

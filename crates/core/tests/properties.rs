@@ -15,7 +15,7 @@ proptest! {
         for (i, (s, e)) in raw.iter().enumerate() {
             let w = Window::new(Time(*s), Time(*e));
             if bl.first_conflict_brute(&w, None).is_none() {
-                bl.insert(Lease { owner: ParticipantId(format!("c{i}")), kind: ParticipantKind::V2v, window: w });
+                bl.insert(Lease::new(ParticipantId(format!("c{i}")), ParticipantKind::V2v, w));
             }
         }
         prop_assert!(bl.is_consistent());
@@ -161,3 +161,17 @@ proptest! {
     }
 }
 
+
+/// Found by a point-mass probe of the city grid: a left-turner preempted by a
+/// pedestrian must not stop on a block that a car booked right behind it before the
+/// preemption and that is now too close to stop.
+#[test]
+fn a_preempted_car_never_stops_on_a_block_booked_behind_it() {
+    for arrival in [111, 112] {
+        let arr = [(3, 1, 2, 0.0, 0.2, 85, 0, None), (0, 0, 0, 0.0, 0.2, 148, 7, None), (1, 1, 1, 0.6415292429114464, 0.818922792201238, arrival, 0, None)];
+        let r = run(BlockLayout::Grid { n: 4 }, Policy::Lease, true, &arr, 900, false);
+        assert_eq!(r.overlaps, 0);
+        assert_eq!(r.v2v_collisions, 0, "arrival step {arrival}");
+        assert_eq!(r.unfinished, 0, "arrival step {arrival}");
+    }
+}

@@ -4,7 +4,7 @@
 use leaseway_core::*;
 
 fn lease(owner: &str, s: i64, e: i64) -> Lease {
-    Lease { owner: ParticipantId(owner.into()), kind: ParticipantKind::V2v, window: Window::new(Time(s), Time(e)) }
+    Lease::new(ParticipantId(owner.into()), ParticipantKind::V2v, Window::new(Time(s), Time(e)))
 }
 
 fn car(id: &str, ix: &Intersection, from: Approach, turn: Turn, s: f64, v: f64) -> Participant {
@@ -71,12 +71,26 @@ fn an_extension_never_postpones_a_car_too_close_to_stop() {
     let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
     let mut t = LeaseTable::new(1);
     t.block_mut(BlockId(0)).insert(lease("x", 0, 1200));
-    // q opens 200 ms from now: less than the 0.6 s a QCar needs to stop from 0.3 m/s.
-    t.block_mut(BlockId(0)).insert(lease("q", 1200, 2000));
+    // q opens 200 ms from now and its agent has marked it committed: it cannot stop.
+    t.block_mut(BlockId(0)).insert(Lease { committed: true, ..lease("q", 1200, 2000) });
     let x = car("x", &ix, Approach::South, Turn::Straight, 2.0, 0.05);
     let d = sched.decide(Time(1000), &[x], &t);
     assert_eq!(d.table.windows_of(&"q".into()), vec![(BlockId(0), Window::new(Time(1200), Time(2000)))], "q keeps its window");
     assert!(d.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_car_marks_its_lease_committed_once_it_cannot_stop() {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let first = sched.spans(ParticipantKind::V2v, path).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let far = car("c", &ix, Approach::South, Turn::Straight, first - 0.5, 0.3);
+    let d = sched.decide(Time(0), &[far], &LeaseTable::new(1));
+    assert!(d.table.blocks[0].leases.iter().all(|l| !l.committed), "0.5 m out at 0.3 m/s it can still stop");
+    let near = car("c", &ix, Approach::South, Turn::Straight, first - 0.05, 0.3);
+    let d = sched.decide(Time(1000), &[near], &d.table);
+    assert!(!d.table.blocks[0].leases.is_empty() && d.table.blocks[0].leases.iter().all(|l| l.committed), "5 cm out at 0.3 m/s it cannot");
 }
 
 #[test]
@@ -129,7 +143,7 @@ fn infeasible_window_stops_the_car_instead_of_crashing() {
     cfg.max_horizon = Dur::ms(5_000);
     let sched = Scheduler::new(ix.clone(), cfg).unwrap();
     let mut t = LeaseTable::new(1);
-    t.block_mut(BlockId(0)).insert(Lease { owner: "ped".into(), kind: ParticipantKind::Pedestrian, window: Window::new(Time(0), Time(60_000)) });
+    t.block_mut(BlockId(0)).insert(Lease::new("ped".into(), ParticipantKind::Pedestrian, Window::new(Time(0), Time(60_000))));
     // Close to the edge: it must be told to slow for the stop line.
     let c = car("c", &ix, Approach::South, Turn::Straight, 1.55, 0.3);
     let d = sched.decide(Time(0), &[c], &t);

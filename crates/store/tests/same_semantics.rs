@@ -133,7 +133,7 @@ fn publish_writes_state_and_surroundings_in_one_request() {
         assert_eq!(back, st, "{}", b.name);
         // Changed blocks are decoded again: a second writer's lease is seen.
         let mut other = store.read(&mut ops).unwrap();
-        other.block_mut(BlockId(0)).insert(Lease { owner: "z".into(), kind: ParticipantKind::V2v, window: Window::new(Time(0), Time(10)) });
+        other.block_mut(BlockId(0)).insert(Lease::new("z".into(), ParticipantKind::V2v, Window::new(Time(0), Time(10))));
         let before = store.read(&mut ops).unwrap();
         assert!(matches!(store.commit(&before, &other, &mut ops).unwrap(), CommitOutcome::Committed(_)));
         assert!(store.read(&mut ops).unwrap().block(BlockId(0)).of(&"z".into()).is_some(), "{}", b.name);
