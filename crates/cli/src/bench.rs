@@ -12,6 +12,10 @@ pub fn run(args: BenchArgs) -> Result<std::process::ExitCode> {
     if let Some(sc) = &args.cosim {
         return crate::benchcosim::run(sc, args.duration);
     }
+    if let Some(n) = args.qcars {
+        crate::benchqcar::run(n, args.duration.unwrap_or(20.0))?;
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
     decision_bench()?;
     if !args.no_etcd {
         etcd_bench(args.ops)?;

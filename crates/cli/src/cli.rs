@@ -126,9 +126,13 @@ pub struct BenchArgs {
     /// SUMO alone, then with leaseway on the memory store and on etcd, libsumo and TraCI.
     #[arg(long)]
     pub cosim: Option<PathBuf>,
-    /// Simulated seconds for --cosim (default: the scenario's duration).
+    /// Simulated seconds for --cosim (default: the scenario's duration) or --qcars
+    /// (default 20).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// QCar physics benchmark instead: this many simulated QCars at 500 Hz, against one.
+    #[arg(long, conflicts_with = "cosim")]
+    pub qcars: Option<usize>,
 }
 
 /// Where the lease table lives (shared by every command that runs cars).

@@ -2,6 +2,7 @@
 
 mod bench;
 mod benchcosim;
+mod benchqcar;
 mod cli;
 mod compare;
 mod leases;
