@@ -27,6 +27,22 @@ fn run_paper(name: &str) -> serde_json::Value {
     for e in exps {
         assert_eq!(e["holds"], true, "{name}: {e}");
     }
+    // The connected cars are simulated QCars (rapier2d), each reported against the truth.
+    for (run, x) in r["runs"].as_object().unwrap() {
+        let qcars = x["qcars"].as_array().unwrap();
+        assert!(!qcars.is_empty(), "{name}/{run}: no simulated QCars");
+        // A crash (the run without communication) knocks the cars off their tracks.
+        if x["collisions"] != 0 {
+            continue;
+        }
+        for q in qcars {
+            let drift = q["odometry_drift_m"].as_f64().unwrap();
+            let rms = q["speed_rms_error_mps"].as_f64().unwrap();
+            assert!(drift.abs() < 0.05, "{name}/{run}: {q}");
+            assert!(rms < 0.05, "{name}/{run}: {q}");
+            assert!(q["distance_m"].as_f64().unwrap() > 1.0, "{name}/{run}: it drove: {q}");
+        }
+    }
     // SUMO's own outputs beside the report.
     let dir = if r["runs"].as_object().unwrap().len() > 1 { out.join(r["runs"].as_object().unwrap().keys().next().unwrap()) } else { out.clone() };
     assert!(dir.join("tripinfo.xml").is_file() && dir.join("collisions.xml").is_file(), "{}", dir.display());

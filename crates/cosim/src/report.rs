@@ -104,6 +104,8 @@ pub struct RunReport {
     pub collisions_sumo: usize,
     /// Pairs whose footprints overlapped.
     pub collisions_footprint: usize,
+    /// Contacts between bodies in the QCar physics (lab scale).
+    pub collisions_physics: usize,
     /// Who collided with whom.
     pub colliding_pairs: Vec<String>,
     /// Mean SUMO time loss of arrived vehicles, s.
@@ -122,6 +124,8 @@ pub struct RunReport {
     pub comm: Comm,
     /// 1 - crossing time / the lock's, when the scenario also ran the lock.
     pub lease_saving_vs_lock: Option<f64>,
+    /// Each simulated QCar (lab scale): speed tracking and odometry against the truth.
+    pub qcars: Vec<crate::qcars::QcarReport>,
 }
 
 /// An evaluated expectation.

@@ -4,6 +4,7 @@
 
 use crate::demand::{kind_of_vtype, routes_xml};
 use crate::perception::{corner_buildings, participants, visible, Seen};
+use crate::qcars::QcarFleet;
 use crate::report::{Comm, LeaseCounts, Latency, RunReport, Vehicles};
 use crate::scenario::{Junction, PolicyName, Scale, Scenario, Variant, VehicleKind};
 use crate::world::{obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked};
@@ -90,6 +91,9 @@ pub fn run_variant(
     let buildings = if sc.buildings { corner_buildings(&ix, if sc.scale == Scale::Lab { 0.1 } else { 3.0 }) } else { Vec::new() };
     let store = LeaseStore::new(kv.clone(), Layout { prefix: prefix.to_string() }, ix.clone());
     let leaseway = v.junction == Junction::Leaseway && v.communication;
+    // Lab scale at a leaseway junction: the connected cars are simulated QCars.
+    let mut fleet = if v.junction == Junction::Leaseway { sc.simulated_qcars().map(|q| QcarFleet::new(q, &buildings, sc.seed)) } else { None };
+    let mut physics_pairs: BTreeMap<(String, String), f64> = BTreeMap::new();
     let v2v_head = cfg.v2v_footprint.head;
     let nv_head = cfg.non_v2v_footprint.head;
 
@@ -190,8 +194,22 @@ pub fn run_variant(
             }
             let Some(path) = tr.path else { continue };
             let s = ix.paths[path.0 as usize].line.project(pos).0;
-            let me = Participant { id: ParticipantId(veh.id.clone()), kind: ParticipantKind::V2v, path, s, speed: frames.speed_to_ix(veh.speed) };
+            let truth = Participant { id: ParticipantId(veh.id.clone()), kind: ParticipantKind::V2v, path, s, speed: frames.speed_to_ix(veh.speed) };
+            if let Some(f) = fleet.as_mut() {
+                // It becomes a QCar where SUMO inserted it, once, before its zone.
+                if tr.owner != Owner::Qcar && !tr.released && tr.entered.is_none() && sched.phase(&truth) == Phase::Planning {
+                    f.spawn(&veh.id, &ix.paths[path.0 as usize].line, pos, dir, truth.speed, (cfg.limits.accel, f64::INFINITY));
+                    tr.owner = Owner::Qcar;
+                }
+            }
+            let qcar = tr.owner == Owner::Qcar;
+            // A QCar's agent knows only its odometry; the metrics below use the truth.
+            let me = match fleet.as_ref().and_then(|f| f.estimate(&veh.id)) {
+                Some((s_est, v_est)) if qcar => Participant { s: s_est, speed: v_est, ..truth.clone() },
+                _ => truth.clone(),
+            };
             let phase = sched.phase(&me);
+            let true_phase = sched.phase(&truth);
             {
                 // Zone entry and exit times, interpolated between steps (a 0.1 s step would
                 // otherwise quantize a 6 s crossing by up to 3%).
@@ -204,15 +222,28 @@ pub fn run_variant(
                         _ => now,
                     }
                 };
-                if phase != Phase::Planning && tr.entered.is_none() {
+                if true_phase != Phase::Planning && tr.entered.is_none() {
                     tr.entered = Some(at(first));
                 }
-                if phase == Phase::PostCrossing && tr.exited.is_none() {
+                if true_phase == Phase::PostCrossing && tr.exited.is_none() {
                     tr.exited = Some(at(last));
                 }
                 tr.prev = Some((t, s));
             }
-            if tr.owner != Owner::LeasewaySpeed {
+            if qcar && !v.communication {
+                // No communication: it drives through at its speed, trusting nobody comes;
+                // handed back to SUMO once through.
+                let f = fleet.as_mut().expect("a QCar has a fleet");
+                f.command(&veh.id, cfg.limits.v_max, false);
+                if true_phase == Phase::PostCrossing {
+                    f.release(&veh.id);
+                    tr.owner = Owner::Sumo;
+                    tr.released = true;
+                    sim.set_speed(&veh.id, -1.0).map_err(sumo_err(t))?;
+                }
+                continue;
+            }
+            if tr.owner != Owner::LeasewaySpeed && !qcar {
                 if !v.communication && tr.last_speed.is_none() {
                     // No communication: it drives through at its speed, trusting nobody comes.
                     sim.set_speed(&veh.id, frames.speed_to_net(cfg.limits.v_max)).map_err(sumo_err(t))?;
@@ -261,7 +292,12 @@ pub fn run_variant(
             if far {
                 // Nothing to lease yet: SUMO drives it (car following at its top speed),
                 // capped so that it can stop at the line if it is still without a lease.
-                let cap = sched.stop_line_speed(zone_start - s);
+                let cap = sched.stop_line_speed(zone_start - me.s);
+                if qcar {
+                    fleet.as_mut().expect("a QCar has a fleet").command(&veh.id, cap.min(cfg.limits.v_max), false);
+                    latencies.push(started.elapsed().as_secs_f64() * 1e3);
+                    continue;
+                }
                 let want = if cap < cfg.limits.v_max { Some(cap) } else { None };
                 if want != tr.last_speed {
                     sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x))).map_err(sumo_err(t))?;
@@ -286,12 +322,21 @@ pub fn run_variant(
                 }
             }
             if trace {
-                eprintln!("trace t={t:.1} {} s={s:.3} v={:.3} cmd={:.3} {:?} {:?} {:?} events {:?}", veh.id, me.speed, cmd.speed, cmd.reason, phase, d.table.windows_of(&me.id), d.events.iter().map(|e| format!("{}:{:?}", e.owner.0, e.kind)).collect::<Vec<_>>());
+                eprintln!("trace t={t:.1} {} s={:.3} v={:.3} (true s={s:.3} v={:.3}) cmd={:.3} {:?} {:?} {:?} events {:?}", veh.id, me.s, me.speed, truth.speed, cmd.speed, cmd.reason, phase, d.table.windows_of(&me.id), d.events.iter().map(|e| format!("{}:{:?}", e.owner.0, e.kind)).collect::<Vec<_>>());
             }
             if phase == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
                 // Lease cancelled after crossing: hand the car back to SUMO.
                 tr.released = true;
+                if qcar {
+                    fleet.as_mut().expect("a QCar has a fleet").release(&veh.id);
+                    tr.owner = Owner::Sumo;
+                }
                 sim.set_speed(&veh.id, -1.0).map_err(sumo_err(t))?;
+                continue;
+            }
+            if qcar {
+                let speed = if cmd.reason == Reason::Cruise { cfg.limits.v_max } else { cmd.speed };
+                fleet.as_mut().expect("a QCar has a fleet").command(&veh.id, speed, cmd.emergency);
                 continue;
             }
             let mode = if cmd.emergency { SPEED_MODE_EMERGENCY } else { SPEED_MODE_IGNORE_JUNCTION };
@@ -303,6 +348,22 @@ pub fn run_variant(
             if want != tr.last_speed {
                 sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x))).map_err(sumo_err(t))?;
                 tr.last_speed = want;
+            }
+        }
+        if let Some(f) = fleet.as_mut() {
+            // What SUMO moves (and the obstacles present) into rapier; physics one step;
+            // each QCar's pose back into SUMO, keeping its route.
+            let mut others: Vec<_> = vehicles.iter().filter(|x| !f.has(&x.id)).map(|x| vehicle_shape(x, &frames)).collect();
+            others.extend(persons.iter().map(|p| person_shape(p, &frames)));
+            others.extend(sc.obstacle.iter().enumerate().filter(|(_, o)| t >= o.appears_s && t < o.clears_s).map(|(i, o)| obstacle_shape(i, o)));
+            f.mirror(&others);
+            for (a, b, _) in f.step(sc.step_s) {
+                physics_pairs.entry(pair(&a, &b)).or_insert(t);
+            }
+            for id in f.ids() {
+                let (pos, dir) = f.pose(&id).expect("a QCar in the fleet has a pose");
+                let (x, y, angle) = frames.ix_to_vehicle(pos, dir, v2v_head);
+                sim.move_to_xy(&id, "", 0, x, y, angle, 1).map_err(sumo_err(t))?;
             }
         }
         // leaseway's own collision check: every footprint against every other, around the
@@ -336,7 +397,7 @@ pub fn run_variant(
         _ => None,
     };
     let mut all_pairs = footprint_pairs.clone();
-    for (k, v) in &sumo_pairs {
+    for (k, v) in sumo_pairs.iter().chain(&physics_pairs) {
         let e = all_pairs.entry(k.clone()).or_insert(*v);
         *e = e.min(*v);
     }
@@ -361,14 +422,14 @@ pub fn run_variant(
         collisions: all_pairs.len(),
         collisions_sumo: sumo_pairs.len(),
         collisions_footprint: footprint_pairs.len(),
+        collisions_physics: physics_pairs.len(),
+        qcars: fleet.as_ref().map(|f| f.reports()).unwrap_or_default(),
         colliding_pairs: all_pairs
             .into_iter()
             .map(|((a, b), at)| {
-                let by = match (sumo_pairs.contains_key(&(a.clone(), b.clone())), footprint_pairs.contains_key(&(a.clone(), b.clone()))) {
-                    (true, true) => "sumo+footprint",
-                    (true, false) => "sumo",
-                    _ => "footprint",
-                };
+                let k = (a.clone(), b.clone());
+                let by: Vec<&str> = [("sumo", &sumo_pairs), ("footprint", &footprint_pairs), ("physics", &physics_pairs)].iter().filter(|(_, m)| m.contains_key(&k)).map(|(n, _)| *n).collect();
+                let by = by.join("+");
                 format!("{a} x {b} at {at:.1} s ({by})")
             })
             .collect(),

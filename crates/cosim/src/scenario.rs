@@ -241,6 +241,8 @@ pub struct Scenario {
     /// Obstacles.
     #[serde(default)]
     pub obstacle: Vec<ObstacleSpec>,
+    /// Simulated QCars (lab scale: the connected cars are QCars unless `simulate = false`).
+    pub qcar: Option<crate::qcars::QcarSpec>,
     /// Runs (default: one run with the fields above).
     #[serde(default)]
     pub run: Vec<RunSpec>,
@@ -355,6 +357,16 @@ impl Scenario {
             .collect()
     }
 
+    /// The QCar set-up when the connected cars are simulated QCars (lab scale).
+    pub fn simulated_qcars(&self) -> Option<crate::qcars::QcarSpec> {
+        match (&self.qcar, self.scale) {
+            (Some(q), _) if !q.simulate => None,
+            (Some(q), Scale::Lab) => Some(q.clone()),
+            (None, Scale::Lab) => Some(crate::qcars::QcarSpec::default()),
+            _ => None,
+        }
+    }
+
     fn check(&self) -> Result<(), String> {
         let pos = |v: f64, f: &str| if v > 0.0 && v.is_finite() { Ok(()) } else { Err(format!("{f} must be a positive number, got {v}")) };
         pos(self.duration_s, "duration_s")?;
@@ -415,6 +427,16 @@ impl Scenario {
             }
             if f.pedestrians_per_h_per_crossing > 0.0 && self.scale == Scale::Lab {
                 return Err("demand.flows.pedestrians_per_h_per_crossing: the lab network has no crossings".into());
+            }
+        }
+        if let Some(q) = &self.qcar {
+            if q.simulate && self.scale == Scale::City {
+                return Err("qcar.simulate: simulated QCars drive on the lab mat; use scale = \"lab\" (or simulate = false)".into());
+            }
+            q.params.validate().map_err(|e| format!("qcar.params: {e}"))?;
+            let g = q.speed;
+            if ![g.k_ff, g.k_p, g.k_i].iter().all(|x| x.is_finite() && *x >= 0.0) {
+                return Err(format!("qcar.speed: gains must be finite and >= 0, got k_ff {} k_p {} k_i {}", g.k_ff, g.k_p, g.k_i));
             }
         }
         for (i, o) in self.obstacle.iter().enumerate() {

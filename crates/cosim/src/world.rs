@@ -15,6 +15,8 @@ pub enum Owner {
     Sumo,
     /// SUMO moves it at the speed leaseway's scheduler commands.
     LeasewaySpeed,
+    /// A simulated QCar in rapier2d drives it; SUMO gets its pose each step.
+    Qcar,
 }
 
 /// One vehicle the co-simulation has seen.

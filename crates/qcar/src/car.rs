@@ -24,6 +24,10 @@ pub struct SimQcar {
     pub emergency: bool,
     /// Open-loop steering (calibration runs); `None` follows the lane.
     pub steer_override: Option<f64>,
+    /// Comfort limits (acceleration, braking, m/s^2) the speed set-point ramps within,
+    /// as the scheduler's plans assume; `None` steps it. Emergency stops ignore it.
+    pub ramp: Option<(f64, f64)>,
+    setpoint: f64,
     pub controller: SpeedController,
     pub encoder: Encoder,
     pub odometry: Odometry,
@@ -56,6 +60,8 @@ impl SimQcar {
             target_speed: 0.0,
             emergency: false,
             steer_override: None,
+            ramp: None,
+            setpoint: 0.0,
             controller,
             encoder,
             odometry,
@@ -69,6 +75,18 @@ impl SimQcar {
             true_speed: 0.0,
             true_distance: 0.0,
         }
+    }
+
+    /// Drive train, speed estimate and controller as after a long run at `speed`.
+    pub(crate) fn set_steady(&mut self, speed: f64) {
+        let p = &self.params;
+        self.drive_accel = p.drag_per_s * speed + p.rolling_mps2 * speed.signum();
+        let gain = p.motor_accel_per_duty * self.battery_v / BATTERY_NOMINAL_V;
+        self.duty = self.drive_accel / gain;
+        self.odometry.speed = speed;
+        self.true_speed = speed;
+        self.setpoint = speed;
+        self.controller.preset(self.duty, speed);
     }
 
     /// The on-board loop, when due: read the encoder, update odometry, compute duty and
@@ -85,8 +103,15 @@ impl SimQcar {
             self.controller.reset();
             if v.abs() > 0.02 { -self.params.pwm_limit * v.signum() } else { 0.0 }
         } else {
-            self.controller.duty(self.target_speed, v, self.control_period)
+            self.setpoint = match self.ramp {
+                Some((up, down)) => self.target_speed.clamp(self.setpoint - down * self.control_period, self.setpoint + up * self.control_period),
+                None => self.target_speed,
+            };
+            self.controller.duty(self.setpoint, v, self.control_period)
         };
+        if self.emergency {
+            self.setpoint = v.max(0.0);
+        }
         if self.battery_v <= BATTERY_SHUTDOWN_V {
             self.duty = 0.0;
         }

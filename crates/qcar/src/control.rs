@@ -26,7 +26,7 @@ pub struct SpeedGains {
 
 impl Default for SpeedGains {
     fn default() -> Self {
-        SpeedGains { k_ff: 0.1, k_p: 0.1, k_i: 0.8, mode: SpeedMode::FeedForwardPi }
+        SpeedGains { k_ff: 0.1, k_p: 0.2, k_i: 0.2, mode: SpeedMode::FeedForwardPi }
     }
 }
 
@@ -63,6 +63,13 @@ impl SpeedController {
             self.integral += e * dt;
         }
         (ff + g.k_p * e + g.k_i * self.integral).clamp(-self.pwm_limit, self.pwm_limit)
+    }
+
+    /// Sets the integrator so that, on target, the output is `duty` (bumpless take-over).
+    pub fn preset(&mut self, duty: f64, target: f64) {
+        if self.gains.mode == SpeedMode::FeedForwardPi && self.gains.k_i > 0.0 {
+            self.integral = (duty - self.gains.k_ff * target) / self.gains.k_i;
+        }
     }
 
     pub fn reset(&mut self) {

@@ -89,10 +89,19 @@ impl QcarWorld {
         }
     }
 
-    /// Adds a QCar at `pose` (its reference point: head 0.23 m ahead, tail 0.19 m behind).
+    /// Adds a QCar at `pose` (its reference point: head 0.23 m ahead, tail 0.19 m behind),
+    /// at rest.
     pub fn add_qcar(&mut self, car: SimQcar, pose: Pose) {
+        self.add_qcar_moving(car, pose, 0.0);
+    }
+
+    /// Adds a QCar already driving at `speed` (taken over from another simulator): its
+    /// drive train starts in the steady state for that speed.
+    pub fn add_qcar_moving(&mut self, mut car: SimQcar, pose: Pose, speed: f64) {
+        car.set_steady(speed);
         let p = &car.params;
-        let body = RigidBodyBuilder::dynamic().pose(iso(pose)).linear_damping(0.0).angular_damping(0.0).can_sleep(false).build();
+        let vel = Vector2::new((speed * pose.heading.cos()) as f32, (speed * pose.heading.sin()) as f32);
+        let body = RigidBodyBuilder::dynamic().pose(iso(pose)).linvel(vel).linear_damping(0.0).angular_damping(0.0).can_sleep(false).build();
         let h = self.ph.bodies.insert(body);
         let (half_l, half_w) = (p.length_m / 2.0, p.width_m / 2.0);
         let area = p.length_m * p.width_m;
@@ -145,6 +154,19 @@ impl QcarWorld {
 
     pub fn remove_kinematic(&mut self, name: &str) {
         if let Some(h) = self.kinematic.remove(name) {
+            if let Some(b) = self.ph.bodies.get(h) {
+                for ch in b.colliders().to_vec() {
+                    self.names.remove(&ch);
+                }
+            }
+            self.ph.bodies.remove(h, &mut self.ph.islands, &mut self.ph.colliders, &mut self.ph.joints, &mut self.ph.multibody, true);
+        }
+    }
+
+    /// Takes a QCar out of the world (handed back to another simulator).
+    pub fn remove_qcar(&mut self, id: &str) {
+        if let Some(i) = self.cars.iter().position(|(c, _)| c.id == id) {
+            let (_, h) = self.cars.remove(i);
             if let Some(b) = self.ph.bodies.get(h) {
                 for ch in b.colliders().to_vec() {
                     self.names.remove(&ch);
