@@ -54,7 +54,16 @@ fn good_file(d: &std::path::Path) -> String {
 #[test]
 fn out_of_range_values_are_rejected_on_load() {
     let d = tmp("bad-range");
-    for (extra, needle) in [("step_s = 0\n", "step_s"), ("grid = 40\n", "grid"), ("[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1.5\n", "penetration")] {
+    for (extra, needle) in [
+        ("step_s = 0\n", "step_s"),
+        ("grid = 40\n", "grid"),
+        ("[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1.5\n", "penetration"),
+        // Out-of-range QCar parameters fail at load, not at step 10,000.
+        ("[qcar.params]\nmass_kg = -2.7\n", "qcar.params: qcar parameter `mass_kg` = -2.7"),
+        ("[qcar.params]\nsteering_limit_deg = 95\n", "steering_limit_deg"),
+        ("[qcar.params]\nwheelbase_m = 0\n", "wheelbase_m"),
+        ("[qcar.params]\nwheel_base = 0.2\n", "unknown field `wheel_base`"),
+    ] {
         let f = write(&d, "s.toml", &format!("{}{extra}", good(&d)));
         let o = leaseway(&["run", &f, "--store", "memory"]);
         assert_eq!(o.status.code(), Some(2), "{extra}");
