@@ -593,7 +593,7 @@ impl Scheduler {
             let inside_now = b.s_enter <= p.s;
             let need_until = now + self.cfg.extend_threshold;
             // When it will be out of this block at its current speed (or speeding up).
-            let out_by = now + Dur::from_secs_ceil(earliest_time(b.s_exit - p.s, p.speed, l.accel * self.cfg.crossing_accel_factor, l.v_max));
+            let out_by = now + self.time_to_cover(b.s_exit - p.s, p.speed);
             let w = match cur {
                 // A car standing in the zone (preempted) keeps every block it still needs a
                 // full extension beyond the time it needs to be out from standstill, renewed
@@ -657,7 +657,7 @@ impl Scheduler {
             let stop_s = p.s + (stop_room - self.cfg.stop_buffer).max(0.0);
             for b in sp.iter().filter(|b| b.s_exit > p.s && b.s_enter < p.s + stop_room) {
                 let out = hold_until
-                    + Dur::from_secs_ceil(earliest_time(b.s_exit - stop_s, 0.0, l.accel * self.cfg.crossing_accel_factor, l.v_max))
+                    + self.time_to_cover(b.s_exit - stop_s, 0.0)
                     + self.cfg.v2v_margin;
                 let cur = t.block(b.block).of(&p.id).map(|l| l.window);
                 if cur.is_some_and(|w| w.end >= out) {
@@ -693,6 +693,12 @@ impl Scheduler {
             Command { id: p.id.clone(), speed: l.v_max, emergency: false, reason: Reason::FollowLease, phase }
         }
     }
+    /// Time for a crossing car to cover `d` from speed `v0` (reduced acceleration).
+    fn time_to_cover(&self, d: f64, v0: f64) -> Dur {
+        let l = self.cfg.limits;
+        Dur::from_secs_ceil(earliest_time(d, v0, l.accel * self.cfg.crossing_accel_factor, l.v_max))
+    }
+
     /// How far a car moves before it can stop (one control period, then braking).
     fn stopping_distance(&self, p: &Participant) -> f64 {
         p.speed * self.cfg.control_period.secs() + p.speed * p.speed / (2.0 * self.cfg.limits.brake) + self.cfg.stop_buffer

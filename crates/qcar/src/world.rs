@@ -154,12 +154,7 @@ impl QcarWorld {
 
     pub fn remove_kinematic(&mut self, name: &str) {
         if let Some(h) = self.kinematic.remove(name) {
-            if let Some(b) = self.ph.bodies.get(h) {
-                for ch in b.colliders().to_vec() {
-                    self.names.remove(&ch);
-                }
-            }
-            self.ph.bodies.remove(h, &mut self.ph.islands, &mut self.ph.colliders, &mut self.ph.joints, &mut self.ph.multibody, true);
+            self.remove_body(h);
         }
     }
 
@@ -167,13 +162,18 @@ impl QcarWorld {
     pub fn remove_qcar(&mut self, id: &str) {
         if let Some(i) = self.cars.iter().position(|(c, _)| c.id == id) {
             let (_, h) = self.cars.remove(i);
-            if let Some(b) = self.ph.bodies.get(h) {
-                for ch in b.colliders().to_vec() {
-                    self.names.remove(&ch);
-                }
-            }
-            self.ph.bodies.remove(h, &mut self.ph.islands, &mut self.ph.colliders, &mut self.ph.joints, &mut self.ph.multibody, true);
+            self.remove_body(h);
         }
+    }
+
+    /// Removes a body with its colliders and their names.
+    fn remove_body(&mut self, h: RigidBodyHandle) {
+        if let Some(b) = self.ph.bodies.get(h) {
+            for ch in b.colliders().to_vec() {
+                self.names.remove(&ch);
+            }
+        }
+        self.ph.bodies.remove(h, &mut self.ph.islands, &mut self.ph.colliders, &mut self.ph.joints, &mut self.ph.multibody, true);
     }
 
     /// Names of the kinematic bodies now in the world.
