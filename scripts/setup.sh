@@ -2,7 +2,8 @@
 # Idempotent set-up of everything leaseway needs on a fresh Debian machine:
 # etcd (Debian etcd-server/etcd-client 3.4.x), protoc (for the etcd-client crate),
 # the X/GL libraries SUMO's wheels load even headless, and the project virtualenv
-# (.venv) with SUMO 1.28 pinned from PyPI. Safe to run again: it only installs what is missing.
+# (.venv) with SUMO 1.28 and onnxruntime pinned from PyPI, and the detector model
+# (scripts/model.sh). Safe to run again: it only installs what is missing.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 log() { printf '[setup] %s\n' "$*" >&2; }
@@ -27,9 +28,21 @@ if [ ! -x "$venv/bin/python" ]; then
   log "creating virtualenv $venv"
   "$py" -m venv "$venv"
 fi
-if ! "$venv/bin/python" -c 'import importlib.metadata as m, libsumo, traci, sumolib; assert all(m.version(p) == "1.28.0" for p in ("eclipse-sumo", "libsumo", "traci", "sumolib"))' >/dev/null 2>&1; then
-  log "installing SUMO 1.28 into $venv (about 1 GB, a few minutes cold)"
-  "$venv/bin/pip" install -q --disable-pip-version-check \
-    eclipse-sumo==1.28.0 libsumo==1.28.0 traci==1.28.0 sumolib==1.28.0 numpy
+# opencv-python-headless stays on 4.x: OpenCV 5 dropped the Darknet importer that the
+# model conversion test checks against.
+pins=(eclipse-sumo==1.28.0 libsumo==1.28.0 traci==1.28.0 sumolib==1.28.0
+      onnxruntime==1.32.0 onnx==1.23.2 opencv-python-headless==4.12.0.88 pytest numpy)
+if ! "$venv/bin/python" - "${pins[@]}" >/dev/null 2>&1 <<'PY'
+import importlib.metadata as m, sys
+for p in sys.argv[1:]:
+    name, _, ver = p.partition("==")
+    assert not ver or m.version(name) == ver, p
+    m.version(name)
+import libsumo, traci, sumolib, onnxruntime, onnx, cv2
+PY
+then
+  log "installing SUMO 1.28, onnxruntime, onnx, OpenCV into $venv (about 1.2 GB, a few minutes cold)"
+  "$venv/bin/pip" install -q --disable-pip-version-check "${pins[@]}"
 fi
+"$root/scripts/model.sh"
 log "ok: etcd $(etcd --version 2>/dev/null | head -1 | awk '{print $3}'), SUMO $("$venv/bin/python" -c 'import importlib.metadata as m; print(m.version("eclipse-sumo"))')"
