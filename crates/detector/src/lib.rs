@@ -1,0 +1,19 @@
+//! The real object detector of the perception pipeline (the paper ran YOLOv5 on the four
+//! camera frames tiled into one image). ONNX Runtime is loaded at run time from the
+//! project virtualenv's `onnxruntime` wheel (`ort` with `load-dynamic`): nothing is
+//! downloaded at build or run time.
+//!
+//! The model contract is the YOLOv5 ONNX export layout: input `[1, 3, H, W]` RGB 0..1,
+//! output `[1, N, 5 + C]` rows of (cx, cy, w, h) in input pixels, objectness, class
+//! probabilities. `models/darknet2onnx.py` writes YOLOv3-tiny in that layout.
+//!
+//! Pure parts ([`letterbox`], [`decode`], [`tile`]) are unit-tested without a model.
+
+pub mod decode;
+pub mod letterbox;
+pub mod model;
+pub mod tile;
+
+pub use decode::{nms, Detection};
+pub use model::{find_runtime, DetectError, Detector, DetectorConfig};
+pub use tile::{tile_frames, untile, TiledDetection};
