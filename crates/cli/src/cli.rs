@@ -33,6 +33,40 @@ pub enum Command {
     /// Benchmarks: scheduler decision time, and lease operations through the etcd
     /// store against raw etcd puts of the same size, at 1, 8 and 60 clients.
     Bench(BenchArgs),
+    /// Run the object detector (YOLO through ONNX Runtime) on images: prints each
+    /// detection (class, score, box in pixels), and with --annotate writes a PNG per
+    /// image with the boxes drawn. --tile runs the paper's way: up to four frames tiled
+    /// 2 x 2 into one inference, boxes handed back to each frame.
+    Detect(DetectArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct DetectArgs {
+    /// Images (JPEG or PNG).
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+    /// ONNX model in the YOLOv5 export layout (default: models/yolov3-tiny.onnx, made by
+    /// scripts/model.sh).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Class names, one a line (default: coco.names beside the model).
+    #[arg(long)]
+    pub names: Option<PathBuf>,
+    /// Minimum confidence (objectness x class probability).
+    #[arg(long, default_value_t = 0.25)]
+    pub min_score: f32,
+    /// Non-maximum suppression overlap (IoU).
+    #[arg(long, default_value_t = 0.45)]
+    pub iou: f32,
+    /// Write annotated PNGs into this directory (NAME.detections.png).
+    #[arg(long)]
+    pub annotate: Option<PathBuf>,
+    /// Tile the images (at most four, same size) into one inference, as on the QCar.
+    #[arg(long)]
+    pub tile: bool,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

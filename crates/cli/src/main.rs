@@ -5,6 +5,7 @@ mod benchcosim;
 mod benchqcar;
 mod cli;
 mod compare;
+mod detect;
 mod leases;
 mod runcmd;
 mod study;
@@ -32,5 +33,6 @@ fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
         cli::Command::Study(a) => study::run(a),
         cli::Command::Leases(a) => leases::run(a),
         cli::Command::Bench(a) => bench::run(a),
+        cli::Command::Detect(a) => detect::run(a),
     }
 }
