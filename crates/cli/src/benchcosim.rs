@@ -15,7 +15,7 @@ fn peak_rss_mib() -> f64 {
 }
 
 pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process::ExitCode> {
-    let sim = |store: StoreKind, backend: BackendArg| SimArgs { store: StoreArgs { kind: store, etcd: vec![], prefix: "/leaseway-bench".into() }, backend: Some(backend), seed: None, duration };
+    let sim = |store: StoreKind, backend: BackendArg| SimArgs { store: StoreArgs { kind: store, etcd: vec![], prefix: "/leaseway-bench".into() }, backend: Some(backend), seed: None, duration, perception: None };
     let base = sim(StoreKind::Memory, BackendArg::Libsumo);
     let mut sc = load(path, &base)?;
     sc.expect.clear();

@@ -70,6 +70,14 @@ pub struct DetectArgs {
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PerceptionArg {
+    /// SUMO's ground truth within range and line of sight.
+    Truth,
+    /// Simulated sensors, fusion and tracking.
+    Sensors,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Scale {
     /// The QCar mat: 0.8 m box, QCar footprint, 0.3 m/s.
     Lab,
@@ -204,6 +212,11 @@ pub struct SimArgs {
     /// Overrides the scenario's duration, simulated seconds.
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Overrides where agents' surroundings come from: `truth` (SUMO's ground truth in
+    /// range and line of sight) or `sensors` (simulated lidar + four cameras, fusion,
+    /// Kalman tracking; tracking accuracy goes into report.json `perception`).
+    #[arg(long, value_enum)]
+    pub perception: Option<PerceptionArg>,
 }
 
 #[derive(Args, Debug)]

@@ -72,6 +72,12 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
         anyhow::ensure!(d > 0.0 && d.is_finite(), "--duration must be a positive number of seconds, got {d}");
         sc.duration_s = d;
     }
+    if let Some(p) = a.perception {
+        sc.perception.mode = match p {
+            crate::cli::PerceptionArg::Truth => leaseway_cosim::sensing::PerceptionMode::Truth,
+            crate::cli::PerceptionArg::Sensors => leaseway_cosim::sensing::PerceptionMode::Sensors,
+        };
+    }
     Ok(sc)
 }
 

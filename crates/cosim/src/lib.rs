@@ -8,6 +8,7 @@ pub mod qcars;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod sensing;
 pub mod world;
 
 use leaseway_store::Kv;

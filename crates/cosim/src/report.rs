@@ -126,6 +126,9 @@ pub struct RunReport {
     pub lease_saving_vs_lock: Option<f64>,
     /// Each simulated QCar (lab scale): speed tracking and odometry against the truth.
     pub qcars: Vec<crate::qcars::QcarReport>,
+    /// Simulated perception (scenarios with `[perception] mode = "sensors"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub perception: Option<crate::sensing::PerceptionReport>,
 }
 
 /// An evaluated expectation.

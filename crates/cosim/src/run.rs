@@ -6,6 +6,7 @@ use crate::demand::{kind_of_vtype, routes_xml};
 use crate::perception::{corner_buildings, participants, visible, Seen};
 use crate::qcars::QcarFleet;
 use crate::report::{Comm, LeaseCounts, Latency, RunReport, Vehicles};
+use crate::sensing::{Observer, PerceptionMode, Sensing};
 use crate::scenario::{Junction, PolicyName, Scale, Scenario, Variant, VehicleKind};
 use crate::world::{obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked};
 use leaseway_core::*;
@@ -94,6 +95,9 @@ pub fn run_variant(
     // Lab scale at a leaseway junction: the connected cars are simulated QCars.
     let mut fleet = if v.junction == Junction::Leaseway { sc.simulated_qcars().map(|q| QcarFleet::new(q, &buildings, sc.seed)) } else { None };
     let mut physics_pairs: BTreeMap<(String, String), f64> = BTreeMap::new();
+    // Simulated sensors, for the connected cars of a leaseway junction.
+    let k = if sc.scale == Scale::Lab { 1.0 } else { 10.0 };
+    let mut sensing = (sc.perception.mode == PerceptionMode::Sensors && leaseway).then(|| Sensing::new(&sc.perception, k, range, sc.seed));
     let v2v_head = cfg.v2v_footprint.head;
     let nv_head = cfg.non_v2v_footprint.head;
 
@@ -167,6 +171,40 @@ pub fn run_variant(
             for x in vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v) {
                 eprintln!("human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={}", x.id, x.road, x.lane, x.speed, frames.net_to_ix(x.x, x.y), queued(x));
             }
+        }
+        // Simulated sensors: what the connected cars near the crossroads perceive replaces
+        // the ground truth (obstacles stay: the sensors do not model them).
+        let mut observed_by: Option<BTreeMap<String, BTreeSet<usize>>> = None;
+        if let Some(sn) = sensing.as_mut() {
+            let mut shapes: Vec<_> = vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
+            shapes.extend(persons.iter().map(|p| person_shape(p, &frames)));
+            let (scene, index) = Sensing::scene(&shapes, &buildings, k);
+            // The cars that decide: near the box (as the agents' `far` below) and first in
+            // their lane (a queued car follows the one ahead; it needs no surroundings).
+            let reach = ix.spec.half() + 1.25 * cfg.apply_distance + 0.5 * (cfg.v2v_footprint.head + cfg.v2v_footprint.tail);
+            let observers: Vec<Observer> = vehicles
+                .iter()
+                .filter(|x| tracked[&x.id].kind == VehicleKind::V2v && !tracked[&x.id].released && !queued(x))
+                .filter_map(|x| index.get(&x.id).map(|&i| (x, &scene.bodies[i].obb)))
+                .filter(|(_, b)| b.center.norm() <= reach)
+                .map(|(x, b)| Observer { id: &x.id, centre: b.center, heading: b.axis.y.atan2(b.axis.x) })
+                .collect();
+            let connected: BTreeSet<&str> = vehicles.iter().filter(|x| tracked[&x.id].kind == VehicleKind::V2v).map(|x| x.id.as_str()).collect();
+            let targets: BTreeSet<&str> = vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v).map(|x| x.id.as_str()).chain(persons.iter().map(|p| p.id.as_str())).collect();
+            let (mut objs, by) = sn.step(t, &scene, &index, &observers, &connected, &targets, &ix, &cfg);
+            let mut by = by;
+            // Obstacles: from the truth, seen by whoever has them in line of sight.
+            let first_obstacle = objs.len();
+            objs.extend(seen.iter().filter(|o| o.obstacle).cloned());
+            for o in &observers {
+                for (j, ob) in objs.iter().enumerate().skip(first_obstacle) {
+                    if visible(o.centre, ob.pos, range, &buildings) {
+                        by.entry(o.id.to_string()).or_default().insert(j);
+                    }
+                }
+            }
+            seen = objs;
+            observed_by = Some(by);
         }
         // Each object's candidate paths, once per step (not once per observer).
         let seen_parts: Vec<Vec<Participant>> = seen.iter().map(|o| participants(&ix, o)).collect();
@@ -266,7 +304,12 @@ pub fn run_variant(
             let mut ps = vec![me.clone()];
             let mut mine: Vec<&Seen> = Vec::new();
             if !far {
-                for (o, parts) in seen.iter().zip(&seen_parts).filter(|(o, _)| visible(pos, o.pos, range, &buildings)) {
+                let mine_idx = observed_by.as_ref().map(|b| b.get(&veh.id).cloned().unwrap_or_default());
+                let sees = |j: usize, o: &Seen| match &mine_idx {
+                    Some(set) => set.contains(&j),
+                    None => visible(pos, o.pos, range, &buildings),
+                };
+                for (_, (o, parts)) in seen.iter().zip(&seen_parts).enumerate().filter(|(j, (o, _))| sees(*j, o)) {
                     ps.extend(parts.iter().cloned());
                     mine.push(o);
                 }
@@ -424,6 +467,7 @@ pub fn run_variant(
         collisions_footprint: footprint_pairs.len(),
         collisions_physics: physics_pairs.len(),
         qcars: fleet.as_ref().map(|f| f.reports()).unwrap_or_default(),
+        perception: sensing.as_ref().map(|s| s.report()),
         colliding_pairs: all_pairs
             .into_iter()
             .map(|((a, b), at)| {

@@ -243,6 +243,9 @@ pub struct Scenario {
     pub obstacle: Vec<ObstacleSpec>,
     /// Simulated QCars (lab scale: the connected cars are QCars unless `simulate = false`).
     pub qcar: Option<crate::qcars::QcarSpec>,
+    /// Where agents' surroundings come from: ground truth (default) or simulated sensors.
+    #[serde(default)]
+    pub perception: crate::sensing::PerceptionSpec,
     /// Runs (default: one run with the fields above).
     #[serde(default)]
     pub run: Vec<RunSpec>,
@@ -429,6 +432,7 @@ impl Scenario {
                 return Err("demand.flows.pedestrians_per_h_per_crossing: the lab network has no crossings".into());
             }
         }
+        self.perception.validate(self.step_s)?;
         if let Some(q) = &self.qcar {
             if q.simulate && self.scale == Scale::City {
                 return Err("qcar.simulate: simulated QCars drive on the lab mat; use scale = \"lab\" (or simulate = false)".into());

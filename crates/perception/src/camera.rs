@@ -8,7 +8,7 @@
 //! calibrated camera shows up as position error, as on the real car.
 
 use crate::lidar::gaussian;
-use crate::scene::{ObjectClass, Scene};
+use crate::scene::{ObjectClass, Scene, ZBuffer};
 use crate::wrap;
 use leaseway_core::Vec2;
 use rand::Rng;
@@ -142,8 +142,17 @@ impl CameraRig {
         (pos + f * c.mount.0 + f.perp() * c.mount.1, heading + c.yaw)
     }
 
-    /// What the detector reports this frame. `skip`: the observer's own body.
+    /// What the detector reports this frame. `skip`: the observer's own body. Occlusion
+    /// from a fan of rays at 0.25 degrees around the car.
     pub fn simulate(&self, scene: &Scene, pos: Vec2, heading: f64, skip: Option<usize>, rng: &mut ChaCha8Rng) -> Vec<CameraDetection> {
+        let n = 1440;
+        let z = ZBuffer::cast(scene, pos, heading - std::f64::consts::PI, std::f64::consts::TAU / n as f64, n, self.range_m * 1.5, skip);
+        self.simulate_z(scene, &z, pos, heading, skip, rng)
+    }
+
+    /// As [`CameraRig::simulate`], with occlusion read from a fan cast around the car
+    /// (the lidar's, before noise): one ray pass serves the lidar and the four cameras.
+    pub fn simulate_z(&self, scene: &Scene, z: &ZBuffer, pos: Vec2, heading: f64, skip: Option<usize>, rng: &mut ChaCha8Rng) -> Vec<CameraDetection> {
         let mut out = Vec::new();
         for (ci, cam) in self.cameras.iter().enumerate() {
             let (cpos, axis) = self.pose(ci, pos, heading);
@@ -155,7 +164,7 @@ impl CameraRig {
                 }
                 let rel = b.obb.center - cpos;
                 let dist = rel.norm();
-                if dist > self.range_m + b.radius() || dist < 1e-6 {
+                if dist - b.radius() > self.range_m || dist < 1e-6 {
                     continue;
                 }
                 // Angular extent of the footprint around the bearing of its centre.
@@ -170,25 +179,18 @@ impl CameraRig {
                     lo = lo.min(a);
                     hi = hi.max(a);
                 }
-                let (lo, hi) = (lo.max(-half), hi.min(half));
-                if lo >= hi {
+                // Occlusion: the share of the fan's rays across the body that hit it first
+                // (seen from the car's centre); the box spans the visible part only, as a
+                // detector's would, mapped onto the extent seen from the camera.
+                let Some((zlo, zhi)) = z.extent(b) else { continue };
+                let (visible, nearest, vlo, vhi) = z.visible(bi, zlo, zhi);
+                if visible < self.min_visible || rng.gen::<f64>() < self.miss_rate {
                     continue;
                 }
-                // Occlusion: the share of rays across the extent that hit this body first.
-                const RAYS: usize = 7;
-                let mut seen = 0;
-                let mut nearest = f64::INFINITY;
-                for k in 0..RAYS {
-                    let a = lo + (hi - lo) * (k as f64 + 0.5) / RAYS as f64;
-                    if let Some((t, i)) = scene.cast(cpos, Vec2::from_heading(axis + a), self.range_m, skip) {
-                        if i == bi {
-                            seen += 1;
-                            nearest = nearest.min(t);
-                        }
-                    }
-                }
-                let visible = seen as f64 / RAYS as f64;
-                if visible < self.min_visible || rng.gen::<f64>() < self.miss_rate {
+                let span = (zhi - zlo).max(1e-9);
+                let (f0, f1) = (((vlo - 0.5 * z.step - zlo) / span).clamp(0.0, 1.0), ((vhi + 0.5 * z.step - zlo) / span).clamp(0.0, 1.0));
+                let (lo, hi) = ((lo + (hi - lo) * f0).max(-half), (lo + (hi - lo) * f1).min(half));
+                if lo >= hi {
                     continue;
                 }
                 // Pixels: clockwise angles through the camera's true line; rows from the

@@ -20,7 +20,10 @@ pub struct FusionConfig {
     pub quantile: f64,
     /// From the near surface to the object's centre, metres: car, person.
     pub depth: (f64, f64),
-    /// Two objects of one class closer than this are one, metres: car, person.
+    /// Two boxes of one class whose objects are closer than this are one object, metres
+    /// (car, person), if they come from different cameras (the 160-degree cameras
+    /// overlap) or overlap in angle in one camera (a double that NMS let through): two
+    /// cars side by side in one camera stay two.
     pub merge: (f64, f64),
 }
 
@@ -70,6 +73,8 @@ pub fn fuse(dets: &[CameraDetection], scan: &Scan, rig: &CameraRig, pos: Vec2, h
         .map(|(k, &r)| scan.origin + Vec2::from_heading(scan.start + k as f64 * scan.step) * r)
         .collect();
     let mut objs: Vec<FusedObject> = Vec::new();
+    // Per object: (camera, world bearing interval) of each merged box.
+    let mut spans: Vec<Vec<(usize, f64, f64)>> = Vec::new();
     let mut order: Vec<usize> = (0..dets.len()).collect();
     order.sort_by(|&a, &b| dets[b].score.total_cmp(&dets[a].score).then(a.cmp(&b)));
     stats.boxes += dets.len();
@@ -100,7 +105,21 @@ pub fn fuse(dets: &[CameraDetection], scan: &Scan, rig: &CameraRig, pos: Vec2, h
             ObjectClass::Person => (cfg.depth.1, cfg.merge.1),
         };
         let centre = cpos + Vec2::from_heading(axis + mid) * (surface + depth);
-        if let Some(o) = objs.iter_mut().find(|o| o.class == d.class && (o.pos - centre).norm() < gate) {
+        let (b0, b1) = (axis + a_right, axis + a_left);
+        let same = |s: &[(usize, f64, f64)]| {
+            s.iter().all(|&(c, s0, s1)| {
+                if c != d.camera {
+                    return true;
+                }
+                // In b0's frame: this box is [0, b1 - b0], the other [r0, r0 + (s1 - s0)].
+                let r0 = wrap(s0 - b0);
+                let inter = (r0 + (s1 - s0)).min(b1 - b0) - r0.max(0.0);
+                inter > 0.5 * (s1 - s0).min(b1 - b0)
+            })
+        };
+        if let Some(k) = (0..objs.len()).find(|&k| objs[k].class == d.class && (objs[k].pos - centre).norm() < gate && same(&spans[k])) {
+            spans[k].push((d.camera, b0, b1));
+            let o = &mut objs[k];
             stats.merged += 1;
             let n = o.cameras.len() as f64;
             o.pos = (o.pos * n + centre) * (1.0 / (n + 1.0));
@@ -108,6 +127,7 @@ pub fn fuse(dets: &[CameraDetection], scan: &Scan, rig: &CameraRig, pos: Vec2, h
             o.truth.extend(d.truth.iter().cloned());
             continue;
         }
+        spans.push(vec![(d.camera, b0, b1)]);
         objs.push(FusedObject { class: d.class, pos: centre, score: d.score, cameras: vec![d.camera], truth: d.truth.iter().cloned().collect() });
     }
     objs

@@ -78,10 +78,17 @@ impl Scan {
     /// observer's own body.
     pub fn simulate(spec: &LidarSpec, scene: &Scene, origin: Vec2, heading: f64, skip: Option<usize>, rng: &mut ChaCha8Rng) -> Scan {
         let step = spec.step();
-        let start = heading - std::f64::consts::PI;
-        let z = scene.zbuffer(origin, start, step, spec.points, spec.range_m, skip);
+        let z = crate::scene::ZBuffer::cast(scene, origin, heading - std::f64::consts::PI, step, spec.points, spec.range_m, skip);
+        Scan::from_zbuffer(spec, &z, rng)
+    }
+
+    /// The scan a lidar at the fan's origin returns: its hits with noise and dropouts.
+    pub fn from_zbuffer(spec: &LidarSpec, z: &crate::scene::ZBuffer, rng: &mut ChaCha8Rng) -> Scan {
+        let (origin, start, step) = (z.origin, z.start, z.step);
         let ranges = z
-            .into_iter()
+            .hits
+            .iter()
+            .copied()
             .map(|hit| {
                 let lost = rng.gen::<f64>() < spec.dropout;
                 let noise = gaussian(rng) * spec.noise_m;

@@ -72,6 +72,73 @@ impl SceneBody {
     }
 }
 
+/// The nearest hit of each ray of a fan around one point: the lidar's scan before noise,
+/// and what the cameras' occlusion test and the truth for the metrics read.
+#[derive(Clone, Debug)]
+pub struct ZBuffer {
+    /// Where the rays start.
+    pub origin: Vec2,
+    /// Bearing of ray 0.
+    pub start: f64,
+    /// Angle between rays.
+    pub step: f64,
+    /// Nearest hit per ray: distance and body index.
+    pub hits: Vec<Option<(f64, usize)>>,
+}
+
+impl ZBuffer {
+    /// Casts the fan.
+    pub fn cast(scene: &Scene, origin: Vec2, start: f64, step: f64, n: usize, max: f64, skip: Option<usize>) -> ZBuffer {
+        ZBuffer { origin, start, step, hits: scene.zbuffer(origin, start, step, n, max, skip) }
+    }
+
+    /// The angular extent of a body's footprint from the origin: (low, high) bearings,
+    /// high - low < pi (None if the origin is inside it).
+    pub fn extent(&self, b: &SceneBody) -> Option<(f64, f64)> {
+        let rel = b.obb.center - self.origin;
+        if rel.norm() <= b.radius() * 1e-3 {
+            return None;
+        }
+        let centre = rel.y.atan2(rel.x);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for c in b.obb.corners() {
+            let r = c - self.origin;
+            let a = centre + crate::wrap(r.y.atan2(r.x) - centre);
+            lo = lo.min(a);
+            hi = hi.max(a);
+        }
+        Some((lo, hi))
+    }
+
+    /// Of the rays between bearings `lo` and `hi` (at least the nearest one), the share
+    /// whose first hit is body `i`, the nearest such hit, and the bearings of the first
+    /// and last such ray.
+    pub fn visible(&self, i: usize, lo: f64, hi: f64) -> (f64, f64, f64, f64) {
+        let n = self.hits.len() as i64;
+        let mut k0 = ((lo - self.start) / self.step).ceil() as i64;
+        let mut k1 = ((hi - self.start) / self.step).floor() as i64;
+        if k1 < k0 {
+            k0 = (((lo + hi) / 2.0 - self.start) / self.step).round() as i64;
+            k1 = k0;
+        }
+        let (mut seen, mut total, mut nearest) = (0, 0, f64::INFINITY);
+        let (mut a0, mut a1) = (f64::INFINITY, f64::NEG_INFINITY);
+        for k in k0..=k1.min(k0 + n - 1) {
+            total += 1;
+            if let Some((t, b)) = self.hits[k.rem_euclid(n) as usize] {
+                if b == i {
+                    seen += 1;
+                    nearest = nearest.min(t);
+                    let a = self.start + k as f64 * self.step;
+                    a0 = a0.min(a);
+                    a1 = a1.max(a);
+                }
+            }
+        }
+        (seen as f64 / total.max(1) as f64, nearest, a0, a1)
+    }
+}
+
 /// Bodies and walls, with the observer's own body excluded by index.
 #[derive(Clone, Debug, Default)]
 pub struct Scene {

@@ -1,0 +1,342 @@
+//! Perception from simulated sensors (scenario `[perception] mode = "sensors"`): each
+//! connected car near the crossroads scans with its lidar and cameras the scene that
+//! mirrors SUMO (vehicles, persons, corner buildings), fuses boxes with lidar ranges,
+//! tracks, and reports its tracks as its surroundings. Tracks of the same object from
+//! several cars are fused into one perceived object (one lease per real object); a track
+//! on a connected car (known through its own published state) is dropped. Tracking is
+//! scored against the truth each frame (what each car could have seen).
+//!
+//! The default (`mode = "truth"`) hands agents SUMO's ground truth within range and line
+//! of sight, so the cost of imperfect perception is one scenario switch away.
+
+use crate::perception::Seen;
+use crate::world::Shape;
+use leaseway_core::{fuse_observations, Intersection, Observation, ParticipantId, ParticipantKind, PerceivedObject, SchedulerConfig, Turn, Vec2};
+use leaseway_perception::fusion::FusionStats;
+use leaseway_perception::scene::ZBuffer;
+use leaseway_perception::{fuse, CameraRig, FusionConfig, LidarSpec, ObjectClass, Scan, Scene, SceneBody, Tracker, TrackerConfig, TrackingMetrics, TruthObject};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Instant;
+
+/// Where agents' surroundings come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PerceptionMode {
+    /// SUMO's ground truth within range and line of sight.
+    #[default]
+    Truth,
+    /// Simulated lidar + cameras, fusion, tracking.
+    Sensors,
+}
+
+/// The `[perception]` table of a scenario. Lengths are lab-scale (the QCar's sensors)
+/// and multiplied by 10 at city scale.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionSpec {
+    /// truth or sensors.
+    pub mode: PerceptionMode,
+    /// Perception frames per second (the paper: 10).
+    pub rate_hz: f64,
+    /// The lidar.
+    pub lidar: LidarSpec,
+    /// Chance a visible object is missed by the detector in a frame.
+    pub miss_rate: f64,
+    /// Expected false boxes per camera per frame.
+    pub false_positive_rate: f64,
+    /// Box edge noise, pixels.
+    pub pixel_noise: f64,
+    /// Error of each camera's true pixel line against the nominal one perception uses:
+    /// degrees of bias (an uncalibrated camera).
+    pub camera_bias_error_deg: f64,
+}
+
+impl Default for PerceptionSpec {
+    fn default() -> Self {
+        let rig = CameraRig::qcar(1.0);
+        PerceptionSpec { mode: PerceptionMode::Truth, rate_hz: 10.0, lidar: LidarSpec::default(), miss_rate: rig.miss_rate, false_positive_rate: rig.false_positive_rate, pixel_noise: rig.pixel_noise, camera_bias_error_deg: 0.0 }
+    }
+}
+
+impl PerceptionSpec {
+    /// Refuses values the sensors cannot have.
+    pub fn validate(&self, step_s: f64) -> Result<(), String> {
+        let unit = |name: &str, x: f64| if (0.0..=1.0).contains(&x) { Ok(()) } else { Err(format!("perception.{name} must be in [0, 1], got {x}")) };
+        unit("miss_rate", self.miss_rate)?;
+        unit("lidar.dropout", self.lidar.dropout)?;
+        if !(self.false_positive_rate >= 0.0 && self.false_positive_rate.is_finite()) {
+            return Err(format!("perception.false_positive_rate must be >= 0, got {}", self.false_positive_rate));
+        }
+        if !(self.rate_hz > 0.0 && self.rate_hz <= 1.0 / step_s + 1e-9) {
+            return Err(format!("perception.rate_hz must be in (0, 1/step_s = {}], got {}", 1.0 / step_s, self.rate_hz));
+        }
+        if self.lidar.points < 8 || !(self.lidar.range_m > self.lidar.min_range_m && self.lidar.min_range_m >= 0.0) {
+            return Err(format!("perception.lidar: need points >= 8 and range_m > min_range_m >= 0, got {} points, {}..{} m", self.lidar.points, self.lidar.min_range_m, self.lidar.range_m));
+        }
+        if !(self.pixel_noise >= 0.0 && self.lidar.noise_m >= 0.0 && self.camera_bias_error_deg.is_finite()) {
+            return Err("perception: noise values must be >= 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// What perception did over a run (report.json `perception`).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct PerceptionReport {
+    /// truth or sensors.
+    pub mode: PerceptionMode,
+    /// Car-frames perceived (one car, one scan + four camera frames).
+    pub car_frames: u64,
+    /// Boxes from the cameras.
+    pub boxes: usize,
+    /// Boxes with no lidar return in their angle range.
+    pub boxes_without_range: usize,
+    /// Boxes merged into another (adjacent cameras, NMS doubles).
+    pub boxes_merged: usize,
+    /// Lidar points rejected as invalid (NaN, negative).
+    pub lidar_points_rejected: usize,
+    /// Tracking accuracy against ground truth.
+    pub tracking: TrackingMetrics,
+    /// Mean cost of sensing + fusion + tracking per car-frame, milliseconds (wall clock).
+    pub ms_per_car_frame: f64,
+}
+
+/// Whether a car approaching the box has another car right ahead of it in its lane.
+fn queued(s: &Seen, cars: &[Vec2], half: f64, lane_w: f64, len: f64) -> bool {
+    let outside = s.pos.x.abs() > half || s.pos.y.abs() > half;
+    if !outside || s.dir.dot(s.pos * -1.0) <= 0.0 {
+        return false;
+    }
+    cars.iter().any(|&c| {
+        let rel = c - s.pos;
+        let along = rel.dot(s.dir);
+        along > 0.3 * len && along < 3.0 * len && rel.dot(s.dir.perp()).abs() < 0.5 * lane_w
+    })
+}
+
+/// One connected car's sensing state.
+struct CarSensors {
+    tracker: Tracker,
+    next_frame_s: f64,
+    /// This car's confirmed tracks (id, class, position, velocity) from its last frame.
+    tracks: Vec<(u64, ObjectClass, Vec2, Vec2)>,
+}
+
+/// The perception of every connected car in a run.
+pub struct Sensing {
+    spec: PerceptionSpec,
+    rig: CameraRig,
+    lidar: LidarSpec,
+    fusion: FusionConfig,
+    tracker_cfg: TrackerConfig,
+    cars: BTreeMap<String, CarSensors>,
+    rng: ChaCha8Rng,
+    previous: Vec<PerceivedObject>,
+    next_object: u64,
+    last_t: f64,
+    /// Length multiplier from lab to this scale.
+    k: f64,
+    gate: f64,
+    stats: FusionStats,
+    report: PerceptionReport,
+    cost_s: f64,
+    trace: bool,
+}
+
+/// A car observer this step: id, roof centre, heading.
+pub struct Observer<'a> {
+    /// Vehicle id.
+    pub id: &'a str,
+    /// Centre of its footprint (the lidar).
+    pub centre: Vec2,
+    /// Heading, radians.
+    pub heading: f64,
+}
+
+impl Sensing {
+    /// For a run; `k` = 1 at lab scale, 10 at city scale; `range` is the cameras' range
+    /// (the same as ground-truth perception's, so the two modes compare).
+    pub fn new(spec: &PerceptionSpec, k: f64, range: f64, seed: u64) -> Sensing {
+        let mut rig = CameraRig::qcar(k);
+        rig.range_m = range;
+        rig.miss_rate = spec.miss_rate;
+        rig.false_positive_rate = spec.false_positive_rate;
+        rig.pixel_noise = spec.pixel_noise;
+        for (i, c) in rig.cameras.iter_mut().enumerate() {
+            // Alternate the sign so the error does not cancel out over the rig.
+            c.line.bias += if i % 2 == 0 { spec.camera_bias_error_deg } else { -spec.camera_bias_error_deg };
+        }
+        let fusion = FusionConfig::nominal(&rig, k);
+        Sensing {
+            spec: spec.clone(),
+            lidar: spec.lidar.scaled(k),
+            fusion,
+            tracker_cfg: TrackerConfig::scaled(k),
+            rig,
+            cars: BTreeMap::new(),
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5E45_0125),
+            previous: Vec::new(),
+            next_object: 1,
+            last_t: 0.0,
+            k,
+            gate: 0.3 * k,
+            stats: FusionStats::default(),
+            report: PerceptionReport { mode: PerceptionMode::Sensors, ..Default::default() },
+            cost_s: 0.0,
+            trace: std::env::var_os("LEASEWAY_TRACE_PERCEPTION").is_some(),
+        }
+    }
+
+    /// The scene: every footprint (connected cars too: they occlude and are seen) and the
+    /// buildings. Returns it with the index of each body by id.
+    pub fn scene(shapes: &[Shape], buildings: &[leaseway_core::Rect], k: f64) -> (Scene, BTreeMap<String, usize>) {
+        let mut bodies: Vec<SceneBody> = shapes
+            .iter()
+            .map(|s| SceneBody { id: s.id.clone(), class: Some(if s.person { ObjectClass::Person } else { ObjectClass::Car }), obb: s.obb.clone(), height: if s.person { 0.17 * k } else { 0.15 * k } })
+            .collect();
+        let index = bodies.iter().enumerate().map(|(i, b)| (b.id.clone(), i)).collect();
+        bodies.extend(buildings.iter().enumerate().map(|(i, r)| SceneBody::wall(format!("building{i}"), r, 1.0 * k)));
+        (Scene { bodies }, index)
+    }
+
+    /// One step: each observer whose frame is due scans, fuses and tracks; all tracks are
+    /// fused across cars. `connected`: ids of connected cars (their tracks are dropped);
+    /// `targets`: ids of the non-V2V cars and persons that perception should find.
+    /// Returns the perceived objects (intersection frame, reference points as the
+    /// ground-truth path gives them) and, per observer, the indices of those it sees.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        t: f64,
+        scene: &Scene,
+        index: &BTreeMap<String, usize>,
+        observers: &[Observer],
+        connected: &BTreeSet<&str>,
+        targets: &BTreeSet<&str>,
+        ix: &Intersection,
+        cfg: &SchedulerConfig,
+    ) -> (Vec<Seen>, BTreeMap<String, BTreeSet<usize>>) {
+        let started = Instant::now();
+        let period = 1.0 / self.spec.rate_hz;
+        let live: BTreeSet<&str> = observers.iter().map(|o| o.id).collect();
+        self.cars.retain(|id, _| live.contains(id.as_str()));
+        let peers: Vec<Vec2> = connected.iter().filter_map(|id| index.get(*id)).map(|&i| scene.bodies[i].obb.center).collect();
+        for o in observers {
+            let car = self.cars.entry(o.id.to_string()).or_insert_with(|| CarSensors { tracker: Tracker::new(self.tracker_cfg.clone()), next_frame_s: t, tracks: Vec::new() });
+            if t + 1e-9 < car.next_frame_s {
+                continue;
+            }
+            car.next_frame_s = t + period - 1e-9;
+            let skip = index.get(o.id).copied();
+            // One fan of rays serves the lidar, the cameras' occlusion and the truth.
+            let z = ZBuffer::cast(scene, o.centre, o.heading - std::f64::consts::PI, self.lidar.step(), self.lidar.points, self.lidar.range_m.max(self.rig.range_m * 1.5), skip);
+            let mut scan = Scan::from_zbuffer(&self.lidar, &z, &mut self.rng);
+            if scan.sanitize().is_err() {
+                continue; // an unusable scan: the frame is skipped (counted as no frame)
+            }
+            self.report.lidar_points_rejected += scan.rejected;
+            let dets = self.rig.simulate_z(scene, &z, o.centre, o.heading, skip, &mut self.rng);
+            let objs = fuse(&dets, &scan, &self.rig, o.centre, o.heading, &self.fusion, &mut self.stats);
+            let meas: Vec<(ObjectClass, Vec2)> = objs.iter().map(|x| (x.class, x.pos)).collect();
+            car.tracker.update(t, &meas);
+            let gate = self.gate;
+            car.tracks = car
+                .tracker
+                .confirmed()
+                .filter(|tr| tr.class != ObjectClass::Car || !peers.iter().any(|p| (*p - tr.pos()).norm() < gate))
+                .map(|tr| (tr.id, tr.class, tr.pos(), tr.vel()))
+                .collect();
+            self.report.car_frames += 1;
+            // Score against what this car could have seen: targets in camera range in line of sight.
+            let truth: Vec<TruthObject> = targets
+                .iter()
+                .filter_map(|id| index.get(*id).map(|&i| (id, i)))
+                .filter(|&(_, i)| {
+                    // In camera range and visible enough for a detection.
+                    let b = &scene.bodies[i];
+                    (b.obb.center - o.centre).norm() - b.radius() <= self.rig.range_m && z.extent(b).is_some_and(|(lo, hi)| z.visible(i, lo, hi).0 >= self.rig.min_visible)
+                })
+                .map(|(id, i)| TruthObject { id: id.to_string(), class: scene.bodies[i].class.expect("targets are objects"), pos: scene.bodies[i].obb.center })
+                .collect();
+            let tracks: Vec<(u64, ObjectClass, Vec2)> = car.tracks.iter().map(|x| (x.0, x.1, x.2)).collect();
+            if self.trace {
+                let ts: Vec<String> = tracks.iter().map(|x| format!("t{}:{:?}({:.2},{:.2})", x.0, x.1, x.2.x, x.2.y)).collect();
+                let gs: Vec<String> = truth.iter().map(|x| format!("{}({:.2},{:.2})", x.id, x.pos.x, x.pos.y)).collect();
+                let ms: Vec<String> = objs.iter().map(|x| format!("{:?}({:.2},{:.2})<{}>", x.class, x.pos.x, x.pos.y, x.truth.join("+"))).collect();
+                eprintln!("perceive t={t:.1} {} truth [{}] tracks [{}] fused [{}]", o.id, gs.join(" "), ts.join(" "), ms.join(" "));
+            }
+            self.report.tracking.add_frame(o.id, &truth, &tracks, 2.0 * gate);
+        }
+        // One object per real object across cars.
+        let obs: Vec<Observation> = self
+            .cars
+            .iter()
+            .flat_map(|(id, c)| {
+                c.tracks.iter().map(move |x| Observation {
+                    observer: ParticipantId(id.clone()),
+                    track: x.0.to_string(),
+                    kind: if x.1 == ObjectClass::Person { ParticipantKind::Pedestrian } else { ParticipantKind::NonV2v },
+                    pos: x.2,
+                    vel: x.3,
+                })
+            })
+            .collect();
+        let fused = fuse_observations(&obs, &self.previous, t - self.last_t, 2.0 * self.gate, &mut self.next_object);
+        self.last_t = t;
+        let all: Vec<Seen> = fused.iter().map(|f| self.to_seen(f, ix, cfg)).collect();
+        // As with the ground truth, a car queued behind another on its approach cannot
+        // reach the box first and gets no priority lease yet.
+        let cars: Vec<Vec2> = peers.iter().copied().chain(all.iter().filter(|s| s.kind == ParticipantKind::NonV2v).map(|s| s.pos)).collect();
+        let len = cfg.non_v2v_footprint.head + cfg.non_v2v_footprint.tail;
+        let mut seen = Vec::with_capacity(fused.len());
+        let mut by: BTreeMap<String, BTreeSet<usize>> = BTreeMap::new();
+        for (f, s) in fused.iter().zip(all) {
+            if s.kind == ParticipantKind::NonV2v && queued(&s, &cars, ix.spec.half(), ix.spec.lane_width, len) {
+                continue;
+            }
+            let i = seen.len();
+            seen.push(s);
+            for ob in &f.observers {
+                by.entry(ob.0.clone()).or_default().insert(i);
+            }
+        }
+        self.previous = fused;
+        self.cost_s += started.elapsed().as_secs_f64();
+        (seen, by)
+    }
+
+    /// A fused object as the lease core's input wants it: a car's reference point (its
+    /// centre moved by the footprint's head/tail asymmetry) and a heading (its velocity,
+    /// or the lane's when it stands still).
+    fn to_seen(&self, f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig) -> Seen {
+        let speed = f.vel.norm();
+        let moving = speed > 0.05 * self.k;
+        let mut dir = if moving { f.vel * (1.0 / speed) } else { Vec2::new(1.0, 0.0) };
+        if f.kind == ParticipantKind::NonV2v && !moving {
+            // Standing: the direction of the lane it stands in.
+            let best = ix.paths.iter().filter(|p| p.turn != Turn::Walk).map(|p| (p.line.project(f.pos), p)).min_by(|a, b| a.0 .1.total_cmp(&b.0 .1));
+            if let Some(((s, _), p)) = best {
+                dir = p.line.pose_at(s).1;
+            }
+        }
+        let pos = if f.kind == ParticipantKind::NonV2v {
+            let fp = cfg.non_v2v_footprint;
+            f.pos - dir * (0.5 * (fp.head - fp.tail))
+        } else {
+            f.pos
+        };
+        Seen { id: f.id.0.clone(), kind: f.kind, pos, dir, speed, obstacle: false }
+    }
+
+    /// The run's perception report.
+    pub fn report(&self) -> PerceptionReport {
+        let mut r = self.report.clone();
+        r.boxes = self.stats.boxes;
+        r.boxes_without_range = self.stats.no_range;
+        r.boxes_merged = self.stats.merged;
+        r.ms_per_car_frame = if r.car_frames > 0 { self.cost_s * 1e3 / r.car_frames as f64 } else { 0.0 };
+        r
+    }
+}
