@@ -12,6 +12,10 @@ pub fn run(args: BenchArgs) -> Result<std::process::ExitCode> {
     if let Some(sc) = &args.cosim {
         return crate::benchcosim::run(sc, args.duration);
     }
+    if args.perception {
+        crate::benchperception::run()?;
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
     if let Some(n) = args.qcars {
         crate::benchqcar::run(n, args.duration.unwrap_or(20.0))?;
         return Ok(std::process::ExitCode::SUCCESS);

@@ -175,6 +175,11 @@ pub struct BenchArgs {
     /// QCar physics benchmark instead: this many simulated QCars at 500 Hz, against one.
     #[arg(long, conflicts_with = "cosim")]
     pub qcars: Option<usize>,
+    /// Perception benchmark instead: simulated sensing + fusion + tracking per car per
+    /// frame (60 cars, city scale) against a brute-force scan, and the real detector's
+    /// latency per tiled frame.
+    #[arg(long, conflicts_with_all = ["cosim", "qcars"])]
+    pub perception: bool,
 }
 
 /// Where the lease table lives (shared by every command that runs cars).

@@ -2,6 +2,7 @@
 
 mod bench;
 mod benchcosim;
+mod benchperception;
 mod benchqcar;
 mod cli;
 mod compare;

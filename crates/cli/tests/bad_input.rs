@@ -63,6 +63,11 @@ fn out_of_range_values_are_rejected_on_load() {
         ("[qcar.params]\nsteering_limit_deg = 95\n", "steering_limit_deg"),
         ("[qcar.params]\nwheelbase_m = 0\n", "wheelbase_m"),
         ("[qcar.params]\nwheel_base = 0.2\n", "unknown field `wheel_base`"),
+        // Perception settings the sensors cannot have.
+        ("[perception]\nmode = \"sensors\"\nmiss_rate = 1.5\n", "perception.miss_rate must be in [0, 1]"),
+        ("[perception]\nmode = \"radar\"\n", "unknown variant `radar`"),
+        ("[perception]\nrate_hz = 50\n", "perception.rate_hz"),
+        ("[perception.lidar]\npoints = 2\n", "perception.lidar"),
     ] {
         let f = write(&d, "s.toml", &format!("{}{extra}", good(&d)));
         let o = leaseway(&["run", &f, "--store", "memory"]);

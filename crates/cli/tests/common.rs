@@ -39,7 +39,7 @@ pub fn text(o: &Output) -> String {
 pub fn comparable(mut v: serde_json::Value) -> serde_json::Value {
     fn strip(v: &mut serde_json::Value) {
         if let Some(o) = v.as_object_mut() {
-            for k in ["wall_seconds", "backend", "latency_ms", "store"] {
+            for k in ["wall_seconds", "backend", "latency_ms", "store", "ms_per_car_frame"] {
                 o.remove(k);
             }
             for (_, x) in o.iter_mut() {

@@ -28,6 +28,17 @@ fn same_report_on_libsumo_and_traci_and_on_a_rerun() {
 }
 
 #[test]
+fn simulated_perception_is_deterministic_for_a_seed() {
+    let a = run("paper-3-perception", "det-perc-a", &["--store", "memory"]);
+    let b = run("paper-3-perception", "det-perc-b", &["--store", "memory"]);
+    assert!(a["runs"]["lease"]["perception"]["car_frames"].as_u64().unwrap() > 0);
+    assert_eq!(comparable(a.clone()), comparable(b), "a rerun differs");
+    // Another seed draws other misses and noise.
+    let c = run("paper-3-perception", "det-perc-c", &["--store", "memory", "--seed", "9"]);
+    assert_ne!(a["runs"]["lease"]["perception"]["tracking"], c["runs"]["lease"]["perception"]["tracking"]);
+}
+
+#[test]
 fn a_different_seed_gives_different_city_traffic() {
     let a = run("city-60", "seed-a", &["--store", "memory", "--duration", "30", "--seed", "1"]);
     let b = run("city-60", "seed-b", &["--store", "memory", "--duration", "30", "--seed", "2"]);

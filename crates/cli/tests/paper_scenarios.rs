@@ -74,6 +74,22 @@ fn paper_3_blind_car_crashes_without_v2v_and_not_with_it() {
 }
 
 #[test]
+fn paper_3_with_perception_on_the_sensors_find_the_blind_car() {
+    let r = run_paper("paper-3-perception");
+    assert_eq!(r["runs"]["lease"]["collisions"], 0);
+    let p = &r["runs"]["lease"]["perception"];
+    assert_eq!(p["mode"], "sensors", "{p}");
+    let t = &p["tracking"];
+    let (truth, matched) = (t["truth"].as_u64().unwrap(), t["matched"].as_u64().unwrap());
+    assert!(truth > 50 && matched as f64 >= 0.9 * truth as f64, "{t}");
+    // At lab scale the QCar is 0.425 m long: within a quarter of it.
+    assert!(t["position_rmse_m"].as_f64().unwrap() < 0.15, "{t}");
+    assert!(p["boxes"].as_u64().unwrap() > 0 && p["boxes_merged"].as_u64().unwrap() > 0, "adjacent cameras overlap: {p}");
+    // Without communication nobody perceives for the lease table.
+    assert!(r["runs"]["no-communication"].get("perception").is_none());
+}
+
+#[test]
 fn paper_4_cars_stop_for_the_obstacle_and_recover() {
     let r = run_paper("paper-4-obstacle");
     assert!(r["first_entry_s"].as_f64().unwrap() >= 9.0);
