@@ -6,6 +6,7 @@
 //! - [`fusion`]: detections + lidar -> positioned objects, duplicates merged;
 //! - [`tracker`]: constant-velocity Kalman tracks, gated greedy association, deletion of
 //!   tracks unseen for 0.5 s;
+//! - [`pipeline`]: the one-slot mailbox between sensor and detector threads (frames dropped, never waited on);
 //! - [`metrics`]: tracking accuracy against ground truth (RMSE, misses, false tracks, ID switches).
 //!
 //! Angles: radians, counter-clockwise from the intersection frame's x axis, except where
@@ -16,6 +17,7 @@ pub mod camera;
 pub mod fusion;
 pub mod lidar;
 pub mod metrics;
+pub mod pipeline;
 pub mod scene;
 pub mod tracker;
 
