@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Sets up what is missing (etcd, SUMO venv) and runs the whole test suite, libsumo
+# Sets up what is missing (etcd, SUMO venv, the detector model) and runs the whole test suite, libsumo
 # included. Tests start their own etcd (free loopback ports, stopped by pid) and SUMO
 # (from .venv); they fail, not skip, when either is missing.
 set -euo pipefail
@@ -7,6 +7,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
 command -v etcd >/dev/null || { echo "etcd not installed: scripts/setup.sh failed" >&2; exit 1; }
 [ -x .venv/bin/sumo ] || { echo "SUMO not in .venv: scripts/setup.sh failed" >&2; exit 1; }
+[ -s models/yolov3-tiny.onnx ] || { echo "detector model missing: scripts/model.sh failed" >&2; exit 1; }
+# The Darknet -> ONNX conversion against OpenCV's importer.
+.venv/bin/python -m pytest -q tests/python 2>&1
 cargo test --workspace --all-targets --features leaseway/libsumo 2>&1
 # The point-mass study end to end over a real etcd: exits non-zero on a collision or overlap.
 cargo run -q -p leaseway --features libsumo -- study --out target/ci-study >/dev/null
