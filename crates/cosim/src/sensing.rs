@@ -245,6 +245,10 @@ impl Sensing {
             car.tracks = car
                 .tracker
                 .confirmed()
+                // A track coasting on its prediction for more than two frames is not
+                // reported (it is kept, for re-association, until 0.5 s unseen): an object
+                // that left view stops holding leases within 0.25 s.
+                .filter(|tr| t - tr.seen_s <= 2.5 * period)
                 .filter(|tr| tr.class != ObjectClass::Car || !peers.iter().any(|p| (*p - tr.pos()).norm() < gate))
                 .map(|tr| (tr.id, tr.class, tr.pos(), tr.vel()))
                 .collect();
