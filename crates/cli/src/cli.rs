@@ -31,7 +31,9 @@ pub enum Command {
     /// Print the live lease table of an intersection, per block (--watch: on every change).
     Leases(LeasesArgs),
     /// Benchmarks: scheduler decision time, and lease operations through the etcd
-    /// store against raw etcd puts of the same size, at 1, 8 and 60 clients.
+    /// store against raw etcd puts of the same size, at 1, 8 and 60 clients; or
+    /// --cosim (coupling cost against SUMO alone), --qcars N (QCar physics against one
+    /// car), --perception (sensing per car-frame against a brute-force scan, detector latency).
     Bench(BenchArgs),
     /// Run the object detector (YOLO through ONNX Runtime) on images: prints each
     /// detection (class, score, box in pixels), and with --annotate writes a PNG per
