@@ -8,7 +8,6 @@ use anyhow::Result;
 use leaseway_core::{OrientedBox, Rect, Vec2};
 use leaseway_detector::{tile_frames, Detector, DetectorConfig};
 use leaseway_perception::fusion::FusionStats;
-use leaseway_perception::scene::ZBuffer;
 use leaseway_perception::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -40,10 +39,11 @@ pub fn run() -> Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let scene = city_scene(&mut rng);
     let k = 10.0;
-    let lidar = LidarSpec::default().scaled(k);
     let mut rig = CameraRig::qcar(k);
     rig.range_m = 60.0;
     let fusion = FusionConfig::nominal(&rig, k);
+    let sensors = Sensors { lidar: LidarSpec::default().scaled(k), rig, fusion };
+    let lidar = &sensors.lidar;
     let frames = 30;
     let observers: Vec<usize> = (0..60).collect();
     // The pipeline: one fan of rays, the lidar scan, the cameras, fusion, tracking.
@@ -55,11 +55,8 @@ pub fn run() -> Result<()> {
         for (n, &i) in observers.iter().enumerate() {
             let b = &scene.bodies[i].obb;
             let heading = b.axis.y.atan2(b.axis.x);
-            let z = ZBuffer::cast(&scene, b.center, heading - std::f64::consts::PI, lidar.step(), lidar.points, lidar.range_m, Some(i));
-            let scan = Scan::from_zbuffer(&lidar, &z, &mut rng);
-            let dets = rig.simulate_z(&scene, &z, b.center, heading, Some(i), &mut rng);
-            let objs = fuse(&dets, &scan, &rig, b.center, heading, &fusion, &mut stats);
-            let meas: Vec<(ObjectClass, Vec2)> = objs.iter().map(|o| (o.class, o.pos)).collect();
+            let frame = sensors.frame(&scene, b.center, heading, Some(i), &mut rng, &mut stats)?;
+            let meas: Vec<(ObjectClass, Vec2)> = frame.objects.iter().map(|o| (o.class, o.pos)).collect();
             trackers[n].update(f as f64 * 0.1, &meas);
             tracks += trackers[n].confirmed().count();
         }

@@ -172,13 +172,16 @@ pub fn run_variant(
                 eprintln!("human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={}", x.id, x.road, x.lane, x.speed, frames.net_to_ix(x.x, x.y), queued(x));
             }
         }
+        // Every footprint this step (vehicles, then persons) and the obstacles present: the
+        // sensors' scene, the physics' mirror and the collision check all read these.
+        let mut footprints: Vec<crate::world::Shape> = vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
+        footprints.extend(persons.iter().map(|p| person_shape(p, &frames)));
+        let obstacles_now: Vec<crate::world::Shape> = sc.obstacle.iter().enumerate().filter(|(_, o)| t >= o.appears_s && t < o.clears_s).map(|(i, o)| obstacle_shape(i, o)).collect();
         // Simulated sensors: what the connected cars near the crossroads perceive replaces
         // the ground truth (obstacles stay: the sensors do not model them).
         let mut observed_by: Option<BTreeMap<String, BTreeSet<usize>>> = None;
         if let Some(sn) = sensing.as_mut() {
-            let mut shapes: Vec<_> = vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
-            shapes.extend(persons.iter().map(|p| person_shape(p, &frames)));
-            let (scene, index) = Sensing::scene(&shapes, &buildings, k);
+            let (scene, index) = Sensing::scene(&footprints, &buildings, k);
             // The cars that decide: near the box (as the agents' `far` below) and first in
             // their lane (a queued car follows the one ahead; it needs no surroundings).
             let reach = ix.spec.half() + 1.25 * cfg.apply_distance + 0.5 * (cfg.v2v_footprint.head + cfg.v2v_footprint.tail);
@@ -191,8 +194,7 @@ pub fn run_variant(
                 .collect();
             let connected: BTreeSet<&str> = vehicles.iter().filter(|x| tracked[&x.id].kind == VehicleKind::V2v).map(|x| x.id.as_str()).collect();
             let targets: BTreeSet<&str> = vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v).map(|x| x.id.as_str()).chain(persons.iter().map(|p| p.id.as_str())).collect();
-            let (mut objs, by) = sn.step(t, &scene, &index, &observers, &connected, &targets, &ix, &cfg);
-            let mut by = by;
+            let (mut objs, mut by) = sn.step(t, &scene, &index, &observers, &connected, &targets, &ix, &cfg);
             // Obstacles: from the truth, seen by whoever has them in line of sight.
             let first_obstacle = objs.len();
             objs.extend(seen.iter().filter(|o| o.obstacle).cloned());
@@ -396,9 +398,7 @@ pub fn run_variant(
         if let Some(f) = fleet.as_mut() {
             // What SUMO moves (and the obstacles present) into rapier; physics one step;
             // each QCar's pose back into SUMO, keeping its route.
-            let mut others: Vec<_> = vehicles.iter().filter(|x| !f.has(&x.id)).map(|x| vehicle_shape(x, &frames)).collect();
-            others.extend(persons.iter().map(|p| person_shape(p, &frames)));
-            others.extend(sc.obstacle.iter().enumerate().filter(|(_, o)| t >= o.appears_s && t < o.clears_s).map(|(i, o)| obstacle_shape(i, o)));
+            let others: Vec<_> = footprints.iter().filter(|s| !f.has(&s.id)).chain(&obstacles_now).cloned().collect();
             f.mirror(&others);
             for (a, b, _) in f.step(sc.step_s) {
                 physics_pairs.entry(pair(&a, &b)).or_insert(t);
@@ -412,13 +412,7 @@ pub fn run_variant(
         // leaseway's own collision check: every footprint against every other, around the
         // crossroads (at the network's dead ends SUMO's walking areas overlap the road).
         let near = |s: &crate::world::Shape| s.obb.center.norm() <= check_radius;
-        let mut shapes: Vec<_> = vehicles.iter().map(|x| vehicle_shape(x, &frames)).filter(near).collect();
-        shapes.extend(persons.iter().map(|p| person_shape(p, &frames)).filter(near));
-        for (i, o) in sc.obstacle.iter().enumerate() {
-            if t >= o.appears_s && t < o.clears_s {
-                shapes.push(obstacle_shape(i, o));
-            }
-        }
+        let shapes: Vec<_> = footprints.iter().filter(|s| near(s)).chain(&obstacles_now).cloned().collect();
         for p in overlapping_pairs(&shapes) {
             footprint_pairs.entry(p).or_insert(t);
         }

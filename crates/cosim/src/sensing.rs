@@ -13,8 +13,7 @@ use crate::perception::Seen;
 use crate::world::Shape;
 use leaseway_core::{fuse_observations, Intersection, Observation, ParticipantId, ParticipantKind, PerceivedObject, SchedulerConfig, Turn, Vec2};
 use leaseway_perception::fusion::FusionStats;
-use leaseway_perception::scene::ZBuffer;
-use leaseway_perception::{fuse, CameraRig, FusionConfig, LidarSpec, ObjectClass, Scan, Scene, SceneBody, Tracker, TrackerConfig, TrackingMetrics, TruthObject};
+use leaseway_perception::{CameraRig, FusionConfig, LidarSpec, ObjectClass, Scene, SceneBody, Sensors, Tracker, TrackerConfig, TrackingMetrics, TruthObject};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeMap, BTreeSet};
@@ -127,9 +126,7 @@ struct CarSensors {
 /// The perception of every connected car in a run.
 pub struct Sensing {
     spec: PerceptionSpec,
-    rig: CameraRig,
-    lidar: LidarSpec,
-    fusion: FusionConfig,
+    sensors: Sensors,
     tracker_cfg: TrackerConfig,
     cars: BTreeMap<String, CarSensors>,
     rng: ChaCha8Rng,
@@ -171,10 +168,8 @@ impl Sensing {
         let fusion = FusionConfig::nominal(&rig, k);
         Sensing {
             spec: spec.clone(),
-            lidar: spec.lidar.scaled(k),
-            fusion,
+            sensors: Sensors { lidar: spec.lidar.scaled(k), rig, fusion },
             tracker_cfg: TrackerConfig::scaled(k),
-            rig,
             cars: BTreeMap::new(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5E45_0125),
             previous: Vec::new(),
@@ -230,15 +225,11 @@ impl Sensing {
             }
             car.next_frame_s = t + period - 1e-9;
             let skip = index.get(o.id).copied();
-            // One fan of rays serves the lidar, the cameras' occlusion and the truth.
-            let z = ZBuffer::cast(scene, o.centre, o.heading - std::f64::consts::PI, self.lidar.step(), self.lidar.points, self.lidar.range_m.max(self.rig.range_m * 1.5), skip);
-            let mut scan = Scan::from_zbuffer(&self.lidar, &z, &mut self.rng);
-            if scan.sanitize().is_err() {
+            let Ok(frame) = self.sensors.frame(scene, o.centre, o.heading, skip, &mut self.rng, &mut self.stats) else {
                 continue; // an unusable scan: the frame is skipped (counted as no frame)
-            }
-            self.report.lidar_points_rejected += scan.rejected;
-            let dets = self.rig.simulate_z(scene, &z, o.centre, o.heading, skip, &mut self.rng);
-            let objs = fuse(&dets, &scan, &self.rig, o.centre, o.heading, &self.fusion, &mut self.stats);
+            };
+            self.report.lidar_points_rejected += frame.scan.rejected;
+            let (z, objs) = (&frame.fan, &frame.objects);
             let meas: Vec<(ObjectClass, Vec2)> = objs.iter().map(|x| (x.class, x.pos)).collect();
             car.tracker.update(t, &meas);
             let gate = self.gate;
@@ -260,7 +251,7 @@ impl Sensing {
                 .filter(|&(_, i)| {
                     // In camera range and visible enough for a detection.
                     let b = &scene.bodies[i];
-                    (b.obb.center - o.centre).norm() - b.radius() <= self.rig.range_m && z.extent(b).is_some_and(|(lo, hi)| z.visible(i, lo, hi).0 >= self.rig.min_visible)
+                    (b.obb.center - o.centre).norm() - b.radius() <= self.sensors.rig.range_m && z.extent(b).is_some_and(|(lo, hi)| z.visible(i, lo, hi).0 >= self.sensors.rig.min_visible)
                 })
                 .map(|(id, i)| TruthObject { id: id.to_string(), class: scene.bodies[i].class.expect("targets are objects"), pos: scene.bodies[i].obb.center })
                 .collect();

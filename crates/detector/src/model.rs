@@ -186,12 +186,8 @@ impl Detector {
 
     /// Reads and decodes an image file.
     pub fn read_image(path: &Path) -> Result<RgbImage, DetectError> {
-        let img = image::ImageReader::open(path)
-            .map_err(|e| DetectError::Image { path: path.to_path_buf(), why: e.to_string() })?
-            .with_guessed_format()
-            .map_err(|e| DetectError::Image { path: path.to_path_buf(), why: e.to_string() })?
-            .decode()
-            .map_err(|e| DetectError::Image { path: path.to_path_buf(), why: e.to_string() })?;
+        let err = |e: &dyn std::fmt::Display| DetectError::Image { path: path.to_path_buf(), why: e.to_string() };
+        let img = image::ImageReader::open(path).map_err(|e| err(&e))?.with_guessed_format().map_err(|e| err(&e))?.decode().map_err(|e| err(&e))?;
         Ok(img.to_rgb8())
     }
 }

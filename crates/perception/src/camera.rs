@@ -8,7 +8,7 @@
 //! calibrated camera shows up as position error, as on the real car.
 
 use crate::lidar::gaussian;
-use crate::scene::{ObjectClass, Scene, ZBuffer};
+use crate::scene::{angular_extent, ObjectClass, Scene, ZBuffer};
 use crate::wrap;
 use leaseway_core::Vec2;
 use rand::Rng;
@@ -172,13 +172,10 @@ impl CameraRig {
                 if centre.abs() > half + std::f64::consts::FRAC_PI_4 {
                     continue;
                 }
-                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                for c in b.obb.corners() {
-                    let r = c - cpos;
-                    let a = centre + wrap(r.y.atan2(r.x) - axis - centre);
-                    lo = lo.min(a);
-                    hi = hi.max(a);
-                }
+                // The same extent in camera-relative bearings.
+                let Some((wlo, whi)) = angular_extent(cpos, b) else { continue };
+                let shift = centre - rel.y.atan2(rel.x);
+                let (lo, hi) = (wlo + shift, whi + shift);
                 // Occlusion: the share of the fan's rays across the body that hit it first
                 // (seen from the car's centre); the box spans the visible part only, as a
                 // detector's would, mapped onto the extent seen from the camera.

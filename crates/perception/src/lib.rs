@@ -4,6 +4,7 @@
 //! - [`camera`]: the four CSI cameras, pixel <-> angle (`angle = 0.1840 * pixel + bias`),
 //!   simulated detections (occlusion, misses, false positives) and the calibration fit;
 //! - [`fusion`]: detections + lidar -> positioned objects, duplicates merged;
+//! - [`frame`]: one car's sensors for one frame, end to end;
 //! - [`tracker`]: constant-velocity Kalman tracks, gated greedy association, deletion of
 //!   tracks unseen for 0.5 s;
 //! - [`pipeline`]: the one-slot mailbox between sensor and detector threads (frames dropped, never waited on);
@@ -14,6 +15,7 @@
 //! clockwise from the camera's axis, since pixels grow to the right).
 
 pub mod camera;
+pub mod frame;
 pub mod fusion;
 pub mod lidar;
 pub mod metrics;
@@ -21,6 +23,7 @@ pub mod pipeline;
 pub mod scene;
 pub mod tracker;
 
+pub use frame::{Frame, Sensors};
 pub use camera::{calibrate, CameraDetection, CameraModel, CameraRig, PixelLine};
 pub use fusion::{fuse, FusedObject, FusionConfig};
 pub use lidar::{LidarSpec, Scan, ScanError};

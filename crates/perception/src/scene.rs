@@ -72,6 +72,25 @@ impl SceneBody {
     }
 }
 
+/// The bearings (low, high) under which a body's footprint is seen from `origin`, around
+/// the bearing of its centre (so high - low < pi, no wrap in between); None if `origin`
+/// is at its centre.
+pub fn angular_extent(origin: Vec2, b: &SceneBody) -> Option<(f64, f64)> {
+    let rel = b.obb.center - origin;
+    if rel.norm() <= b.radius() * 1e-3 {
+        return None;
+    }
+    let centre = rel.y.atan2(rel.x);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for c in b.obb.corners() {
+        let r = c - origin;
+        let a = centre + crate::wrap(r.y.atan2(r.x) - centre);
+        lo = lo.min(a);
+        hi = hi.max(a);
+    }
+    Some((lo, hi))
+}
+
 /// The nearest hit of each ray of a fan around one point: the lidar's scan before noise,
 /// and what the cameras' occlusion test and the truth for the metrics read.
 #[derive(Clone, Debug)]
@@ -92,22 +111,9 @@ impl ZBuffer {
         ZBuffer { origin, start, step, hits: scene.zbuffer(origin, start, step, n, max, skip) }
     }
 
-    /// The angular extent of a body's footprint from the origin: (low, high) bearings,
-    /// high - low < pi (None if the origin is inside it).
+    /// The angular extent of a body's footprint from the origin ([`angular_extent`]).
     pub fn extent(&self, b: &SceneBody) -> Option<(f64, f64)> {
-        let rel = b.obb.center - self.origin;
-        if rel.norm() <= b.radius() * 1e-3 {
-            return None;
-        }
-        let centre = rel.y.atan2(rel.x);
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for c in b.obb.corners() {
-            let r = c - self.origin;
-            let a = centre + crate::wrap(r.y.atan2(r.x) - centre);
-            lo = lo.min(a);
-            hi = hi.max(a);
-        }
-        Some((lo, hi))
+        angular_extent(self.origin, b)
     }
 
     /// Of the rays between bearings `lo` and `hi` (at least the nearest one), the share
