@@ -10,7 +10,7 @@ mod table;
 pub use etcd::{shared_runtime, EtcdKv, EtcdServer};
 pub use kv::{Guard, KeyValue, Kv, WatchEvent};
 pub use memory::MemoryKv;
-pub use table::{BlockDoc, CommitOutcome, Layout, LeaseStore, OpCounts, SurroundingObject, VehicleState};
+pub use table::{BlockDoc, ClockDoc, CommitOutcome, TrafficDoc, TrafficObject, Layout, LeaseStore, OpCounts, SurroundingObject, VehicleState};
 
 /// What can go wrong talking to a store.
 #[derive(Debug, thiserror::Error)]

@@ -53,6 +53,50 @@ impl Layout {
     pub fn clock_key(&self) -> String {
         format!("{}/clock", self.prefix)
     }
+    /// Key of the published intersection (its parameters, so agents can check theirs).
+    pub fn intersection_key(&self) -> String {
+        format!("{}/intersection", self.prefix)
+    }
+    /// Key of the traffic a co-simulation publishes for physical cars' agents.
+    pub fn traffic_key(&self) -> String {
+        format!("{}/traffic", self.prefix)
+    }
+}
+
+/// `{prefix}/clock`: where the intersection's time base is served, and whether the run
+/// that serves it is still going.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClockDoc {
+    /// UDP address of the time server (`leaseway-clock`).
+    pub addr: String,
+    /// False once the run has ended: agents stop.
+    pub running: bool,
+    /// The run's step, s.
+    pub step_s: f64,
+}
+
+/// `{prefix}/traffic`: the non-V2V cars and pedestrians a co-simulation has in and near
+/// the crossroads, for the agents of physical cars (they are in nobody's surroundings
+/// on the mat). Rewritten whole each step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrafficDoc {
+    /// Step time, ms on the intersection's time base.
+    pub time: Time,
+    /// The objects.
+    pub objects: Vec<TrafficObject>,
+}
+
+/// One object of [`TrafficDoc`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrafficObject {
+    /// SUMO's id (also the owner of its priority leases).
+    pub id: String,
+    /// `non-v2v`, `pedestrian` or `obstacle`.
+    pub kind: leaseway_core::ParticipantKind,
+    /// Reference point, intersection frame, metres.
+    pub location: [f64; 2],
+    /// Velocity, m/s.
+    pub speed: [f64; 2],
 }
 
 /// One block's document.
@@ -268,6 +312,23 @@ impl LeaseStore {
         ops.bytes_written += puts.iter().map(|(k, v)| (k.len() + v.len()) as u64).sum::<u64>();
         ops.puts += 1;
         self.kv.txn(&[], &puts).map(|_| ())
+    }
+
+    /// Reads one JSON document; `None` if absent; a clear error if it does not decode.
+    pub fn get_json<T: serde::de::DeserializeOwned>(&self, key: &str, ops: &mut OpCounts) -> Result<Option<T>, StoreError> {
+        let (kvs, _) = self.kv.get_prefix(key)?;
+        ops.reads += 1;
+        let Some(kv) = kvs.into_iter().find(|x| x.key == key) else { return Ok(None) };
+        ops.bytes_read += (kv.key.len() + kv.value.len()) as u64;
+        serde_json::from_slice(&kv.value).map(Some).map_err(|e| StoreError::Decode { key: key.to_string(), why: e.to_string() })
+    }
+
+    /// Writes one JSON document.
+    pub fn put_json<T: Serialize>(&self, key: &str, value: &T, ops: &mut OpCounts) -> Result<(), StoreError> {
+        let v = serde_json::to_vec(value).expect("documents serialize");
+        ops.bytes_written += (key.len() + v.len()) as u64;
+        ops.puts += 1;
+        self.kv.put(key, &v).map(|_| ())
     }
 
     /// Watches the lease table for changes after revision `after`.

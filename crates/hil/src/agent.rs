@@ -1,0 +1,412 @@
+//! `leaseway agent`: the same lease agent a simulated car runs, for a physical car. Each
+//! period it reads the car (its link), stamps the reading with the intersection's time
+//! (the clock server, never its own wall clock), checks it, publishes the car's state,
+//! keeps its lease through the store's transactions and commands the car's speed.
+//!
+//! Anything wrong with the car's answers (no answer, an error status, malformed JSON, a
+//! stale or impossible reading) is logged with its cause and counted; the car is
+//! commanded to stop; nothing from a bad reading reaches etcd; the lease stays, held by
+//! the last good state at a standstill (a car inside the box keeps extending its lease
+//! until it is seen out; the co-simulation shows a car whose state goes stale as a
+//! stopped obstacle).
+
+use crate::frame::IntersectionFile;
+use crate::link::{CarLink, CarReading, LinkError};
+use leaseway_clock::ClockClient;
+use leaseway_core::{Approach, Intersection, Participant, ParticipantId, ParticipantKind, PathId, Phase, Reason, Scheduler, Time, Turn, Vec2};
+use leaseway_cosim::perception::{participants, Seen};
+use leaseway_store::{ClockDoc, Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, TrafficDoc, VehicleState};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How the agent runs.
+#[derive(Clone, Debug)]
+pub struct AgentConfig {
+    /// The car's name in the lease table.
+    pub id: String,
+    /// Key prefix of the intersection's store.
+    pub prefix: String,
+    /// Intersection and mat frame.
+    pub file: IntersectionFile,
+    /// The movement it makes.
+    pub turn: Turn,
+    /// Control period, s (the paper: 100 ms).
+    pub period_s: f64,
+    /// Without a good reading for this long the car counts as lost, s.
+    pub lost_after_s: f64,
+    /// Fastest the car can go, mat m/s (a reading further than this from the last is a jump).
+    pub max_speed: f64,
+    /// A reading older than this is stale, s.
+    pub stale_s: f64,
+    /// Holds the car at its start until this intersection time, s.
+    pub depart_at: Option<f64>,
+    /// Traffic from the co-simulation within this range counts, intersection metres.
+    pub range_m: f64,
+}
+
+/// What one period did.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Tick {
+    /// No intersection clock yet: the car is held.
+    NoClock,
+    /// Waiting for its departure time.
+    Waiting,
+    /// The car answered badly; it was commanded to stop.
+    Fault(LinkError),
+    /// A normal period: speed commanded (mat m/s), phase.
+    Drove(f64, Phase),
+    /// Crossed and its lease released.
+    Done,
+}
+
+/// The agent's report (`agent.json`, and the table it prints).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct AgentReport {
+    /// Its name.
+    pub id: String,
+    /// The link.
+    pub link: String,
+    /// Periods run.
+    pub periods: u64,
+    /// Faults by kind (unreachable, error-status, malformed, stale, jump, protocol, store, clock).
+    pub faults: BTreeMap<String, u64>,
+    /// Seconds the car was lost (no good reading for `lost_after_s`).
+    pub lost_s: f64,
+    /// Car read -> state in etcd -> lease step -> command acknowledged, ms.
+    pub loop_ms_p50: f64,
+    /// Same, 99th percentile.
+    pub loop_ms_p99: f64,
+    /// Clock offset error bound at the end, ms.
+    pub clock_error_ms: Option<f64>,
+    /// Bytes per second to and from etcd.
+    pub etcd_bytes_per_s: f64,
+    /// Bytes per second to and from the car.
+    pub car_bytes_per_s: f64,
+    /// Lease events of its own decisions by kind.
+    pub lease_events: BTreeMap<String, u64>,
+    /// Entered the box at (intersection time, s).
+    pub entered_s: Option<f64>,
+    /// Left its last block at.
+    pub exited_s: Option<f64>,
+    /// Whether it released its lease after crossing.
+    pub released: bool,
+}
+
+struct Good {
+    reading: CarReading,
+    /// Intersection time of the measurement.
+    t: f64,
+}
+
+/// A physical car's agent.
+pub struct Agent {
+    cfg: AgentConfig,
+    link: Box<dyn CarLink>,
+    store: LeaseStore,
+    sched: Scheduler,
+    clock: Option<ClockClient>,
+    clock_addr: Option<String>,
+    last: Option<Good>,
+    path: Option<PathId>,
+    ops: OpCounts,
+    report: AgentReport,
+    loop_ms: Vec<f64>,
+    started: Instant,
+    last_fault: Option<&'static str>,
+    lost_since: Option<f64>,
+}
+
+fn approach_of(dir: Vec2) -> Approach {
+    // Heading north means coming from the south, and so on.
+    if dir.y.abs() >= dir.x.abs() {
+        if dir.y > 0.0 { Approach::South } else { Approach::North }
+    } else if dir.x > 0.0 {
+        Approach::West
+    } else {
+        Approach::East
+    }
+}
+
+/// The path a car at `pos` heading `dir` takes for `turn`: its approach from the heading,
+/// its lane from the lateral offset (lane 0 is the kerb lane).
+pub fn path_for(ix: &Intersection, pos: Vec2, dir: Vec2, turn: Turn) -> Option<PathId> {
+    let from = approach_of(dir);
+    let local = pos.rotated(-from.rotation());
+    let lanes = ix.spec.lanes as f64;
+    let lane = ((lanes - local.x / ix.spec.lane_width - 0.5).round().clamp(0.0, lanes - 1.0)) as u16;
+    ix.find_path(from, lane, turn).or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn))).map(|p| p.id)
+}
+
+impl Agent {
+    /// An agent for the car behind `link`, on the store `kv`. Checks that the
+    /// intersection the store holds (if a co-simulation published one) is the file's.
+    pub fn new(cfg: AgentConfig, link: Box<dyn CarLink>, kv: Arc<dyn Kv>) -> Result<Agent, String> {
+        let sched = cfg.file.scheduler()?;
+        let ix = sched.intersection().clone();
+        let layout = Layout { prefix: cfg.prefix.clone() };
+        let store = LeaseStore::new(kv, layout.clone(), ix.clone());
+        let mut ops = OpCounts::default();
+        let published: Option<leaseway_core::IntersectionSpec> = store.get_json(&layout.intersection_key(), &mut ops).map_err(|e| e.to_string())?;
+        if let Some(p) = published {
+            if p != ix.spec {
+                return Err(format!(
+                    "the store at {} holds intersection {:?} ({:?}, lanes {}, lane width {} m) but --intersection describes {:?} ({:?}, lanes {}, lane width {} m): pass the file the co-simulation uses",
+                    cfg.prefix, p.name, p.layout, p.lanes, p.lane_width, ix.spec.name, ix.spec.layout, ix.spec.lanes, ix.spec.lane_width
+                ));
+            }
+        }
+        let report = AgentReport { id: cfg.id.clone(), link: link.describe(), ..Default::default() };
+        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None })
+    }
+
+    fn fault(&mut self, kind: &'static str, why: &str) {
+        *self.report.faults.entry(kind.to_string()).or_default() += 1;
+        // Logged when the cause changes, not every period.
+        if self.last_fault != Some(kind) {
+            eprintln!("leaseway agent {}: {why}; car commanded to stop", self.cfg.id);
+            self.last_fault = Some(kind);
+        }
+    }
+
+    /// The intersection's time: (re)connects to the clock the store names, one exchange.
+    fn now(&mut self) -> Option<f64> {
+        let key = self.store.layout().clock_key();
+        let doc: Option<ClockDoc> = match self.store.get_json(&key, &mut self.ops) {
+            Ok(d) => d,
+            Err(e) => {
+                self.fault("store", &format!("reading {key}: {e}"));
+                None
+            }
+        };
+        if let Some(d) = &doc {
+            if self.clock_addr.as_deref() != Some(d.addr.as_str()) {
+                self.clock = ClockClient::new(&d.addr, Duration::from_millis(100)).ok();
+                self.clock_addr = Some(d.addr.clone());
+            }
+        }
+        let c = self.clock.as_mut()?;
+        let res = c.sync();
+        let now = c.now();
+        if let (Err(e), None) = (res, now) {
+            self.fault("clock", &e.to_string());
+        }
+        now
+    }
+
+    /// Whether the intersection's run has ended (its clock says so).
+    pub fn run_ended(&mut self) -> bool {
+        let key = self.store.layout().clock_key();
+        matches!(self.store.get_json::<ClockDoc>(&key, &mut self.ops), Ok(Some(d)) if !d.running)
+    }
+
+    fn check(&self, r: &CarReading, t: f64) -> Result<(), LinkError> {
+        if let Some(age) = r.age_s {
+            if age > self.cfg.stale_s {
+                return Err(LinkError::Stale { what: "state".into(), age_s: age, limit_s: self.cfg.stale_s });
+            }
+        }
+        if let Some(g) = &self.last {
+            let dt = (t - g.t).max(0.0);
+            let predicted = [g.reading.pos[0] + g.reading.vel[0] * dt, g.reading.pos[1] + g.reading.vel[1] * dt];
+            let jump = ((r.pos[0] - predicted[0]).powi(2) + (r.pos[1] - predicted[1]).powi(2)).sqrt();
+            // What it could have done besides its velocity: speed up or slow down to the limit.
+            let limit = self.cfg.max_speed * dt + 0.1;
+            if jump > limit {
+                return Err(LinkError::Jump { jump_m: jump, dt_s: dt, limit_m: limit });
+            }
+        }
+        Ok(())
+    }
+
+    fn stop_car(&mut self) {
+        let _ = self.link.command(0.0);
+    }
+
+    /// One period.
+    pub fn tick(&mut self) -> Tick {
+        self.report.periods += 1;
+        let Some(t) = self.now() else {
+            self.stop_car();
+            return Tick::NoClock;
+        };
+        let started = Instant::now();
+        let reading = self.link.read().and_then(|r| {
+            let t_meas = t - r.age_s.unwrap_or(0.0);
+            self.check(&r, t_meas).map(|_| (r, t_meas))
+        });
+        let fault = match reading {
+            Ok((r, tm)) => {
+                self.last = Some(Good { reading: r, t: tm });
+                self.last_fault = None;
+                None
+            }
+            Err(e) => {
+                self.fault(e.kind(), &e.to_string());
+                self.stop_car();
+                Some(e)
+            }
+        };
+        let lost = self.last.as_ref().is_none_or(|g| t - g.t > self.cfg.lost_after_s);
+        match (lost, self.lost_since) {
+            (true, None) => self.lost_since = Some(t),
+            (false, Some(s)) => {
+                self.report.lost_s += t - s;
+                self.lost_since = None;
+            }
+            _ => {}
+        }
+        let Some(g) = &self.last else { return Tick::Fault(fault.unwrap_or(LinkError::Unreachable("no reading yet".into()))) };
+        let frame = &self.cfg.file.frame;
+        let k = frame.scale;
+        let pos = frame.to_ix(g.reading.pos);
+        let h = frame.heading_to_ix(g.reading.heading);
+        let dir = Vec2::new(h.cos(), h.sin());
+        // The last good state; at a standstill unless this period's reading is good.
+        let speed = if fault.is_none() { frame.vec_to_ix(g.reading.vel).norm() } else { 0.0 };
+        let t_meas = g.t;
+        let objects: Vec<Seen> = g
+            .reading
+            .objects
+            .iter()
+            .map(|o| {
+                let v = frame.vec_to_ix(o.vel);
+                let sp = v.norm();
+                Seen { id: format!("{}/{}", self.cfg.id, o.id), kind: ParticipantKind::NonV2v, pos: frame.to_ix(o.pos), dir: if sp > 1e-6 { v * (1.0 / sp) } else { dir }, speed: sp, obstacle: false }
+            })
+            .collect();
+        let ix = self.sched.intersection().clone();
+        if self.path.is_none() {
+            self.path = path_for(&ix, pos, dir, self.cfg.turn);
+        }
+        let Some(path) = self.path else {
+            self.fault("off-map", &format!("no {:?} path from mat position {:?} heading {:.0} deg", self.cfg.turn, g.reading.pos, g.reading.heading.to_degrees()));
+            self.stop_car();
+            return Tick::Fault(LinkError::Malformed { what: "position".into(), why: "not on an approach of the intersection".into() });
+        };
+        let s = ix.paths[path.0 as usize].line.project(pos).0;
+        let me = Participant { id: ParticipantId(self.cfg.id.clone()), kind: ParticipantKind::V2v, path, s, speed };
+        let phase = self.sched.phase(&me);
+        let st = VehicleState {
+            name: self.cfg.id.clone(),
+            kind: ParticipantKind::V2v,
+            location: [pos.x, pos.y],
+            speed: [dir.x * speed, dir.y * speed],
+            heading: h,
+            path: ix.paths[path.0 as usize].name.clone(),
+            s,
+            stage: phase,
+            time: Time::from_secs(t_meas),
+        };
+        let surround: Vec<(&str, SurroundingObject)> = objects
+            .iter()
+            .map(|o| (o.id.as_str(), SurroundingObject { kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed], time: Time::from_secs(t_meas) }))
+            .collect();
+        if let Err(e) = self.store.publish(&st, &surround, &mut self.ops) {
+            self.fault("store", &format!("publishing state: {e}"));
+            self.stop_car();
+            return Tick::Fault(LinkError::Unreachable(e.to_string()));
+        }
+        if self.report.released {
+            // Crossed: it drives on to the end of the mat (the car stops itself there).
+            if fault.is_none() {
+                let _ = self.link.command(self.sched.config().limits.v_max / k);
+            }
+            return Tick::Done;
+        }
+        if let Some(at) = self.cfg.depart_at {
+            if t < at && self.report.entered_s.is_none() {
+                let _ = self.link.command(0.0);
+                return Tick::Waiting;
+            }
+        }
+        // Everyone it must give way to: its own detections, and the co-simulation's traffic.
+        let mut ps = vec![me.clone()];
+        for o in &objects {
+            ps.extend(participants(&ix, o));
+        }
+        match self.traffic(t, pos) {
+            Ok(seen) => {
+                for o in &seen {
+                    ps.extend(participants(&ix, o));
+                }
+            }
+            Err(e) => self.fault("store", &format!("reading traffic: {e}")),
+        }
+        let d = match self.store.step(&self.sched, Time::from_secs(t), &ps, 20, &mut self.ops) {
+            Ok(d) => d,
+            Err(e) => {
+                self.fault("store", &format!("lease step: {e}"));
+                self.stop_car();
+                return Tick::Fault(LinkError::Unreachable(e.to_string()));
+            }
+        };
+        for e in d.events.iter().filter(|e| e.owner == me.id) {
+            *self.report.lease_events.entry(format!("{:?}", e.kind).to_lowercase()).or_default() += 1;
+        }
+        if phase != Phase::Planning && self.report.entered_s.is_none() {
+            self.report.entered_s = Some(t_meas);
+        }
+        if phase == Phase::PostCrossing && self.report.exited_s.is_none() {
+            self.report.exited_s = Some(t_meas);
+        }
+        if phase == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
+            self.report.released = true;
+        }
+        if fault.is_some() {
+            return Tick::Fault(fault.expect("checked"));
+        }
+        let cmd = d.commands.iter().find(|c| c.id == me.id).expect("a command for every connected participant");
+        let v_ix = if cmd.emergency { 0.0 } else if cmd.reason == Reason::Cruise { self.sched.config().limits.v_max } else { cmd.speed };
+        let v = v_ix / k;
+        if let Err(e) = self.link.command(v) {
+            self.fault(e.kind(), &format!("commanding {v:.2} m/s: {e}"));
+            self.stop_car();
+            return Tick::Fault(e);
+        }
+        self.loop_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        Tick::Drove(v, phase)
+    }
+
+    /// Non-V2V cars and pedestrians the co-simulation publishes, within range.
+    fn traffic(&mut self, t: f64, pos: Vec2) -> Result<Vec<Seen>, StoreError> {
+        let key = self.store.layout().traffic_key();
+        let Some(doc) = self.store.get_json::<TrafficDoc>(&key, &mut self.ops)? else { return Ok(Vec::new()) };
+        // A document older than a second is a stalled co-simulation, not traffic now.
+        if (t - doc.time.secs()).abs() > 1.0 {
+            return Ok(Vec::new());
+        }
+        Ok(doc
+            .objects
+            .iter()
+            .filter(|o| (Vec2::new(o.location[0], o.location[1]) - pos).norm() <= self.cfg.range_m)
+            .map(|o| {
+                let v = Vec2::new(o.speed[0], o.speed[1]);
+                let sp = v.norm();
+                Seen { id: o.id.clone(), kind: o.kind, pos: Vec2::new(o.location[0], o.location[1]), dir: if sp > 1e-6 { v * (1.0 / sp) } else { Vec2::new(1.0, 0.0) }, speed: sp, obstacle: o.kind == ParticipantKind::Obstacle }
+            })
+            .collect())
+    }
+
+    /// The report so far.
+    pub fn report(&self) -> AgentReport {
+        let mut r = self.report.clone();
+        let mut l = self.loop_ms.clone();
+        l.sort_by(f64::total_cmp);
+        let pct = |q: f64| if l.is_empty() { 0.0 } else { l[((l.len() - 1) as f64 * q).round() as usize] };
+        r.loop_ms_p50 = pct(0.5);
+        r.loop_ms_p99 = pct(0.99);
+        r.clock_error_ms = self.clock.as_ref().and_then(|c| c.estimate().error_bound()).map(|x| x * 1e3);
+        let secs = self.started.elapsed().as_secs_f64().max(1e-3);
+        r.etcd_bytes_per_s = (self.ops.bytes_read + self.ops.bytes_written) as f64 / secs;
+        let (a, b) = self.link.wire_bytes();
+        r.car_bytes_per_s = (a + b) as f64 / secs;
+        r
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+}

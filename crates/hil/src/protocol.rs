@@ -1,0 +1,295 @@
+//! leaseway's on-car agent protocol, version 1: JSON datagrams over UDP between
+//! `leaseway agent --qcar-udp HOST:PORT` and the agent on the car (`hil/qcar_agent.py`, or
+//! the emulator). Documented for other implementations in `hil/PROTOCOL.md`.
+//!
+//! - agent -> car `{"v":1,"type":"poll","seq":N,"t_agent":S}`: asks for a state.
+//! - agent -> car `{"v":1,"type":"command","seq":N,"t_agent":S,"speed":V}`: the speed to
+//!   hold (m/s); each command is also the heartbeat the car's watchdog waits for.
+//! - car -> agent `{"v":1,"type":"state","seq":M,"t_car":S,"pos":[x,y],"vel":[vx,vy],
+//!   "heading":RAD,"echo":N,"held_s":H}`: answers every poll and command; `echo` is the
+//!   request's seq, `held_s` how long the car held it before answering.
+//! - car -> agent `{"v":1,"type":"error","echo":N,"why":"..."}`: a request it refused.
+//!
+//! Sequence numbers only grow: a command older than the newest one is ignored by the
+//! car, a state answering an older request is ignored by the agent (UDP reorders).
+
+use crate::link::{CarLink, CarReading, LinkError};
+use serde::{Deserialize, Serialize};
+use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// The protocol's version.
+pub const VERSION: u32 = 1;
+
+/// Every message of the protocol.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case")]
+pub enum Message {
+    /// Agent asks for a state.
+    Poll {
+        /// Sequence number.
+        seq: u64,
+        /// Agent's monotonic time, s.
+        t_agent: f64,
+    },
+    /// Agent commands a speed.
+    Command {
+        /// Sequence number.
+        seq: u64,
+        /// Agent's monotonic time, s.
+        t_agent: f64,
+        /// Speed to hold, m/s.
+        speed: f64,
+    },
+    /// The car's state.
+    State {
+        /// The car's sequence number.
+        seq: u64,
+        /// The car's monotonic time, s.
+        t_car: f64,
+        /// Position, mat metres.
+        pos: [f64; 2],
+        /// Velocity, m/s.
+        vel: [f64; 2],
+        /// Heading, radians.
+        heading: f64,
+        /// The request answered.
+        echo: u64,
+        /// Time the car held the request, s.
+        held_s: f64,
+    },
+    /// The car refused a request.
+    Error {
+        /// The request refused (0 if it could not be read).
+        echo: u64,
+        /// Why.
+        why: String,
+    },
+}
+
+#[derive(Serialize, Deserialize)]
+struct Envelope {
+    v: u32,
+    #[serde(flatten)]
+    msg: Message,
+}
+
+/// Encodes a message.
+pub fn encode(m: &Message) -> Vec<u8> {
+    serde_json::to_vec(&Envelope { v: VERSION, msg: m.clone() }).expect("messages serialize")
+}
+
+/// Decodes a datagram: checks the version first, so that a message of another version
+/// is reported as such rather than as garbage.
+pub fn decode(b: &[u8]) -> Result<Message, String> {
+    let v: serde_json::Value = serde_json::from_slice(b).map_err(|e| format!("not JSON: {e}"))?;
+    match v.get("v").and_then(|x| x.as_u64()) {
+        Some(x) if x == VERSION as u64 => {}
+        Some(x) => return Err(format!("protocol version {x}, this side speaks {VERSION}")),
+        None => return Err("no protocol version \"v\"".into()),
+    }
+    let e: Envelope = serde_json::from_value(v).map_err(|e| format!("bad message: {e}"))?;
+    Ok(e.msg)
+}
+
+/// The car's side, in Rust (the emulator's): answers polls and commands.
+pub struct CarEndpoint {
+    addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+/// Reads (pos, vel, heading) of the car.
+pub type ReadFn = Box<dyn Fn() -> ([f64; 2], [f64; 2], f64) + Send>;
+/// Applies a commanded speed.
+pub type CommandFn = Box<dyn Fn(f64) + Send>;
+
+impl CarEndpoint {
+    /// Serves on `bind`.
+    pub fn start(bind: &str, read: ReadFn, command: CommandFn) -> std::io::Result<CarEndpoint> {
+        let sock = UdpSocket::bind(bind)?;
+        sock.set_read_timeout(Some(Duration::from_millis(50)))?;
+        let addr = sock.local_addr()?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::Builder::new().name("qcar-udp".into()).spawn(move || {
+            let epoch = Instant::now();
+            let (mut seq, mut last_cmd) = (0u64, 0u64);
+            let mut buf = [0u8; 2048];
+            while !flag.load(Ordering::Relaxed) {
+                let Ok((n, from)) = sock.recv_from(&mut buf) else { continue };
+                let got = Instant::now();
+                let reply = match decode(&buf[..n]) {
+                    Err(why) => Message::Error { echo: 0, why },
+                    Ok(Message::Command { seq: s, speed, .. }) if s <= last_cmd => Message::Error { echo: s, why: format!("command {s} out of order (newest {last_cmd}); ignored; speed {speed} not applied") },
+                    Ok(Message::Command { seq: s, speed, .. }) if !speed.is_finite() => Message::Error { echo: s, why: "speed is not a number".into() },
+                    Ok(m @ (Message::Command { .. } | Message::Poll { .. })) => {
+                        let echo = match m {
+                            Message::Command { seq: s, speed, .. } => {
+                                last_cmd = s;
+                                command(speed);
+                                s
+                            }
+                            Message::Poll { seq: s, .. } => s,
+                            _ => unreachable!(),
+                        };
+                        let (pos, vel, heading) = read();
+                        seq += 1;
+                        Message::State { seq, t_car: epoch.elapsed().as_secs_f64(), pos, vel, heading, echo, held_s: got.elapsed().as_secs_f64() }
+                    }
+                    Ok(other) => Message::Error { echo: 0, why: format!("a car does not take {other:?}") },
+                };
+                let _ = sock.send_to(&encode(&reply), from);
+            }
+        })?;
+        Ok(CarEndpoint { addr, stop, thread: Some(thread) })
+    }
+
+    /// Where it listens.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+}
+
+impl Drop for CarEndpoint {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The agent's side: a [`CarLink`] over the protocol.
+pub struct UdpCar {
+    sock: UdpSocket,
+    addr: String,
+    epoch: Instant,
+    seq: u64,
+    last_state: u64,
+    timeout: Duration,
+    wire: (u64, u64),
+    /// States that arrived out of order or answered an older request (dropped).
+    pub out_of_order: u64,
+}
+
+impl UdpCar {
+    /// A link to the car agent at `addr` (`host:port`).
+    pub fn new(addr: &str, timeout: Duration) -> Result<UdpCar, String> {
+        let target = addr.to_socket_addrs().map_err(|e| format!("--qcar-udp {addr}: {e}"))?.next().ok_or_else(|| format!("--qcar-udp {addr}: no address"))?;
+        let sock = UdpSocket::bind(if target.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }).map_err(|e| e.to_string())?;
+        sock.connect(target).map_err(|e| e.to_string())?;
+        Ok(UdpCar { sock, addr: addr.into(), epoch: Instant::now(), seq: 0, last_state: 0, timeout, wire: (0, 0), out_of_order: 0 })
+    }
+
+    /// Sends a request and waits for the state answering it.
+    fn exchange(&mut self, speed: Option<f64>) -> Result<CarReading, LinkError> {
+        self.seq += 1;
+        let t_agent = self.epoch.elapsed().as_secs_f64();
+        let m = match speed {
+            Some(speed) => Message::Command { seq: self.seq, t_agent, speed },
+            None => Message::Poll { seq: self.seq, t_agent },
+        };
+        let bytes = encode(&m);
+        self.wire.0 += bytes.len() as u64;
+        self.sock.send(&bytes).map_err(|e| LinkError::Unreachable(format!("udp {}: {e}", self.addr)))?;
+        let sent = Instant::now();
+        let deadline = sent + self.timeout;
+        let mut buf = [0u8; 2048];
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(LinkError::Unreachable(format!("udp {}: no answer to request {} within {} ms", self.addr, self.seq, self.timeout.as_millis())));
+            }
+            let _ = self.sock.set_read_timeout(Some(left));
+            let n = match self.sock.recv(&mut buf) {
+                Ok(n) => n,
+                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => continue,
+                Err(e) => return Err(LinkError::Unreachable(format!("udp {}: {e}", self.addr))),
+            };
+            self.wire.1 += n as u64;
+            match decode(&buf[..n]).map_err(LinkError::Protocol)? {
+                Message::State { seq, pos, vel, heading, echo, held_s, .. } => {
+                    if echo != self.seq || seq <= self.last_state {
+                        // An answer to an earlier request, or overtaken by a newer state.
+                        self.out_of_order += 1;
+                        continue;
+                    }
+                    self.last_state = seq;
+                    let rtt = sent.elapsed().as_secs_f64() - held_s;
+                    for x in pos.iter().chain(&vel).chain([&heading]) {
+                        if !x.is_finite() {
+                            return Err(LinkError::Malformed { what: "state".into(), why: "a number is not finite".into() });
+                        }
+                    }
+                    return Ok(CarReading { pos, vel, heading, age_s: Some(0.5 * rtt.max(0.0)), objects: Vec::new() });
+                }
+                Message::Error { echo, why } if echo == self.seq || echo == 0 => return Err(LinkError::Protocol(format!("car refused request {echo}: {why}"))),
+                _ => {
+                    self.out_of_order += 1;
+                    continue;
+                }
+            }
+        }
+    }
+}
+
+impl CarLink for UdpCar {
+    fn read(&mut self) -> Result<CarReading, LinkError> {
+        self.exchange(None)
+    }
+    fn command(&mut self, speed: f64) -> Result<(), LinkError> {
+        self.exchange(Some(speed)).map(|_| ())
+    }
+    fn wire_bytes(&self) -> (u64, u64) {
+        self.wire
+    }
+    fn describe(&self) -> String {
+        format!("udp://{} (protocol v{VERSION})", self.addr)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn versions_are_checked_before_anything_else() {
+        let m = Message::Poll { seq: 3, t_agent: 1.5 };
+        assert_eq!(decode(&encode(&m)).unwrap(), m);
+        let v2 = br#"{"v":2,"type":"poll","seq":1,"t_agent":0}"#;
+        assert!(decode(v2).unwrap_err().contains("version 2"));
+        assert!(decode(br#"{"type":"poll","seq":1,"t_agent":0}"#).unwrap_err().contains("no protocol version"));
+        assert!(decode(br#"{"v":1,"type":"teleport"}"#).unwrap_err().contains("bad message"));
+    }
+
+    #[test]
+    fn the_car_ignores_old_commands_and_the_agent_gets_its_state() {
+        let applied = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let a2 = applied.clone();
+        let ep = CarEndpoint::start("127.0.0.1:0", Box::new(|| ([1.0, 2.0], [0.0, 0.3], 1.57)), Box::new(move |v| a2.lock().unwrap().push(v))).unwrap();
+        let mut car = UdpCar::new(&ep.addr().to_string(), Duration::from_millis(500)).unwrap();
+        let r = car.read().unwrap();
+        assert_eq!(r.pos, [1.0, 2.0]);
+        car.command(0.25).unwrap();
+        // A replayed, older command: refused by the car.
+        let raw = UdpSocket::bind("127.0.0.1:0").unwrap();
+        raw.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+        raw.send_to(&encode(&Message::Command { seq: 1, t_agent: 0.0, speed: 2.0 }), ep.addr()).unwrap();
+        let mut buf = [0u8; 1024];
+        let n = raw.recv(&mut buf).unwrap();
+        assert!(matches!(decode(&buf[..n]).unwrap(), Message::Error { .. }));
+        assert_eq!(*applied.lock().unwrap(), vec![0.25]);
+        // A message of another version: the car says why.
+        raw.send_to(br#"{"v":7,"type":"command","seq":99,"t_agent":0,"speed":1}"#, ep.addr()).unwrap();
+        let n = raw.recv(&mut buf).unwrap();
+        match decode(&buf[..n]).unwrap() {
+            Message::Error { why, .. } => assert!(why.contains("version 7"), "{why}"),
+            m => panic!("{m:?}"),
+        }
+        assert_eq!(applied.lock().unwrap().len(), 1);
+    }
+}
