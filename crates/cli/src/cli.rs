@@ -40,6 +40,129 @@ pub enum Command {
     /// image with the boxes drawn. --tile runs the paper's way: up to four frames tiled
     /// 2 x 2 into one inference, boxes handed back to each frame.
     Detect(DetectArgs),
+    /// Join an intersection's lease table from a physical QCar (hardware in the loop):
+    /// the same lease agent as a simulated car, against the same etcd. Reads the car
+    /// through the lab's HTTP service (--qcar-http) or leaseway's on-car agent
+    /// (--qcar-udp, hil/qcar_agent.py), takes the intersection's time from the clock the
+    /// co-simulation publishes, commands the car's speed every period. A car that answers
+    /// badly is commanded to stop and keeps its lease. Ends when the run ends
+    /// (or --duration, or Ctrl-C); prints a summary and writes --report.
+    Agent(AgentArgs),
+    /// A QCar in rapier2d (the paper's speed controller, odometry) behind both car
+    /// interfaces, in real time: the lab's HTTP service and leaseway's on-car protocol.
+    /// Stands in for a physical car in tests and demos; stops the car when it hears no
+    /// command for --watchdog seconds.
+    QcarEmulator(EmulatorArgs),
+    /// A loopback proxy that delays and drops traffic (TCP or UDP), like `tc netem`
+    /// without root: put it between `leaseway agent` and its car.
+    Netem(NetemArgs),
+}
+
+#[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("car").required(true).args(["qcar_http", "qcar_udp"])))]
+pub struct AgentArgs {
+    /// The car's HTTP service (the lab's QCar service), e.g. http://192.168.2.11:11001.
+    #[arg(long, value_name = "URL")]
+    pub qcar_http: Option<String>,
+    /// The car's leaseway agent (hil/qcar_agent.py, protocol v1), HOST:PORT.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub qcar_udp: Option<String>,
+    /// etcd endpoints.
+    #[arg(long, value_delimiter = ',', default_value = "http://127.0.0.1:2379")]
+    pub etcd: Vec<String>,
+    /// Key prefix of the intersection (leaseway run prints it: /leaseway/SCENARIO/RUN).
+    #[arg(long, default_value = "/leaseway")]
+    pub prefix: String,
+    /// The car's name in the lease table.
+    #[arg(long, default_value = "qcar")]
+    pub id: String,
+    /// Intersection and mat frame (TOML, see hil/city.toml); default: the lab mat.
+    #[arg(long, value_name = "FILE")]
+    pub intersection: Option<PathBuf>,
+    /// The movement it makes.
+    #[arg(long, default_value = "straight", value_parser = ["straight", "left", "right"])]
+    pub turn: String,
+    /// Control period, ms.
+    #[arg(long, default_value_t = 100)]
+    pub period_ms: u64,
+    /// Timeout of each request to the car, ms.
+    #[arg(long, default_value_t = 250)]
+    pub timeout_ms: u64,
+    /// Without a good reading for this long the car counts as lost, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub lost_after: f64,
+    /// Readings older than this are stale, s.
+    #[arg(long, default_value_t = 1.0)]
+    pub stale: f64,
+    /// Hold the car at its start until this intersection time, s.
+    #[arg(long)]
+    pub depart_at: Option<f64>,
+    /// Traffic from the co-simulation within this range counts, intersection metres
+    /// (default: 3 in the lab, 60 at a city crossroads).
+    #[arg(long)]
+    pub range: Option<f64>,
+    /// Cruising speed on the mat, m/s (default: the paper's 0.3).
+    #[arg(long)]
+    pub v_max: Option<f64>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Where to write the report.
+    #[arg(long, default_value = "out/agent.json")]
+    pub report: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct EmulatorArgs {
+    /// Serve the lab's HTTP interface here.
+    #[arg(long, default_value = "127.0.0.1:11001")]
+    pub http: String,
+    /// Serve leaseway's on-car protocol here.
+    #[arg(long, default_value = "127.0.0.1:11002")]
+    pub udp: String,
+    /// Start pose on the mat, X,Y metres (the reference point).
+    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [1.8, 0.0])]
+    pub start: Vec<f64>,
+    /// Heading, degrees (0 = +x, 90 = +y).
+    #[arg(long, default_value_t = 90.0)]
+    pub heading: f64,
+    /// Length of its straight lane, m (it stops 0.3 m before the end).
+    #[arg(long, default_value_t = 3.2)]
+    pub lane_length: f64,
+    /// Stop when no command came for this long, s (0: never).
+    #[arg(long, default_value_t = 1.0)]
+    pub watchdog: f64,
+    /// Seed of the encoder noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Stop after this many seconds (default: until killed).
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+#[derive(Args, Debug)]
+pub struct NetemArgs {
+    /// Listen here.
+    #[arg(long)]
+    pub listen: String,
+    /// Forward to here.
+    #[arg(long)]
+    pub to: String,
+    /// One-way delay added, ms.
+    #[arg(long, default_value_t = 50.0)]
+    pub delay_ms: f64,
+    /// Fraction lost (0..1).
+    #[arg(long, default_value_t = 0.05)]
+    pub loss: f64,
+    /// UDP instead of TCP.
+    #[arg(long)]
+    pub udp: bool,
+    /// Seed of the loss draws.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
 }
 
 #[derive(Args, Debug)]

@@ -7,6 +7,7 @@ mod benchqcar;
 mod cli;
 mod compare;
 mod detect;
+mod hil;
 mod leases;
 mod runcmd;
 mod study;
@@ -35,5 +36,8 @@ fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
         cli::Command::Leases(a) => leases::run(a),
         cli::Command::Bench(a) => bench::run(a),
         cli::Command::Detect(a) => detect::run(a),
+        cli::Command::Agent(a) => hil::agent(a),
+        cli::Command::QcarEmulator(a) => hil::emulator(a),
+        cli::Command::Netem(a) => hil::netem(a),
     }
 }

@@ -385,6 +385,16 @@ impl Scheduler {
                     None => w,
                 }
             };
+            // A car committed to this block (in it, or unable to stop before it) keeps
+            // it: the priority window starts when that car's window ends. The table cannot
+            // take a block from a car that is physically crossing it (it said both held it,
+            // and the car crossed outside its lease).
+            let committed_end = t.block(b.block).leases.iter().filter(|l| l.kind == ParticipantKind::V2v && l.committed && l.window.start <= now && l.window.overlaps(&w)).map(|l| l.window.end).max();
+            let w = match committed_end {
+                Some(e) if e >= w.end => continue,
+                Some(e) => Window::new(w.start.max(e), w.end),
+                None => w,
+            };
             if w.is_empty() {
                 continue;
             }
@@ -648,6 +658,19 @@ impl Scheduler {
                 None => want,
             };
             extended |= self.extend(now, p, b.block, want, t, events);
+            if t.block(b.block).of(&p.id).is_none() {
+                // Refused (a committed car holds it): stop before it if it still can, as for
+                // a priority window; else clear it.
+                let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
+                if b.s_enter - p.s > stop {
+                    preempted = true;
+                    stop_room = stop_room.min(b.s_enter - p.s);
+                    let held_until = t.block(b.block).leases.iter().filter(|x| x.window.end > now).map(|x| x.window.end).max().unwrap_or(now);
+                    hold_until = hold_until.max(held_until);
+                } else {
+                    clearing = true;
+                }
+            }
         }
         // A car that stops inside the zone stands on the blocks before the one it yields
         // to until that participant is gone: hold them that long now, while whoever

@@ -167,3 +167,23 @@ fn non_v2v_preempts_connected_lease_never_the_reverse() {
     assert!(after.start > before.start);
     assert!(d2.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_car_committed_to_a_block_keeps_it_when_a_priority_participant_appears() {
+    // Found with a physical car in city-60-hil: a pedestrian seen by another car took the
+    // crosswalk the car was already crossing; the car crossed it without a lease.
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let mut t = LeaseTable::new(1);
+    t.block_mut(BlockId(0)).insert(Lease { committed: true, ..lease("x", 0, 2000) });
+    // Another connected car far out on the east arm perceives a non-V2V car about to enter from the west.
+    let y = car("y", &ix, Approach::East, Turn::Straight, 0.1, 0.3);
+    let path = ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id;
+    let first = sched.spans(ParticipantKind::NonV2v, path).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let h = Participant { id: "h".into(), kind: ParticipantKind::NonV2v, path, s: first - 0.1, speed: 0.3 };
+    let d = sched.decide(Time(500), &[y, h], &t);
+    assert_eq!(d.table.windows_of(&"x".into()), vec![(BlockId(0), Window::new(Time(0), Time(2000)))], "x keeps the block it is in");
+    let hw = d.table.blocks[0].leases.iter().find(|l| l.kind == ParticipantKind::NonV2v).map(|l| l.window).expect("h has a window");
+    assert!(hw.start >= Time(2000), "h's window starts once x is out: {hw:?}");
+    assert!(d.table.overlaps().is_empty());
+}

@@ -177,6 +177,10 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
             let _ = writeln!(x, "  <vType id=\"blind\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }
     }
+    if !sc.physical.is_empty() {
+        // A physical QCar's mirror (at scale 10 in both networks), moved by the bridge.
+        let _ = writeln!(x, "  <vType id=\"physical\" length=\"4.25\" width=\"1.92\" minGap=\"1.0\" maxSpeed=\"13.89\" accel=\"5.0\" decel=\"6.0\" emergencyDecel=\"20.0\" sigma=\"0\" tau=\"{tau}\" color=\"0,1,0\"/>");
+    }
     let _ = writeln!(x, "  <vType id=\"ped\" vClass=\"pedestrian\"/>");
     for a in Approach::ALL {
         for t in [Turn::Straight, Turn::Left, Turn::Right] {

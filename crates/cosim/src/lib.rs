@@ -4,6 +4,7 @@
 
 pub mod demand;
 pub mod perception;
+pub mod physical;
 pub mod qcars;
 pub mod report;
 pub mod run;

@@ -12,6 +12,8 @@ pub struct Vehicles {
     pub v2v: usize,
     /// Not connected (yielding or blind).
     pub non_v2v: usize,
+    /// Both.
+    pub total: usize,
 }
 
 /// Lease events over a run.
@@ -129,6 +131,12 @@ pub struct RunReport {
     /// Simulated perception (scenarios with `[perception] mode = "sensors"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub perception: Option<crate::sensing::PerceptionReport>,
+    /// Physical cars (hardware in the loop).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub physical: Vec<crate::physical::PhysicalReport>,
+    /// Real-time pacing (runs with physical cars, or `realtime = true`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<crate::physical::RealtimeReport>,
 }
 
 /// An evaluated expectation.
@@ -152,7 +160,11 @@ pub struct ExpectationResult {
 pub fn lookup(v: &serde_json::Value, path: &str) -> Option<f64> {
     let mut cur = v;
     for part in path.split('.') {
-        cur = cur.get(part)?;
+        // `physical.0.lost_s`: a number indexes an array.
+        cur = match (cur, part.parse::<usize>()) {
+            (serde_json::Value::Array(a), Ok(i)) => a.get(i)?,
+            _ => cur.get(part)?,
+        };
     }
     match cur {
         serde_json::Value::Bool(b) => Some(if *b { 1.0 } else { 0.0 }),
@@ -212,6 +224,18 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
             "{:<18} {:>7.1} {:>8} {:>6} {:>9.2} {:>9.0} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9.3}",
             name, x.sim_seconds, x.arrived, x.collisions, x.mean_delay_s, x.throughput_veh_per_h, cross, saving, x.leases.overlaps, x.leases.applied, x.leases.postponed, x.comm.latency_ms.p99
         );
+    }
+    for name in order {
+        let x = &r.runs[name];
+        if let Some(rt) = &x.realtime {
+            println!("  {name}: real time, {} steps, {} late (latest {:.1} ms past its deadline), step work p99 {:.1} ms", rt.steps, rt.late_steps, rt.max_late_ms, rt.step_work_ms_p99);
+        }
+        for p in &x.physical {
+            println!(
+                "  {name}: physical {}: {} states, age p50 {:.0} ms p99 {:.0} ms, mirror drift p50 {:.2} m (max {:.2}), lost {:.1} s, in a block without its lease {} of {} steps, {:.0} B/s",
+                p.id, p.states, p.state_age_ms_p50, p.state_age_ms_p99, p.mirror_drift_m_p50, p.mirror_drift_m_max, p.lost_s, p.outside_lease_steps, p.steps_in_box, p.bytes_per_s
+            );
+        }
     }
     if !r.expectations.is_empty() {
         println!();

@@ -99,6 +99,20 @@ pub fn run_variant(
     let k = if sc.scale == Scale::Lab { 1.0 } else { 10.0 };
     let mut sensing = (sc.perception.mode == PerceptionMode::Sensors && leaseway).then(|| Sensing::new(&sc.perception, k, range, sc.seed));
     let v2v_head = cfg.v2v_footprint.head;
+    // Physical cars (hardware in the loop): the bridge, and pacing to the wall clock.
+    let mut bridge = if sc.physical.is_empty() || !leaseway {
+        None
+    } else {
+        let b = crate::physical::PhysicalBridge::start(sc, &store, &ix, k).map_err(|e| RunError::Input(format!("starting the HIL bridge: {e}")))?;
+        bar.println(format!(
+            "{}: waiting for physical cars {} (leaseway agent --prefix {prefix} --id ...); intersection clock at udp://{}",
+            v.name,
+            sc.physical.iter().map(|p| p.id.as_str()).collect::<Vec<_>>().join(", "),
+            b.clock_addr()
+        ));
+        Some(b)
+    };
+    let mut pacer = (sc.realtime || bridge.is_some()).then(|| crate::physical::Pacer::new(sc.step_s));
     let nv_head = cfg.non_v2v_footprint.head;
 
     let mut tracked: BTreeMap<String, Tracked> = BTreeMap::new();
@@ -119,6 +133,9 @@ pub fn run_variant(
     // LEASEWAY_TRACE=1: every agent's decision on stderr, for debugging a scenario.
     let trace = std::env::var_os("LEASEWAY_TRACE").is_some();
     for _ in 0..steps {
+        if let Some(p) = pacer.as_mut() {
+            p.begin();
+        }
         t = sim.step().map_err(sumo_err(t))?;
         let now = Time::from_secs(t);
         let vehicles = sim.vehicles().map_err(sumo_err(t))?;
@@ -132,6 +149,11 @@ pub fn run_variant(
         // New vehicles: kind, movement, and who drives them.
         for veh in &vehicles {
             if tracked.contains_key(&veh.id) {
+                continue;
+            }
+            if veh.vtype == "physical" {
+                let route = sim.route(&veh.id).map_err(sumo_err(t))?;
+                tracked.insert(veh.id.clone(), Tracked { kind: VehicleKind::V2v, owner: Owner::Physical, movement: net.movement(&route), path: None, entered: None, exited: None, released: false, last_speed: None, last_mode: -1, prev: None });
                 continue;
             }
             let kind = kind_of_vtype(&veh.vtype).ok_or_else(|| RunError::Input(format!("vehicle {} has vType {} that leaseway did not write", veh.id, veh.vtype)))?;
@@ -208,6 +230,27 @@ pub fn run_variant(
             seen = objs;
             observed_by = Some(by);
         }
+        if let Some(b) = bridge.as_mut() {
+            // Physical cars into SUMO; a stale one becomes an obstacle every simulated
+            // agent sees; the traffic their agents must see into the store.
+            let store_err = |source: StoreError| RunError::Store { run: v.name.clone(), t, source };
+            let table = store.read(&mut ops).map_err(store_err)?;
+            let lost = b.step(t, &mut *sim, &vehicles, &store, &sched, &frames, Some(&table)).map_err(|e| match e {
+                crate::physical::BridgeError::Sumo(source) => RunError::Sumo { run: v.name.clone(), t, source },
+                crate::physical::BridgeError::Store(source) => RunError::Store { run: v.name.clone(), t, source },
+                crate::physical::BridgeError::Clock(m) => RunError::Input(m),
+            })?;
+            for o in lost {
+                let j = seen.len();
+                seen.push(o);
+                if let Some(by) = observed_by.as_mut() {
+                    for x in vehicles.iter().filter(|x| tracked.get(&x.id).is_some_and(|tr| tr.kind == VehicleKind::V2v)) {
+                        by.entry(x.id.clone()).or_default().insert(j);
+                    }
+                }
+            }
+            b.publish_traffic(t, &seen, &store).map_err(store_err)?;
+        }
         // Each object's candidate paths, once per step (not once per observer).
         let seen_parts: Vec<Vec<Participant>> = seen.iter().map(|o| participants(&ix, o)).collect();
         let mut table_dumped = false;
@@ -219,7 +262,7 @@ pub fn run_variant(
         // Each connected car's agent, in id order.
         for veh in &vehicles {
             let tr = tracked.get_mut(&veh.id).expect("tracked above");
-            if tr.kind != VehicleKind::V2v {
+            if tr.kind != VehicleKind::V2v || tr.owner == Owner::Physical {
                 continue;
             }
             let Some((from, turn)) = tr.movement else { continue };
@@ -417,10 +460,14 @@ pub fn run_variant(
             footprint_pairs.entry(p).or_insert(t);
         }
         bar.inc(1);
+        if let Some(p) = pacer.as_mut() {
+            p.end();
+        }
         if t > 1.0 && sim.min_expected().map_err(sumo_err(t))? == 0 {
             break;
         }
     }
+    let physical = bridge.as_mut().map(|b| b.finish(t, &store)).unwrap_or_default();
     sim.close().map_err(sumo_err(t))?;
     drop(sim);
     let trips = leaseway_sumo::tripinfo::read(&out_dir.join("tripinfo.xml")).map_err(RunError::Input)?;
@@ -451,7 +498,7 @@ pub fn run_variant(
         sim_seconds: t,
         wall_seconds: wall.elapsed().as_secs_f64(),
         // Vehicles that entered the network during the run, by kind.
-        vehicles: Vehicles { v2v: v2v.len(), non_v2v: tracked.len() - v2v.len() },
+        vehicles: Vehicles { v2v: v2v.len(), non_v2v: tracked.len() - v2v.len(), total: tracked.len() },
         pedestrians: pedestrians_seen.len(),
         arrived: veh_trips.len(),
         demand_served: veh_trips.len() as f64 / tracked.len().max(1) as f64,
@@ -462,6 +509,8 @@ pub fn run_variant(
         collisions_physics: physics_pairs.len(),
         qcars: fleet.as_ref().map(|f| f.reports()).unwrap_or_default(),
         perception: sensing.as_ref().map(|s| s.report()),
+        physical,
+        realtime: pacer.as_ref().map(|p| p.report()),
         colliding_pairs: all_pairs
             .into_iter()
             .map(|((a, b), at)| {

@@ -246,6 +246,16 @@ pub struct Scenario {
     /// Where agents' surroundings come from: ground truth (default) or simulated sensors.
     #[serde(default)]
     pub perception: crate::sensing::PerceptionSpec,
+    /// Physical cars that join through `leaseway agent` (hardware in the loop); a run
+    /// with any is paced to the wall clock.
+    #[serde(default)]
+    pub physical: Vec<crate::physical::PhysicalSpec>,
+    /// Pace every step to the wall clock (on whenever there are physical cars).
+    #[serde(default)]
+    pub realtime: bool,
+    /// Where the intersection's time server listens (default: 127.0.0.1, any port;
+    /// agents find it in `{prefix}/clock`).
+    pub clock_bind: Option<String>,
     /// Runs (default: one run with the fields above).
     #[serde(default)]
     pub run: Vec<RunSpec>,
@@ -442,6 +452,27 @@ impl Scenario {
             if ![g.k_ff, g.k_p, g.k_i].iter().all(|x| x.is_finite() && *x >= 0.0) {
                 return Err(format!("qcar.speed: gains must be finite and >= 0, got k_ff {} k_p {} k_i {}", g.k_ff, g.k_p, g.k_i));
             }
+        }
+        for (i, p) in self.physical.iter().enumerate() {
+            let at = format!("physical[{i}] ({})", p.id);
+            crate::demand::side(&p.from).map_err(|e| format!("{at}: from: {e}"))?;
+            crate::demand::turn(&p.turn).map_err(|e| format!("{at}: turn: {e}"))?;
+            if !(p.lost_after_s > 0.0 && p.lost_after_s.is_finite()) {
+                return Err(format!("{at}: lost_after_s must be a positive number of seconds"));
+            }
+            let lanes = if self.scale == Scale::City { 2 } else { 1 };
+            if p.lane >= lanes {
+                return Err(format!("{at}: lane {} does not exist (the approach has {lanes})", p.lane));
+            }
+            if self.demand.vehicle.iter().any(|v| v.id == p.id) || self.physical[..i].iter().any(|q| q.id == p.id) {
+                return Err(format!("{at}: id \"{}\" is used twice", p.id));
+            }
+            if p.id.is_empty() || p.id.contains('/') {
+                return Err(format!("{at}: id must be non-empty and without '/'"));
+            }
+        }
+        if !self.physical.is_empty() && (self.variants(None).len() != 1 || self.junction != Junction::Leaseway || !self.communication) {
+            return Err("physical cars join one run at a leaseway junction with communication: give a single run".into());
         }
         for (i, o) in self.obstacle.iter().enumerate() {
             if !(o.size > 0.0) || o.clears_s <= o.appears_s {

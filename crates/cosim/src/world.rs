@@ -17,6 +17,8 @@ pub enum Owner {
     LeasewaySpeed,
     /// A simulated QCar in rapier2d drives it; SUMO gets its pose each step.
     Qcar,
+    /// A physical car (hardware in the loop): its agent drives it; SUMO gets its pose.
+    Physical,
 }
 
 /// One vehicle the co-simulation has seen.

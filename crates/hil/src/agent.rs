@@ -44,6 +44,8 @@ pub struct AgentConfig {
     pub depart_at: Option<f64>,
     /// Traffic from the co-simulation within this range counts, intersection metres.
     pub range_m: f64,
+    /// Cruising speed on the mat, m/s (default: the paper's 0.3).
+    pub v_max: Option<f64>,
 }
 
 /// What one period did.
@@ -143,7 +145,7 @@ impl Agent {
     /// An agent for the car behind `link`, on the store `kv`. Checks that the
     /// intersection the store holds (if a co-simulation published one) is the file's.
     pub fn new(cfg: AgentConfig, link: Box<dyn CarLink>, kv: Arc<dyn Kv>) -> Result<Agent, String> {
-        let sched = cfg.file.scheduler()?;
+        let sched = cfg.file.scheduler(cfg.v_max)?;
         let ix = sched.intersection().clone();
         let layout = Layout { prefix: cfg.prefix.clone() };
         let store = LeaseStore::new(kv, layout.clone(), ix.clone());
@@ -360,6 +362,9 @@ impl Agent {
         let cmd = d.commands.iter().find(|c| c.id == me.id).expect("a command for every connected participant");
         let v_ix = if cmd.emergency { 0.0 } else if cmd.reason == Reason::Cruise { self.sched.config().limits.v_max } else { cmd.speed };
         let v = v_ix / k;
+        if std::env::var_os("LEASEWAY_TRACE").is_some() {
+            eprintln!("agent t={t:.1} {} s={s:.2} v={speed:.2} {phase:?} cmd={:.2} {:?} windows {:?}", self.cfg.id, cmd.speed, cmd.reason, d.table.windows_of(&me.id).iter().map(|(b, w)| format!("{}[{:.1},{:.1}]", ix.blocks[b.0 as usize].name, w.start.secs(), w.end.secs())).collect::<Vec<_>>());
+        }
         if let Err(e) = self.link.command(v) {
             self.fault(e.kind(), &format!("commanding {v:.2} m/s: {e}"));
             self.stop_car();

@@ -141,8 +141,9 @@ impl IntersectionFile {
     }
 
     /// The scheduler this car's agent runs: the intersection's rules, with the QCar's
-    /// body and limits at the frame's scale (times are the same at every scale).
-    pub fn scheduler(&self) -> Result<Scheduler, String> {
+    /// body and limits at the frame's scale (times are the same at every scale);
+    /// `v_max`: the car's cruising speed on the mat (default: the paper's 0.3 m/s).
+    pub fn scheduler(&self, v_max: Option<f64>) -> Result<Scheduler, String> {
         let ix = Intersection::build(self.spec()).map_err(|e| e.to_string())?;
         let policy = if self.policy == "lock" { Policy::Lock } else { Policy::Lease };
         let mut cfg = match self.intersection {
@@ -151,7 +152,7 @@ impl IntersectionFile {
         };
         let k = self.frame.scale;
         let q = Limits::QCAR;
-        cfg.limits = Limits { v_max: q.v_max * k, accel: q.accel * k, brake: q.brake * k, emergency_brake: q.emergency_brake * k };
+        cfg.limits = Limits { v_max: v_max.unwrap_or(q.v_max) * k, accel: q.accel * k, brake: q.brake * k, emergency_brake: q.emergency_brake * k };
         let f = Footprint::QCAR;
         cfg.v2v_footprint = Footprint { head: f.head * k, tail: f.tail * k, width: f.width * k };
         Scheduler::new(ix, cfg).map_err(|e| e.to_string())
@@ -192,7 +193,7 @@ mod tests {
         assert!(bad("policy = \"fcfs\"").unwrap_err().contains("policy"));
         assert!(bad("[frame]\nsacle = 10").unwrap_err().contains("sacle"));
         let ok = bad("intersection = \"city\"\npolicy = \"lease-grid\"\ngrid = 4\n[frame]\nscale = 10").unwrap();
-        let s = ok.scheduler().unwrap();
+        let s = ok.scheduler(None).unwrap();
         assert!((s.config().limits.v_max - 3.0).abs() < 1e-12);
         assert_eq!(ok.spec().name, "city");
     }

@@ -1,0 +1,342 @@
+//! Physical cars in a co-simulation (hardware in the loop). A physical car's agent
+//! (`leaseway agent`) publishes its state in the store; each step the bridge reads it,
+//! dead-reckons it to the step time, and moves the car's mirror in SUMO there, so SUMO's
+//! traffic and pedestrians react to it. The traffic the agents of physical cars cannot
+//! see on their mat (non-V2V cars, pedestrians, obstacles) is published for them in
+//! `{prefix}/traffic`; connected cars they know through their leases and states. The
+//! intersection's time base is served by a `leaseway-clock` server named in
+//! `{prefix}/clock`. A car whose state goes stale (link lost, agent gone) stays in SUMO,
+//! stopped where it was last seen, and is given to the simulated agents as an obstacle
+//! until it is heard from again; it is never removed.
+
+use crate::perception::Seen;
+use crate::scenario::Scenario;
+use leaseway_clock::{TimeBase, TimeServer};
+use leaseway_core::{Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase, Scheduler, Time, Vec2};
+use leaseway_store::{ClockDoc, LeaseStore, OpCounts, StoreError, TrafficDoc, TrafficObject, VehicleState};
+use leaseway_sumo::frames::Frames;
+use leaseway_sumo::{SumoBackend, SumoError, VehicleObs};
+use serde::{Deserialize, Serialize};
+
+/// A `[[physical]]` entry of a scenario: a car that drives on a real mat (or in the
+/// emulator) and joins this run through its agent.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicalSpec {
+    /// Its name in the lease table (`leaseway agent --id`).
+    pub id: String,
+    /// Its approach in SUMO: `south`, `east`, `north`, `west`.
+    pub from: String,
+    /// `straight`, `left` or `right`.
+    #[serde(default = "straight")]
+    pub turn: String,
+    /// Its SUMO lane (0 = kerb lane).
+    #[serde(default)]
+    pub lane: u16,
+    /// A state older than this means the link is lost, s.
+    #[serde(default = "lost_after")]
+    pub lost_after_s: f64,
+}
+
+fn straight() -> String {
+    "straight".into()
+}
+fn lost_after() -> f64 {
+    1.0
+}
+
+/// One physical car in `report.json`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PhysicalReport {
+    /// Its name.
+    pub id: String,
+    /// States used.
+    pub states: u64,
+    /// Age of the state each step used (its measurement to the step time), median ms:
+    /// car -> agent -> etcd -> SUMO.
+    pub state_age_ms_p50: f64,
+    /// Same, 99th percentile.
+    pub state_age_ms_p99: f64,
+    /// Distance between the car's estimated pose and its SUMO mirror, median, intersection metres.
+    pub mirror_drift_m_p50: f64,
+    /// Same, largest.
+    pub mirror_drift_m_max: f64,
+    /// Seconds its state was stale (it stood in SUMO as a stopped obstacle).
+    pub lost_s: f64,
+    /// Steps it occupied a block without holding a lease on it whose window contains the step.
+    pub outside_lease_steps: u64,
+    /// Steps it occupied a block.
+    pub steps_in_box: u64,
+    /// Entered its zone, simulation s.
+    pub entered_s: Option<f64>,
+    /// Left its zone.
+    pub exited_s: Option<f64>,
+    /// Bytes of its agent's states read per second.
+    pub bytes_per_s: f64,
+}
+
+/// Real-time pacing of a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RealtimeReport {
+    /// Steps run.
+    pub steps: u64,
+    /// Steps whose work ended after their deadline.
+    pub late_steps: u64,
+    /// The latest one, ms past its deadline.
+    pub max_late_ms: f64,
+    /// Work per step, 99th percentile, ms (the budget is the step).
+    pub step_work_ms_p99: f64,
+}
+
+struct Car {
+    spec: PhysicalSpec,
+    in_sumo: bool,
+    last: Option<VehicleState>,
+    /// Where the mirror was put last step (SUMO moves it there during its step).
+    placed: Option<Vec2>,
+    lost_since: Option<f64>,
+    released: bool,
+    ages: Vec<f64>,
+    drift: Vec<f64>,
+    bytes: u64,
+    report: PhysicalReport,
+}
+
+/// Why a bridge step failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    /// SUMO refused a command.
+    #[error("{0}")]
+    Sumo(#[from] SumoError),
+    /// The store failed.
+    #[error("{0}")]
+    Store(#[from] StoreError),
+    /// The time server could not start.
+    #[error("{0}")]
+    Clock(String),
+}
+
+/// The bridge of one run.
+pub struct PhysicalBridge {
+    cars: Vec<Car>,
+    base: TimeBase,
+    server: TimeServer,
+    step_s: f64,
+    head: f64,
+    footprint: Footprint,
+    /// SUMO lanes below the first driving lane (city edges start with a sidewalk).
+    sidewalk: u16,
+    ops: OpCounts,
+}
+
+impl PhysicalBridge {
+    /// Starts the time server and publishes the clock and the intersection. `k` is the
+    /// intersection metres per QCar metre (1 in the lab, 10 at city scale).
+    pub fn start(sc: &Scenario, store: &LeaseStore, ix: &Intersection, k: f64) -> Result<PhysicalBridge, BridgeError> {
+        let base = TimeBase::new(0.0, sc.step_s);
+        let bind = sc.clock_bind.clone().unwrap_or_else(|| "127.0.0.1:0".into());
+        let server = TimeServer::start(&bind, base.clone()).map_err(|e| BridgeError::Clock(e.to_string()))?;
+        let mut ops = OpCounts::default();
+        store.put_json(&store.layout().intersection_key(), &ix.spec, &mut ops)?;
+        store.put_json(&store.layout().clock_key(), &ClockDoc { addr: server.addr().to_string(), running: true, step_s: sc.step_s }, &mut ops)?;
+        let q = Footprint::QCAR;
+        let cars = sc.physical.iter().map(|s| Car { spec: s.clone(), in_sumo: false, last: None, placed: None, lost_since: None, released: false, ages: Vec::new(), drift: Vec::new(), bytes: 0, report: PhysicalReport { id: s.id.clone(), ..Default::default() } }).collect();
+        Ok(PhysicalBridge { cars, base, server, step_s: sc.step_s, head: q.head * k, footprint: Footprint { head: q.head * k, tail: q.tail * k, width: q.width * k }, sidewalk: if sc.scale == crate::scenario::Scale::City { 1 } else { 0 }, ops })
+    }
+
+    /// The time server's address.
+    pub fn clock_addr(&self) -> String {
+        self.server.addr().to_string()
+    }
+
+    /// Whether `id` is a physical car's mirror.
+    pub fn is_physical(&self, id: &str) -> bool {
+        self.cars.iter().any(|c| c.spec.id == id)
+    }
+
+    /// One step at simulation time `t`: the time base, the physical cars' states into
+    /// SUMO, the checks. Returns the obstacles that stand for cars whose state is stale.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(&mut self, t: f64, sim: &mut dyn SumoBackend, vehicles: &[VehicleObs], store: &LeaseStore, sched: &Scheduler, frames: &Frames, table: Option<&LeaseTable>) -> Result<Vec<Seen>, BridgeError> {
+        self.base.set(t);
+        let mut obstacles = Vec::new();
+        let ix = sched.intersection();
+        for car in &mut self.cars {
+            if car.released {
+                continue;
+            }
+            let key = store.layout().state_key(&car.spec.id);
+            let before = self.ops.bytes_read;
+            let st: Option<VehicleState> = match store.get_json(&key, &mut self.ops) {
+                Ok(s) => s,
+                // A state that does not decode is the agent's bug: keep the last good one.
+                Err(StoreError::Decode { key, why }) => {
+                    eprintln!("leaseway: physical car {}: {key}: {why}; using its last good state", car.spec.id);
+                    None
+                }
+                Err(e) => return Err(e.into()),
+            };
+            car.bytes += self.ops.bytes_read - before;
+            if let Some(s) = st {
+                if car.last.as_ref().is_none_or(|l| s.time >= l.time) {
+                    car.last = Some(s);
+                }
+            }
+            let Some(s) = car.last.clone() else { continue };
+            let in_sumo_now = vehicles.iter().find(|v| v.id == car.spec.id);
+            if !car.in_sumo {
+                let route = format!("{}-{}", &car.spec.from[..1], car.spec.turn);
+                sim.add_vehicle(&car.spec.id, &route, "physical", &(car.spec.lane + self.sidewalk).to_string(), "0")?;
+                car.in_sumo = true;
+                continue;
+            }
+            let Some(obs) = in_sumo_now else { continue };
+            let age = t - s.time.secs();
+            let lost = age > car.spec.lost_after_s;
+            match (lost, car.lost_since) {
+                (true, None) => {
+                    eprintln!("leaseway: physical car {}: no state for {age:.1} s; it stands in SUMO as a stopped obstacle", car.spec.id);
+                    car.lost_since = Some(t);
+                }
+                (false, Some(since)) => {
+                    car.report.lost_s += t - since;
+                    car.lost_since = None;
+                }
+                _ => {}
+            }
+            let dir = Vec2::new(s.heading.cos(), s.heading.sin());
+            let loc = Vec2::new(s.location[0], s.location[1]);
+            let vel = Vec2::new(s.speed[0], s.speed[1]);
+            // Dead reckoning to the step time (a stale state is not extrapolated: the car
+            // was told to stop).
+            let pos = if lost { loc } else { loc + vel * age.max(0.0) };
+            if !lost {
+                car.ages.push(age * 1e3);
+                car.report.states += 1;
+            }
+            // Drift: where SUMO has the mirror now against where we put it.
+            if let Some(p) = car.placed {
+                let (front, d) = frames.vehicle_to_ix(obs.x, obs.y, obs.angle, 0.0);
+                let _ = d;
+                let mirror_ref = front - dir * self.head;
+                car.drift.push((mirror_ref - p).norm());
+            }
+            let (x, y, angle) = frames.ix_to_vehicle(pos, dir, self.head);
+            sim.move_to_xy(&car.spec.id, "", 0, x, y, angle, 1)?;
+            car.placed = Some(pos);
+            if lost {
+                sim.set_speed(&car.spec.id, 0.0)?;
+                obstacles.push(Seen { id: format!("lost:{}", car.spec.id), kind: ParticipantKind::Obstacle, pos, dir, speed: 0.0, obstacle: true });
+            }
+            // Inside a block only with a lease on it now.
+            if let (Some(table), Some(path)) = (table, ix.path_by_name(&s.path)) {
+                let sp = ix.spans(path.id, &self.footprint);
+                let me = ParticipantId(car.spec.id.clone());
+                let sn = path.line.project(pos).0;
+                let now = Time::from_secs(t);
+                let mut inside = false;
+                for b in sp.iter().filter(|b| sn > b.s_enter && sn < b.s_exit) {
+                    inside = true;
+                    let held = table.blocks[b.block.0 as usize].leases.iter().any(|l| l.owner == me && l.window.start <= now && now <= l.window.end);
+                    if !held {
+                        car.report.outside_lease_steps += 1;
+                        eprintln!("leaseway: physical car {} in block {} at t = {t:.1} s without a lease on it", car.spec.id, ix.blocks[b.block.0 as usize].name);
+                    }
+                }
+                if inside {
+                    car.report.steps_in_box += 1;
+                    car.report.entered_s.get_or_insert(t);
+                }
+                let last = sp.iter().map(|b| b.s_exit).fold(f64::NEG_INFINITY, f64::max);
+                if car.report.entered_s.is_some() && sn >= last {
+                    car.report.exited_s.get_or_insert(t);
+                }
+                // Crossed and its lease released: SUMO drives the mirror on (the real car
+                // stops at the end of its mat).
+                if s.stage == Phase::PostCrossing && table.windows_of(&me).is_empty() && !lost {
+                    car.released = true;
+                    sim.set_speed(&car.spec.id, -1.0)?;
+                }
+            }
+        }
+        Ok(obstacles)
+    }
+
+    /// Publishes what the physical cars' agents must give way to.
+    pub fn publish_traffic(&mut self, t: f64, seen: &[Seen], store: &LeaseStore) -> Result<(), StoreError> {
+        let objects = seen
+            .iter()
+            .filter(|o| !o.id.starts_with("lost:"))
+            .map(|o| TrafficObject { id: o.id.clone(), kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed] })
+            .collect();
+        store.put_json(&store.layout().traffic_key(), &TrafficDoc { time: Time::from_secs(t), objects }, &mut self.ops)
+    }
+
+    /// Ends the run: agents see `running = false`. Returns each car's report.
+    pub fn finish(&mut self, t: f64, store: &LeaseStore) -> Vec<PhysicalReport> {
+        let _ = store.put_json(&store.layout().clock_key(), &ClockDoc { addr: self.clock_addr(), running: false, step_s: self.step_s }, &mut self.ops);
+        let pct = |v: &mut Vec<f64>, q: f64| {
+            v.sort_by(f64::total_cmp);
+            if v.is_empty() { 0.0 } else { v[((v.len() - 1) as f64 * q).round() as usize] }
+        };
+        self.cars
+            .iter_mut()
+            .map(|c| {
+                if let Some(s) = c.lost_since.take() {
+                    c.report.lost_s += t - s;
+                }
+                let mut r = c.report.clone();
+                r.state_age_ms_p50 = pct(&mut c.ages, 0.5);
+                r.state_age_ms_p99 = pct(&mut c.ages, 0.99);
+                r.mirror_drift_m_p50 = pct(&mut c.drift, 0.5);
+                r.mirror_drift_m_max = c.drift.iter().cloned().fold(0.0, f64::max);
+                r.bytes_per_s = if t > 0.0 { c.bytes as f64 / t } else { 0.0 };
+                r
+            })
+            .collect()
+    }
+}
+
+/// Paces steps to the wall clock: step k's work must end by start + k * step.
+pub struct Pacer {
+    start: std::time::Instant,
+    step_s: f64,
+    k: u64,
+    work_started: std::time::Instant,
+    work_ms: Vec<f64>,
+    report: RealtimeReport,
+}
+
+impl Pacer {
+    /// Starts now.
+    pub fn new(step_s: f64) -> Pacer {
+        let now = std::time::Instant::now();
+        Pacer { start: now, step_s, k: 0, work_started: now, work_ms: Vec::new(), report: RealtimeReport::default() }
+    }
+    /// A step's work begins.
+    pub fn begin(&mut self) {
+        self.work_started = std::time::Instant::now();
+    }
+    /// A step's work is done: counts it late or waits for the next deadline.
+    pub fn end(&mut self) {
+        self.k += 1;
+        self.report.steps += 1;
+        self.work_ms.push(self.work_started.elapsed().as_secs_f64() * 1e3);
+        let deadline = self.start + std::time::Duration::from_secs_f64(self.k as f64 * self.step_s);
+        let now = std::time::Instant::now();
+        match deadline.checked_duration_since(now) {
+            Some(wait) => std::thread::sleep(wait),
+            None => {
+                self.report.late_steps += 1;
+                self.report.max_late_ms = self.report.max_late_ms.max(now.duration_since(deadline).as_secs_f64() * 1e3);
+            }
+        }
+    }
+    /// The report.
+    pub fn report(&self) -> RealtimeReport {
+        let mut w = self.work_ms.clone();
+        w.sort_by(f64::total_cmp);
+        let p99 = if w.is_empty() { 0.0 } else { w[((w.len() - 1) as f64 * 0.99).round() as usize] };
+        RealtimeReport { step_work_ms_p99: p99, ..self.report.clone() }
+    }
+}

@@ -1,0 +1,215 @@
+#!/usr/bin/env python3
+"""leaseway's agent on a physical QCar (runs on the car's Jetson, next to Quanser's `pal`).
+
+It closes the car's own loops locally and talks to `leaseway agent --qcar-udp CAR:11002`
+over leaseway's on-car protocol, version 1 (hil/PROTOCOL.md):
+
+- 100 Hz: read the drive (`QCar.read_write_std`: `motorTach` speed, `motorEncoder`
+  counts), integrate odometry along the known heading from the start pose, run the
+  paper's speed controller (duty = k_ff v + k_p e + k_i sum e dt, clipped to the PWM
+  limit), steer straight with a trim;
+- answer every `poll` and `command` datagram with the car's `state`;
+- watchdog ON THE CAR: with no valid command for --watchdog seconds (the PC, the
+  network or leaseway died) the target is 0 and the throttle is cut: the car holds
+  still until a fresh command arrives;
+- optional (--lidar): `QCarLidar`; a return closer than --stop-distance in the
+  +-15 degree sector ahead stops the car whatever it was told.
+
+Usage on the car: python3 qcar_agent.py --start 1.8,0 --heading 90 [--port 11002]
+"""
+
+import argparse
+import json
+import math
+import socket
+import sys
+import time
+
+VERSION = 1
+# QCar 1 drive: 720 counts/rev x4 quadrature, pinion/spur (13*19)/(70*37), 0.066 m tires.
+METRES_PER_COUNT = math.pi * 0.066 * (13 * 19) / (70 * 37) / (720 * 4)
+
+
+class SpeedController:
+    """The paper's feed-forward plus PI speed loop, with anti-windup."""
+
+    def __init__(self, k_ff=0.1, k_p=0.2, k_i=0.2, pwm_limit=0.3):
+        self.k_ff, self.k_p, self.k_i, self.limit = k_ff, k_p, k_i, pwm_limit
+        self.integral = 0.0
+
+    def duty(self, target, measured, dt):
+        if target == 0.0 and abs(measured) < 0.02:
+            # A parked car must not creep on a remembered error.
+            self.integral = 0.0
+            return 0.0
+        e = target - measured
+        ff = self.k_ff * target
+        unclipped = ff + self.k_p * e + self.k_i * (self.integral + e * dt)
+        if abs(unclipped) < self.limit or math.copysign(1, unclipped) != math.copysign(1, e):
+            self.integral += e * dt
+        out = ff + self.k_p * e + self.k_i * self.integral
+        return max(-self.limit, min(self.limit, out))
+
+    def reset(self):
+        self.integral = 0.0
+
+
+class CarAgent:
+    """One car: its drive, its odometry, its link. `step()` is one 100 Hz period."""
+
+    def __init__(self, qcar, sock, start, heading_deg, watchdog_s=0.5, steering_trim=0.0,
+                 lidar=None, stop_distance=0.3, clock=time.monotonic, log=None):
+        self.qcar, self.sock, self.clock = qcar, sock, clock
+        self.start = start
+        h = math.radians(heading_deg)
+        self.heading = h
+        self.dir = (math.cos(h), math.sin(h))
+        self.watchdog_s = watchdog_s
+        self.trim = steering_trim
+        self.lidar, self.stop_distance = lidar, stop_distance
+        self.ctrl = SpeedController()
+        self.log = log or (lambda msg: print(msg, file=sys.stderr))
+        self.epoch = clock()
+        self.target = 0.0
+        self.last_command_seq = 0
+        self.last_command_at = None
+        self.state_seq = 0
+        self.counts0 = None
+        self.s = 0.0
+        self.speed = 0.0
+        self.last_t = None
+        self.watchdog_tripped = True
+        self.obstacle_ahead = False
+        self.refused = 0
+
+    # --- the protocol -------------------------------------------------------------
+    def state(self, echo, held_s):
+        self.state_seq += 1
+        pos = [self.start[0] + self.s * self.dir[0], self.start[1] + self.s * self.dir[1]]
+        vel = [self.speed * self.dir[0], self.speed * self.dir[1]]
+        return {"v": VERSION, "type": "state", "seq": self.state_seq, "t_car": self.clock() - self.epoch,
+                "pos": pos, "vel": vel, "heading": self.heading, "echo": echo, "held_s": held_s}
+
+    def handle(self, data, now):
+        """Answers one datagram; returns the reply (a dict)."""
+        try:
+            msg = json.loads(data)
+        except ValueError as e:
+            self.refused += 1
+            return {"v": VERSION, "type": "error", "echo": 0, "why": f"not JSON: {e}"}
+        if not isinstance(msg, dict) or "v" not in msg:
+            self.refused += 1
+            return {"v": VERSION, "type": "error", "echo": 0, "why": "no protocol version \"v\""}
+        seq = msg.get("seq", 0) if isinstance(msg.get("seq", 0), int) else 0
+        if msg["v"] != VERSION:
+            self.refused += 1
+            self.log(f"qcar_agent: refused a message of protocol version {msg['v']} (this car speaks {VERSION})")
+            return {"v": VERSION, "type": "error", "echo": seq, "why": f"protocol version {msg['v']}, this side speaks {VERSION}"}
+        kind = msg.get("type")
+        if kind == "command":
+            speed = msg.get("speed")
+            if not isinstance(speed, (int, float)) or isinstance(speed, bool) or not math.isfinite(speed):
+                self.refused += 1
+                return {"v": VERSION, "type": "error", "echo": seq, "why": "speed is not a number"}
+            if seq <= self.last_command_seq:
+                # UDP reorders: an older command must not undo a newer one.
+                self.refused += 1
+                return {"v": VERSION, "type": "error", "echo": seq,
+                        "why": f"command {seq} out of order (newest {self.last_command_seq}); ignored"}
+            self.last_command_seq = seq
+            self.last_command_at = now
+            self.target = max(0.0, min(2.0, float(speed)))
+            if self.watchdog_tripped:
+                self.log(f"qcar_agent: commands again (speed {self.target:.2f} m/s)")
+            self.watchdog_tripped = False
+        elif kind != "poll":
+            self.refused += 1
+            return {"v": VERSION, "type": "error", "echo": seq, "why": f"a car does not take {kind!r}"}
+        return self.state(seq, self.clock() - now)
+
+    # --- one period -----------------------------------------------------------------
+    def step(self):
+        now = self.clock()
+        # Every datagram waiting, answered at once.
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(2048)
+            except (BlockingIOError, socket.timeout):
+                break
+            reply = self.handle(data, now)
+            self.sock.sendto(json.dumps(reply).encode(), addr)
+        # The watchdog: nothing heard for too long, hold still.
+        if self.last_command_at is None or now - self.last_command_at > self.watchdog_s:
+            if not self.watchdog_tripped:
+                self.log(f"qcar_agent: no command for {self.watchdog_s} s: holding still")
+            self.watchdog_tripped = True
+            self.target = 0.0
+        if self.lidar is not None:
+            self.obstacle_ahead = self.front_blocked()
+        target = 0.0 if self.obstacle_ahead else self.target
+        dt = 0.01 if self.last_t is None else max(1e-4, now - self.last_t)
+        self.last_t = now
+        throttle = 0.0 if self.watchdog_tripped else self.ctrl.duty(target, self.speed, dt)
+        if self.watchdog_tripped:
+            self.ctrl.reset()
+        leds = [0, 0, 0, 0, 1 if throttle < 0 or target == 0.0 else 0, 1 if throttle < 0 else 0, 0, 0]
+        self.qcar.read_write_std(throttle=throttle, steering=self.trim, LEDs=leds)
+        counts = int(self.qcar.motorEncoder[0])
+        if self.counts0 is None:
+            self.counts0 = counts
+        self.s = (counts - self.counts0) * METRES_PER_COUNT
+        self.speed = float(self.qcar.motorTach[0]) if hasattr(self.qcar.motorTach, "__len__") else float(self.qcar.motorTach)
+        return throttle
+
+    def front_blocked(self):
+        self.lidar.read()
+        for a, d in zip(self.lidar.angles, self.lidar.distances):
+            # RPLIDAR angles run clockwise from the front; 0 = invalid.
+            if d > 0.05 and d < self.stop_distance and (a < math.radians(15) or a > math.radians(345)):
+                return True
+        return False
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--port", type=int, default=11002, help="UDP port of the on-car protocol")
+    p.add_argument("--bind", default="0.0.0.0")
+    p.add_argument("--start", default="1.8,0", help="start pose X,Y on the mat, metres")
+    p.add_argument("--heading", type=float, default=90.0, help="degrees, 0 = +x, 90 = +y")
+    p.add_argument("--watchdog", type=float, default=0.5, help="hold still after this long without a command, s")
+    p.add_argument("--steering-trim", type=float, default=0.0, help="rad, to drive straight")
+    p.add_argument("--lidar", action="store_true", help="stop for returns closer than --stop-distance ahead")
+    p.add_argument("--stop-distance", type=float, default=0.3)
+    p.add_argument("--rate", type=float, default=100.0, help="loop rate, Hz")
+    a = p.parse_args(argv)
+    from pal.products.qcar import QCar  # Quanser's library, on the car
+
+    lidar = None
+    if a.lidar:
+        from pal.products.qcar import QCarLidar
+        lidar = QCarLidar(numMeasurements=384)
+    x, y = (float(v) for v in a.start.split(","))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((a.bind, a.port))
+    sock.setblocking(False)
+    qcar = QCar(readMode=0, frequency=500, pwmLimit=0.3)
+    agent = CarAgent(qcar, sock, (x, y), a.heading, a.watchdog, a.steering_trim, lidar, a.stop_distance)
+    print(f"qcar_agent: protocol v{VERSION} on udp {a.bind}:{a.port}, start ({x}, {y}) heading {a.heading} deg, "
+          f"watchdog {a.watchdog} s", file=sys.stderr)
+    period = 1.0 / a.rate
+    nxt = time.monotonic()
+    try:
+        while True:
+            agent.step()
+            nxt += period
+            time.sleep(max(0.0, nxt - time.monotonic()))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        qcar.read_write_std(throttle=0.0, steering=0.0, LEDs=[0] * 8)
+        if hasattr(qcar, "terminate"):
+            qcar.terminate()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Hardware in the loop without a car: an etcd of its own, `leaseway qcar-emulator` (a
+# rapier QCar behind the lab's HTTP interface and leaseway's on-car protocol),
+# `leaseway run scenarios/city-60-hil.toml` paced to the wall clock, and
+# `leaseway agent` joining the run for the emulated car. With NETEM="50 0.05" the agent
+# reaches the car through `leaseway netem` (50 ms each way, 5% loss). LINK=udp uses the
+# on-car protocol instead of HTTP. Outputs in $OUT (default out/hil): report.json (the
+# run), agent.json, tripinfo.xml, collisions.xml, and each process's log.
+# Usage: scripts/hil-demo.sh [extra `leaseway run` arguments]
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+OUT=${OUT:-out/hil}
+BIN=${LEASEWAY:-./target/release/leaseway}
+SCENARIO=${SCENARIO:-scenarios/city-60-hil.toml}
+DEPART=${DEPART:-10}
+LINK=${LINK:-http}
+mkdir -p "$OUT"
+OUT=$(cd "$OUT" && pwd)
+[ -x "$BIN" ] || { echo "hil-demo: $BIN missing: build with cargo build --release -p leaseway --features libsumo" >&2; exit 2; }
+command -v etcd >/dev/null || { echo "hil-demo: etcd missing: run scripts/setup.sh" >&2; exit 2; }
+port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
+trap cleanup EXIT
+EP=$(port); PP=$(port); HP=$(port); UP=$(port)
+rm -rf "$OUT/etcd-data"
+etcd --data-dir "$OUT/etcd-data" --listen-client-urls "http://127.0.0.1:$EP" --advertise-client-urls "http://127.0.0.1:$EP" \
+  --listen-peer-urls "http://127.0.0.1:$PP" --initial-advertise-peer-urls "http://127.0.0.1:$PP" --initial-cluster "default=http://127.0.0.1:$PP" >"$OUT/etcd.log" 2>&1 &
+pids+=($!)
+for _ in $(seq 50); do etcdctl --endpoints "127.0.0.1:$EP" endpoint health >/dev/null 2>&1 && break; sleep 0.2; done
+"$BIN" qcar-emulator --http "127.0.0.1:$HP" --udp "127.0.0.1:$UP" >"$OUT/emulator.log" 2>&1 &
+pids+=($!)
+CAR_HTTP="127.0.0.1:$HP"; CAR_UDP="127.0.0.1:$UP"
+if [ -n "${NETEM:-}" ]; then
+  read -r DELAY LOSS <<<"$NETEM"
+  NP=$(port); NU=$(port)
+  "$BIN" netem --listen "127.0.0.1:$NP" --to "$CAR_HTTP" --delay-ms "$DELAY" --loss "$LOSS" >"$OUT/netem-tcp.log" 2>&1 &
+  pids+=($!)
+  "$BIN" netem --udp --listen "127.0.0.1:$NU" --to "$CAR_UDP" --delay-ms "$DELAY" --loss "$LOSS" >"$OUT/netem-udp.log" 2>&1 &
+  pids+=($!)
+  CAR_HTTP="127.0.0.1:$NP"; CAR_UDP="127.0.0.1:$NU"
+fi
+NAME=$(sed -n 's/^name *= *"\(.*\)"/\1/p' "$SCENARIO" | head -1)
+POLICY=$(sed -n 's/^policy *= *"\(.*\)"/\1/p' "$SCENARIO" | head -1)
+PREFIX="/leaseway/$NAME/$POLICY"
+if [ "$LINK" = udp ]; then CAR=(--qcar-udp "$CAR_UDP"); else CAR=(--qcar-http "http://$CAR_HTTP"); fi
+"$BIN" agent "${CAR[@]}" --etcd "http://127.0.0.1:$EP" --prefix "$PREFIX" --id qcar1 --intersection hil/city.toml \
+  --depart-at "$DEPART" --v-max "${VMAX:-0.5}" --report "$OUT/agent.json" >"$OUT/agent.log" 2>&1 &
+AGENT=$!
+pids+=($AGENT)
+set +e
+"$BIN" run "$SCENARIO" --etcd "http://127.0.0.1:$EP" --out "$OUT" "$@" 2>"$OUT/run.log"
+rc=$?
+set -e
+wait "$AGENT" 2>/dev/null || true
+sed -n '/^agent /,$p' "$OUT/agent.log"
+exit $rc

@@ -1,0 +1,119 @@
+"""hil/qcar_agent.py, the on-car agent, against a fake `pal` that records commands."""
+import importlib.util
+import json
+import os
+import socket
+import sys
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+sys.path.insert(0, os.path.join(ROOT, "tests", "python", "fakepal"))
+from pal.products.qcar import QCar, QCarLidar  # noqa: E402  (the fake)
+
+spec = importlib.util.spec_from_file_location("qcar_agent", os.path.join(ROOT, "hil", "qcar_agent.py"))
+qa = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(qa)
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+def setup(lidar=None):
+    clock = Clock()
+    QCar.clock = clock
+    car = QCar()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.setblocking(False)
+    logs = []
+    agent = qa.CarAgent(car, sock, (1.8, 0.0), 90.0, watchdog_s=0.5, lidar=lidar, clock=clock, log=logs.append)
+    pc = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    pc.settimeout(1.0)
+    return clock, car, agent, sock.getsockname(), pc, logs
+
+
+def exchange(agent, pc, addr, msg):
+    pc.sendto(json.dumps(msg).encode() if isinstance(msg, dict) else msg, addr)
+    agent.step()
+    return json.loads(pc.recv(4096))
+
+
+def run(clock, agent, seconds):
+    for _ in range(int(round(seconds / 0.01))):
+        clock.t += 0.01
+        agent.step()
+
+
+def test_it_holds_the_commanded_speed_with_the_papers_controller():
+    clock, car, agent, addr, pc, _ = setup()
+    seq = 0
+    for _ in range(30):  # 3 s, a command every 100 ms (the leaseway agent's period)
+        seq += 1
+        r = exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": seq, "t_agent": 0.0, "speed": 0.3})
+        assert r["type"] == "state" and r["echo"] == seq
+        run(clock, agent, 0.1)
+    r = exchange(agent, pc, addr, {"v": 1, "type": "poll", "seq": seq + 1, "t_agent": 0.0})
+    assert abs(r["vel"][1] - 0.3) < 0.03, r
+    assert abs(r["vel"][0]) < 1e-9
+    # Odometry along the heading from the start pose: about 0.8 m north in 3 s.
+    assert r["pos"][0] == 1.8 and 0.6 < r["pos"][1] < 0.95, r
+    assert all(abs(c[0]) <= 0.3 for c in car.commands), "throttle beyond the PWM limit"
+    assert any(c[0] > 0.0 for c in car.commands)
+
+
+def test_the_watchdog_on_the_car_holds_it_still_without_commands():
+    clock, car, agent, addr, pc, logs = setup()
+    exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": 1, "t_agent": 0.0, "speed": 0.5})
+    run(clock, agent, 0.4)
+    assert car.commands[-1][0] > 0.0 and not agent.watchdog_tripped
+    run(clock, agent, 0.2)  # 0.6 s since the command: past the 0.5 s watchdog
+    assert agent.watchdog_tripped
+    assert car.commands[-1][0] == 0.0
+    assert any("holding still" in m for m in logs), logs
+    run(clock, agent, 2.0)
+    assert all(c[0] == 0.0 for c in car.commands[-200:]), "throttle while the watchdog holds"
+    assert car.speed == 0.0
+    # Polls are not heartbeats: the car stays put.
+    r = exchange(agent, pc, addr, {"v": 1, "type": "poll", "seq": 2, "t_agent": 0.0})
+    run(clock, agent, 0.5)
+    assert car.commands[-1][0] == 0.0 and r["vel"] == [0.0, 0.0]
+    # A fresh command releases it.
+    exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": 3, "t_agent": 0.0, "speed": 0.3})
+    run(clock, agent, 0.1)
+    assert not agent.watchdog_tripped and car.commands[-1][0] > 0.0
+
+
+def test_wrong_versions_old_commands_and_garbage_are_refused_and_change_nothing():
+    clock, car, agent, addr, pc, logs = setup()
+    r = exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": 5, "t_agent": 0.0, "speed": 0.2})
+    assert r["type"] == "state"
+    r = exchange(agent, pc, addr, {"v": 2, "type": "command", "seq": 6, "t_agent": 0.0, "speed": 1.5})
+    assert r["type"] == "error" and "version 2" in r["why"]
+    r = exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": 4, "t_agent": 0.0, "speed": 1.5})
+    assert r["type"] == "error" and "out of order" in r["why"]
+    r = exchange(agent, pc, addr, b"{not json")
+    assert r["type"] == "error" and "not JSON" in r["why"]
+    r = exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": 7, "t_agent": 0.0, "speed": "fast"})
+    assert r["type"] == "error"
+    r = exchange(agent, pc, addr, {"v": 1, "type": "teleport", "seq": 8})
+    assert r["type"] == "error"
+    assert agent.target == 0.2 and agent.refused == 5
+    assert any("version 2" in m for m in logs)
+
+
+def test_the_lidar_stops_it_for_something_close_ahead():
+    lidar = QCarLidar()
+    clock, car, agent, addr, pc, _ = setup(lidar)
+    for seq in range(1, 11):
+        exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": seq, "t_agent": 0.0, "speed": 0.3})
+        run(clock, agent, 0.1)
+    assert car.speed > 0.2
+    lidar.distances[2] = 0.2  # 2 degrees off the nose, 0.2 m
+    for seq in range(11, 31):
+        exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": seq, "t_agent": 0.0, "speed": 0.3})
+        run(clock, agent, 0.1)
+    assert agent.obstacle_ahead and car.speed < 0.01
