@@ -12,7 +12,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 OUT=${OUT:-out/hil}
 BIN=${LEASEWAY:-./target/release/leaseway}
 SCENARIO=${SCENARIO:-scenarios/city-60-hil.toml}
-DEPART=${DEPART:-10}
+DEPART=${DEPART:-60}
 LINK=${LINK:-http}
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)
@@ -28,7 +28,7 @@ etcd --data-dir "$OUT/etcd-data" --listen-client-urls "http://127.0.0.1:$EP" --a
   --listen-peer-urls "http://127.0.0.1:$PP" --initial-advertise-peer-urls "http://127.0.0.1:$PP" --initial-cluster "default=http://127.0.0.1:$PP" >"$OUT/etcd.log" 2>&1 &
 pids+=($!)
 for _ in $(seq 50); do etcdctl --endpoints "127.0.0.1:$EP" endpoint health >/dev/null 2>&1 && break; sleep 0.2; done
-"$BIN" qcar-emulator --http "127.0.0.1:$HP" --udp "127.0.0.1:$UP" >"$OUT/emulator.log" 2>&1 &
+"$BIN" qcar-emulator --http "127.0.0.1:$HP" --udp "127.0.0.1:$UP" --lane-length 4.5 >"$OUT/emulator.log" 2>&1 &
 pids+=($!)
 CAR_HTTP="127.0.0.1:$HP"; CAR_UDP="127.0.0.1:$UP"
 if [ -n "${NETEM:-}" ]; then

@@ -1,0 +1,156 @@
+//! `leaseway agent` against a car service that misbehaves (error status, malformed
+//! JSON, stale tracks, a jump in position), over a real etcd: each fault is reported
+//! with its cause, the car is commanded to stop, nothing from a bad reading reaches
+//! etcd, and the lease stays. Then the emulator: the HTTP link drives it, its watchdog
+//! stops it.
+
+use leaseway_clock::{TimeBase, TimeServer};
+use leaseway_hil::agent::{Agent, AgentConfig, Tick};
+use leaseway_hil::emulator::{Emulator, EmulatorConfig};
+use leaseway_hil::frame::IntersectionFile;
+use leaseway_hil::http::{Handler, Incoming, Server};
+use leaseway_hil::link::{CarLink, HttpCar, LinkError};
+use leaseway_store::{shared_runtime, ClockDoc, EtcdKv, EtcdServer, Kv, Layout, LeaseStore, OpCounts, VehicleState};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Mode {
+    Good,
+    Status500,
+    Malformed,
+    Stale,
+    Jump,
+}
+
+struct FakeCar {
+    mode: Mode,
+    y: f64,
+    speeds: Vec<f64>,
+}
+
+fn fake_car() -> (Server, Arc<Mutex<FakeCar>>) {
+    let car = Arc::new(Mutex::new(FakeCar { mode: Mode::Good, y: 0.6, speeds: Vec::new() }));
+    let c = car.clone();
+    let h: Handler = Arc::new(move |r: &Incoming| {
+        let mut c = c.lock().unwrap();
+        let unix = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64();
+        match (c.mode, r.path.as_str()) {
+            (_, "/control/setSelfSpeed") => {
+                let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+                c.speeds.push(v["speed"].as_f64().unwrap());
+                (200, r#"{"data":"success"}"#.into())
+            }
+            (Mode::Status500, _) => (500, r#"{"error":"ros node died"}"#.into()),
+            (Mode::Malformed, "/perception/getSelfLocation") => (200, r#"{"data": [1.8, "#.into()),
+            (Mode::Jump, "/perception/getSelfLocation") => (200, r#"{"data": [1.8, 2.9]}"#.into()),
+            (_, "/perception/getSelfLocation") => (200, format!(r#"{{"data": [1.8, {}]}}"#, c.y)),
+            (_, "/perception/getSelfSpeed") => (200, r#"{"data": [0, 0]}"#.into()),
+            (_, "/perception/getSelfHeading") => (200, r#"{"data": [0, 1]}"#.into()),
+            (Mode::Stale, "/perception/getSurrounding") => (200, format!(r#"{{"data": {{"7": {{"location": [1.4, 2.5], "speed": [0, -0.3], "time": {}}}}}}}"#, unix - 5.0)),
+            (_, "/perception/getSurrounding") => (200, r#"{"data": {}}"#.into()),
+            _ => (404, "{}".into()),
+        }
+    });
+    (Server::start("127.0.0.1:0", h).unwrap(), car)
+}
+
+fn config() -> AgentConfig {
+    AgentConfig {
+        id: "qcar1".into(),
+        prefix: "/test-hil".into(),
+        file: IntersectionFile::default(),
+        turn: leaseway_core::Turn::Straight,
+        period_s: 0.1,
+        lost_after_s: 0.5,
+        max_speed: 2.0,
+        stale_s: 1.0,
+        depart_at: None,
+        range_m: 3.0,
+        v_max: None,
+    }
+}
+
+#[test]
+fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
+    let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
+    let kv: Arc<dyn Kv> = Arc::new(EtcdKv::connect(shared_runtime().unwrap(), std::slice::from_ref(&etcd.client_url)).unwrap());
+    let base = TimeBase::new(0.0, 10.0);
+    let clock = TimeServer::start("127.0.0.1:0", base.clone()).unwrap();
+    let layout = Layout { prefix: "/test-hil".into() };
+    let ix = IntersectionFile::default().scheduler(None).unwrap().intersection().clone();
+    let store = LeaseStore::new(kv.clone(), layout.clone(), ix);
+    let mut ops = OpCounts::default();
+    store.put_json(&layout.clock_key(), &ClockDoc { addr: clock.addr().to_string(), running: true, step_s: 0.1 }, &mut ops).unwrap();
+    let (server, car) = fake_car();
+    let link = HttpCar::new(&format!("http://{}", server.addr()), Duration::from_millis(500)).unwrap();
+    let mut agent = Agent::new(config(), Box::new(link), kv.clone()).unwrap();
+    let state = |ops: &mut OpCounts| store.get_json::<VehicleState>(&layout.state_key("qcar1"), ops).unwrap().expect("a state");
+
+    // Good readings: a state in etcd, a lease applied (1 m from the box), a speed commanded.
+    for _ in 0..3 {
+        assert!(matches!(agent.tick(), Tick::Drove(..)), "a good car drives");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let good = state(&mut ops);
+    let leases = store.read(&mut ops).unwrap();
+    assert!(!leases.windows_of(&"qcar1".into()).is_empty(), "the car applied for a lease");
+    let before = car.lock().unwrap().speeds.len();
+
+    for (mode, kind) in [(Mode::Status500, "error-status"), (Mode::Malformed, "malformed"), (Mode::Stale, "stale"), (Mode::Jump, "jump")] {
+        car.lock().unwrap().mode = mode;
+        std::thread::sleep(Duration::from_millis(50));
+        let t = agent.tick();
+        assert!(matches!(&t, Tick::Fault(e) if e.kind() == kind), "{mode:?}: {t:?}");
+        assert_eq!(*car.lock().unwrap().speeds.last().unwrap(), 0.0, "{mode:?}: the car is commanded to stop");
+        assert_eq!(agent.report().faults.get(kind), Some(&1), "{mode:?}: counted as {kind}");
+        // Only the last good state: the bad reading never reached etcd.
+        let st = state(&mut ops);
+        assert_eq!((st.location, st.time), (good.location, good.time), "{mode:?}");
+        assert_eq!(st.speed, [0.0, 0.0], "{mode:?}: published at a standstill");
+        assert!(!store.read(&mut ops).unwrap().windows_of(&"qcar1".into()).is_empty(), "{mode:?}: the lease stays");
+    }
+    assert!(car.lock().unwrap().speeds.len() > before);
+    // Good again: it drives on.
+    car.lock().unwrap().mode = Mode::Good;
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(matches!(agent.tick(), Tick::Drove(..)));
+    assert!(state(&mut ops).time > good.time);
+}
+
+#[test]
+fn an_intersection_other_than_the_published_one_is_refused() {
+    let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
+    let kv: Arc<dyn Kv> = Arc::new(EtcdKv::connect(shared_runtime().unwrap(), std::slice::from_ref(&etcd.client_url)).unwrap());
+    let layout = Layout { prefix: "/test-hil".into() };
+    let city = leaseway_core::IntersectionSpec::city(leaseway_core::BlockLayout::Grid { n: 4 });
+    kv.put(&layout.intersection_key(), &serde_json::to_vec(&city).unwrap()).unwrap();
+    let (server, _car) = fake_car();
+    let link = HttpCar::new(&format!("http://{}", server.addr()), Duration::from_millis(500)).unwrap();
+    let e = Agent::new(config(), Box::new(link), kv).err().expect("refused");
+    assert!(e.contains("\"city\"") && e.contains("--intersection"), "{e}");
+}
+
+#[test]
+fn the_emulator_follows_commands_over_http_and_its_watchdog_stops_it() {
+    let mut emu = Emulator::start(EmulatorConfig { watchdog_s: 0.5, ..Default::default() });
+    let addr = emu.serve_http("127.0.0.1:0").unwrap();
+    let mut car = HttpCar::new(&format!("http://{addr}"), Duration::from_millis(500)).unwrap();
+    for _ in 0..25 {
+        car.command(0.3).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let r = car.read().unwrap();
+    assert!((r.vel[1] - 0.3).abs() < 0.05, "holds 0.3 m/s: {r:?}");
+    assert!(r.pos[1] > 0.3, "drove north from (1.8, 0): {r:?}");
+    assert!((r.heading - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    // Silence: the watchdog brings it to a stop.
+    std::thread::sleep(Duration::from_millis(1500));
+    let v = emu.view();
+    assert!(v.watchdog_tripped && v.true_speed.abs() < 0.01, "{v:?}");
+    // A bad command body is refused with a clear status.
+    let bad = leaseway_hil::http::request(&addr.to_string(), "POST", "/control/setSelfSpeed", Some(b"{\"speed\": \"fast\"}"), Duration::from_millis(500)).unwrap();
+    assert_eq!(bad.status, 400);
+    assert!(matches!(HttpCar::new("ftp://x", Duration::from_millis(1)), Err(_)));
+    let _ = LinkError::Unreachable(String::new());
+}
