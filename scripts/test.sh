@@ -8,10 +8,19 @@ bash scripts/setup.sh
 command -v etcd >/dev/null || { echo "etcd not installed: scripts/setup.sh failed" >&2; exit 1; }
 [ -x .venv/bin/sumo ] || { echo "SUMO not in .venv: scripts/setup.sh failed" >&2; exit 1; }
 [ -s models/yolov3-tiny.onnx ] || { echo "detector model missing: scripts/model.sh failed" >&2; exit 1; }
-# The Darknet -> ONNX conversion against OpenCV's importer.
+# The Darknet -> ONNX conversion against OpenCV's importer; the on-car agent on a fake pal.
 .venv/bin/python -m pytest -q tests/python 2>&1
 cargo test --workspace --all-targets --features leaseway/libsumo 2>&1
 # The point-mass study end to end over a real etcd: exits non-zero on a collision or overlap.
 cargo run -q -p leaseway --features libsumo -- study --out target/ci-study >/dev/null
 cargo run -q -p leaseway --features libsumo -- study --store memory --cars 12 --seed 3 --out target/ci-study-12 >/dev/null
 echo "study runs: 2 passed, 0 failed"
+# Hardware in the loop without a car: the emulated QCar in city-60-hil (60+ simulated cars
+# and pedestrians, real time), through the lab's HTTP interface, then the same run with
+# 50 ms added each way and 5% loss between agent and car. Each exits 1 on a collision, a
+# lease overlap, the car not crossing, or the car in a block without its lease.
+cargo build --release -q -p leaseway --features libsumo
+BIN="${CARGO_TARGET_DIR:-target}/release/leaseway"
+LEASEWAY="$BIN" OUT=target/ci-hil scripts/hil-demo.sh
+LEASEWAY="$BIN" OUT=target/ci-hil-netem NETEM="50 0.05" scripts/hil-demo.sh
+echo "hil runs: 2 passed, 0 failed"

@@ -86,7 +86,7 @@ pub struct AgentArgs {
     #[arg(long, default_value_t = 100)]
     pub period_ms: u64,
     /// Timeout of each request to the car, ms.
-    #[arg(long, default_value_t = 250)]
+    #[arg(long, default_value_t = 400)]
     pub timeout_ms: u64,
     /// Without a good reading for this long the car counts as lost, s.
     #[arg(long, default_value_t = 0.5)]

@@ -63,8 +63,13 @@ pub struct PhysicalReport {
     pub mirror_drift_m_max: f64,
     /// Seconds its state was stale (it stood in SUMO as a stopped obstacle).
     pub lost_s: f64,
-    /// Steps it occupied a block without holding a lease on it whose window contains the step.
+    /// Steps it occupied a block without holding a lease on it whose window contains the
+    /// step, and without a priority participant's window there either.
     pub outside_lease_steps: u64,
+    /// Steps it occupied a block on a priority participant's window instead of its own: a
+    /// pedestrian or non-V2V car was seen to step in while the car could no longer stop,
+    /// and it clears the block (the scheduler's preemption; see README).
+    pub clearing_steps: u64,
     /// Steps it occupied a block.
     pub steps_in_box: u64,
     /// Entered its zone, simulation s.
@@ -73,6 +78,8 @@ pub struct PhysicalReport {
     pub exited_s: Option<f64>,
     /// Bytes of its agent's states read per second.
     pub bytes_per_s: f64,
+    /// Collisions it was part of (SUMO's, footprint and physics checks).
+    pub collisions: usize,
 }
 
 /// Real-time pacing of a run.
@@ -237,10 +244,18 @@ impl PhysicalBridge {
                 let mut inside = false;
                 for b in sp.iter().filter(|b| sn > b.s_enter && sn < b.s_exit) {
                     inside = true;
-                    let held = table.blocks[b.block.0 as usize].leases.iter().any(|l| l.owner == me && l.window.start <= now && now <= l.window.end);
-                    if !held {
+                    let leases = &table.blocks[b.block.0 as usize].leases;
+                    let covers = |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
+                    if leases.iter().filter(covers).any(|l| l.owner == me) {
+                        continue;
+                    }
+                    let name = &ix.blocks[b.block.0 as usize].name;
+                    if let Some(p) = leases.iter().filter(covers).find(|l| l.kind.has_priority()) {
+                        car.report.clearing_steps += 1;
+                        eprintln!("leaseway: physical car {} clears block {name} at t = {t:.1} s inside {}'s priority window", car.spec.id, p.owner.0);
+                    } else {
                         car.report.outside_lease_steps += 1;
-                        eprintln!("leaseway: physical car {} in block {} at t = {t:.1} s without a lease on it", car.spec.id, ix.blocks[b.block.0 as usize].name);
+                        eprintln!("leaseway: physical car {} in block {name} at t = {t:.1} s without a lease on it", car.spec.id);
                     }
                 }
                 if inside {

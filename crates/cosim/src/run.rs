@@ -485,6 +485,10 @@ pub fn run_variant(
         let e = all_pairs.entry(k.clone()).or_insert(*v);
         *e = e.min(*v);
     }
+    let mut physical = physical;
+    for p in &mut physical {
+        p.collisions = all_pairs.keys().filter(|(a, b)| *a == p.id || *b == p.id).count();
+    }
     latencies.sort_by(f64::total_cmp);
     let pct = |q: f64| if latencies.is_empty() { 0.0 } else { latencies[((latencies.len() - 1) as f64 * q).round() as usize] };
     leases.overlaps = overlap_set.len();

@@ -94,6 +94,10 @@ pub struct AgentReport {
     pub exited_s: Option<f64>,
     /// Whether it released its lease after crossing.
     pub released: bool,
+    /// Padding of its windows when it applied, ms: the paper's 200 ms plus the link's
+    /// loop latency (p99) measured while it waited, so a slow link cannot make the car
+    /// late for its own lease.
+    pub margin_ms: i64,
 }
 
 struct Good {
@@ -118,6 +122,8 @@ pub struct Agent {
     started: Instant,
     last_fault: Option<&'static str>,
     lost_since: Option<f64>,
+    has_lease: bool,
+    base_margin: leaseway_core::Dur,
 }
 
 fn approach_of(dir: Vec2) -> Approach {
@@ -160,7 +166,10 @@ impl Agent {
             }
         }
         let report = AgentReport { id: cfg.id.clone(), link: link.describe(), ..Default::default() };
-        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None })
+        let base_margin = sched.config().v2v_margin;
+        let mut report = report;
+        report.margin_ms = base_margin.0;
+        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin })
     }
 
     fn fault(&mut self, kind: &'static str, why: &str) {
@@ -234,10 +243,19 @@ impl Agent {
             return Tick::NoClock;
         };
         let started = Instant::now();
-        let reading = self.link.read().and_then(|r| {
-            let t_meas = t - r.age_s.unwrap_or(0.0);
+        let read = self.link.read();
+        // Measured when the answer came back (less its age when the link knows it), or
+        // half-way through the request when it does not.
+        let t_back = t + started.elapsed().as_secs_f64();
+        let reading = read.and_then(|r| {
+            let t_meas = match r.age_s {
+                Some(a) => t_back - a,
+                None => 0.5 * (t + t_back),
+            };
             self.check(&r, t_meas).map(|_| (r, t_meas))
         });
+        // Decisions are taken at the time the reading is in.
+        let t = t_back;
         let fault = match reading {
             Ok((r, tm)) => {
                 self.last = Some(Good { reading: r, t: tm });
@@ -287,7 +305,9 @@ impl Agent {
             self.stop_car();
             return Tick::Fault(LinkError::Malformed { what: "position".into(), why: "not on an approach of the intersection".into() });
         };
-        let s = ix.paths[path.0 as usize].line.project(pos).0;
+        let s_meas = ix.paths[path.0 as usize].line.project(pos).0;
+        // Where it is now: the reading is `t - t_meas` old (dead reckoning).
+        let s = s_meas + speed * (t - g.t).max(0.0);
         let me = Participant { id: ParticipantId(self.cfg.id.clone()), kind: ParticipantKind::V2v, path, s, speed };
         let phase = self.sched.phase(&me);
         let st = VehicleState {
@@ -297,7 +317,7 @@ impl Agent {
             speed: [dir.x * speed, dir.y * speed],
             heading: h,
             path: ix.paths[path.0 as usize].name.clone(),
-            s,
+            s: s_meas,
             stage: phase,
             time: Time::from_secs(t_meas),
         };
@@ -319,7 +339,9 @@ impl Agent {
         }
         if let Some(at) = self.cfg.depart_at {
             if t < at && self.report.entered_s.is_none() {
-                let _ = self.link.command(0.0);
+                if self.link.command(0.0).is_ok() && fault.is_none() {
+                    self.loop_ms.push(started.elapsed().as_secs_f64() * 1e3);
+                }
                 return Tick::Waiting;
             }
         }
@@ -336,6 +358,9 @@ impl Agent {
             }
             Err(e) => self.fault("store", &format!("reading traffic: {e}")),
         }
+        if phase == Phase::Planning && !self.has_lease {
+            self.adapt_margin();
+        }
         let d = match self.store.step(&self.sched, Time::from_secs(t), &ps, 20, &mut self.ops) {
             Ok(d) => d,
             Err(e) => {
@@ -344,6 +369,7 @@ impl Agent {
                 return Tick::Fault(LinkError::Unreachable(e.to_string()));
             }
         };
+        self.has_lease = !d.table.windows_of(&me.id).is_empty();
         for e in d.events.iter().filter(|e| e.owner == me.id) {
             *self.report.lease_events.entry(format!("{:?}", e.kind).to_lowercase()).or_default() += 1;
         }
@@ -372,6 +398,31 @@ impl Agent {
         }
         self.loop_ms.push(started.elapsed().as_secs_f64() * 1e3);
         Tick::Drove(v, phase)
+    }
+
+    /// Before it applies: pads its windows by the loop latency it has seen (p99 of the
+    /// last 50 periods, rounded up to 50 ms), and counts that lag in its reaction time.
+    fn adapt_margin(&mut self) {
+        let n = self.loop_ms.len();
+        if n < 10 {
+            return;
+        }
+        let mut recent: Vec<f64> = self.loop_ms[n.saturating_sub(50)..].to_vec();
+        recent.sort_by(f64::total_cmp);
+        let p99 = recent[((recent.len() - 1) as f64 * 0.99).round() as usize];
+        let lag = leaseway_core::Dur::ms(((p99 / 50.0).ceil() * 50.0) as i64);
+        let want = self.base_margin + lag;
+        if want != self.sched.config().v2v_margin {
+            let mut cfg = self.sched.config().clone();
+            cfg.v2v_margin = want;
+            // It reacts a period plus the link's lag after it is told: it counts as
+            // unable to stop (committed, not to be postponed) that much sooner.
+            cfg.control_period = leaseway_core::Dur::ms(((self.cfg.period_s * 1e3) as i64).max(100)) + lag;
+            if let Ok(s) = Scheduler::new(self.sched.intersection().clone(), cfg) {
+                self.sched = s;
+                self.report.margin_ms = want.0;
+            }
+        }
     }
 
     /// Non-V2V cars and pedestrians the co-simulation publishes, within range.

@@ -124,23 +124,29 @@ impl HttpCar {
         Ok(HttpCar { addr: addr.to_string(), timeout, stale_s: 1.0, wire: (0, 0) })
     }
 
-    fn get(&mut self, path: &str) -> Result<Value, LinkError> {
-        self.call("GET", path, None)
-    }
-
     fn call(&mut self, method: &str, path: &str, body: Option<&[u8]>) -> Result<Value, LinkError> {
-        let r = request(&self.addr, method, path, body, self.timeout).map_err(|e| match e {
-            HttpError::Io(m) => LinkError::Unreachable(m),
-            HttpError::Malformed(m) => LinkError::Malformed { what: path.into(), why: m },
-        })?;
-        self.wire.0 += r.wire.0;
-        self.wire.1 += r.wire.1;
-        if r.status != 200 {
-            return Err(LinkError::Status { status: r.status, what: format!("{method} {path}") });
-        }
-        let v: Value = serde_json::from_slice(&r.body).map_err(|e| LinkError::Malformed { what: path.into(), why: format!("not JSON ({e})") })?;
-        v.get("data").cloned().ok_or_else(|| LinkError::Malformed { what: path.into(), why: "no \"data\" field".into() })
+        let (v, wire) = fetch(&self.addr, method, path, body, self.timeout);
+        self.wire.0 += wire.0;
+        self.wire.1 += wire.1;
+        v
     }
+}
+
+/// One request: its `data`, and the bytes it took on the wire.
+fn fetch(addr: &str, method: &str, path: &str, body: Option<&[u8]>, timeout: Duration) -> (Result<Value, LinkError>, (u64, u64)) {
+    let r = match request(addr, method, path, body, timeout) {
+        Ok(r) => r,
+        Err(HttpError::Io(m)) => return (Err(LinkError::Unreachable(m)), (0, 0)),
+        Err(HttpError::Malformed(m)) => return (Err(LinkError::Malformed { what: path.into(), why: m }), (0, 0)),
+    };
+    let wire = r.wire;
+    if r.status != 200 {
+        return (Err(LinkError::Status { status: r.status, what: format!("{method} {path}") }), wire);
+    }
+    let v = serde_json::from_slice::<Value>(&r.body)
+        .map_err(|e| LinkError::Malformed { what: path.into(), why: format!("not JSON ({e})") })
+        .and_then(|v| v.get("data").cloned().ok_or_else(|| LinkError::Malformed { what: path.into(), why: "no \"data\" field".into() }));
+    (v, wire)
 }
 
 /// A `[x, y]` of finite numbers.
@@ -164,14 +170,31 @@ fn unix_now() -> f64 {
 
 impl CarLink for HttpCar {
     fn read(&mut self) -> Result<CarReading, LinkError> {
-        let pos = pair(&self.get("/perception/getSelfLocation")?, "getSelfLocation")?;
-        let vel = pair(&self.get("/perception/getSelfSpeed")?, "getSelfSpeed")?;
-        let h = pair(&self.get("/perception/getSelfHeading")?, "getSelfHeading")?;
+        // The service answers one quantity per request: the four go out at once, so a
+        // reading costs one round trip, not four.
+        const PATHS: [&str; 4] = ["/perception/getSelfLocation", "/perception/getSelfSpeed", "/perception/getSelfHeading", "/perception/getSurrounding"];
+        let (addr, timeout) = (self.addr.as_str(), self.timeout);
+        let answers: Vec<(Result<Value, LinkError>, (u64, u64))> = std::thread::scope(|sc| {
+            let hs: Vec<_> = PATHS.iter().map(|p| sc.spawn(move || fetch(addr, "GET", p, None, timeout))).collect();
+            hs.into_iter().map(|h| h.join().unwrap_or_else(|_| (Err(LinkError::Unreachable("request thread panicked".into())), (0, 0)))).collect()
+        });
+        let mut vals = Vec::with_capacity(4);
+        for (v, w) in answers {
+            self.wire.0 += w.0;
+            self.wire.1 += w.1;
+            vals.push(v);
+        }
+        let mut vals = vals.into_iter();
+        let mut next = || vals.next().expect("four answers");
+        let (loc, spd, hdg, sur) = (next(), next(), next(), next());
+        let pos = pair(&loc?, "getSelfLocation")?;
+        let vel = pair(&spd?, "getSelfSpeed")?;
+        let h = pair(&hdg?, "getSelfHeading")?;
         let norm = (h[0] * h[0] + h[1] * h[1]).sqrt();
         if !(0.5..=1.5).contains(&norm) {
             return Err(LinkError::Malformed { what: "getSelfHeading".into(), why: format!("[{}, {}] is not a direction (cos, sin)", h[0], h[1]) });
         }
-        let sur = self.get("/perception/getSurrounding")?;
+        let sur = sur?;
         let map = sur.as_object().ok_or_else(|| LinkError::Malformed { what: "getSurrounding".into(), why: "expected an object of tracks".into() })?;
         let mut objects = Vec::new();
         // The service stamps tracks with the car's Unix time: compared with ours only to
