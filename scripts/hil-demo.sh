@@ -44,7 +44,7 @@ NAME=$(sed -n 's/^name *= *"\(.*\)"/\1/p' "$SCENARIO" | head -1)
 POLICY=$(sed -n 's/^policy *= *"\(.*\)"/\1/p' "$SCENARIO" | head -1)
 PREFIX="/leaseway/$NAME/$POLICY"
 if [ "$LINK" = udp ]; then CAR=(--qcar-udp "$CAR_UDP"); else CAR=(--qcar-http "http://$CAR_HTTP"); fi
-"$BIN" agent "${CAR[@]}" --etcd "http://127.0.0.1:$EP" --prefix "$PREFIX" --id qcar1 --intersection hil/city.toml \
+"$BIN" agent "${CAR[@]}" --etcd "http://127.0.0.1:$EP" --prefix "$PREFIX" --id qcar1 \
   --depart-at "$DEPART" --v-max "${VMAX:-0.5}" --report "$OUT/agent.json" >"$OUT/agent.log" 2>&1 &
 AGENT=$!
 pids+=($AGENT)

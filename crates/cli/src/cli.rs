@@ -76,9 +76,13 @@ pub struct AgentArgs {
     /// The car's name in the lease table.
     #[arg(long, default_value = "qcar")]
     pub id: String,
-    /// Intersection and mat frame (TOML, see hil/city.toml); default: the lab mat.
+    /// Intersection and mat frame (TOML, see hil/city.toml); default: the frame the run's
+    /// scenario gives this car (`[physical.frame]`), else the lab mat.
     #[arg(long, value_name = "FILE")]
     pub intersection: Option<PathBuf>,
+    /// Without --intersection: wait this long for the run to publish the car's frame, s.
+    #[arg(long, default_value_t = 60)]
+    pub wait: u64,
     /// The movement it makes.
     #[arg(long, default_value = "straight", value_parser = ["straight", "left", "right"])]
     pub turn: String,

@@ -3,7 +3,7 @@
 use crate::cli::{AgentArgs, EmulatorArgs, NetemArgs};
 use anyhow::{bail, Context, Result};
 use leaseway_core::Turn;
-use leaseway_hil::agent::{Agent, AgentConfig, Tick};
+use leaseway_hil::agent::{published_file, run_published, Agent, AgentConfig, Tick};
 use leaseway_hil::emulator::{Emulator, EmulatorConfig};
 use leaseway_hil::frame::{IntersectionFile, IxScale};
 use leaseway_hil::link::{CarLink, HttpCar};
@@ -22,10 +22,6 @@ fn interrupted() -> Arc<AtomicBool> {
 }
 
 pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
-    let file = match &a.intersection {
-        Some(p) => IntersectionFile::load(p).map_err(anyhow::Error::msg)?,
-        None => IntersectionFile::default(),
-    };
     anyhow::ensure!(a.period_ms >= 10, "--period-ms must be at least 10");
     anyhow::ensure!(a.v_max.is_none_or(|v| v > 0.0 && v <= 2.0), "--v-max must be within (0, 2] m/s");
     anyhow::ensure!(a.lost_after > 0.0 && a.stale > 0.0, "--lost-after and --stale must be positive");
@@ -39,7 +35,29 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         (None, Some(u)) => Box::new(UdpCar::new(u, timeout).map_err(anyhow::Error::msg)?),
         _ => bail!("give one of --qcar-http and --qcar-udp"),
     };
-    let kv = EtcdKv::connect(shared_runtime()?, &a.etcd).with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?;
+    let kv: Arc<dyn leaseway_store::Kv> = Arc::new(EtcdKv::connect(shared_runtime()?, &a.etcd).with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?);
+    let file = match &a.intersection {
+        Some(p) => IntersectionFile::load(p).map_err(anyhow::Error::msg)?,
+        None => {
+            // The scenario's frame for this car, once its run is up; the lab mat without one.
+            let start = Instant::now();
+            let mut said = false;
+            loop {
+                if let Some(f) = published_file(kv.clone(), &a.prefix, &a.id).map_err(anyhow::Error::msg)? {
+                    eprintln!("agent {}: the mat frame of the scenario ({:?}, scale {})", a.id, f.intersection, f.frame.scale);
+                    break f;
+                }
+                if run_published(kv.clone(), &a.prefix) || start.elapsed() > Duration::from_secs(a.wait) {
+                    eprintln!("agent {}: no frame published for it under {}: the lab mat (hil/lab.toml)", a.id, a.prefix);
+                    break IntersectionFile::default();
+                }
+                if !std::mem::replace(&mut said, true) {
+                    eprintln!("agent {}: waiting up to {} s for a run under {} to publish its frame", a.id, a.wait, a.prefix);
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        }
+    };
     let turn = match a.turn.as_str() {
         "left" => Turn::Left,
         "right" => Turn::Right,
@@ -59,7 +77,7 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         range_m,
         v_max: a.v_max,
     };
-    let mut agent = Agent::new(cfg, link, Arc::new(kv)).map_err(anyhow::Error::msg)?;
+    let mut agent = Agent::new(cfg, link, kv).map_err(anyhow::Error::msg)?;
     let stop = interrupted();
     let bar = indicatif::ProgressBar::new_spinner();
     bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()));

@@ -3,6 +3,7 @@
 #![deny(missing_docs)]
 
 pub mod demand;
+pub mod matframe;
 pub mod perception;
 pub mod physical;
 pub mod qcars;

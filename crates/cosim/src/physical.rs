@@ -36,6 +36,9 @@ pub struct PhysicalSpec {
     /// A state older than this means the link is lost, s.
     #[serde(default = "lost_after")]
     pub lost_after_s: f64,
+    /// Where its mat sits in this intersection (published for its agent; an agent given
+    /// `--intersection` uses its file instead).
+    pub frame: Option<crate::matframe::MatFrame>,
 }
 
 fn straight() -> String {
@@ -139,13 +142,24 @@ pub struct PhysicalBridge {
 impl PhysicalBridge {
     /// Starts the time server and publishes the clock and the intersection. `k` is the
     /// intersection metres per QCar metre (1 in the lab, 10 at city scale).
-    pub fn start(sc: &Scenario, store: &LeaseStore, ix: &Intersection, k: f64) -> Result<PhysicalBridge, BridgeError> {
+    pub fn start(sc: &Scenario, policy: crate::scenario::PolicyName, store: &LeaseStore, ix: &Intersection, k: f64) -> Result<PhysicalBridge, BridgeError> {
         let base = TimeBase::new(0.0, sc.step_s);
         let bind = sc.clock_bind.clone().unwrap_or_else(|| "127.0.0.1:0".into());
         let server = TimeServer::start(&bind, base.clone()).map_err(|e| BridgeError::Clock(e.to_string()))?;
         let mut ops = OpCounts::default();
         store.put_json(&store.layout().intersection_key(), &ix.spec, &mut ops)?;
         store.put_json(&store.layout().clock_key(), &ClockDoc { addr: server.addr().to_string(), running: true, step_s: sc.step_s }, &mut ops)?;
+        for p in &sc.physical {
+            if let Some(frame) = &p.frame {
+                let file = crate::matframe::IntersectionFile {
+                    intersection: if sc.scale == crate::scenario::Scale::City { crate::matframe::IxScale::City } else { crate::matframe::IxScale::Lab },
+                    policy: policy.as_str().to_string(),
+                    grid: sc.grid,
+                    frame: frame.clone(),
+                };
+                store.put_json(&format!("{}/car/{}/frame", store.layout().prefix, p.id), &file, &mut ops)?;
+            }
+        }
         let q = Footprint::QCAR;
         let cars = sc.physical.iter().map(|s| Car { spec: s.clone(), in_sumo: false, last: None, placed: None, lost_since: None, released: false, ages: Vec::new(), drift: Vec::new(), bytes: 0, report: PhysicalReport { id: s.id.clone(), ..Default::default() } }).collect();
         Ok(PhysicalBridge { cars, base, server, step_s: sc.step_s, head: q.head * k, footprint: Footprint { head: q.head * k, tail: q.tail * k, width: q.width * k }, sidewalk: if sc.scale == crate::scenario::Scale::City { 1 } else { 0 }, ops })

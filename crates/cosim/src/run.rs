@@ -103,7 +103,7 @@ pub fn run_variant(
     let mut bridge = if sc.physical.is_empty() || !leaseway {
         None
     } else {
-        let b = crate::physical::PhysicalBridge::start(sc, &store, &ix, k).map_err(|e| RunError::Input(format!("starting the HIL bridge: {e}")))?;
+        let b = crate::physical::PhysicalBridge::start(sc, v.policy, &store, &ix, k).map_err(|e| RunError::Input(format!("starting the HIL bridge: {e}")))?;
         bar.println(format!(
             "{}: waiting for physical cars {} (leaseway agent --prefix {prefix} --id ...); intersection clock at udp://{}",
             v.name,

@@ -467,6 +467,10 @@ impl Scenario {
             if self.demand.vehicle.iter().any(|v| v.id == p.id) || self.physical[..i].iter().any(|q| q.id == p.id) {
                 return Err(format!("{at}: id \"{}\" is used twice", p.id));
             }
+            if let Some(f) = &p.frame {
+                let file = crate::matframe::IntersectionFile { frame: f.clone(), ..Default::default() };
+                file.check().map_err(|e| format!("{at}: {e}"))?;
+            }
             if p.id.is_empty() || p.id.contains('/') {
                 return Err(format!("{at}: id must be non-empty and without '/'"));
             }

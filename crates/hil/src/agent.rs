@@ -106,6 +106,22 @@ struct Good {
     t: f64,
 }
 
+/// The frame a co-simulation publishes for car `id` from its scenario (`Ok(None)`: none).
+pub fn published_file(kv: Arc<dyn Kv>, prefix: &str, id: &str) -> Result<Option<IntersectionFile>, String> {
+    let key = format!("{prefix}/car/{id}/frame");
+    let store = LeaseStore::new(kv, Layout { prefix: prefix.to_string() }, Intersection::build(leaseway_core::IntersectionSpec::lab(leaseway_core::BlockLayout::Single)).map_err(|e| e.to_string())?);
+    let f: Option<IntersectionFile> = store.get_json(&key, &mut OpCounts::default()).map_err(|e| e.to_string())?;
+    if let Some(f) = &f {
+        f.check().map_err(|e| format!("{key}: {e}"))?;
+    }
+    Ok(f)
+}
+
+/// Whether a run serves a clock under `prefix`.
+pub fn run_published(kv: Arc<dyn Kv>, prefix: &str) -> bool {
+    kv.get_prefix(&format!("{prefix}/clock")).is_ok_and(|(v, _)| !v.is_empty())
+}
+
 /// A physical car's agent.
 pub struct Agent {
     cfg: AgentConfig,
@@ -176,7 +192,8 @@ impl Agent {
         *self.report.faults.entry(kind.to_string()).or_default() += 1;
         // Logged when the cause changes, not every period.
         if self.last_fault != Some(kind) {
-            eprintln!("leaseway agent {}: {why}; car commanded to stop", self.cfg.id);
+            let then = if kind == "unreachable" { "the last command holds until the car counts as lost" } else { "car commanded to stop" };
+            eprintln!("leaseway agent {}: {why}; {then}", self.cfg.id);
             self.last_fault = Some(kind);
         }
     }
@@ -264,7 +281,12 @@ impl Agent {
             }
             Err(e) => {
                 self.fault(e.kind(), &e.to_string());
-                self.stop_car();
+                // A wrong answer stops the car at once. A missing one (a lost datagram, a
+                // timeout) leaves the last command in force, for at most `lost_after_s`
+                // (then it is stopped below) and the car's own watchdog.
+                if !matches!(e, LinkError::Unreachable(_)) {
+                    self.stop_car();
+                }
                 Some(e)
             }
         };
@@ -277,6 +299,9 @@ impl Agent {
             }
             _ => {}
         }
+        if lost {
+            self.stop_car();
+        }
         let Some(g) = &self.last else { return Tick::Fault(fault.unwrap_or(LinkError::Unreachable("no reading yet".into()))) };
         let frame = &self.cfg.file.frame;
         let k = frame.scale;
@@ -284,7 +309,9 @@ impl Agent {
         let h = frame.heading_to_ix(g.reading.heading);
         let dir = Vec2::new(h.cos(), h.sin());
         // The last good state; at a standstill unless this period's reading is good.
-        let speed = if fault.is_none() { frame.vec_to_ix(g.reading.vel).norm() } else { 0.0 };
+        // A missed answer keeps the last speed (the command holds) until the car is lost.
+        let moving = fault.is_none() || (matches!(fault, Some(LinkError::Unreachable(_))) && !lost);
+        let speed = if moving { frame.vec_to_ix(g.reading.vel).norm() } else { 0.0 };
         let t_meas = g.t;
         let objects: Vec<Seen> = g
             .reading

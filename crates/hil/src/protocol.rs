@@ -185,7 +185,8 @@ impl UdpCar {
         Ok(UdpCar { sock, addr: addr.into(), epoch: Instant::now(), seq: 0, last_state: 0, timeout, wire: (0, 0), out_of_order: 0 })
     }
 
-    /// Sends a request and waits for the state answering it.
+    /// Sends a request (a poll, or a command when `speed` is given) and waits for the
+    /// state answering it.
     fn exchange(&mut self, speed: Option<f64>) -> Result<CarReading, LinkError> {
         self.seq += 1;
         let t_agent = self.epoch.elapsed().as_secs_f64();
@@ -242,7 +243,14 @@ impl CarLink for UdpCar {
         self.exchange(None)
     }
     fn command(&mut self, speed: f64) -> Result<(), LinkError> {
-        self.exchange(Some(speed)).map(|_| ())
+        // One datagram, not a round trip: the car answers with a state, which the next
+        // read skips as an answer to an older request. A lost command is covered by the
+        // next period's, and by the car's watchdog.
+        self.seq += 1;
+        let t_agent = self.epoch.elapsed().as_secs_f64();
+        let bytes = encode(&Message::Command { seq: self.seq, t_agent, speed });
+        self.wire.0 += bytes.len() as u64;
+        self.sock.send(&bytes).map(|_| ()).map_err(|e| LinkError::Unreachable(format!("udp {}: {e}", self.addr)))
     }
     fn wire_bytes(&self) -> (u64, u64) {
         self.wire
