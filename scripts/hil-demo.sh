@@ -12,7 +12,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 OUT=${OUT:-out/hil}
 BIN=${LEASEWAY:-./target/release/leaseway}
 SCENARIO=${SCENARIO:-scenarios/city-60-hil.toml}
-DEPART=${DEPART:-30}
+DEPART=${DEPART:-15}
 LINK=${LINK:-http}
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)

@@ -168,6 +168,8 @@ pub fn run_variant(
             }
             tracked.insert(veh.id.clone(), tr);
         }
+        // The lease table as read this step (by the bridge), for the agents to start from.
+        let mut step_table: Option<leaseway_core::LeaseTable> = None;
         // What perception can see this step.
         let mut seen: Vec<Seen> = Vec::new();
         // A car queued behind another on its approach lane cannot reach the box first:
@@ -235,6 +237,7 @@ pub fn run_variant(
             // agent sees; the traffic their agents must see into the store.
             let store_err = |source: StoreError| RunError::Store { run: v.name.clone(), t, source };
             let table = store.read(&mut ops).map_err(store_err)?;
+            step_table = Some(table.clone());
             let lost = b.step(t, &mut *sim, &vehicles, &store, &sched, &frames, Some(&table)).map_err(|e| match e {
                 crate::physical::BridgeError::Sumo(source) => RunError::Sumo { run: v.name.clone(), t, source },
                 crate::physical::BridgeError::Store(source) => RunError::Store { run: v.name.clone(), t, source },
@@ -254,6 +257,9 @@ pub fn run_variant(
         // Each object's candidate paths, once per step (not once per observer).
         let seen_parts: Vec<Vec<Participant>> = seen.iter().map(|o| participants(&ix, o)).collect();
         let mut table_dumped = false;
+        // The agents take turns: each starts from the table as the previous one left it
+        // (a guarded commit still catches a physical car's agent writing in between).
+        let mut table_cache = step_table.take();
         let approaching = vehicles
             .iter()
             .filter(|x| net.incoming.contains_key(&x.road) && frames.net_to_ix(x.x, x.y).norm() <= cfg.apply_distance + ix.spec.half() + 10.0 / frames.scale)
@@ -394,7 +400,7 @@ pub fn run_variant(
                 latencies.push(started.elapsed().as_secs_f64() * 1e3);
                 continue;
             }
-            let d = store.step(&sched, now, &ps, 20, &mut ops).map_err(store_err)?;
+            let d = store.step_cached(&mut table_cache, &sched, now, &ps, 20, &mut ops).map_err(store_err)?;
             latencies.push(started.elapsed().as_secs_f64() * 1e3);
             for e in &d.events {
                 leases.count(e.kind);

@@ -140,6 +140,7 @@ pub struct Agent {
     lost_since: Option<f64>,
     has_lease: bool,
     base_margin: leaseway_core::Dur,
+    logged: BTreeMap<&'static str, Instant>,
 }
 
 fn approach_of(dir: Vec2) -> Approach {
@@ -185,13 +186,16 @@ impl Agent {
         let base_margin = sched.config().v2v_margin;
         let mut report = report;
         report.margin_ms = base_margin.0;
-        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin })
+        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new() })
     }
 
     fn fault(&mut self, kind: &'static str, why: &str) {
         *self.report.faults.entry(kind.to_string()).or_default() += 1;
-        // Logged when the cause changes, not every period.
-        if self.last_fault != Some(kind) {
+        // Logged when the cause changes, and at most every 5 s for one cause (the
+        // report counts every one).
+        let quiet = self.logged.get(kind).is_some_and(|t| t.elapsed() < Duration::from_secs(5));
+        if self.last_fault != Some(kind) && !quiet {
+            self.logged.insert(kind, Instant::now());
             let then = if kind == "unreachable" { "the last command holds until the car counts as lost" } else { "car commanded to stop" };
             eprintln!("leaseway agent {}: {why}; {then}", self.cfg.id);
             self.last_fault = Some(kind);

@@ -292,6 +292,37 @@ impl LeaseStore {
         Err(StoreError::Contended { attempts })
     }
 
+    /// As [`LeaseStore::step`], starting from `cache` (the table as this process last
+    /// read or wrote it) instead of a fresh read; the cache is updated with what was
+    /// committed (new versions) and dropped on a lost race, so the retry reads. Agents
+    /// that take turns in one process (the co-simulation's) save a read each; the
+    /// guarded commit is the same, so nothing another writer changed is overwritten.
+    pub fn step_cached(&self, cache: &mut Option<LeaseTable>, sched: &Scheduler, now: Time, participants: &[Participant], attempts: u32, ops: &mut OpCounts) -> Result<Decision, StoreError> {
+        for _ in 0..attempts.max(1) {
+            let read = match cache.take() {
+                Some(t) => t,
+                None => self.read(ops)?,
+            };
+            let d = sched.decide(now, participants, &read);
+            match self.commit(&read, &d.table, ops)? {
+                CommitOutcome::Conflict => continue,
+                CommitOutcome::Unchanged => {
+                    *cache = Some(read);
+                    return Ok(d);
+                }
+                CommitOutcome::Committed(rev) => {
+                    let mut t = d.table.clone();
+                    for b in read.changed_blocks(&d.table) {
+                        t.block_mut(b).version = rev;
+                    }
+                    *cache = Some(t);
+                    return Ok(d);
+                }
+            }
+        }
+        Err(StoreError::Contended { attempts })
+    }
+
     /// Publishes a car's state.
     pub fn put_state(&self, st: &VehicleState, ops: &mut OpCounts) -> Result<(), StoreError> {
         let key = self.layout.state_key(&st.name);

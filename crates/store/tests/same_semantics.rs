@@ -139,3 +139,30 @@ fn publish_writes_state_and_surroundings_in_one_request() {
         assert!(store.read(&mut ops).unwrap().block(BlockId(0)).of(&"z".into()).is_some(), "{}", b.name);
     }
 }
+
+#[test]
+fn a_cached_table_is_as_safe_as_a_fresh_read() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        let mut cache = None;
+        // a applies through the cache; the cache then holds what was committed, with versions.
+        let da = store.step_cached(&mut cache, &sched, Time(0), &[car(&ix, "a", Approach::South)], 3, &mut ops).unwrap();
+        let fresh = store.read(&mut ops).unwrap();
+        assert_eq!(cache.as_ref().unwrap().blocks.iter().map(|x| x.version).collect::<Vec<_>>(), fresh.blocks.iter().map(|x| x.version).collect::<Vec<_>>(), "{}", b.name);
+        // Another writer (a physical car's agent) commits behind the cache's back.
+        let other = store.step(&sched, Time(0), &[car(&ix, "w", Approach::West)], 3, &mut ops).unwrap();
+        // c decides on the stale cache: its commit loses the race, it re-reads, and
+        // nobody's lease is lost.
+        let before = ops.conflicts;
+        store.step_cached(&mut cache, &sched, Time(0), &[car(&ix, "c", Approach::North)], 3, &mut ops).unwrap();
+        let t = store.read(&mut ops).unwrap();
+        for (id, d) in [("a", &da), ("w", &other)] {
+            assert_eq!(t.windows_of(&id.into()), d.table.windows_of(&id.into()), "{}: {id} kept", b.name);
+        }
+        assert!(!t.windows_of(&"c".into()).is_empty(), "{}", b.name);
+        assert!(ops.conflicts > before, "{}: the stale cache lost a race", b.name);
+        assert!(t.overlaps().is_empty());
+    }
+}
