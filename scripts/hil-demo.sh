@@ -5,7 +5,9 @@
 # `leaseway agent` joining the run for the emulated car. With NETEM="50 0.05" the agent
 # reaches the car through `leaseway netem` (50 ms each way, 5% loss). LINK=udp uses the
 # on-car protocol instead of HTTP. Outputs in $OUT (default out/hil): report.json (the
-# run), agent.json, tripinfo.xml, collisions.xml, and each process's log.
+# run), agent.json, tripinfo.xml, collisions.xml, and each process's log. With
+# CUT_LINK=crossing (and NETEM, e.g. "0 0") the proxy is killed as soon as the car's state
+# says it is crossing: link loss in the middle of the box.
 # Usage: scripts/hil-demo.sh [extra `leaseway run` arguments]
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -35,9 +37,9 @@ if [ -n "${NETEM:-}" ]; then
   read -r DELAY LOSS <<<"$NETEM"
   NP=$(port); NU=$(port)
   "$BIN" netem --listen "127.0.0.1:$NP" --to "$CAR_HTTP" --delay-ms "$DELAY" --loss "$LOSS" >"$OUT/netem-tcp.log" 2>&1 &
-  pids+=($!)
+  pids+=($!); NETEM_PIDS=($!)
   "$BIN" netem --udp --listen "127.0.0.1:$NU" --to "$CAR_UDP" --delay-ms "$DELAY" --loss "$LOSS" >"$OUT/netem-udp.log" 2>&1 &
-  pids+=($!)
+  pids+=($!); NETEM_PIDS+=($!)
   CAR_HTTP="127.0.0.1:$NP"; CAR_UDP="127.0.0.1:$NU"
 fi
 NAME=$(sed -n 's/^name *= *"\(.*\)"/\1/p' "$SCENARIO" | head -1)
@@ -48,6 +50,16 @@ if [ "$LINK" = udp ]; then CAR=(--qcar-udp "$CAR_UDP"); else CAR=(--qcar-http "h
   --depart-at "$DEPART" --v-max "${VMAX:-0.5}" --report "$OUT/agent.json" >"$OUT/agent.log" 2>&1 &
 AGENT=$!
 pids+=($AGENT)
+if [ "${CUT_LINK:-}" = crossing ]; then
+  [ -n "${NETEM:-}" ] || { echo "hil-demo: CUT_LINK needs NETEM (the proxy it cuts)" >&2; exit 2; }
+  ( for _ in $(seq 3000); do
+      if etcdctl --endpoints "127.0.0.1:$EP" get "$PREFIX/car/qcar1/state" --print-value-only 2>/dev/null | grep -q '"stage":"crossing"'; then
+        echo "hil-demo: the car is crossing: cutting its link" >&2; kill "${NETEM_PIDS[@]}" 2>/dev/null; exit 0
+      fi
+      sleep 0.1
+    done ) &
+  pids+=($!)
+fi
 set +e
 "$BIN" run "$SCENARIO" --etcd "http://127.0.0.1:$EP" --out "$OUT" "$@" 2>"$OUT/run.log"
 rc=$?

@@ -17,10 +17,13 @@ cargo run -q -p leaseway --features libsumo -- study --store memory --cars 12 --
 echo "study runs: 2 passed, 0 failed"
 # Hardware in the loop without a car: the emulated QCar in city-60-hil (60+ simulated cars
 # and pedestrians, real time), through the lab's HTTP interface, then the same run with
-# 50 ms added each way and 5% loss between agent and car. Each exits 1 on a collision, a
+# 50 ms added each way and 5% loss between agent and car, then link loss. Each exits 1 on a collision, a
 # lease overlap, the car not crossing, or the car in a block without its lease.
 cargo build --release -q -p leaseway --features libsumo
 BIN="${CARGO_TARGET_DIR:-target}/release/leaseway"
 LEASEWAY="$BIN" OUT=target/ci-hil scripts/hil-demo.sh
 LEASEWAY="$BIN" OUT=target/ci-hil-netem NETEM="50 0.05" scripts/hil-demo.sh
-echo "hil runs: 2 passed, 0 failed"
+# Link loss: the link to the car is cut while it crosses; it must stand as a stopped
+# obstacle, keep its lease, stay in SUMO, and nobody may hit it.
+LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENARIO=scenarios/city-60-hil-link-loss.toml scripts/hil-demo.sh
+echo "hil runs: 3 passed, 0 failed"

@@ -83,6 +83,12 @@ pub struct PhysicalReport {
     pub bytes_per_s: f64,
     /// Collisions it was part of (SUMO's, footprint and physics checks).
     pub collisions: usize,
+    /// Its link was lost while it was in its zone (crossing).
+    pub lost_in_zone: bool,
+    /// It held a lease when the run ended.
+    pub lease_at_end: bool,
+    /// Its mirror was still in SUMO when the run ended (never silently removed).
+    pub in_sumo_at_end: bool,
 }
 
 /// Real-time pacing of a run.
@@ -106,6 +112,7 @@ struct Car {
     placed: Option<Vec2>,
     lost_since: Option<f64>,
     released: bool,
+    in_sumo_last: bool,
     ages: Vec<f64>,
     drift: Vec<f64>,
     bytes: u64,
@@ -161,7 +168,7 @@ impl PhysicalBridge {
             }
         }
         let q = Footprint::QCAR;
-        let cars = sc.physical.iter().map(|s| Car { spec: s.clone(), in_sumo: false, last: None, placed: None, lost_since: None, released: false, ages: Vec::new(), drift: Vec::new(), bytes: 0, report: PhysicalReport { id: s.id.clone(), ..Default::default() } }).collect();
+        let cars = sc.physical.iter().map(|s| Car { spec: s.clone(), in_sumo: false, last: None, placed: None, lost_since: None, released: false, in_sumo_last: false, ages: Vec::new(), drift: Vec::new(), bytes: 0, report: PhysicalReport { id: s.id.clone(), ..Default::default() } }).collect();
         Ok(PhysicalBridge { cars, base, server, step_s: sc.step_s, head: q.head * k, footprint: Footprint { head: q.head * k, tail: q.tail * k, width: q.width * k }, sidewalk: if sc.scale == crate::scenario::Scale::City { 1 } else { 0 }, ops })
     }
 
@@ -205,6 +212,7 @@ impl PhysicalBridge {
             }
             let Some(s) = car.last.clone() else { continue };
             let in_sumo_now = vehicles.iter().find(|v| v.id == car.spec.id);
+            car.in_sumo_last = in_sumo_now.is_some();
             if !car.in_sumo {
                 let route = format!("{}-{}", &car.spec.from[..1], car.spec.turn);
                 sim.add_vehicle(&car.spec.id, &route, "physical", &(car.spec.lane + self.sidewalk).to_string(), "0")?;
@@ -216,6 +224,7 @@ impl PhysicalBridge {
             let lost = age > car.spec.lost_after_s;
             match (lost, car.lost_since) {
                 (true, None) => {
+                    car.report.lost_in_zone |= s.stage == Phase::Crossing;
                     eprintln!("leaseway: physical car {}: no state for {age:.1} s; it stands in SUMO as a stopped obstacle", car.spec.id);
                     car.lost_since = Some(t);
                 }
@@ -260,7 +269,9 @@ impl PhysicalBridge {
                     inside = true;
                     let leases = &table.blocks[b.block.0 as usize].leases;
                     let covers = |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
-                    if leases.iter().filter(covers).any(|l| l.owner == me) {
+                    // Its own lease, or (while its link is lost) the obstacle standing for it.
+                    let stand_in = format!("lost:{}", car.spec.id);
+                    if leases.iter().filter(covers).any(|l| l.owner == me || l.owner.0.starts_with(&stand_in)) {
                         continue;
                     }
                     let name = &ix.blocks[b.block.0 as usize].name;
@@ -302,7 +313,7 @@ impl PhysicalBridge {
     }
 
     /// Ends the run: agents see `running = false`. Returns each car's report.
-    pub fn finish(&mut self, t: f64, store: &LeaseStore) -> Vec<PhysicalReport> {
+    pub fn finish(&mut self, t: f64, store: &LeaseStore, table: Option<&LeaseTable>) -> Vec<PhysicalReport> {
         let _ = store.put_json(&store.layout().clock_key(), &ClockDoc { addr: self.clock_addr(), running: false, step_s: self.step_s }, &mut self.ops);
         let pct = |v: &mut Vec<f64>, q: f64| {
             v.sort_by(f64::total_cmp);
@@ -315,6 +326,8 @@ impl PhysicalBridge {
                     c.report.lost_s += t - s;
                 }
                 let mut r = c.report.clone();
+                r.in_sumo_at_end = c.in_sumo_last && !c.released;
+                r.lease_at_end = table.is_some_and(|tb| !tb.windows_of(&ParticipantId(c.spec.id.clone())).is_empty());
                 r.state_age_ms_p50 = pct(&mut c.ages, 0.5);
                 r.state_age_ms_p99 = pct(&mut c.ages, 0.99);
                 r.mirror_drift_m_p50 = pct(&mut c.drift, 0.5);

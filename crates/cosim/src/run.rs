@@ -473,7 +473,8 @@ pub fn run_variant(
             break;
         }
     }
-    let physical = bridge.as_mut().map(|b| b.finish(t, &store)).unwrap_or_default();
+    let final_table = if bridge.is_some() { store.read(&mut ops).ok() } else { None };
+    let physical = bridge.as_mut().map(|b| b.finish(t, &store, final_table.as_ref())).unwrap_or_default();
     sim.close().map_err(sumo_err(t))?;
     drop(sim);
     let trips = leaseway_sumo::tripinfo::read(&out_dir.join("tripinfo.xml")).map_err(RunError::Input)?;

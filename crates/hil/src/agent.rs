@@ -141,6 +141,8 @@ pub struct Agent {
     has_lease: bool,
     base_margin: leaseway_core::Dur,
     logged: BTreeMap<&'static str, Instant>,
+    /// The intersection time of the latest period.
+    last_t: f64,
 }
 
 fn approach_of(dir: Vec2) -> Approach {
@@ -186,7 +188,7 @@ impl Agent {
         let base_margin = sched.config().v2v_margin;
         let mut report = report;
         report.margin_ms = base_margin.0;
-        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new() })
+        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new(), last_t: 0.0 })
     }
 
     fn fault(&mut self, kind: &'static str, why: &str) {
@@ -277,6 +279,7 @@ impl Agent {
         });
         // Decisions are taken at the time the reading is in.
         let t = t_back;
+        self.last_t = t;
         let fault = match reading {
             Ok((r, tm)) => {
                 self.last = Some(Good { reading: r, t: tm });
@@ -479,6 +482,9 @@ impl Agent {
     /// The report so far.
     pub fn report(&self) -> AgentReport {
         let mut r = self.report.clone();
+        if let Some(s) = self.lost_since {
+            r.lost_s += (self.last_t - s).max(0.0);
+        }
         let mut l = self.loop_ms.clone();
         l.sort_by(f64::total_cmp);
         let pct = |q: f64| if l.is_empty() { 0.0 } else { l[((l.len() - 1) as f64 * q).round() as usize] };
