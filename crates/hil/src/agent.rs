@@ -143,6 +143,10 @@ pub struct Agent {
     logged: BTreeMap<&'static str, Instant>,
     /// The intersection time of the latest period.
     last_t: f64,
+    /// When the last good command went out, and the intervals between good commands
+    /// beyond the period (what lost datagrams and timeouts cost the car), ms.
+    last_good_cmd: Option<Instant>,
+    cmd_excess_ms: Vec<f64>,
 }
 
 fn approach_of(dir: Vec2) -> Approach {
@@ -188,7 +192,7 @@ impl Agent {
         let base_margin = sched.config().v2v_margin;
         let mut report = report;
         report.margin_ms = base_margin.0;
-        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new(), last_t: 0.0 })
+        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new(), last_t: 0.0, last_good_cmd: None, cmd_excess_ms: Vec::new() })
     }
 
     fn fault(&mut self, kind: &'static str, why: &str) {
@@ -375,6 +379,7 @@ impl Agent {
             if t < at && self.report.entered_s.is_none() {
                 if self.link.command(0.0).is_ok() && fault.is_none() {
                     self.loop_ms.push(started.elapsed().as_secs_f64() * 1e3);
+                    self.good_command();
                 }
                 return Tick::Waiting;
             }
@@ -431,19 +436,33 @@ impl Agent {
             return Tick::Fault(e);
         }
         self.loop_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        self.good_command();
         Tick::Drove(v, phase)
     }
 
-    /// Before it applies: pads its windows by the loop latency it has seen (p99 of the
-    /// last 50 periods, rounded up to 50 ms), and counts that lag in its reaction time.
+    fn good_command(&mut self) {
+        let now = Instant::now();
+        if let Some(prev) = self.last_good_cmd.replace(now) {
+            self.cmd_excess_ms.push(((now - prev).as_secs_f64() - self.cfg.period_s).max(0.0) * 1e3);
+        }
+    }
+
+    /// Before it applies: pads its windows by the lag it has seen (p99 of the loop's
+    /// latency and of the gaps between good commands over the last 50 periods, rounded up
+    /// to 50 ms), and counts that lag in its reaction time.
     fn adapt_margin(&mut self) {
         let n = self.loop_ms.len();
         if n < 10 {
             return;
         }
-        let mut recent: Vec<f64> = self.loop_ms[n.saturating_sub(50)..].to_vec();
-        recent.sort_by(f64::total_cmp);
-        let p99 = recent[((recent.len() - 1) as f64 * 0.99).round() as usize];
+        let p99_of = |v: &[f64]| {
+            let mut r: Vec<f64> = v[v.len().saturating_sub(50)..].to_vec();
+            r.sort_by(f64::total_cmp);
+            if r.is_empty() { 0.0 } else { r[((r.len() - 1) as f64 * 0.99).round() as usize] }
+        };
+        // The loop's own latency, plus how much longer than a period the car has had to
+        // run on one command (lost datagrams, timeouts).
+        let p99 = p99_of(&self.loop_ms) + p99_of(&self.cmd_excess_ms);
         let lag = leaseway_core::Dur::ms(((p99 / 50.0).ceil() * 50.0) as i64);
         let want = self.base_margin + lag;
         if want != self.sched.config().v2v_margin {

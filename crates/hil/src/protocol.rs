@@ -240,7 +240,12 @@ impl UdpCar {
 
 impl CarLink for UdpCar {
     fn read(&mut self) -> Result<CarReading, LinkError> {
-        self.exchange(None)
+        // A lost poll or answer costs half the timeout, then one more try.
+        let full = self.timeout;
+        self.timeout = full / 2;
+        let r = self.exchange(None).or_else(|_| self.exchange(None));
+        self.timeout = full;
+        r
     }
     fn command(&mut self, speed: f64) -> Result<(), LinkError> {
         // One datagram, not a round trip: the car answers with a state, which the next
