@@ -260,6 +260,9 @@ pub fn run_variant(
         // The agents take turns: each starts from the table as the previous one left it
         // (a guarded commit still catches a physical car's agent writing in between).
         let mut table_cache = step_table.take();
+        // Paced to the wall clock, the simulated cars' states go out together at the end of
+        // the step (same bytes, a few requests instead of one per car).
+        let mut batch: Vec<(VehicleState, Vec<(String, SurroundingObject)>)> = Vec::new();
         let approaching = vehicles
             .iter()
             .filter(|x| net.incoming.contains_key(&x.road) && frames.net_to_ix(x.x, x.y).norm() <= cfg.apply_distance + ix.spec.half() + 10.0 / frames.scale)
@@ -382,7 +385,11 @@ pub fn run_variant(
                 .iter()
                 .map(|o| (o.id.as_str(), SurroundingObject { kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed], time: now }))
                 .collect();
-            store.publish(&st, &objects, &mut ops).map_err(store_err)?;
+            if pacer.is_some() {
+                batch.push((st, objects.iter().map(|(id, o)| (id.to_string(), o.clone())).collect()));
+            } else {
+                store.publish(&st, &objects, &mut ops).map_err(store_err)?;
+            }
             if far {
                 // Nothing to lease yet: SUMO drives it (car following at its top speed),
                 // capped so that it can stop at the line if it is still without a lease.
@@ -443,6 +450,9 @@ pub fn run_variant(
                 sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x))).map_err(sumo_err(t))?;
                 tr.last_speed = want;
             }
+        }
+        if !batch.is_empty() {
+            store.publish_many(&batch, &mut ops).map_err(|source| RunError::Store { run: v.name.clone(), t, source })?;
         }
         if let Some(f) = fleet.as_mut() {
             // What SUMO moves (and the obstacles present) into rapier; physics one step;

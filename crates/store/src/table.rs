@@ -362,6 +362,25 @@ impl LeaseStore {
         self.kv.put(key, &v).map(|_| ())
     }
 
+    /// Publishes many cars' states and surroundings in as few requests as etcd allows
+    /// (128 puts per transaction): what a co-simulation paced to the wall clock does with
+    /// its simulated cars, whose one-request-per-car publishes would not fit a 100 ms step.
+    pub fn publish_many(&self, cars: &[(VehicleState, Vec<(String, SurroundingObject)>)], ops: &mut OpCounts) -> Result<(), StoreError> {
+        let mut puts = Vec::new();
+        for (st, objects) in cars {
+            puts.push((self.layout.state_key(&st.name), serde_json::to_vec(st).expect("states always serialize")));
+            for (id, o) in objects {
+                puts.push((self.layout.surrounding_key(&st.name, id), serde_json::to_vec(o).expect("objects always serialize")));
+            }
+        }
+        ops.bytes_written += puts.iter().map(|(k, v)| (k.len() + v.len()) as u64).sum::<u64>();
+        for chunk in puts.chunks(128) {
+            ops.puts += 1;
+            self.kv.txn(&[], chunk)?;
+        }
+        Ok(())
+    }
+
     /// Watches the lease table for changes after revision `after`.
     pub fn watch(&self, after: i64) -> Result<Receiver<WatchEvent>, StoreError> {
         self.kv.watch_prefix(&self.layout.lease_prefix(&self.ix.spec.name), after)
