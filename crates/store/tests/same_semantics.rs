@@ -166,3 +166,26 @@ fn a_cached_table_is_as_safe_as_a_fresh_read() {
         assert!(t.overlaps().is_empty());
     }
 }
+
+#[test]
+fn many_cars_publish_in_chunks_etcd_accepts() {
+    let (ix, _) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        // 60 cars with 2 objects each: 180 puts, more than etcd's 128 per transaction.
+        let cars: Vec<(VehicleState, Vec<(String, SurroundingObject)>)> = (0..60)
+            .map(|i| {
+                let st = VehicleState { name: format!("c{i}"), kind: ParticipantKind::V2v, location: [0.2, -1.0], speed: [0.0, 0.3], heading: 1.57, path: "s0-straight".into(), s: 1.2, stage: Phase::Planning, time: Time(500) };
+                let o = SurroundingObject { kind: ParticipantKind::Pedestrian, location: [1.0, 1.0], speed: [0.0, 0.0], time: Time(500) };
+                (st, vec![("p1".to_string(), o.clone()), ("p2".to_string(), o)])
+            })
+            .collect();
+        store.publish_many(&cars, &mut ops).unwrap();
+        assert_eq!(ops.puts, 2, "{}: two requests", b.name);
+        let (kvs, _) = b.kv.get_prefix("/leaseway/car/").unwrap();
+        assert_eq!(kvs.len(), 180, "{}", b.name);
+        let back: VehicleState = serde_json::from_slice(&kvs.iter().find(|k| k.key == "/leaseway/car/c59/state").unwrap().value).unwrap();
+        assert_eq!(back, cars[59].0, "{}", b.name);
+    }
+}
