@@ -47,7 +47,13 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
                     eprintln!("agent {}: the mat frame of the scenario ({:?}, scale {})", a.id, f.intersection, f.frame.scale);
                     break f;
                 }
+                // The run writes frames before its clock: once the clock is there, a second
+                // look at the frame is final.
                 if run_published(kv.clone(), &a.prefix) || start.elapsed() > Duration::from_secs(a.wait) {
+                    if let Some(f) = published_file(kv.clone(), &a.prefix, &a.id).map_err(anyhow::Error::msg)? {
+                        eprintln!("agent {}: the mat frame of the scenario ({:?}, scale {})", a.id, f.intersection, f.frame.scale);
+                        break f;
+                    }
                     eprintln!("agent {}: no frame published for it under {}: the lab mat (hil/lab.toml)", a.id, a.prefix);
                     break IntersectionFile::default();
                 }

@@ -154,8 +154,8 @@ impl PhysicalBridge {
         let bind = sc.clock_bind.clone().unwrap_or_else(|| "127.0.0.1:0".into());
         let server = TimeServer::start(&bind, base.clone()).map_err(|e| BridgeError::Clock(e.to_string()))?;
         let mut ops = OpCounts::default();
-        store.put_json(&store.layout().intersection_key(), &ix.spec, &mut ops)?;
-        store.put_json(&store.layout().clock_key(), &ClockDoc { addr: server.addr().to_string(), running: true, step_s: sc.step_s }, &mut ops)?;
+        // Frames first, the clock last: an agent that sees the clock takes it that its
+        // frame, if the scenario gives one, is there.
         for p in &sc.physical {
             if let Some(frame) = &p.frame {
                 let file = crate::matframe::IntersectionFile {
@@ -167,6 +167,8 @@ impl PhysicalBridge {
                 store.put_json(&format!("{}/car/{}/frame", store.layout().prefix, p.id), &file, &mut ops)?;
             }
         }
+        store.put_json(&store.layout().intersection_key(), &ix.spec, &mut ops)?;
+        store.put_json(&store.layout().clock_key(), &ClockDoc { addr: server.addr().to_string(), running: true, step_s: sc.step_s }, &mut ops)?;
         let q = Footprint::QCAR;
         let cars = sc.physical.iter().map(|s| Car { spec: s.clone(), in_sumo: false, last: None, placed: None, lost_since: None, released: false, in_sumo_last: false, ages: Vec::new(), drift: Vec::new(), bytes: 0, report: PhysicalReport { id: s.id.clone(), ..Default::default() } }).collect();
         Ok(PhysicalBridge { cars, base, server, step_s: sc.step_s, head: q.head * k, footprint: Footprint { head: q.head * k, tail: q.tail * k, width: q.width * k }, sidewalk: if sc.scale == crate::scenario::Scale::City { 1 } else { 0 }, ops })
