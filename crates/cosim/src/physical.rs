@@ -10,6 +10,7 @@
 //! until it is heard from again; it is never removed.
 
 use crate::perception::Seen;
+use crate::report::percentile;
 use crate::scenario::Scenario;
 use leaseway_clock::{TimeBase, TimeServer};
 use leaseway_core::{Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase, Scheduler, Time, Vec2};
@@ -248,8 +249,7 @@ impl PhysicalBridge {
             }
             // Drift: where SUMO has the mirror now against where we put it.
             if let Some(p) = car.placed {
-                let (front, d) = frames.vehicle_to_ix(obs.x, obs.y, obs.angle, 0.0);
-                let _ = d;
+                let (front, _) = frames.vehicle_to_ix(obs.x, obs.y, obs.angle, 0.0);
                 let mirror_ref = front - dir * self.head;
                 car.drift.push((mirror_ref - p).norm());
             }
@@ -317,10 +317,6 @@ impl PhysicalBridge {
     /// Ends the run: agents see `running = false`. Returns each car's report.
     pub fn finish(&mut self, t: f64, store: &LeaseStore, table: Option<&LeaseTable>) -> Vec<PhysicalReport> {
         let _ = store.put_json(&store.layout().clock_key(), &ClockDoc { addr: self.clock_addr(), running: false, step_s: self.step_s }, &mut self.ops);
-        let pct = |v: &mut Vec<f64>, q: f64| {
-            v.sort_by(f64::total_cmp);
-            if v.is_empty() { 0.0 } else { v[((v.len() - 1) as f64 * q).round() as usize] }
-        };
         self.cars
             .iter_mut()
             .map(|c| {
@@ -330,9 +326,9 @@ impl PhysicalBridge {
                 let mut r = c.report.clone();
                 r.in_sumo_at_end = c.in_sumo_last && !c.released;
                 r.lease_at_end = table.is_some_and(|tb| !tb.windows_of(&ParticipantId(c.spec.id.clone())).is_empty());
-                r.state_age_ms_p50 = pct(&mut c.ages, 0.5);
-                r.state_age_ms_p99 = pct(&mut c.ages, 0.99);
-                r.mirror_drift_m_p50 = pct(&mut c.drift, 0.5);
+                r.state_age_ms_p50 = percentile(&c.ages, 0.5);
+                r.state_age_ms_p99 = percentile(&c.ages, 0.99);
+                r.mirror_drift_m_p50 = percentile(&c.drift, 0.5);
                 r.mirror_drift_m_max = c.drift.iter().cloned().fold(0.0, f64::max);
                 r.bytes_per_s = if t > 0.0 { c.bytes as f64 / t } else { 0.0 };
                 r
@@ -378,9 +374,6 @@ impl Pacer {
     }
     /// The report.
     pub fn report(&self) -> RealtimeReport {
-        let mut w = self.work_ms.clone();
-        w.sort_by(f64::total_cmp);
-        let p99 = if w.is_empty() { 0.0 } else { w[((w.len() - 1) as f64 * 0.99).round() as usize] };
-        RealtimeReport { step_work_ms_p99: p99, ..self.report.clone() }
+        RealtimeReport { step_work_ms_p99: percentile(&self.work_ms, 0.99), ..self.report.clone() }
     }
 }

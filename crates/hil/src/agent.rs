@@ -15,6 +15,7 @@ use crate::link::{CarLink, CarReading, LinkError};
 use leaseway_clock::ClockClient;
 use leaseway_core::{Approach, Intersection, Participant, ParticipantId, ParticipantKind, PathId, Phase, Reason, Scheduler, Time, Turn, Vec2};
 use leaseway_cosim::perception::{participants, Seen};
+use leaseway_cosim::report::percentile;
 use leaseway_store::{ClockDoc, Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, TrafficDoc, VehicleState};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -109,12 +110,11 @@ struct Good {
 /// The frame a co-simulation publishes for car `id` from its scenario (`Ok(None)`: none).
 pub fn published_file(kv: Arc<dyn Kv>, prefix: &str, id: &str) -> Result<Option<IntersectionFile>, String> {
     let key = format!("{prefix}/car/{id}/frame");
-    let store = LeaseStore::new(kv, Layout { prefix: prefix.to_string() }, Intersection::build(leaseway_core::IntersectionSpec::lab(leaseway_core::BlockLayout::Single)).map_err(|e| e.to_string())?);
-    let f: Option<IntersectionFile> = store.get_json(&key, &mut OpCounts::default()).map_err(|e| e.to_string())?;
-    if let Some(f) = &f {
-        f.check().map_err(|e| format!("{key}: {e}"))?;
-    }
-    Ok(f)
+    let (kvs, _) = kv.get_prefix(&key).map_err(|e| e.to_string())?;
+    let Some(v) = kvs.into_iter().find(|x| x.key == key) else { return Ok(None) };
+    let f: IntersectionFile = serde_json::from_slice(&v.value).map_err(|e| format!("{key}: {e}"))?;
+    f.check().map_err(|e| format!("{key}: {e}"))?;
+    Ok(Some(f))
 }
 
 /// Whether a run serves a clock under `prefix`.
@@ -455,11 +455,7 @@ impl Agent {
         if n < 10 {
             return;
         }
-        let p99_of = |v: &[f64]| {
-            let mut r: Vec<f64> = v[v.len().saturating_sub(50)..].to_vec();
-            r.sort_by(f64::total_cmp);
-            if r.is_empty() { 0.0 } else { r[((r.len() - 1) as f64 * 0.99).round() as usize] }
-        };
+        let p99_of = |v: &[f64]| percentile(&v[v.len().saturating_sub(50)..], 0.99);
         // The loop's own latency, plus how much longer than a period the car has had to
         // run on one command (lost datagrams, timeouts).
         let p99 = p99_of(&self.loop_ms) + p99_of(&self.cmd_excess_ms);
@@ -504,11 +500,8 @@ impl Agent {
         if let Some(s) = self.lost_since {
             r.lost_s += (self.last_t - s).max(0.0);
         }
-        let mut l = self.loop_ms.clone();
-        l.sort_by(f64::total_cmp);
-        let pct = |q: f64| if l.is_empty() { 0.0 } else { l[((l.len() - 1) as f64 * q).round() as usize] };
-        r.loop_ms_p50 = pct(0.5);
-        r.loop_ms_p99 = pct(0.99);
+        r.loop_ms_p50 = percentile(&self.loop_ms, 0.5);
+        r.loop_ms_p99 = percentile(&self.loop_ms, 0.99);
         r.clock_error_ms = self.clock.as_ref().and_then(|c| c.estimate().error_bound()).map(|x| x * 1e3);
         let secs = self.started.elapsed().as_secs_f64().max(1e-3);
         r.etcd_bytes_per_s = (self.ops.bytes_read + self.ops.bytes_written) as f64 / secs;
