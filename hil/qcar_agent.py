@@ -2,13 +2,14 @@
 """leaseway's agent on a physical QCar (runs on the car's Jetson, next to Quanser's `pal`).
 
 It closes the car's own loops locally and talks to `leaseway agent --qcar-udp CAR:11002`
-over leaseway's on-car protocol, version 1 (hil/PROTOCOL.md):
+over leaseway's on-car protocol, version 2 (hil/PROTOCOL.md):
 
 - 100 Hz: read the drive (`QCar.read_write_std`: `motorTach` speed, `motorEncoder`
   counts), integrate odometry along the known heading from the start pose, run the
   paper's speed controller (duty = k_ff v + k_p e + k_i sum e dt, clipped to the PWM
   limit), steer straight with a trim;
-- answer every `poll` and `command` datagram with the car's `state`;
+- answer every `poll` and `command` datagram with the car's `state`; follow one agent's
+  session (a restarted agent, with a newer session, takes over at once);
 - watchdog ON THE CAR: with no valid command for --watchdog seconds (the PC, the
   network or leaseway died) the target is 0 and the throttle is cut: the car holds
   still until a fresh command arrives;
@@ -25,7 +26,7 @@ import socket
 import sys
 import time
 
-VERSION = 1
+VERSION = 2
 # QCar 1 drive: 720 counts/rev x4 quadrature, pinion/spur (13*19)/(70*37), 0.066 m tires.
 METRES_PER_COUNT = math.pi * 0.066 * (13 * 19) / (70 * 37) / (720 * 4)
 
@@ -71,6 +72,10 @@ class CarAgent:
         self.log = log or (lambda msg: print(msg, file=sys.stderr))
         self.epoch = clock()
         self.target = 0.0
+        # This run's session (its start, microseconds since the Unix epoch: it orders
+        # restarts, nothing else) and the agent session it follows.
+        self.session = int(time.time() * 1e6)
+        self.follow_session = 0
         self.last_command_seq = 0
         self.last_command_at = None
         self.state_seq = 0
@@ -87,7 +92,7 @@ class CarAgent:
         self.state_seq += 1
         pos = [self.start[0] + self.s * self.dir[0], self.start[1] + self.s * self.dir[1]]
         vel = [self.speed * self.dir[0], self.speed * self.dir[1]]
-        return {"v": VERSION, "type": "state", "seq": self.state_seq, "t_car": self.clock() - self.epoch,
+        return {"v": VERSION, "type": "state", "session": self.session, "seq": self.state_seq, "t_car": self.clock() - self.epoch,
                 "pos": pos, "vel": vel, "heading": self.heading, "echo": echo, "held_s": held_s}
 
     def handle(self, data, now):
@@ -111,6 +116,20 @@ class CarAgent:
             if not isinstance(speed, (int, float)) or isinstance(speed, bool) or not math.isfinite(speed):
                 self.refused += 1
                 return {"v": VERSION, "type": "error", "echo": seq, "why": "speed is not a number"}
+            session = msg.get("session")
+            if not isinstance(session, int) or isinstance(session, bool):
+                self.refused += 1
+                return {"v": VERSION, "type": "error", "echo": seq, "why": "no session"}
+            if session != self.follow_session:
+                alive = self.last_command_at is not None and now - self.last_command_at < self.watchdog_s
+                if session < self.follow_session and alive:
+                    # Two agents on one car: the newer one drives.
+                    self.refused += 1
+                    return {"v": VERSION, "type": "error", "echo": seq,
+                            "why": f"session {session} is older than the agent this car follows ({self.follow_session}); ignored"}
+                if self.follow_session:
+                    self.log(f"qcar_agent: a new agent session {session} takes over")
+                self.follow_session, self.last_command_seq = session, 0
             if seq <= self.last_command_seq:
                 # UDP reorders: an older command must not undo a newer one.
                 self.refused += 1

@@ -7,7 +7,8 @@
 # on-car protocol instead of HTTP. Outputs in $OUT (default out/hil): report.json (the
 # run), agent.json, tripinfo.xml, collisions.xml, and each process's log. With
 # CUT_LINK=crossing (and NETEM, e.g. "0 0") the proxy is killed as soon as the car's state
-# says it is crossing: link loss in the middle of the box.
+# says it is crossing: link loss in the middle of the box. CUT_AGENT=crossing kills the
+# agent instead (RESTART_AGENT=S starts a new one S seconds later).
 # Usage: scripts/hil-demo.sh [extra `leaseway run` arguments]
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -22,11 +23,16 @@ OUT=$(cd "$OUT" && pwd)
 command -v etcd >/dev/null || { echo "hil-demo: etcd missing: run scripts/setup.sh" >&2; exit 2; }
 port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
 pids=()
-cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; if [ -n "${ETCD_DATA:-}" ]; then rm -rf "$ETCD_DATA"; fi; }
 trap cleanup EXIT
 EP=$(port); PP=$(port); HP=$(port); UP=$(port)
-rm -rf "$OUT/etcd-data"
-etcd --data-dir "$OUT/etcd-data" --listen-client-urls "http://127.0.0.1:$EP" --advertise-client-urls "http://127.0.0.1:$EP" \
+# etcd's data on tmpfs where there is one (as `leaseway run` does for its own etcd): on this
+# 2-core machine an fsync on disk stalls a 10 Hz step now and then. ETCD_DATA overrides.
+if [ -z "${ETCD_DATA:-}" ]; then
+  if [ -d /dev/shm ]; then ETCD_DATA=$(mktemp -d /dev/shm/leaseway-hil-etcd.XXXXXX); else ETCD_DATA="$OUT/etcd-data"; fi
+fi
+rm -rf "$ETCD_DATA"
+etcd --data-dir "$ETCD_DATA" --listen-client-urls "http://127.0.0.1:$EP" --advertise-client-urls "http://127.0.0.1:$EP" \
   --listen-peer-urls "http://127.0.0.1:$PP" --initial-advertise-peer-urls "http://127.0.0.1:$PP" --initial-cluster "default=http://127.0.0.1:$PP" >"$OUT/etcd.log" 2>&1 &
 pids+=($!)
 for _ in $(seq 50); do etcdctl --endpoints "127.0.0.1:$EP" endpoint health >/dev/null 2>&1 && break; sleep 0.2; done
@@ -46,24 +52,46 @@ NAME=$(sed -n 's/^name *= *"\(.*\)"/\1/p' "$SCENARIO" | head -1)
 POLICY=$(sed -n 's/^policy *= *"\(.*\)"/\1/p' "$SCENARIO" | head -1)
 PREFIX="/leaseway/$NAME/$POLICY"
 if [ "$LINK" = udp ]; then CAR=(--qcar-udp "$CAR_UDP"); else CAR=(--qcar-http "http://$CAR_HTTP"); fi
-"$BIN" agent "${CAR[@]}" --etcd "http://127.0.0.1:$EP" --prefix "$PREFIX" --id qcar1 \
-  --depart-at "$DEPART" --v-max "${VMAX:-0.5}" --report "$OUT/agent.json" >"$OUT/agent.log" 2>&1 &
-AGENT=$!
-pids+=($AGENT)
+start_agent() {
+  LEASEWAY_TRACE=${AGENT_TRACE:-${LEASEWAY_TRACE:-}} "$BIN" agent "${CAR[@]}" --etcd "http://127.0.0.1:$EP" --prefix "$PREFIX" --id qcar1 \
+    --depart-at "$DEPART" --v-max "${VMAX:-0.5}" --report "$OUT/agent$1.json" >"$OUT/agent$1.log" 2>&1 &
+  AGENT=$!
+  pids+=($AGENT)
+}
+start_agent ""
+# Faults while the car crosses: CUT_LINK=crossing kills the proxy between agent and car;
+# CUT_AGENT=crossing kills the agent itself (SIGKILL: no goodbye), and with
+# RESTART_AGENT=S starts a new one S seconds later, which must pick up the lease it held.
+DONE="$OUT/.run-done"; rm -f "$DONE"
+crossing() { etcdctl --endpoints "127.0.0.1:$EP" get "$PREFIX/car/qcar1/state" --print-value-only 2>/dev/null | grep -q '"stage":"crossing"'; }
 if [ "${CUT_LINK:-}" = crossing ]; then
   [ -n "${NETEM:-}" ] || { echo "hil-demo: CUT_LINK needs NETEM (the proxy it cuts)" >&2; exit 2; }
-  ( for _ in $(seq 3000); do
-      if etcdctl --endpoints "127.0.0.1:$EP" get "$PREFIX/car/qcar1/state" --print-value-only 2>/dev/null | grep -q '"stage":"crossing"'; then
-        echo "hil-demo: the car is crossing: cutting its link" >&2; kill "${NETEM_PIDS[@]}" 2>/dev/null; exit 0
-      fi
+  ( while [ ! -e "$DONE" ]; do
+      if crossing; then echo "hil-demo: the car is crossing: cutting its link" >&2; kill "${NETEM_PIDS[@]}" 2>/dev/null; exit 0; fi
       sleep 0.1
     done ) &
   pids+=($!)
 fi
+if [ "${CUT_AGENT:-}" = crossing ]; then
+  ( while [ ! -e "$DONE" ]; do
+      if crossing; then
+        echo "hil-demo: the car is crossing: killing its agent" >&2; kill -9 "$AGENT" 2>/dev/null
+        if [ -n "${RESTART_AGENT:-}" ]; then
+          sleep "$RESTART_AGENT"; echo "hil-demo: restarting the agent" >&2; start_agent "-restarted"; wait "$AGENT"
+        fi
+        exit 0
+      fi
+      sleep 0.1
+    done ) &
+  WATCHER=$!
+fi
 set +e
 "$BIN" run "$SCENARIO" --etcd "http://127.0.0.1:$EP" --out "$OUT" "$@" 2>"$OUT/run.log"
 rc=$?
+touch "$DONE"
 set -e
 wait "$AGENT" 2>/dev/null || true
-sed -n '/^agent /,$p' "$OUT/agent.log"
+# A restarted agent runs in the watcher's subshell; it ends with the run as the first would.
+if [ -n "${WATCHER:-}" ]; then wait "$WATCHER" 2>/dev/null || true; fi
+for log in "$OUT"/agent*.log; do sed -n '/^agent /,$p' "$log"; done
 exit $rc

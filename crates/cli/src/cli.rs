@@ -64,7 +64,7 @@ pub struct AgentArgs {
     /// The car's HTTP service (the lab's QCar service), e.g. http://192.168.2.11:11001.
     #[arg(long, value_name = "URL")]
     pub qcar_http: Option<String>,
-    /// The car's leaseway agent (hil/qcar_agent.py, protocol v1), HOST:PORT.
+    /// The car's leaseway agent (hil/qcar_agent.py, protocol v2), HOST:PORT.
     #[arg(long, value_name = "HOST:PORT")]
     pub qcar_udp: Option<String>,
     /// etcd endpoints.

@@ -132,11 +132,15 @@ pub fn run_variant(
     let mut t = 0.0;
     // LEASEWAY_TRACE=1: every agent's decision on stderr, for debugging a scenario.
     let trace = std::env::var_os("LEASEWAY_TRACE").is_some();
+    // LEASEWAY_TRACE_STEPS=MS: where the time went in every step whose work took longer.
+    let trace_steps: Option<f64> = std::env::var("LEASEWAY_TRACE_STEPS").ok().and_then(|x| x.parse().ok());
     for _ in 0..steps {
         if let Some(p) = pacer.as_mut() {
             p.begin();
         }
+        let step_began = Instant::now();
         t = sim.step().map_err(sumo_err(t))?;
+        let sumo_stepped = Instant::now();
         let now = Time::from_secs(t);
         let vehicles = sim.vehicles().map_err(sumo_err(t))?;
         let persons = sim.persons().map_err(sumo_err(t))?;
@@ -232,6 +236,7 @@ pub fn run_variant(
             seen = objs;
             observed_by = Some(by);
         }
+        let perceived = Instant::now();
         if let Some(b) = bridge.as_mut() {
             // Physical cars into SUMO; a stale one becomes an obstacle every simulated
             // agent sees; the traffic their agents must see into the store.
@@ -255,6 +260,7 @@ pub fn run_variant(
             b.publish_traffic(t, &seen, &store).map_err(store_err)?;
         }
         // Each object's candidate paths, once per step (not once per observer).
+        let bridged = Instant::now();
         let seen_parts: Vec<Vec<Participant>> = seen.iter().map(|o| participants(&ix, o)).collect();
         let mut table_dumped = false;
         // The agents take turns: each starts from the table as the previous one left it
@@ -451,6 +457,7 @@ pub fn run_variant(
                 tr.last_speed = want;
             }
         }
+        let decided = Instant::now();
         if !batch.is_empty() {
             store.publish_many(&batch, &mut ops).map_err(|source| RunError::Store { run: v.name.clone(), t, source })?;
         }
@@ -474,6 +481,13 @@ pub fn run_variant(
         let shapes: Vec<_> = footprints.iter().filter(|s| near(s)).chain(&obstacles_now).cloned().collect();
         for p in overlapping_pairs(&shapes) {
             footprint_pairs.entry(p).or_insert(t);
+        }
+        if let Some(limit) = trace_steps {
+            let ms = |a: Instant, b: Instant| b.duration_since(a).as_secs_f64() * 1e3;
+            let end = Instant::now();
+            if ms(step_began, end) > limit {
+                eprintln!("step t={t:.1}: {:.1} ms: sumo {:.1}, reads+perception {:.1}, bridge {:.1}, agents {:.1}, publish+physics+checks {:.1}", ms(step_began, end), ms(step_began, sumo_stepped), ms(sumo_stepped, perceived), ms(perceived, bridged), ms(bridged, decided), ms(decided, end));
+            }
         }
         bar.inc(1);
         if let Some(p) = pacer.as_mut() {

@@ -172,6 +172,7 @@ impl Emulator {
     /// real car); returns its address.
     pub fn serve_udp(&mut self, bind: &str) -> std::io::Result<std::net::SocketAddr> {
         let st = self.state.clone();
+        let watchdog_s = st.lock().unwrap_or_else(|e| e.into_inner()).cfg.watchdog_s;
         let read = {
             let st = st.clone();
             move || {
@@ -180,7 +181,8 @@ impl Emulator {
             }
         };
         let command = move |speed: f64| st.lock().unwrap_or_else(|e| e.into_inner()).set_speed(speed);
-        let e = crate::protocol::CarEndpoint::start(bind, Box::new(read), Box::new(command))?;
+        let watchdog = std::time::Duration::from_secs_f64(watchdog_s.max(0.0));
+        let e = crate::protocol::CarEndpoint::start(bind, watchdog, Box::new(read), Box::new(command))?;
         let a = e.addr();
         self.udp = Some(e);
         Ok(a)

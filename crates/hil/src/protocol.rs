@@ -1,17 +1,20 @@
-//! leaseway's on-car agent protocol, version 1: JSON datagrams over UDP between
+//! leaseway's on-car agent protocol, version 2: JSON datagrams over UDP between
 //! `leaseway agent --qcar-udp HOST:PORT` and the agent on the car (`hil/qcar_agent.py`, or
 //! the emulator). Documented for other implementations in `hil/PROTOCOL.md`.
 //!
-//! - agent -> car `{"v":1,"type":"poll","seq":N,"t_agent":S}`: asks for a state.
-//! - agent -> car `{"v":1,"type":"command","seq":N,"t_agent":S,"speed":V}`: the speed to
-//!   hold (m/s); each command is also the heartbeat the car's watchdog waits for.
-//! - car -> agent `{"v":1,"type":"state","seq":M,"t_car":S,"pos":[x,y],"vel":[vx,vy],
-//!   "heading":RAD,"echo":N,"held_s":H}`: answers every poll and command; `echo` is the
-//!   request's seq, `held_s` how long the car held it before answering.
-//! - car -> agent `{"v":1,"type":"error","echo":N,"why":"..."}`: a request it refused.
+//! - agent -> car `{"v":2,"type":"poll","session":A,"seq":N,"t_agent":S}`: asks for a state.
+//! - agent -> car `{"v":2,"type":"command","session":A,"seq":N,"t_agent":S,"speed":V}`: the
+//!   speed to hold (m/s); each command is also the heartbeat the car's watchdog waits for.
+//! - car -> agent `{"v":2,"type":"state","session":C,"seq":M,"t_car":S,"pos":[x,y],
+//!   "vel":[vx,vy],"heading":RAD,"echo":N,"held_s":H}`: answers every poll and command;
+//!   `echo` is the request's seq, `held_s` how long the car held it before answering.
+//! - car -> agent `{"v":2,"type":"error","echo":N,"why":"..."}`: a request it refused.
 //!
-//! Sequence numbers only grow: a command older than the newest one is ignored by the
-//! car, a state answering an older request is ignored by the agent (UDP reorders).
+//! Within a session sequence numbers only grow: a command older than the newest one is
+//! ignored by the car, a state answering an older request by the agent (UDP reorders).
+//! A session is one run of a side (its start, microseconds since the Unix epoch): a
+//! restarted agent starts a new one, and the car follows it (version 1 had no sessions,
+//! so a restarted agent's commands were refused until its numbers caught up).
 
 use crate::link::{CarLink, CarReading, LinkError};
 use serde::{Deserialize, Serialize};
@@ -22,7 +25,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// The protocol's version.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// Every message of the protocol.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -30,6 +33,8 @@ pub const VERSION: u32 = 1;
 pub enum Message {
     /// Agent asks for a state.
     Poll {
+        /// The agent's session.
+        session: u64,
         /// Sequence number.
         seq: u64,
         /// Agent's monotonic time, s.
@@ -37,6 +42,8 @@ pub enum Message {
     },
     /// Agent commands a speed.
     Command {
+        /// The agent's session.
+        session: u64,
         /// Sequence number.
         seq: u64,
         /// Agent's monotonic time, s.
@@ -46,6 +53,8 @@ pub enum Message {
     },
     /// The car's state.
     State {
+        /// The car's session.
+        session: u64,
         /// The car's sequence number.
         seq: u64,
         /// The car's monotonic time, s.
@@ -107,9 +116,47 @@ pub type ReadFn = Box<dyn Fn() -> ([f64; 2], [f64; 2], f64) + Send>;
 /// Applies a commanded speed.
 pub type CommandFn = Box<dyn Fn(f64) + Send>;
 
+/// Which agent a car follows: the session it takes commands from and the newest command
+/// it applied. A command from a newer session (a restarted agent) is taken, and so is one
+/// from any session once the followed one has been silent for the watchdog time; an older
+/// session's, while the followed one is alive, is refused (two agents on one car).
+#[derive(Clone, Debug, Default)]
+pub struct Follow {
+    session: u64,
+    last_seq: u64,
+    last_at: Option<f64>,
+}
+
+impl Follow {
+    /// Whether to apply command `seq` of `session` arriving at car time `now` (s); the
+    /// reason when not.
+    pub fn accept(&mut self, session: u64, seq: u64, now: f64, watchdog_s: f64) -> Result<(), String> {
+        let silent = self.last_at.is_none_or(|t| now - t >= watchdog_s);
+        if session != self.session {
+            if session < self.session && !silent {
+                return Err(format!("session {session} is older than the agent this car follows ({}); ignored", self.session));
+            }
+            *self = Follow { session, last_seq: 0, last_at: None };
+        }
+        if seq <= self.last_seq {
+            return Err(format!("command {seq} out of order (newest {}); ignored", self.last_seq));
+        }
+        self.last_seq = seq;
+        self.last_at = Some(now);
+        Ok(())
+    }
+}
+
+/// A new session number: microseconds since the Unix epoch. The wall clock only orders a
+/// side's restarts here; no lease or control time is taken from it.
+pub fn new_session() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(1, |d| d.as_micros() as u64)
+}
+
 impl CarEndpoint {
-    /// Serves on `bind`.
-    pub fn start(bind: &str, read: ReadFn, command: CommandFn) -> std::io::Result<CarEndpoint> {
+    /// Serves on `bind`; `watchdog` is the car's (after that long without a command any
+    /// agent may take over).
+    pub fn start(bind: &str, watchdog: Duration, read: ReadFn, command: CommandFn) -> std::io::Result<CarEndpoint> {
         let sock = UdpSocket::bind(bind)?;
         sock.set_read_timeout(Some(Duration::from_millis(50)))?;
         let addr = sock.local_addr()?;
@@ -117,29 +164,30 @@ impl CarEndpoint {
         let flag = stop.clone();
         let thread = std::thread::Builder::new().name("qcar-udp".into()).spawn(move || {
             let epoch = Instant::now();
-            let (mut seq, mut last_cmd) = (0u64, 0u64);
+            let me = new_session();
+            let mut seq = 0u64;
+            let mut follow = Follow::default();
             let mut buf = [0u8; 2048];
             while !flag.load(Ordering::Relaxed) {
                 let Ok((n, from)) = sock.recv_from(&mut buf) else { continue };
                 let got = Instant::now();
+                let now = epoch.elapsed().as_secs_f64();
+                let answer = |echo: u64, seq: &mut u64| {
+                    let (pos, vel, heading) = read();
+                    *seq += 1;
+                    Message::State { session: me, seq: *seq, t_car: epoch.elapsed().as_secs_f64(), pos, vel, heading, echo, held_s: got.elapsed().as_secs_f64() }
+                };
                 let reply = match decode(&buf[..n]) {
                     Err(why) => Message::Error { echo: 0, why },
-                    Ok(Message::Command { seq: s, speed, .. }) if s <= last_cmd => Message::Error { echo: s, why: format!("command {s} out of order (newest {last_cmd}); ignored; speed {speed} not applied") },
                     Ok(Message::Command { seq: s, speed, .. }) if !speed.is_finite() => Message::Error { echo: s, why: "speed is not a number".into() },
-                    Ok(m @ (Message::Command { .. } | Message::Poll { .. })) => {
-                        let echo = match m {
-                            Message::Command { seq: s, speed, .. } => {
-                                last_cmd = s;
-                                command(speed);
-                                s
-                            }
-                            Message::Poll { seq: s, .. } => s,
-                            _ => unreachable!(),
-                        };
-                        let (pos, vel, heading) = read();
-                        seq += 1;
-                        Message::State { seq, t_car: epoch.elapsed().as_secs_f64(), pos, vel, heading, echo, held_s: got.elapsed().as_secs_f64() }
-                    }
+                    Ok(Message::Command { session, seq: s, speed, .. }) => match follow.accept(session, s, now, watchdog.as_secs_f64()) {
+                        Ok(()) => {
+                            command(speed);
+                            answer(s, &mut seq)
+                        }
+                        Err(why) => Message::Error { echo: s, why: format!("{why}; speed {speed} not applied") },
+                    },
+                    Ok(Message::Poll { seq: s, .. }) => answer(s, &mut seq),
                     Ok(other) => Message::Error { echo: 0, why: format!("a car does not take {other:?}") },
                 };
                 let _ = sock.send_to(&encode(&reply), from);
@@ -168,8 +216,15 @@ pub struct UdpCar {
     sock: UdpSocket,
     addr: String,
     epoch: Instant,
+    session: u64,
     seq: u64,
+    /// The car's session and the newest state seen in it.
+    car_session: u64,
     last_state: u64,
+    /// The newest command sent, so that the car's refusal of it is not taken for noise.
+    last_command: u64,
+    /// Times the car's session changed (the car's agent restarted).
+    pub car_restarts: u64,
     timeout: Duration,
     wire: (u64, u64),
     /// States that arrived out of order or answered an older request (dropped).
@@ -182,7 +237,7 @@ impl UdpCar {
         let target = addr.to_socket_addrs().map_err(|e| format!("--qcar-udp {addr}: {e}"))?.next().ok_or_else(|| format!("--qcar-udp {addr}: no address"))?;
         let sock = UdpSocket::bind(if target.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }).map_err(|e| e.to_string())?;
         sock.connect(target).map_err(|e| e.to_string())?;
-        Ok(UdpCar { sock, addr: addr.into(), epoch: Instant::now(), seq: 0, last_state: 0, timeout, wire: (0, 0), out_of_order: 0 })
+        Ok(UdpCar { sock, addr: addr.into(), epoch: Instant::now(), session: new_session(), seq: 0, car_session: 0, last_state: 0, last_command: 0, car_restarts: 0, timeout, wire: (0, 0), out_of_order: 0 })
     }
 
     /// Sends a request (a poll, or a command when `speed` is given) and waits for the
@@ -191,8 +246,8 @@ impl UdpCar {
         self.seq += 1;
         let t_agent = self.epoch.elapsed().as_secs_f64();
         let m = match speed {
-            Some(speed) => Message::Command { seq: self.seq, t_agent, speed },
-            None => Message::Poll { seq: self.seq, t_agent },
+            Some(speed) => Message::Command { session: self.session, seq: self.seq, t_agent, speed },
+            None => Message::Poll { session: self.session, seq: self.seq, t_agent },
         };
         let bytes = encode(&m);
         self.wire.0 += bytes.len() as u64;
@@ -213,8 +268,16 @@ impl UdpCar {
             };
             self.wire.1 += n as u64;
             match decode(&buf[..n]).map_err(LinkError::Protocol)? {
-                Message::State { seq, pos, vel, heading, echo, held_s, .. } => {
-                    if echo != self.seq || seq <= self.last_state {
+                Message::State { session, seq, pos, vel, heading, echo, held_s, .. } => {
+                    if session != self.car_session && echo == self.seq {
+                        // The car's agent (re)started: its numbering starts again.
+                        if self.car_session != 0 {
+                            self.car_restarts += 1;
+                        }
+                        self.car_session = session;
+                        self.last_state = 0;
+                    }
+                    if echo != self.seq || session != self.car_session || seq <= self.last_state {
                         // An answer to an earlier request, or overtaken by a newer state.
                         self.out_of_order += 1;
                         continue;
@@ -229,6 +292,12 @@ impl UdpCar {
                     return Ok(CarReading { pos, vel, heading, age_s: Some(0.5 * rtt.max(0.0)), objects: Vec::new() });
                 }
                 Message::Error { echo, why } if echo == self.seq || echo == 0 => return Err(LinkError::Protocol(format!("car refused request {echo}: {why}"))),
+                // The car refused the command sent since the last read: say so now (the
+                // car is not doing what the agent thinks it told it).
+                Message::Error { echo, why } if echo == self.last_command && echo != 0 => {
+                    self.last_command = 0;
+                    return Err(LinkError::Protocol(format!("car refused command {echo}: {why}")));
+                }
                 _ => {
                     self.out_of_order += 1;
                     continue;
@@ -243,7 +312,10 @@ impl CarLink for UdpCar {
         // A lost poll or answer costs half the timeout, then one more try.
         let full = self.timeout;
         self.timeout = full / 2;
-        let r = self.exchange(None).or_else(|_| self.exchange(None));
+        let r = match self.exchange(None) {
+            Err(LinkError::Unreachable(_)) => self.exchange(None),
+            r => r,
+        };
         self.timeout = full;
         r
     }
@@ -252,8 +324,9 @@ impl CarLink for UdpCar {
         // read skips as an answer to an older request. A lost command is covered by the
         // next period's, and by the car's watchdog.
         self.seq += 1;
+        self.last_command = self.seq;
         let t_agent = self.epoch.elapsed().as_secs_f64();
-        let bytes = encode(&Message::Command { seq: self.seq, t_agent, speed });
+        let bytes = encode(&Message::Command { session: self.session, seq: self.seq, t_agent, speed });
         self.wire.0 += bytes.len() as u64;
         self.sock.send(&bytes).map(|_| ()).map_err(|e| LinkError::Unreachable(format!("udp {}: {e}", self.addr)))
     }
@@ -271,27 +344,43 @@ mod tests {
 
     #[test]
     fn versions_are_checked_before_anything_else() {
-        let m = Message::Poll { seq: 3, t_agent: 1.5 };
+        let m = Message::Poll { session: 9, seq: 3, t_agent: 1.5 };
         assert_eq!(decode(&encode(&m)).unwrap(), m);
-        let v2 = br#"{"v":2,"type":"poll","seq":1,"t_agent":0}"#;
-        assert!(decode(v2).unwrap_err().contains("version 2"));
+        let v1 = br#"{"v":1,"type":"poll","seq":1,"t_agent":0}"#;
+        assert!(decode(v1).unwrap_err().contains("version 1, this side speaks 2"));
         assert!(decode(br#"{"type":"poll","seq":1,"t_agent":0}"#).unwrap_err().contains("no protocol version"));
-        assert!(decode(br#"{"v":1,"type":"teleport"}"#).unwrap_err().contains("bad message"));
+        assert!(decode(br#"{"v":2,"type":"teleport"}"#).unwrap_err().contains("bad message"));
+        assert!(decode(br#"{"v":2,"type":"poll","seq":1,"t_agent":0}"#).unwrap_err().contains("session"), "a poll without a session");
+    }
+
+    #[test]
+    fn a_car_follows_one_agent_and_a_restarted_one_takes_over() {
+        let mut f = Follow::default();
+        assert!(f.accept(100, 1, 0.0, 0.5).is_ok());
+        assert!(f.accept(100, 2, 0.1, 0.5).is_ok());
+        assert!(f.accept(100, 2, 0.15, 0.5).unwrap_err().contains("out of order"));
+        // A restarted agent (newer session) starts again at 1: taken at once.
+        assert!(f.accept(200, 1, 0.2, 0.5).is_ok());
+        // The old one, still sending: refused while the new one is alive...
+        assert!(f.accept(100, 3, 0.3, 0.5).unwrap_err().contains("older than the agent"));
+        // ...taken once the followed one has been silent for the watchdog time (an agent
+        // machine whose clock went back between restarts still gets the car).
+        assert!(f.accept(100, 4, 0.75, 0.5).is_ok());
     }
 
     #[test]
     fn the_car_ignores_old_commands_and_the_agent_gets_its_state() {
         let applied = Arc::new(std::sync::Mutex::new(Vec::new()));
         let a2 = applied.clone();
-        let ep = CarEndpoint::start("127.0.0.1:0", Box::new(|| ([1.0, 2.0], [0.0, 0.3], 1.57)), Box::new(move |v| a2.lock().unwrap().push(v))).unwrap();
+        let ep = CarEndpoint::start("127.0.0.1:0", Duration::from_millis(500), Box::new(|| ([1.0, 2.0], [0.0, 0.3], 1.57)), Box::new(move |v| a2.lock().unwrap().push(v))).unwrap();
         let mut car = UdpCar::new(&ep.addr().to_string(), Duration::from_millis(500)).unwrap();
         let r = car.read().unwrap();
         assert_eq!(r.pos, [1.0, 2.0]);
         car.command(0.25).unwrap();
-        // A replayed, older command: refused by the car.
+        // A replayed, older command of the same session: refused by the car.
         let raw = UdpSocket::bind("127.0.0.1:0").unwrap();
         raw.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
-        raw.send_to(&encode(&Message::Command { seq: 1, t_agent: 0.0, speed: 2.0 }), ep.addr()).unwrap();
+        raw.send_to(&encode(&Message::Command { session: car.session, seq: 1, t_agent: 0.0, speed: 2.0 }), ep.addr()).unwrap();
         let mut buf = [0u8; 1024];
         let n = raw.recv(&mut buf).unwrap();
         assert!(matches!(decode(&buf[..n]).unwrap(), Message::Error { .. }));
@@ -304,5 +393,31 @@ mod tests {
             m => panic!("{m:?}"),
         }
         assert_eq!(applied.lock().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn a_restarted_agent_drives_the_car_at_once_and_a_refused_command_is_reported() {
+        let applied = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let a2 = applied.clone();
+        let ep = CarEndpoint::start("127.0.0.1:0", Duration::from_secs(5), Box::new(|| ([0.0, 0.0], [0.0, 0.0], 0.0)), Box::new(move |v| a2.lock().unwrap().push(v))).unwrap();
+        let addr = ep.addr().to_string();
+        let mut first = UdpCar::new(&addr, Duration::from_millis(500)).unwrap();
+        for _ in 0..50 {
+            first.command(0.1).unwrap();
+            first.read().unwrap();
+        }
+        // The agent dies; a new one starts (a later session) and its first command counts,
+        // though its sequence numbers are far below the first one's.
+        let mut second = UdpCar::new(&addr, Duration::from_millis(500)).unwrap();
+        assert!(second.session > first.session);
+        second.command(0.4).unwrap();
+        second.read().unwrap();
+        assert_eq!(applied.lock().unwrap().last(), Some(&0.4));
+        // The first one, had it not died, is now refused, and learns it on its next read
+        // (the car's watchdog here is 5 s: the second agent is alive).
+        first.command(0.2).unwrap();
+        let e = first.read().unwrap_err();
+        assert!(matches!(&e, LinkError::Protocol(w) if w.contains("refused command") && w.contains("older than the agent")), "{e:?}");
+        assert_eq!(applied.lock().unwrap().last(), Some(&0.4));
     }
 }

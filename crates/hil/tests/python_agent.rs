@@ -1,7 +1,7 @@
 //! The Rust side of the on-car protocol (`leaseway agent --qcar-udp`) against the Python
 //! agent that runs on a car (hil/qcar_agent.py), here over a fake `pal` (the drive model
-//! of tests/python/fakepal): both ends of protocol v1 agree, and the car's own watchdog
-//! stops it when the commands stop.
+//! of tests/python/fakepal): both ends of protocol v2 agree, the car's own watchdog
+//! stops it when the commands stop, and a restarted agent drives it again at once.
 
 use leaseway_hil::link::CarLink;
 use leaseway_hil::protocol::UdpCar;
@@ -22,7 +22,7 @@ impl Drop for Kill {
 }
 
 #[test]
-fn the_python_car_agent_speaks_protocol_v1() {
+fn the_python_car_agent_speaks_protocol_v2() {
     let venv = root().join(".venv/bin/python");
     let python = if venv.exists() { venv } else { PathBuf::from("python3") };
     let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
@@ -55,4 +55,13 @@ fn the_python_car_agent_speaks_protocol_v1() {
     std::thread::sleep(Duration::from_millis(1500));
     let r = car.read().unwrap();
     assert!(r.vel[1].abs() < 0.01, "its watchdog stopped it: {r:?}");
+    // The PC's agent restarts (a new link, a new session, numbering from 1): the car
+    // follows it at once.
+    let mut again = UdpCar::new(&format!("127.0.0.1:{port}"), Duration::from_millis(300)).unwrap();
+    for _ in 0..20 {
+        again.command(0.3).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let r = again.read().unwrap();
+    assert!((r.vel[1] - 0.3).abs() < 0.05, "the restarted agent drives it: {r:?}");
 }

@@ -6,10 +6,12 @@ mod etcd;
 mod kv;
 mod memory;
 mod table;
+mod watch;
 
 pub use etcd::{shared_runtime, EtcdKv, EtcdServer};
 pub use kv::{Guard, KeyValue, Kv, WatchEvent};
 pub use memory::MemoryKv;
+pub use watch::{Mirror, TableWatch};
 pub use table::{BlockDoc, ClockDoc, CommitOutcome, TrafficDoc, TrafficObject, Layout, LeaseStore, OpCounts, SurroundingObject, VehicleState};
 
 /// What can go wrong talking to a store.

@@ -72,9 +72,18 @@ impl Kv for MemoryKv {
         Ok(self.lock().apply(&[(key.to_string(), value.to_vec())]))
     }
 
-    fn watch_prefix(&self, prefix: &str, _after: i64) -> Result<Receiver<WatchEvent>, StoreError> {
+    fn watch_prefix(&self, prefix: &str, after: i64) -> Result<Receiver<WatchEvent>, StoreError> {
         let (tx, rx) = channel();
-        self.lock().watchers.push((prefix.to_string(), tx));
+        let mut g = self.lock();
+        // As etcd: every change after revision `after`. This store keeps no history, so
+        // a key changed since then is sent once, as it is now (etcd would send each
+        // change; the last one, which is what a mirror keeps, is the same).
+        for (k, (v, r)) in g.data.range(prefix.to_string()..).take_while(|(k, _)| k.starts_with(prefix)) {
+            if *r > after {
+                let _ = tx.send(WatchEvent { key: k.clone(), value: Some(v.clone()), revision: *r });
+            }
+        }
+        g.watchers.push((prefix.to_string(), tx));
         Ok(rx)
     }
 

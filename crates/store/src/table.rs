@@ -14,7 +14,7 @@
 
 use crate::kv::{Guard, Kv, WatchEvent};
 use crate::StoreError;
-use leaseway_core::{BlockLeases, Decision, Intersection, Lease, LeaseTable, Participant, Scheduler, Time};
+use leaseway_core::{BlockId, BlockLeases, Decision, Intersection, Lease, LeaseTable, Participant, Scheduler, Time};
 use serde::{Deserialize, Serialize};
 use std::sync::mpsc::Receiver;
 use std::sync::Arc;
@@ -215,37 +215,58 @@ impl LeaseStore {
         &self.layout
     }
 
+    /// The intersection whose table this is.
+    pub fn intersection(&self) -> &Intersection {
+        &self.ix
+    }
+
     /// Reads the whole table with each block's version. A value that does not decode
     /// (written by another tool, or by a different intersection layout) is an error
     /// naming the key: the caller must not act on a table it cannot read.
     pub fn read(&self, ops: &mut OpCounts) -> Result<LeaseTable, StoreError> {
         let (kvs, _rev) = self.kv.get_prefix(&self.layout.lease_prefix(&self.ix.spec.name))?;
         ops.reads += 1;
-        let mut t = LeaseTable::new(self.ix.blocks.len());
-        for kv in kvs {
+        for kv in &kvs {
             ops.bytes_read += (kv.key.len() + kv.value.len()) as u64;
-            let decode = |why: String| StoreError::Decode { key: kv.key.clone(), why };
-            let name = kv.key.rsplit('/').next().unwrap_or_default();
+        }
+        self.decode_table(kvs.iter().map(|kv| (kv.key.as_str(), kv.value.as_slice(), kv.mod_revision)))
+    }
+
+    /// The table from its block keys (key, value, mod revision), as a read or a
+    /// [`crate::TableWatch`] has them.
+    pub fn decode_table<'a>(&self, kvs: impl Iterator<Item = (&'a str, &'a [u8], i64)>) -> Result<LeaseTable, StoreError> {
+        let mut t = LeaseTable::new(self.ix.blocks.len());
+        for (key, value, mod_revision) in kvs {
+            let decode = |why: String| StoreError::Decode { key: key.to_string(), why };
+            let name = key.rsplit('/').next().unwrap_or_default();
             let block = self.ix.block_by_name(name).ok_or_else(|| decode(format!("no block `{name}` in intersection `{}`", self.ix.spec.name)))?;
             let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
             if let Some((rev, bl)) = &cache[block.id.0 as usize] {
-                if *rev == kv.mod_revision {
+                if *rev == mod_revision {
                     *t.block_mut(block.id) = bl.clone();
                     continue;
                 }
             }
-            let doc: BlockDoc = serde_json::from_slice(&kv.value).map_err(|e| decode(e.to_string()))?;
+            let doc: BlockDoc = serde_json::from_slice(value).map_err(|e| decode(e.to_string()))?;
             if doc.block != name {
                 return Err(decode(format!("document names block `{}`", doc.block)));
             }
-            let bl = BlockLeases { leases: doc.leases, version: kv.mod_revision };
+            let bl = BlockLeases { leases: doc.leases, version: mod_revision };
             if !bl.is_consistent() {
                 return Err(decode("leases overlap or are out of order".into()));
             }
-            cache[block.id.0 as usize] = Some((kv.mod_revision, bl.clone()));
+            cache[block.id.0 as usize] = Some((mod_revision, bl.clone()));
             *t.block_mut(block.id) = bl;
         }
         Ok(t)
+    }
+
+    /// Block `b` of `table` as stored: its key and JSON document.
+    pub fn block_doc(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
+        let name = &self.ix.blocks[b.0 as usize].name;
+        let key = self.layout.block_key(&self.ix.spec.name, name);
+        let doc = BlockDoc { block: name.clone(), leases: table.block(b).leases.clone() };
+        (key, serde_json::to_vec(&doc).expect("lease documents always serialize"))
     }
 
     /// Writes the blocks that differ between `read` and `new` in one transaction
@@ -258,12 +279,9 @@ impl LeaseStore {
         let mut guards = Vec::with_capacity(changed.len());
         let mut puts = Vec::with_capacity(changed.len());
         for b in changed {
-            let name = &self.ix.blocks[b.0 as usize].name;
-            let key = self.layout.block_key(&self.ix.spec.name, name);
+            let (key, bytes) = self.block_doc(b, new);
             let v = read.block(b).version;
             guards.push(if v == 0 { Guard::Absent(key.clone()) } else { Guard::ModRevision(key.clone(), v) });
-            let doc = BlockDoc { block: name.clone(), leases: new.block(b).leases.clone() };
-            let bytes = serde_json::to_vec(&doc).expect("lease documents always serialize");
             ops.bytes_written += (key.len() + bytes.len()) as u64;
             puts.push((key, bytes));
         }
@@ -316,6 +334,25 @@ impl LeaseStore {
                         t.block_mut(b).version = rev;
                     }
                     *cache = Some(t);
+                    return Ok(d);
+                }
+            }
+        }
+        Err(StoreError::Contended { attempts })
+    }
+
+    /// As [`LeaseStore::step`], starting from `watch` (the table as the etcd watch has
+    /// delivered it: no read request); what it commits is noted in the watch at once. A
+    /// lost race (the watch lagged a writer) reads afresh for the retry.
+    pub fn step_watched(&self, watch: &mut crate::TableWatch, sched: &Scheduler, now: Time, participants: &[Participant], attempts: u32, ops: &mut OpCounts) -> Result<Decision, StoreError> {
+        let mut read = watch.table(self, ops)?;
+        for _ in 0..attempts.max(1) {
+            let d = sched.decide(now, participants, &read);
+            match self.commit(&read, &d.table, ops)? {
+                CommitOutcome::Conflict => read = self.read(ops)?,
+                CommitOutcome::Unchanged => return Ok(d),
+                CommitOutcome::Committed(rev) => {
+                    watch.note_commit(self, &read, &d.table, rev);
                     return Ok(d);
                 }
             }

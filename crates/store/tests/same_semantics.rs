@@ -189,3 +189,97 @@ fn many_cars_publish_in_chunks_etcd_accepts() {
         assert_eq!(back, cars[59].0, "{}", b.name);
     }
 }
+
+/// Polls `f` for up to 3 s (a watch delivers asynchronously).
+fn eventually(mut f: impl FnMut() -> bool) -> bool {
+    for _ in 0..300 {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    false
+}
+
+#[test]
+fn a_watched_table_follows_other_writers_without_reading() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let prefix = Layout { prefix: format!("/watched-{}", b.name) };
+        let mine = LeaseStore::new(b.kv.clone(), prefix.clone(), ix.clone());
+        let other = LeaseStore::new(b.kv.clone(), prefix, ix.clone());
+        let (mut ops, mut theirs) = (OpCounts::default(), OpCounts::default());
+        // A lease from before the watch starts, and one after.
+        other.step(&sched, Time(0), &[car(&ix, "early", Approach::West)], 5, &mut theirs).unwrap();
+        let mut w = TableWatch::start(&mine, &mut ops).unwrap();
+        let d = other.step(&sched, Time(0), &[car(&ix, "late", Approach::South)], 5, &mut theirs).unwrap();
+        assert!(!d.table.windows_of(&"late".into()).is_empty());
+        let truth = other.read(&mut theirs).unwrap();
+        assert!(
+            eventually(|| w.table(&mine, &mut ops).unwrap() == truth),
+            "{}: the watch delivers the other writer's commit",
+            b.name
+        );
+        assert_eq!(ops.reads, 1, "{}: one read, to start the watch", b.name);
+        // Deciding from the watch: its own commit is in the copy at once, with versions
+        // that let the next commit through.
+        let me = car(&ix, "me", Approach::North);
+        let d = mine.step_watched(&mut w, &sched, Time(100), std::slice::from_ref(&me), 5, &mut ops).unwrap();
+        assert!(!d.table.windows_of(&"me".into()).is_empty(), "{}", b.name);
+        let copy = w.table(&mine, &mut ops).unwrap();
+        assert_eq!(copy.windows_of(&"me".into()), d.table.windows_of(&"me".into()), "{}", b.name);
+        let moved = Participant { s: 0.55, ..me };
+        mine.step_watched(&mut w, &sched, Time(200), &[moved], 5, &mut ops).unwrap();
+        assert_eq!(ops.conflicts, 0, "{}: no race lost against itself", b.name);
+        let fin = other.read(&mut theirs).unwrap();
+        assert!(fin.overlaps().is_empty(), "{}", b.name);
+        for id in ["early", "late", "me"] {
+            assert!(!fin.windows_of(&id.into()).is_empty(), "{}: {id}'s lease kept", b.name);
+        }
+    }
+}
+
+#[test]
+fn a_lagging_watch_loses_its_race_and_overwrites_nothing() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let prefix = Layout { prefix: format!("/lagging-{}", b.name) };
+        let mine = LeaseStore::new(b.kv.clone(), prefix.clone(), ix.clone());
+        let other = LeaseStore::new(b.kv.clone(), prefix, ix.clone());
+        let (mut ops, mut theirs) = (OpCounts::default(), OpCounts::default());
+        let mut w = TableWatch::start(&mine, &mut ops).unwrap();
+        let stale = w.table(&mine, &mut ops).unwrap();
+        // Someone takes the block this car wants; this car decides on its old copy.
+        other.step(&sched, Time(0), &[car(&ix, "first", Approach::South)], 5, &mut theirs).unwrap();
+        let d = sched.decide(Time(0), &[car(&ix, "second", Approach::South)], &stale);
+        assert_eq!(mine.commit(&stale, &d.table, &mut ops).unwrap(), CommitOutcome::Conflict, "{}", b.name);
+        // step_watched reads again after a lost race; both leases end up in the table,
+        // one after the other.
+        mine.step_watched(&mut w, &sched, Time(0), &[car(&ix, "second", Approach::South)], 5, &mut ops).unwrap();
+        let fin = other.read(&mut theirs).unwrap();
+        assert!(fin.overlaps().is_empty(), "{}", b.name);
+        assert!(!fin.windows_of(&"first".into()).is_empty() && !fin.windows_of(&"second".into()).is_empty(), "{}", b.name);
+    }
+}
+
+#[test]
+fn a_bad_value_arriving_by_watch_is_reported_with_its_key() {
+    let (ix, _) = lab();
+    for b in common::backends() {
+        let layout = Layout { prefix: format!("/badwatch-{}", b.name) };
+        let store = LeaseStore::new(b.kv.clone(), layout.clone(), ix.clone());
+        let mut ops = OpCounts::default();
+        let mut w = TableWatch::start(&store, &mut ops).unwrap();
+        let key = layout.block_key("lab", "g0_0");
+        b.kv.put(&key, b"not a lease document").unwrap();
+        let mut err = String::new();
+        assert!(eventually(|| match w.table(&store, &mut ops) {
+            Err(e) => {
+                err = e.to_string();
+                true
+            }
+            Ok(_) => false,
+        }), "{}", b.name);
+        assert!(err.contains(&key), "{}: {err}", b.name);
+    }
+}

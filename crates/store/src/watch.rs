@@ -1,0 +1,120 @@
+//! Keeping a copy of keys current by watch instead of reading them again.
+//!
+//! A [`Mirror`] reads a prefix once, then applies the store's watch events for it as
+//! they arrive (`sync` drains what is there, never blocks). A [`TableWatch`] is a mirror of
+//! one intersection's lease table: an agent starts each decision from it, with no read
+//! request. It may lag the store by events still in flight; that is safe, because every
+//! commit is guarded by the versions it read: a commit from a lagging copy loses its race
+//! and the caller reads again (`LeaseStore::step_cached`).
+
+use crate::kv::WatchEvent;
+use crate::table::{LeaseStore, OpCounts};
+use crate::StoreError;
+use leaseway_core::LeaseTable;
+use std::collections::BTreeMap;
+use std::sync::mpsc::{Receiver, TryRecvError};
+
+/// The keys under a prefix, as the store has them (value, mod revision), kept by watch.
+pub struct Mirror {
+    prefix: String,
+    values: BTreeMap<String, (Vec<u8>, i64)>,
+    rx: Receiver<WatchEvent>,
+    /// Changes applied from the watch.
+    pub events: u64,
+}
+
+impl Mirror {
+    /// Reads `prefix` from `store`'s key-value store and watches it from that revision on.
+    pub fn start(store: &LeaseStore, prefix: &str, ops: &mut OpCounts) -> Result<Mirror, StoreError> {
+        let kv = store.kv();
+        let (kvs, rev) = kv.get_prefix(prefix)?;
+        ops.reads += 1;
+        let rx = kv.watch_prefix(prefix, rev)?;
+        let values = kvs.into_iter().map(|k| (k.key, (k.value, k.mod_revision))).collect();
+        Ok(Mirror { prefix: prefix.to_string(), values, rx, events: 0 })
+    }
+
+    /// Applies every event that has arrived. An error when the watch has ended (etcd
+    /// went away): the caller starts a new mirror.
+    pub fn sync(&mut self, ops: &mut OpCounts) -> Result<(), StoreError> {
+        loop {
+            match self.rx.try_recv() {
+                Ok(ev) => {
+                    ops.bytes_read += (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
+                    self.events += 1;
+                    self.apply(ev);
+                }
+                Err(TryRecvError::Empty) => return Ok(()),
+                Err(TryRecvError::Disconnected) => {
+                    return Err(StoreError::Unavailable { endpoint: "watch".into(), why: format!("the watch on `{}` ended", self.prefix) })
+                }
+            }
+        }
+    }
+
+    fn apply(&mut self, ev: WatchEvent) {
+        // A change we already hold (our own commit, noted before its event came) or an
+        // older one is not applied again.
+        if self.values.get(&ev.key).is_some_and(|(_, r)| *r >= ev.revision) {
+            return;
+        }
+        match ev.value {
+            Some(v) => {
+                self.values.insert(ev.key, (v, ev.revision));
+            }
+            None => {
+                self.values.remove(&ev.key);
+            }
+        }
+    }
+
+    /// Records a write this process made at `revision` (so the copy does not wait for its
+    /// own event).
+    pub fn note(&mut self, key: &str, value: &[u8], revision: i64) {
+        self.apply(WatchEvent { key: key.to_string(), value: Some(value.to_vec()), revision });
+    }
+
+    /// The value of `key`, with its mod revision.
+    pub fn get(&self, key: &str) -> Option<(&[u8], i64)> {
+        self.values.get(key).map(|(v, r)| (v.as_slice(), *r))
+    }
+
+    /// Every key held, sorted.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &[u8], i64)> {
+        self.values.iter().map(|(k, (v, r))| (k.as_str(), v.as_slice(), *r))
+    }
+}
+
+/// One intersection's lease table, kept current by watch.
+pub struct TableWatch {
+    mirror: Mirror,
+}
+
+impl TableWatch {
+    /// Reads the table once and watches it.
+    pub fn start(store: &LeaseStore, ops: &mut OpCounts) -> Result<TableWatch, StoreError> {
+        let prefix = store.layout().lease_prefix(&store.intersection().spec.name);
+        Ok(TableWatch { mirror: Mirror::start(store, &prefix, ops)? })
+    }
+
+    /// The table as the watch has delivered it so far, each block with its version. A
+    /// value that does not decode is an error naming the key, as for a read.
+    pub fn table(&mut self, store: &LeaseStore, ops: &mut OpCounts) -> Result<LeaseTable, StoreError> {
+        self.mirror.sync(ops)?;
+        store.decode_table(self.mirror.iter())
+    }
+
+    /// Records what this process committed at `revision`: the blocks of `new` that
+    /// differ from `read`.
+    pub fn note_commit(&mut self, store: &LeaseStore, read: &LeaseTable, new: &LeaseTable, revision: i64) {
+        for b in read.changed_blocks(new) {
+            let (key, bytes) = store.block_doc(b, new);
+            self.mirror.note(&key, &bytes, revision);
+        }
+    }
+
+    /// Changes applied from the watch so far.
+    pub fn events(&self) -> u64 {
+        self.mirror.events
+    }
+}
