@@ -16,14 +16,20 @@ cargo run -q -p leaseway --features libsumo -- study --out target/ci-study >/dev
 cargo run -q -p leaseway --features libsumo -- study --store memory --cars 12 --seed 3 --out target/ci-study-12 >/dev/null
 echo "study runs: 2 passed, 0 failed"
 # Hardware in the loop without a car: the emulated QCar in city-60-hil (60+ simulated cars
-# and pedestrians, real time), through the lab's HTTP interface, then the same run with
-# 50 ms added each way and 5% loss between agent and car, then link loss. Each exits 1 on a collision, a
-# lease overlap, the car not crossing, or the car in a block without its lease.
+# and pedestrians, real time), through the lab's HTTP interface; the same run with 50 ms
+# added each way and 5% loss between agent and car, over HTTP and over the on-car UDP
+# protocol (real datagram loss); link loss; and the agent killed mid-crossing and
+# restarted. Each exits 1 on a collision, a lease overlap, the car not crossing, or the car
+# in a block without its lease (see each scenario's expectations).
 cargo build --release -q -p leaseway --features libsumo
 BIN="${CARGO_TARGET_DIR:-target}/release/leaseway"
 LEASEWAY="$BIN" OUT=target/ci-hil scripts/hil-demo.sh
 LEASEWAY="$BIN" OUT=target/ci-hil-netem NETEM="50 0.05" scripts/hil-demo.sh
+LEASEWAY="$BIN" OUT=target/ci-hil-netem-udp NETEM="50 0.05" LINK=udp scripts/hil-demo.sh
 # Link loss: the link to the car is cut while it crosses; it must stand as a stopped
 # obstacle, keep its lease, stay in SUMO, and nobody may hit it.
 LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENARIO=scenarios/city-60-hil-link-loss.toml scripts/hil-demo.sh
-echo "hil runs: 3 passed, 0 failed"
+# The agent dies mid-crossing (SIGKILL) and a new one starts 3 s later: it must take the
+# car and its lease over and finish the crossing inside the lease.
+LEASEWAY="$BIN" OUT=target/ci-hil-agent-restart CUT_AGENT=crossing RESTART_AGENT=3 LINK=udp SCENARIO=scenarios/city-60-hil-agent-restart.toml scripts/hil-demo.sh
+echo "hil runs: 5 passed, 0 failed"

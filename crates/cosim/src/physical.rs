@@ -103,12 +103,20 @@ pub struct RealtimeReport {
     pub max_late_ms: f64,
     /// Work per step, 99th percentile, ms (the budget is the step).
     pub step_work_ms_p99: f64,
+    /// Of the late steps, those whose own work took longer than a step; the others
+    /// started late (the process woke from its wait late, or the step before overran).
+    pub late_from_work: u64,
+    /// The longest the process woke past a deadline it slept for, ms (the machine's
+    /// scheduling, not leaseway's work).
+    pub max_wake_delay_ms: f64,
 }
 
 struct Car {
     spec: PhysicalSpec,
     in_sumo: bool,
     last: Option<VehicleState>,
+    /// Its state key, kept by watch.
+    state_watch: Option<leaseway_store::Mirror>,
     /// Where the mirror was put last step (SUMO moves it there during its step).
     placed: Option<Vec2>,
     lost_since: Option<f64>,
@@ -171,7 +179,7 @@ impl PhysicalBridge {
         store.put_json(&store.layout().intersection_key(), &ix.spec, &mut ops)?;
         store.put_json(&store.layout().clock_key(), &ClockDoc { addr: server.addr().to_string(), running: true, step_s: sc.step_s }, &mut ops)?;
         let q = Footprint::QCAR;
-        let cars = sc.physical.iter().map(|s| Car { spec: s.clone(), in_sumo: false, last: None, placed: None, lost_since: None, released: false, in_sumo_last: false, ages: Vec::new(), drift: Vec::new(), bytes: 0, report: PhysicalReport { id: s.id.clone(), ..Default::default() } }).collect();
+        let cars = sc.physical.iter().map(|s| Car { spec: s.clone(), in_sumo: false, last: None, state_watch: None, placed: None, lost_since: None, released: false, in_sumo_last: false, ages: Vec::new(), drift: Vec::new(), bytes: 0, report: PhysicalReport { id: s.id.clone(), ..Default::default() } }).collect();
         Ok(PhysicalBridge { cars, base, server, step_s: sc.step_s, head: q.head * k, footprint: Footprint { head: q.head * k, tail: q.tail * k, width: q.width * k }, sidewalk: if sc.scale == crate::scenario::Scale::City { 1 } else { 0 }, ops })
     }
 
@@ -198,7 +206,7 @@ impl PhysicalBridge {
             }
             let key = store.layout().state_key(&car.spec.id);
             let before = self.ops.bytes_read;
-            let st: Option<VehicleState> = match store.get_json(&key, &mut self.ops) {
+            let st: Option<VehicleState> = match store.get_json_watched(&mut car.state_watch, &key, &mut self.ops) {
                 Ok(s) => s,
                 // A state that does not decode is the agent's bug: keep the last good one.
                 Err(StoreError::Decode { key, why }) => {
@@ -365,10 +373,17 @@ impl Pacer {
         let deadline = self.start + std::time::Duration::from_secs_f64(self.k as f64 * self.step_s);
         let now = std::time::Instant::now();
         match deadline.checked_duration_since(now) {
-            Some(wait) => std::thread::sleep(wait),
+            Some(wait) => {
+                std::thread::sleep(wait);
+                let woke = std::time::Instant::now().saturating_duration_since(deadline).as_secs_f64() * 1e3;
+                self.report.max_wake_delay_ms = self.report.max_wake_delay_ms.max(woke);
+            }
             None => {
                 self.report.late_steps += 1;
                 self.report.max_late_ms = self.report.max_late_ms.max(now.duration_since(deadline).as_secs_f64() * 1e3);
+                if self.work_ms.last().is_some_and(|w| *w > self.step_s * 1e3) {
+                    self.report.late_from_work += 1;
+                }
             }
         }
     }

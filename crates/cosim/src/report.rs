@@ -236,7 +236,10 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
     for name in order {
         let x = &r.runs[name];
         if let Some(rt) = &x.realtime {
-            println!("  {name}: real time, {} steps, {} late (latest {:.1} ms past its deadline), step work p99 {:.1} ms", rt.steps, rt.late_steps, rt.max_late_ms, rt.step_work_ms_p99);
+            println!(
+                "  {name}: real time, {} steps, {} late ({} from their own work; latest {:.1} ms past its deadline), step work p99 {:.1} ms, woke up to {:.1} ms late",
+                rt.steps, rt.late_steps, rt.late_from_work, rt.max_late_ms, rt.step_work_ms_p99, rt.max_wake_delay_ms
+            );
         }
         for p in &x.physical {
             println!(

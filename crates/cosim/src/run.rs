@@ -91,6 +91,9 @@ pub fn run_variant(
     let check_radius = ix.spec.half() + if ix.spec.crosswalks { ix.spec.crosswalk_width } else { 0.0 } + 0.3 * ix.spec.arm_length;
     let buildings = if sc.buildings { corner_buildings(&ix, if sc.scale == Scale::Lab { 0.1 } else { 3.0 }) } else { Vec::new() };
     let store = LeaseStore::new(kv.clone(), Layout { prefix: prefix.to_string() }, ix.clone());
+    // The lease table as etcd's watch delivers it: each step starts from this copy
+    // instead of reading the table (the agents' own commits are noted in it at once).
+    let mut table_watch: Option<leaseway_store::TableWatch> = None;
     let leaseway = v.junction == Junction::Leaseway && v.communication;
     // Lab scale at a leaseway junction: the connected cars are simulated QCars.
     let mut fleet = if v.junction == Junction::Leaseway { sc.simulated_qcars().map(|q| QcarFleet::new(q, &buildings, sc.seed)) } else { None };
@@ -241,7 +244,7 @@ pub fn run_variant(
             // Physical cars into SUMO; a stale one becomes an obstacle every simulated
             // agent sees; the traffic their agents must see into the store.
             let store_err = |source: StoreError| RunError::Store { run: v.name.clone(), t, source };
-            let table = store.read(&mut ops).map_err(store_err)?;
+            let table = watched_table(&store, &mut table_watch, &mut ops).map_err(store_err)?;
             step_table = Some(table.clone());
             let lost = b.step(t, &mut *sim, &vehicles, &store, &sched, &frames, Some(&table)).map_err(|e| match e {
                 crate::physical::BridgeError::Sumo(source) => RunError::Sumo { run: v.name.clone(), t, source },
@@ -265,7 +268,13 @@ pub fn run_variant(
         let mut table_dumped = false;
         // The agents take turns: each starts from the table as the previous one left it
         // (a guarded commit still catches a physical car's agent writing in between).
-        let mut table_cache = step_table.take();
+        let mut table_cache = match step_table.take() {
+            Some(t) => Some(t),
+            None if vehicles.iter().any(|x| tracked.get(&x.id).is_some_and(|tr| tr.owner == Owner::LeasewaySpeed)) => {
+                Some(watched_table(&store, &mut table_watch, &mut ops).map_err(|source| RunError::Store { run: v.name.clone(), t, source })?)
+            }
+            None => None,
+        };
         // Paced to the wall clock, the simulated cars' states go out together at the end of
         // the step (same bytes, a few requests instead of one per car).
         let mut batch: Vec<(VehicleState, Vec<(String, SurroundingObject)>)> = Vec::new();
@@ -458,6 +467,9 @@ pub fn run_variant(
             }
         }
         let decided = Instant::now();
+        if let (Some(w), Some(tb)) = (table_watch.as_mut(), table_cache.as_ref()) {
+            w.note_table(&store, tb);
+        }
         if !batch.is_empty() {
             store.publish_many(&batch, &mut ops).map_err(|source| RunError::Store { run: v.name.clone(), t, source })?;
         }
@@ -570,4 +582,21 @@ pub fn run_variant(
         },
         lease_saving_vs_lock: None,
     })
+}
+
+/// The table from the run's watch, starting (or restarting, after etcd dropped it) the
+/// watch when there is none; a failed watch is dropped and this step reads instead.
+fn watched_table(store: &LeaseStore, w: &mut Option<leaseway_store::TableWatch>, ops: &mut leaseway_store::OpCounts) -> Result<leaseway_core::LeaseTable, StoreError> {
+    if w.is_none() {
+        *w = Some(leaseway_store::TableWatch::start(store, ops)?);
+    }
+    match w.as_mut().expect("started above").table(store, ops) {
+        Ok(t) => Ok(t),
+        Err(StoreError::Unavailable { endpoint, why }) => {
+            eprintln!("leaseway: the lease table's watch failed ({endpoint}: {why}); reading, and watching again next step");
+            *w = None;
+            store.read(ops)
+        }
+        Err(e) => Err(e),
+    }
 }

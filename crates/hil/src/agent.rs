@@ -147,6 +147,11 @@ pub struct Agent {
     /// beyond the period (what lost datagrams and timeouts cost the car), ms.
     last_good_cmd: Option<Instant>,
     cmd_excess_ms: Vec<f64>,
+    /// The lease table, the clock document and the traffic, kept by etcd watch: a
+    /// period reads none of them (each is started on first use, again after etcd drops it).
+    table_watch: Option<leaseway_store::TableWatch>,
+    clock_watch: Option<leaseway_store::Mirror>,
+    traffic_watch: Option<leaseway_store::Mirror>,
 }
 
 fn approach_of(dir: Vec2) -> Approach {
@@ -192,7 +197,7 @@ impl Agent {
         let base_margin = sched.config().v2v_margin;
         let mut report = report;
         report.margin_ms = base_margin.0;
-        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new(), last_t: 0.0, last_good_cmd: None, cmd_excess_ms: Vec::new() })
+        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new(), last_t: 0.0, last_good_cmd: None, cmd_excess_ms: Vec::new(), table_watch: None, clock_watch: None, traffic_watch: None })
     }
 
     fn fault(&mut self, kind: &'static str, why: &str) {
@@ -211,7 +216,7 @@ impl Agent {
     /// The intersection's time: (re)connects to the clock the store names, one exchange.
     fn now(&mut self) -> Option<f64> {
         let key = self.store.layout().clock_key();
-        let doc: Option<ClockDoc> = match self.store.get_json(&key, &mut self.ops) {
+        let doc: Option<ClockDoc> = match self.store.get_json_watched(&mut self.clock_watch, &key, &mut self.ops) {
             Ok(d) => d,
             Err(e) => {
                 self.fault("store", &format!("reading {key}: {e}"));
@@ -236,7 +241,7 @@ impl Agent {
     /// Whether the intersection's run has ended (its clock says so).
     pub fn run_ended(&mut self) -> bool {
         let key = self.store.layout().clock_key();
-        matches!(self.store.get_json::<ClockDoc>(&key, &mut self.ops), Ok(Some(d)) if !d.running)
+        matches!(self.store.get_json_watched::<ClockDoc>(&mut self.clock_watch, &key, &mut self.ops), Ok(Some(d)) if !d.running)
     }
 
     fn check(&self, r: &CarReading, t: f64) -> Result<(), LinkError> {
@@ -400,7 +405,7 @@ impl Agent {
         if phase == Phase::Planning && !self.has_lease {
             self.adapt_margin();
         }
-        let d = match self.store.step(&self.sched, Time::from_secs(t), &ps, 20, &mut self.ops) {
+        let d = match self.lease_step(Time::from_secs(t), &ps) {
             Ok(d) => d,
             Err(e) => {
                 self.fault("store", &format!("lease step: {e}"));
@@ -474,10 +479,33 @@ impl Agent {
         }
     }
 
+    /// One lease decision from the watched table (a fresh read if the watch cannot be had).
+    fn lease_step(&mut self, now: Time, ps: &[Participant]) -> Result<leaseway_core::Decision, StoreError> {
+        if self.table_watch.is_none() {
+            match leaseway_store::TableWatch::start(&self.store, &mut self.ops) {
+                Ok(w) => self.table_watch = Some(w),
+                Err(e) => {
+                    self.fault("store", &format!("watching the lease table: {e}; reading it"));
+                    return self.store.step(&self.sched, now, ps, 20, &mut self.ops);
+                }
+            }
+        }
+        let w = self.table_watch.as_mut().expect("started above");
+        match self.store.step_watched(w, &self.sched, now, ps, 20, &mut self.ops) {
+            Err(e @ StoreError::Unavailable { .. }) => {
+                // The watch (or etcd) went away: read directly this period, watch again next.
+                self.table_watch = None;
+                self.fault("store", &format!("lease table watch: {e}"));
+                self.store.step(&self.sched, now, ps, 20, &mut self.ops)
+            }
+            r => r,
+        }
+    }
+
     /// Non-V2V cars and pedestrians the co-simulation publishes, within range.
     fn traffic(&mut self, t: f64, pos: Vec2) -> Result<Vec<Seen>, StoreError> {
         let key = self.store.layout().traffic_key();
-        let Some(doc) = self.store.get_json::<TrafficDoc>(&key, &mut self.ops)? else { return Ok(Vec::new()) };
+        let Some(doc) = self.store.get_json_watched::<TrafficDoc>(&mut self.traffic_watch, &key, &mut self.ops)? else { return Ok(Vec::new()) };
         // A document older than a second is a stalled co-simulation, not traffic now.
         if (t - doc.time.secs()).abs() > 1.0 {
             return Ok(Vec::new());

@@ -85,6 +85,26 @@ impl Mirror {
     }
 }
 
+impl LeaseStore {
+    /// As [`LeaseStore::get_json`], from a mirror of `key` kept by watch (started on first
+    /// use; dropped and read directly when the watch has ended, to start again next time).
+    pub fn get_json_watched<T: serde::de::DeserializeOwned>(&self, mirror: &mut Option<Mirror>, key: &str, ops: &mut OpCounts) -> Result<Option<T>, StoreError> {
+        if mirror.is_none() {
+            *mirror = Some(Mirror::start(self, key, ops)?);
+        }
+        let m = mirror.as_mut().expect("started above");
+        if let Err(e) = m.sync(ops) {
+            tracing::warn!(key, error = %e, "watch ended; reading instead");
+            *mirror = None;
+            return self.get_json(key, ops);
+        }
+        match m.get(key) {
+            None => Ok(None),
+            Some((v, _)) => serde_json::from_slice(v).map(Some).map_err(|e| StoreError::Decode { key: key.to_string(), why: e.to_string() }),
+        }
+    }
+}
+
 /// One intersection's lease table, kept current by watch.
 pub struct TableWatch {
     mirror: Mirror,
@@ -110,6 +130,19 @@ impl TableWatch {
         for b in read.changed_blocks(new) {
             let (key, bytes) = store.block_doc(b, new);
             self.mirror.note(&key, &bytes, revision);
+        }
+    }
+
+    /// Records `table` as this process last committed it: each block whose version is
+    /// newer than the copy's.
+    pub fn note_table(&mut self, store: &LeaseStore, table: &LeaseTable) {
+        let ix = store.intersection();
+        for (i, bl) in table.blocks.iter().enumerate() {
+            let key = store.layout().block_key(&ix.spec.name, &ix.blocks[i].name);
+            if bl.version > self.mirror.get(&key).map_or(0, |(_, r)| r) {
+                let (key, bytes) = store.block_doc(leaseway_core::BlockId(i as u16), table);
+                self.mirror.note(&key, &bytes, bl.version);
+            }
         }
     }
 
