@@ -89,52 +89,74 @@ fn etcd_bench(ops: usize) -> Result<()> {
     let server = EtcdServer::start().context("starting etcd for the benchmark")?;
     let rt = shared_runtime()?;
     let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 }))?;
+    const ROUNDS: usize = 3;
     println!();
-    println!("etcd {} (one member, data dir on tmpfs), {ops} operations per client", server.client_url);
-    println!("{:>7} {:>14} {:>9} {:>9} {:>14} {:>9} {:>9} {:>7}", "clients", "lease ops/s", "p50 ms", "p99 ms", "raw puts/s", "p50 ms", "p99 ms", "ratio");
+    println!("etcd {} (one member, data dir on tmpfs), {ops} operations per client, best of {ROUNDS} interleaved rounds", server.client_url);
+    println!(
+        "{:>7} {:>12} {:>7} {:>7} {:>12} {:>7} {:>7} {:>6} {:>12} {:>8} {:>10}",
+        "clients", "lease ops/s", "p50 ms", "p99 ms", "raw puts/s", "p50 ms", "p99 ms", "ratio", "bare txn/s", "txn/raw", "lease/txn"
+    );
     for clients in [1usize, 8, 60] {
         let kvs: Vec<Arc<dyn Kv>> = (0..clients).map(|_| EtcdKv::connect(rt.clone(), &[server.client_url.clone()]).map(|k| Arc::new(k) as Arc<dyn Kv>)).collect::<Result<_, _>>()?;
-        // A lease operation: one guarded transaction rewriting one block's document
-        // (read-modify-commit of the client's own block: apply or extend a window).
-        // Each client owns a block key so the ratio measures the store path, not races.
-        let stores: Vec<LeaseStore> = kvs.iter().enumerate().map(|(c, kv)| LeaseStore::new(kv.clone(), Layout { prefix: format!("/bench/{clients}/c{c}") }, ix.clone())).collect();
-        let stores = Arc::new(stores);
+        // A lease operation as an agent makes it: the table from its etcd watch, one
+        // block's window rewritten (apply or extend), one transaction guarded by that
+        // block's mod revision, the commit noted in the watched copy. Each client owns its
+        // blocks so the ratio measures the store path, not races.
+        let stores: Arc<Vec<LeaseStore>> = Arc::new(kvs.iter().enumerate().map(|(c, kv)| LeaseStore::new(kv.clone(), Layout { prefix: format!("/bench/{clients}/c{c}") }, ix.clone())).collect());
+        let watches: Arc<Vec<std::sync::Mutex<TableWatch>>> = Arc::new(
+            stores.iter().map(|st| TableWatch::start(st, &mut OpCounts::default()).map(std::sync::Mutex::new)).collect::<Result<_, _>>()?,
+        );
         let doc_len = Arc::new(std::sync::atomic::AtomicUsize::new(0));
-        let (s2, dl) = (stores.clone(), doc_len.clone());
-        // An agent keeps its copy of the table current from the etcd watch, so a lease
-        // operation is one guarded transaction; the version it guards with comes back
-        // from its own commit (or the watch).
-        let cached: Arc<Vec<std::sync::Mutex<LeaseTable>>> = Arc::new((0..clients).map(|_| std::sync::Mutex::new(LeaseTable::new(ix.blocks.len()))).collect());
+        let (s2, dl, w2) = (stores.clone(), doc_len.clone(), watches.clone());
         let lease_op = Arc::new(move |c: usize, i: usize| -> Result<()> {
             let st = &s2[c];
             let mut ops = OpCounts::default();
-            let mut read = cached[c].lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
+            let mut w = w2[c].lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
+            let read = w.table(st, &mut ops)?;
             let mut new = read.clone();
             let bl = new.block_mut(BlockId(0));
             bl.leases.clear();
             bl.insert(Lease::new(ParticipantId(format!("car{c}")), ParticipantKind::V2v, Window::new(Time(i as i64 * 100), Time(i as i64 * 100 + 2500))));
             match st.commit(&read, &new, &mut ops)? {
-                CommitOutcome::Committed(rev) => {
-                    new.block_mut(BlockId(0)).version = rev;
-                    *read = new;
-                }
+                CommitOutcome::Committed(rev) => w.note_commit(st, &read, &new, rev),
                 CommitOutcome::Unchanged => {}
                 CommitOutcome::Conflict => anyhow::bail!("unexpected race on a private block"),
             }
             dl.store(ops.bytes_written as usize, std::sync::atomic::Ordering::Relaxed);
             Ok(())
         });
-        let (lr, l50, l99) = load(clients, ops, lease_op)?;
-        let size = doc_len.load(std::sync::atomic::Ordering::Relaxed).max(64);
         let kv2 = kvs.clone();
-        let payload = Arc::new(vec![b'x'; size]);
+        let dl2 = doc_len.clone();
         let raw_op = Arc::new(move |c: usize, i: usize| -> Result<()> {
-            kv2[c].put(&format!("/bench/raw/{clients}/c{c}/{}", i % 4), &payload)?;
+            let size = dl2.load(std::sync::atomic::Ordering::Relaxed).max(64);
+            kv2[c].put(&format!("/bench/raw/{clients}/c{c}/{}", i % 4), &vec![b'x'; size])?;
             Ok(())
         });
-        let (rr, r50, r99) = load(clients, ops, raw_op)?;
-        println!("{:>7} {:>14.0} {:>9.2} {:>9.2} {:>14.0} {:>9.2} {:>9.2} {:>6.0}%", clients, lr, l50, l99, rr, r50, r99, 100.0 * lr / rr);
+        // etcd's own cost of a guard: a bare transaction comparing one key's mod revision
+        // and putting the same bytes (a lease op underneath, without leaseway).
+        let kv3 = kvs.clone();
+        let dl3 = doc_len.clone();
+        let revs: Arc<Vec<std::sync::Mutex<i64>>> = Arc::new((0..clients).map(|_| std::sync::Mutex::new(0)).collect());
+        let txn_op = Arc::new(move |c: usize, _i: usize| -> Result<()> {
+            let size = dl3.load(std::sync::atomic::Ordering::Relaxed).max(64);
+            let key = format!("/bench/txn/{clients}/c{c}");
+            let mut r = revs[c].lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
+            let guard = if *r == 0 { Guard::Absent(key.clone()) } else { Guard::ModRevision(key.clone(), *r) };
+            *r = kv3[c].txn(&[guard], &[(key, vec![b'x'; size])])?.ok_or_else(|| anyhow::anyhow!("unexpected race on a private key"))?;
+            Ok(())
+        });
+        let best = |a: (f64, f64, f64), b: (f64, f64, f64)| if b.0 > a.0 { b } else { a };
+        let (mut l, mut r, mut x) = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0));
+        for _ in 0..ROUNDS {
+            l = best(l, load(clients, ops, lease_op.clone())?);
+            r = best(r, load(clients, ops, raw_op.clone())?);
+            x = best(x, load(clients, ops, txn_op.clone())?);
+        }
+        println!(
+            "{:>7} {:>12.0} {:>7.2} {:>7.2} {:>12.0} {:>7.2} {:>7.2} {:>5.0}% {:>12.0} {:>7.0}% {:>9.0}%",
+            clients, l.0, l.1, l.2, r.0, r.1, r.2, 100.0 * l.0 / r.0, x.0, 100.0 * x.0 / r.0, 100.0 * l.0 / x.0
+        );
     }
-    println!("(a lease op = one transaction guarded by the block's mod revision, the table kept current by watch; raw = one unconditional put of the same value size)");
+    println!("(lease op = the table from the watch, one transaction guarded by the block's mod revision, the commit noted; raw = one unconditional put of the same value size; bare txn = etcd's guarded put alone)");
     Ok(())
 }
