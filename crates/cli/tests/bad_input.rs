@@ -68,6 +68,9 @@ fn out_of_range_values_are_rejected_on_load() {
         ("[perception]\nmode = \"radar\"\n", "unknown variant `radar`"),
         ("[perception]\nrate_hz = 50\n", "perception.rate_hz"),
         ("[perception.lidar]\npoints = 2\n", "perception.lidar"),
+        // Scheduler settings: a negative margin, a misspelt one.
+        ("[scheduler]\nv2v_margin_ms = -5\n", "v2v_margin"),
+        ("[scheduler]\nmargin_ms = 300\n", "unknown field `margin_ms`"),
     ] {
         let f = write(&d, "s.toml", &format!("{}{extra}", good(&d)));
         let o = leaseway(&["run", &f, "--store", "memory"]);

@@ -68,3 +68,16 @@ fn city_traffic_is_the_same_on_both_backends() {
     assert!(a["vehicles"]["v2v"].as_u64().unwrap() > 10 && a["pedestrians"].as_u64().unwrap() > 0, "non-trivial traffic");
     assert_eq!(comparable(a), comparable(b), "{first} and TraCI differ on city traffic");
 }
+
+#[test]
+fn turning_cars_stay_inside_their_windows_at_the_city_crossroads() {
+    // All connected, no pedestrians: any collision is the lease schedule's. Before the
+    // scheduler capped each turn's speed through the box, this run had its first
+    // collision (a right-turning car, slowed by SUMO's junction lane, still in a block
+    // when a straight car's window began) at 32.7 s and three more within 180 s.
+    let r = run("city-v2v-turns", "turns", &["--store", "memory", "--duration", "180"]);
+    let v2v = r["vehicles"]["v2v"].as_u64().unwrap();
+    assert!(v2v >= 60, "a dense run: {v2v} connected cars");
+    assert_eq!(r["collisions"].as_u64(), Some(0), "{}", r["colliding_pairs"]);
+    assert_eq!(r["leases"]["overlaps"].as_u64(), Some(0));
+}

@@ -101,6 +101,15 @@ pub struct IntersectionSpec {
     pub sample_step: f64,
     /// Clearance added around every footprint when computing spans, metres.
     pub clearance: f64,
+    /// Top speed through the box on a left turn, m/s (`None`: the cars' own limit). At
+    /// the city crossroads SUMO's junction lanes cap turns (netconvert's default lateral
+    /// acceleration, 5.5 m/s^2, on each turn's radius): a turning car is slower through
+    /// the box than a straight one, and its windows must say so.
+    #[serde(default)]
+    pub left_turn_speed: Option<f64>,
+    /// Top speed through the box on a right turn, m/s (`None`: the cars' own limit).
+    #[serde(default)]
+    pub right_turn_speed: Option<f64>,
 }
 
 impl IntersectionSpec {
@@ -117,6 +126,8 @@ impl IntersectionSpec {
             crosswalk_width: 0.3,
             sample_step: 0.005,
             clearance: 0.01,
+            left_turn_speed: None,
+            right_turn_speed: None,
         }
     }
     /// A city crossroads: two 3.2 m lanes per direction, 4 m crosswalks, 150 m arms.
@@ -131,6 +142,9 @@ impl IntersectionSpec {
             crosswalk_width: 4.0,
             sample_step: 0.1,
             clearance: 0.3,
+            // sumo/city/*.net.xml: the junction's internal lanes (tested in crates/cosim).
+            left_turn_speed: Some(9.26),
+            right_turn_speed: Some(6.51),
         }
     }
     /// Half the side of the box.
@@ -167,6 +181,8 @@ pub struct Path {
     pub turn: Turn,
     /// Its centreline.
     pub line: Polyline,
+    /// Top speed through the box on this movement, m/s (infinite: no cap of its own).
+    pub v_limit: f64,
 }
 
 /// Where, along a path, a footprint occupies a block: the reference point's arc
@@ -235,7 +251,13 @@ impl Intersection {
                 for &turn in turns {
                     let line = vehicle_line(&spec, lane, turn, a);
                     let name = format!("{}{}-{}", a.letter(), lane, turn_name(turn));
-                    paths.push(Path { id: PathId(paths.len() as u16), name, from: a, lane, turn, line });
+                    let v_limit = match turn {
+                        Turn::Left => spec.left_turn_speed,
+                        Turn::Right => spec.right_turn_speed,
+                        _ => None,
+                    }
+                    .unwrap_or(f64::INFINITY);
+                    paths.push(Path { id: PathId(paths.len() as u16), name, from: a, lane, turn, line, v_limit });
                 }
             }
         }
@@ -248,7 +270,7 @@ impl Intersection {
                     let pts = vec![Vec2::new(x0, y), Vec2::new(-x0, y)];
                     let line = Polyline::new(pts.into_iter().map(|p| p.rotated(a.rotation())).collect());
                     let name = format!("walk-{}-{}", a.letter(), tag);
-                    paths.push(Path { id: PathId(paths.len() as u16), name, from: a, lane: 0, turn: Turn::Walk, line });
+                    paths.push(Path { id: PathId(paths.len() as u16), name, from: a, lane: 0, turn: Turn::Walk, line, v_limit: f64::INFINITY });
                 }
             }
         }
@@ -393,6 +415,13 @@ fn validate(spec: &IntersectionSpec) -> Result<(), crate::Error> {
     }
     if spec.crosswalks && !(spec.crosswalk_width > 0.0) {
         return bad("crosswalk_width", format!("must be positive, got {}", spec.crosswalk_width));
+    }
+    for (field, v) in [("left_turn_speed", spec.left_turn_speed), ("right_turn_speed", spec.right_turn_speed)] {
+        if let Some(v) = v {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(field, format!("must be a positive speed, got {v}"));
+            }
+        }
     }
     Ok(())
 }

@@ -231,6 +231,12 @@ impl Scheduler {
         let (first, _) = zone(sp);
         let l = &self.cfg.limits;
         let a_slow = l.accel * self.cfg.crossing_accel_factor;
+        // A turn's top speed caps the latest exit: a car arriving faster slows to it before
+        // the box (entering that much later than planned), then crosses at no more than it.
+        // (Planning turns at the cars' own limit let a turning car, slowed by SUMO's
+        // junction lane, overstay its windows into a crossing car's.)
+        let cap = self.v_cap(path);
+        let late = self.slowing_delay(v_entry, cap);
         sp.iter()
             .map(|b| {
                 // Earliest arrival at the block: full acceleration from the entry speed (plus
@@ -239,7 +245,7 @@ impl Scheduler {
                 // the far blocks, which is what makes a standing start not hold the whole box.
                 let v_in = (v_entry + (2.0 * l.accel * self.cfg.stop_buffer).sqrt()).min(l.v_max);
                 let fast = earliest_time(b.s_enter - first, v_in, l.accel, l.v_max);
-                let slow = earliest_time(b.s_exit - first, v_entry, a_slow, l.v_max);
+                let slow = late + earliest_time(b.s_exit - first, v_entry.min(cap), a_slow, cap);
                 Offset {
                     block: b.block,
                     start: Dur((fast * 1000.0).floor() as i64 - margin.0),
@@ -358,7 +364,9 @@ impl Scheduler {
                 // A car is assumed to pick up speed gently (its window is re-estimated every
                 // step it is seen, so one that does not is still covered).
                 let t_exit = if p.kind == ParticipantKind::NonV2v {
-                    earliest_time(b.s_exit - p.s, p.speed, self.cfg.non_v2v_exit_accel, self.cfg.limits.v_max)
+                    let cap = self.v_cap(p.path);
+                    let slowing = if b.s_enter > p.s { self.slowing_delay(p.speed, cap) } else { 0.0 };
+                    slowing + earliest_time(b.s_exit - p.s, p.speed.min(cap), self.cfg.non_v2v_exit_accel, cap)
                 } else {
                     (b.s_exit - p.s) / v_out
                 };
@@ -603,7 +611,7 @@ impl Scheduler {
             let inside_now = b.s_enter <= p.s;
             let need_until = now + self.cfg.extend_threshold;
             // When it will be out of this block at its current speed (or speeding up).
-            let out_by = now + self.time_to_cover(b.s_exit - p.s, p.speed);
+            let out_by = now + self.time_to_cover(p.path, b.s_exit - p.s, p.speed);
             let w = match cur {
                 // A car standing in the zone (preempted) keeps every block it still needs a
                 // full extension beyond the time it needs to be out from standstill, renewed
@@ -680,7 +688,7 @@ impl Scheduler {
             let stop_s = p.s + (stop_room - self.cfg.stop_buffer).max(0.0);
             for b in sp.iter().filter(|b| b.s_exit > p.s && b.s_enter < p.s + stop_room) {
                 let out = hold_until
-                    + self.time_to_cover(b.s_exit - stop_s, 0.0)
+                    + self.time_to_cover(p.path, b.s_exit - stop_s, 0.0)
                     + self.cfg.v2v_margin;
                 let cur = t.block(b.block).of(&p.id).map(|l| l.window);
                 if cur.is_some_and(|w| w.end >= out) {
@@ -716,10 +724,27 @@ impl Scheduler {
             Command { id: p.id.clone(), speed: l.v_max, emergency: false, reason: Reason::FollowLease, phase }
         }
     }
-    /// Time for a crossing car to cover `d` from speed `v0` (reduced acceleration).
-    fn time_to_cover(&self, d: f64, v0: f64) -> Dur {
+    /// Time for a crossing car on `path` to cover `d` from speed `v0` (reduced
+    /// acceleration, no faster than its movement allows).
+    fn time_to_cover(&self, path: PathId, d: f64, v0: f64) -> Dur {
         let l = self.cfg.limits;
-        Dur::from_secs_ceil(earliest_time(d, v0, l.accel * self.cfg.crossing_accel_factor, l.v_max))
+        let cap = self.v_cap(path);
+        Dur::from_secs_ceil(self.slowing_delay(v0, cap) + earliest_time(d, v0.min(cap), l.accel * self.cfg.crossing_accel_factor, cap))
+    }
+
+    /// A movement's top speed through the box: its turn's, or the cars' own limit.
+    fn v_cap(&self, path: PathId) -> f64 {
+        self.cfg.limits.v_max.min(self.ix.paths[path.0 as usize].v_limit)
+    }
+
+    /// Seconds a car at `v` loses slowing to `cap` (braking at its limit, as late as it
+    /// can) against holding `v` over the same distance: it enters that much later.
+    fn slowing_delay(&self, v: f64, cap: f64) -> f64 {
+        if v <= cap {
+            0.0
+        } else {
+            (v - cap).powi(2) / (2.0 * self.cfg.limits.brake * v)
+        }
     }
 
     /// How far a car moves before it can stop (one control period, then braking).

@@ -187,3 +187,37 @@ fn a_car_committed_to_a_block_keeps_it_when_a_priority_participant_appears() {
     assert!(hw.start >= Time(2000), "h's window starts once x is out: {hw:?}");
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_turning_car_is_given_the_time_its_turn_takes() {
+    // At the city crossroads a right turn is driven at 6.51 m/s at most (SUMO's junction
+    // lane). A car arriving at 13.89 m/s slows to that before the box and crosses no
+    // faster: its windows must cover that crossing, not one at 13.89 m/s.
+    let capped = IntersectionSpec::city(BlockLayout::Grid { n: 4 });
+    let uncapped = IntersectionSpec { right_turn_speed: None, left_turn_speed: None, ..capped.clone() };
+    let last_exit = |spec: IntersectionSpec| {
+        let ix = Intersection::build(spec).unwrap();
+        let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
+        let p = car("r", &ix, Approach::South, Turn::Right, 60.0, 13.89);
+        let d = sched.decide(Time(0), std::slice::from_ref(&p), &LeaseTable::new(ix.blocks.len()));
+        let ws = d.table.windows_of(&p.id);
+        assert!(!ws.is_empty());
+        let first_start = ws.iter().map(|(_, w)| w.start).min().unwrap();
+        let last_end = ws.iter().map(|(_, w)| w.end).max().unwrap();
+        (ix, p, first_start, last_end)
+    };
+    let (ix, p, start, end) = last_exit(capped);
+    let (_, _, start_u, end_u) = last_exit(uncapped);
+    // The zone's length on this movement, driven at 6.51 m/s after slowing from 13.89.
+    let sp = ix.spans(p.path, &SchedulerConfig::city(Policy::Lease).v2v_footprint);
+    let zone = sp.iter().map(|b| b.s_exit).fold(0.0, f64::max) - sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let at_turn_speed = Dur::from_secs_ceil(zone / 6.51);
+    assert!(end - start >= at_turn_speed, "windows span {:?}, the turn takes {at_turn_speed:?}", end - start);
+    assert!(end > end_u, "the capped turn's windows end later ({end:?}) than at the straight speed ({end_u:?})");
+    assert!(start <= start_u, "and start no later");
+    // Straight on, nothing changes.
+    let s = IntersectionSpec::city(BlockLayout::Grid { n: 4 });
+    let ix = Intersection::build(s).unwrap();
+    assert!(ix.find_path(Approach::South, 0, Turn::Straight).unwrap().v_limit.is_infinite());
+    assert_eq!(ix.find_path(Approach::South, 0, Turn::Right).unwrap().v_limit, 6.51);
+}

@@ -58,8 +58,9 @@ pub fn scheduler_for(sc: &Scenario, policy: PolicyName) -> Result<Scheduler, Run
         Scale::Lab => (IntersectionSpec::lab(layout), SchedulerConfig::lab(pol)),
         Scale::City => (IntersectionSpec::city(layout), SchedulerConfig::city(pol)),
     };
+    let cfg = sc.scheduler.apply(cfg);
     let ix = Intersection::build(spec).map_err(|e| RunError::Input(e.to_string()))?;
-    Scheduler::new(ix, cfg).map_err(|e| RunError::Input(e.to_string()))
+    Scheduler::new(ix, cfg).map_err(|e| RunError::Input(format!("{}: [scheduler]: {e}", sc.file.display())))
 }
 
 /// Runs one variant into `out_dir`.

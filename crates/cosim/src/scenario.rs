@@ -256,6 +256,9 @@ pub struct Scenario {
     /// Where the intersection's time server listens (default: 127.0.0.1, any port;
     /// agents find it in `{prefix}/clock`).
     pub clock_bind: Option<String>,
+    /// Scheduler settings that differ from the scale's defaults (margins and the like).
+    #[serde(default)]
+    pub scheduler: SchedulerOverrides,
     /// Runs (default: one run with the fields above).
     #[serde(default)]
     pub run: Vec<RunSpec>,
@@ -265,6 +268,44 @@ pub struct Scenario {
     /// Where it was loaded from.
     #[serde(skip)]
     pub file: PathBuf,
+}
+
+/// `[scheduler]`: the lease scheduler's settings a scenario may change; every one left out
+/// keeps the scale's default (`leaseway_core::SchedulerConfig::lab` / `::city`).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SchedulerOverrides {
+    /// Padding each side of a connected car's window, ms (default 200, the paper's code).
+    pub v2v_margin_ms: Option<i64>,
+    /// Padding each side of a perceived non-V2V car's window, ms (default 500).
+    pub non_v2v_margin_ms: Option<i64>,
+    /// Padding each side of a perceived pedestrian's window, ms (default 1000).
+    pub pedestrian_margin_ms: Option<i64>,
+    /// How long a perceived participant standing still near the zone holds it, ms.
+    pub stationary_hold_ms: Option<i64>,
+    /// Longest window given to a perceived participant, ms.
+    pub max_priority_window_ms: Option<i64>,
+    /// Bring a lease forward only if it gains more than this, ms (default 100).
+    pub bring_forward_min_gain_ms: Option<i64>,
+}
+
+impl SchedulerOverrides {
+    /// `cfg` with these applied.
+    pub fn apply(&self, mut cfg: leaseway_core::SchedulerConfig) -> leaseway_core::SchedulerConfig {
+        use leaseway_core::Dur;
+        let set = |d: &mut Dur, v: Option<i64>| {
+            if let Some(v) = v {
+                *d = Dur::ms(v);
+            }
+        };
+        set(&mut cfg.v2v_margin, self.v2v_margin_ms);
+        set(&mut cfg.non_v2v_margin, self.non_v2v_margin_ms);
+        set(&mut cfg.pedestrian_margin, self.pedestrian_margin_ms);
+        set(&mut cfg.stationary_hold, self.stationary_hold_ms);
+        set(&mut cfg.max_priority_window, self.max_priority_window_ms);
+        set(&mut cfg.bring_forward_min_gain, self.bring_forward_min_gain_ms);
+        cfg
+    }
 }
 
 fn default_junction() -> Junction {
@@ -393,6 +434,11 @@ impl Scenario {
         if self.grid == 0 || self.grid > 16 {
             return Err(format!("grid must be 1..=16, got {}", self.grid));
         }
+        let base = match self.scale {
+            Scale::Lab => leaseway_core::SchedulerConfig::lab(leaseway_core::Policy::Lease),
+            Scale::City => leaseway_core::SchedulerConfig::city(leaseway_core::Policy::Lease),
+        };
+        self.scheduler.apply(base).validate().map_err(|e| format!("[scheduler]: {e}"))?;
         if let Some(r) = self.perception_range_m {
             pos(r, "perception_range_m")?;
         }
@@ -490,4 +536,20 @@ impl Scenario {
         }
         Ok(())
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scheduler_overrides_change_only_what_they_name() {
+        let base = leaseway_core::SchedulerConfig::city(leaseway_core::Policy::Lease);
+        let o: SchedulerOverrides = toml::from_str("v2v_margin_ms = 150\npedestrian_margin_ms = 600\n").unwrap();
+        let cfg = o.apply(base.clone());
+        assert_eq!(cfg.v2v_margin, leaseway_core::Dur::ms(150));
+        assert_eq!(cfg.pedestrian_margin, leaseway_core::Dur::ms(600));
+        assert_eq!(SchedulerConfig { v2v_margin: base.v2v_margin, pedestrian_margin: base.pedestrian_margin, ..cfg }, base);
+    }
+    use leaseway_core::SchedulerConfig;
 }
