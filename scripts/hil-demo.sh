@@ -53,7 +53,8 @@ POLICY=$(sed -n 's/^policy *= *"\(.*\)"/\1/p' "$SCENARIO" | head -1)
 PREFIX="/leaseway/$NAME/$POLICY"
 if [ "$LINK" = udp ]; then CAR=(--qcar-udp "$CAR_UDP"); else CAR=(--qcar-http "http://$CAR_HTTP"); fi
 start_agent() {
-  LEASEWAY_TRACE=${AGENT_TRACE:-${LEASEWAY_TRACE:-}} "$BIN" agent "${CAR[@]}" --etcd "http://127.0.0.1:$EP" --prefix "$PREFIX" --id qcar1 \
+  # AGENT_TRACE=1 traces the agent alone (LEASEWAY_TRACE traces every process).
+  env ${AGENT_TRACE:+LEASEWAY_TRACE=$AGENT_TRACE} "$BIN" agent "${CAR[@]}" --etcd "http://127.0.0.1:$EP" --prefix "$PREFIX" --id qcar1 \
     --depart-at "$DEPART" --v-max "${VMAX:-0.5}" --report "$OUT/agent$1.json" >"$OUT/agent$1.log" 2>&1 &
   AGENT=$!
   pids+=($AGENT)

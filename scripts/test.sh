@@ -17,14 +17,14 @@ cargo run -q -p leaseway --features libsumo -- study --store memory --cars 12 --
 echo "study runs: 2 passed, 0 failed"
 # Hardware in the loop without a car: the emulated QCar in city-60-hil (60+ simulated cars
 # and pedestrians, real time), through the lab's HTTP interface; the same run with 50 ms
-# added each way and 5% loss between agent and car, over HTTP and over the on-car UDP
-# protocol (real datagram loss); link loss; and the agent killed mid-crossing and
-# restarted. Each exits 1 on a collision, a lease overlap, the car not crossing, or the car
+# added each way and 5% loss between agent and car, through the on-car UDP protocol (real
+# datagram loss; over HTTP the proxy can only model loss as TCP retransmission delay, run
+# by hand: NETEM="50 0.05" scripts/hil-demo.sh); link loss; and the agent killed
+# mid-crossing and restarted. Each exits 1 on a collision, a lease overlap, the car not crossing, or the car
 # in a block without its lease (see each scenario's expectations).
 cargo build --release -q -p leaseway --features libsumo
 BIN="${CARGO_TARGET_DIR:-target}/release/leaseway"
 LEASEWAY="$BIN" OUT=target/ci-hil scripts/hil-demo.sh
-LEASEWAY="$BIN" OUT=target/ci-hil-netem NETEM="50 0.05" scripts/hil-demo.sh
 LEASEWAY="$BIN" OUT=target/ci-hil-netem-udp NETEM="50 0.05" LINK=udp scripts/hil-demo.sh
 # Link loss: the link to the car is cut while it crosses; it must stand as a stopped
 # obstacle, keep its lease, stay in SUMO, and nobody may hit it.
@@ -32,4 +32,4 @@ LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENAR
 # The agent dies mid-crossing (SIGKILL) and a new one starts 3 s later: it must take the
 # car and its lease over and finish the crossing inside the lease.
 LEASEWAY="$BIN" OUT=target/ci-hil-agent-restart CUT_AGENT=crossing RESTART_AGENT=3 LINK=udp SCENARIO=scenarios/city-60-hil-agent-restart.toml scripts/hil-demo.sh
-echo "hil runs: 5 passed, 0 failed"
+echo "hil runs: 4 passed, 0 failed"

@@ -135,7 +135,7 @@ pub fn run_variant(
     bar.set_message(v.name.clone());
     let mut t = 0.0;
     // LEASEWAY_TRACE=1: every agent's decision on stderr, for debugging a scenario.
-    let trace = std::env::var_os("LEASEWAY_TRACE").is_some();
+    let trace = std::env::var_os("LEASEWAY_TRACE").is_some_and(|v| !v.is_empty() && v != "0");
     // LEASEWAY_TRACE_STEPS=MS: where the time went in every step whose work took longer.
     let trace_steps: Option<f64> = std::env::var("LEASEWAY_TRACE_STEPS").ok().and_then(|x| x.parse().ok());
     for _ in 0..steps {

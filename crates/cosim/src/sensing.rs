@@ -180,7 +180,7 @@ impl Sensing {
             stats: FusionStats::default(),
             report: PerceptionReport { mode: PerceptionMode::Sensors, ..Default::default() },
             cost_s: 0.0,
-            trace: std::env::var_os("LEASEWAY_TRACE_PERCEPTION").is_some(),
+            trace: std::env::var_os("LEASEWAY_TRACE_PERCEPTION").is_some_and(|v| !v.is_empty() && v != "0"),
         }
     }
 

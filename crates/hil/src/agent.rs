@@ -432,7 +432,7 @@ impl Agent {
         let cmd = d.commands.iter().find(|c| c.id == me.id).expect("a command for every connected participant");
         let v_ix = if cmd.emergency { 0.0 } else if cmd.reason == Reason::Cruise { self.sched.config().limits.v_max } else { cmd.speed };
         let v = v_ix / k;
-        if std::env::var_os("LEASEWAY_TRACE").is_some() {
+        if std::env::var_os("LEASEWAY_TRACE").is_some_and(|v| !v.is_empty() && v != "0") {
             eprintln!("agent t={t:.1} {} s={s:.2} v={speed:.2} {phase:?} cmd={:.2} {:?} windows {:?}", self.cfg.id, cmd.speed, cmd.reason, d.table.windows_of(&me.id).iter().map(|(b, w)| format!("{}[{:.1},{:.1}]", ix.blocks[b.0 as usize].name, w.start.secs(), w.end.secs())).collect::<Vec<_>>());
         }
         if let Err(e) = self.link.command(v) {
