@@ -609,7 +609,7 @@ impl Scheduler {
         for b in remaining {
             let cur = t.block(b.block).of(&p.id).map(|l| l.window);
             let inside_now = b.s_enter <= p.s;
-            let need_until = now + self.cfg.extend_threshold;
+            let need_until = now + self.extend_horizon();
             // When it will be out of this block at its current speed (or speeding up).
             let out_by = now + self.time_to_cover(p.path, b.s_exit - p.s, p.speed);
             let w = match cur {
@@ -730,6 +730,17 @@ impl Scheduler {
         let l = self.cfg.limits;
         let cap = self.v_cap(path);
         Dur::from_secs_ceil(self.slowing_delay(v0, cap) + earliest_time(d, v0.min(cap), l.accel * self.cfg.crossing_accel_factor, cap))
+    }
+
+    /// How far ahead a crossing car makes sure its windows last until it is out: at least
+    /// the moment a car booked behind it becomes committed (its stopping time at the speed
+    /// limit, one control period, both margins), so that one can still be postponed. An
+    /// extension asked for only 0.5 s ahead found the car behind committed at city speeds,
+    /// and a car that ran late cleared the block outside its lease.
+    fn extend_horizon(&self) -> Dur {
+        let l = &self.cfg.limits;
+        let commit = Dur::from_secs_ceil(l.v_max / l.brake) + self.cfg.control_period + self.cfg.v2v_margin + self.cfg.v2v_margin;
+        Dur(self.cfg.extend_threshold.0.max(commit.0))
     }
 
     /// A movement's top speed through the box: its turn's, or the cars' own limit.
