@@ -150,6 +150,8 @@ pub struct Agent {
     /// The lease table, the clock document and the traffic, kept by etcd watch: a
     /// period reads none of them (each is started on first use, again after etcd drops it).
     table_watch: Option<leaseway_store::TableWatch>,
+    /// The intersection, shared (a period borrows it while the agent changes itself).
+    ix: Arc<Intersection>,
     clock_watch: Option<leaseway_store::Mirror>,
     traffic_watch: Option<leaseway_store::Mirror>,
 }
@@ -197,7 +199,7 @@ impl Agent {
         let base_margin = sched.config().v2v_margin;
         let mut report = report;
         report.margin_ms = base_margin.0;
-        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new(), last_t: 0.0, last_good_cmd: None, cmd_excess_ms: Vec::new(), table_watch: None, clock_watch: None, traffic_watch: None })
+        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new(), last_t: 0.0, last_good_cmd: None, cmd_excess_ms: Vec::new(), table_watch: None, ix: Arc::new(ix), clock_watch: None, traffic_watch: None })
     }
 
     fn fault(&mut self, kind: &'static str, why: &str) {
@@ -339,7 +341,7 @@ impl Agent {
                 Seen { id: format!("{}/{}", self.cfg.id, o.id), kind: ParticipantKind::NonV2v, pos: frame.to_ix(o.pos), dir: if sp > 1e-6 { v * (1.0 / sp) } else { dir }, speed: sp, obstacle: false }
             })
             .collect();
-        let ix = self.sched.intersection().clone();
+        let ix = self.ix.clone();
         if self.path.is_none() {
             self.path = path_for(&ix, pos, dir, self.cfg.turn);
         }
