@@ -275,12 +275,12 @@ impl PhysicalBridge {
                 let sn = path.line.project(pos).0;
                 let now = Time::from_secs(t);
                 let mut inside = false;
+                // Its own lease, or (while its link is lost) the obstacle standing for it.
+                let stand_in = format!("lost:{}", car.spec.id);
                 for b in sp.iter().filter(|b| sn > b.s_enter && sn < b.s_exit) {
                     inside = true;
                     let leases = &table.blocks[b.block.0 as usize].leases;
                     let covers = |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
-                    // Its own lease, or (while its link is lost) the obstacle standing for it.
-                    let stand_in = format!("lost:{}", car.spec.id);
                     if leases.iter().filter(covers).any(|l| l.owner == me || l.owner.0.starts_with(&stand_in)) {
                         continue;
                     }

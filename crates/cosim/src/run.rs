@@ -245,7 +245,7 @@ pub fn run_variant(
             // Physical cars into SUMO; a stale one becomes an obstacle every simulated
             // agent sees; the traffic their agents must see into the store.
             let store_err = |source: StoreError| RunError::Store { run: v.name.clone(), t, source };
-            let table = watched_table(&store, &mut table_watch, &mut ops).map_err(store_err)?;
+            let table = store.table_watched(&mut table_watch, &mut ops).map_err(store_err)?;
             step_table = Some(table.clone());
             let lost = b.step(t, &mut *sim, &vehicles, &store, &sched, &frames, Some(&table)).map_err(|e| match e {
                 crate::physical::BridgeError::Sumo(source) => RunError::Sumo { run: v.name.clone(), t, source },
@@ -272,7 +272,7 @@ pub fn run_variant(
         let mut table_cache = match step_table.take() {
             Some(t) => Some(t),
             None if vehicles.iter().any(|x| tracked.get(&x.id).is_some_and(|tr| tr.owner == Owner::LeasewaySpeed)) => {
-                Some(watched_table(&store, &mut table_watch, &mut ops).map_err(|source| RunError::Store { run: v.name.clone(), t, source })?)
+                Some(store.table_watched(&mut table_watch, &mut ops).map_err(|source| RunError::Store { run: v.name.clone(), t, source })?)
             }
             None => None,
         };
@@ -585,19 +585,3 @@ pub fn run_variant(
     })
 }
 
-/// The table from the run's watch, starting (or restarting, after etcd dropped it) the
-/// watch when there is none; a failed watch is dropped and this step reads instead.
-fn watched_table(store: &LeaseStore, w: &mut Option<leaseway_store::TableWatch>, ops: &mut leaseway_store::OpCounts) -> Result<leaseway_core::LeaseTable, StoreError> {
-    if w.is_none() {
-        *w = Some(leaseway_store::TableWatch::start(store, ops)?);
-    }
-    match w.as_mut().expect("started above").table(store, ops) {
-        Ok(t) => Ok(t),
-        Err(StoreError::Unavailable { endpoint, why }) => {
-            eprintln!("leaseway: the lease table's watch failed ({endpoint}: {why}); reading, and watching again next step");
-            *w = None;
-            store.read(ops)
-        }
-        Err(e) => Err(e),
-    }
-}

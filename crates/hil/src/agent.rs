@@ -407,7 +407,7 @@ impl Agent {
         if phase == Phase::Planning && !self.has_lease {
             self.adapt_margin();
         }
-        let d = match self.lease_step(Time::from_secs(t), &ps) {
+        let d = match self.store.step_watched(&mut self.table_watch, &self.sched, Time::from_secs(t), &ps, 20, &mut self.ops) {
             Ok(d) => d,
             Err(e) => {
                 self.fault("store", &format!("lease step: {e}"));
@@ -478,29 +478,6 @@ impl Agent {
                 self.sched = s;
                 self.report.margin_ms = want.0;
             }
-        }
-    }
-
-    /// One lease decision from the watched table (a fresh read if the watch cannot be had).
-    fn lease_step(&mut self, now: Time, ps: &[Participant]) -> Result<leaseway_core::Decision, StoreError> {
-        if self.table_watch.is_none() {
-            match leaseway_store::TableWatch::start(&self.store, &mut self.ops) {
-                Ok(w) => self.table_watch = Some(w),
-                Err(e) => {
-                    self.fault("store", &format!("watching the lease table: {e}; reading it"));
-                    return self.store.step(&self.sched, now, ps, 20, &mut self.ops);
-                }
-            }
-        }
-        let w = self.table_watch.as_mut().expect("started above");
-        match self.store.step_watched(w, &self.sched, now, ps, 20, &mut self.ops) {
-            Err(e @ StoreError::Unavailable { .. }) => {
-                // The watch (or etcd) went away: read directly this period, watch again next.
-                self.table_watch = None;
-                self.fault("store", &format!("lease table watch: {e}"));
-                self.store.step(&self.sched, now, ps, 20, &mut self.ops)
-            }
-            r => r,
         }
     }
 

@@ -341,18 +341,20 @@ impl LeaseStore {
         Err(StoreError::Contended { attempts })
     }
 
-    /// As [`LeaseStore::step`], starting from `watch` (the table as the etcd watch has
-    /// delivered it: no read request); what it commits is noted in the watch at once. A
-    /// lost race (the watch lagged a writer) reads afresh for the retry.
-    pub fn step_watched(&self, watch: &mut crate::TableWatch, sched: &Scheduler, now: Time, participants: &[Participant], attempts: u32, ops: &mut OpCounts) -> Result<Decision, StoreError> {
-        let mut read = watch.table(self, ops)?;
+    /// As [`LeaseStore::step`], starting from the table as `watch` has delivered it (no
+    /// read request; see [`LeaseStore::table_watched`]); what it commits is noted in the
+    /// watch at once. A lost race (the watch lagged a writer) reads afresh for the retry.
+    pub fn step_watched(&self, watch: &mut Option<crate::TableWatch>, sched: &Scheduler, now: Time, participants: &[Participant], attempts: u32, ops: &mut OpCounts) -> Result<Decision, StoreError> {
+        let mut read = self.table_watched(watch, ops)?;
         for _ in 0..attempts.max(1) {
             let d = sched.decide(now, participants, &read);
             match self.commit(&read, &d.table, ops)? {
                 CommitOutcome::Conflict => read = self.read(ops)?,
                 CommitOutcome::Unchanged => return Ok(d),
                 CommitOutcome::Committed(rev) => {
-                    watch.note_commit(self, &read, &d.table, rev);
+                    if let Some(w) = watch.as_mut() {
+                        w.note_commit(self, &read, &d.table, rev);
+                    }
                     return Ok(d);
                 }
             }

@@ -19,8 +19,6 @@ pub struct Mirror {
     prefix: String,
     values: BTreeMap<String, (Vec<u8>, i64)>,
     rx: Receiver<WatchEvent>,
-    /// Changes applied from the watch.
-    pub events: u64,
 }
 
 impl Mirror {
@@ -31,7 +29,7 @@ impl Mirror {
         ops.reads += 1;
         let rx = kv.watch_prefix(prefix, rev)?;
         let values = kvs.into_iter().map(|k| (k.key, (k.value, k.mod_revision))).collect();
-        Ok(Mirror { prefix: prefix.to_string(), values, rx, events: 0 })
+        Ok(Mirror { prefix: prefix.to_string(), values, rx })
     }
 
     /// Applies every event that has arrived. An error when the watch has ended (etcd
@@ -41,7 +39,6 @@ impl Mirror {
             match self.rx.try_recv() {
                 Ok(ev) => {
                     ops.bytes_read += (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
-                    self.events += 1;
                     self.apply(ev);
                 }
                 Err(TryRecvError::Empty) => return Ok(()),
@@ -103,6 +100,22 @@ impl LeaseStore {
             Some((v, _)) => serde_json::from_slice(v).map(Some).map_err(|e| StoreError::Decode { key: key.to_string(), why: e.to_string() }),
         }
     }
+
+    /// The lease table from `watch` (started on first use; dropped and read directly
+    /// when the watch has ended, to start again next time), as [`LeaseStore::read`] gives it.
+    pub fn table_watched(&self, watch: &mut Option<TableWatch>, ops: &mut OpCounts) -> Result<LeaseTable, StoreError> {
+        if watch.is_none() {
+            *watch = Some(TableWatch::start(self, ops)?);
+        }
+        match watch.as_mut().expect("started above").table(self, ops) {
+            Err(e @ StoreError::Unavailable { .. }) => {
+                tracing::warn!(error = %e, "the lease table's watch ended; reading instead");
+                *watch = None;
+                self.read(ops)
+            }
+            r => r,
+        }
+    }
 }
 
 /// One intersection's lease table, kept current by watch.
@@ -144,10 +157,5 @@ impl TableWatch {
                 self.mirror.note(&key, &bytes, bl.version);
             }
         }
-    }
-
-    /// Changes applied from the watch so far.
-    pub fn events(&self) -> u64 {
-        self.mirror.events
     }
 }

@@ -211,12 +211,12 @@ fn a_watched_table_follows_other_writers_without_reading() {
         let (mut ops, mut theirs) = (OpCounts::default(), OpCounts::default());
         // A lease from before the watch starts, and one after.
         other.step(&sched, Time(0), &[car(&ix, "early", Approach::West)], 5, &mut theirs).unwrap();
-        let mut w = TableWatch::start(&mine, &mut ops).unwrap();
+        let mut w = Some(TableWatch::start(&mine, &mut ops).unwrap());
         let d = other.step(&sched, Time(0), &[car(&ix, "late", Approach::South)], 5, &mut theirs).unwrap();
         assert!(!d.table.windows_of(&"late".into()).is_empty());
         let truth = other.read(&mut theirs).unwrap();
         assert!(
-            eventually(|| w.table(&mine, &mut ops).unwrap() == truth),
+            eventually(|| mine.table_watched(&mut w, &mut ops).unwrap() == truth),
             "{}: the watch delivers the other writer's commit",
             b.name
         );
@@ -226,7 +226,7 @@ fn a_watched_table_follows_other_writers_without_reading() {
         let me = car(&ix, "me", Approach::North);
         let d = mine.step_watched(&mut w, &sched, Time(100), std::slice::from_ref(&me), 5, &mut ops).unwrap();
         assert!(!d.table.windows_of(&"me".into()).is_empty(), "{}", b.name);
-        let copy = w.table(&mine, &mut ops).unwrap();
+        let copy = mine.table_watched(&mut w, &mut ops).unwrap();
         assert_eq!(copy.windows_of(&"me".into()), d.table.windows_of(&"me".into()), "{}", b.name);
         let moved = Participant { s: 0.55, ..me };
         mine.step_watched(&mut w, &sched, Time(200), &[moved], 5, &mut ops).unwrap();
@@ -247,8 +247,8 @@ fn a_lagging_watch_loses_its_race_and_overwrites_nothing() {
         let mine = LeaseStore::new(b.kv.clone(), prefix.clone(), ix.clone());
         let other = LeaseStore::new(b.kv.clone(), prefix, ix.clone());
         let (mut ops, mut theirs) = (OpCounts::default(), OpCounts::default());
-        let mut w = TableWatch::start(&mine, &mut ops).unwrap();
-        let stale = w.table(&mine, &mut ops).unwrap();
+        let mut w = Some(TableWatch::start(&mine, &mut ops).unwrap());
+        let stale = mine.table_watched(&mut w, &mut ops).unwrap();
         // Someone takes the block this car wants; this car decides on its old copy.
         other.step(&sched, Time(0), &[car(&ix, "first", Approach::South)], 5, &mut theirs).unwrap();
         let d = sched.decide(Time(0), &[car(&ix, "second", Approach::South)], &stale);
