@@ -158,7 +158,7 @@ impl IntersectionSpec {
 pub struct Block {
     /// Its index.
     pub id: BlockId,
-    /// Its name in keys and tables, e.g. `g1_2` or `cw_n`.
+    /// Its name in keys and tables, e.g. `g1_2`, `cw_n` or `cw_n2`.
     pub name: String,
     /// Where it is.
     pub rect: Rect,
@@ -232,11 +232,24 @@ impl Intersection {
         }
         if spec.crosswalks {
             let w = spec.crosswalk_width;
+            // A crosswalk is cut across the road like the box is (one piece per grid
+            // column): as one block it let only one car at a time cross it, so the two
+            // lanes going in and the two coming out of an arm queued for it in turn, and
+            // a pedestrian held the whole road for the whole walk.
+            let pieces = match spec.layout {
+                BlockLayout::Single => 1,
+                BlockLayout::Grid { n } => n,
+            };
+            let side = 2.0 * h / pieces as f64;
             for a in Approach::ALL {
-                // The south arm's crosswalk, rotated onto arm `a`.
-                let c1 = Vec2::new(-h, -h - w).rotated(a.rotation());
-                let c2 = Vec2::new(h, -h).rotated(a.rotation());
-                push(format!("cw_{}", a.letter()), Rect::from_corners(c1, c2), true);
+                for k in 0..pieces {
+                    // The south arm's crosswalk, rotated onto arm `a`.
+                    let x0 = -h + k as f64 * side;
+                    let c1 = Vec2::new(x0, -h - w).rotated(a.rotation());
+                    let c2 = Vec2::new(x0 + side, -h).rotated(a.rotation());
+                    let name = if pieces == 1 { format!("cw_{}", a.letter()) } else { format!("cw_{}{k}", a.letter()) };
+                    push(name, Rect::from_corners(c1, c2), true);
+                }
             }
         }
         let mut paths = Vec::new();

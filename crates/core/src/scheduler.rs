@@ -375,7 +375,9 @@ impl Scheduler {
             } else {
                 Window::new(now, now + self.cfg.stationary_hold)
             };
-            let w = if moving || p.kind == ParticipantKind::Obstacle {
+            // A participant standing on a block holds it as an obstacle does: cars drove
+            // into a non-V2V car that had stopped inside the box (waiting for a foe).
+            let w = if moving || p.kind == ParticipantKind::Obstacle || b.s_enter <= p.s {
                 w
             } else {
                 // A participant standing still does not take the block from a connected car
@@ -397,6 +399,9 @@ impl Scheduler {
             // it: the priority window starts when that car's window ends. The table cannot
             // take a block from a car that is physically crossing it (it said both held it,
             // and the car crossed outside its lease).
+            // (Only once its window has begun: one that is still outside gives way, braking
+            // as hard as it must; keeping its lease against the perceived car, which does not
+            // know of it, made more collisions, not fewer.)
             let committed_end = t.block(b.block).leases.iter().filter(|l| l.kind == ParticipantKind::V2v && l.committed && l.window.start <= now && l.window.overlaps(&w)).map(|l| l.window.end).max();
             let w = match committed_end {
                 Some(e) if e >= w.end => continue,
@@ -506,6 +511,16 @@ impl Scheduler {
                         // Never enter before the window opens: keep the stop line unless
                         // the window opens by the time the car gets there.
                         let opens = te - self.cfg.v2v_margin;
+                        if now < opens && self.early_even_braking(p, d, (opens - now).secs()) {
+                            // Its lease was moved later when it was already too close to stop
+                            // normally (a perceived car took the blocks): brake hard if that
+                            // still stops it before the zone. Entering at a crawl, seconds
+                            // before its windows, put it in the path of the cars holding them.
+                            let v = self.edge_speed_with(d, l.emergency_brake);
+                            if v < p.speed {
+                                return cmd(v, true, Reason::WaitAtEdge);
+                            }
+                        }
                         let v = if now >= opens { v } else { v.min(self.edge_speed(d, l.v_max).max(gate_speed(d, (opens - now).secs()))) };
                         cmd(v, false, Reason::FollowLease)
                     }
@@ -523,11 +538,25 @@ impl Scheduler {
 
     /// The fastest speed that still stops before the first block.
     fn edge_speed(&self, d: f64, v_max: f64) -> f64 {
+        self.edge_speed_with(d, self.cfg.limits.brake).min(v_max)
+    }
+
+    /// The fastest speed that still stops before the first block braking at `b`.
+    fn edge_speed_with(&self, d: f64, b: f64) -> f64 {
         // Largest v with v*T + v^2/(2b) <= distance: one control period at v, then braking.
-        let (b, tp) = (self.cfg.limits.brake, self.cfg.control_period.secs());
+        let tp = self.cfg.control_period.secs();
         let room = d - self.cfg.stop_buffer;
         let v = if room <= 0.0 { 0.0 } else { -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt() };
-        if v < 0.02 * v_max { 0.0 } else { v.min(v_max) }
+        if v < 0.02 * self.cfg.limits.v_max { 0.0 } else { v }
+    }
+
+    /// True when a car `d` metres from its zone reaches it within `secs` even braking at
+    /// its normal limit from now on.
+    fn early_even_braking(&self, p: &Participant, d: f64, secs: f64) -> bool {
+        let (v, b) = (p.speed, self.cfg.limits.brake);
+        let disc = v * v - 2.0 * b * d;
+        // disc < 0: normal braking stops it before the zone.
+        disc >= 0.0 && (v - disc.sqrt()) / b < secs
     }
 
     /// Planning-phase upkeep of a held lease: give it up when it can no longer be met
@@ -612,7 +641,14 @@ impl Scheduler {
             let need_until = now + self.extend_horizon();
             // When it will be out of this block at its current speed (or speeding up).
             let out_by = now + self.time_to_cover(p.path, b.s_exit - p.s, p.speed);
+            // The earliest it can reach this block from here.
+            let reach = now + Dur((earliest_time(b.s_enter - p.s, p.speed, l.accel, l.v_max) * 1000.0).floor() as i64);
             let w = match cur {
+                // A block ahead whose window opens later than the car can be there (the
+                // table changed under it since it entered): claim it from now, as a block it
+                // has no window on. Driving on at the limit took it into the block seconds
+                // before its window, and into the car that held the block then.
+                Some(w) if !inside_now && w.start > reach => w,
                 // A car standing in the zone (preempted) keeps every block it still needs a
                 // full extension beyond the time it needs to be out from standstill, renewed
                 // every step: others then book far enough behind it that they can still be

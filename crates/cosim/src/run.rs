@@ -292,13 +292,22 @@ pub fn run_variant(
             }
             let Some((from, turn)) = tr.movement else { continue };
             let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, v2v_head);
-            if tr.path.is_none() {
-                // The approach lane from the lateral offset (lane 0 is the kerb lane).
+            // The approach lane from the lateral offset (lane 0 is the kerb lane), read again
+            // every step until the car reaches its zone: SUMO may move it to the other lane
+            // on the approach, and a path kept from insertion had a car with leases on the
+            // kerb lane's blocks cross on the inner lane's (a collision). A changed path
+            // no longer matches the lease, which the agent then gives up and re-places.
+            // (A QCar drives the path it was spawned on.)
+            let before_zone = tr.path.map_or(true, |p| {
+                let first = sched.spans(ParticipantKind::V2v, p).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+                ix.paths[p.0 as usize].line.project(pos).0 < first
+            });
+            if tr.path.is_none() || (before_zone && tr.owner != Owner::Qcar) {
                 let local = pos.rotated(-from.rotation());
                 let lanes = ix.spec.lanes as f64;
                 let lane = ((lanes - local.x / ix.spec.lane_width - 0.5).round().clamp(0.0, lanes - 1.0)) as u16;
                 let p = ix.find_path(from, lane, turn).or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn)));
-                tr.path = p.map(|p| p.id);
+                tr.path = p.map(|p| p.id).or(tr.path);
             }
             let Some(path) = tr.path else { continue };
             let s = ix.paths[path.0 as usize].line.project(pos).0;
