@@ -375,9 +375,7 @@ impl Scheduler {
             } else {
                 Window::new(now, now + self.cfg.stationary_hold)
             };
-            // A participant standing on a block holds it as an obstacle does: cars drove
-            // into a non-V2V car that had stopped inside the box (waiting for a foe).
-            let w = if moving || p.kind == ParticipantKind::Obstacle || b.s_enter <= p.s {
+            let w = if moving || p.kind == ParticipantKind::Obstacle {
                 w
             } else {
                 // A participant standing still does not take the block from a connected car
