@@ -468,6 +468,31 @@ mod tests {
     }
 
     #[test]
+    fn a_crosswalk_is_cut_across_the_road_like_the_box() {
+        // As one block per arm, a crosswalk let one car at a time over it: the two lanes
+        // going straight on from the south queued for each other there (and for the cars
+        // leaving south), and city-60 served two thirds of its demand.
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+        let blocks = |a: Approach, lane: u16, t: Turn| -> Vec<BlockId> {
+            let p = ix.find_path(a, lane, t).unwrap();
+            ix.spans(p.id, &Footprint::CITY_CAR).iter().map(|s| s.block).collect()
+        };
+        let (s0, s1) = (blocks(Approach::South, 0, Turn::Straight), blocks(Approach::South, 1, Turn::Straight));
+        assert!(s0.iter().all(|b| !s1.contains(b)), "parallel lanes share {:?}", s0.iter().filter(|b| s1.contains(b)).collect::<Vec<_>>());
+        let pieces: Vec<&str> = ix.blocks.iter().filter(|b| b.crosswalk && b.name.starts_with("cw_s")).map(|b| b.name.as_str()).collect();
+        assert_eq!(pieces, vec!["cw_s0", "cw_s1", "cw_s2", "cw_s3"]);
+        // A pedestrian walking the south crosswalk crosses every piece, one after another.
+        let walk = ix.path_by_name("walk-s-ccw").unwrap();
+        let sp = ix.spans(walk.id, &Footprint::PEDESTRIAN);
+        let names: Vec<&str> = sp.iter().map(|s| ix.blocks[s.block.0 as usize].name.as_str()).collect();
+        assert_eq!(names, vec!["cw_s0", "cw_s1", "cw_s2", "cw_s3"]);
+        // The single-block lease keeps one crosswalk block per arm.
+        let single = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
+        assert_eq!(single.blocks.iter().filter(|b| b.crosswalk).count(), 4);
+        assert!(single.block_by_name("cw_s").is_some());
+    }
+
+    #[test]
     fn right_turn_ends_in_the_right_lane() {
         let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
         let p = ix.find_path(Approach::South, 0, Turn::Right).unwrap();

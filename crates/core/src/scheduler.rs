@@ -514,9 +514,10 @@ impl Scheduler {
                             // normally (a perceived car took the blocks): brake hard if that
                             // still stops it before the zone. Entering at a crawl, seconds
                             // before its windows, put it in the path of the cars holding them.
-                            let v = self.edge_speed_with(d, l.emergency_brake);
-                            if v < p.speed {
-                                return cmd(v, true, Reason::WaitAtEdge);
+                            // (Aiming at the normal stop-line speed, with the harder brake
+                            // allowed: the speed falls at once, not when it is too late.)
+                            if self.edge_speed_with(d, l.emergency_brake) > 0.0 {
+                                return cmd(self.edge_speed(d, l.v_max), true, Reason::WaitAtEdge);
                             }
                         }
                         let v = if now >= opens { v } else { v.min(self.edge_speed(d, l.v_max).max(gate_speed(d, (opens - now).secs()))) };

@@ -221,3 +221,61 @@ fn a_turning_car_is_given_the_time_its_turn_takes() {
     assert!(ix.find_path(Approach::South, 0, Turn::Straight).unwrap().v_limit.is_infinite());
     assert_eq!(ix.find_path(Approach::South, 0, Turn::Right).unwrap().v_limit, 6.51);
 }
+
+fn city() -> (Intersection, Scheduler) {
+    let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
+    (ix, sched)
+}
+
+#[test]
+fn a_crossing_car_claims_a_block_ahead_whose_window_opens_after_it_gets_there() {
+    // Found in city-60 (seed 4): a car entered the zone with its box windows seconds in the
+    // future (the table had changed under it) and, crossing, drove on at the limit into
+    // the car that held the block then.
+    let (ix, sched) = city();
+    let p0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 5.0);
+    let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
+    let first = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let c = Participant { s: first + 0.5, ..p0 };
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in &sp {
+        // Blocks it is in or about to reach: held now; the last one only 8 s from now.
+        let w = if b.block == sp.last().unwrap().block { Window::new(now + Dur::ms(8_000), now + Dur::ms(10_000)) } else { Window::new(now - Dur::ms(500), now + Dur::ms(6_000)) };
+        t.block_mut(b.block).insert(Lease { committed: true, ..Lease::new(c.id.clone(), ParticipantKind::V2v, w) });
+    }
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    let last = sp.last().unwrap().block;
+    let w = d.table.block(last).of(&c.id).map(|l| l.window).expect("still holds its last block");
+    assert!(w.start <= now, "the last block is claimed from now: {w:?}");
+    assert_eq!(d.commands[0].reason, Reason::FollowLease);
+    assert!(d.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_car_displaced_inside_its_braking_distance_brakes_hard_if_that_stops_it() {
+    // Found in city-60 (seed 4): a non-V2V car's window pushed a car 6 m from the zone at
+    // 27 km/h seconds later; braking normally it entered anyway, at a crawl, long before
+    // its windows, into the path of the cars that held them.
+    let (ix, sched) = city();
+    let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let first = sched.spans(ParticipantKind::V2v, path).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let at = |d: f64| Participant { id: "c".into(), kind: ParticipantKind::V2v, path, s: first - d, speed: 13.89 };
+    let displaced = |d: f64| {
+        let p = at(d);
+        let placed = sched.decide(Time(0), std::slice::from_ref(&p), &LeaseTable::new(ix.blocks.len()));
+        // Everything moved 10 s later, as a priority window would have pushed it.
+        let mut t = LeaseTable::new(ix.blocks.len());
+        for (b, w) in placed.table.windows_of(&p.id) {
+            t.block_mut(b).insert(Lease::new(p.id.clone(), ParticipantKind::V2v, Window::new(w.start + Dur::ms(10_000), w.end + Dur::ms(10_000))));
+        }
+        sched.decide(Time(0), &[p], &t).commands[0].clone()
+    };
+    // 20 m out at 13.89 m/s: braking at 4.5 m/s^2 takes 21 m, at 9 m/s^2 11 m.
+    let c = displaced(20.0);
+    assert!(c.emergency && c.speed < 13.89, "{c:?}");
+    // 60 m out it stops in time braking normally.
+    let c = displaced(60.0);
+    assert!(!c.emergency, "{c:?}");
+}
