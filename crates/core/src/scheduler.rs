@@ -700,7 +700,7 @@ impl Scheduler {
                 }
                 None => want,
             };
-            extended |= self.extend(now, p, b.block, want, t, events);
+            extended |= self.extend(now, p, b.block, want, inside_now && standing, t, events);
             if t.block(b.block).of(&p.id).is_none() {
                 // Refused (a committed car holds it): stop before it if it still can, as for
                 // a priority window; else clear it.
@@ -739,7 +739,7 @@ impl Scheduler {
                     .min();
                 let want = Window::new(start, cap.map_or(out, |c| c.min(out)));
                 if want.end > cur.map_or(start, |w| w.end) {
-                    extended |= self.extend(now, p, b.block, want, t, events);
+                    extended |= self.extend(now, p, b.block, want, standing && b.s_enter <= p.s, t, events);
                 }
             }
         }
@@ -826,12 +826,20 @@ impl Scheduler {
     /// cars in the way. A committed car (in the zone, or too close to stop before it)
     /// cannot be postponed (it would enter anyway): the extension stops at its window.
     /// Returns whether the table changed.
-    fn extend(&self, now: Time, p: &Participant, block: BlockId, want: Window, t: &mut LeaseTable, events: &mut Vec<Event>) -> bool {
+    ///
+    /// A car standing in the block it extends (`held_in`: held there) also postpones a
+    /// committed lease that has not begun: it will not be out in time whatever the table
+    /// says, and the mark can be stale (a car that could not stop on its approach and then
+    /// did, at the line, keeps it). Kept against such a mark, the held car's window ran
+    /// out while it stood in the block and the car from the line drove into it. (A car
+    /// still moving through the block does not: it may well be out in time.)
+    #[allow(clippy::too_many_arguments)]
+    fn extend(&self, now: Time, p: &Participant, block: BlockId, want: Window, held_in: bool, t: &mut LeaseTable, events: &mut Vec<Event>) -> bool {
         let crossing_other = t
             .block(block)
             .leases
             .iter()
-            .filter(|x| x.owner != p.id && !x.kind.has_priority() && x.committed && x.window.overlaps(&want))
+            .filter(|x| x.owner != p.id && !x.kind.has_priority() && x.committed && (!held_in || x.window.start <= now) && x.window.overlaps(&want))
             .map(|x| x.window.start)
             .min();
         let want = match crossing_other {

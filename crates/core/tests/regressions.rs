@@ -279,3 +279,24 @@ fn a_car_displaced_inside_its_braking_distance_brakes_hard_if_that_stops_it() {
     let c = displaced(60.0);
     assert!(!c.emergency, "{c:?}");
 }
+
+#[test]
+fn a_car_held_standing_in_a_block_keeps_it_against_a_stale_commitment() {
+    // Found in city-60 (seed 6): a car held in the box by a pedestrian could not extend its
+    // window on the block it stood in past the next lease, marked committed on that car's
+    // approach; that car had since stopped at the line, set off when its window opened and
+    // drove into the one still standing there.
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let mut t = LeaseTable::new(1);
+    t.block_mut(BlockId(0)).insert(lease("x", 0, 1200));
+    t.block_mut(BlockId(0)).insert(Lease { committed: true, ..lease("q", 1200, 2000) });
+    let x = car("x", &ix, Approach::South, Turn::Straight, 2.0, 0.0);
+    let d = sched.decide(Time(1000), &[x], &t);
+    let xw = d.table.windows_of(&"x".into())[0].1;
+    let qw = d.table.windows_of(&"q".into());
+    assert!(xw.end > Time(1200), "x, standing in the block, keeps it: {xw:?}");
+    assert_eq!(qw.len(), 1, "q is postponed, not dropped");
+    assert!(qw[0].1.start >= xw.end, "q now starts after x: {qw:?}");
+    assert!(d.table.overlaps().is_empty());
+}
