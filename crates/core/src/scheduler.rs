@@ -383,7 +383,11 @@ impl Scheduler {
                 // one holds it now). Displacing would deadlock the two when the one standing
                 // waits for that car (a driver yielding to a car already in the junction);
                 // once it moves it is observed as moving and takes precedence again.
-                if committed.contains(&b.block) {
+                // (From the table, too: a committed lease of a car already crossing. A car
+                // held in the box stood 44 s for a non-V2V car that, stopped, waited for it:
+                // the rule applied only in the held car's own decision, which did not see it.)
+                let crossing_waits = t.block(b.block).leases.iter().any(|l| l.kind == ParticipantKind::V2v && l.committed && t.windows_of(&l.owner).iter().any(|(_, w)| w.start <= now));
+                if committed.contains(&b.block) || crossing_waits {
                     continue;
                 }
                 let next_v2v = t.block(b.block).leases.iter().filter(|l| l.kind == ParticipantKind::V2v && l.window.end > w.start).map(|l| l.window.start).min();
@@ -680,7 +684,18 @@ impl Scheduler {
                     if b.s_enter - p.s > stop {
                         preempted = true;
                         stop_room = stop_room.min(b.s_enter - p.s);
-                        hold_until = hold_until.max(self.priority_end(now, b.block, t));
+                        let prio_end = self.priority_end(now, b.block, t);
+                        hold_until = hold_until.max(prio_end);
+                        if standing {
+                            // Standing in the zone, it books the block from when the priority
+                            // window ends, marked committed: the table then says a car in the
+                            // zone waits for it, which every agent's give-way rule for a
+                            // participant that stops sees (not only this car's own).
+                            let w = Window::new(prio_end, prio_end + self.time_to_cover(p.path, b.s_exit - p.s, 0.0) + self.cfg.v2v_margin);
+                            if t.block(b.block).of(&p.id).is_none() && t.block(b.block).first_conflict(&w, Some(&p.id)).is_none() {
+                                t.block_mut(b.block).insert(Lease { committed: true, ..Lease::new(p.id.clone(), ParticipantKind::V2v, w) });
+                            }
+                        }
                         continue;
                     }
                     clearing = true;

@@ -300,3 +300,51 @@ fn a_car_held_standing_in_a_block_keeps_it_against_a_stale_commitment() {
     assert!(qw[0].1.start >= xw.end, "q now starts after x: {qw:?}");
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_stopped_participant_gives_way_to_a_car_crossing_even_in_another_cars_decision() {
+    // Found in city-60 (seed 5): a connected car held in the box stood 44 s before a block
+    // that a stopped non-V2V car's window held; the non-V2V car (SUMO's driver) waited for
+    // the connected car. The give-way rule for a participant that stops applied only in the
+    // held car's own decision, and that car did not see it; every other agent that did put
+    // the window back. Now the table says so: the held car books the block from when the
+    // priority window ends, committed.
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let (g01, g11) = (ix.block_by_name("g0_1").unwrap().id, ix.block_by_name("g1_1").unwrap().id);
+    let now = Time(10_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    // `a` is crossing (its window on g0_1 has begun) and waits for g1_1.
+    t.block_mut(g01).insert(Lease { committed: true, ..lease("a", 5_000, 13_000) });
+    t.block_mut(g11).insert(Lease { committed: true, ..lease("a", 12_000, 14_000) });
+    // A non-V2V car stopped at the edge of g1_1, seen by `b`, which is far out.
+    let path = ix.find_path(Approach::East, 0, Turn::Straight).unwrap().id;
+    let first = sched.spans(ParticipantKind::NonV2v, path).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let h = Participant { id: "h".into(), kind: ParticipantKind::NonV2v, path, s: first - 0.05, speed: 0.0 };
+    let b = car("b", &ix, Approach::West, Turn::Straight, 0.1, 0.3);
+    let d = sched.decide(now, &[b, h], &t);
+    assert!(d.table.block(g11).leases.iter().all(|l| l.kind == ParticipantKind::V2v), "h takes no window on g1_1: {:?}", d.table.block(g11));
+    assert_eq!(d.table.block(g11).of(&"a".into()).map(|l| l.window), Some(Window::new(Time(12_000), Time(14_000))), "a keeps its booking");
+    assert!(d.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_car_held_in_the_box_books_the_block_it_waits_for() {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let (g01, g11) = (ix.block_by_name("g0_1").unwrap().id, ix.block_by_name("g1_1").unwrap().id);
+    let now = Time(10_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    t.block_mut(g01).insert(lease("a", 5_000, 13_000));
+    // A pedestrian's window holds g1_1 now, for 3 s.
+    t.block_mut(g11).insert(Lease::new("p".into(), ParticipantKind::Pedestrian, Window::new(Time(9_000), Time(13_000))));
+    let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let sp = sched.spans(ParticipantKind::V2v, path).to_vec();
+    let g11_enter = sp.iter().find(|b| b.block == g11).unwrap().s_enter;
+    let a = Participant { id: "a".into(), kind: ParticipantKind::V2v, path, s: g11_enter - 0.1, speed: 0.0 };
+    let d = sched.decide(now, &[a], &t);
+    assert_eq!(d.commands[0].reason, Reason::Preempted);
+    let w = d.table.block(g11).of(&"a".into()).expect("a books g1_1");
+    assert!(w.committed && w.window.start >= Time(13_000), "{w:?}");
+    assert!(d.table.overlaps().is_empty());
+}
