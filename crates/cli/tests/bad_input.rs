@@ -11,14 +11,14 @@ fn write(dir: &std::path::Path, name: &str, body: &str) -> String {
 
 const GOOD: &str = "name = \"x\"\nscale = \"lab\"\nduration_s = 10\nnetwork_dir = \"NET\"\n";
 
-fn good(dir: &std::path::Path) -> String {
+fn good() -> String {
     GOOD.replace("NET", repo().join("sumo/lab").to_str().unwrap())
 }
 
 #[test]
 fn unknown_key_names_file_line_and_key() {
     let d = tmp("bad-key");
-    let f = write(&d, "s.toml", &format!("{}durashun = 3\n", good(&d)));
+    let f = write(&d, "s.toml", &format!("{}durashun = 3\n", good()));
     let o = leaseway(&["run", &f, "--store", "memory", "--out", d.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);
@@ -38,7 +38,7 @@ fn missing_network_is_named() {
 #[test]
 fn unknown_policy_is_rejected() {
     let d = tmp("bad-policy");
-    let f = write(&d, "s.toml", &format!("{}policy = \"fastest\"\n", good(&d)));
+    let f = write(&d, "s.toml", &format!("{}policy = \"fastest\"\n", good()));
     let o = leaseway(&["run", &f, "--store", "memory"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("fastest"), "{}", text(&o));
@@ -48,7 +48,7 @@ fn unknown_policy_is_rejected() {
 }
 
 fn good_file(d: &std::path::Path) -> String {
-    write(d, "good.toml", &good(d))
+    write(d, "good.toml", &good())
 }
 
 #[test]
@@ -72,7 +72,7 @@ fn out_of_range_values_are_rejected_on_load() {
         ("[scheduler]\nv2v_margin_ms = -5\n", "v2v_margin"),
         ("[scheduler]\nmargin_ms = 300\n", "unknown field `margin_ms`"),
     ] {
-        let f = write(&d, "s.toml", &format!("{}{extra}", good(&d)));
+        let f = write(&d, "s.toml", &format!("{}{extra}", good()));
         let o = leaseway(&["run", &f, "--store", "memory"]);
         assert_eq!(o.status.code(), Some(2), "{extra}");
         assert!(text(&o).contains(needle), "{extra}: {}", text(&o));
@@ -84,7 +84,7 @@ fn a_failed_expectation_exits_1_and_names_it_and_keeps_outputs() {
     let d = tmp("bad-expect");
     let body = format!(
         "{}[[demand.vehicle]]\nid = \"a\"\nkind = \"v2v\"\nfrom = \"south\"\n[[expect]]\nname = \"impossible throughput\"\nmetric = \"throughput_veh_per_h\"\nmin = 1e9\n",
-        good(&d)
+        good()
     );
     let f = write(&d, "s.toml", &body);
     let o = leaseway(&["run", &f, "--store", "memory", "--out", d.to_str().unwrap()]);
