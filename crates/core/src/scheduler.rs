@@ -154,6 +154,12 @@ impl Scheduler {
         &self.spans[kind_index(kind)][path.0 as usize]
     }
 
+    /// Arc lengths along `path` at which a participant of kind `kind` enters its zone (the
+    /// first of its blocks) and has left it.
+    pub fn zone(&self, kind: ParticipantKind, path: PathId) -> (f64, f64) {
+        zone(self.spans(kind, path))
+    }
+
     /// The phase of a participant.
     pub fn phase(&self, p: &Participant) -> Phase {
         let sp = self.spans(p.kind, p.path);
@@ -494,7 +500,7 @@ impl Scheduler {
                             te
                         })
                     }
-                    (Policy::Lease, None) => return cmd(self.edge_speed(d, l.v_max), false, Reason::Cruise),
+                    (Policy::Lease, None) => return cmd(self.edge_speed(d), false, Reason::Cruise),
                 };
                 match entry {
                     Some(te) => {
@@ -506,7 +512,7 @@ impl Scheduler {
                         // windows were sized for a slow entry, so the faster start fits them.
                         let v = if plan.entry_speed < CRAWL_SHARE * l.v_max && d > 2.0 * self.cfg.stop_buffer {
                             let slack = (self.aim(te) - now).secs() - earliest_time(d, p.speed, l.accel, l.v_max);
-                            if slack <= self.cfg.control_period.secs() { l.v_max } else { self.edge_speed(d, l.v_max) }
+                            if slack <= self.cfg.control_period.secs() { l.v_max } else { self.edge_speed(d) }
                         } else {
                             plan.command
                         };
@@ -521,13 +527,13 @@ impl Scheduler {
                             // (Aiming at the normal stop-line speed, with the harder brake
                             // allowed: the speed falls at once, not when it is too late.)
                             if self.edge_speed_with(d, l.emergency_brake) > 0.0 {
-                                return cmd(self.edge_speed(d, l.v_max), true, Reason::WaitAtEdge);
+                                return cmd(self.edge_speed(d), true, Reason::WaitAtEdge);
                             }
                         }
-                        let v = if now >= opens { v } else { v.min(self.edge_speed(d, l.v_max).max(gate_speed(d, (opens - now).secs()))) };
+                        let v = if now >= opens { v } else { v.min(self.edge_speed(d).max(gate_speed(d, (opens - now).secs()))) };
                         cmd(v, false, Reason::FollowLease)
                     }
-                    None => cmd(self.edge_speed(d, l.v_max), false, Reason::WaitAtEdge),
+                    None => cmd(self.edge_speed(d), false, Reason::WaitAtEdge),
                 }
             }
         }
@@ -536,12 +542,12 @@ impl Scheduler {
     /// The fastest speed at which a car `d` metres before its first block can still
     /// stop before it (one control period of reaction, then braking).
     pub fn stop_line_speed(&self, d: f64) -> f64 {
-        self.edge_speed(d, self.cfg.limits.v_max)
+        self.edge_speed(d)
     }
 
     /// The fastest speed that still stops before the first block.
-    fn edge_speed(&self, d: f64, v_max: f64) -> f64 {
-        self.edge_speed_with(d, self.cfg.limits.brake).min(v_max)
+    fn edge_speed(&self, d: f64) -> f64 {
+        self.edge_speed_with(d, self.cfg.limits.brake).min(self.cfg.limits.v_max)
     }
 
     /// The fastest speed that still stops before the first block braking at `b`.

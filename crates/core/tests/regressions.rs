@@ -222,10 +222,22 @@ fn a_turning_car_is_given_the_time_its_turn_takes() {
     assert_eq!(ix.find_path(Approach::South, 0, Turn::Right).unwrap().v_limit, 6.51);
 }
 
-fn city() -> (Intersection, Scheduler) {
-    let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
-    let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
+fn built(spec: IntersectionSpec, cfg: SchedulerConfig) -> (Intersection, Scheduler) {
+    let ix = Intersection::build(spec).unwrap();
+    let sched = Scheduler::new(ix.clone(), cfg).unwrap();
     (ix, sched)
+}
+
+fn city() -> (Intersection, Scheduler) {
+    built(IntersectionSpec::city(BlockLayout::Grid { n: 4 }), SchedulerConfig::city(Policy::Lease))
+}
+
+/// The lab mat cut 2 x 2, with the two blocks the south kerb lane crosses (`g0_1`, then
+/// `g1_1`, which the east approach crosses too) and a time well into a run.
+fn lab_grid() -> (Intersection, Scheduler, BlockId, BlockId, Time) {
+    let (ix, sched) = built(IntersectionSpec::lab(BlockLayout::Grid { n: 2 }), SchedulerConfig::lab(Policy::Lease));
+    let (g01, g11) = (ix.block_by_name("g0_1").unwrap().id, ix.block_by_name("g1_1").unwrap().id);
+    (ix, sched, g01, g11, Time(10_000))
 }
 
 #[test]
@@ -236,8 +248,7 @@ fn a_crossing_car_claims_a_block_ahead_whose_window_opens_after_it_gets_there() 
     let (ix, sched) = city();
     let p0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 5.0);
     let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
-    let first = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
-    let c = Participant { s: first + 0.5, ..p0 };
+    let c = Participant { s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5, ..p0 };
     let now = Time(100_000);
     let mut t = LeaseTable::new(ix.blocks.len());
     for b in &sp {
@@ -260,7 +271,7 @@ fn a_car_displaced_inside_its_braking_distance_brakes_hard_if_that_stops_it() {
     // its windows, into the path of the cars that held them.
     let (ix, sched) = city();
     let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
-    let first = sched.spans(ParticipantKind::V2v, path).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let first = sched.zone(ParticipantKind::V2v, path).0;
     let at = |d: f64| Participant { id: "c".into(), kind: ParticipantKind::V2v, path, s: first - d, speed: 13.89 };
     let displaced = |d: f64| {
         let p = at(d);
@@ -286,8 +297,7 @@ fn a_car_held_standing_in_a_block_keeps_it_against_a_stale_commitment() {
     // window on the block it stood in past the next lease, marked committed on that car's
     // approach; that car had since stopped at the line, set off when its window opened and
     // drove into the one still standing there.
-    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
-    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let (ix, sched) = built(IntersectionSpec::lab(BlockLayout::Single), SchedulerConfig::lab(Policy::Lease));
     let mut t = LeaseTable::new(1);
     t.block_mut(BlockId(0)).insert(lease("x", 0, 1200));
     t.block_mut(BlockId(0)).insert(Lease { committed: true, ..lease("q", 1200, 2000) });
@@ -309,18 +319,14 @@ fn a_stopped_participant_gives_way_to_a_car_crossing_even_in_another_cars_decisi
     // held car's own decision, and that car did not see it; every other agent that did put
     // the window back. Now the table says so: the held car books the block from when the
     // priority window ends, committed.
-    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
-    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
-    let (g01, g11) = (ix.block_by_name("g0_1").unwrap().id, ix.block_by_name("g1_1").unwrap().id);
-    let now = Time(10_000);
+    let (ix, sched, g01, g11, now) = lab_grid();
     let mut t = LeaseTable::new(ix.blocks.len());
     // `a` is crossing (its window on g0_1 has begun) and waits for g1_1.
     t.block_mut(g01).insert(Lease { committed: true, ..lease("a", 5_000, 13_000) });
     t.block_mut(g11).insert(Lease { committed: true, ..lease("a", 12_000, 14_000) });
     // A non-V2V car stopped at the edge of g1_1, seen by `b`, which is far out.
     let path = ix.find_path(Approach::East, 0, Turn::Straight).unwrap().id;
-    let first = sched.spans(ParticipantKind::NonV2v, path).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
-    let h = Participant { id: "h".into(), kind: ParticipantKind::NonV2v, path, s: first - 0.05, speed: 0.0 };
+    let h = Participant { id: "h".into(), kind: ParticipantKind::NonV2v, path, s: sched.zone(ParticipantKind::NonV2v, path).0 - 0.05, speed: 0.0 };
     let b = car("b", &ix, Approach::West, Turn::Straight, 0.1, 0.3);
     let d = sched.decide(now, &[b, h], &t);
     assert!(d.table.block(g11).leases.iter().all(|l| l.kind == ParticipantKind::V2v), "h takes no window on g1_1: {:?}", d.table.block(g11));
@@ -330,17 +336,13 @@ fn a_stopped_participant_gives_way_to_a_car_crossing_even_in_another_cars_decisi
 
 #[test]
 fn a_car_held_in_the_box_books_the_block_it_waits_for() {
-    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
-    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
-    let (g01, g11) = (ix.block_by_name("g0_1").unwrap().id, ix.block_by_name("g1_1").unwrap().id);
-    let now = Time(10_000);
+    let (ix, sched, g01, g11, now) = lab_grid();
     let mut t = LeaseTable::new(ix.blocks.len());
     t.block_mut(g01).insert(lease("a", 5_000, 13_000));
     // A pedestrian's window holds g1_1 now, for 3 s.
     t.block_mut(g11).insert(Lease::new("p".into(), ParticipantKind::Pedestrian, Window::new(Time(9_000), Time(13_000))));
     let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
-    let sp = sched.spans(ParticipantKind::V2v, path).to_vec();
-    let g11_enter = sp.iter().find(|b| b.block == g11).unwrap().s_enter;
+    let g11_enter = sched.spans(ParticipantKind::V2v, path).iter().find(|b| b.block == g11).unwrap().s_enter;
     let a = Participant { id: "a".into(), kind: ParticipantKind::V2v, path, s: g11_enter - 0.1, speed: 0.0 };
     let d = sched.decide(now, &[a], &t);
     assert_eq!(d.commands[0].reason, Reason::Preempted);
