@@ -298,7 +298,7 @@ pub fn run_variant(
             // kerb lane's blocks cross on the inner lane's (a collision). A changed path
             // no longer matches the lease, which the agent then gives up and re-places.
             // (A QCar drives the path it was spawned on.)
-            let before_zone = tr.path.map_or(true, |p| ix.paths[p.0 as usize].line.project(pos).0 < sched.zone(ParticipantKind::V2v, p).0);
+            let before_zone = tr.path.is_none_or(|p| ix.paths[p.0 as usize].line.project(pos).0 < sched.zone(ParticipantKind::V2v, p).0);
             if tr.path.is_none() || (before_zone && tr.owner != Owner::Qcar) {
                 let local = pos.rotated(-from.rotation());
                 let lanes = ix.spec.lanes as f64;
