@@ -32,7 +32,13 @@ fn decision_bench() -> Result<()> {
     let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease))?;
     let paths: Vec<&Path> = ix.paths.iter().filter(|p| p.turn != Turn::Walk).collect();
     let ps: Vec<Participant> = (0..60)
-        .map(|i| Participant { id: ParticipantId(format!("c{i}")), kind: ParticipantKind::V2v, path: paths[i % paths.len()].id, s: 30.0 + (i as f64 * 1.7) % 110.0, speed: 10.0 })
+        .map(|i| Participant {
+            id: ParticipantId(format!("c{i}")),
+            kind: ParticipantKind::V2v,
+            path: paths[i % paths.len()].id,
+            s: 30.0 + (i as f64 * 1.7) % 110.0,
+            speed: 10.0,
+        })
         .collect();
     let mut table = LeaseTable::new(ix.blocks.len());
     for k in 0..3 {
@@ -54,7 +60,11 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
 }
 
 /// Runs `clients` threads doing `ops` operations each; returns (ops/s, p50 ms, p99 ms).
-fn load(clients: usize, ops: usize, f: Arc<dyn Fn(usize, usize) -> Result<()> + Send + Sync>) -> Result<(f64, f64, f64)> {
+fn load(
+    clients: usize,
+    ops: usize,
+    f: Arc<dyn Fn(usize, usize) -> Result<()> + Send + Sync>,
+) -> Result<(f64, f64, f64)> {
     let barrier = Arc::new(Barrier::new(clients + 1));
     let handles: Vec<_> = (0..clients)
         .map(|c| {
@@ -78,7 +88,10 @@ fn load(clients: usize, ops: usize, f: Arc<dyn Fn(usize, usize) -> Result<()> + 
     let t0 = Instant::now();
     let mut all = Vec::new();
     for h in handles {
-        all.extend(h.join().map_err(|_| anyhow::anyhow!("bench thread panicked"))??);
+        all.extend(
+            h.join()
+                .map_err(|_| anyhow::anyhow!("bench thread panicked"))??,
+        );
     }
     let secs = t0.elapsed().as_secs_f64();
     let rate = all.len() as f64 / secs;
@@ -94,17 +107,50 @@ fn etcd_bench(ops: usize) -> Result<()> {
     println!("etcd {} (one member, data dir on tmpfs), {ops} operations per client, best of {ROUNDS} interleaved rounds", server.client_url);
     println!(
         "{:>7} {:>12} {:>7} {:>7} {:>12} {:>7} {:>7} {:>6} {:>12} {:>8} {:>10}",
-        "clients", "lease ops/s", "p50 ms", "p99 ms", "raw puts/s", "p50 ms", "p99 ms", "ratio", "bare txn/s", "txn/raw", "lease/txn"
+        "clients",
+        "lease ops/s",
+        "p50 ms",
+        "p99 ms",
+        "raw puts/s",
+        "p50 ms",
+        "p99 ms",
+        "ratio",
+        "bare txn/s",
+        "txn/raw",
+        "lease/txn"
     );
     for clients in [1usize, 8, 60] {
-        let kvs: Vec<Arc<dyn Kv>> = (0..clients).map(|_| EtcdKv::connect(rt.clone(), &[server.client_url.clone()]).map(|k| Arc::new(k) as Arc<dyn Kv>)).collect::<Result<_, _>>()?;
+        let kvs: Vec<Arc<dyn Kv>> = (0..clients)
+            .map(|_| {
+                EtcdKv::connect(rt.clone(), &[server.client_url.clone()])
+                    .map(|k| Arc::new(k) as Arc<dyn Kv>)
+            })
+            .collect::<Result<_, _>>()?;
         // A lease operation as an agent makes it: the table from its etcd watch, one
         // block's window rewritten (apply or extend), one transaction guarded by that
         // block's mod revision, the commit noted in the watched copy. Each client owns its
         // blocks so the ratio measures the store path, not races.
-        let stores: Arc<Vec<LeaseStore>> = Arc::new(kvs.iter().enumerate().map(|(c, kv)| LeaseStore::new(kv.clone(), Layout { prefix: format!("/bench/{clients}/c{c}") }, ix.clone())).collect());
+        let stores: Arc<Vec<LeaseStore>> = Arc::new(
+            kvs.iter()
+                .enumerate()
+                .map(|(c, kv)| {
+                    LeaseStore::new(
+                        kv.clone(),
+                        Layout {
+                            prefix: format!("/bench/{clients}/c{c}"),
+                        },
+                        ix.clone(),
+                    )
+                })
+                .collect(),
+        );
         let watches: Arc<Vec<std::sync::Mutex<TableWatch>>> = Arc::new(
-            stores.iter().map(|st| TableWatch::start(st, &mut OpCounts::default()).map(std::sync::Mutex::new)).collect::<Result<_, _>>()?,
+            stores
+                .iter()
+                .map(|st| {
+                    TableWatch::start(st, &mut OpCounts::default()).map(std::sync::Mutex::new)
+                })
+                .collect::<Result<_, _>>()?,
         );
         let doc_len = Arc::new(std::sync::atomic::AtomicUsize::new(0));
         let (s2, dl, w2) = (stores.clone(), doc_len.clone(), watches.clone());
@@ -116,33 +162,50 @@ fn etcd_bench(ops: usize) -> Result<()> {
             let mut new = read.clone();
             let bl = new.block_mut(BlockId(0));
             bl.leases.clear();
-            bl.insert(Lease::new(ParticipantId(format!("car{c}")), ParticipantKind::V2v, Window::new(Time(i as i64 * 100), Time(i as i64 * 100 + 2500))));
+            bl.insert(Lease::new(
+                ParticipantId(format!("car{c}")),
+                ParticipantKind::V2v,
+                Window::new(Time(i as i64 * 100), Time(i as i64 * 100 + 2500)),
+            ));
             match st.commit(&read, &new, &mut ops)? {
                 CommitOutcome::Committed(rev) => w.note_commit(st, &read, &new, rev),
                 CommitOutcome::Unchanged => {}
                 CommitOutcome::Conflict => anyhow::bail!("unexpected race on a private block"),
             }
-            dl.store(ops.bytes_written as usize, std::sync::atomic::Ordering::Relaxed);
+            dl.store(
+                ops.bytes_written as usize,
+                std::sync::atomic::Ordering::Relaxed,
+            );
             Ok(())
         });
         let kv2 = kvs.clone();
         let dl2 = doc_len.clone();
         let raw_op = Arc::new(move |c: usize, i: usize| -> Result<()> {
             let size = dl2.load(std::sync::atomic::Ordering::Relaxed).max(64);
-            kv2[c].put(&format!("/bench/raw/{clients}/c{c}/{}", i % 4), &vec![b'x'; size])?;
+            kv2[c].put(
+                &format!("/bench/raw/{clients}/c{c}/{}", i % 4),
+                &vec![b'x'; size],
+            )?;
             Ok(())
         });
         // etcd's own cost of a guard: a bare transaction comparing one key's mod revision
         // and putting the same bytes (a lease op underneath, without leaseway).
         let kv3 = kvs.clone();
         let dl3 = doc_len.clone();
-        let revs: Arc<Vec<std::sync::Mutex<i64>>> = Arc::new((0..clients).map(|_| std::sync::Mutex::new(0)).collect());
+        let revs: Arc<Vec<std::sync::Mutex<i64>>> =
+            Arc::new((0..clients).map(|_| std::sync::Mutex::new(0)).collect());
         let txn_op = Arc::new(move |c: usize, _i: usize| -> Result<()> {
             let size = dl3.load(std::sync::atomic::Ordering::Relaxed).max(64);
             let key = format!("/bench/txn/{clients}/c{c}");
             let mut r = revs[c].lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
-            let guard = if *r == 0 { Guard::Absent(key.clone()) } else { Guard::ModRevision(key.clone(), *r) };
-            *r = kv3[c].txn(&[guard], &[(key, vec![b'x'; size])])?.ok_or_else(|| anyhow::anyhow!("unexpected race on a private key"))?;
+            let guard = if *r == 0 {
+                Guard::Absent(key.clone())
+            } else {
+                Guard::ModRevision(key.clone(), *r)
+            };
+            *r = kv3[c]
+                .txn(&[guard], &[(key, vec![b'x'; size])])?
+                .ok_or_else(|| anyhow::anyhow!("unexpected race on a private key"))?;
             Ok(())
         });
         let best = |a: (f64, f64, f64), b: (f64, f64, f64)| if b.0 > a.0 { b } else { a };

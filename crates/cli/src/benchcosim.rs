@@ -10,18 +10,36 @@ use leaseway_cosim::{run_scenario, sumo_alone, RunOptions};
 fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
 pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process::ExitCode> {
-    let sim = |store: StoreKind, backend: BackendArg| SimArgs { store: StoreArgs { kind: store, etcd: vec![], prefix: "/leaseway-bench".into() }, backend: Some(backend), seed: None, duration, perception: None };
+    let sim = |store: StoreKind, backend: BackendArg| SimArgs {
+        store: StoreArgs {
+            kind: store,
+            etcd: vec![],
+            prefix: "/leaseway-bench".into(),
+        },
+        backend: Some(backend),
+        seed: None,
+        duration,
+        perception: None,
+    };
     let base = sim(StoreKind::Memory, BackendArg::Libsumo);
     let mut sc = load(path, &base)?;
     sc.expect.clear();
     sc.run.truncate(1);
     let out = std::path::PathBuf::from("target/bench-cosim");
-    let backends: Vec<BackendArg> = if cfg!(feature = "libsumo") { vec![BackendArg::Libsumo, BackendArg::Traci] } else { vec![BackendArg::Traci] };
+    let backends: Vec<BackendArg> = if cfg!(feature = "libsumo") {
+        vec![BackendArg::Libsumo, BackendArg::Traci]
+    } else {
+        vec![BackendArg::Traci]
+    };
     let mut rows: Vec<(String, f64, f64, f64)> = Vec::new();
     // Fast runs: best of three (the first also warms up libsumo's import and the page
     // cache); etcd runs take a minute each: one.
@@ -30,35 +48,74 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
             let mut start = starter(b)?;
             let mut best = (0.0, f64::INFINITY);
             for k in 0..3 {
-                let (t, w) = sumo_alone(&sc, &out.join(format!("alone-{b:?}-{read}-{k}")), &mut *start, read).context("SUMO alone")?;
+                let (t, w) = sumo_alone(
+                    &sc,
+                    &out.join(format!("alone-{b:?}-{read}-{k}")),
+                    &mut *start,
+                    read,
+                )
+                .context("SUMO alone")?;
                 if w < best.1 {
                     best = (t, w);
                 }
             }
-            let name = if read { format!("SUMO + reading all ({b:?})") } else { format!("SUMO alone ({b:?})") };
+            let name = if read {
+                format!("SUMO + reading all ({b:?})")
+            } else {
+                format!("SUMO alone ({b:?})")
+            };
             rows.push((name, best.0, best.1, peak_rss_mib()));
         }
     }
-    for (store, b) in backends.iter().flat_map(|&b| [(StoreKind::Memory, b), (StoreKind::Etcd, b)]) {
+    for (store, b) in backends
+        .iter()
+        .flat_map(|&b| [(StoreKind::Memory, b), (StoreKind::Etcd, b)])
+    {
         let reps = if store == StoreKind::Memory { 3 } else { 1 };
         let mut best = (0.0, f64::INFINITY);
         for k in 0..reps {
             let a = sim(store, b);
             let st = open_store(&a.store)?;
             let mut start = starter(b)?;
-            let opt = RunOptions { kv: st.kv.clone(), prefix: format!("/leaseway-bench/{store:?}-{b:?}-{k}"), out: &out.join(format!("{store:?}-{b:?}-{k}")), policy: None, backend: format!("{b:?}"), print: false };
+            let opt = RunOptions {
+                kv: st.kv.clone(),
+                prefix: format!("/leaseway-bench/{store:?}-{b:?}-{k}"),
+                out: &out.join(format!("{store:?}-{b:?}-{k}")),
+                policy: None,
+                backend: format!("{b:?}"),
+                print: false,
+            };
             let r = run_scenario(&sc, &opt, &mut *start)?;
             if r.primary.wall_seconds < best.1 {
                 best = (r.primary.sim_seconds, r.primary.wall_seconds);
             }
         }
-        rows.push((format!("leaseway, {store:?} store ({b:?})"), best.0, best.1, peak_rss_mib()));
+        rows.push((
+            format!("leaseway, {store:?} store ({b:?})"),
+            best.0,
+            best.1,
+            peak_rss_mib(),
+        ));
     }
     let alone = rows[0].2;
-    println!("\nco-simulation benchmark: {} ({} s simulated, step {} s)", sc.name, sc.duration_s, sc.step_s);
-    println!("{:<34} {:>8} {:>8} {:>14} {:>12} {:>14}", "run", "sim s", "wall s", "x real time", "vs SUMO alone", "peak RSS MiB");
+    println!(
+        "\nco-simulation benchmark: {} ({} s simulated, step {} s)",
+        sc.name, sc.duration_s, sc.step_s
+    );
+    println!(
+        "{:<34} {:>8} {:>8} {:>14} {:>12} {:>14}",
+        "run", "sim s", "wall s", "x real time", "vs SUMO alone", "peak RSS MiB"
+    );
     for (name, t, w, rss) in &rows {
-        println!("{:<34} {:>8.1} {:>8.2} {:>14.1} {:>11.2}x {:>14.0}", name, t, w, t / w, w / alone, rss);
+        println!(
+            "{:<34} {:>8.1} {:>8.2} {:>14.1} {:>11.2}x {:>14.0}",
+            name,
+            t,
+            w,
+            t / w,
+            w / alone,
+            rss
+        );
     }
     println!("(peak RSS is this process's high-water mark so far: libsumo runs in-process, a TraCI SUMO is a separate process)");
     Ok(std::process::ExitCode::SUCCESS)

@@ -26,14 +26,23 @@ pub fn run(a: DetectArgs) -> anyhow::Result<ExitCode> {
     let mut results: Vec<(PathBuf, Vec<Detection>, f64)> = Vec::new();
     if a.tile {
         let frames: Vec<RgbImage> = imgs.iter().map(|(_, i)| i.clone()).collect();
-        let tiled = tile_frames(&frames).map_err(anyhow::Error::msg).context("--tile")?;
+        let tiled = tile_frames(&frames)
+            .map_err(anyhow::Error::msg)
+            .context("--tile")?;
         let (w, h) = (frames[0].width() as f32, frames[0].height() as f32);
         let t0 = Instant::now();
         let dets = det.detect(&tiled)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         let per = untile(dets, w, h, frames.len());
         for (i, (p, _)) in imgs.iter().enumerate() {
-            results.push((p.clone(), per.iter().filter(|t| t.camera == i).map(|t| t.det.clone()).collect(), ms));
+            results.push((
+                p.clone(),
+                per.iter()
+                    .filter(|t| t.camera == i)
+                    .map(|t| t.det.clone())
+                    .collect(),
+                ms,
+            ));
         }
     } else {
         for (p, img) in &imgs {
@@ -43,19 +52,34 @@ pub fn run(a: DetectArgs) -> anyhow::Result<ExitCode> {
         }
     }
     if a.json {
-        let v: Vec<serde_json::Value> = results.iter().map(|(p, d, ms)| serde_json::json!({"image": p, "inference_ms": ms, "detections": d})).collect();
+        let v: Vec<serde_json::Value> = results
+            .iter()
+            .map(|(p, d, ms)| serde_json::json!({"image": p, "inference_ms": ms, "detections": d}))
+            .collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("{:<28} {:<14} {:>6}  {:>28}", "image", "class", "score", "box (left top right bottom)");
+        println!(
+            "{:<28} {:<14} {:>6}  {:>28}",
+            "image", "class", "score", "box (left top right bottom)"
+        );
         for (p, d, ms) in &results {
-            let name = p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned());
+            let name = p.file_name().map_or_else(
+                || p.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
             if d.is_empty() {
                 println!("{name:<28} {:<14}", "(nothing)");
             }
             for x in d {
-                println!("{name:<28} {:<14} {:>6.3}  {:>6.0} {:>6.0} {:>6.0} {:>6.0}", x.name, x.score, x.bbox[0], x.bbox[1], x.bbox[2], x.bbox[3]);
+                println!(
+                    "{name:<28} {:<14} {:>6.3}  {:>6.0} {:>6.0} {:>6.0} {:>6.0}",
+                    x.name, x.score, x.bbox[0], x.bbox[1], x.bbox[2], x.bbox[3]
+                );
             }
-            println!("{name:<28} inference {ms:.1} ms{}", if a.tile { " (one tiled frame)" } else { "" });
+            println!(
+                "{name:<28} inference {ms:.1} ms{}",
+                if a.tile { " (one tiled frame)" } else { "" }
+            );
         }
     }
     if let Some(dir) = &a.annotate {
@@ -66,7 +90,8 @@ pub fn run(a: DetectArgs) -> anyhow::Result<ExitCode> {
             for x in d {
                 draw_box(&mut img, x.bbox, colour(x.class), 3);
             }
-            img.save(&out).with_context(|| format!("writing {}", out.display()))?;
+            img.save(&out)
+                .with_context(|| format!("writing {}", out.display()))?;
             eprintln!("wrote {}", out.display());
         }
     }
@@ -74,13 +99,22 @@ pub fn run(a: DetectArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn annotated_path(dir: &Path, img: &Path) -> PathBuf {
-    let stem = img.file_stem().map_or_else(|| "image".into(), |s| s.to_string_lossy().into_owned());
+    let stem = img
+        .file_stem()
+        .map_or_else(|| "image".into(), |s| s.to_string_lossy().into_owned());
     dir.join(format!("{stem}.detections.png"))
 }
 
 /// A fixed colour per class, so the same class looks the same in every image.
 fn colour(class: usize) -> Rgb<u8> {
-    const P: [[u8; 3]; 6] = [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180]];
+    const P: [[u8; 3]; 6] = [
+        [230, 25, 75],
+        [60, 180, 75],
+        [255, 225, 25],
+        [0, 130, 200],
+        [245, 130, 48],
+        [145, 30, 180],
+    ];
     Rgb(P[class % P.len()])
 }
 

@@ -23,8 +23,14 @@ fn interrupted() -> Arc<AtomicBool> {
 
 pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
     anyhow::ensure!(a.period_ms >= 10, "--period-ms must be at least 10");
-    anyhow::ensure!(a.v_max.is_none_or(|v| v > 0.0 && v <= 2.0), "--v-max must be within (0, 2] m/s");
-    anyhow::ensure!(a.lost_after > 0.0 && a.stale > 0.0, "--lost-after and --stale must be positive");
+    anyhow::ensure!(
+        a.v_max.is_none_or(|v| v > 0.0 && v <= 2.0),
+        "--v-max must be within (0, 2] m/s"
+    );
+    anyhow::ensure!(
+        a.lost_after > 0.0 && a.stale > 0.0,
+        "--lost-after and --stale must be positive"
+    );
     let timeout = Duration::from_millis(a.timeout_ms);
     let link: Box<dyn CarLink> = match (&a.qcar_http, &a.qcar_udp) {
         (Some(u), None) => {
@@ -35,7 +41,10 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         (None, Some(u)) => Box::new(UdpCar::new(u, timeout).map_err(anyhow::Error::msg)?),
         _ => bail!("give one of --qcar-http and --qcar-udp"),
     };
-    let kv: Arc<dyn leaseway_store::Kv> = Arc::new(EtcdKv::connect(shared_runtime()?, &a.etcd).with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?);
+    let kv: Arc<dyn leaseway_store::Kv> = Arc::new(
+        EtcdKv::connect(shared_runtime()?, &a.etcd)
+            .with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?,
+    );
     let file = match &a.intersection {
         Some(p) => IntersectionFile::load(p).map_err(anyhow::Error::msg)?,
         None => {
@@ -43,22 +52,40 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
             let start = Instant::now();
             let mut said = false;
             loop {
-                if let Some(f) = published_file(kv.clone(), &a.prefix, &a.id).map_err(anyhow::Error::msg)? {
-                    eprintln!("agent {}: the mat frame of the scenario ({:?}, scale {})", a.id, f.intersection, f.frame.scale);
+                if let Some(f) =
+                    published_file(kv.clone(), &a.prefix, &a.id).map_err(anyhow::Error::msg)?
+                {
+                    eprintln!(
+                        "agent {}: the mat frame of the scenario ({:?}, scale {})",
+                        a.id, f.intersection, f.frame.scale
+                    );
                     break f;
                 }
                 // The run writes frames before its clock: once the clock is there, a second
                 // look at the frame is final.
-                if run_published(kv.clone(), &a.prefix) || start.elapsed() > Duration::from_secs(a.wait) {
-                    if let Some(f) = published_file(kv.clone(), &a.prefix, &a.id).map_err(anyhow::Error::msg)? {
-                        eprintln!("agent {}: the mat frame of the scenario ({:?}, scale {})", a.id, f.intersection, f.frame.scale);
+                if run_published(kv.clone(), &a.prefix)
+                    || start.elapsed() > Duration::from_secs(a.wait)
+                {
+                    if let Some(f) =
+                        published_file(kv.clone(), &a.prefix, &a.id).map_err(anyhow::Error::msg)?
+                    {
+                        eprintln!(
+                            "agent {}: the mat frame of the scenario ({:?}, scale {})",
+                            a.id, f.intersection, f.frame.scale
+                        );
                         break f;
                     }
-                    eprintln!("agent {}: no frame published for it under {}: the lab mat (hil/lab.toml)", a.id, a.prefix);
+                    eprintln!(
+                        "agent {}: no frame published for it under {}: the lab mat (hil/lab.toml)",
+                        a.id, a.prefix
+                    );
                     break IntersectionFile::default();
                 }
                 if !std::mem::replace(&mut said, true) {
-                    eprintln!("agent {}: waiting up to {} s for a run under {} to publish its frame", a.id, a.wait, a.prefix);
+                    eprintln!(
+                        "agent {}: waiting up to {} s for a run under {} to publish its frame",
+                        a.id, a.wait, a.prefix
+                    );
                 }
                 std::thread::sleep(Duration::from_millis(200));
             }
@@ -69,7 +96,11 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         "right" => Turn::Right,
         _ => Turn::Straight,
     };
-    let range_m = a.range.unwrap_or(if file.intersection == IxScale::City { 60.0 } else { 3.0 });
+    let range_m = a.range.unwrap_or(if file.intersection == IxScale::City {
+        60.0
+    } else {
+        3.0
+    });
     let cfg = AgentConfig {
         id: a.id.clone(),
         prefix: a.prefix.clone(),
@@ -86,13 +117,25 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
     let mut agent = Agent::new(cfg, link, kv).map_err(anyhow::Error::msg)?;
     let stop = interrupted();
     let bar = indicatif::ProgressBar::new_spinner();
-    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()));
-    bar.println(format!("agent {} on {} joins {} at {}", a.id, agent.report().link, a.prefix, a.etcd.join(",")));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    bar.println(format!(
+        "agent {} on {} joins {} at {}",
+        a.id,
+        agent.report().link,
+        a.prefix,
+        a.etcd.join(",")
+    ));
     let period = Duration::from_millis(a.period_ms);
     let start = Instant::now();
     let mut k: u32 = 0;
     loop {
-        if stop.load(Ordering::Relaxed) || a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
+        if stop.load(Ordering::Relaxed)
+            || a.duration
+                .is_some_and(|d| start.elapsed().as_secs_f64() >= d)
+        {
             break;
         }
         // Once a second: has the run that serves the clock ended?
@@ -102,7 +145,10 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         }
         let tick = agent.tick();
         let msg = match &tick {
-            Tick::NoClock => "waiting for the intersection's clock (is leaseway run going, with this --prefix?)".to_string(),
+            Tick::NoClock => {
+                "waiting for the intersection's clock (is leaseway run going, with this --prefix?)"
+                    .to_string()
+            }
             Tick::Waiting => "waiting for --depart-at".to_string(),
             Tick::Fault(e) => format!("car stopped: {e}"),
             Tick::Drove(v, ph) => format!("{ph:?}: {v:.2} m/s"),
@@ -119,39 +165,87 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
     bar.finish_and_clear();
     let r = agent.report();
     println!("\nagent {} ({})", r.id, r.link);
-    println!("  periods {}, lost {:.1} s, released after crossing: {}", r.periods, r.lost_s, r.released);
-    println!("  loop (car -> etcd -> lease -> command) p50 {:.1} ms, p99 {:.1} ms; clock error bound {}", r.loop_ms_p50, r.loop_ms_p99, r.clock_error_ms.map_or("-".into(), |x| format!("{x:.2} ms")));
-    println!("  bandwidth: etcd {:.0} B/s, car {:.0} B/s", r.etcd_bytes_per_s, r.car_bytes_per_s);
+    println!(
+        "  periods {}, lost {:.1} s, released after crossing: {}",
+        r.periods, r.lost_s, r.released
+    );
+    println!(
+        "  loop (car -> etcd -> lease -> command) p50 {:.1} ms, p99 {:.1} ms; clock error bound {}",
+        r.loop_ms_p50,
+        r.loop_ms_p99,
+        r.clock_error_ms
+            .map_or("-".into(), |x| format!("{x:.2} ms"))
+    );
+    println!(
+        "  bandwidth: etcd {:.0} B/s, car {:.0} B/s",
+        r.etcd_bytes_per_s, r.car_bytes_per_s
+    );
     if !r.faults.is_empty() {
-        println!("  faults: {}", r.faults.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "));
+        println!(
+            "  faults: {}",
+            r.faults
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     if let Some(d) = a.report.parent() {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
-    std::fs::write(&a.report, serde_json::to_string_pretty(&r)?).with_context(|| format!("writing {}", a.report.display()))?;
+    std::fs::write(&a.report, serde_json::to_string_pretty(&r)?)
+        .with_context(|| format!("writing {}", a.report.display()))?;
     println!("report: {}", a.report.display());
     Ok(std::process::ExitCode::SUCCESS)
 }
 
 pub fn emulator(a: EmulatorArgs) -> Result<std::process::ExitCode> {
-    anyhow::ensure!(a.start.len() == 2 && a.start.iter().all(|x| x.is_finite()), "--start wants X,Y");
+    anyhow::ensure!(
+        a.start.len() == 2 && a.start.iter().all(|x| x.is_finite()),
+        "--start wants X,Y"
+    );
     anyhow::ensure!(a.lane_length > 0.5, "--lane-length must be above 0.5 m");
-    let cfg = EmulatorConfig { start: [a.start[0], a.start[1]], heading_deg: a.heading, lane_length_m: a.lane_length, watchdog_s: a.watchdog, seed: a.seed, ..Default::default() };
+    let cfg = EmulatorConfig {
+        start: [a.start[0], a.start[1]],
+        heading_deg: a.heading,
+        lane_length_m: a.lane_length,
+        watchdog_s: a.watchdog,
+        seed: a.seed,
+        ..Default::default()
+    };
     let mut e = Emulator::start(cfg);
-    let h = e.serve_http(&a.http).with_context(|| format!("serving HTTP on {}", a.http))?;
-    let u = e.serve_udp(&a.udp).with_context(|| format!("serving UDP on {}", a.udp))?;
+    let h = e
+        .serve_http(&a.http)
+        .with_context(|| format!("serving HTTP on {}", a.http))?;
+    let u = e
+        .serve_udp(&a.udp)
+        .with_context(|| format!("serving UDP on {}", a.udp))?;
     println!("qcar-emulator: HTTP on http://{h}, on-car protocol v{} on udp://{u}; start {:?} heading {} deg", leaseway_hil::protocol::VERSION, a.start, a.heading);
     let stop = interrupted();
     let start = Instant::now();
     let mut last = Instant::now();
-    while !stop.load(Ordering::Relaxed) && !a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
+    while !stop.load(Ordering::Relaxed)
+        && !a
+            .duration
+            .is_some_and(|d| start.elapsed().as_secs_f64() >= d)
+    {
         std::thread::sleep(Duration::from_millis(50));
         if last.elapsed() >= Duration::from_secs(1) {
             last = Instant::now();
             let v = e.view();
             println!(
                 "t {:6.1} s  at ({:.2}, {:.2}) m  {:.2} m/s  target {:.2}  commands {}{}",
-                v.t, v.pos[0], v.pos[1], v.speed, v.target, v.commands, if v.watchdog_tripped { "  WATCHDOG: holding still" } else { "" }
+                v.t,
+                v.pos[0],
+                v.pos[1],
+                v.speed,
+                v.target,
+                v.commands,
+                if v.watchdog_tripped {
+                    "  WATCHDOG: holding still"
+                } else {
+                    ""
+                }
             );
         }
     }
@@ -160,16 +254,46 @@ pub fn emulator(a: EmulatorArgs) -> Result<std::process::ExitCode> {
 
 pub fn netem(a: NetemArgs) -> Result<std::process::ExitCode> {
     anyhow::ensure!((0.0..1.0).contains(&a.loss), "--loss must be within 0..1");
-    anyhow::ensure!(a.delay_ms >= 0.0 && a.delay_ms.is_finite(), "--delay-ms must not be negative");
-    let to: std::net::SocketAddr = std::net::ToSocketAddrs::to_socket_addrs(&a.to).with_context(|| format!("--to {}", a.to))?.next().context("--to: no address")?;
-    let imp = Impairment { delay_s: a.delay_ms / 1e3, loss: a.loss, seed: a.seed };
-    let p = if a.udp { Proxy::udp(&a.listen, to, imp) } else { Proxy::tcp(&a.listen, to, imp) }.with_context(|| format!("listening on {}", a.listen))?;
-    println!("netem: {} {} -> {}, +{} ms, {:.1}% loss", if a.udp { "udp" } else { "tcp" }, p.addr(), to, a.delay_ms, 100.0 * a.loss);
+    anyhow::ensure!(
+        a.delay_ms >= 0.0 && a.delay_ms.is_finite(),
+        "--delay-ms must not be negative"
+    );
+    let to: std::net::SocketAddr = std::net::ToSocketAddrs::to_socket_addrs(&a.to)
+        .with_context(|| format!("--to {}", a.to))?
+        .next()
+        .context("--to: no address")?;
+    let imp = Impairment {
+        delay_s: a.delay_ms / 1e3,
+        loss: a.loss,
+        seed: a.seed,
+    };
+    let p = if a.udp {
+        Proxy::udp(&a.listen, to, imp)
+    } else {
+        Proxy::tcp(&a.listen, to, imp)
+    }
+    .with_context(|| format!("listening on {}", a.listen))?;
+    println!(
+        "netem: {} {} -> {}, +{} ms, {:.1}% loss",
+        if a.udp { "udp" } else { "tcp" },
+        p.addr(),
+        to,
+        a.delay_ms,
+        100.0 * a.loss
+    );
     let stop = interrupted();
     let start = Instant::now();
-    while !stop.load(Ordering::Relaxed) && !a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
+    while !stop.load(Ordering::Relaxed)
+        && !a
+            .duration
+            .is_some_and(|d| start.elapsed().as_secs_f64() >= d)
+    {
         std::thread::sleep(Duration::from_millis(50));
     }
-    println!("netem: forwarded {}, lost {}", p.counters.forwarded.load(Ordering::Relaxed), p.counters.lost.load(Ordering::Relaxed));
+    println!(
+        "netem: forwarded {}, lost {}",
+        p.counters.forwarded.load(Ordering::Relaxed),
+        p.counters.lost.load(Ordering::Relaxed)
+    );
     Ok(std::process::ExitCode::SUCCESS)
 }

@@ -18,17 +18,25 @@ pub struct Store {
 
 pub fn open_store(a: &StoreArgs) -> Result<Store> {
     Ok(match a.kind {
-        StoreKind::Memory => Store { kv: Arc::new(MemoryKv::new()), _server: None },
+        StoreKind::Memory => Store {
+            kv: Arc::new(MemoryKv::new()),
+            _server: None,
+        },
         StoreKind::Etcd => {
             let (server, urls) = if a.etcd.is_empty() {
-                let s = EtcdServer::start().context("starting etcd (is etcd-server installed? run scripts/setup.sh)")?;
+                let s = EtcdServer::start()
+                    .context("starting etcd (is etcd-server installed? run scripts/setup.sh)")?;
                 let u = vec![s.client_url.clone()];
                 (Some(s), u)
             } else {
                 (None, a.etcd.clone())
             };
-            let kv = EtcdKv::connect(shared_runtime()?, &urls).with_context(|| format!("connecting to etcd at {}", urls.join(",")))?;
-            Store { kv: Arc::new(kv), _server: server }
+            let kv = EtcdKv::connect(shared_runtime()?, &urls)
+                .with_context(|| format!("connecting to etcd at {}", urls.join(",")))?;
+            Store {
+                kv: Arc::new(kv),
+                _server: server,
+            }
         }
     })
 }
@@ -48,19 +56,29 @@ pub fn backend_name(a: &SimArgs) -> Result<BackendArg> {
 pub fn starter(b: BackendArg) -> Result<Box<StartSumo<'static>>> {
     let home = find_sumo_home().context("finding SUMO")?;
     Ok(match b {
-        BackendArg::Traci => Box::new(move |l: &SumoLaunch| l.start_traci(&home).map(|t| Box::new(t) as Box<dyn SumoBackend>)),
+        BackendArg::Traci => Box::new(move |l: &SumoLaunch| {
+            l.start_traci(&home)
+                .map(|t| Box::new(t) as Box<dyn SumoBackend>)
+        }),
         BackendArg::Libsumo => libsumo_starter(home),
     })
 }
 
 #[cfg(feature = "libsumo")]
 fn libsumo_starter(home: std::path::PathBuf) -> Box<StartSumo<'static>> {
-    Box::new(move |l: &SumoLaunch| leaseway_libsumo::LibsumoBackend::start(l, &home).map(|t| Box::new(t) as Box<dyn SumoBackend>))
+    Box::new(move |l: &SumoLaunch| {
+        leaseway_libsumo::LibsumoBackend::start(l, &home)
+            .map(|t| Box::new(t) as Box<dyn SumoBackend>)
+    })
 }
 
 #[cfg(not(feature = "libsumo"))]
 fn libsumo_starter(_home: std::path::PathBuf) -> Box<StartSumo<'static>> {
-    Box::new(|_l: &SumoLaunch| Err(leaseway_sumo::SumoError::Start("built without libsumo".into())))
+    Box::new(|_l: &SumoLaunch| {
+        Err(leaseway_sumo::SumoError::Start(
+            "built without libsumo".into(),
+        ))
+    })
 }
 
 pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
@@ -69,7 +87,10 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
         sc.seed = s;
     }
     if let Some(d) = a.duration {
-        anyhow::ensure!(d > 0.0 && d.is_finite(), "--duration must be a positive number of seconds, got {d}");
+        anyhow::ensure!(
+            d > 0.0 && d.is_finite(),
+            "--duration must be a positive number of seconds, got {d}"
+        );
         sc.duration_s = d;
     }
     if let Some(p) = a.perception {
@@ -82,7 +103,13 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
 }
 
 pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
-    let policy = a.policy.as_deref().map(PolicyName::parse).transpose().map_err(anyhow::Error::msg).context("--policy")?;
+    let policy = a
+        .policy
+        .as_deref()
+        .map(PolicyName::parse)
+        .transpose()
+        .map_err(anyhow::Error::msg)
+        .context("--policy")?;
     let sc = load(&a.scenario, &a.sim)?;
     let backend = backend_name(&a.sim)?;
     let mut start = starter(backend)?;
@@ -95,13 +122,23 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
         backend: format!("{backend:?}").to_lowercase(),
         print: true,
     };
-    let report = run_scenario(&sc, &opt, &mut *start).with_context(|| format!("scenario {}", a.scenario.display()))?;
+    let report = run_scenario(&sc, &opt, &mut *start)
+        .with_context(|| format!("scenario {}", a.scenario.display()))?;
     println!("\nreport: {}", a.out.join("report.json").display());
-    let failed: Vec<_> = report.expectations.iter().filter(|e| !e.holds).map(|e| e.name.as_str()).collect();
+    let failed: Vec<_> = report
+        .expectations
+        .iter()
+        .filter(|e| !e.holds)
+        .map(|e| e.name.as_str())
+        .collect();
     if failed.is_empty() {
         Ok(std::process::ExitCode::SUCCESS)
     } else {
-        eprintln!("leaseway: {} expectation(s) failed: {}", failed.len(), failed.join("; "));
+        eprintln!(
+            "leaseway: {} expectation(s) failed: {}",
+            failed.len(),
+            failed.join("; ")
+        );
         Ok(std::process::ExitCode::from(1))
     }
 }

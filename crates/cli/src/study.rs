@@ -57,8 +57,20 @@ fn arrivals(args: &StudyArgs, ix: &Intersection, first_s: f64) -> Vec<Arrival> {
         // The paper's first experiment: orthogonal approaches, same arrival.
         let s = first_s - if args.scale == Scale::Lab { 1.25 } else { 60.0 };
         return vec![
-            Arrival { from: Approach::South, lane: 0, turn: Turn::Straight, s, at: Time(0) },
-            Arrival { from: Approach::West, lane: 0, turn: Turn::Straight, s, at: Time(0) },
+            Arrival {
+                from: Approach::South,
+                lane: 0,
+                turn: Turn::Straight,
+                s,
+                at: Time(0),
+            },
+            Arrival {
+                from: Approach::West,
+                lane: 0,
+                turn: Turn::Straight,
+                s,
+                at: Time(0),
+            },
         ];
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
@@ -67,10 +79,21 @@ fn arrivals(args: &StudyArgs, ix: &Intersection, first_s: f64) -> Vec<Arrival> {
         .map(|i| {
             let from = Approach::ALL[rng.gen_range(0..4)];
             let lane = rng.gen_range(0..ix.spec.lanes);
-            let turns: Vec<Turn> = ix.paths.iter().filter(|p| p.from == from && p.lane == lane).map(|p| p.turn).collect();
+            let turns: Vec<Turn> = ix
+                .paths
+                .iter()
+                .filter(|p| p.from == from && p.lane == lane)
+                .map(|p| p.turn)
+                .collect();
             let turn = turns[rng.gen_range(0..turns.len())];
             // One arrival per approach lane at a time: spread spawns in time.
-            Arrival { from, lane, turn, s: 0.0, at: Time(i as i64 * gap / 4 + rng.gen_range(0..gap / 4)) }
+            Arrival {
+                from,
+                lane,
+                turn,
+                s: 0.0,
+                at: Time(i as i64 * gap / 4 + rng.gen_range(0..gap / 4)),
+            }
         })
         .collect()
 }
@@ -87,10 +110,15 @@ pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
     let mut reports = Vec::new();
     for (k, &pol) in args.policy.iter().enumerate() {
         // Each policy in its own key space so the runs do not see each other.
-        let layout = Layout { prefix: format!("{}/study-{k}", args.store.prefix) };
+        let layout = Layout {
+            prefix: format!("{}/study-{k}", args.store.prefix),
+        };
         reports.push(run_policy(&args, pol, kv.clone(), layout)?);
     }
-    let lock = reports.iter().find(|r| r.policy == "lock").map(|r| r.crossing_time_s);
+    let lock = reports
+        .iter()
+        .find(|r| r.policy == "lock")
+        .map(|r| r.crossing_time_s);
     for r in &mut reports {
         if r.policy != "lock" {
             r.lease_saving_vs_lock = lock.map(|l| 1.0 - r.crossing_time_s / l);
@@ -98,34 +126,76 @@ pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
     }
     print_table(&reports);
     let report = Report {
-        study: if args.cars == 2 { "paper-1-two-cars".into() } else { format!("random-{}-cars", args.cars) },
-        scale: if args.scale == Scale::Lab { "lab" } else { "city" },
+        study: if args.cars == 2 {
+            "paper-1-two-cars".into()
+        } else {
+            format!("random-{}-cars", args.cars)
+        },
+        scale: if args.scale == Scale::Lab {
+            "lab"
+        } else {
+            "city"
+        },
         store: kv.describe(),
         seed: args.seed,
         cars: args.cars,
         step_ms: args.step_ms,
         policies: reports,
     };
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let path = args.out.join("report.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", path.display()))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", path.display()))?;
     println!("report: {}", path.display());
-    let bad = report.policies.iter().any(|r| r.collisions > 0 || r.overlaps > 0);
-    Ok(if bad { std::process::ExitCode::from(1) } else { std::process::ExitCode::SUCCESS })
+    let bad = report
+        .policies
+        .iter()
+        .any(|r| r.collisions > 0 || r.overlaps > 0);
+    Ok(if bad {
+        std::process::ExitCode::from(1)
+    } else {
+        std::process::ExitCode::SUCCESS
+    })
 }
 
-fn run_policy(args: &StudyArgs, pol: PolicyArg, kv: Arc<dyn Kv>, layout: Layout) -> Result<PolicyReport> {
-    let block_layout = if pol == PolicyArg::LeaseGrid { BlockLayout::Grid { n: args.grid } } else { BlockLayout::Single };
-    let policy = if pol == PolicyArg::Lock { Policy::Lock } else { Policy::Lease };
+fn run_policy(
+    args: &StudyArgs,
+    pol: PolicyArg,
+    kv: Arc<dyn Kv>,
+    layout: Layout,
+) -> Result<PolicyReport> {
+    let block_layout = if pol == PolicyArg::LeaseGrid {
+        BlockLayout::Grid { n: args.grid }
+    } else {
+        BlockLayout::Single
+    };
+    let policy = if pol == PolicyArg::Lock {
+        Policy::Lock
+    } else {
+        Policy::Lease
+    };
     let (spec, cfg) = match args.scale {
-        Scale::Lab => (IntersectionSpec::lab(block_layout), SchedulerConfig::lab(policy)),
-        Scale::City => (IntersectionSpec::city(block_layout), SchedulerConfig::city(policy)),
+        Scale::Lab => (
+            IntersectionSpec::lab(block_layout),
+            SchedulerConfig::lab(policy),
+        ),
+        Scale::City => (
+            IntersectionSpec::city(block_layout),
+            SchedulerConfig::city(policy),
+        ),
     };
     let ix = Intersection::build(spec)?;
     let sched = Scheduler::new(ix.clone(), cfg.clone())?;
     let store = LeaseStore::new(kv, layout, ix.clone());
-    let probe = ix.find_path(Approach::South, 0, Turn::Straight).expect("south straight path");
-    let first_s = sched.spans(ParticipantKind::V2v, probe.id).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let probe = ix
+        .find_path(Approach::South, 0, Turn::Straight)
+        .expect("south straight path");
+    let first_s = sched
+        .spans(ParticipantKind::V2v, probe.id)
+        .iter()
+        .map(|b| b.s_enter)
+        .fold(f64::INFINITY, f64::min);
     let arr = arrivals(args, &ix, first_s);
     let mut world = PointMassWorld::new();
     let mut spawned = vec![false; arr.len()];
@@ -136,17 +206,33 @@ fn run_policy(args: &StudyArgs, pol: PolicyArg, kv: Arc<dyn Kv>, layout: Layout)
     let dt = Dur(args.step_ms);
     let limit = Time::from_secs(args.max_seconds);
     let bar = indicatif::ProgressBar::new(arr.len() as u64).with_message(format!("{pol:?}"));
-    bar.set_style(indicatif::ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len} cars crossed, {elapsed}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg:>10} [{bar:30}] {pos}/{len} cars crossed, {elapsed}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     let mut ideal = vec![0.0; arr.len()];
     while exited.iter().any(|e: &Option<Time>| e.is_none()) {
         if world.now > limit {
             bar.abandon();
-            bail!("{pol:?}: not every car crossed within {} s of simulated time", args.max_seconds);
+            bail!(
+                "{pol:?}: not every car crossed within {} s of simulated time",
+                args.max_seconds
+            );
         }
         for (i, a) in arr.iter().enumerate() {
             if !spawned[i] && a.at <= world.now {
                 let path = ix.find_path(a.from, a.lane, a.turn).expect("path exists");
-                world.spawn(&format!("car{i}"), ParticipantKind::V2v, path.id, a.s, cfg.limits.v_max, cfg.limits, cfg.v2v_footprint);
+                world.spawn(
+                    &format!("car{i}"),
+                    ParticipantKind::V2v,
+                    path.id,
+                    a.s,
+                    cfg.limits.v_max,
+                    cfg.limits,
+                    cfg.v2v_footprint,
+                );
                 spawned[i] = true;
                 ideal[i] = (ix.paths[path.id.0 as usize].line.length() - a.s) / cfg.limits.v_max;
             }
@@ -156,7 +242,9 @@ fn run_policy(args: &StudyArgs, pol: PolicyArg, kv: Arc<dyn Kv>, layout: Layout)
             let i: usize = b.p.id.0[3..].parse().expect("car index");
             match sched.phase(&b.p) {
                 Phase::Planning => {}
-                Phase::Crossing => { entered[i].get_or_insert(world.now); }
+                Phase::Crossing => {
+                    entered[i].get_or_insert(world.now);
+                }
                 Phase::PostCrossing => {
                     entered[i].get_or_insert(world.now);
                     if exited[i].is_none() {
@@ -166,7 +254,9 @@ fn run_policy(args: &StudyArgs, pol: PolicyArg, kv: Arc<dyn Kv>, layout: Layout)
                 }
             }
             // Each car's agent: read the table, decide for itself, commit (retrying a lost race).
-            let d = store.step(&sched, world.now, std::slice::from_ref(&b.p), 20, &mut ops).with_context(|| format!("{} at {}", b.p.id, world.now))?;
+            let d = store
+                .step(&sched, world.now, std::slice::from_ref(&b.p), 20, &mut ops)
+                .with_context(|| format!("{} at {}", b.p.id, world.now))?;
             for e in &d.events {
                 match e.kind {
                     EventKind::Applied => counts.applied += 1,
@@ -188,13 +278,20 @@ fn run_policy(args: &StudyArgs, pol: PolicyArg, kv: Arc<dyn Kv>, layout: Layout)
             .collisions(&ix)
             .iter()
             .filter(|(a, b)| {
-                let body = |id: &ParticipantId| world.bodies.iter().find(|x| &x.p.id == id).expect("body");
+                let body =
+                    |id: &ParticipantId| world.bodies.iter().find(|x| &x.p.id == id).expect("body");
                 let (a, b) = (body(a), body(b));
                 let from = |x: &Body| ix.paths[x.p.path.0 as usize].from;
-                from(a) != from(b) && sched.phase(&a.p) == Phase::Crossing && sched.phase(&b.p) == Phase::Crossing
+                from(a) != from(b)
+                    && sched.phase(&a.p) == Phase::Crossing
+                    && sched.phase(&b.p) == Phase::Crossing
             })
             .count();
-        stops += world.bodies.iter().filter(|b| b.finished.is_none() && b.p.speed < 1e-3).count();
+        stops += world
+            .bodies
+            .iter()
+            .filter(|b| b.finished.is_none() && b.p.speed < 1e-3)
+            .count();
         if args.realtime {
             std::thread::sleep(std::time::Duration::from_millis(args.step_ms as u64));
         }
@@ -206,7 +303,12 @@ fn run_policy(args: &StudyArgs, pol: PolicyArg, kv: Arc<dyn Kv>, layout: Layout)
     }
     let first = entered.iter().flatten().min().copied().unwrap_or(Time(0));
     let last = exited.iter().flatten().max().copied().unwrap_or(Time(0));
-    let delays: Vec<f64> = world.bodies.iter().enumerate().filter_map(|(i, b)| b.finished.map(|f| (f - b.spawned).secs() - ideal[i])).collect();
+    let delays: Vec<f64> = world
+        .bodies
+        .iter()
+        .enumerate()
+        .filter_map(|(i, b)| b.finished.map(|f| (f - b.spawned).secs() - ideal[i]))
+        .collect();
     let mean_delay_s = delays.iter().sum::<f64>() / delays.len().max(1) as f64;
     Ok(PolicyReport {
         policy: match pol {
@@ -228,12 +330,37 @@ fn run_policy(args: &StudyArgs, pol: PolicyArg, kv: Arc<dyn Kv>, layout: Layout)
 
 fn print_table(rs: &[PolicyReport]) {
     println!();
-    println!("{:<11} {:>6} {:>11} {:>10} {:>9} {:>6} {:>8} {:>8} {:>8} {:>7} {:>7}", "policy", "blocks", "crossing s", "delay s", "saving", "coll.", "overlap", "applied", "postpon.", "txns", "races");
+    println!(
+        "{:<11} {:>6} {:>11} {:>10} {:>9} {:>6} {:>8} {:>8} {:>8} {:>7} {:>7}",
+        "policy",
+        "blocks",
+        "crossing s",
+        "delay s",
+        "saving",
+        "coll.",
+        "overlap",
+        "applied",
+        "postpon.",
+        "txns",
+        "races"
+    );
     for r in rs {
-        let saving = r.lease_saving_vs_lock.map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s));
+        let saving = r
+            .lease_saving_vs_lock
+            .map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s));
         println!(
             "{:<11} {:>6} {:>11.2} {:>10.2} {:>9} {:>6} {:>8} {:>8} {:>8} {:>7} {:>7}",
-            r.policy, r.blocks, r.crossing_time_s, r.mean_delay_s, saving, r.collisions, r.overlaps, r.leases.applied, r.leases.postponed, r.etcd_ops.txns, r.etcd_ops.conflicts
+            r.policy,
+            r.blocks,
+            r.crossing_time_s,
+            r.mean_delay_s,
+            saving,
+            r.collisions,
+            r.overlaps,
+            r.leases.applied,
+            r.leases.postponed,
+            r.etcd_ops.txns,
+            r.etcd_ops.conflicts
         );
     }
 }

@@ -22,13 +22,20 @@ fn unknown_key_names_file_line_and_key() {
     let o = leaseway(&["run", &f, "--store", "memory", "--out", d.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);
-    assert!(t.contains("s.toml") && t.contains("durashun") && !t.contains("panicked"), "{t}");
+    assert!(
+        t.contains("s.toml") && t.contains("durashun") && !t.contains("panicked"),
+        "{t}"
+    );
 }
 
 #[test]
 fn missing_network_is_named() {
     let d = tmp("bad-net");
-    let f = write(&d, "s.toml", "name = \"x\"\nscale = \"lab\"\nduration_s = 10\nnetwork_dir = \"nowhere\"\n");
+    let f = write(
+        &d,
+        "s.toml",
+        "name = \"x\"\nscale = \"lab\"\nduration_s = 10\nnetwork_dir = \"nowhere\"\n",
+    );
     let o = leaseway(&["run", &f, "--store", "memory"]);
     assert_eq!(o.status.code(), Some(2));
     let t = text(&o);
@@ -42,9 +49,20 @@ fn unknown_policy_is_rejected() {
     let o = leaseway(&["run", &f, "--store", "memory"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("fastest"), "{}", text(&o));
-    let o = leaseway(&["run", &good_file(&d), "--store", "memory", "--policy", "fastest"]);
+    let o = leaseway(&[
+        "run",
+        &good_file(&d),
+        "--store",
+        "memory",
+        "--policy",
+        "fastest",
+    ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).contains("unknown policy \"fastest\""), "{}", text(&o));
+    assert!(
+        text(&o).contains("unknown policy \"fastest\""),
+        "{}",
+        text(&o)
+    );
 }
 
 fn good_file(d: &std::path::Path) -> String {
@@ -57,20 +75,41 @@ fn out_of_range_values_are_rejected_on_load() {
     for (extra, needle) in [
         ("step_s = 0\n", "step_s"),
         ("grid = 40\n", "grid"),
-        ("[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1.5\n", "penetration"),
+        (
+            "[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1.5\n",
+            "penetration",
+        ),
         // Out-of-range QCar parameters fail at load, not at step 10,000.
-        ("[qcar.params]\nmass_kg = -2.7\n", "qcar.params: qcar parameter `mass_kg` = -2.7"),
-        ("[qcar.params]\nsteering_limit_deg = 95\n", "steering_limit_deg"),
+        (
+            "[qcar.params]\nmass_kg = -2.7\n",
+            "qcar.params: qcar parameter `mass_kg` = -2.7",
+        ),
+        (
+            "[qcar.params]\nsteering_limit_deg = 95\n",
+            "steering_limit_deg",
+        ),
         ("[qcar.params]\nwheelbase_m = 0\n", "wheelbase_m"),
-        ("[qcar.params]\nwheel_base = 0.2\n", "unknown field `wheel_base`"),
+        (
+            "[qcar.params]\nwheel_base = 0.2\n",
+            "unknown field `wheel_base`",
+        ),
         // Perception settings the sensors cannot have.
-        ("[perception]\nmode = \"sensors\"\nmiss_rate = 1.5\n", "perception.miss_rate must be in [0, 1]"),
-        ("[perception]\nmode = \"radar\"\n", "unknown variant `radar`"),
+        (
+            "[perception]\nmode = \"sensors\"\nmiss_rate = 1.5\n",
+            "perception.miss_rate must be in [0, 1]",
+        ),
+        (
+            "[perception]\nmode = \"radar\"\n",
+            "unknown variant `radar`",
+        ),
         ("[perception]\nrate_hz = 50\n", "perception.rate_hz"),
         ("[perception.lidar]\npoints = 2\n", "perception.lidar"),
         // Scheduler settings: a negative margin, a misspelt one.
         ("[scheduler]\nv2v_margin_ms = -5\n", "v2v_margin"),
-        ("[scheduler]\nmargin_ms = 300\n", "unknown field `margin_ms`"),
+        (
+            "[scheduler]\nmargin_ms = 300\n",
+            "unknown field `margin_ms`",
+        ),
     ] {
         let f = write(&d, "s.toml", &format!("{}{extra}", good()));
         let o = leaseway(&["run", &f, "--store", "memory"]);
@@ -97,7 +136,16 @@ fn a_failed_expectation_exits_1_and_names_it_and_keeps_outputs() {
 fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
     let d = tmp("sumo-dies");
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
-        .args(["run", scenario("city-60").to_str().unwrap(), "--backend", "traci", "--duration", "300", "--out", d.to_str().unwrap()])
+        .args([
+            "run",
+            scenario("city-60").to_str().unwrap(),
+            "--backend",
+            "traci",
+            "--duration",
+            "300",
+            "--out",
+            d.to_str().unwrap(),
+        ])
         .current_dir(repo())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -108,11 +156,17 @@ fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
     let needle = d.join("tripinfo.xml").display().to_string();
     let mut killed = false;
     for _ in 0..300 {
-        let out = std::process::Command::new("pgrep").args(["-f", &needle]).output().unwrap();
+        let out = std::process::Command::new("pgrep")
+            .args(["-f", &needle])
+            .output()
+            .unwrap();
         let pids = String::from_utf8_lossy(&out.stdout).to_string();
         if let Some(sumo) = pids.split_whitespace().find(|p| *p != pid.to_string()) {
             std::thread::sleep(std::time::Duration::from_millis(500));
-            std::process::Command::new("kill").args(["-9", sumo]).status().unwrap();
+            std::process::Command::new("kill")
+                .args(["-9", sumo])
+                .status()
+                .unwrap();
             killed = true;
             break;
         }
@@ -122,10 +176,19 @@ fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
     let o = child.wait_with_output().unwrap();
     let t = text(&o);
     assert_eq!(o.status.code(), Some(2), "{t}");
-    assert!(t.contains("SUMO connection lost") && t.contains("run lease-grid at t ="), "{t}");
+    assert!(
+        t.contains("SUMO connection lost") && t.contains("run lease-grid at t ="),
+        "{t}"
+    );
     assert!(!t.contains("panicked"), "{t}");
     // What was written so far is kept, and leaseway's etcd went with it.
     assert!(d.join("routes.rou.xml").is_file());
-    let etcd = std::process::Command::new("pgrep").args(["-f", &format!("leaseway-etcd-{pid}-")]).output().unwrap();
-    assert!(String::from_utf8_lossy(&etcd.stdout).trim().is_empty(), "etcd of pid {pid} still running");
+    let etcd = std::process::Command::new("pgrep")
+        .args(["-f", &format!("leaseway-etcd-{pid}-")])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&etcd.stdout).trim().is_empty(),
+        "etcd of pid {pid} still running"
+    );
 }

@@ -22,16 +22,27 @@ pub fn tmp(tag: &str) -> PathBuf {
 }
 
 pub fn leaseway(args: &[&str]) -> Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_leaseway")).args(args).current_dir(repo()).output().expect("leaseway runs")
+    std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .expect("leaseway runs")
 }
 
 pub fn report(dir: &std::path::Path) -> serde_json::Value {
     let f = dir.join("report.json");
-    serde_json::from_str(&std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()))).unwrap()
+    serde_json::from_str(
+        &std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display())),
+    )
+    .unwrap()
 }
 
 pub fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 /// The report without what legitimately differs between runs (wall time, latencies,
@@ -39,7 +50,13 @@ pub fn text(o: &Output) -> String {
 pub fn comparable(mut v: serde_json::Value) -> serde_json::Value {
     fn strip(v: &mut serde_json::Value) {
         if let Some(o) = v.as_object_mut() {
-            for k in ["wall_seconds", "backend", "latency_ms", "store", "ms_per_car_frame"] {
+            for k in [
+                "wall_seconds",
+                "backend",
+                "latency_ms",
+                "store",
+                "ms_per_car_frame",
+            ] {
                 o.remove(k);
             }
             for (_, x) in o.iter_mut() {

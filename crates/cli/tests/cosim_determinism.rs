@@ -6,24 +6,59 @@ use common::*;
 
 fn run(name: &str, tag: &str, extra: &[&str]) -> serde_json::Value {
     let out = tmp(tag);
-    let mut args = vec!["run", scenario(name).to_str().unwrap().to_string().leak() as &str, "--out", out.to_str().unwrap().to_string().leak()];
+    let mut args = vec![
+        "run",
+        scenario(name).to_str().unwrap().to_string().leak() as &str,
+        "--out",
+        out.to_str().unwrap().to_string().leak(),
+    ];
     args.extend_from_slice(extra);
     let o = leaseway(&args);
-    assert!(o.status.code() == Some(0) || o.status.code() == Some(1), "{name} {extra:?}:\n{}", text(&o));
+    assert!(
+        o.status.code() == Some(0) || o.status.code() == Some(1),
+        "{name} {extra:?}:\n{}",
+        text(&o)
+    );
     report(&out)
 }
 
 #[test]
 fn same_report_on_libsumo_and_traci_and_on_a_rerun() {
     // Built without libsumo (plain `cargo test`), TraCI is compared with itself.
-    let first = if cfg!(feature = "libsumo") { "libsumo" } else { "traci" };
-    let lib = run("paper-3-non-v2v", "det-lib", &["--store", "memory", "--backend", first]);
-    let tr = run("paper-3-non-v2v", "det-traci", &["--store", "memory", "--backend", "traci"]);
-    let again = run("paper-3-non-v2v", "det-lib2", &["--store", "memory", "--backend", first]);
+    let first = if cfg!(feature = "libsumo") {
+        "libsumo"
+    } else {
+        "traci"
+    };
+    let lib = run(
+        "paper-3-non-v2v",
+        "det-lib",
+        &["--store", "memory", "--backend", first],
+    );
+    let tr = run(
+        "paper-3-non-v2v",
+        "det-traci",
+        &["--store", "memory", "--backend", "traci"],
+    );
+    let again = run(
+        "paper-3-non-v2v",
+        "det-lib2",
+        &["--store", "memory", "--backend", first],
+    );
     assert_eq!(lib["backend"], first);
     assert_eq!(tr["backend"], "traci");
-    assert!(lib["runs"]["no-communication"]["collisions"].as_u64().unwrap() > 0, "the comparison covers a collision");
-    assert_eq!(comparable(lib.clone()), comparable(tr), "{first} and TraCI differ");
+    assert!(
+        lib["runs"]["no-communication"]["collisions"]
+            .as_u64()
+            .unwrap()
+            > 0,
+        "the comparison covers a collision"
+    );
+    assert_eq!(
+        comparable(lib.clone()),
+        comparable(tr),
+        "{first} and TraCI differ"
+    );
     assert_eq!(comparable(lib), comparable(again), "a rerun differs");
 }
 
@@ -31,17 +66,37 @@ fn same_report_on_libsumo_and_traci_and_on_a_rerun() {
 fn simulated_perception_is_deterministic_for_a_seed() {
     let a = run("paper-3-perception", "det-perc-a", &["--store", "memory"]);
     let b = run("paper-3-perception", "det-perc-b", &["--store", "memory"]);
-    assert!(a["runs"]["lease"]["perception"]["car_frames"].as_u64().unwrap() > 0);
+    assert!(
+        a["runs"]["lease"]["perception"]["car_frames"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
     assert_eq!(comparable(a.clone()), comparable(b), "a rerun differs");
     // Another seed draws other misses and noise.
-    let c = run("paper-3-perception", "det-perc-c", &["--store", "memory", "--seed", "9"]);
-    assert_ne!(a["runs"]["lease"]["perception"]["tracking"], c["runs"]["lease"]["perception"]["tracking"]);
+    let c = run(
+        "paper-3-perception",
+        "det-perc-c",
+        &["--store", "memory", "--seed", "9"],
+    );
+    assert_ne!(
+        a["runs"]["lease"]["perception"]["tracking"],
+        c["runs"]["lease"]["perception"]["tracking"]
+    );
 }
 
 #[test]
 fn a_different_seed_gives_different_city_traffic() {
-    let a = run("city-60", "seed-a", &["--store", "memory", "--duration", "30", "--seed", "1"]);
-    let b = run("city-60", "seed-b", &["--store", "memory", "--duration", "30", "--seed", "2"]);
+    let a = run(
+        "city-60",
+        "seed-a",
+        &["--store", "memory", "--duration", "30", "--seed", "1"],
+    );
+    let b = run(
+        "city-60",
+        "seed-b",
+        &["--store", "memory", "--duration", "30", "--seed", "2"],
+    );
     assert_ne!(comparable(a), comparable(b));
 }
 
@@ -49,12 +104,30 @@ fn a_different_seed_gives_different_city_traffic() {
 fn shortened_city_60_on_etcd_reports_and_never_overlaps_leases() {
     let r = run("city-60", "city", &["--duration", "150"]);
     assert!(r["store"].as_str().unwrap().contains("etcd"));
-    assert!(r["vehicles"]["v2v"].as_u64().unwrap() > 50, "{}", r["vehicles"]);
-    assert!(r["vehicles"]["non_v2v"].as_u64().unwrap() > 5, "{}", r["vehicles"]);
-    assert!(r["pedestrians"].as_u64().unwrap() > 0, "pedestrians walked: {}", r["pedestrians"]);
-    assert_eq!(r["leases"]["overlaps"], 0, "no two leases on one block overlap");
+    assert!(
+        r["vehicles"]["v2v"].as_u64().unwrap() > 50,
+        "{}",
+        r["vehicles"]
+    );
+    assert!(
+        r["vehicles"]["non_v2v"].as_u64().unwrap() > 5,
+        "{}",
+        r["vehicles"]
+    );
+    assert!(
+        r["pedestrians"].as_u64().unwrap() > 0,
+        "pedestrians walked: {}",
+        r["pedestrians"]
+    );
+    assert_eq!(
+        r["leases"]["overlaps"], 0,
+        "no two leases on one block overlap"
+    );
     assert!(r["leases"]["applied"].as_u64().unwrap() > 10);
-    assert!(r["leases"]["observed"].as_u64().unwrap() > 0, "non-V2V cars and pedestrians got priority leases");
+    assert!(
+        r["leases"]["observed"].as_u64().unwrap() > 0,
+        "non-V2V cars and pedestrians got priority leases"
+    );
     assert!(r["comm"]["etcd_ops"].as_u64().unwrap() > 1000);
     assert!(r["comm"]["bytes_per_vehicle_per_s"].as_f64().unwrap() > 0.0);
     assert!(r["sim_seconds"].as_f64().unwrap() >= 149.9);
@@ -62,11 +135,37 @@ fn shortened_city_60_on_etcd_reports_and_never_overlaps_leases() {
 
 #[test]
 fn city_traffic_is_the_same_on_both_backends() {
-    let first = if cfg!(feature = "libsumo") { "libsumo" } else { "traci" };
-    let a = run("city-60", "city-lib", &["--store", "memory", "--duration", "60", "--backend", first]);
-    let b = run("city-60", "city-traci", &["--store", "memory", "--duration", "60", "--backend", "traci"]);
-    assert!(a["vehicles"]["v2v"].as_u64().unwrap() > 10 && a["pedestrians"].as_u64().unwrap() > 0, "non-trivial traffic");
-    assert_eq!(comparable(a), comparable(b), "{first} and TraCI differ on city traffic");
+    let first = if cfg!(feature = "libsumo") {
+        "libsumo"
+    } else {
+        "traci"
+    };
+    let a = run(
+        "city-60",
+        "city-lib",
+        &["--store", "memory", "--duration", "60", "--backend", first],
+    );
+    let b = run(
+        "city-60",
+        "city-traci",
+        &[
+            "--store",
+            "memory",
+            "--duration",
+            "60",
+            "--backend",
+            "traci",
+        ],
+    );
+    assert!(
+        a["vehicles"]["v2v"].as_u64().unwrap() > 10 && a["pedestrians"].as_u64().unwrap() > 0,
+        "non-trivial traffic"
+    );
+    assert_eq!(
+        comparable(a),
+        comparable(b),
+        "{first} and TraCI differ on city traffic"
+    );
 }
 
 #[test]
@@ -75,9 +174,18 @@ fn turning_cars_stay_inside_their_windows_at_the_city_crossroads() {
     // scheduler capped each turn's speed through the box, this run had its first
     // collision (a right-turning car, slowed by SUMO's junction lane, still in a block
     // when a straight car's window began) at 32.7 s and three more within 180 s.
-    let r = run("city-v2v-turns", "turns", &["--store", "memory", "--duration", "180"]);
+    let r = run(
+        "city-v2v-turns",
+        "turns",
+        &["--store", "memory", "--duration", "180"],
+    );
     let v2v = r["vehicles"]["v2v"].as_u64().unwrap();
     assert!(v2v >= 60, "a dense run: {v2v} connected cars");
-    assert_eq!(r["collisions"].as_u64(), Some(0), "{}", r["colliding_pairs"]);
+    assert_eq!(
+        r["collisions"].as_u64(),
+        Some(0),
+        "{}",
+        r["colliding_pairs"]
+    );
     assert_eq!(r["leases"]["overlaps"].as_u64(), Some(0));
 }

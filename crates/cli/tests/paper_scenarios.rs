@@ -5,23 +5,54 @@ mod common;
 use common::*;
 
 const FIELDS: [&str; 17] = [
-    "scenario", "policy", "store", "backend", "seed", "sim_seconds", "wall_seconds", "vehicles", "pedestrians", "arrived", "collisions", "mean_delay_s",
-    "throughput_veh_per_h", "leases", "comm", "expectations", "runs",
+    "scenario",
+    "policy",
+    "store",
+    "backend",
+    "seed",
+    "sim_seconds",
+    "wall_seconds",
+    "vehicles",
+    "pedestrians",
+    "arrived",
+    "collisions",
+    "mean_delay_s",
+    "throughput_veh_per_h",
+    "leases",
+    "comm",
+    "expectations",
+    "runs",
 ];
 
 fn run_paper(name: &str) -> serde_json::Value {
     let out = tmp(name);
-    let o = leaseway(&["run", scenario(name).to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = leaseway(&[
+        "run",
+        scenario(name).to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{name} failed:\n{}", text(&o));
     let r = report(&out);
     for f in FIELDS {
         assert!(r.get(f).is_some(), "{name}: report.json lacks {f}");
     }
-    for f in ["applied", "postponed", "brought_forward", "extended", "cancelled", "overlaps"] {
+    for f in [
+        "applied",
+        "postponed",
+        "brought_forward",
+        "extended",
+        "cancelled",
+        "overlaps",
+    ] {
         assert!(r["leases"].get(f).is_some(), "{name}: leases.{f}");
     }
     assert!(r["comm"]["latency_ms"]["p99"].as_f64().is_some());
-    assert!(r["store"].as_str().unwrap().contains("etcd"), "default store is a real etcd: {}", r["store"]);
+    assert!(
+        r["store"].as_str().unwrap().contains("etcd"),
+        "default store is a real etcd: {}",
+        r["store"]
+    );
     let exps = r["expectations"].as_array().unwrap();
     assert!(!exps.is_empty());
     for e in exps {
@@ -40,12 +71,23 @@ fn run_paper(name: &str) -> serde_json::Value {
             let rms = q["speed_rms_error_mps"].as_f64().unwrap();
             assert!(drift.abs() < 0.05, "{name}/{run}: {q}");
             assert!(rms < 0.05, "{name}/{run}: {q}");
-            assert!(q["distance_m"].as_f64().unwrap() > 1.0, "{name}/{run}: it drove: {q}");
+            assert!(
+                q["distance_m"].as_f64().unwrap() > 1.0,
+                "{name}/{run}: it drove: {q}"
+            );
         }
     }
     // SUMO's own outputs beside the report.
-    let dir = if r["runs"].as_object().unwrap().len() > 1 { out.join(r["runs"].as_object().unwrap().keys().next().unwrap()) } else { out.clone() };
-    assert!(dir.join("tripinfo.xml").is_file() && dir.join("collisions.xml").is_file(), "{}", dir.display());
+    let dir = if r["runs"].as_object().unwrap().len() > 1 {
+        out.join(r["runs"].as_object().unwrap().keys().next().unwrap())
+    } else {
+        out.clone()
+    };
+    assert!(
+        dir.join("tripinfo.xml").is_file() && dir.join("collisions.xml").is_file(),
+        "{}",
+        dir.display()
+    );
     r
 }
 
@@ -69,7 +111,12 @@ fn paper_2_two_cars_never_collide() {
 #[test]
 fn paper_3_blind_car_crashes_without_v2v_and_not_with_it() {
     let r = run_paper("paper-3-non-v2v");
-    assert!(r["runs"]["no-communication"]["collisions"].as_u64().unwrap() >= 1);
+    assert!(
+        r["runs"]["no-communication"]["collisions"]
+            .as_u64()
+            .unwrap()
+            >= 1
+    );
     assert_eq!(r["runs"]["lease"]["collisions"], 0);
 }
 
@@ -84,7 +131,10 @@ fn paper_3_with_perception_on_the_sensors_find_the_blind_car() {
     assert!(truth > 50 && matched as f64 >= 0.9 * truth as f64, "{t}");
     // At lab scale the QCar is 0.425 m long: within a quarter of it.
     assert!(t["position_rmse_m"].as_f64().unwrap() < 0.15, "{t}");
-    assert!(p["boxes"].as_u64().unwrap() > 0 && p["boxes_merged"].as_u64().unwrap() > 0, "adjacent cameras overlap: {p}");
+    assert!(
+        p["boxes"].as_u64().unwrap() > 0 && p["boxes_merged"].as_u64().unwrap() > 0,
+        "adjacent cameras overlap: {p}"
+    );
     // Without communication nobody perceives for the lease table.
     assert!(r["runs"]["no-communication"].get("perception").is_none());
 }
@@ -99,16 +149,37 @@ fn paper_4_cars_stop_for_the_obstacle_and_recover() {
 #[test]
 fn compare_writes_a_table_and_a_plot_for_every_junction() {
     let out = tmp("compare");
-    let o = leaseway(&["compare", scenario("paper-2-safety").to_str().unwrap(), "--store", "memory", "--out", out.to_str().unwrap()]);
+    let o = leaseway(&[
+        "compare",
+        scenario("paper-2-safety").to_str().unwrap(),
+        "--store",
+        "memory",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
-    for j in ["lease-grid", "lock", "traffic-light", "allway-stop", "priority"] {
-        assert!(md.lines().any(|l| l.starts_with(&format!("| {j} |"))), "{j} missing:\n{md}");
+    for j in [
+        "lease-grid",
+        "lock",
+        "traffic-light",
+        "allway-stop",
+        "priority",
+    ] {
+        assert!(
+            md.lines().any(|l| l.starts_with(&format!("| {j} |"))),
+            "{j} missing:\n{md}"
+        );
     }
     let svg = std::fs::read_to_string(out.join("compare.svg")).unwrap();
     // Background plus one bar per junction in each of the two panels.
     assert_eq!(svg.matches("<rect").count(), 1 + 2 * 5, "{svg}");
-    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
     assert_eq!(rows.as_array().unwrap().len(), 5);
-    assert!(rows.as_array().unwrap().iter().all(|r| r["collisions"] == 0));
+    assert!(rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r["collisions"] == 0));
 }

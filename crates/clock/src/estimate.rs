@@ -39,13 +39,19 @@ pub struct OffsetEstimator {
 impl OffsetEstimator {
     /// An estimator over the last `window` samples (at least 1).
     pub fn new(window: usize) -> OffsetEstimator {
-        OffsetEstimator { window: window.max(1), samples: VecDeque::new() }
+        OffsetEstimator {
+            window: window.max(1),
+            samples: VecDeque::new(),
+        }
     }
 
     /// Adds an exchange. Samples with a negative delay or a server that answered before
     /// it was asked (impossible on sane clocks) are refused: returns false.
     pub fn add(&mut self, s: Sample) -> bool {
-        let sane = [s.t0, s.t1, s.t2, s.t3].iter().all(|x| x.is_finite()) && s.t3 >= s.t0 && s.t2 >= s.t1 && s.delay() >= -1e-6;
+        let sane = [s.t0, s.t1, s.t2, s.t3].iter().all(|x| x.is_finite())
+            && s.t3 >= s.t0
+            && s.t2 >= s.t1
+            && s.delay() >= -1e-6;
         if !sane {
             return false;
         }
@@ -57,7 +63,9 @@ impl OffsetEstimator {
     }
 
     fn best(&self) -> Option<&Sample> {
-        self.samples.iter().min_by(|a, b| a.delay().total_cmp(&b.delay()))
+        self.samples
+            .iter()
+            .min_by(|a, b| a.delay().total_cmp(&b.delay()))
     }
 
     /// Server time minus client time, from the best sample.
@@ -88,7 +96,12 @@ mod tests {
     #[test]
     fn symmetric_path_gives_the_exact_offset() {
         // Server is 100 s ahead; 20 ms each way; 1 ms in the server.
-        let s = Sample { t0: 5.0, t1: 105.020, t2: 105.021, t3: 5.041 };
+        let s = Sample {
+            t0: 5.0,
+            t1: 105.020,
+            t2: 105.021,
+            t3: 5.041,
+        };
         assert!((s.offset() - 100.0).abs() < 1e-9);
         assert!((s.delay() - 0.040).abs() < 1e-9);
     }
@@ -97,13 +110,28 @@ mod tests {
     fn the_shortest_round_trip_wins_over_queued_ones() {
         let mut e = OffsetEstimator::new(4);
         // Queued on the way back: 300 ms extra skews the offset by -150 ms.
-        assert!(e.add(Sample { t0: 0.0, t1: 100.01, t2: 100.01, t3: 0.32 }));
-        assert!(e.add(Sample { t0: 1.0, t1: 101.01, t2: 101.01, t3: 1.02 }));
+        assert!(e.add(Sample {
+            t0: 0.0,
+            t1: 100.01,
+            t2: 100.01,
+            t3: 0.32
+        }));
+        assert!(e.add(Sample {
+            t0: 1.0,
+            t1: 101.01,
+            t2: 101.01,
+            t3: 1.02
+        }));
         assert!((e.offset().unwrap() - 100.0).abs() < 1e-9);
         assert!((e.error_bound().unwrap() - 0.01).abs() < 1e-9);
         // It forgets beyond its window.
         for k in 2..6 {
-            e.add(Sample { t0: k as f64, t1: k as f64 + 100.3, t2: k as f64 + 100.3, t3: k as f64 + 0.4 });
+            e.add(Sample {
+                t0: k as f64,
+                t1: k as f64 + 100.3,
+                t2: k as f64 + 100.3,
+                t3: k as f64 + 0.4,
+            });
         }
         assert_eq!(e.len(), 4);
         assert!((e.offset().unwrap() - 100.0).abs() > 0.001);
@@ -112,9 +140,24 @@ mod tests {
     #[test]
     fn impossible_samples_are_refused() {
         let mut e = OffsetEstimator::new(4);
-        assert!(!e.add(Sample { t0: 1.0, t1: 0.0, t2: 0.0, t3: 0.5 }));
-        assert!(!e.add(Sample { t0: 0.0, t1: 2.0, t2: 1.0, t3: 0.5 }));
-        assert!(!e.add(Sample { t0: 0.0, t1: f64::NAN, t2: 1.0, t3: 0.5 }));
+        assert!(!e.add(Sample {
+            t0: 1.0,
+            t1: 0.0,
+            t2: 0.0,
+            t3: 0.5
+        }));
+        assert!(!e.add(Sample {
+            t0: 0.0,
+            t1: 2.0,
+            t2: 1.0,
+            t3: 0.5
+        }));
+        assert!(!e.add(Sample {
+            t0: 0.0,
+            t1: f64::NAN,
+            t2: 1.0,
+            t3: 0.5
+        }));
         assert!(e.is_empty() && e.offset().is_none());
     }
 }

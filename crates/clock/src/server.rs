@@ -59,7 +59,10 @@ pub struct TimeBase {
 impl TimeBase {
     /// A time base at `t` seconds now.
     pub fn new(t: f64, max_ahead: f64) -> TimeBase {
-        TimeBase { inner: Arc::new(Mutex::new((t, Instant::now()))), max_ahead }
+        TimeBase {
+            inner: Arc::new(Mutex::new((t, Instant::now()))),
+            max_ahead,
+        }
     }
     /// The owner's step: the base is `t` now.
     pub fn set(&self, t: f64) {
@@ -82,9 +85,13 @@ pub struct TimeServer {
 impl TimeServer {
     /// Binds `bind` (port 0: any free port) and serves `base`.
     pub fn start(bind: &str, base: TimeBase) -> Result<TimeServer, ClockError> {
-        let io = |why: std::io::Error| ClockError::Io { addr: bind.to_string(), why: why.to_string() };
+        let io = |why: std::io::Error| ClockError::Io {
+            addr: bind.to_string(),
+            why: why.to_string(),
+        };
         let sock = UdpSocket::bind(bind).map_err(io)?;
-        sock.set_read_timeout(Some(Duration::from_millis(100))).map_err(io)?;
+        sock.set_read_timeout(Some(Duration::from_millis(100)))
+            .map_err(io)?;
         let addr = sock.local_addr().map_err(io)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
@@ -93,20 +100,36 @@ impl TimeServer {
             .spawn(move || {
                 let mut buf = [0u8; 512];
                 while !flag.load(Ordering::Relaxed) {
-                    let Ok((n, from)) = sock.recv_from(&mut buf) else { continue };
+                    let Ok((n, from)) = sock.recv_from(&mut buf) else {
+                        continue;
+                    };
                     let t1 = base.now();
                     // Anything that is not a version-1 request is ignored: a client of
                     // another version times out and says so.
-                    let Ok(req) = serde_json::from_slice::<Request>(&buf[..n]) else { continue };
+                    let Ok(req) = serde_json::from_slice::<Request>(&buf[..n]) else {
+                        continue;
+                    };
                     if req.v != PROTOCOL_VERSION {
                         continue;
                     }
-                    let reply = Reply { v: PROTOCOL_VERSION, t0: req.t0, t1, t2: base.now() };
-                    let _ = sock.send_to(&serde_json::to_vec(&reply).expect("replies serialize"), from);
+                    let reply = Reply {
+                        v: PROTOCOL_VERSION,
+                        t0: req.t0,
+                        t1,
+                        t2: base.now(),
+                    };
+                    let _ = sock.send_to(
+                        &serde_json::to_vec(&reply).expect("replies serialize"),
+                        from,
+                    );
                 }
             })
             .map_err(io)?;
-        Ok(TimeServer { addr, stop, thread: Some(thread) })
+        Ok(TimeServer {
+            addr,
+            stop,
+            thread: Some(thread),
+        })
     }
 
     /// Where it listens.
@@ -136,12 +159,32 @@ pub struct ClockClient {
 impl ClockClient {
     /// A client of the server at `addr`, waiting at most `timeout` for each reply.
     pub fn new(addr: &str, timeout: Duration) -> Result<ClockClient, ClockError> {
-        let io = |why: std::io::Error| ClockError::Io { addr: addr.to_string(), why: why.to_string() };
-        let target = addr.to_socket_addrs().map_err(io)?.next().ok_or_else(|| ClockError::Io { addr: addr.into(), why: "no address".into() })?;
-        let bind = if target.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" };
+        let io = |why: std::io::Error| ClockError::Io {
+            addr: addr.to_string(),
+            why: why.to_string(),
+        };
+        let target = addr
+            .to_socket_addrs()
+            .map_err(io)?
+            .next()
+            .ok_or_else(|| ClockError::Io {
+                addr: addr.into(),
+                why: "no address".into(),
+            })?;
+        let bind = if target.is_ipv4() {
+            "0.0.0.0:0"
+        } else {
+            "[::]:0"
+        };
         let sock = UdpSocket::bind(bind).map_err(io)?;
         sock.connect(target).map_err(io)?;
-        Ok(ClockClient { sock, addr: addr.to_string(), epoch: Instant::now(), est: OffsetEstimator::new(8), timeout })
+        Ok(ClockClient {
+            sock,
+            addr: addr.to_string(),
+            epoch: Instant::now(),
+            est: OffsetEstimator::new(8),
+            timeout,
+        })
     }
 
     fn local(&self) -> f64 {
@@ -150,15 +193,29 @@ impl ClockClient {
 
     /// One exchange; on success the estimate includes it.
     pub fn sync(&mut self) -> Result<Sample, ClockError> {
-        let io = |why: std::io::Error| ClockError::Io { addr: self.addr.clone(), why: why.to_string() };
+        let io = |why: std::io::Error| ClockError::Io {
+            addr: self.addr.clone(),
+            why: why.to_string(),
+        };
         let t0 = self.local();
-        self.sock.send(&serde_json::to_vec(&Request { v: PROTOCOL_VERSION, t0 }).expect("requests serialize")).map_err(io)?;
+        self.sock
+            .send(
+                &serde_json::to_vec(&Request {
+                    v: PROTOCOL_VERSION,
+                    t0,
+                })
+                .expect("requests serialize"),
+            )
+            .map_err(io)?;
         let deadline = Instant::now() + self.timeout;
         let mut buf = [0u8; 512];
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
-                return Err(ClockError::Timeout { addr: self.addr.clone(), ms: self.timeout.as_millis() as u64 });
+                return Err(ClockError::Timeout {
+                    addr: self.addr.clone(),
+                    ms: self.timeout.as_millis() as u64,
+                });
             }
             self.sock.set_read_timeout(Some(left)).map_err(io)?;
             match self.sock.recv(&mut buf) {
@@ -167,14 +224,26 @@ impl ClockClient {
                     // A late reply to an earlier request is not this exchange.
                     match serde_json::from_slice::<Reply>(&buf[..n]) {
                         Ok(r) if r.v == PROTOCOL_VERSION && r.t0 == t0 => {
-                            let s = Sample { t0, t1: r.t1, t2: r.t2, t3 };
+                            let s = Sample {
+                                t0,
+                                t1: r.t1,
+                                t2: r.t2,
+                                t3,
+                            };
                             self.est.add(s);
                             return Ok(s);
                         }
                         _ => continue,
                     }
                 }
-                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => continue,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    continue
+                }
                 Err(e) => return Err(io(e)),
             }
         }
@@ -199,7 +268,8 @@ mod tests {
     fn a_client_learns_the_servers_time_base() {
         let base = TimeBase::new(1000.0, 1.0);
         let server = TimeServer::start("127.0.0.1:0", base.clone()).unwrap();
-        let mut c = ClockClient::new(&server.addr().to_string(), Duration::from_millis(500)).unwrap();
+        let mut c =
+            ClockClient::new(&server.addr().to_string(), Duration::from_millis(500)).unwrap();
         assert!(c.now().is_none(), "no estimate before an exchange");
         for _ in 0..4 {
             c.sync().unwrap();
@@ -227,7 +297,11 @@ mod tests {
     fn no_server_is_a_timeout_not_a_hang() {
         // A bound socket that never answers.
         let silent = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let mut c = ClockClient::new(&silent.local_addr().unwrap().to_string(), Duration::from_millis(50)).unwrap();
+        let mut c = ClockClient::new(
+            &silent.local_addr().unwrap().to_string(),
+            Duration::from_millis(50),
+        )
+        .unwrap();
         assert!(matches!(c.sync(), Err(ClockError::Timeout { .. })));
         assert!(c.now().is_none());
     }

@@ -14,12 +14,32 @@ fn setup() -> (Scheduler, Vec<Participant>, LeaseTable) {
     for i in 0..60 {
         let (kind, path) = match i {
             0..=47 => (ParticipantKind::V2v, car_paths[i % car_paths.len()]),
-            48..=55 => (ParticipantKind::NonV2v, car_paths[(i * 7) % car_paths.len()]),
-            _ => (ParticipantKind::Pedestrian, walk_paths[i % walk_paths.len()]),
+            48..=55 => (
+                ParticipantKind::NonV2v,
+                car_paths[(i * 7) % car_paths.len()],
+            ),
+            _ => (
+                ParticipantKind::Pedestrian,
+                walk_paths[i % walk_paths.len()],
+            ),
         };
-        let s = if kind == ParticipantKind::Pedestrian { 0.5 } else { 30.0 + (i as f64 * 1.7) % 110.0 };
-        let speed = if kind == ParticipantKind::Pedestrian { 1.2 } else { 10.0 };
-        ps.push(Participant { id: ParticipantId(format!("p{i}")), kind, path: path.id, s, speed });
+        let s = if kind == ParticipantKind::Pedestrian {
+            0.5
+        } else {
+            30.0 + (i as f64 * 1.7) % 110.0
+        };
+        let speed = if kind == ParticipantKind::Pedestrian {
+            1.2
+        } else {
+            10.0
+        };
+        ps.push(Participant {
+            id: ParticipantId(format!("p{i}")),
+            kind,
+            path: path.id,
+            s,
+            speed,
+        });
     }
     // Warm the table: a few steps so that leases exist.
     let mut table = LeaseTable::new(ix.blocks.len());
@@ -31,9 +51,13 @@ fn setup() -> (Scheduler, Vec<Participant>, LeaseTable) {
 
 fn bench(c: &mut Criterion) {
     let (sched, ps, table) = setup();
-    c.bench_function("decide_60_participants_grid4x4_crosswalks", |b| b.iter(|| sched.decide(Time(300), &ps, &table)));
+    c.bench_function("decide_60_participants_grid4x4_crosswalks", |b| {
+        b.iter(|| sched.decide(Time(300), &ps, &table))
+    });
     let one = [ps[0].clone()];
-    c.bench_function("decide_one_agent_in_60_lease_table", |b| b.iter(|| sched.decide(Time(300), &one, &table)));
+    c.bench_function("decide_one_agent_in_60_lease_table", |b| {
+        b.iter(|| sched.decide(Time(300), &one, &table))
+    });
 }
 
 criterion_group!(benches, bench);

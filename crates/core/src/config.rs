@@ -96,7 +96,11 @@ impl SchedulerConfig {
             limits: Limits::QCAR,
             v2v_footprint: Footprint::QCAR,
             non_v2v_footprint: Footprint::QCAR,
-            pedestrian_footprint: Footprint { head: 0.03, tail: 0.03, width: 0.06 },
+            pedestrian_footprint: Footprint {
+                head: 0.03,
+                tail: 0.03,
+                width: 0.06,
+            },
             pedestrian_exit_speed: 0.1,
             non_v2v_exit_accel: 0.0,
         }
@@ -137,25 +141,45 @@ impl SchedulerConfig {
             }
         }
         if !(self.pedestrian_exit_speed > 0.0 && self.pedestrian_exit_speed.is_finite()) {
-            return bad("pedestrian_exit_speed", format!("must be a positive speed, got {}", self.pedestrian_exit_speed));
+            return bad(
+                "pedestrian_exit_speed",
+                format!(
+                    "must be a positive speed, got {}",
+                    self.pedestrian_exit_speed
+                ),
+            );
         }
         if !(self.non_v2v_exit_accel >= 0.0 && self.non_v2v_exit_accel.is_finite()) {
-            return bad("non_v2v_exit_accel", format!("must be >= 0, got {}", self.non_v2v_exit_accel));
+            return bad(
+                "non_v2v_exit_accel",
+                format!("must be >= 0, got {}", self.non_v2v_exit_accel),
+            );
         }
         if self.extend_by.0 <= 0 {
             return bad("extend_by", "must be > 0 ms".into());
         }
         let l = &self.limits;
-        for (field, v) in [("limits.v_max", l.v_max), ("limits.accel", l.accel), ("limits.brake", l.brake), ("limits.emergency_brake", l.emergency_brake)] {
+        for (field, v) in [
+            ("limits.v_max", l.v_max),
+            ("limits.accel", l.accel),
+            ("limits.brake", l.brake),
+            ("limits.emergency_brake", l.emergency_brake),
+        ] {
             if !(v > 0.0 && v.is_finite()) {
                 return bad(field, format!("must be positive, got {v}"));
             }
         }
         if !(self.crossing_accel_factor > 0.0 && self.crossing_accel_factor <= 1.0) {
-            return bad("crossing_accel_factor", format!("must be in (0, 1], got {}", self.crossing_accel_factor));
+            return bad(
+                "crossing_accel_factor",
+                format!("must be in (0, 1], got {}", self.crossing_accel_factor),
+            );
         }
         if !(self.apply_distance > 0.0) {
-            return bad("apply_distance", format!("must be positive, got {}", self.apply_distance));
+            return bad(
+                "apply_distance",
+                format!("must be positive, got {}", self.apply_distance),
+            );
         }
         Ok(())
     }

@@ -86,7 +86,12 @@ impl Rect {
         p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
     }
     fn corners(&self) -> [Vec2; 4] {
-        [self.min, Vec2::new(self.max.x, self.min.y), self.max, Vec2::new(self.min.x, self.max.y)]
+        [
+            self.min,
+            Vec2::new(self.max.x, self.min.y),
+            self.max,
+            Vec2::new(self.min.x, self.max.y),
+        ]
     }
 }
 
@@ -108,7 +113,12 @@ impl OrientedBox {
     pub fn corners(&self) -> [Vec2; 4] {
         let a = self.axis * self.half_len;
         let b = self.axis.perp() * self.half_width;
-        [self.center + a + b, self.center + a - b, self.center - a - b, self.center - a + b]
+        [
+            self.center + a + b,
+            self.center + a - b,
+            self.center - a - b,
+            self.center - a + b,
+        ]
     }
 
     /// Separating-axis test against an axis-aligned rectangle. Touching counts as
@@ -116,7 +126,12 @@ impl OrientedBox {
     pub fn overlaps_rect(&self, r: &Rect) -> bool {
         let mine = self.corners();
         let theirs = r.corners();
-        let axes = [Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0), self.axis, self.axis.perp()];
+        let axes = [
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.0, 1.0),
+            self.axis,
+            self.axis.perp(),
+        ];
         axes.iter().all(|ax| {
             let (a0, a1) = project(&mine, *ax);
             let (b0, b1) = project(&theirs, *ax);
@@ -138,10 +153,11 @@ impl OrientedBox {
 }
 
 fn project(pts: &[Vec2; 4], ax: Vec2) -> (f64, f64) {
-    pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-        let d = p.dot(ax);
-        (lo.min(d), hi.max(d))
-    })
+    pts.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let d = p.dot(ax);
+            (lo.min(d), hi.max(d))
+        })
 }
 
 #[cfg(test)]
@@ -159,16 +175,30 @@ mod tests {
         };
         // Diagonal half-extent is 0.707: reaches x = 0.893 < 1, so it overlaps.
         assert!(b.overlaps_rect(&r));
-        let far = OrientedBox { center: Vec2::new(1.8, 0.5), ..b };
+        let far = OrientedBox {
+            center: Vec2::new(1.8, 0.5),
+            ..b
+        };
         assert!(!far.overlaps_rect(&r));
     }
 
     #[test]
     fn boxes_side_by_side_do_not_overlap() {
-        let a = OrientedBox { center: Vec2::new(0.0, 0.0), axis: Vec2::new(1.0, 0.0), half_len: 1.0, half_width: 0.5 };
-        let b = OrientedBox { center: Vec2::new(0.0, 1.01), ..a };
+        let a = OrientedBox {
+            center: Vec2::new(0.0, 0.0),
+            axis: Vec2::new(1.0, 0.0),
+            half_len: 1.0,
+            half_width: 0.5,
+        };
+        let b = OrientedBox {
+            center: Vec2::new(0.0, 1.01),
+            ..a
+        };
         assert!(!a.overlaps(&b));
-        let c = OrientedBox { center: Vec2::new(0.0, 0.9), ..a };
+        let c = OrientedBox {
+            center: Vec2::new(0.0, 0.9),
+            ..a
+        };
         assert!(a.overlaps(&c));
     }
 }

@@ -32,7 +32,12 @@ pub enum Approach {
 
 impl Approach {
     /// All four, in counter-clockwise order starting from the south.
-    pub const ALL: [Approach; 4] = [Approach::South, Approach::East, Approach::North, Approach::West];
+    pub const ALL: [Approach; 4] = [
+        Approach::South,
+        Approach::East,
+        Approach::North,
+        Approach::West,
+    ];
     /// Rotation from the canonical south approach, radians counter-clockwise.
     pub fn rotation(self) -> f64 {
         match self {
@@ -216,16 +221,29 @@ impl Intersection {
         let mut blocks = Vec::new();
         let mut push = |name: String, rect: Rect, crosswalk: bool| {
             let id = BlockId(blocks.len() as u16);
-            blocks.push(Block { id, name, rect, crosswalk });
+            blocks.push(Block {
+                id,
+                name,
+                rect,
+                crosswalk,
+            });
         };
         match spec.layout {
-            BlockLayout::Single => push("box".into(), Rect::from_corners(Vec2::new(-h, -h), Vec2::new(h, h)), false),
+            BlockLayout::Single => push(
+                "box".into(),
+                Rect::from_corners(Vec2::new(-h, -h), Vec2::new(h, h)),
+                false,
+            ),
             BlockLayout::Grid { n } => {
                 let side = 2.0 * h / n as f64;
                 for row in 0..n {
                     for col in 0..n {
                         let min = Vec2::new(-h + col as f64 * side, -h + row as f64 * side);
-                        push(format!("g{row}_{col}"), Rect::from_corners(min, min + Vec2::new(side, side)), false);
+                        push(
+                            format!("g{row}_{col}"),
+                            Rect::from_corners(min, min + Vec2::new(side, side)),
+                            false,
+                        );
                     }
                 }
             }
@@ -247,7 +265,11 @@ impl Intersection {
                     let x0 = -h + k as f64 * side;
                     let c1 = Vec2::new(x0, -h - w).rotated(a.rotation());
                     let c2 = Vec2::new(x0 + side, -h).rotated(a.rotation());
-                    let name = if pieces == 1 { format!("cw_{}", a.letter()) } else { format!("cw_{}{k}", a.letter()) };
+                    let name = if pieces == 1 {
+                        format!("cw_{}", a.letter())
+                    } else {
+                        format!("cw_{}{k}", a.letter())
+                    };
                     push(name, Rect::from_corners(c1, c2), true);
                 }
             }
@@ -270,7 +292,15 @@ impl Intersection {
                         _ => None,
                     }
                     .unwrap_or(f64::INFINITY);
-                    paths.push(Path { id: PathId(paths.len() as u16), name, from: a, lane, turn, line, v_limit });
+                    paths.push(Path {
+                        id: PathId(paths.len() as u16),
+                        name,
+                        from: a,
+                        lane,
+                        turn,
+                        line,
+                        v_limit,
+                    });
                 }
             }
         }
@@ -281,13 +311,26 @@ impl Intersection {
                     let y = -h - 0.5 * spec.crosswalk_width;
                     let x0 = -(h + 1.5) * dir;
                     let pts = vec![Vec2::new(x0, y), Vec2::new(-x0, y)];
-                    let line = Polyline::new(pts.into_iter().map(|p| p.rotated(a.rotation())).collect());
+                    let line =
+                        Polyline::new(pts.into_iter().map(|p| p.rotated(a.rotation())).collect());
                     let name = format!("walk-{}-{}", a.letter(), tag);
-                    paths.push(Path { id: PathId(paths.len() as u16), name, from: a, lane: 0, turn: Turn::Walk, line, v_limit: f64::INFINITY });
+                    paths.push(Path {
+                        id: PathId(paths.len() as u16),
+                        name,
+                        from: a,
+                        lane: 0,
+                        turn: Turn::Walk,
+                        line,
+                        v_limit: f64::INFINITY,
+                    });
                 }
             }
         }
-        Ok(Intersection { spec, blocks, paths })
+        Ok(Intersection {
+            spec,
+            blocks,
+            paths,
+        })
     }
 
     /// The block called `name`.
@@ -302,7 +345,9 @@ impl Intersection {
 
     /// The path a vehicle from `from`, lane `lane`, doing `turn` follows.
     pub fn find_path(&self, from: Approach, lane: u16, turn: Turn) -> Option<&Path> {
-        self.paths.iter().find(|p| p.from == from && p.lane == lane && p.turn == turn)
+        self.paths
+            .iter()
+            .find(|p| p.from == from && p.lane == lane && p.turn == turn)
     }
 
     /// The spans, ordered by entry, in which `fp` on `path` occupies blocks. Sampled
@@ -329,7 +374,11 @@ impl Intersection {
             .iter()
             .enumerate()
             .filter_map(|(i, sp)| {
-                sp.map(|(a, b)| BlockSpan { block: BlockId(i as u16), s_enter: (a - step).max(0.0), s_exit: b + step })
+                sp.map(|(a, b)| BlockSpan {
+                    block: BlockId(i as u16),
+                    s_enter: (a - step).max(0.0),
+                    s_exit: b + step,
+                })
             })
             .collect();
         out.sort_by(|a, b| a.s_enter.total_cmp(&b.s_enter).then(a.block.cmp(&b.block)));
@@ -339,7 +388,13 @@ impl Intersection {
     /// The path best matching a participant seen at `pos` moving along `dir` (unit
     /// vector), with its arc length; `None` when no path passes within `max_dist`.
     /// Used to give perceived non-V2V participants a route.
-    pub fn locate(&self, pos: Vec2, dir: Vec2, walking: bool, max_dist: f64) -> Option<(PathId, f64)> {
+    pub fn locate(
+        &self,
+        pos: Vec2,
+        dir: Vec2,
+        walking: bool,
+        max_dist: f64,
+    ) -> Option<(PathId, f64)> {
         let mut best: Option<(PathId, f64, f64)> = None;
         for p in &self.paths {
             if (p.turn == Turn::Walk) != walking {
@@ -355,7 +410,11 @@ impl Intersection {
             }
             // Among straight-ahead candidates prefer going straight: a perceived car's
             // turn is unknown until it turns, and straight is the common case.
-            let penalty = if p.turn == Turn::Straight || p.turn == Turn::Walk { 0.0 } else { 0.05 };
+            let penalty = if p.turn == Turn::Straight || p.turn == Turn::Walk {
+                0.0
+            } else {
+                0.05
+            };
             let score = d + penalty;
             if best.map_or(true, |(_, _, bs)| score < bs) {
                 best = Some((p.id, s, score));
@@ -407,13 +466,19 @@ fn vehicle_line(spec: &IntersectionSpec, lane: u16, turn: Turn, a: Approach) -> 
 fn validate(spec: &IntersectionSpec) -> Result<(), crate::Error> {
     let bad = |field: &'static str, why: String| Err(crate::Error::InvalidSpec { field, why });
     if !(spec.lane_width > 0.0 && spec.lane_width.is_finite()) {
-        return bad("lane_width", format!("must be a positive length, got {}", spec.lane_width));
+        return bad(
+            "lane_width",
+            format!("must be a positive length, got {}", spec.lane_width),
+        );
     }
     if spec.lanes == 0 || spec.lanes > 8 {
         return bad("lanes", format!("must be 1..=8, got {}", spec.lanes));
     }
     if !(spec.arm_length > 0.0 && spec.arm_length.is_finite()) {
-        return bad("arm_length", format!("must be a positive length, got {}", spec.arm_length));
+        return bad(
+            "arm_length",
+            format!("must be a positive length, got {}", spec.arm_length),
+        );
     }
     if let BlockLayout::Grid { n } = spec.layout {
         if n == 0 || n > 16 {
@@ -421,15 +486,24 @@ fn validate(spec: &IntersectionSpec) -> Result<(), crate::Error> {
         }
     }
     if !(spec.sample_step > 0.0 && spec.sample_step <= spec.lane_width / 4.0) {
-        return bad("sample_step", format!("must be in (0, lane_width/4], got {}", spec.sample_step));
+        return bad(
+            "sample_step",
+            format!("must be in (0, lane_width/4], got {}", spec.sample_step),
+        );
     }
     if !(spec.clearance >= 0.0 && spec.clearance.is_finite()) {
         return bad("clearance", format!("must be >= 0, got {}", spec.clearance));
     }
     if spec.crosswalks && !(spec.crosswalk_width > 0.0) {
-        return bad("crosswalk_width", format!("must be positive, got {}", spec.crosswalk_width));
+        return bad(
+            "crosswalk_width",
+            format!("must be positive, got {}", spec.crosswalk_width),
+        );
     }
-    for (field, v) in [("left_turn_speed", spec.left_turn_speed), ("right_turn_speed", spec.right_turn_speed)] {
+    for (field, v) in [
+        ("left_turn_speed", spec.left_turn_speed),
+        ("right_turn_speed", spec.right_turn_speed),
+    ] {
         if let Some(v) = v {
             if !(v > 0.0 && v.is_finite()) {
                 return bad(field, format!("must be a positive speed, got {v}"));
@@ -460,10 +534,18 @@ mod tests {
     fn grid_straight_path_touches_only_its_column() {
         let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
         let p = ix.find_path(Approach::South, 0, Turn::Straight).unwrap();
-        let names: Vec<_> = ix.spans(p.id, &Footprint::QCAR).iter().map(|s| ix.blocks[s.block.0 as usize].name.clone()).collect();
+        let names: Vec<_> = ix
+            .spans(p.id, &Footprint::QCAR)
+            .iter()
+            .map(|s| ix.blocks[s.block.0 as usize].name.clone())
+            .collect();
         assert_eq!(names, vec!["g0_1", "g1_1"]);
         let e = ix.find_path(Approach::East, 0, Turn::Straight).unwrap();
-        let names: Vec<_> = ix.spans(e.id, &Footprint::QCAR).iter().map(|s| ix.blocks[s.block.0 as usize].name.clone()).collect();
+        let names: Vec<_> = ix
+            .spans(e.id, &Footprint::QCAR)
+            .iter()
+            .map(|s| ix.blocks[s.block.0 as usize].name.clone())
+            .collect();
         assert_eq!(names, vec!["g1_1", "g1_0"]);
     }
 
@@ -475,16 +557,34 @@ mod tests {
         let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
         let blocks = |a: Approach, lane: u16, t: Turn| -> Vec<BlockId> {
             let p = ix.find_path(a, lane, t).unwrap();
-            ix.spans(p.id, &Footprint::CITY_CAR).iter().map(|s| s.block).collect()
+            ix.spans(p.id, &Footprint::CITY_CAR)
+                .iter()
+                .map(|s| s.block)
+                .collect()
         };
-        let (s0, s1) = (blocks(Approach::South, 0, Turn::Straight), blocks(Approach::South, 1, Turn::Straight));
-        assert!(s0.iter().all(|b| !s1.contains(b)), "parallel lanes share {:?}", s0.iter().filter(|b| s1.contains(b)).collect::<Vec<_>>());
-        let pieces: Vec<&str> = ix.blocks.iter().filter(|b| b.crosswalk && b.name.starts_with("cw_s")).map(|b| b.name.as_str()).collect();
+        let (s0, s1) = (
+            blocks(Approach::South, 0, Turn::Straight),
+            blocks(Approach::South, 1, Turn::Straight),
+        );
+        assert!(
+            s0.iter().all(|b| !s1.contains(b)),
+            "parallel lanes share {:?}",
+            s0.iter().filter(|b| s1.contains(b)).collect::<Vec<_>>()
+        );
+        let pieces: Vec<&str> = ix
+            .blocks
+            .iter()
+            .filter(|b| b.crosswalk && b.name.starts_with("cw_s"))
+            .map(|b| b.name.as_str())
+            .collect();
         assert_eq!(pieces, vec!["cw_s0", "cw_s1", "cw_s2", "cw_s3"]);
         // A pedestrian walking the south crosswalk crosses every piece, one after another.
         let walk = ix.path_by_name("walk-s-ccw").unwrap();
         let sp = ix.spans(walk.id, &Footprint::PEDESTRIAN);
-        let names: Vec<&str> = sp.iter().map(|s| ix.blocks[s.block.0 as usize].name.as_str()).collect();
+        let names: Vec<&str> = sp
+            .iter()
+            .map(|s| ix.blocks[s.block.0 as usize].name.as_str())
+            .collect();
         assert_eq!(names, vec!["cw_s0", "cw_s1", "cw_s2", "cw_s3"]);
         // The single-block lease keeps one crosswalk block per arm.
         let single = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
@@ -508,10 +608,15 @@ mod tests {
     #[test]
     fn locate_finds_the_approach_lane() {
         let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
-        let (pid, s) = ix.locate(Vec2::new(-40.0, 1.5), Vec2::new(-1.0, 0.0), false, 2.0).unwrap();
+        let (pid, s) = ix
+            .locate(Vec2::new(-40.0, 1.5), Vec2::new(-1.0, 0.0), false, 2.0)
+            .unwrap();
         let p = &ix.paths[pid.0 as usize];
         // y = 1.5 is the inner lane (1) of westbound traffic.
-        assert_eq!((p.from, p.lane, p.turn), (Approach::East, 1, Turn::Straight));
+        assert_eq!(
+            (p.from, p.lane, p.turn),
+            (Approach::East, 1, Turn::Straight)
+        );
         assert!((s - (156.4 + 40.0)).abs() < 0.2, "{s}");
     }
 

@@ -17,9 +17,19 @@ pub struct Limits {
 
 impl Limits {
     /// The paper's QCar: recommended 0.3 m/s.
-    pub const QCAR: Limits = Limits { v_max: 0.3, accel: 0.5, brake: 0.6, emergency_brake: 2.0 };
+    pub const QCAR: Limits = Limits {
+        v_max: 0.3,
+        accel: 0.5,
+        brake: 0.6,
+        emergency_brake: 2.0,
+    };
     /// A city car at 50 km/h (SUMO's passenger defaults: accel 2.6, decel 4.5, emergency 9).
-    pub const CITY: Limits = Limits { v_max: 13.89, accel: 2.6, brake: 4.5, emergency_brake: 9.0 };
+    pub const CITY: Limits = Limits {
+        v_max: 13.89,
+        accel: 2.6,
+        brake: 4.5,
+        emergency_brake: 9.0,
+    };
 }
 
 /// Earliest time to cover `d` metres from speed `v0`, accelerating at `a` up to `v_max`
@@ -132,7 +142,10 @@ pub fn plan_arrival(d: f64, t: f64, v0: f64, a: f64, v_max: f64) -> ArrivalPlan 
     let d = d.max(0.0);
     if earliest_time(d, v0, a, v_max) >= t {
         let entry = (v0 * v0 + 2.0 * a * d).sqrt().min(v_max.max(v0));
-        return ArrivalPlan { command: v_max, entry_speed: entry };
+        return ArrivalPlan {
+            command: v_max,
+            entry_speed: entry,
+        };
     }
     // Three phases: v0 -> v, hold v, v -> v_max ending on the line.
     let three = |v: f64| -> Option<f64> {
@@ -165,11 +178,17 @@ pub fn plan_arrival(d: f64, t: f64, v0: f64, a: f64, v_max: f64) -> ArrivalPlan 
     }
     if let Some(v) = found {
         if three(v).is_some_and(|tt| (tt - t).abs() < 0.05 * t.max(0.1)) {
-            return ArrivalPlan { command: v, entry_speed: v_max };
+            return ArrivalPlan {
+                command: v,
+                entry_speed: v_max,
+            };
         }
     }
     let v = speed_for_arrival(d, t, v0, a, v_max);
-    ArrivalPlan { command: v, entry_speed: v }
+    ArrivalPlan {
+        command: v,
+        entry_speed: v,
+    }
 }
 
 #[cfg(test)]

@@ -63,7 +63,12 @@ pub struct Lease {
 impl Lease {
     /// A lease that is not (yet) committed.
     pub fn new(owner: ParticipantId, kind: ParticipantKind, window: Window) -> Lease {
-        Lease { owner, kind, window, committed: false }
+        Lease {
+            owner,
+            kind,
+            window,
+            committed: false,
+        }
     }
 }
 
@@ -95,7 +100,11 @@ impl BlockLeases {
 
     /// The same question answered by looking at every lease: the oracle the fast
     /// check is tested against.
-    pub fn first_conflict_brute(&self, w: &Window, except: Option<&ParticipantId>) -> Option<&Lease> {
+    pub fn first_conflict_brute(
+        &self,
+        w: &Window,
+        except: Option<&ParticipantId>,
+    ) -> Option<&Lease> {
         self.leases
             .iter()
             .filter(|l| Some(&l.owner) != except && l.window.overlaps(w))
@@ -109,7 +118,9 @@ impl BlockLeases {
 
     /// Inserts keeping the order. The caller has checked for conflicts.
     pub fn insert(&mut self, lease: Lease) {
-        let i = self.leases.partition_point(|l| l.window.start <= lease.window.start);
+        let i = self
+            .leases
+            .partition_point(|l| l.window.start <= lease.window.start);
         self.leases.insert(i, lease);
     }
 
@@ -128,7 +139,9 @@ impl BlockLeases {
 
     /// True when no two leases overlap and the list is sorted.
     pub fn is_consistent(&self) -> bool {
-        self.leases.windows(2).all(|p| p[0].window.end <= p[1].window.start)
+        self.leases
+            .windows(2)
+            .all(|p| p[0].window.end <= p[1].window.start)
     }
 }
 
@@ -142,7 +155,9 @@ pub struct LeaseTable {
 impl LeaseTable {
     /// An empty table of `n` blocks.
     pub fn new(n: usize) -> LeaseTable {
-        LeaseTable { blocks: vec![BlockLeases::default(); n] }
+        LeaseTable {
+            blocks: vec![BlockLeases::default(); n],
+        }
     }
 
     /// A block's list.
@@ -175,7 +190,11 @@ impl LeaseTable {
 
     /// Every owner in the table with its kind, sorted, each once.
     pub fn owners(&self) -> Vec<(ParticipantId, ParticipantKind)> {
-        let mut v: Vec<_> = self.blocks.iter().flat_map(|b| b.leases.iter().map(|l| (l.owner.clone(), l.kind))).collect();
+        let mut v: Vec<_> = self
+            .blocks
+            .iter()
+            .flat_map(|b| b.leases.iter().map(|l| (l.owner.clone(), l.kind)))
+            .collect();
         v.sort();
         v.dedup();
         v

@@ -15,8 +15,13 @@ mod time;
 
 pub use config::{Policy, SchedulerConfig};
 pub use geometry::{OrientedBox, Rect, Vec2};
-pub use intersection::{Approach, Block, BlockId, BlockLayout, BlockSpan, Intersection, IntersectionSpec, Path, PathId, Turn};
-pub use kinematics::{earliest_time, plan_arrival, ArrivalPlan, speed_for_arrival, stop_speed, time_at_speed, Limits};
+pub use intersection::{
+    Approach, Block, BlockId, BlockLayout, BlockSpan, Intersection, IntersectionSpec, Path, PathId,
+    Turn,
+};
+pub use kinematics::{
+    earliest_time, plan_arrival, speed_for_arrival, stop_speed, time_at_speed, ArrivalPlan, Limits,
+};
 pub use lease::{BlockLeases, Lease, LeaseTable, ParticipantId, ParticipantKind, Version};
 pub use path::{Footprint, Polyline};
 pub use perceived::{fuse_observations, Observation, PerceivedObject};

@@ -81,11 +81,23 @@ pub struct Footprint {
 
 impl Footprint {
     /// The QCar, reference point as in the paper's code (head 0.23 m, tail 0.19 m).
-    pub const QCAR: Footprint = Footprint { head: 0.23, tail: 0.19, width: 0.192 };
+    pub const QCAR: Footprint = Footprint {
+        head: 0.23,
+        tail: 0.19,
+        width: 0.192,
+    };
     /// A full-size passenger car with SUMO's reference point, the front bumper.
-    pub const CITY_CAR: Footprint = Footprint { head: 0.0, tail: 5.0, width: 1.8 };
+    pub const CITY_CAR: Footprint = Footprint {
+        head: 0.0,
+        tail: 5.0,
+        width: 1.8,
+    };
     /// A pedestrian, seen as a square of 0.5 m centred on its position.
-    pub const PEDESTRIAN: Footprint = Footprint { head: 0.25, tail: 0.25, width: 0.5 };
+    pub const PEDESTRIAN: Footprint = Footprint {
+        head: 0.25,
+        tail: 0.25,
+        width: 0.5,
+    };
 
     /// The footprint at a pose, grown by `clearance` on every side.
     pub fn at(&self, pos: Vec2, dir: Vec2, clearance: f64) -> OrientedBox {

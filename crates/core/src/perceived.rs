@@ -40,7 +40,13 @@ pub struct PerceivedObject {
 /// position advanced by `dt` seconds, so ids stay stable), then objects formed this
 /// step. Greedy by distance, ties by id, so the result is deterministic.
 /// `next_id` numbers new objects and is advanced.
-pub fn fuse_observations(obs: &[Observation], previous: &[PerceivedObject], dt: f64, gate: f64, next_id: &mut u64) -> Vec<PerceivedObject> {
+pub fn fuse_observations(
+    obs: &[Observation],
+    previous: &[PerceivedObject],
+    dt: f64,
+    gate: f64,
+    next_id: &mut u64,
+) -> Vec<PerceivedObject> {
     struct Acc {
         id: ParticipantId,
         kind: ParticipantKind,
@@ -52,7 +58,15 @@ pub fn fuse_observations(obs: &[Observation], previous: &[PerceivedObject], dt: 
     }
     let mut accs: Vec<Acc> = previous
         .iter()
-        .map(|p| Acc { id: p.id.clone(), kind: p.kind, anchor: p.pos + p.vel * dt, sum_pos: Vec2::default(), sum_vel: Vec2::default(), n: 0.0, observers: Vec::new() })
+        .map(|p| Acc {
+            id: p.id.clone(),
+            kind: p.kind,
+            anchor: p.pos + p.vel * dt,
+            sum_pos: Vec2::default(),
+            sum_vel: Vec2::default(),
+            n: 0.0,
+            observers: Vec::new(),
+        })
         .collect();
     // All (observation, previous object) pairs within the gate, nearest first.
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
@@ -83,9 +97,11 @@ pub fn fuse_observations(obs: &[Observation], previous: &[PerceivedObject], dt: 
         if assigned[i] {
             continue;
         }
-        let near = accs[matched_prev..]
-            .iter()
-            .position(|a| a.kind == o.kind && (o.pos - a.anchor).norm() <= gate && !a.observers.contains(&o.observer));
+        let near = accs[matched_prev..].iter().position(|a| {
+            a.kind == o.kind
+                && (o.pos - a.anchor).norm() <= gate
+                && !a.observers.contains(&o.observer)
+        });
         match near {
             Some(k) => {
                 let a = &mut accs[matched_prev + k];
@@ -97,7 +113,15 @@ pub fn fuse_observations(obs: &[Observation], previous: &[PerceivedObject], dt: 
             None => {
                 let id = ParticipantId(format!("obj-{next_id}"));
                 *next_id += 1;
-                accs.push(Acc { id, kind: o.kind, anchor: o.pos, sum_pos: o.pos, sum_vel: o.vel, n: 1.0, observers: vec![o.observer.clone()] });
+                accs.push(Acc {
+                    id,
+                    kind: o.kind,
+                    anchor: o.pos,
+                    sum_pos: o.pos,
+                    sum_vel: o.vel,
+                    n: 1.0,
+                    observers: vec![o.observer.clone()],
+                });
             }
         }
     }
@@ -105,7 +129,13 @@ pub fn fuse_observations(obs: &[Observation], previous: &[PerceivedObject], dt: 
         .filter(|a| a.n > 0.0)
         .map(|mut a| {
             a.observers.sort();
-            PerceivedObject { id: a.id, kind: a.kind, pos: a.sum_pos * (1.0 / a.n), vel: a.sum_vel * (1.0 / a.n), observers: a.observers }
+            PerceivedObject {
+                id: a.id,
+                kind: a.kind,
+                pos: a.sum_pos * (1.0 / a.n),
+                vel: a.sum_vel * (1.0 / a.n),
+                observers: a.observers,
+            }
         })
         .collect()
 }

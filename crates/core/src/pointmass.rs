@@ -38,19 +38,48 @@ pub struct PointMassWorld {
 impl PointMassWorld {
     /// An empty world at time zero.
     pub fn new() -> PointMassWorld {
-        PointMassWorld { bodies: Vec::new(), now: Time(0) }
+        PointMassWorld {
+            bodies: Vec::new(),
+            now: Time(0),
+        }
     }
 
     /// Adds a body at arc length `s` on `path`.
     #[allow(clippy::too_many_arguments)]
-    pub fn spawn(&mut self, id: &str, kind: ParticipantKind, path: PathId, s: f64, speed: f64, limits: Limits, footprint: Footprint) {
-        let p = Participant { id: ParticipantId(id.into()), kind, path, s, speed };
-        self.bodies.push(Body { p, limits, footprint, free_speed: speed.max(limits.v_max), spawned: self.now, finished: None });
+    pub fn spawn(
+        &mut self,
+        id: &str,
+        kind: ParticipantKind,
+        path: PathId,
+        s: f64,
+        speed: f64,
+        limits: Limits,
+        footprint: Footprint,
+    ) {
+        let p = Participant {
+            id: ParticipantId(id.into()),
+            kind,
+            path,
+            s,
+            speed,
+        };
+        self.bodies.push(Body {
+            p,
+            limits,
+            footprint,
+            free_speed: speed.max(limits.v_max),
+            spawned: self.now,
+            finished: None,
+        });
     }
 
     /// Participants still on their paths.
     pub fn active(&self) -> Vec<Participant> {
-        self.bodies.iter().filter(|b| b.finished.is_none()).map(|b| b.p.clone()).collect()
+        self.bodies
+            .iter()
+            .filter(|b| b.finished.is_none())
+            .map(|b| b.p.clone())
+            .collect()
     }
 
     /// Advances by `dt`: commanded bodies move toward their command's speed at their
@@ -65,7 +94,11 @@ impl PointMassWorld {
                 None => (b.free_speed, b.limits.brake),
             };
             let v0 = b.p.speed;
-            let v1 = if target >= v0 { (v0 + b.limits.accel * h).min(target) } else { (v0 - brake * h).max(target).max(0.0) };
+            let v1 = if target >= v0 {
+                (v0 + b.limits.accel * h).min(target)
+            } else {
+                (v0 - brake * h).max(target).max(0.0)
+            };
             b.p.s += 0.5 * (v0 + v1) * h;
             b.p.speed = v1;
             if b.p.s >= ix.paths[b.p.path.0 as usize].line.length() {

@@ -134,7 +134,11 @@ impl Scheduler {
     /// Builds the scheduler, precomputing spans for every path and footprint.
     pub fn new(ix: Intersection, cfg: SchedulerConfig) -> Result<Scheduler, crate::Error> {
         cfg.validate()?;
-        let fps: [Footprint; 3] = [cfg.v2v_footprint, cfg.non_v2v_footprint, cfg.pedestrian_footprint];
+        let fps: [Footprint; 3] = [
+            cfg.v2v_footprint,
+            cfg.non_v2v_footprint,
+            cfg.pedestrian_footprint,
+        ];
         let spans = fps.map(|fp| ix.paths.iter().map(|p| ix.spans(p.id, &fp)).collect());
         Ok(Scheduler { ix, cfg, spans })
     }
@@ -181,7 +185,10 @@ impl Scheduler {
         let mut t = table.clone();
         t.expire(now);
         let mut events = Vec::new();
-        let mut prio: Vec<&Participant> = participants.iter().filter(|p| p.kind.has_priority()).collect();
+        let mut prio: Vec<&Participant> = participants
+            .iter()
+            .filter(|p| p.kind.has_priority())
+            .collect();
         prio.sort_by(|a, b| a.id.cmp(&b.id));
         for p in &prio {
             t.remove_owner(&p.id);
@@ -191,7 +198,12 @@ impl Scheduler {
         let committed: Vec<BlockId> = participants
             .iter()
             .filter(|p| !p.kind.has_priority() && self.phase(p) == Phase::Crossing)
-            .flat_map(|p| self.spans(p.kind, p.path).iter().filter(|b| b.s_exit > p.s).map(|b| b.block))
+            .flat_map(|p| {
+                self.spans(p.kind, p.path)
+                    .iter()
+                    .filter(|b| b.s_exit > p.s)
+                    .map(|b| b.block)
+            })
             .collect();
         for p in prio {
             self.observe_priority(now, p, &committed, &mut t, &mut events);
@@ -225,7 +237,11 @@ impl Scheduler {
                 c
             })
             .collect();
-        Decision { table: t, events, commands }
+        Decision {
+            table: t,
+            events,
+            commands,
+        }
     }
 
     /// Window offsets of a connected car's blocks from its zone entry: the earliest
@@ -282,10 +298,21 @@ impl Scheduler {
     /// `t_min`, with window lengths matched to the speed it will enter with. The later
     /// the entry, the slower the arrival and the longer the windows, so iterate; fall
     /// back to the standstill bound if that does not settle.
-    fn place_car(&self, now: Time, p: &Participant, d: f64, t_min: Time, t: &LeaseTable) -> Option<(Time, Vec<Offset>)> {
+    fn place_car(
+        &self,
+        now: Time,
+        p: &Participant,
+        d: f64,
+        t_min: Time,
+        t: &LeaseTable,
+    ) -> Option<(Time, Vec<Offset>)> {
         let mut te = t_min;
         for _ in 0..4 {
-            let offs = self.offsets(p.path, self.cfg.v2v_margin, self.entry_speed(now, d, p.speed, te));
+            let offs = self.offsets(
+                p.path,
+                self.cfg.v2v_margin,
+                self.entry_speed(now, d, p.speed, te),
+            );
             let next = self.place(now, &p.id, &offs, te, t)?;
             if next == te {
                 return Some((te, offs));
@@ -298,7 +325,14 @@ impl Scheduler {
 
     /// The earliest entry time at or after `t_min` at which every offset window is
     /// free (of leases not held by `owner`), or `None` beyond the horizon.
-    fn place(&self, now: Time, owner: &ParticipantId, offs: &[Offset], t_min: Time, t: &LeaseTable) -> Option<Time> {
+    fn place(
+        &self,
+        now: Time,
+        owner: &ParticipantId,
+        offs: &[Offset],
+        t_min: Time,
+        t: &LeaseTable,
+    ) -> Option<Time> {
         let mut te = t_min;
         let limit = now + self.cfg.max_horizon;
         loop {
@@ -322,13 +356,20 @@ impl Scheduler {
     fn insert_at(&self, owner: &ParticipantId, offs: &[Offset], te: Time, t: &mut LeaseTable) {
         for o in offs {
             let window = Window::new(te + o.start, te + o.end);
-            t.block_mut(o.block).insert(Lease::new(owner.clone(), ParticipantKind::V2v, window));
+            t.block_mut(o.block)
+                .insert(Lease::new(owner.clone(), ParticipantKind::V2v, window));
         }
     }
 
     /// Moves a connected car's lease to the first free slot at or after its current
     /// entry (after something of higher precedence took its place).
-    fn postpone(&self, now: Time, owner: &ParticipantId, t: &mut LeaseTable, events: &mut Vec<Event>) {
+    fn postpone(
+        &self,
+        now: Time,
+        owner: &ParticipantId,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) {
         let old = t.windows_of(owner);
         if t.remove_owner(owner) {
             self.displace(now, owner, old, t, events);
@@ -337,42 +378,88 @@ impl Scheduler {
 
     /// Places `old` (a connected car's windows, already out of the table) at the first
     /// free slot at or after its own start, keeping its shape.
-    fn displace(&self, now: Time, owner: &ParticipantId, old: Vec<(BlockId, Window)>, t: &mut LeaseTable, events: &mut Vec<Event>) {
-        let Some(start) = old.iter().map(|(_, w)| w.start).min() else { return };
-        let offs: Vec<Offset> =
-            old.iter().map(|(b, w)| Offset { block: *b, start: w.start - start, end: w.end - start }).collect();
+    fn displace(
+        &self,
+        now: Time,
+        owner: &ParticipantId,
+        old: Vec<(BlockId, Window)>,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) {
+        let Some(start) = old.iter().map(|(_, w)| w.start).min() else {
+            return;
+        };
+        let offs: Vec<Offset> = old
+            .iter()
+            .map(|(b, w)| Offset {
+                block: *b,
+                start: w.start - start,
+                end: w.end - start,
+            })
+            .collect();
         match self.place(now, owner, &offs, start, t) {
             Some(te) => {
                 self.insert_at(owner, &offs, te, t);
-                events.push(Event { owner: owner.clone(), kind: EventKind::Postponed });
+                events.push(Event {
+                    owner: owner.clone(),
+                    kind: EventKind::Postponed,
+                });
             }
-            None => events.push(Event { owner: owner.clone(), kind: EventKind::Cancelled }),
+            None => events.push(Event {
+                owner: owner.clone(),
+                kind: EventKind::Cancelled,
+            }),
         }
     }
 
     /// Registers a perceived participant's predicted windows. They take precedence:
     /// connected leases in the way are postponed; overlapping priority windows are
     /// merged so that the table covers both and stays free of overlaps.
-    fn observe_priority(&self, now: Time, p: &Participant, committed: &[BlockId], t: &mut LeaseTable, events: &mut Vec<Event>) {
+    fn observe_priority(
+        &self,
+        now: Time,
+        p: &Participant,
+        committed: &[BlockId],
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) {
         let sp = self.spans(p.kind, p.path);
         let (first, _) = zone(sp);
         if first - p.s > self.cfg.apply_distance {
             return;
         }
-        let margin = if p.kind == ParticipantKind::Pedestrian { self.cfg.pedestrian_margin } else { self.cfg.non_v2v_margin };
+        let margin = if p.kind == ParticipantKind::Pedestrian {
+            self.cfg.pedestrian_margin
+        } else {
+            self.cfg.non_v2v_margin
+        };
         let cap = now + self.cfg.max_priority_window;
         let moving = p.speed > self.cfg.stationary_speed && p.kind != ParticipantKind::Obstacle;
         let mut any = false;
         for b in sp.iter().filter(|b| b.s_exit > p.s) {
             let w = if moving {
                 let t_in = now + Dur::from_secs_ceil((b.s_enter - p.s).max(0.0) / p.speed) - margin;
-                let v_out = if p.kind == ParticipantKind::Pedestrian { p.speed.max(self.cfg.pedestrian_exit_speed) } else { p.speed };
+                let v_out = if p.kind == ParticipantKind::Pedestrian {
+                    p.speed.max(self.cfg.pedestrian_exit_speed)
+                } else {
+                    p.speed
+                };
                 // A car is assumed to pick up speed gently (its window is re-estimated every
                 // step it is seen, so one that does not is still covered).
                 let t_exit = if p.kind == ParticipantKind::NonV2v {
                     let cap = self.v_cap(p.path);
-                    let slowing = if b.s_enter > p.s { self.slowing_delay(p.speed, cap) } else { 0.0 };
-                    slowing + earliest_time(b.s_exit - p.s, p.speed.min(cap), self.cfg.non_v2v_exit_accel, cap)
+                    let slowing = if b.s_enter > p.s {
+                        self.slowing_delay(p.speed, cap)
+                    } else {
+                        0.0
+                    };
+                    slowing
+                        + earliest_time(
+                            b.s_exit - p.s,
+                            p.speed.min(cap),
+                            self.cfg.non_v2v_exit_accel,
+                            cap,
+                        )
                 } else {
                     (b.s_exit - p.s) / v_out
                 };
@@ -392,11 +479,21 @@ impl Scheduler {
                 // (From the table, too: a committed lease of a car already crossing. A car
                 // held in the box stood 44 s for a non-V2V car that, stopped, waited for it:
                 // the rule applied only in the held car's own decision, which did not see it.)
-                let crossing_waits = t.block(b.block).leases.iter().any(|l| l.kind == ParticipantKind::V2v && l.committed && t.windows_of(&l.owner).iter().any(|(_, w)| w.start <= now));
+                let crossing_waits = t.block(b.block).leases.iter().any(|l| {
+                    l.kind == ParticipantKind::V2v
+                        && l.committed
+                        && t.windows_of(&l.owner).iter().any(|(_, w)| w.start <= now)
+                });
                 if committed.contains(&b.block) || crossing_waits {
                     continue;
                 }
-                let next_v2v = t.block(b.block).leases.iter().filter(|l| l.kind == ParticipantKind::V2v && l.window.end > w.start).map(|l| l.window.start).min();
+                let next_v2v = t
+                    .block(b.block)
+                    .leases
+                    .iter()
+                    .filter(|l| l.kind == ParticipantKind::V2v && l.window.end > w.start)
+                    .map(|l| l.window.start)
+                    .min();
                 match next_v2v {
                     Some(s) if s <= w.start => continue,
                     Some(s) => Window::new(w.start, w.end.min(s)),
@@ -410,7 +507,18 @@ impl Scheduler {
             // (Only once its window has begun: one that is still outside gives way, braking
             // as hard as it must; keeping its lease against the perceived car, which does not
             // know of it, made more collisions, not fewer.)
-            let committed_end = t.block(b.block).leases.iter().filter(|l| l.kind == ParticipantKind::V2v && l.committed && l.window.start <= now && l.window.overlaps(&w)).map(|l| l.window.end).max();
+            let committed_end = t
+                .block(b.block)
+                .leases
+                .iter()
+                .filter(|l| {
+                    l.kind == ParticipantKind::V2v
+                        && l.committed
+                        && l.window.start <= now
+                        && l.window.overlaps(&w)
+                })
+                .map(|l| l.window.end)
+                .max();
             let w = match committed_end {
                 Some(e) if e >= w.end => continue,
                 Some(e) => Window::new(w.start.max(e), w.end),
@@ -432,7 +540,9 @@ impl Scheduler {
             // A car whose lease has begun is crossing: it cannot be postponed. It loses only
             // this block (and so is preempted on it); the rest of its lease stays where it
             // is, so nobody is let into the blocks it is about to cross.
-            let (active, displaced): (Vec<_>, Vec<_>) = displaced.into_iter().partition(|(_, ws)| ws.iter().any(|(_, w)| w.start <= now));
+            let (active, displaced): (Vec<_>, Vec<_>) = displaced
+                .into_iter()
+                .partition(|(_, ws)| ws.iter().any(|(_, w)| w.start <= now));
             for (o, _) in &active {
                 t.block_mut(b.block).remove(o);
             }
@@ -455,47 +565,82 @@ impl Scheduler {
             }
         }
         if any {
-            events.push(Event { owner: p.id.clone(), kind: EventKind::Observed });
+            events.push(Event {
+                owner: p.id.clone(),
+                kind: EventKind::Observed,
+            });
         }
     }
 
     /// Lease maintenance and the speed command for one connected car.
-    fn drive(&self, now: Time, p: &Participant, t: &mut LeaseTable, events: &mut Vec<Event>) -> Command {
+    fn drive(
+        &self,
+        now: Time,
+        p: &Participant,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) -> Command {
         let sp = self.spans(p.kind, p.path);
         let (first, _) = zone(sp);
         let phase = self.phase(p);
         let l = self.cfg.limits;
-        let cmd = |speed: f64, emergency: bool, reason: Reason| Command { id: p.id.clone(), speed, emergency, reason, phase };
+        let cmd = |speed: f64, emergency: bool, reason: Reason| Command {
+            id: p.id.clone(),
+            speed,
+            emergency,
+            reason,
+            phase,
+        };
         let d = first - p.s;
         match phase {
             Phase::PostCrossing => {
                 if t.remove_owner(&p.id) {
-                    events.push(Event { owner: p.id.clone(), kind: EventKind::Cancelled });
+                    events.push(Event {
+                        owner: p.id.clone(),
+                        kind: EventKind::Cancelled,
+                    });
                 }
                 cmd(l.v_max, false, Reason::Cruise)
             }
             Phase::Crossing => self.cross(now, p, t, events, phase),
             Phase::Planning => {
-                let t_arrive = now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
+                let t_arrive =
+                    now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
                 let held = t.windows_of(&p.id);
-                let entry = held.iter().map(|(_, w)| w.start).min().map(|s| s + self.cfg.v2v_margin);
+                let entry = held
+                    .iter()
+                    .map(|(_, w)| w.start)
+                    .min()
+                    .map(|s| s + self.cfg.v2v_margin);
                 let entry = match (self.cfg.policy, entry) {
                     (Policy::Lock, Some(_)) => return cmd(l.v_max, false, Reason::FollowLease),
                     (Policy::Lock, None) => {
-                        if d <= self.cfg.lock_request_distance && self.try_lock(now, p, t, t_arrive) {
-                            events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
+                        if d <= self.cfg.lock_request_distance && self.try_lock(now, p, t, t_arrive)
+                        {
+                            events.push(Event {
+                                owner: p.id.clone(),
+                                kind: EventKind::Applied,
+                            });
                             return cmd(l.v_max, false, Reason::FollowLease);
                         }
                         None
                     }
-                    (Policy::Lease, Some(e)) => self.maintain(now, p, d, &held, e, t_arrive, t, events),
+                    (Policy::Lease, Some(e)) => {
+                        self.maintain(now, p, d, &held, e, t_arrive, t, events)
+                    }
                     (Policy::Lease, None) if d <= self.cfg.apply_distance => {
                         let placed = self.place_car(now, p, d, t_arrive, t);
                         placed.map(|(te, offs)| {
                             self.insert_at(&p.id, &offs, te, t);
-                            events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
+                            events.push(Event {
+                                owner: p.id.clone(),
+                                kind: EventKind::Applied,
+                            });
                             if te > t_arrive {
-                                events.push(Event { owner: p.id.clone(), kind: EventKind::Postponed });
+                                events.push(Event {
+                                    owner: p.id.clone(),
+                                    kind: EventKind::Postponed,
+                                });
                             }
                             te
                         })
@@ -510,9 +655,16 @@ impl Scheduler {
                         // see it coming). Instead it drives up to the stop line, waits there
                         // and leaves when full acceleration just makes its entry time. The
                         // windows were sized for a slow entry, so the faster start fits them.
-                        let v = if plan.entry_speed < CRAWL_SHARE * l.v_max && d > 2.0 * self.cfg.stop_buffer {
-                            let slack = (self.aim(te) - now).secs() - earliest_time(d, p.speed, l.accel, l.v_max);
-                            if slack <= self.cfg.control_period.secs() { l.v_max } else { self.edge_speed(d) }
+                        let v = if plan.entry_speed < CRAWL_SHARE * l.v_max
+                            && d > 2.0 * self.cfg.stop_buffer
+                        {
+                            let slack = (self.aim(te) - now).secs()
+                                - earliest_time(d, p.speed, l.accel, l.v_max);
+                            if slack <= self.cfg.control_period.secs() {
+                                l.v_max
+                            } else {
+                                self.edge_speed(d)
+                            }
                         } else {
                             plan.command
                         };
@@ -530,7 +682,11 @@ impl Scheduler {
                                 return cmd(self.edge_speed(d), true, Reason::WaitAtEdge);
                             }
                         }
-                        let v = if now >= opens { v } else { v.min(self.edge_speed(d).max(gate_speed(d, (opens - now).secs()))) };
+                        let v = if now >= opens {
+                            v
+                        } else {
+                            v.min(self.edge_speed(d).max(gate_speed(d, (opens - now).secs())))
+                        };
                         cmd(v, false, Reason::FollowLease)
                     }
                     None => cmd(self.edge_speed(d), false, Reason::WaitAtEdge),
@@ -547,7 +703,8 @@ impl Scheduler {
 
     /// The fastest speed that still stops before the first block.
     fn edge_speed(&self, d: f64) -> f64 {
-        self.edge_speed_with(d, self.cfg.limits.brake).min(self.cfg.limits.v_max)
+        self.edge_speed_with(d, self.cfg.limits.brake)
+            .min(self.cfg.limits.v_max)
     }
 
     /// The fastest speed that still stops before the first block braking at `b`.
@@ -555,8 +712,16 @@ impl Scheduler {
         // Largest v with v*T + v^2/(2b) <= distance: one control period at v, then braking.
         let tp = self.cfg.control_period.secs();
         let room = d - self.cfg.stop_buffer;
-        let v = if room <= 0.0 { 0.0 } else { -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt() };
-        if v < 0.02 * self.cfg.limits.v_max { 0.0 } else { v }
+        let v = if room <= 0.0 {
+            0.0
+        } else {
+            -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt()
+        };
+        if v < 0.02 * self.cfg.limits.v_max {
+            0.0
+        } else {
+            v
+        }
     }
 
     /// True when a car `d` metres from its zone reaches it within `secs` even braking at
@@ -573,13 +738,31 @@ impl Scheduler {
     /// will now arrive slower), bring it forward into a freed gap. Returns the entry
     /// time to aim at.
     #[allow(clippy::too_many_arguments)]
-    fn maintain(&self, now: Time, p: &Participant, d: f64, held: &[(BlockId, Window)], entry: Time, t_arrive: Time, t: &mut LeaseTable, events: &mut Vec<Event>) -> Option<Time> {
-        let need = self.offsets(p.path, self.cfg.v2v_margin, self.entry_speed(now, d, p.speed, entry));
+    fn maintain(
+        &self,
+        now: Time,
+        p: &Participant,
+        d: f64,
+        held: &[(BlockId, Window)],
+        entry: Time,
+        t_arrive: Time,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) -> Option<Time> {
+        let need = self.offsets(
+            p.path,
+            self.cfg.v2v_margin,
+            self.entry_speed(now, d, p.speed, entry),
+        );
         // Re-estimates wobble step to step; half a margin of slack keeps a lease from
         // being re-placed for noise while the other half still pads it.
         let slack = Dur(self.cfg.v2v_margin.0 / 2);
         let covers = need.iter().all(|o| {
-            held.iter().any(|(b, w)| *b == o.block && w.start <= entry + o.start + slack && entry + o.end <= w.end + slack)
+            held.iter().any(|(b, w)| {
+                *b == o.block
+                    && w.start <= entry + o.start + slack
+                    && entry + o.end <= w.end + slack
+            })
         });
         let late = t_arrive > entry + self.cfg.late_tolerance;
         // Too close to stop before its zone: it will enter whatever the table says, so it
@@ -591,12 +774,27 @@ impl Scheduler {
         if late || !covers {
             // Unreachable within the car's limits, or too short: cancel and reapply.
             t.remove_owner(&p.id);
-            events.push(Event { owner: p.id.clone(), kind: EventKind::Cancelled });
-            let (te, offs) = self.place_car(now, p, d, t_arrive.max(if late { t_arrive } else { entry }), t)?;
+            events.push(Event {
+                owner: p.id.clone(),
+                kind: EventKind::Cancelled,
+            });
+            let (te, offs) = self.place_car(
+                now,
+                p,
+                d,
+                t_arrive.max(if late { t_arrive } else { entry }),
+                t,
+            )?;
             self.insert_at(&p.id, &offs, te, t);
-            events.push(Event { owner: p.id.clone(), kind: EventKind::Applied });
+            events.push(Event {
+                owner: p.id.clone(),
+                kind: EventKind::Applied,
+            });
             if te > entry {
-                events.push(Event { owner: p.id.clone(), kind: EventKind::Postponed });
+                events.push(Event {
+                    owner: p.id.clone(),
+                    kind: EventKind::Postponed,
+                });
             }
             return Some(te);
         }
@@ -607,7 +805,10 @@ impl Scheduler {
                 if te + self.cfg.bring_forward_min_gain < entry {
                     t.remove_owner(&p.id);
                     self.insert_at(&p.id, &offs, te, t);
-                    events.push(Event { owner: p.id.clone(), kind: EventKind::BroughtForward });
+                    events.push(Event {
+                        owner: p.id.clone(),
+                        kind: EventKind::BroughtForward,
+                    });
                     return Some(te);
                 }
             }
@@ -621,18 +822,29 @@ impl Scheduler {
         let offs = self.offsets(p.path, self.cfg.v2v_margin, 0.0);
         let end = offs.iter().map(|o| o.end).max().unwrap_or(Dur(0));
         let w = Window::new(now, t_arrive + end);
-        if offs.iter().any(|o| t.block(o.block).first_conflict(&w, Some(&p.id)).is_some()) {
+        if offs
+            .iter()
+            .any(|o| t.block(o.block).first_conflict(&w, Some(&p.id)).is_some())
+        {
             return false;
         }
         for o in &offs {
-            t.block_mut(o.block).insert(Lease::new(p.id.clone(), ParticipantKind::V2v, w));
+            t.block_mut(o.block)
+                .insert(Lease::new(p.id.clone(), ParticipantKind::V2v, w));
         }
         true
     }
 
     /// Crossing-phase upkeep: extend windows that are about to run out on blocks not yet
     /// left (postponing later connected leases), and stop if preempted.
-    fn cross(&self, now: Time, p: &Participant, t: &mut LeaseTable, events: &mut Vec<Event>, phase: Phase) -> Command {
+    fn cross(
+        &self,
+        now: Time,
+        p: &Participant,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+        phase: Phase,
+    ) -> Command {
         let l = self.cfg.limits;
         let sp = self.spans(p.kind, p.path);
         let remaining: Vec<&BlockSpan> = sp.iter().filter(|b| b.s_exit > p.s).collect();
@@ -651,7 +863,11 @@ impl Scheduler {
             // When it will be out of this block at its current speed (or speeding up).
             let out_by = now + self.time_to_cover(p.path, b.s_exit - p.s, p.speed);
             // The earliest it can reach this block from here.
-            let reach = now + Dur((earliest_time(b.s_enter - p.s, p.speed, l.accel, l.v_max) * 1000.0).floor() as i64);
+            let reach = now
+                + Dur(
+                    (earliest_time(b.s_enter - p.s, p.speed, l.accel, l.v_max) * 1000.0).floor()
+                        as i64,
+                );
             let w = match cur {
                 // A block ahead whose window opens later than the car can be there (the
                 // table changed under it since it entered): claim it from now, as a block it
@@ -672,13 +888,22 @@ impl Scheduler {
                 // granted): claim it from now.
                 None => Window::new(now, now),
             };
-            let want = Window::new(w.start.min(now), (w.end.max(now) + self.cfg.extend_by).max(if standing { out_by + self.cfg.extend_by } else { now }));
+            let want = Window::new(
+                w.start.min(now),
+                (w.end.max(now) + self.cfg.extend_by).max(if standing {
+                    out_by + self.cfg.extend_by
+                } else {
+                    now
+                }),
+            );
             // Priority windows are never moved: cap the extension at the first one.
             let cap = t
                 .block(b.block)
                 .leases
                 .iter()
-                .filter(|x| x.kind.has_priority() && x.window.end > want.start && x.window.start < want.end)
+                .filter(|x| {
+                    x.kind.has_priority() && x.window.end > want.start && x.window.start < want.end
+                })
                 .map(|x| x.window.start)
                 .min();
             let want = match cap {
@@ -697,9 +922,19 @@ impl Scheduler {
                             // window ends, marked committed: the table then says a car in the
                             // zone waits for it, which every agent's give-way rule for a
                             // participant that stops sees (not only this car's own).
-                            let w = Window::new(prio_end, prio_end + self.time_to_cover(p.path, b.s_exit - p.s, 0.0) + self.cfg.v2v_margin);
-                            if t.block(b.block).of(&p.id).is_none() && t.block(b.block).first_conflict(&w, Some(&p.id)).is_none() {
-                                t.block_mut(b.block).insert(Lease { committed: true, ..Lease::new(p.id.clone(), ParticipantKind::V2v, w) });
+                            let w = Window::new(
+                                prio_end,
+                                prio_end
+                                    + self.time_to_cover(p.path, b.s_exit - p.s, 0.0)
+                                    + self.cfg.v2v_margin,
+                            );
+                            if t.block(b.block).of(&p.id).is_none()
+                                && t.block(b.block).first_conflict(&w, Some(&p.id)).is_none()
+                            {
+                                t.block_mut(b.block).insert(Lease {
+                                    committed: true,
+                                    ..Lease::new(p.id.clone(), ParticipantKind::V2v, w)
+                                });
                             }
                         }
                         continue;
@@ -709,7 +944,11 @@ impl Scheduler {
                     // block from then on, so no connected car is let in behind it.
                     let prio_end = self.priority_end(now, b.block, t);
                     let until = out_by + self.cfg.v2v_margin;
-                    let later_prio = t.block(b.block).leases.iter().any(|x| x.kind.has_priority() && x.window.start >= prio_end && x.window.start < until);
+                    let later_prio = t.block(b.block).leases.iter().any(|x| {
+                        x.kind.has_priority()
+                            && x.window.start >= prio_end
+                            && x.window.start < until
+                    });
                     if until <= prio_end || later_prio {
                         continue;
                     }
@@ -729,7 +968,14 @@ impl Scheduler {
                 if b.s_enter - p.s > stop {
                     preempted = true;
                     stop_room = stop_room.min(b.s_enter - p.s);
-                    let held_until = t.block(b.block).leases.iter().filter(|x| x.window.end > now).map(|x| x.window.end).max().unwrap_or(now);
+                    let held_until = t
+                        .block(b.block)
+                        .leases
+                        .iter()
+                        .filter(|x| x.window.end > now)
+                        .map(|x| x.window.end)
+                        .max()
+                        .unwrap_or(now);
                     hold_until = hold_until.max(held_until);
                 } else {
                     clearing = true;
@@ -742,7 +988,10 @@ impl Scheduler {
         // car book right behind it that no longer could).
         if preempted && !clearing && hold_until > now {
             let stop_s = p.s + (stop_room - self.cfg.stop_buffer).max(0.0);
-            for b in sp.iter().filter(|b| b.s_exit > p.s && b.s_enter < p.s + stop_room) {
+            for b in sp
+                .iter()
+                .filter(|b| b.s_exit > p.s && b.s_enter < p.s + stop_room)
+            {
                 let out = hold_until
                     + self.time_to_cover(p.path, b.s_exit - stop_s, 0.0)
                     + self.cfg.v2v_margin;
@@ -755,17 +1004,30 @@ impl Scheduler {
                     .block(b.block)
                     .leases
                     .iter()
-                    .filter(|x| x.kind.has_priority() && x.window.end > start && x.window.start < out)
+                    .filter(|x| {
+                        x.kind.has_priority() && x.window.end > start && x.window.start < out
+                    })
                     .map(|x| x.window.start)
                     .min();
                 let want = Window::new(start, cap.map_or(out, |c| c.min(out)));
                 if want.end > cur.map_or(start, |w| w.end) {
-                    extended |= self.extend(now, p, b.block, want, standing && b.s_enter <= p.s, t, events);
+                    extended |= self.extend(
+                        now,
+                        p,
+                        b.block,
+                        want,
+                        standing && b.s_enter <= p.s,
+                        t,
+                        events,
+                    );
                 }
             }
         }
         if extended {
-            events.push(Event { owner: p.id.clone(), kind: EventKind::Extended });
+            events.push(Event {
+                owner: p.id.clone(),
+                kind: EventKind::Extended,
+            });
         }
         if preempted && !clearing {
             // Stop right before the block it must not enter, not where it is: stopping at
@@ -773,11 +1035,27 @@ impl Scheduler {
             // and that others hold next.
             let room = stop_room - self.cfg.stop_buffer;
             let (b, tp) = (l.brake, self.cfg.control_period.secs());
-            let v = if room > 0.0 { -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt() } else { 0.0 };
+            let v = if room > 0.0 {
+                -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt()
+            } else {
+                0.0
+            };
             let gentle = v >= p.speed - l.brake * tp && v > 0.05 * l.v_max;
-            Command { id: p.id.clone(), speed: if gentle { v.min(l.v_max) } else { 0.0 }, emergency: !gentle, reason: Reason::Preempted, phase }
+            Command {
+                id: p.id.clone(),
+                speed: if gentle { v.min(l.v_max) } else { 0.0 },
+                emergency: !gentle,
+                reason: Reason::Preempted,
+                phase,
+            }
         } else {
-            Command { id: p.id.clone(), speed: l.v_max, emergency: false, reason: Reason::FollowLease, phase }
+            Command {
+                id: p.id.clone(),
+                speed: l.v_max,
+                emergency: false,
+                reason: Reason::FollowLease,
+                phase,
+            }
         }
     }
     /// Time for a crossing car on `path` to cover `d` from speed `v0` (reduced
@@ -785,7 +1063,15 @@ impl Scheduler {
     fn time_to_cover(&self, path: PathId, d: f64, v0: f64) -> Dur {
         let l = self.cfg.limits;
         let cap = self.v_cap(path);
-        Dur::from_secs_ceil(self.slowing_delay(v0, cap) + earliest_time(d, v0.min(cap), l.accel * self.cfg.crossing_accel_factor, cap))
+        Dur::from_secs_ceil(
+            self.slowing_delay(v0, cap)
+                + earliest_time(
+                    d,
+                    v0.min(cap),
+                    l.accel * self.cfg.crossing_accel_factor,
+                    cap,
+                ),
+        )
     }
 
     /// How far ahead a crossing car makes sure its windows last until it is out: at least
@@ -795,13 +1081,19 @@ impl Scheduler {
     /// and a car that ran late cleared the block outside its lease.
     fn extend_horizon(&self) -> Dur {
         let l = &self.cfg.limits;
-        let commit = Dur::from_secs_ceil(l.v_max / l.brake) + self.cfg.control_period + self.cfg.v2v_margin + self.cfg.v2v_margin;
+        let commit = Dur::from_secs_ceil(l.v_max / l.brake)
+            + self.cfg.control_period
+            + self.cfg.v2v_margin
+            + self.cfg.v2v_margin;
         Dur(self.cfg.extend_threshold.0.max(commit.0))
     }
 
     /// A movement's top speed through the box: its turn's, or the cars' own limit.
     fn v_cap(&self, path: PathId) -> f64 {
-        self.cfg.limits.v_max.min(self.ix.paths[path.0 as usize].v_limit)
+        self.cfg
+            .limits
+            .v_max
+            .min(self.ix.paths[path.0 as usize].v_limit)
     }
 
     /// Seconds a car at `v` loses slowing to `cap` (braking at its limit, as late as it
@@ -816,7 +1108,9 @@ impl Scheduler {
 
     /// How far a car moves before it can stop (one control period, then braking).
     fn stopping_distance(&self, p: &Participant) -> f64 {
-        p.speed * self.cfg.control_period.secs() + p.speed * p.speed / (2.0 * self.cfg.limits.brake) + self.cfg.stop_buffer
+        p.speed * self.cfg.control_period.secs()
+            + p.speed * p.speed / (2.0 * self.cfg.limits.brake)
+            + self.cfg.stop_buffer
     }
 
     /// True when a connected car can no longer stop before its zone (or is in it).
@@ -829,7 +1123,11 @@ impl Scheduler {
     /// them are marked committed in the table, for every other car to respect.
     fn committed_blocks(&self, p: &Participant) -> Vec<BlockId> {
         let d = self.stopping_distance(p);
-        self.spans(p.kind, p.path).iter().filter(|b| b.s_exit > p.s && b.s_enter - p.s < d).map(|b| b.block).collect()
+        self.spans(p.kind, p.path)
+            .iter()
+            .filter(|b| b.s_exit > p.s && b.s_enter - p.s < d)
+            .map(|b| b.block)
+            .collect()
     }
 
     /// When the priority windows on `block` that hold it now end.
@@ -855,12 +1153,27 @@ impl Scheduler {
     /// out while it stood in the block and the car from the line drove into it. (A car
     /// still moving through the block does not: it may well be out in time.)
     #[allow(clippy::too_many_arguments)]
-    fn extend(&self, now: Time, p: &Participant, block: BlockId, want: Window, held_in: bool, t: &mut LeaseTable, events: &mut Vec<Event>) -> bool {
+    fn extend(
+        &self,
+        now: Time,
+        p: &Participant,
+        block: BlockId,
+        want: Window,
+        held_in: bool,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) -> bool {
         let crossing_other = t
             .block(block)
             .leases
             .iter()
-            .filter(|x| x.owner != p.id && !x.kind.has_priority() && x.committed && (!held_in || x.window.start <= now) && x.window.overlaps(&want))
+            .filter(|x| {
+                x.owner != p.id
+                    && !x.kind.has_priority()
+                    && x.committed
+                    && (!held_in || x.window.start <= now)
+                    && x.window.overlaps(&want)
+            })
             .map(|x| x.window.start)
             .min();
         let want = match crossing_other {
@@ -869,10 +1182,18 @@ impl Scheduler {
             None => want,
         };
         let was = t.block_mut(block).remove(&p.id);
-        let others: Vec<ParticipantId> =
-            t.block(block).leases.iter().filter(|x| x.window.overlaps(&want)).map(|x| x.owner.clone()).collect();
+        let others: Vec<ParticipantId> = t
+            .block(block)
+            .leases
+            .iter()
+            .filter(|x| x.window.overlaps(&want))
+            .map(|x| x.owner.clone())
+            .collect();
         let committed = was.is_some_and(|l| l.committed);
-        t.block_mut(block).insert(Lease { committed, ..Lease::new(p.id.clone(), ParticipantKind::V2v, want) });
+        t.block_mut(block).insert(Lease {
+            committed,
+            ..Lease::new(p.id.clone(), ParticipantKind::V2v, want)
+        });
         for o in others {
             self.postpone(now, &o, t, events);
         }
@@ -883,7 +1204,10 @@ impl Scheduler {
 /// Arc lengths at which the zone (union of the spans) begins and ends.
 fn zone(sp: &[BlockSpan]) -> (f64, f64) {
     let first = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
-    let last = sp.iter().map(|b| b.s_exit).fold(f64::NEG_INFINITY, f64::max);
+    let last = sp
+        .iter()
+        .map(|b| b.s_exit)
+        .fold(f64::NEG_INFINITY, f64::max);
     (first, last)
 }
 
@@ -892,7 +1216,11 @@ fn zone(sp: &[BlockSpan]) -> (f64, f64) {
 const CRAWL_SHARE: f64 = 0.25;
 
 fn gate_speed(d: f64, secs: f64) -> f64 {
-    if secs <= 0.0 { f64::INFINITY } else { (d / secs).max(0.0) }
+    if secs <= 0.0 {
+        f64::INFINITY
+    } else {
+        (d / secs).max(0.0)
+    }
 }
 
 fn fold_overlaps(bl: &mut crate::lease::BlockLeases) {
@@ -912,4 +1240,3 @@ fn fold_overlaps(bl: &mut crate::lease::BlockLeases) {
         i += 1;
     }
 }
-

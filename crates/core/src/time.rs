@@ -9,12 +9,16 @@ use std::ops::{Add, Sub};
 
 /// An instant on the intersection's time base, in milliseconds (simulation time in
 /// simulated runs, the shared clock in real-time runs).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 #[serde(transparent)]
 pub struct Time(pub i64);
 
 /// A signed span of time in milliseconds.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 #[serde(transparent)]
 pub struct Dur(pub i64);
 
@@ -89,7 +93,10 @@ pub struct Window {
 impl Window {
     /// A window; `end` is raised to `start` if it lies before it.
     pub fn new(start: Time, end: Time) -> Window {
-        Window { start, end: end.max(start) }
+        Window {
+            start,
+            end: end.max(start),
+        }
     }
     /// True when the two windows share any instant. Written as the standard interval
     /// test so that containment in either direction counts (the original code missed a
@@ -99,7 +106,10 @@ impl Window {
     }
     /// The window moved by `d`.
     pub fn shifted(&self, d: Dur) -> Window {
-        Window { start: self.start + d, end: self.end + d }
+        Window {
+            start: self.start + d,
+            end: self.end + d,
+        }
     }
     /// Its length.
     pub fn len(&self) -> Dur {

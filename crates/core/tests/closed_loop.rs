@@ -19,8 +19,24 @@ fn two_cars(layout: BlockLayout, policy: Policy) -> Outcome {
     let mut w = PointMassWorld::new();
     let south = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
     let west = ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id;
-    w.spawn("car1", ParticipantKind::V2v, south, 0.35, 0.3, cfg.limits, cfg.v2v_footprint);
-    w.spawn("car2", ParticipantKind::V2v, west, 0.35, 0.3, cfg.limits, cfg.v2v_footprint);
+    w.spawn(
+        "car1",
+        ParticipantKind::V2v,
+        south,
+        0.35,
+        0.3,
+        cfg.limits,
+        cfg.v2v_footprint,
+    );
+    w.spawn(
+        "car2",
+        ParticipantKind::V2v,
+        west,
+        0.35,
+        0.3,
+        cfg.limits,
+        cfg.v2v_footprint,
+    );
     let mut table = LeaseTable::new(ix.blocks.len());
     let (mut collisions, mut overlaps, mut stops) = (0, 0, 0);
     let dt = Dur::ms(50);
@@ -40,12 +56,25 @@ fn two_cars(layout: BlockLayout, policy: Policy) -> Outcome {
         overlaps += table.overlaps().len();
         w.step(&ix, dt, &d.commands);
         collisions += w.collisions(&ix).len();
-        stops += w.bodies.iter().filter(|b| b.finished.is_none() && b.p.speed < 1e-3).count();
+        stops += w
+            .bodies
+            .iter()
+            .filter(|b| b.finished.is_none() && b.p.speed < 1e-3)
+            .count();
     }
     // The paper's measure: total time for both cars to cross, from the first one
     // reaching the intersection to the last one leaving it.
-    let makespan = crossed.iter().map(|c| c.expect("both crossed")).fold(0.0, f64::max) - first_entry.expect("entered");
-    Outcome { makespan, collisions, overlaps, stops }
+    let makespan = crossed
+        .iter()
+        .map(|c| c.expect("both crossed"))
+        .fold(0.0, f64::max)
+        - first_entry.expect("entered");
+    Outcome {
+        makespan,
+        collisions,
+        overlaps,
+        stops,
+    }
 }
 
 #[test]
@@ -58,14 +87,38 @@ fn lease_beats_lock_and_grid_beats_single_block() {
         assert_eq!(o.overlaps, 0, "{name}: overlapping leases");
     }
     let saving = |o: &Outcome| 1.0 - o.makespan / lock.makespan;
-    eprintln!("lock {:.2}s lease {:.2}s ({:.0}%) grid {:.2}s ({:.0}%)", lock.makespan, single.makespan, 100.0 * saving(&single), grid.makespan, 100.0 * saving(&grid));
+    eprintln!(
+        "lock {:.2}s lease {:.2}s ({:.0}%) grid {:.2}s ({:.0}%)",
+        lock.makespan,
+        single.makespan,
+        100.0 * saving(&single),
+        grid.makespan,
+        100.0 * saving(&grid)
+    );
     // Measured here: the grid lease saves about 29% (the paper reports 30%). The
     // single-block lease is on a par with the lock at 0.3 m/s: its 2 x 200 ms margins
     // cost about what the lock's stop-and-go does (README, "Lease vs lock").
-    assert!(saving(&grid) >= 0.25, "grid saves only {:.0}%", 100.0 * saving(&grid));
-    assert!(grid.makespan < single.makespan, "grid {} vs single {}", grid.makespan, single.makespan);
-    assert!(single.makespan <= lock.makespan * 1.05, "lease {} vs lock {}", single.makespan, lock.makespan);
-    assert!(lock.stops > 0, "under the lock one car must wait at the edge");
+    assert!(
+        saving(&grid) >= 0.25,
+        "grid saves only {:.0}%",
+        100.0 * saving(&grid)
+    );
+    assert!(
+        grid.makespan < single.makespan,
+        "grid {} vs single {}",
+        grid.makespan,
+        single.makespan
+    );
+    assert!(
+        single.makespan <= lock.makespan * 1.05,
+        "lease {} vs lock {}",
+        single.makespan,
+        lock.makespan
+    );
+    assert!(
+        lock.stops > 0,
+        "under the lock one car must wait at the edge"
+    );
 }
 
 #[test]

@@ -32,7 +32,19 @@ proptest! {
 type Arrival = (usize, u16, usize, f64, f64, u32, u8, Option<u32>);
 
 fn arrivals(max: usize) -> impl Strategy<Value = Vec<Arrival>> {
-    prop::collection::vec((0usize..4, 0u16..2, 0usize..3, 0.0f64..1.0, 0.2f64..1.0, 0u32..200, 0u8..8, prop::option::weighted(0.15, 0u32..400)), 1..max)
+    prop::collection::vec(
+        (
+            0usize..4,
+            0u16..2,
+            0usize..3,
+            0.0f64..1.0,
+            0.2f64..1.0,
+            0u32..200,
+            0u8..8,
+            prop::option::weighted(0.15, 0u32..400),
+        ),
+        1..max,
+    )
 }
 
 struct Run {
@@ -41,9 +53,19 @@ struct Run {
     v2v_collisions: usize,
 }
 
-fn run(layout: BlockLayout, policy: Policy, city: bool, arr: &[Arrival], steps: u32, speed_noise: bool) -> Run {
+fn run(
+    layout: BlockLayout,
+    policy: Policy,
+    city: bool,
+    arr: &[Arrival],
+    steps: u32,
+    speed_noise: bool,
+) -> Run {
     let (spec, cfg) = if city {
-        (IntersectionSpec::city(layout), SchedulerConfig::city(policy))
+        (
+            IntersectionSpec::city(layout),
+            SchedulerConfig::city(policy),
+        )
     } else {
         (IntersectionSpec::lab(layout), SchedulerConfig::lab(policy))
     };
@@ -61,23 +83,51 @@ fn run(layout: BlockLayout, policy: Policy, city: bool, arr: &[Arrival], steps: 
         while next < order.len() && order[next].1 .5 <= step {
             let (i, &(ap, lane, turn, frac, vfrac, _, kind, _)) = order[next];
             next += 1;
-            let kind = match kind { 0..=5 => ParticipantKind::V2v, 6 => ParticipantKind::NonV2v, _ => ParticipantKind::Pedestrian };
+            let kind = match kind {
+                0..=5 => ParticipantKind::V2v,
+                6 => ParticipantKind::NonV2v,
+                _ => ParticipantKind::Pedestrian,
+            };
             let walking = kind == ParticipantKind::Pedestrian;
-            let cands: Vec<&Path> = ix.paths.iter().filter(|p| (p.turn == Turn::Walk) == walking && p.from == Approach::ALL[ap] && (walking || p.lane == lane.min(ix.spec.lanes - 1))).collect();
-            if cands.is_empty() { continue; }
+            let cands: Vec<&Path> = ix
+                .paths
+                .iter()
+                .filter(|p| {
+                    (p.turn == Turn::Walk) == walking
+                        && p.from == Approach::ALL[ap]
+                        && (walking || p.lane == lane.min(ix.spec.lanes - 1))
+                })
+                .collect();
+            if cands.is_empty() {
+                continue;
+            }
             let path = cands[turn % cands.len()];
             let sp = sched.spans(kind, path.id);
             let first = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
             // Spawn on the approach only if nobody is within two car lengths there.
             let s0 = (first * (0.3 + 0.6 * frac)).max(0.0);
-            let fp = match kind { ParticipantKind::V2v => cfg.v2v_footprint, ParticipantKind::NonV2v => cfg.non_v2v_footprint, _ => cfg.pedestrian_footprint };
+            let fp = match kind {
+                ParticipantKind::V2v => cfg.v2v_footprint,
+                ParticipantKind::NonV2v => cfg.non_v2v_footprint,
+                _ => cfg.pedestrian_footprint,
+            };
             let (pos, _) = path.line.pose_at(s0);
             let crowded = w.bodies.iter().filter(|b| b.finished.is_none()).any(|b| {
                 let (q, _) = ix.paths[b.p.path.0 as usize].line.pose_at(b.p.s);
-                (q - pos).norm() < 2.5 * (fp.head + fp.tail).max(cfg.v2v_footprint.head + cfg.v2v_footprint.tail)
+                (q - pos).norm()
+                    < 2.5 * (fp.head + fp.tail).max(cfg.v2v_footprint.head + cfg.v2v_footprint.tail)
             });
-            if crowded { continue; }
-            let limits = if walking { Limits { v_max: 1.2 * cfg.limits.v_max / cfg.limits.v_max.max(1.0), ..cfg.limits } } else { cfg.limits };
+            if crowded {
+                continue;
+            }
+            let limits = if walking {
+                Limits {
+                    v_max: 1.2 * cfg.limits.v_max / cfg.limits.v_max.max(1.0),
+                    ..cfg.limits
+                }
+            } else {
+                cfg.limits
+            };
             let v0 = limits.v_max * vfrac;
             w.spawn(&format!("p{i}"), kind, path.id, s0, v0, limits, fp);
         }
@@ -95,9 +145,17 @@ fn run(layout: BlockLayout, policy: Policy, city: bool, arr: &[Arrival], steps: 
         let d = sched.decide(w.now, &w.active(), &table);
         table = d.table;
         overlaps += table.overlaps().len();
-        assert!(table.blocks.iter().all(|b| b.is_consistent()), "unsorted or overlapping block at {}", w.now);
+        assert!(
+            table.blocks.iter().all(|b| b.is_consistent()),
+            "unsorted or overlapping block at {}",
+            w.now
+        );
         if speed_noise && step % 7 == 3 {
-            for b in w.bodies.iter_mut().filter(|b| b.p.kind == ParticipantKind::V2v) {
+            for b in w
+                .bodies
+                .iter_mut()
+                .filter(|b| b.p.kind == ParticipantKind::V2v)
+            {
                 b.p.speed *= 0.9;
             }
         }
@@ -105,23 +163,62 @@ fn run(layout: BlockLayout, policy: Policy, city: bool, arr: &[Arrival], steps: 
         if std::env::var_os("LW_DEBUG").is_some() {
             for b in w.bodies.iter().filter(|b| b.finished.is_none()) {
                 let c = d.commands.iter().find(|c| c.id == b.p.id);
-                eprintln!("{step} {} {:?} {} s={:.2} v={:.2} {:?} cmd={:?} {:?}", b.p.id.0, b.p.kind, ix.paths[b.p.path.0 as usize].name, b.p.s, b.p.speed, sched.phase(&b.p), c.map(|c| (c.speed, c.reason)), table.windows_of(&b.p.id).iter().map(|(bl, w)| format!("{}:{}-{}", ix.blocks[bl.0 as usize].name, w.start.0, w.end.0)).collect::<Vec<_>>());
+                eprintln!(
+                    "{step} {} {:?} {} s={:.2} v={:.2} {:?} cmd={:?} {:?}",
+                    b.p.id.0,
+                    b.p.kind,
+                    ix.paths[b.p.path.0 as usize].name,
+                    b.p.s,
+                    b.p.speed,
+                    sched.phase(&b.p),
+                    c.map(|c| (c.speed, c.reason)),
+                    table
+                        .windows_of(&b.p.id)
+                        .iter()
+                        .map(|(bl, w)| format!(
+                            "{}:{}-{}",
+                            ix.blocks[bl.0 as usize].name, w.start.0, w.end.0
+                        ))
+                        .collect::<Vec<_>>()
+                );
             }
-            for e in &d.events { eprintln!("{step} event {} {:?}", e.owner.0, e.kind); }
+            for e in &d.events {
+                eprintln!("{step} event {} {:?}", e.owner.0, e.kind);
+            }
         }
         w.step(&ix, dt, &d.commands);
         for (a, b) in w.collisions(&ix) {
             let kind = |id: &ParticipantId| w.bodies.iter().find(|x| &x.p.id == id).unwrap().p.kind;
-            let same_path = |id: &ParticipantId| w.bodies.iter().find(|x| &x.p.id == id).unwrap().p.path;
+            let same_path =
+                |id: &ParticipantId| w.bodies.iter().find(|x| &x.p.id == id).unwrap().p.path;
             // Rear-end contact on one lane is car following, not the scheduler's job.
-            if kind(&a) == ParticipantKind::V2v && kind(&b) == ParticipantKind::V2v && same_path(&a) != same_path(&b) {
-                let inside = |id: &ParticipantId| { let x = w.bodies.iter().find(|x| &x.p.id == id).unwrap(); sched.phase(&x.p) == Phase::Crossing };
-                if inside(&a) && inside(&b) { v2v_collisions += 1; if std::env::var_os("LW_DEBUG").is_some() { eprintln!("{step} COLLISION {} {}", a.0, b.0); } }
+            if kind(&a) == ParticipantKind::V2v
+                && kind(&b) == ParticipantKind::V2v
+                && same_path(&a) != same_path(&b)
+            {
+                let inside = |id: &ParticipantId| {
+                    let x = w.bodies.iter().find(|x| &x.p.id == id).unwrap();
+                    sched.phase(&x.p) == Phase::Crossing
+                };
+                if inside(&a) && inside(&b) {
+                    v2v_collisions += 1;
+                    if std::env::var_os("LW_DEBUG").is_some() {
+                        eprintln!("{step} COLLISION {} {}", a.0, b.0);
+                    }
+                }
             }
         }
     }
-    let unfinished = w.bodies.iter().filter(|b| b.finished.is_none() && b.p.kind == ParticipantKind::V2v).count();
-    Run { overlaps, unfinished, v2v_collisions }
+    let unfinished = w
+        .bodies
+        .iter()
+        .filter(|b| b.finished.is_none() && b.p.kind == ParticipantKind::V2v)
+        .count();
+    Run {
+        overlaps,
+        unfinished,
+        v2v_collisions,
+    }
 }
 
 proptest! {
@@ -161,15 +258,34 @@ proptest! {
     }
 }
 
-
 /// Found by a point-mass probe of the city grid: a left-turner preempted by a
 /// pedestrian must not stop on a block that a car booked right behind it before the
 /// preemption and that is now too close to stop.
 #[test]
 fn a_preempted_car_never_stops_on_a_block_booked_behind_it() {
     for arrival in [111, 112] {
-        let arr = [(3, 1, 2, 0.0, 0.2, 85, 0, None), (0, 0, 0, 0.0, 0.2, 148, 7, None), (1, 1, 1, 0.6415292429114464, 0.818922792201238, arrival, 0, None)];
-        let r = run(BlockLayout::Grid { n: 4 }, Policy::Lease, true, &arr, 900, false);
+        let arr = [
+            (3, 1, 2, 0.0, 0.2, 85, 0, None),
+            (0, 0, 0, 0.0, 0.2, 148, 7, None),
+            (
+                1,
+                1,
+                1,
+                0.6415292429114464,
+                0.818922792201238,
+                arrival,
+                0,
+                None,
+            ),
+        ];
+        let r = run(
+            BlockLayout::Grid { n: 4 },
+            Policy::Lease,
+            true,
+            &arr,
+            900,
+            false,
+        );
         assert_eq!(r.overlaps, 0);
         assert_eq!(r.v2v_collisions, 0, "arrival step {arrival}");
         assert_eq!(r.unfinished, 0, "arrival step {arrival}");

@@ -4,11 +4,21 @@
 use leaseway_core::*;
 
 fn lease(owner: &str, s: i64, e: i64) -> Lease {
-    Lease::new(ParticipantId(owner.into()), ParticipantKind::V2v, Window::new(Time(s), Time(e)))
+    Lease::new(
+        ParticipantId(owner.into()),
+        ParticipantKind::V2v,
+        Window::new(Time(s), Time(e)),
+    )
 }
 
 fn car(id: &str, ix: &Intersection, from: Approach, turn: Turn, s: f64, v: f64) -> Participant {
-    Participant { id: id.into(), kind: ParticipantKind::V2v, path: ix.find_path(from, 0, turn).unwrap().id, s, speed: v }
+    Participant {
+        id: id.into(),
+        kind: ParticipantKind::V2v,
+        path: ix.find_path(from, 0, turn).unwrap().id,
+        s,
+        speed: v,
+    }
 }
 
 #[test]
@@ -19,7 +29,9 @@ fn overlap_test_catches_new_lease_containing_a_shorter_one() {
     assert!(bl.first_conflict(&containing, None).is_some());
     assert!(containing.overlaps(&Window::new(Time(2000), Time(2500))));
     // Touching ends are not an overlap: half-open windows.
-    assert!(bl.first_conflict(&Window::new(Time(2500), Time(3000)), None).is_none());
+    assert!(bl
+        .first_conflict(&Window::new(Time(2500), Time(3000)), None)
+        .is_none());
 }
 
 #[test]
@@ -33,11 +45,27 @@ fn bring_forward_keeps_window_lengths() {
     // `a` leaves the study (cancels): `b` must move forward with the same length.
     let mut t = d.table.clone();
     t.remove_owner(&a.id);
-    let d2 = sched.decide(Time(100), &[Participant { s: 1.03, ..b.clone() }], &t);
+    let d2 = sched.decide(
+        Time(100),
+        &[Participant {
+            s: 1.03,
+            ..b.clone()
+        }],
+        &t,
+    );
     let after = d2.table.windows_of(&b.id)[0].1;
-    assert!(d2.events.iter().any(|e| e.kind == EventKind::BroughtForward), "{:?}", d2.events);
+    assert!(
+        d2.events
+            .iter()
+            .any(|e| e.kind == EventKind::BroughtForward),
+        "{:?}",
+        d2.events
+    );
     assert!(after.start < before.start);
-    assert!((after.len().0 - before.len().0).abs() <= 5, "{before:?} -> {after:?}");
+    assert!(
+        (after.len().0 - before.len().0).abs() <= 5,
+        "{before:?} -> {after:?}"
+    );
 }
 
 #[test]
@@ -60,7 +88,10 @@ fn extension_postpones_every_later_overlapping_lease_not_every_other() {
     }
     let xend = d.table.windows_of(&"x".into())[0].1.end;
     assert!(xend >= Time(2200));
-    assert!(d.table.windows_of(&"q1".into())[0].1.start >= xend, "q1 postponed behind x");
+    assert!(
+        d.table.windows_of(&"q1".into())[0].1.start >= xend,
+        "q1 postponed behind x"
+    );
 }
 
 #[test]
@@ -72,10 +103,17 @@ fn an_extension_never_postpones_a_car_too_close_to_stop() {
     let mut t = LeaseTable::new(1);
     t.block_mut(BlockId(0)).insert(lease("x", 0, 1200));
     // q opens 200 ms from now and its agent has marked it committed: it cannot stop.
-    t.block_mut(BlockId(0)).insert(Lease { committed: true, ..lease("q", 1200, 2000) });
+    t.block_mut(BlockId(0)).insert(Lease {
+        committed: true,
+        ..lease("q", 1200, 2000)
+    });
     let x = car("x", &ix, Approach::South, Turn::Straight, 2.0, 0.05);
     let d = sched.decide(Time(1000), &[x], &t);
-    assert_eq!(d.table.windows_of(&"q".into()), vec![(BlockId(0), Window::new(Time(1200), Time(2000)))], "q keeps its window");
+    assert_eq!(
+        d.table.windows_of(&"q".into()),
+        vec![(BlockId(0), Window::new(Time(1200), Time(2000)))],
+        "q keeps its window"
+    );
     assert!(d.table.overlaps().is_empty());
 }
 
@@ -84,13 +122,24 @@ fn a_car_marks_its_lease_committed_once_it_cannot_stop() {
     let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
     let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
     let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
-    let first = sched.spans(ParticipantKind::V2v, path).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let first = sched
+        .spans(ParticipantKind::V2v, path)
+        .iter()
+        .map(|b| b.s_enter)
+        .fold(f64::INFINITY, f64::min);
     let far = car("c", &ix, Approach::South, Turn::Straight, first - 0.5, 0.3);
     let d = sched.decide(Time(0), &[far], &LeaseTable::new(1));
-    assert!(d.table.blocks[0].leases.iter().all(|l| !l.committed), "0.5 m out at 0.3 m/s it can still stop");
+    assert!(
+        d.table.blocks[0].leases.iter().all(|l| !l.committed),
+        "0.5 m out at 0.3 m/s it can still stop"
+    );
     let near = car("c", &ix, Approach::South, Turn::Straight, first - 0.05, 0.3);
     let d = sched.decide(Time(1000), &[near], &d.table);
-    assert!(!d.table.blocks[0].leases.is_empty() && d.table.blocks[0].leases.iter().all(|l| l.committed), "5 cm out at 0.3 m/s it cannot");
+    assert!(
+        !d.table.blocks[0].leases.is_empty()
+            && d.table.blocks[0].leases.iter().all(|l| l.committed),
+        "5 cm out at 0.3 m/s it cannot"
+    );
 }
 
 #[test]
@@ -106,10 +155,19 @@ fn times_are_milliseconds_everywhere() {
 fn multi_block_leases_work() {
     let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
     let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
-    let p = Participant { id: "c".into(), kind: ParticipantKind::V2v, path: ix.find_path(Approach::South, 1, Turn::Left).unwrap().id, s: 100.0, speed: 10.0 };
+    let p = Participant {
+        id: "c".into(),
+        kind: ParticipantKind::V2v,
+        path: ix.find_path(Approach::South, 1, Turn::Left).unwrap().id,
+        s: 100.0,
+        speed: 10.0,
+    };
     let d = sched.decide(Time(0), &[p], &LeaseTable::new(ix.blocks.len()));
     let w = d.table.windows_of(&"c".into());
-    assert!(w.len() >= 5, "a left turn crosses several grid blocks and two crosswalks: {w:?}");
+    assert!(
+        w.len() >= 5,
+        "a left turn crosses several grid blocks and two crosswalks: {w:?}"
+    );
 }
 
 #[test]
@@ -124,11 +182,23 @@ fn two_observers_of_one_car_make_one_lease() {
         vel: Vec2::new(0.3, 0.0),
     };
     let mut next = 0;
-    let fused = fuse_observations(&[obs("car1", 0.0), obs("car2", 0.04)], &[], 0.1, 0.3, &mut next);
+    let fused = fuse_observations(
+        &[obs("car1", 0.0), obs("car2", 0.04)],
+        &[],
+        0.1,
+        0.3,
+        &mut next,
+    );
     assert_eq!(fused.len(), 1);
     let o = &fused[0];
     let (path, s) = ix.locate(o.pos, Vec2::new(1.0, 0.0), false, 0.2).unwrap();
-    let p = Participant { id: o.id.clone(), kind: o.kind, path, s, speed: 0.3 };
+    let p = Participant {
+        id: o.id.clone(),
+        kind: o.kind,
+        path,
+        s,
+        speed: 0.3,
+    };
     let d = sched.decide(Time(0), &[p.clone(), p], &LeaseTable::new(1));
     assert_eq!(d.table.block(BlockId(0)).leases.len(), 1);
     // The next step keeps the id.
@@ -143,7 +213,11 @@ fn infeasible_window_stops_the_car_instead_of_crashing() {
     cfg.max_horizon = Dur::ms(5_000);
     let sched = Scheduler::new(ix.clone(), cfg).unwrap();
     let mut t = LeaseTable::new(1);
-    t.block_mut(BlockId(0)).insert(Lease::new("ped".into(), ParticipantKind::Pedestrian, Window::new(Time(0), Time(60_000))));
+    t.block_mut(BlockId(0)).insert(Lease::new(
+        "ped".into(),
+        ParticipantKind::Pedestrian,
+        Window::new(Time(0), Time(60_000)),
+    ));
     // Close to the edge: it must be told to slow for the stop line.
     let c = car("c", &ix, Approach::South, Turn::Straight, 1.55, 0.3);
     let d = sched.decide(Time(0), &[c], &t);
@@ -159,11 +233,30 @@ fn non_v2v_preempts_connected_lease_never_the_reverse() {
     let c = car("c", &ix, Approach::South, Turn::Straight, 1.0, 0.3);
     let d = sched.decide(Time(0), &[c.clone()], &LeaseTable::new(1));
     let before = d.table.windows_of(&c.id)[0].1;
-    let nv = Participant { id: "nv".into(), kind: ParticipantKind::NonV2v, path: ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id, s: 1.0, speed: 0.3 };
-    let d2 = sched.decide(Time(100), &[nv.clone(), Participant { s: 1.03, ..c.clone() }], &d.table);
+    let nv = Participant {
+        id: "nv".into(),
+        kind: ParticipantKind::NonV2v,
+        path: ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id,
+        s: 1.0,
+        speed: 0.3,
+    };
+    let d2 = sched.decide(
+        Time(100),
+        &[
+            nv.clone(),
+            Participant {
+                s: 1.03,
+                ..c.clone()
+            },
+        ],
+        &d.table,
+    );
     let after = d2.table.windows_of(&c.id)[0].1;
     let nvw = d2.table.windows_of(&nv.id)[0].1;
-    assert!(after.start >= nvw.end, "connected lease moved behind the non-V2V one");
+    assert!(
+        after.start >= nvw.end,
+        "connected lease moved behind the non-V2V one"
+    );
     assert!(after.start > before.start);
     assert!(d2.table.overlaps().is_empty());
 }
@@ -175,16 +268,41 @@ fn a_car_committed_to_a_block_keeps_it_when_a_priority_participant_appears() {
     let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
     let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
     let mut t = LeaseTable::new(1);
-    t.block_mut(BlockId(0)).insert(Lease { committed: true, ..lease("x", 0, 2000) });
+    t.block_mut(BlockId(0)).insert(Lease {
+        committed: true,
+        ..lease("x", 0, 2000)
+    });
     // Another connected car far out on the east arm perceives a non-V2V car about to enter from the west.
     let y = car("y", &ix, Approach::East, Turn::Straight, 0.1, 0.3);
     let path = ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id;
-    let first = sched.spans(ParticipantKind::NonV2v, path).iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
-    let h = Participant { id: "h".into(), kind: ParticipantKind::NonV2v, path, s: first - 0.1, speed: 0.3 };
+    let first = sched
+        .spans(ParticipantKind::NonV2v, path)
+        .iter()
+        .map(|b| b.s_enter)
+        .fold(f64::INFINITY, f64::min);
+    let h = Participant {
+        id: "h".into(),
+        kind: ParticipantKind::NonV2v,
+        path,
+        s: first - 0.1,
+        speed: 0.3,
+    };
     let d = sched.decide(Time(500), &[y, h], &t);
-    assert_eq!(d.table.windows_of(&"x".into()), vec![(BlockId(0), Window::new(Time(0), Time(2000)))], "x keeps the block it is in");
-    let hw = d.table.blocks[0].leases.iter().find(|l| l.kind == ParticipantKind::NonV2v).map(|l| l.window).expect("h has a window");
-    assert!(hw.start >= Time(2000), "h's window starts once x is out: {hw:?}");
+    assert_eq!(
+        d.table.windows_of(&"x".into()),
+        vec![(BlockId(0), Window::new(Time(0), Time(2000)))],
+        "x keeps the block it is in"
+    );
+    let hw = d.table.blocks[0]
+        .leases
+        .iter()
+        .find(|l| l.kind == ParticipantKind::NonV2v)
+        .map(|l| l.window)
+        .expect("h has a window");
+    assert!(
+        hw.start >= Time(2000),
+        "h's window starts once x is out: {hw:?}"
+    );
     assert!(d.table.overlaps().is_empty());
 }
 
@@ -194,12 +312,20 @@ fn a_turning_car_is_given_the_time_its_turn_takes() {
     // lane). A car arriving at 13.89 m/s slows to that before the box and crosses no
     // faster: its windows must cover that crossing, not one at 13.89 m/s.
     let capped = IntersectionSpec::city(BlockLayout::Grid { n: 4 });
-    let uncapped = IntersectionSpec { right_turn_speed: None, left_turn_speed: None, ..capped.clone() };
+    let uncapped = IntersectionSpec {
+        right_turn_speed: None,
+        left_turn_speed: None,
+        ..capped.clone()
+    };
     let last_exit = |spec: IntersectionSpec| {
         let ix = Intersection::build(spec).unwrap();
         let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
         let p = car("r", &ix, Approach::South, Turn::Right, 60.0, 13.89);
-        let d = sched.decide(Time(0), std::slice::from_ref(&p), &LeaseTable::new(ix.blocks.len()));
+        let d = sched.decide(
+            Time(0),
+            std::slice::from_ref(&p),
+            &LeaseTable::new(ix.blocks.len()),
+        );
         let ws = d.table.windows_of(&p.id);
         assert!(!ws.is_empty());
         let first_start = ws.iter().map(|(_, w)| w.start).min().unwrap();
@@ -210,16 +336,33 @@ fn a_turning_car_is_given_the_time_its_turn_takes() {
     let (_, _, start_u, end_u) = last_exit(uncapped);
     // The zone's length on this movement, driven at 6.51 m/s after slowing from 13.89.
     let sp = ix.spans(p.path, &SchedulerConfig::city(Policy::Lease).v2v_footprint);
-    let zone = sp.iter().map(|b| b.s_exit).fold(0.0, f64::max) - sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
+    let zone = sp.iter().map(|b| b.s_exit).fold(0.0, f64::max)
+        - sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
     let at_turn_speed = Dur::from_secs_ceil(zone / 6.51);
-    assert!(end - start >= at_turn_speed, "windows span {:?}, the turn takes {at_turn_speed:?}", end - start);
-    assert!(end > end_u, "the capped turn's windows end later ({end:?}) than at the straight speed ({end_u:?})");
+    assert!(
+        end - start >= at_turn_speed,
+        "windows span {:?}, the turn takes {at_turn_speed:?}",
+        end - start
+    );
+    assert!(
+        end > end_u,
+        "the capped turn's windows end later ({end:?}) than at the straight speed ({end_u:?})"
+    );
     assert!(start <= start_u, "and start no later");
     // Straight on, nothing changes.
     let s = IntersectionSpec::city(BlockLayout::Grid { n: 4 });
     let ix = Intersection::build(s).unwrap();
-    assert!(ix.find_path(Approach::South, 0, Turn::Straight).unwrap().v_limit.is_infinite());
-    assert_eq!(ix.find_path(Approach::South, 0, Turn::Right).unwrap().v_limit, 6.51);
+    assert!(ix
+        .find_path(Approach::South, 0, Turn::Straight)
+        .unwrap()
+        .v_limit
+        .is_infinite());
+    assert_eq!(
+        ix.find_path(Approach::South, 0, Turn::Right)
+            .unwrap()
+            .v_limit,
+        6.51
+    );
 }
 
 fn built(spec: IntersectionSpec, cfg: SchedulerConfig) -> (Intersection, Scheduler) {
@@ -229,14 +372,23 @@ fn built(spec: IntersectionSpec, cfg: SchedulerConfig) -> (Intersection, Schedul
 }
 
 fn city() -> (Intersection, Scheduler) {
-    built(IntersectionSpec::city(BlockLayout::Grid { n: 4 }), SchedulerConfig::city(Policy::Lease))
+    built(
+        IntersectionSpec::city(BlockLayout::Grid { n: 4 }),
+        SchedulerConfig::city(Policy::Lease),
+    )
 }
 
 /// The lab mat cut 2 x 2, with the two blocks the south kerb lane crosses (`g0_1`, then
 /// `g1_1`, which the east approach crosses too) and a time well into a run.
 fn lab_grid() -> (Intersection, Scheduler, BlockId, BlockId, Time) {
-    let (ix, sched) = built(IntersectionSpec::lab(BlockLayout::Grid { n: 2 }), SchedulerConfig::lab(Policy::Lease));
-    let (g01, g11) = (ix.block_by_name("g0_1").unwrap().id, ix.block_by_name("g1_1").unwrap().id);
+    let (ix, sched) = built(
+        IntersectionSpec::lab(BlockLayout::Grid { n: 2 }),
+        SchedulerConfig::lab(Policy::Lease),
+    );
+    let (g01, g11) = (
+        ix.block_by_name("g0_1").unwrap().id,
+        ix.block_by_name("g1_1").unwrap().id,
+    );
     (ix, sched, g01, g11, Time(10_000))
 }
 
@@ -248,17 +400,32 @@ fn a_crossing_car_claims_a_block_ahead_whose_window_opens_after_it_gets_there() 
     let (ix, sched) = city();
     let p0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 5.0);
     let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
-    let c = Participant { s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5, ..p0 };
+    let c = Participant {
+        s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5,
+        ..p0
+    };
     let now = Time(100_000);
     let mut t = LeaseTable::new(ix.blocks.len());
     for b in &sp {
         // Blocks it is in or about to reach: held now; the last one only 8 s from now.
-        let w = if b.block == sp.last().unwrap().block { Window::new(now + Dur::ms(8_000), now + Dur::ms(10_000)) } else { Window::new(now - Dur::ms(500), now + Dur::ms(6_000)) };
-        t.block_mut(b.block).insert(Lease { committed: true, ..Lease::new(c.id.clone(), ParticipantKind::V2v, w) });
+        let w = if b.block == sp.last().unwrap().block {
+            Window::new(now + Dur::ms(8_000), now + Dur::ms(10_000))
+        } else {
+            Window::new(now - Dur::ms(500), now + Dur::ms(6_000))
+        };
+        t.block_mut(b.block).insert(Lease {
+            committed: true,
+            ..Lease::new(c.id.clone(), ParticipantKind::V2v, w)
+        });
     }
     let d = sched.decide(now, std::slice::from_ref(&c), &t);
     let last = sp.last().unwrap().block;
-    let w = d.table.block(last).of(&c.id).map(|l| l.window).expect("still holds its last block");
+    let w = d
+        .table
+        .block(last)
+        .of(&c.id)
+        .map(|l| l.window)
+        .expect("still holds its last block");
     assert!(w.start <= now, "the last block is claimed from now: {w:?}");
     assert_eq!(d.commands[0].reason, Reason::FollowLease);
     assert!(d.table.overlaps().is_empty());
@@ -272,14 +439,28 @@ fn a_car_displaced_inside_its_braking_distance_brakes_hard_if_that_stops_it() {
     let (ix, sched) = city();
     let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
     let first = sched.zone(ParticipantKind::V2v, path).0;
-    let at = |d: f64| Participant { id: "c".into(), kind: ParticipantKind::V2v, path, s: first - d, speed: 13.89 };
+    let at = |d: f64| Participant {
+        id: "c".into(),
+        kind: ParticipantKind::V2v,
+        path,
+        s: first - d,
+        speed: 13.89,
+    };
     let displaced = |d: f64| {
         let p = at(d);
-        let placed = sched.decide(Time(0), std::slice::from_ref(&p), &LeaseTable::new(ix.blocks.len()));
+        let placed = sched.decide(
+            Time(0),
+            std::slice::from_ref(&p),
+            &LeaseTable::new(ix.blocks.len()),
+        );
         // Everything moved 10 s later, as a priority window would have pushed it.
         let mut t = LeaseTable::new(ix.blocks.len());
         for (b, w) in placed.table.windows_of(&p.id) {
-            t.block_mut(b).insert(Lease::new(p.id.clone(), ParticipantKind::V2v, Window::new(w.start + Dur::ms(10_000), w.end + Dur::ms(10_000))));
+            t.block_mut(b).insert(Lease::new(
+                p.id.clone(),
+                ParticipantKind::V2v,
+                Window::new(w.start + Dur::ms(10_000), w.end + Dur::ms(10_000)),
+            ));
         }
         sched.decide(Time(0), &[p], &t).commands[0].clone()
     };
@@ -297,15 +478,24 @@ fn a_car_held_standing_in_a_block_keeps_it_against_a_stale_commitment() {
     // window on the block it stood in past the next lease, marked committed on that car's
     // approach; that car had since stopped at the line, set off when its window opened and
     // drove into the one still standing there.
-    let (ix, sched) = built(IntersectionSpec::lab(BlockLayout::Single), SchedulerConfig::lab(Policy::Lease));
+    let (ix, sched) = built(
+        IntersectionSpec::lab(BlockLayout::Single),
+        SchedulerConfig::lab(Policy::Lease),
+    );
     let mut t = LeaseTable::new(1);
     t.block_mut(BlockId(0)).insert(lease("x", 0, 1200));
-    t.block_mut(BlockId(0)).insert(Lease { committed: true, ..lease("q", 1200, 2000) });
+    t.block_mut(BlockId(0)).insert(Lease {
+        committed: true,
+        ..lease("q", 1200, 2000)
+    });
     let x = car("x", &ix, Approach::South, Turn::Straight, 2.0, 0.0);
     let d = sched.decide(Time(1000), &[x], &t);
     let xw = d.table.windows_of(&"x".into())[0].1;
     let qw = d.table.windows_of(&"q".into());
-    assert!(xw.end > Time(1200), "x, standing in the block, keeps it: {xw:?}");
+    assert!(
+        xw.end > Time(1200),
+        "x, standing in the block, keeps it: {xw:?}"
+    );
     assert_eq!(qw.len(), 1, "q is postponed, not dropped");
     assert!(qw[0].1.start >= xw.end, "q now starts after x: {qw:?}");
     assert!(d.table.overlaps().is_empty());
@@ -322,15 +512,39 @@ fn a_stopped_participant_gives_way_to_a_car_crossing_even_in_another_cars_decisi
     let (ix, sched, g01, g11, now) = lab_grid();
     let mut t = LeaseTable::new(ix.blocks.len());
     // `a` is crossing (its window on g0_1 has begun) and waits for g1_1.
-    t.block_mut(g01).insert(Lease { committed: true, ..lease("a", 5_000, 13_000) });
-    t.block_mut(g11).insert(Lease { committed: true, ..lease("a", 12_000, 14_000) });
+    t.block_mut(g01).insert(Lease {
+        committed: true,
+        ..lease("a", 5_000, 13_000)
+    });
+    t.block_mut(g11).insert(Lease {
+        committed: true,
+        ..lease("a", 12_000, 14_000)
+    });
     // A non-V2V car stopped at the edge of g1_1, seen by `b`, which is far out.
     let path = ix.find_path(Approach::East, 0, Turn::Straight).unwrap().id;
-    let h = Participant { id: "h".into(), kind: ParticipantKind::NonV2v, path, s: sched.zone(ParticipantKind::NonV2v, path).0 - 0.05, speed: 0.0 };
+    let h = Participant {
+        id: "h".into(),
+        kind: ParticipantKind::NonV2v,
+        path,
+        s: sched.zone(ParticipantKind::NonV2v, path).0 - 0.05,
+        speed: 0.0,
+    };
     let b = car("b", &ix, Approach::West, Turn::Straight, 0.1, 0.3);
     let d = sched.decide(now, &[b, h], &t);
-    assert!(d.table.block(g11).leases.iter().all(|l| l.kind == ParticipantKind::V2v), "h takes no window on g1_1: {:?}", d.table.block(g11));
-    assert_eq!(d.table.block(g11).of(&"a".into()).map(|l| l.window), Some(Window::new(Time(12_000), Time(14_000))), "a keeps its booking");
+    assert!(
+        d.table
+            .block(g11)
+            .leases
+            .iter()
+            .all(|l| l.kind == ParticipantKind::V2v),
+        "h takes no window on g1_1: {:?}",
+        d.table.block(g11)
+    );
+    assert_eq!(
+        d.table.block(g11).of(&"a".into()).map(|l| l.window),
+        Some(Window::new(Time(12_000), Time(14_000))),
+        "a keeps its booking"
+    );
     assert!(d.table.overlaps().is_empty());
 }
 
@@ -340,10 +554,25 @@ fn a_car_held_in_the_box_books_the_block_it_waits_for() {
     let mut t = LeaseTable::new(ix.blocks.len());
     t.block_mut(g01).insert(lease("a", 5_000, 13_000));
     // A pedestrian's window holds g1_1 now, for 3 s.
-    t.block_mut(g11).insert(Lease::new("p".into(), ParticipantKind::Pedestrian, Window::new(Time(9_000), Time(13_000))));
+    t.block_mut(g11).insert(Lease::new(
+        "p".into(),
+        ParticipantKind::Pedestrian,
+        Window::new(Time(9_000), Time(13_000)),
+    ));
     let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
-    let g11_enter = sched.spans(ParticipantKind::V2v, path).iter().find(|b| b.block == g11).unwrap().s_enter;
-    let a = Participant { id: "a".into(), kind: ParticipantKind::V2v, path, s: g11_enter - 0.1, speed: 0.0 };
+    let g11_enter = sched
+        .spans(ParticipantKind::V2v, path)
+        .iter()
+        .find(|b| b.block == g11)
+        .unwrap()
+        .s_enter;
+    let a = Participant {
+        id: "a".into(),
+        kind: ParticipantKind::V2v,
+        path,
+        s: g11_enter - 0.1,
+        speed: 0.0,
+    };
     let d = sched.decide(now, &[a], &t);
     assert_eq!(d.commands[0].reason, Reason::Preempted);
     let w = d.table.block(g11).of(&"a".into()).expect("a books g1_1");

@@ -93,12 +93,23 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
     for v in &sc.demand.vehicle {
         let t = turn(&v.turn).expect("checked on load");
         let lane = v.lane.unwrap_or_else(|| lane_for(t, &mut rng));
-        vehs.push(Veh { id: v.id.clone(), kind: v.kind, from: side(&v.from).expect("checked"), turn: t, depart: v.depart_s, pos: v.depart_pos_m, speed: v.depart_speed, lane });
+        vehs.push(Veh {
+            id: v.id.clone(),
+            kind: v.kind,
+            from: side(&v.from).expect("checked"),
+            turn: t,
+            depart: v.depart_s,
+            pos: v.depart_pos_m,
+            speed: v.depart_speed,
+            lane,
+        });
     }
     // Persons and vehicles go into one list sorted by departure (SUMO reads ahead only so far).
     let mut persons: Vec<(f64, String, String)> = Vec::new();
     if let Some(f) = &sc.demand.flows {
-        let end = f.end_s.unwrap_or((sc.duration_s - 60.0).max(sc.duration_s * 0.5));
+        let end = f
+            .end_s
+            .unwrap_or((sc.duration_s - 60.0).max(sc.duration_s * 0.5));
         let total: f64 = f.turn_shares.iter().sum();
         for a in Approach::ALL {
             let rate = f.veh_per_h_per_approach / 3600.0;
@@ -112,7 +123,11 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
                 if t > end {
                     break;
                 }
-                let kind = if rng.gen::<f64>() < f.penetration { VehicleKind::V2v } else { f.non_v2v_behaviour };
+                let kind = if rng.gen::<f64>() < f.penetration {
+                    VehicleKind::V2v
+                } else {
+                    f.non_v2v_behaviour
+                };
                 let u = rng.gen::<f64>() * total;
                 let tr = if u < f.turn_shares[0] {
                     Turn::Straight
@@ -122,7 +137,16 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
                     Turn::Right
                 };
                 let lane = lane_for(tr, &mut rng);
-                vehs.push(Veh { id: format!("{}.{}{n}", vtype_of(kind), name(a)), kind, from: a, turn: tr, depart: (t * 10.0).round() / 10.0, pos: 0.0, speed: None, lane });
+                vehs.push(Veh {
+                    id: format!("{}.{}{n}", vtype_of(kind), name(a)),
+                    kind,
+                    from: a,
+                    turn: tr,
+                    depart: (t * 10.0).round() / 10.0,
+                    pos: 0.0,
+                    speed: None,
+                    lane,
+                });
                 n += 1;
             }
         }
@@ -145,17 +169,25 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
                     } else {
                         format!("<walk from=\"{out}\" to=\"{inc}\" departPos=\"10\" arrivalPos=\"{near_end:.1}\"/>")
                     };
-                    peds.push(((t * 10.0).round() / 10.0, format!("ped.{}{n}", name(a)), walk));
+                    peds.push((
+                        (t * 10.0).round() / 10.0,
+                        format!("ped.{}{n}", name(a)),
+                        walk,
+                    ));
                     n += 1;
                 }
             }
             for (t, id, walk) in peds {
-                let line = format!("  <person id=\"{id}\" type=\"ped\" depart=\"{t:.1}\">{walk}</person>\n");
+                let line = format!(
+                    "  <person id=\"{id}\" type=\"ped\" depart=\"{t:.1}\">{walk}</person>\n"
+                );
                 persons.push((t, id, line));
             }
         }
     }
-    let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<!-- Written by leaseway for scenario ");
+    let mut x = String::from(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<!-- Written by leaseway for scenario ",
+    );
     let _ = writeln!(x, "{} (seed {}). -->\n<routes>", sc.name, sc.seed);
     // tau >= the step, or SUMO reports false collisions.
     let tau = sc.step_s.max(1.0);
@@ -163,8 +195,14 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
         Scale::Lab => {
             // The QCar at scale 10: 0.425 x 0.192 m, 0.3 m/s, 0.5 / 0.6 m/s^2.
             let qcar = "length=\"4.25\" width=\"1.92\" minGap=\"1.0\" maxSpeed=\"3.0\" accel=\"5.0\" decel=\"6.0\" emergencyDecel=\"20.0\" speedFactor=\"1\" speedDev=\"0\" sigma=\"0\"";
-            let _ = writeln!(x, "  <vType id=\"v2v\" {qcar} tau=\"{tau}\" color=\"0,0.4,1\"/>");
-            let _ = writeln!(x, "  <vType id=\"non-v2v\" {qcar} tau=\"{tau}\" color=\"1,0.6,0\"/>");
+            let _ = writeln!(
+                x,
+                "  <vType id=\"v2v\" {qcar} tau=\"{tau}\" color=\"0,0.4,1\"/>"
+            );
+            let _ = writeln!(
+                x,
+                "  <vType id=\"non-v2v\" {qcar} tau=\"{tau}\" color=\"1,0.6,0\"/>"
+            );
             let _ = writeln!(x, "  <vType id=\"blind\" {qcar} tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }
         Scale::City => {
@@ -184,7 +222,14 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
     let _ = writeln!(x, "  <vType id=\"ped\" vClass=\"pedestrian\"/>");
     for a in Approach::ALL {
         for t in [Turn::Straight, Turn::Left, Turn::Right] {
-            let _ = writeln!(x, "  <route id=\"{}-{}\" edges=\"{} {}\"/>", name(a), turn_name(t), net.incoming_from(a), net.outgoing_to(exit_side(a, t)));
+            let _ = writeln!(
+                x,
+                "  <route id=\"{}-{}\" edges=\"{} {}\"/>",
+                name(a),
+                turn_name(t),
+                net.incoming_from(a),
+                net.outgoing_to(exit_side(a, t))
+            );
         }
     }
     let mut entries = persons;

@@ -39,7 +39,11 @@ pub struct RunOptions<'a> {
 
 /// Runs every variant of `sc`, evaluates the expectations, writes `report.json`
 /// (each run's SUMO outputs in `out/{run}/`), prints the table.
-pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> Result<ScenarioReport, RunError> {
+pub fn run_scenario(
+    sc: &Scenario,
+    opt: &RunOptions,
+    start: &mut StartSumo,
+) -> Result<ScenarioReport, RunError> {
     let variants = sc.variants(opt.policy);
     let multi = indicatif::MultiProgress::new();
     let mut runs = BTreeMap::new();
@@ -47,10 +51,16 @@ pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> R
     for v in &variants {
         let bar = multi.add(indicatif::ProgressBar::new(1));
         bar.set_style(
-            indicatif::ProgressStyle::with_template("{msg:>18} [{bar:30}] {percent:>3}% of {len} steps, {elapsed} ({eta} left)")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            indicatif::ProgressStyle::with_template(
+                "{msg:>18} [{bar:30}] {percent:>3}% of {len} steps, {elapsed} ({eta} left)",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        let dir = if variants.len() == 1 { opt.out.to_path_buf() } else { opt.out.join(&v.name) };
+        let dir = if variants.len() == 1 {
+            opt.out.to_path_buf()
+        } else {
+            opt.out.join(&v.name)
+        };
         let prefix = format!("{}/{}", opt.prefix, v.name);
         let mut r = run_variant(sc, v, opt.kv.clone(), &prefix, &dir, start, &bar)?;
         bar.finish();
@@ -58,10 +68,21 @@ pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> R
         order.push(v.name.clone());
         runs.insert(v.name.clone(), r);
     }
-    let lock = variants.iter().find(|v| v.junction == scenario::Junction::Leaseway && v.policy == PolicyName::Lock && v.communication).map(|v| v.name.clone());
+    let lock = variants
+        .iter()
+        .find(|v| {
+            v.junction == scenario::Junction::Leaseway
+                && v.policy == PolicyName::Lock
+                && v.communication
+        })
+        .map(|v| v.name.clone());
     let mut savings = BTreeMap::new();
     if let Some(l) = lock.and_then(|l| runs[&l].crossing_time_s) {
-        for v in variants.iter().filter(|v| v.junction == scenario::Junction::Leaseway && v.policy != PolicyName::Lock && v.communication) {
+        for v in variants.iter().filter(|v| {
+            v.junction == scenario::Junction::Leaseway
+                && v.policy != PolicyName::Lock
+                && v.communication
+        }) {
             if let Some(c) = runs[&v.name].crossing_time_s {
                 let s = 1.0 - c / l;
                 savings.insert(v.name.clone(), s);
@@ -72,7 +93,10 @@ pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> R
     let primary = runs[&order[0]].clone();
     let mut report = ScenarioReport {
         scenario: sc.name.clone(),
-        policy: primary.policy.clone().unwrap_or_else(|| primary.name.clone()),
+        policy: primary
+            .policy
+            .clone()
+            .unwrap_or_else(|| primary.name.clone()),
         store: opt.kv.describe(),
         backend: opt.backend.clone(),
         seed: sc.seed,
@@ -84,8 +108,13 @@ pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> R
     let json = serde_json::to_value(&report).expect("reports serialize");
     report.expectations = evaluate(&json, &sc.expect);
     let path = opt.out.join("report.json");
-    std::fs::create_dir_all(opt.out).map_err(|e| RunError::Input(format!("creating {}: {e}", opt.out.display())))?;
-    std::fs::write(&path, serde_json::to_string_pretty(&report).expect("reports serialize")).map_err(|e| RunError::Input(format!("writing {}: {e}", path.display())))?;
+    std::fs::create_dir_all(opt.out)
+        .map_err(|e| RunError::Input(format!("creating {}: {e}", opt.out.display())))?;
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&report).expect("reports serialize"),
+    )
+    .map_err(|e| RunError::Input(format!("writing {}: {e}", path.display())))?;
     if opt.print {
         print_table(&report, &order);
     }
@@ -96,16 +125,37 @@ pub fn run_scenario(sc: &Scenario, opt: &RunOptions, start: &mut StartSumo) -> R
 /// else. Returns (simulated seconds, wall seconds). The baseline of the co-simulation
 /// benchmark.
 /// With `read`, every vehicle and person is also read each step (what any coupling must do).
-pub fn sumo_alone(sc: &Scenario, out: &Path, start: &mut StartSumo, read: bool) -> Result<(f64, f64), RunError> {
+pub fn sumo_alone(
+    sc: &Scenario,
+    out: &Path,
+    start: &mut StartSumo,
+    read: bool,
+) -> Result<(f64, f64), RunError> {
     let v = &sc.variants(None)[0];
     let net_file = sc.network(v.junction);
-    let net = leaseway_sumo::netfile::NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
-    std::fs::create_dir_all(out).map_err(|e| RunError::Input(format!("creating {}: {e}", out.display())))?;
+    let net = leaseway_sumo::netfile::NetInfo::read(&net_file, "C")
+        .map_err(|e| RunError::Input(e.to_string()))?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| RunError::Input(format!("creating {}: {e}", out.display())))?;
     let routes = out.join("routes.rou.xml");
-    std::fs::write(&routes, demand::routes_xml(sc, &net)).map_err(|e| RunError::Input(e.to_string()))?;
-    let launch = leaseway_sumo::SumoLaunch { net: net_file, routes: vec![routes], step_s: sc.step_s, seed: sc.seed, end_s: sc.duration_s, out_dir: out.to_path_buf() };
+    std::fs::write(&routes, demand::routes_xml(sc, &net))
+        .map_err(|e| RunError::Input(e.to_string()))?;
+    let launch = leaseway_sumo::SumoLaunch {
+        net: net_file,
+        routes: vec![routes],
+        step_s: sc.step_s,
+        seed: sc.seed,
+        end_s: sc.duration_s,
+        out_dir: out.to_path_buf(),
+    };
     let wall = std::time::Instant::now();
-    let err = |t: f64| move |source| RunError::Sumo { run: "sumo-alone".into(), t, source };
+    let err = |t: f64| {
+        move |source| RunError::Sumo {
+            run: "sumo-alone".into(),
+            t,
+            source,
+        }
+    };
     let mut sim = start(&launch).map_err(err(0.0))?;
     let steps = (sc.duration_s / sc.step_s).round() as u64;
     let mut t = 0.0;

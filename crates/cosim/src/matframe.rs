@@ -5,7 +5,10 @@
 //! co-simulation use the intersection frame (centre of the box at the origin, metres of
 //! the intersection's scale: the lab's own, or a city's at 10x as in Quanser's QLabs).
 
-use leaseway_core::{BlockLayout, Footprint, Intersection, IntersectionSpec, Limits, Policy, Scheduler, SchedulerConfig, Vec2};
+use leaseway_core::{
+    BlockLayout, Footprint, Intersection, IntersectionSpec, Limits, Policy, Scheduler,
+    SchedulerConfig, Vec2,
+};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -37,7 +40,12 @@ fn one() -> f64 {
 
 impl Default for MatFrame {
     fn default() -> Self {
-        MatFrame { centre: lab_centre(), scale: 1.0, offset: [0.0; 2], rotation_deg: 0.0 }
+        MatFrame {
+            centre: lab_centre(),
+            scale: 1.0,
+            offset: [0.0; 2],
+            rotation_deg: 0.0,
+        }
     }
 }
 
@@ -49,7 +57,9 @@ impl MatFrame {
     }
     /// An intersection point on the mat.
     pub fn to_mat(&self, p: Vec2) -> [f64; 2] {
-        let local = (p - Vec2::new(self.offset[0], self.offset[1])).rotated(-self.rotation_deg.to_radians()) * (1.0 / self.scale);
+        let local = (p - Vec2::new(self.offset[0], self.offset[1]))
+            .rotated(-self.rotation_deg.to_radians())
+            * (1.0 / self.scale);
         [local.x + self.centre[0], local.y + self.centre[1]]
     }
     /// A mat velocity (or any vector) in the intersection frame.
@@ -102,7 +112,12 @@ fn two() -> u16 {
 
 impl Default for IntersectionFile {
     fn default() -> Self {
-        IntersectionFile { intersection: IxScale::Lab, policy: lease(), grid: 2, frame: MatFrame::default() }
+        IntersectionFile {
+            intersection: IxScale::Lab,
+            policy: lease(),
+            grid: 2,
+            frame: MatFrame::default(),
+        }
     }
 }
 
@@ -110,7 +125,8 @@ impl IntersectionFile {
     /// Reads and checks a file; errors name the file and the field.
     pub fn load(path: &Path) -> Result<IntersectionFile, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let f: IntersectionFile = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let f: IntersectionFile =
+            toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         f.check().map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(f)
     }
@@ -118,15 +134,27 @@ impl IntersectionFile {
     /// Checks the values (positive scale, known policy, finite numbers).
     pub fn check(&self) -> Result<(), String> {
         if !(self.frame.scale.is_finite() && self.frame.scale > 0.0) {
-            return Err(format!("frame.scale must be a positive number, got {}", self.frame.scale));
+            return Err(format!(
+                "frame.scale must be a positive number, got {}",
+                self.frame.scale
+            ));
         }
         if !["lease", "lease-grid", "lock"].contains(&self.policy.as_str()) {
-            return Err(format!("policy must be lease, lease-grid or lock, got {:?}", self.policy));
+            return Err(format!(
+                "policy must be lease, lease-grid or lock, got {:?}",
+                self.policy
+            ));
         }
         if self.policy == "lease-grid" && !(1..=16).contains(&self.grid) {
             return Err(format!("grid must be 1..16, got {}", self.grid));
         }
-        let finite = self.frame.centre.iter().chain(&self.frame.offset).chain([&self.frame.rotation_deg]).all(|x| x.is_finite());
+        let finite = self
+            .frame
+            .centre
+            .iter()
+            .chain(&self.frame.offset)
+            .chain([&self.frame.rotation_deg])
+            .all(|x| x.is_finite());
         if !finite {
             return Err("frame.centre, frame.offset and frame.rotation_deg must be finite".into());
         }
@@ -135,7 +163,11 @@ impl IntersectionFile {
 
     /// The intersection's parameters (what the co-simulation publishes must equal this).
     pub fn spec(&self) -> IntersectionSpec {
-        let layout = if self.policy == "lease-grid" { BlockLayout::Grid { n: self.grid } } else { BlockLayout::Single };
+        let layout = if self.policy == "lease-grid" {
+            BlockLayout::Grid { n: self.grid }
+        } else {
+            BlockLayout::Single
+        };
         match self.intersection {
             IxScale::Lab => IntersectionSpec::lab(layout),
             IxScale::City => IntersectionSpec::city(layout),
@@ -147,16 +179,29 @@ impl IntersectionFile {
     /// `v_max`: the car's cruising speed on the mat (default: the paper's 0.3 m/s).
     pub fn scheduler(&self, v_max: Option<f64>) -> Result<Scheduler, String> {
         let ix = Intersection::build(self.spec()).map_err(|e| e.to_string())?;
-        let policy = if self.policy == "lock" { Policy::Lock } else { Policy::Lease };
+        let policy = if self.policy == "lock" {
+            Policy::Lock
+        } else {
+            Policy::Lease
+        };
         let mut cfg = match self.intersection {
             IxScale::Lab => SchedulerConfig::lab(policy),
             IxScale::City => SchedulerConfig::city(policy),
         };
         let k = self.frame.scale;
         let q = Limits::QCAR;
-        cfg.limits = Limits { v_max: v_max.unwrap_or(q.v_max) * k, accel: q.accel * k, brake: q.brake * k, emergency_brake: q.emergency_brake * k };
+        cfg.limits = Limits {
+            v_max: v_max.unwrap_or(q.v_max) * k,
+            accel: q.accel * k,
+            brake: q.brake * k,
+            emergency_brake: q.emergency_brake * k,
+        };
         let f = Footprint::QCAR;
-        cfg.v2v_footprint = Footprint { head: f.head * k, tail: f.tail * k, width: f.width * k };
+        cfg.v2v_footprint = Footprint {
+            head: f.head * k,
+            tail: f.tail * k,
+            width: f.width * k,
+        };
         Scheduler::new(ix, cfg).map_err(|e| e.to_string())
     }
 }
@@ -170,17 +215,28 @@ mod tests {
         let f = MatFrame::default();
         // The south start pose of the original: x = 1.8 (lane east of the centre line), y = 0.
         let p = f.to_ix([1.8, 0.0]);
-        assert!((p.x - 0.2).abs() < 1e-12 && (p.y + 1.6).abs() < 1e-12, "{p:?}");
+        assert!(
+            (p.x - 0.2).abs() < 1e-12 && (p.y + 1.6).abs() < 1e-12,
+            "{p:?}"
+        );
         let back = f.to_mat(p);
         assert!((back[0] - 1.8).abs() < 1e-12 && back[1].abs() < 1e-12);
     }
 
     #[test]
     fn a_city_frame_scales_rotates_and_offsets() {
-        let f = MatFrame { centre: [2.25, 2.25], scale: 10.0, offset: [-0.4, 0.0], rotation_deg: 90.0 };
+        let f = MatFrame {
+            centre: [2.25, 2.25],
+            scale: 10.0,
+            offset: [-0.4, 0.0],
+            rotation_deg: 90.0,
+        };
         let p = f.to_ix([2.45, 0.25]);
         // (0.2, -2.0) * 10 = (2, -20), rotated 90 deg = (20, 2), offset -> (19.6, 2).
-        assert!((p.x - 19.6).abs() < 1e-9 && (p.y - 2.0).abs() < 1e-9, "{p:?}");
+        assert!(
+            (p.x - 19.6).abs() < 1e-9 && (p.y - 2.0).abs() < 1e-9,
+            "{p:?}"
+        );
         let back = f.to_mat(p);
         assert!((back[0] - 2.45).abs() < 1e-9 && (back[1] - 0.25).abs() < 1e-9);
         let v = f.vec_to_ix([0.0, 0.3]);
@@ -189,12 +245,22 @@ mod tests {
 
     #[test]
     fn bad_files_say_what_is_wrong() {
-        let bad = |s: &str| toml::from_str::<IntersectionFile>(s).map_err(|e| e.to_string()).and_then(|f| f.check().map(|_| f));
-        assert!(bad("intersection = \"moon\"").unwrap_err().contains("intersection"));
-        assert!(bad("[frame]\nscale = -1").unwrap_err().contains("frame.scale"));
+        let bad = |s: &str| {
+            toml::from_str::<IntersectionFile>(s)
+                .map_err(|e| e.to_string())
+                .and_then(|f| f.check().map(|_| f))
+        };
+        assert!(bad("intersection = \"moon\"")
+            .unwrap_err()
+            .contains("intersection"));
+        assert!(bad("[frame]\nscale = -1")
+            .unwrap_err()
+            .contains("frame.scale"));
         assert!(bad("policy = \"fcfs\"").unwrap_err().contains("policy"));
         assert!(bad("[frame]\nsacle = 10").unwrap_err().contains("sacle"));
-        let ok = bad("intersection = \"city\"\npolicy = \"lease-grid\"\ngrid = 4\n[frame]\nscale = 10").unwrap();
+        let ok =
+            bad("intersection = \"city\"\npolicy = \"lease-grid\"\ngrid = 4\n[frame]\nscale = 10")
+                .unwrap();
         let s = ok.scheduler(None).unwrap();
         assert!((s.config().limits.v_max - 3.0).abs() < 1e-12);
         assert_eq!(ok.spec().name, "city");

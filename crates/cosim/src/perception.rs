@@ -69,7 +69,13 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
     let lane_w = ix.spec.lane_width;
     let mut out = Vec::new();
     let mut push = |path: &leaseway_core::Path, s: f64, speed: f64| {
-        out.push(Participant { id: ParticipantId(format!("{}~{}", o.id, path.name)), kind: o.kind, path: path.id, s, speed });
+        out.push(Participant {
+            id: ParticipantId(format!("{}~{}", o.id, path.name)),
+            kind: o.kind,
+            path: path.id,
+            s,
+            speed,
+        });
     };
     match (o.kind, o.obstacle) {
         (_, true) => {
@@ -85,11 +91,17 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
             for p in ix.paths.iter().filter(|p| p.turn == Turn::Walk) {
                 let (s, d) = p.line.project(o.pos);
                 let (start, tangent) = p.line.pose_at(0.0);
-                let on_it = d < 0.6 * ix.spec.crosswalk_width && tangent.dot(o.dir) > 0.3 && s > 0.0 && s < p.line.length();
+                let on_it = d < 0.6 * ix.spec.crosswalk_width
+                    && tangent.dot(o.dir) > 0.3
+                    && s > 0.0
+                    && s < p.line.length();
                 // Near the corner where it starts, walking towards it or standing: may step
                 // onto it within seconds (two crosswalk widths is about 7 s of walking).
                 let to_start = start - o.pos;
-                let at_corner = to_start.norm() < 2.0 * ix.spec.crosswalk_width && (o.speed < 0.2 || to_start.dot(o.dir) > 0.0 || to_start.norm() < 0.75 * ix.spec.crosswalk_width);
+                let at_corner = to_start.norm() < 2.0 * ix.spec.crosswalk_width
+                    && (o.speed < 0.2
+                        || to_start.dot(o.dir) > 0.0
+                        || to_start.norm() < 0.75 * ix.spec.crosswalk_width);
                 if on_it || at_corner {
                     push(p, s.max(0.0), o.speed);
                 }
@@ -119,14 +131,30 @@ mod tests {
     #[test]
     fn an_approaching_car_may_take_any_turn_from_its_lane() {
         let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
-        let o = Seen { id: "h".into(), kind: ParticipantKind::NonV2v, pos: Vec2::new(0.2, -1.0), dir: Vec2::new(0.0, 1.0), speed: 0.3, obstacle: false };
-        let mut names: Vec<String> = participants(&ix, &o).iter().map(|p| p.id.0.clone()).collect();
+        let o = Seen {
+            id: "h".into(),
+            kind: ParticipantKind::NonV2v,
+            pos: Vec2::new(0.2, -1.0),
+            dir: Vec2::new(0.0, 1.0),
+            speed: 0.3,
+            obstacle: false,
+        };
+        let mut names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.clone())
+            .collect();
         names.sort();
         assert_eq!(names, ["h~s0-left", "h~s0-right", "h~s0-straight"]);
         // Past the box, heading north: the turns from the south no longer fit; what
         // fits are the movements that end on this exit arm (their blocks lie behind it).
-        let o = Seen { pos: Vec2::new(0.2, 1.0), ..o };
-        let mut names: Vec<String> = participants(&ix, &o).iter().map(|p| p.id.0.clone()).collect();
+        let o = Seen {
+            pos: Vec2::new(0.2, 1.0),
+            ..o
+        };
+        let mut names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.clone())
+            .collect();
         names.sort();
         assert_eq!(names, ["h~e0-right", "h~s0-straight", "h~w0-left"]);
     }
@@ -136,19 +164,44 @@ mod tests {
         let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
         let b = corner_buildings(&ix, 0.1);
         // South car and west car 1.5 m out: the south-west building is between them.
-        assert!(!visible(Vec2::new(0.2, -1.9), Vec2::new(-1.9, -0.2), 10.0, &b));
+        assert!(!visible(
+            Vec2::new(0.2, -1.9),
+            Vec2::new(-1.9, -0.2),
+            10.0,
+            &b
+        ));
         // Along the same road (east car looking west): clear.
-        assert!(visible(Vec2::new(1.9, 0.2), Vec2::new(-1.9, -0.2), 10.0, &b));
+        assert!(visible(
+            Vec2::new(1.9, 0.2),
+            Vec2::new(-1.9, -0.2),
+            10.0,
+            &b
+        ));
         // Out of range.
-        assert!(!visible(Vec2::new(1.9, 0.2), Vec2::new(-1.9, -0.2), 1.0, &b));
+        assert!(!visible(
+            Vec2::new(1.9, 0.2),
+            Vec2::new(-1.9, -0.2),
+            1.0,
+            &b
+        ));
     }
 
     #[test]
     fn a_pedestrian_at_a_corner_may_step_onto_either_crosswalk() {
         let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
         // The south-east corner (sidewalk corner at about (8.4, -8.4)), standing.
-        let o = Seen { id: "p".into(), kind: ParticipantKind::Pedestrian, pos: Vec2::new(8.2, -8.6), dir: Vec2::new(0.0, 1.0), speed: 0.0, obstacle: false };
-        let names: Vec<String> = participants(&ix, &o).iter().map(|p| p.id.0.clone()).collect();
+        let o = Seen {
+            id: "p".into(),
+            kind: ParticipantKind::Pedestrian,
+            pos: Vec2::new(8.2, -8.6),
+            dir: Vec2::new(0.0, 1.0),
+            speed: 0.0,
+            obstacle: false,
+        };
+        let names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.clone())
+            .collect();
         assert!(!names.is_empty(), "{names:?}");
         assert!(names.iter().all(|n| n.starts_with("p~walk-")), "{names:?}");
     }

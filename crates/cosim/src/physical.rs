@@ -13,8 +13,13 @@ use crate::perception::Seen;
 use crate::report::percentile;
 use crate::scenario::Scenario;
 use leaseway_clock::{TimeBase, TimeServer};
-use leaseway_core::{Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase, Scheduler, Time, Vec2};
-use leaseway_store::{ClockDoc, LeaseStore, OpCounts, StoreError, TrafficDoc, TrafficObject, VehicleState};
+use leaseway_core::{
+    Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase, Scheduler, Time,
+    Vec2,
+};
+use leaseway_store::{
+    ClockDoc, LeaseStore, OpCounts, StoreError, TrafficDoc, TrafficObject, VehicleState,
+};
 use leaseway_sumo::frames::Frames;
 use leaseway_sumo::{SumoBackend, SumoError, VehicleObs};
 use serde::{Deserialize, Serialize};
@@ -158,29 +163,92 @@ pub struct PhysicalBridge {
 impl PhysicalBridge {
     /// Starts the time server and publishes the clock and the intersection. `k` is the
     /// intersection metres per QCar metre (1 in the lab, 10 at city scale).
-    pub fn start(sc: &Scenario, policy: crate::scenario::PolicyName, store: &LeaseStore, ix: &Intersection, k: f64) -> Result<PhysicalBridge, BridgeError> {
+    pub fn start(
+        sc: &Scenario,
+        policy: crate::scenario::PolicyName,
+        store: &LeaseStore,
+        ix: &Intersection,
+        k: f64,
+    ) -> Result<PhysicalBridge, BridgeError> {
         let base = TimeBase::new(0.0, sc.step_s);
-        let bind = sc.clock_bind.clone().unwrap_or_else(|| "127.0.0.1:0".into());
-        let server = TimeServer::start(&bind, base.clone()).map_err(|e| BridgeError::Clock(e.to_string()))?;
+        let bind = sc
+            .clock_bind
+            .clone()
+            .unwrap_or_else(|| "127.0.0.1:0".into());
+        let server = TimeServer::start(&bind, base.clone())
+            .map_err(|e| BridgeError::Clock(e.to_string()))?;
         let mut ops = OpCounts::default();
         // Frames first, the clock last: an agent that sees the clock takes it that its
         // frame, if the scenario gives one, is there.
         for p in &sc.physical {
             if let Some(frame) = &p.frame {
                 let file = crate::matframe::IntersectionFile {
-                    intersection: if sc.scale == crate::scenario::Scale::City { crate::matframe::IxScale::City } else { crate::matframe::IxScale::Lab },
+                    intersection: if sc.scale == crate::scenario::Scale::City {
+                        crate::matframe::IxScale::City
+                    } else {
+                        crate::matframe::IxScale::Lab
+                    },
                     policy: policy.as_str().to_string(),
                     grid: sc.grid,
                     frame: frame.clone(),
                 };
-                store.put_json(&format!("{}/car/{}/frame", store.layout().prefix, p.id), &file, &mut ops)?;
+                store.put_json(
+                    &format!("{}/car/{}/frame", store.layout().prefix, p.id),
+                    &file,
+                    &mut ops,
+                )?;
             }
         }
         store.put_json(&store.layout().intersection_key(), &ix.spec, &mut ops)?;
-        store.put_json(&store.layout().clock_key(), &ClockDoc { addr: server.addr().to_string(), running: true, step_s: sc.step_s }, &mut ops)?;
+        store.put_json(
+            &store.layout().clock_key(),
+            &ClockDoc {
+                addr: server.addr().to_string(),
+                running: true,
+                step_s: sc.step_s,
+            },
+            &mut ops,
+        )?;
         let q = Footprint::QCAR;
-        let cars = sc.physical.iter().map(|s| Car { spec: s.clone(), in_sumo: false, last: None, state_watch: None, placed: None, lost_since: None, released: false, in_sumo_last: false, ages: Vec::new(), drift: Vec::new(), bytes: 0, report: PhysicalReport { id: s.id.clone(), ..Default::default() } }).collect();
-        Ok(PhysicalBridge { cars, base, server, step_s: sc.step_s, head: q.head * k, footprint: Footprint { head: q.head * k, tail: q.tail * k, width: q.width * k }, sidewalk: if sc.scale == crate::scenario::Scale::City { 1 } else { 0 }, ops })
+        let cars = sc
+            .physical
+            .iter()
+            .map(|s| Car {
+                spec: s.clone(),
+                in_sumo: false,
+                last: None,
+                state_watch: None,
+                placed: None,
+                lost_since: None,
+                released: false,
+                in_sumo_last: false,
+                ages: Vec::new(),
+                drift: Vec::new(),
+                bytes: 0,
+                report: PhysicalReport {
+                    id: s.id.clone(),
+                    ..Default::default()
+                },
+            })
+            .collect();
+        Ok(PhysicalBridge {
+            cars,
+            base,
+            server,
+            step_s: sc.step_s,
+            head: q.head * k,
+            footprint: Footprint {
+                head: q.head * k,
+                tail: q.tail * k,
+                width: q.width * k,
+            },
+            sidewalk: if sc.scale == crate::scenario::Scale::City {
+                1
+            } else {
+                0
+            },
+            ops,
+        })
     }
 
     /// The time server's address.
@@ -196,7 +264,16 @@ impl PhysicalBridge {
     /// One step at simulation time `t`: the time base, the physical cars' states into
     /// SUMO, the checks. Returns the obstacles that stand for cars whose state is stale.
     #[allow(clippy::too_many_arguments)]
-    pub fn step(&mut self, t: f64, sim: &mut dyn SumoBackend, vehicles: &[VehicleObs], store: &LeaseStore, sched: &Scheduler, frames: &Frames, table: Option<&LeaseTable>) -> Result<Vec<Seen>, BridgeError> {
+    pub fn step(
+        &mut self,
+        t: f64,
+        sim: &mut dyn SumoBackend,
+        vehicles: &[VehicleObs],
+        store: &LeaseStore,
+        sched: &Scheduler,
+        frames: &Frames,
+        table: Option<&LeaseTable>,
+    ) -> Result<Vec<Seen>, BridgeError> {
         self.base.set(t);
         let mut obstacles = Vec::new();
         let ix = sched.intersection();
@@ -206,15 +283,19 @@ impl PhysicalBridge {
             }
             let key = store.layout().state_key(&car.spec.id);
             let before = self.ops.bytes_read;
-            let st: Option<VehicleState> = match store.get_json_watched(&mut car.state_watch, &key, &mut self.ops) {
-                Ok(s) => s,
-                // A state that does not decode is the agent's bug: keep the last good one.
-                Err(StoreError::Decode { key, why }) => {
-                    eprintln!("leaseway: physical car {}: {key}: {why}; using its last good state", car.spec.id);
-                    None
-                }
-                Err(e) => return Err(e.into()),
-            };
+            let st: Option<VehicleState> =
+                match store.get_json_watched(&mut car.state_watch, &key, &mut self.ops) {
+                    Ok(s) => s,
+                    // A state that does not decode is the agent's bug: keep the last good one.
+                    Err(StoreError::Decode { key, why }) => {
+                        eprintln!(
+                            "leaseway: physical car {}: {key}: {why}; using its last good state",
+                            car.spec.id
+                        );
+                        None
+                    }
+                    Err(e) => return Err(e.into()),
+                };
             car.bytes += self.ops.bytes_read - before;
             if let Some(s) = st {
                 if car.last.as_ref().is_none_or(|l| s.time >= l.time) {
@@ -226,7 +307,13 @@ impl PhysicalBridge {
             car.in_sumo_last = in_sumo_now.is_some();
             if !car.in_sumo {
                 let route = format!("{}-{}", &car.spec.from[..1], car.spec.turn);
-                sim.add_vehicle(&car.spec.id, &route, "physical", &(car.spec.lane + self.sidewalk).to_string(), "0")?;
+                sim.add_vehicle(
+                    &car.spec.id,
+                    &route,
+                    "physical",
+                    &(car.spec.lane + self.sidewalk).to_string(),
+                    "0",
+                )?;
                 car.in_sumo = true;
                 continue;
             }
@@ -236,7 +323,7 @@ impl PhysicalBridge {
             match (lost, car.lost_since) {
                 (true, None) => {
                     car.report.lost_in_zone |= s.stage == Phase::Crossing;
-                    eprintln!("leaseway: physical car {}: no state for {age:.1} s; it stands in SUMO as a stopped obstacle", car.spec.id);
+                    eprintln!("leaseway: physical car {}: no state for {age:.1} s (the last one: {:?} at s = {:.1} m); it stands in SUMO as a stopped obstacle", car.spec.id, s.stage, s.s);
                     car.lost_since = Some(t);
                 }
                 (false, Some(since)) => {
@@ -266,7 +353,14 @@ impl PhysicalBridge {
             car.placed = Some(pos);
             if lost {
                 sim.set_speed(&car.spec.id, 0.0)?;
-                obstacles.push(Seen { id: format!("lost:{}", car.spec.id), kind: ParticipantKind::Obstacle, pos, dir, speed: 0.0, obstacle: true });
+                obstacles.push(Seen {
+                    id: format!("lost:{}", car.spec.id),
+                    kind: ParticipantKind::Obstacle,
+                    pos,
+                    dir,
+                    speed: 0.0,
+                    obstacle: true,
+                });
             }
             // Inside a block only with a lease on it now.
             if let (Some(table), Some(path)) = (table, ix.path_by_name(&s.path)) {
@@ -280,8 +374,13 @@ impl PhysicalBridge {
                 for b in sp.iter().filter(|b| sn > b.s_enter && sn < b.s_exit) {
                     inside = true;
                     let leases = &table.blocks[b.block.0 as usize].leases;
-                    let covers = |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
-                    if leases.iter().filter(covers).any(|l| l.owner == me || l.owner.0.starts_with(&stand_in)) {
+                    let covers =
+                        |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
+                    if leases
+                        .iter()
+                        .filter(covers)
+                        .any(|l| l.owner == me || l.owner.0.starts_with(&stand_in))
+                    {
                         continue;
                     }
                     let name = &ix.blocks[b.block.0 as usize].name;
@@ -297,7 +396,10 @@ impl PhysicalBridge {
                     car.report.steps_in_box += 1;
                     car.report.entered_s.get_or_insert(t);
                 }
-                let last = sp.iter().map(|b| b.s_exit).fold(f64::NEG_INFINITY, f64::max);
+                let last = sp
+                    .iter()
+                    .map(|b| b.s_exit)
+                    .fold(f64::NEG_INFINITY, f64::max);
                 if car.report.entered_s.is_some() && sn >= last {
                     car.report.exited_s.get_or_insert(t);
                 }
@@ -313,18 +415,48 @@ impl PhysicalBridge {
     }
 
     /// Publishes what the physical cars' agents must give way to.
-    pub fn publish_traffic(&mut self, t: f64, seen: &[Seen], store: &LeaseStore) -> Result<(), StoreError> {
+    pub fn publish_traffic(
+        &mut self,
+        t: f64,
+        seen: &[Seen],
+        store: &LeaseStore,
+    ) -> Result<(), StoreError> {
         let objects = seen
             .iter()
             .filter(|o| !o.id.starts_with("lost:"))
-            .map(|o| TrafficObject { id: o.id.clone(), kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed] })
+            .map(|o| TrafficObject {
+                id: o.id.clone(),
+                kind: o.kind,
+                location: [o.pos.x, o.pos.y],
+                speed: [o.dir.x * o.speed, o.dir.y * o.speed],
+            })
             .collect();
-        store.put_json(&store.layout().traffic_key(), &TrafficDoc { time: Time::from_secs(t), objects }, &mut self.ops)
+        store.put_json(
+            &store.layout().traffic_key(),
+            &TrafficDoc {
+                time: Time::from_secs(t),
+                objects,
+            },
+            &mut self.ops,
+        )
     }
 
     /// Ends the run: agents see `running = false`. Returns each car's report.
-    pub fn finish(&mut self, t: f64, store: &LeaseStore, table: Option<&LeaseTable>) -> Vec<PhysicalReport> {
-        let _ = store.put_json(&store.layout().clock_key(), &ClockDoc { addr: self.clock_addr(), running: false, step_s: self.step_s }, &mut self.ops);
+    pub fn finish(
+        &mut self,
+        t: f64,
+        store: &LeaseStore,
+        table: Option<&LeaseTable>,
+    ) -> Vec<PhysicalReport> {
+        let _ = store.put_json(
+            &store.layout().clock_key(),
+            &ClockDoc {
+                addr: self.clock_addr(),
+                running: false,
+                step_s: self.step_s,
+            },
+            &mut self.ops,
+        );
         self.cars
             .iter_mut()
             .map(|c| {
@@ -333,7 +465,8 @@ impl PhysicalBridge {
                 }
                 let mut r = c.report.clone();
                 r.in_sumo_at_end = c.in_sumo_last && !c.released;
-                r.lease_at_end = table.is_some_and(|tb| !tb.windows_of(&ParticipantId(c.spec.id.clone())).is_empty());
+                r.lease_at_end = table
+                    .is_some_and(|tb| !tb.windows_of(&ParticipantId(c.spec.id.clone())).is_empty());
                 r.state_age_ms_p50 = percentile(&c.ages, 0.5);
                 r.state_age_ms_p99 = percentile(&c.ages, 0.99);
                 r.mirror_drift_m_p50 = percentile(&c.drift, 0.5);
@@ -359,7 +492,14 @@ impl Pacer {
     /// Starts now.
     pub fn new(step_s: f64) -> Pacer {
         let now = std::time::Instant::now();
-        Pacer { start: now, step_s, k: 0, work_started: now, work_ms: Vec::new(), report: RealtimeReport::default() }
+        Pacer {
+            start: now,
+            step_s,
+            k: 0,
+            work_started: now,
+            work_ms: Vec::new(),
+            report: RealtimeReport::default(),
+        }
     }
     /// A step's work begins.
     pub fn begin(&mut self) {
@@ -369,18 +509,25 @@ impl Pacer {
     pub fn end(&mut self) {
         self.k += 1;
         self.report.steps += 1;
-        self.work_ms.push(self.work_started.elapsed().as_secs_f64() * 1e3);
+        self.work_ms
+            .push(self.work_started.elapsed().as_secs_f64() * 1e3);
         let deadline = self.start + std::time::Duration::from_secs_f64(self.k as f64 * self.step_s);
         let now = std::time::Instant::now();
         match deadline.checked_duration_since(now) {
             Some(wait) => {
                 std::thread::sleep(wait);
-                let woke = std::time::Instant::now().saturating_duration_since(deadline).as_secs_f64() * 1e3;
+                let woke = std::time::Instant::now()
+                    .saturating_duration_since(deadline)
+                    .as_secs_f64()
+                    * 1e3;
                 self.report.max_wake_delay_ms = self.report.max_wake_delay_ms.max(woke);
             }
             None => {
                 self.report.late_steps += 1;
-                self.report.max_late_ms = self.report.max_late_ms.max(now.duration_since(deadline).as_secs_f64() * 1e3);
+                self.report.max_late_ms = self
+                    .report
+                    .max_late_ms
+                    .max(now.duration_since(deadline).as_secs_f64() * 1e3);
                 if self.work_ms.last().is_some_and(|w| *w > self.step_s * 1e3) {
                     self.report.late_from_work += 1;
                 }
@@ -389,6 +536,9 @@ impl Pacer {
     }
     /// The report.
     pub fn report(&self) -> RealtimeReport {
-        RealtimeReport { step_work_ms_p99: percentile(&self.work_ms, 0.99), ..self.report.clone() }
+        RealtimeReport {
+            step_work_ms_p99: percentile(&self.work_ms, 0.99),
+            ..self.report.clone()
+        }
     }
 }

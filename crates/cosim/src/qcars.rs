@@ -34,7 +34,12 @@ fn yes() -> bool {
 
 impl Default for QcarSpec {
     fn default() -> Self {
-        QcarSpec { simulate: true, params: QcarParams::default(), speed: SpeedGains::default(), trim: true }
+        QcarSpec {
+            simulate: true,
+            params: QcarParams::default(),
+            speed: SpeedGains::default(),
+            trim: true,
+        }
     }
 }
 
@@ -74,13 +79,34 @@ pub struct QcarFleet {
 impl QcarFleet {
     /// A fleet with the scenario's buildings as static bodies.
     pub fn new(spec: QcarSpec, buildings: &[Rect], seed: u64) -> QcarFleet {
-        let trim = if spec.trim { calibrate_trim(&spec.params, spec.speed).0 } else { 0.0 };
+        let trim = if spec.trim {
+            calibrate_trim(&spec.params, spec.speed).0
+        } else {
+            0.0
+        };
         let mut world = QcarWorld::new();
         for (i, r) in buildings.iter().enumerate() {
             let c = (r.min + r.max) * 0.5;
-            world.add_static_box(&format!("building{i}"), Pose { x: c.x, y: c.y, heading: 0.0 }, 0.5 * (r.max.x - r.min.x), 0.5 * (r.max.y - r.min.y));
+            world.add_static_box(
+                &format!("building{i}"),
+                Pose {
+                    x: c.x,
+                    y: c.y,
+                    heading: 0.0,
+                },
+                0.5 * (r.max.x - r.min.x),
+                0.5 * (r.max.y - r.min.y),
+            );
         }
-        QcarFleet { spec, trim, world, lines: BTreeMap::new(), stats: BTreeMap::new(), done: Vec::new(), seed }
+        QcarFleet {
+            spec,
+            trim,
+            world,
+            lines: BTreeMap::new(),
+            stats: BTreeMap::new(),
+            done: Vec::new(),
+            seed,
+        }
     }
 
     /// Whether `id` is a QCar now in the physics.
@@ -93,22 +119,48 @@ impl QcarFleet {
     /// `ramp`: acceleration and braking limits the car's speed set-point follows (the
     /// run passes the scheduler's acceleration, and no limit on braking: stopping
     /// sooner than planned is always safe, later is not).
-    pub fn spawn(&mut self, id: &str, line: &Polyline, pos: Vec2, dir: Vec2, speed: f64, ramp: (f64, f64)) {
+    pub fn spawn(
+        &mut self,
+        id: &str,
+        line: &Polyline,
+        pos: Vec2,
+        dir: Vec2,
+        speed: f64,
+        ramp: (f64, f64),
+    ) {
         let pts: Vec<[f64; 2]> = line.points().iter().map(|p| [p.x, p.y]).collect();
         let s0 = line.project(pos).0;
         let n = self.lines.len() as u64 + self.done.len() as u64;
-        let mut car = SimQcar::new(id, self.spec.params.clone(), Lane::new(pts), s0, self.spec.speed, self.seed.wrapping_mul(1000).wrapping_add(n));
+        let mut car = SimQcar::new(
+            id,
+            self.spec.params.clone(),
+            Lane::new(pts),
+            s0,
+            self.spec.speed,
+            self.seed.wrapping_mul(1000).wrapping_add(n),
+        );
         car.trim = self.trim;
         car.target_speed = speed;
         car.ramp = Some(ramp);
-        self.world.add_qcar_moving(car, Pose { x: pos.x, y: pos.y, heading: dir.y.atan2(dir.x) }, speed);
+        self.world.add_qcar_moving(
+            car,
+            Pose {
+                x: pos.x,
+                y: pos.y,
+                heading: dir.y.atan2(dir.x),
+            },
+            speed,
+        );
         self.lines.insert(id.to_string(), line.clone());
         self.stats.insert(id.to_string(), Stats::default());
     }
 
     /// What the car's agent knows of itself: arc length and speed from odometry.
     pub fn estimate(&self, id: &str) -> Option<(f64, f64)> {
-        self.world.cars().find(|c| c.id == id).map(|c| (c.odometry.s, c.odometry.speed))
+        self.world
+            .cars()
+            .find(|c| c.id == id)
+            .map(|c| (c.odometry.s, c.odometry.speed))
     }
 
     /// The agent's command.
@@ -121,7 +173,12 @@ impl QcarFleet {
 
     /// Ground-truth reference point and heading (to mirror into SUMO).
     pub fn pose(&self, id: &str) -> Option<(Vec2, Vec2)> {
-        self.world.pose(id).map(|p| (Vec2::new(p.x, p.y), Vec2::new(p.heading.cos(), p.heading.sin())))
+        self.world.pose(id).map(|p| {
+            (
+                Vec2::new(p.x, p.y),
+                Vec2::new(p.heading.cos(), p.heading.sin()),
+            )
+        })
     }
 
     /// The QCars now in the physics, by id.
@@ -139,8 +196,13 @@ impl QcarFleet {
         }
         for s in others {
             let o = &s.obb;
-            let pose = Pose { x: o.center.x, y: o.center.y, heading: o.axis.y.atan2(o.axis.x) };
-            self.world.set_kinematic(&s.id, pose, 2.0 * o.half_len, 2.0 * o.half_width);
+            let pose = Pose {
+                x: o.center.x,
+                y: o.center.y,
+                heading: o.axis.y.atan2(o.axis.x),
+            };
+            self.world
+                .set_kinematic(&s.id, pose, 2.0 * o.half_len, 2.0 * o.half_width);
         }
     }
 
@@ -150,7 +212,9 @@ impl QcarFleet {
         self.world.step(dt);
         let t = self.world.time;
         for c in self.world.cars() {
-            let Some(st) = self.stats.get_mut(&c.id) else { continue };
+            let Some(st) = self.stats.get_mut(&c.id) else {
+                continue;
+            };
             if c.target_speed != st.last_target || c.emergency {
                 st.last_target = c.target_speed;
                 st.held_since = t;
@@ -159,7 +223,10 @@ impl QcarFleet {
                 st.n += 1;
             }
         }
-        self.world.contacts[before..].iter().map(|c| (c.a.clone(), c.b.clone(), c.t)).collect()
+        self.world.contacts[before..]
+            .iter()
+            .map(|c| (c.a.clone(), c.b.clone(), c.t))
+            .collect()
     }
 
     /// The car leaves the physics (handed back to SUMO after crossing); its report.
@@ -179,7 +246,11 @@ impl QcarFleet {
         let (pos, _) = self.pose(id)?;
         Some(QcarReport {
             id: id.to_string(),
-            speed_rms_error_mps: if st.n > 0 { (st.sq_err / st.n as f64).sqrt() } else { 0.0 },
+            speed_rms_error_mps: if st.n > 0 {
+                (st.sq_err / st.n as f64).sqrt()
+            } else {
+                0.0
+            },
             odometry_drift_m: c.odometry.s - line.project(pos).0,
             distance_m: c.true_distance,
         })

@@ -161,7 +161,11 @@ pub struct ExpectationResult {
 pub fn percentile(values: &[f64], q: f64) -> f64 {
     let mut v = values.to_vec();
     v.sort_by(f64::total_cmp);
-    if v.is_empty() { 0.0 } else { v[((v.len() - 1) as f64 * q).round() as usize] }
+    if v.is_empty() {
+        0.0
+    } else {
+        v[((v.len() - 1) as f64 * q).round() as usize]
+    }
 }
 
 /// Looks up a dotted path (`runs.lock.collisions`) in a JSON value.
@@ -186,8 +190,16 @@ pub fn evaluate(report: &serde_json::Value, expect: &[Expectation]) -> Vec<Expec
         .iter()
         .map(|e| {
             let value = lookup(report, &e.metric);
-            let holds = value.is_some_and(|x| e.min.is_none_or(|m| x >= m) && e.max.is_none_or(|m| x <= m));
-            ExpectationResult { name: e.name.clone(), metric: e.metric.clone(), holds, value, min: e.min, max: e.max }
+            let holds =
+                value.is_some_and(|x| e.min.is_none_or(|m| x >= m) && e.max.is_none_or(|m| x <= m));
+            ExpectationResult {
+                name: e.name.clone(),
+                metric: e.metric.clone(),
+                holds,
+                value,
+                min: e.min,
+                max: e.max,
+            }
         })
         .collect()
 }
@@ -219,18 +231,48 @@ pub struct ScenarioReport {
 /// Prints the summary table.
 pub fn print_table(r: &ScenarioReport, order: &[String]) {
     println!();
-    println!("scenario {} (seed {}, store {}, backend {})", r.scenario, r.seed, r.store, r.backend);
+    println!(
+        "scenario {} (seed {}, store {}, backend {})",
+        r.scenario, r.seed, r.store, r.backend
+    );
     println!(
         "{:<18} {:>7} {:>8} {:>6} {:>9} {:>9} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9}",
-        "run", "sim s", "arrived", "coll.", "delay s", "veh/h", "cross s", "saving", "overl.", "applied", "postp.", "p99 ms"
+        "run",
+        "sim s",
+        "arrived",
+        "coll.",
+        "delay s",
+        "veh/h",
+        "cross s",
+        "saving",
+        "overl.",
+        "applied",
+        "postp.",
+        "p99 ms"
     );
     for name in order {
         let x = &r.runs[name];
-        let saving = r.lease_saving_vs_lock.get(name).map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s));
-        let cross = x.crossing_time_s.map_or("-".to_string(), |c| format!("{c:.2}"));
+        let saving = r
+            .lease_saving_vs_lock
+            .get(name)
+            .map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s));
+        let cross = x
+            .crossing_time_s
+            .map_or("-".to_string(), |c| format!("{c:.2}"));
         println!(
             "{:<18} {:>7.1} {:>8} {:>6} {:>9.2} {:>9.0} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9.3}",
-            name, x.sim_seconds, x.arrived, x.collisions, x.mean_delay_s, x.throughput_veh_per_h, cross, saving, x.leases.overlaps, x.leases.applied, x.leases.postponed, x.comm.latency_ms.p99
+            name,
+            x.sim_seconds,
+            x.arrived,
+            x.collisions,
+            x.mean_delay_s,
+            x.throughput_veh_per_h,
+            cross,
+            saving,
+            x.leases.overlaps,
+            x.leases.applied,
+            x.leases.postponed,
+            x.comm.latency_ms.p99
         );
     }
     for name in order {
@@ -258,7 +300,12 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
                 (None, Some(b)) => format!("<= {b}"),
                 (None, None) => String::new(),
             };
-            println!("  [{}] {} ({} = {v}, want {bounds})", if e.holds { "ok" } else { "FAIL" }, e.name, e.metric);
+            println!(
+                "  [{}] {} ({} = {v}, want {bounds})",
+                if e.holds { "ok" } else { "FAIL" },
+                e.name,
+                e.metric
+            );
         }
     }
 }

@@ -5,15 +5,21 @@
 use crate::demand::{kind_of_vtype, routes_xml};
 use crate::perception::{corner_buildings, participants, visible, Seen};
 use crate::qcars::QcarFleet;
-use crate::report::{Comm, LeaseCounts, Latency, RunReport, Vehicles};
-use crate::sensing::{Observer, PerceptionMode, Sensing};
+use crate::report::{Comm, Latency, LeaseCounts, RunReport, Vehicles};
 use crate::scenario::{Junction, PolicyName, Scale, Scenario, Variant, VehicleKind};
-use crate::world::{obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked};
+use crate::sensing::{Observer, PerceptionMode, Sensing};
+use crate::world::{
+    obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked,
+};
 use leaseway_core::*;
-use leaseway_store::{Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, VehicleState};
+use leaseway_store::{
+    Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, VehicleState,
+};
 use leaseway_sumo::frames::dir_from_sumo_angle;
 use leaseway_sumo::netfile::NetInfo;
-use leaseway_sumo::{SumoBackend, SumoError, SumoLaunch, SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION};
+use leaseway_sumo::{
+    SumoBackend, SumoError, SumoLaunch, SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
+};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::sync::Arc;
@@ -52,15 +58,24 @@ pub type StartSumo<'a> = dyn FnMut(&SumoLaunch) -> Result<Box<dyn SumoBackend>, 
 
 /// The scheduler set-up of a variant.
 pub fn scheduler_for(sc: &Scenario, policy: PolicyName) -> Result<Scheduler, RunError> {
-    let layout = if policy == PolicyName::LeaseGrid { BlockLayout::Grid { n: sc.grid } } else { BlockLayout::Single };
-    let pol = if policy == PolicyName::Lock { Policy::Lock } else { Policy::Lease };
+    let layout = if policy == PolicyName::LeaseGrid {
+        BlockLayout::Grid { n: sc.grid }
+    } else {
+        BlockLayout::Single
+    };
+    let pol = if policy == PolicyName::Lock {
+        Policy::Lock
+    } else {
+        Policy::Lease
+    };
     let (spec, cfg) = match sc.scale {
         Scale::Lab => (IntersectionSpec::lab(layout), SchedulerConfig::lab(pol)),
         Scale::City => (IntersectionSpec::city(layout), SchedulerConfig::city(pol)),
     };
     let cfg = sc.scheduler.apply(cfg);
     let ix = Intersection::build(spec).map_err(|e| RunError::Input(e.to_string()))?;
-    Scheduler::new(ix, cfg).map_err(|e| RunError::Input(format!("{}: [scheduler]: {e}", sc.file.display())))
+    Scheduler::new(ix, cfg)
+        .map_err(|e| RunError::Input(format!("{}: [scheduler]: {e}", sc.file.display())))
 }
 
 /// Runs one variant into `out_dir`.
@@ -76,38 +91,78 @@ pub fn run_variant(
     let wall = Instant::now();
     let net_file = sc.network(v.junction);
     let net = NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
-    std::fs::create_dir_all(out_dir).map_err(|e| RunError::Input(format!("creating {}: {e}", out_dir.display())))?;
+    std::fs::create_dir_all(out_dir)
+        .map_err(|e| RunError::Input(format!("creating {}: {e}", out_dir.display())))?;
     let xml = routes_xml(sc, &net);
     let routes = out_dir.join("routes.rou.xml");
-    std::fs::write(&routes, xml).map_err(|e| RunError::Input(format!("writing {}: {e}", routes.display())))?;
-    let launch = SumoLaunch { net: net_file.clone(), routes: vec![routes], step_s: sc.step_s, seed: sc.seed, end_s: sc.duration_s, out_dir: out_dir.to_path_buf() };
-    let sumo_err = |t: f64| move |source: SumoError| RunError::Sumo { run: v.name.clone(), t, source };
+    std::fs::write(&routes, xml)
+        .map_err(|e| RunError::Input(format!("writing {}: {e}", routes.display())))?;
+    let launch = SumoLaunch {
+        net: net_file.clone(),
+        routes: vec![routes],
+        step_s: sc.step_s,
+        seed: sc.seed,
+        end_s: sc.duration_s,
+        out_dir: out_dir.to_path_buf(),
+    };
+    let sumo_err = |t: f64| {
+        move |source: SumoError| RunError::Sumo {
+            run: v.name.clone(),
+            t,
+            source,
+        }
+    };
     let mut sim = start(&launch).map_err(sumo_err(0.0))?;
     let sched = scheduler_for(sc, v.policy)?;
     let ix = sched.intersection().clone();
     let cfg = sched.config().clone();
     let scale = if sc.scale == Scale::Lab { 10.0 } else { 1.0 };
     let frames = net.frames(scale);
-    let range = sc.perception_range_m.unwrap_or(if sc.scale == Scale::Lab { 3.0 } else { 60.0 });
-    let check_radius = ix.spec.half() + if ix.spec.crosswalks { ix.spec.crosswalk_width } else { 0.0 } + 0.3 * ix.spec.arm_length;
-    let buildings = if sc.buildings { corner_buildings(&ix, if sc.scale == Scale::Lab { 0.1 } else { 3.0 }) } else { Vec::new() };
-    let store = LeaseStore::new(kv.clone(), Layout { prefix: prefix.to_string() }, ix.clone());
+    let range = sc
+        .perception_range_m
+        .unwrap_or(if sc.scale == Scale::Lab { 3.0 } else { 60.0 });
+    let check_radius = ix.spec.half()
+        + if ix.spec.crosswalks {
+            ix.spec.crosswalk_width
+        } else {
+            0.0
+        }
+        + 0.3 * ix.spec.arm_length;
+    let buildings = if sc.buildings {
+        corner_buildings(&ix, if sc.scale == Scale::Lab { 0.1 } else { 3.0 })
+    } else {
+        Vec::new()
+    };
+    let store = LeaseStore::new(
+        kv.clone(),
+        Layout {
+            prefix: prefix.to_string(),
+        },
+        ix.clone(),
+    );
     // The lease table as etcd's watch delivers it: each step starts from this copy
     // instead of reading the table (the agents' own commits are noted in it at once).
     let mut table_watch: Option<leaseway_store::TableWatch> = None;
     let leaseway = v.junction == Junction::Leaseway && v.communication;
     // Lab scale at a leaseway junction: the connected cars are simulated QCars.
-    let mut fleet = if v.junction == Junction::Leaseway { sc.simulated_qcars().map(|q| QcarFleet::new(q, &buildings, sc.seed)) } else { None };
+    let mut fleet = if v.junction == Junction::Leaseway {
+        sc.simulated_qcars()
+            .map(|q| QcarFleet::new(q, &buildings, sc.seed))
+    } else {
+        None
+    };
     let mut physics_pairs: BTreeMap<(String, String), f64> = BTreeMap::new();
     // Simulated sensors, for the connected cars of a leaseway junction.
     let k = if sc.scale == Scale::Lab { 1.0 } else { 10.0 };
-    let mut sensing = (sc.perception.mode == PerceptionMode::Sensors && leaseway).then(|| Sensing::new(&sc.perception, k, range, sc.seed));
+    let mut sensing = (sc.perception.mode == PerceptionMode::Sensors && leaseway)
+        .then(|| Sensing::new(&sc.perception, k, range, sc.seed));
     let v2v_head = cfg.v2v_footprint.head;
     // Physical cars (hardware in the loop): the bridge, and pacing to the wall clock.
     let mut bridge = if sc.physical.is_empty() || !leaseway {
         None
     } else {
-        let b = crate::physical::PhysicalBridge::start(sc, v.policy, &store, &ix, k).map_err(|e| RunError::Input(format!("starting the HIL bridge: {e}")))?;
+        let b = crate::physical::PhysicalBridge::start(sc, v.policy, &store, &ix, k)
+            .map_err(|e| RunError::Input(format!("starting the HIL bridge: {e}")))?;
         bar.println(format!(
             "{}: waiting for physical cars {} (leaseway agent --prefix {prefix} --id ...); intersection clock at udp://{}",
             v.name,
@@ -116,7 +171,8 @@ pub fn run_variant(
         ));
         Some(b)
     };
-    let mut pacer = (sc.realtime || bridge.is_some()).then(|| crate::physical::Pacer::new(sc.step_s));
+    let mut pacer =
+        (sc.realtime || bridge.is_some()).then(|| crate::physical::Pacer::new(sc.step_s));
     let nv_head = cfg.non_v2v_footprint.head;
 
     let mut tracked: BTreeMap<String, Tracked> = BTreeMap::new();
@@ -124,7 +180,10 @@ pub fn run_variant(
     let mut leases = LeaseCounts::default();
     let mut overlap_set: BTreeSet<(u16, String, String)> = BTreeSet::new();
     // Colliding pairs and when each was first seen.
-    let (mut sumo_pairs, mut footprint_pairs): (BTreeMap<(String, String), f64>, BTreeMap<(String, String), f64>) = (BTreeMap::new(), BTreeMap::new());
+    let (mut sumo_pairs, mut footprint_pairs): (
+        BTreeMap<(String, String), f64>,
+        BTreeMap<(String, String), f64>,
+    ) = (BTreeMap::new(), BTreeMap::new());
     let mut latencies: Vec<f64> = Vec::new();
     let mut agent_seconds = 0.0;
     let mut peak_approaching = 0;
@@ -137,7 +196,9 @@ pub fn run_variant(
     // LEASEWAY_TRACE=1: every agent's decision on stderr, for debugging a scenario.
     let trace = std::env::var_os("LEASEWAY_TRACE").is_some_and(|v| !v.is_empty() && v != "0");
     // LEASEWAY_TRACE_STEPS=MS: where the time went in every step whose work took longer.
-    let trace_steps: Option<f64> = std::env::var("LEASEWAY_TRACE_STEPS").ok().and_then(|x| x.parse().ok());
+    let trace_steps: Option<f64> = std::env::var("LEASEWAY_TRACE_STEPS")
+        .ok()
+        .and_then(|x| x.parse().ok());
     for _ in 0..steps {
         if let Some(p) = pacer.as_mut() {
             p.begin();
@@ -161,17 +222,53 @@ pub fn run_variant(
             }
             if veh.vtype == "physical" {
                 let route = sim.route(&veh.id).map_err(sumo_err(t))?;
-                tracked.insert(veh.id.clone(), Tracked { kind: VehicleKind::V2v, owner: Owner::Physical, movement: net.movement(&route), path: None, entered: None, exited: None, released: false, last_speed: None, last_mode: -1, prev: None });
+                tracked.insert(
+                    veh.id.clone(),
+                    Tracked {
+                        kind: VehicleKind::V2v,
+                        owner: Owner::Physical,
+                        movement: net.movement(&route),
+                        path: None,
+                        entered: None,
+                        exited: None,
+                        released: false,
+                        last_speed: None,
+                        last_mode: -1,
+                        prev: None,
+                    },
+                );
                 continue;
             }
-            let kind = kind_of_vtype(&veh.vtype).ok_or_else(|| RunError::Input(format!("vehicle {} has vType {} that leaseway did not write", veh.id, veh.vtype)))?;
+            let kind = kind_of_vtype(&veh.vtype).ok_or_else(|| {
+                RunError::Input(format!(
+                    "vehicle {} has vType {} that leaseway did not write",
+                    veh.id, veh.vtype
+                ))
+            })?;
             let route = sim.route(&veh.id).map_err(sumo_err(t))?;
             let movement = net.movement(&route);
-            let owner = if kind == VehicleKind::V2v && leaseway { Owner::LeasewaySpeed } else { Owner::Sumo };
-            let mut tr = Tracked { kind, owner, movement, path: None, entered: None, exited: None, released: false, last_speed: None, last_mode: -1, prev: None };
-            let ignores_rules = kind == VehicleKind::Blind || (kind == VehicleKind::V2v && v.junction == Junction::Leaseway);
+            let owner = if kind == VehicleKind::V2v && leaseway {
+                Owner::LeasewaySpeed
+            } else {
+                Owner::Sumo
+            };
+            let mut tr = Tracked {
+                kind,
+                owner,
+                movement,
+                path: None,
+                entered: None,
+                exited: None,
+                released: false,
+                last_speed: None,
+                last_mode: -1,
+                prev: None,
+            };
+            let ignores_rules = kind == VehicleKind::Blind
+                || (kind == VehicleKind::V2v && v.junction == Junction::Leaseway);
             if ignores_rules {
-                sim.set_speed_mode(&veh.id, SPEED_MODE_IGNORE_JUNCTION).map_err(sumo_err(t))?;
+                sim.set_speed_mode(&veh.id, SPEED_MODE_IGNORE_JUNCTION)
+                    .map_err(sumo_err(t))?;
                 tr.last_mode = SPEED_MODE_IGNORE_JUNCTION;
             }
             tracked.insert(veh.id.clone(), tr);
@@ -185,30 +282,77 @@ pub fn run_variant(
         // stuck behind a connected car would hold the blocks that car waits for).
         let queued = |x: &leaseway_sumo::VehicleObs| {
             net.incoming.contains_key(&x.road)
-                && vehicles.iter().any(|o| o.id != x.id && o.road == x.road && o.lane == x.lane && frames.net_to_ix(o.x, o.y).norm() < frames.net_to_ix(x.x, x.y).norm())
+                && vehicles.iter().any(|o| {
+                    o.id != x.id
+                        && o.road == x.road
+                        && o.lane == x.lane
+                        && frames.net_to_ix(o.x, o.y).norm() < frames.net_to_ix(x.x, x.y).norm()
+                })
         };
-        for veh in vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v && !queued(x)) {
+        for veh in vehicles
+            .iter()
+            .filter(|x| tracked[&x.id].kind != VehicleKind::V2v && !queued(x))
+        {
             let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, nv_head);
-            seen.push(Seen { id: veh.id.clone(), kind: ParticipantKind::NonV2v, pos, dir, speed: frames.speed_to_ix(veh.speed), obstacle: false });
+            seen.push(Seen {
+                id: veh.id.clone(),
+                kind: ParticipantKind::NonV2v,
+                pos,
+                dir,
+                speed: frames.speed_to_ix(veh.speed),
+                obstacle: false,
+            });
         }
         for p in &persons {
-            seen.push(Seen { id: p.id.clone(), kind: ParticipantKind::Pedestrian, pos: frames.net_to_ix(p.x, p.y), dir: dir_from_sumo_angle(p.angle), speed: frames.speed_to_ix(p.speed), obstacle: false });
+            seen.push(Seen {
+                id: p.id.clone(),
+                kind: ParticipantKind::Pedestrian,
+                pos: frames.net_to_ix(p.x, p.y),
+                dir: dir_from_sumo_angle(p.angle),
+                speed: frames.speed_to_ix(p.speed),
+                obstacle: false,
+            });
         }
         for (i, o) in sc.obstacle.iter().enumerate() {
             if t >= o.appears_s && t < o.clears_s {
-                seen.push(Seen { id: format!("obstacle{i}"), kind: ParticipantKind::Obstacle, pos: Vec2::new(o.x, o.y), dir: Vec2::new(1.0, 0.0), speed: 0.0, obstacle: true });
+                seen.push(Seen {
+                    id: format!("obstacle{i}"),
+                    kind: ParticipantKind::Obstacle,
+                    pos: Vec2::new(o.x, o.y),
+                    dir: Vec2::new(1.0, 0.0),
+                    speed: 0.0,
+                    obstacle: true,
+                });
             }
         }
         if trace {
-            for x in vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v) {
-                eprintln!("human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={}", x.id, x.road, x.lane, x.speed, frames.net_to_ix(x.x, x.y), queued(x));
+            for x in vehicles
+                .iter()
+                .filter(|x| tracked[&x.id].kind != VehicleKind::V2v)
+            {
+                eprintln!(
+                    "human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={}",
+                    x.id,
+                    x.road,
+                    x.lane,
+                    x.speed,
+                    frames.net_to_ix(x.x, x.y),
+                    queued(x)
+                );
             }
         }
         // Every footprint this step (vehicles, then persons) and the obstacles present: the
         // sensors' scene, the physics' mirror and the collision check all read these.
-        let mut footprints: Vec<crate::world::Shape> = vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
+        let mut footprints: Vec<crate::world::Shape> =
+            vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
         footprints.extend(persons.iter().map(|p| person_shape(p, &frames)));
-        let obstacles_now: Vec<crate::world::Shape> = sc.obstacle.iter().enumerate().filter(|(_, o)| t >= o.appears_s && t < o.clears_s).map(|(i, o)| obstacle_shape(i, o)).collect();
+        let obstacles_now: Vec<crate::world::Shape> = sc
+            .obstacle
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| t >= o.appears_s && t < o.clears_s)
+            .map(|(i, o)| obstacle_shape(i, o))
+            .collect();
         // Simulated sensors: what the connected cars near the crossroads perceive replaces
         // the ground truth (obstacles stay: the sensors do not model them).
         let mut observed_by: Option<BTreeMap<String, BTreeSet<usize>>> = None;
@@ -216,17 +360,38 @@ pub fn run_variant(
             let (scene, index) = Sensing::scene(&footprints, &buildings, k);
             // The cars that decide: near the box (as the agents' `far` below) and first in
             // their lane (a queued car follows the one ahead; it needs no surroundings).
-            let reach = ix.spec.half() + 1.25 * cfg.apply_distance + 0.5 * (cfg.v2v_footprint.head + cfg.v2v_footprint.tail);
+            let reach = ix.spec.half()
+                + 1.25 * cfg.apply_distance
+                + 0.5 * (cfg.v2v_footprint.head + cfg.v2v_footprint.tail);
             let observers: Vec<Observer> = vehicles
                 .iter()
-                .filter(|x| tracked[&x.id].kind == VehicleKind::V2v && !tracked[&x.id].released && !queued(x))
+                .filter(|x| {
+                    tracked[&x.id].kind == VehicleKind::V2v
+                        && !tracked[&x.id].released
+                        && !queued(x)
+                })
                 .filter_map(|x| index.get(&x.id).map(|&i| (x, &scene.bodies[i].obb)))
                 .filter(|(_, b)| b.center.norm() <= reach)
-                .map(|(x, b)| Observer { id: &x.id, centre: b.center, heading: b.axis.y.atan2(b.axis.x) })
+                .map(|(x, b)| Observer {
+                    id: &x.id,
+                    centre: b.center,
+                    heading: b.axis.y.atan2(b.axis.x),
+                })
                 .collect();
-            let connected: BTreeSet<&str> = vehicles.iter().filter(|x| tracked[&x.id].kind == VehicleKind::V2v).map(|x| x.id.as_str()).collect();
-            let targets: BTreeSet<&str> = vehicles.iter().filter(|x| tracked[&x.id].kind != VehicleKind::V2v).map(|x| x.id.as_str()).chain(persons.iter().map(|p| p.id.as_str())).collect();
-            let (mut objs, mut by) = sn.step(t, &scene, &index, &observers, &connected, &targets, &ix, &cfg);
+            let connected: BTreeSet<&str> = vehicles
+                .iter()
+                .filter(|x| tracked[&x.id].kind == VehicleKind::V2v)
+                .map(|x| x.id.as_str())
+                .collect();
+            let targets: BTreeSet<&str> = vehicles
+                .iter()
+                .filter(|x| tracked[&x.id].kind != VehicleKind::V2v)
+                .map(|x| x.id.as_str())
+                .chain(persons.iter().map(|p| p.id.as_str()))
+                .collect();
+            let (mut objs, mut by) = sn.step(
+                t, &scene, &index, &observers, &connected, &targets, &ix, &cfg,
+            );
             // Obstacles: from the truth, seen by whoever has them in line of sight.
             let first_obstacle = objs.len();
             objs.extend(seen.iter().filter(|o| o.obstacle).cloned());
@@ -244,19 +409,47 @@ pub fn run_variant(
         if let Some(b) = bridge.as_mut() {
             // Physical cars into SUMO; a stale one becomes an obstacle every simulated
             // agent sees; the traffic their agents must see into the store.
-            let store_err = |source: StoreError| RunError::Store { run: v.name.clone(), t, source };
-            let table = store.table_watched(&mut table_watch, &mut ops).map_err(store_err)?;
+            let store_err = |source: StoreError| RunError::Store {
+                run: v.name.clone(),
+                t,
+                source,
+            };
+            let table = store
+                .table_watched(&mut table_watch, &mut ops)
+                .map_err(store_err)?;
             step_table = Some(table.clone());
-            let lost = b.step(t, &mut *sim, &vehicles, &store, &sched, &frames, Some(&table)).map_err(|e| match e {
-                crate::physical::BridgeError::Sumo(source) => RunError::Sumo { run: v.name.clone(), t, source },
-                crate::physical::BridgeError::Store(source) => RunError::Store { run: v.name.clone(), t, source },
-                crate::physical::BridgeError::Clock(m) => RunError::Input(m),
-            })?;
+            let lost = b
+                .step(
+                    t,
+                    &mut *sim,
+                    &vehicles,
+                    &store,
+                    &sched,
+                    &frames,
+                    Some(&table),
+                )
+                .map_err(|e| match e {
+                    crate::physical::BridgeError::Sumo(source) => RunError::Sumo {
+                        run: v.name.clone(),
+                        t,
+                        source,
+                    },
+                    crate::physical::BridgeError::Store(source) => RunError::Store {
+                        run: v.name.clone(),
+                        t,
+                        source,
+                    },
+                    crate::physical::BridgeError::Clock(m) => RunError::Input(m),
+                })?;
             for o in lost {
                 let j = seen.len();
                 seen.push(o);
                 if let Some(by) = observed_by.as_mut() {
-                    for x in vehicles.iter().filter(|x| tracked.get(&x.id).is_some_and(|tr| tr.kind == VehicleKind::V2v)) {
+                    for x in vehicles.iter().filter(|x| {
+                        tracked
+                            .get(&x.id)
+                            .is_some_and(|tr| tr.kind == VehicleKind::V2v)
+                    }) {
                         by.entry(x.id.clone()).or_default().insert(j);
                     }
                 }
@@ -271,8 +464,21 @@ pub fn run_variant(
         // (a guarded commit still catches a physical car's agent writing in between).
         let mut table_cache = match step_table.take() {
             Some(t) => Some(t),
-            None if vehicles.iter().any(|x| tracked.get(&x.id).is_some_and(|tr| tr.owner == Owner::LeasewaySpeed)) => {
-                Some(store.table_watched(&mut table_watch, &mut ops).map_err(|source| RunError::Store { run: v.name.clone(), t, source })?)
+            None if vehicles.iter().any(|x| {
+                tracked
+                    .get(&x.id)
+                    .is_some_and(|tr| tr.owner == Owner::LeasewaySpeed)
+            }) =>
+            {
+                Some(
+                    store
+                        .table_watched(&mut table_watch, &mut ops)
+                        .map_err(|source| RunError::Store {
+                            run: v.name.clone(),
+                            t,
+                            source,
+                        })?,
+                )
             }
             None => None,
         };
@@ -281,7 +487,11 @@ pub fn run_variant(
         let mut batch: Vec<(VehicleState, Vec<(String, SurroundingObject)>)> = Vec::new();
         let approaching = vehicles
             .iter()
-            .filter(|x| net.incoming.contains_key(&x.road) && frames.net_to_ix(x.x, x.y).norm() <= cfg.apply_distance + ix.spec.half() + 10.0 / frames.scale)
+            .filter(|x| {
+                net.incoming.contains_key(&x.road)
+                    && frames.net_to_ix(x.x, x.y).norm()
+                        <= cfg.apply_distance + ix.spec.half() + 10.0 / frames.scale
+            })
             .count();
         peak_approaching = peak_approaching.max(approaching);
         // Each connected car's agent, in id order.
@@ -290,7 +500,9 @@ pub fn run_variant(
             if tr.kind != VehicleKind::V2v || tr.owner == Owner::Physical {
                 continue;
             }
-            let Some((from, turn)) = tr.movement else { continue };
+            let Some((from, turn)) = tr.movement else {
+                continue;
+            };
             let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, v2v_head);
             // The approach lane from the lateral offset (lane 0 is the kerb lane), read again
             // every step until the car reaches its zone: SUMO may move it to the other lane
@@ -298,28 +510,55 @@ pub fn run_variant(
             // kerb lane's blocks cross on the inner lane's (a collision). A changed path
             // no longer matches the lease, which the agent then gives up and re-places.
             // (A QCar drives the path it was spawned on.)
-            let before_zone = tr.path.is_none_or(|p| ix.paths[p.0 as usize].line.project(pos).0 < sched.zone(ParticipantKind::V2v, p).0);
+            let before_zone = tr.path.is_none_or(|p| {
+                ix.paths[p.0 as usize].line.project(pos).0 < sched.zone(ParticipantKind::V2v, p).0
+            });
             if tr.path.is_none() || (before_zone && tr.owner != Owner::Qcar) {
                 let local = pos.rotated(-from.rotation());
                 let lanes = ix.spec.lanes as f64;
-                let lane = ((lanes - local.x / ix.spec.lane_width - 0.5).round().clamp(0.0, lanes - 1.0)) as u16;
-                let p = ix.find_path(from, lane, turn).or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn)));
+                let lane = ((lanes - local.x / ix.spec.lane_width - 0.5)
+                    .round()
+                    .clamp(0.0, lanes - 1.0)) as u16;
+                let p = ix
+                    .find_path(from, lane, turn)
+                    .or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn)));
                 tr.path = p.map(|p| p.id).or(tr.path);
             }
             let Some(path) = tr.path else { continue };
             let s = ix.paths[path.0 as usize].line.project(pos).0;
-            let truth = Participant { id: ParticipantId(veh.id.clone()), kind: ParticipantKind::V2v, path, s, speed: frames.speed_to_ix(veh.speed) };
+            let truth = Participant {
+                id: ParticipantId(veh.id.clone()),
+                kind: ParticipantKind::V2v,
+                path,
+                s,
+                speed: frames.speed_to_ix(veh.speed),
+            };
             if let Some(f) = fleet.as_mut() {
                 // It becomes a QCar where SUMO inserted it, once, before its zone.
-                if tr.owner != Owner::Qcar && !tr.released && tr.entered.is_none() && sched.phase(&truth) == Phase::Planning {
-                    f.spawn(&veh.id, &ix.paths[path.0 as usize].line, pos, dir, truth.speed, (cfg.limits.accel, f64::INFINITY));
+                if tr.owner != Owner::Qcar
+                    && !tr.released
+                    && tr.entered.is_none()
+                    && sched.phase(&truth) == Phase::Planning
+                {
+                    f.spawn(
+                        &veh.id,
+                        &ix.paths[path.0 as usize].line,
+                        pos,
+                        dir,
+                        truth.speed,
+                        (cfg.limits.accel, f64::INFINITY),
+                    );
                     tr.owner = Owner::Qcar;
                 }
             }
             let qcar = tr.owner == Owner::Qcar;
             // A QCar's agent knows only its odometry; the metrics below use the truth.
             let me = match fleet.as_ref().and_then(|f| f.estimate(&veh.id)) {
-                Some((s_est, v_est)) if qcar => Participant { s: s_est, speed: v_est, ..truth.clone() },
+                Some((s_est, v_est)) if qcar => Participant {
+                    s: s_est,
+                    speed: v_est,
+                    ..truth.clone()
+                },
                 _ => truth.clone(),
             };
             let phase = sched.phase(&me);
@@ -329,10 +568,15 @@ pub fn run_variant(
                 // otherwise quantize a 6 s crossing by up to 3%).
                 let sp = sched.spans(ParticipantKind::V2v, path);
                 let first = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
-                let last = sp.iter().map(|b| b.s_exit).fold(f64::NEG_INFINITY, f64::max);
+                let last = sp
+                    .iter()
+                    .map(|b| b.s_exit)
+                    .fold(f64::NEG_INFINITY, f64::max);
                 let at = |line: f64| -> Time {
                     match tr.prev {
-                        Some((t0, s0)) if s > s0 && s0 < line => Time::from_secs(t0 + (t - t0) * ((line - s0) / (s - s0)).clamp(0.0, 1.0)),
+                        Some((t0, s0)) if s > s0 && s0 < line => Time::from_secs(
+                            t0 + (t - t0) * ((line - s0) / (s - s0)).clamp(0.0, 1.0),
+                        ),
                         _ => now,
                     }
                 };
@@ -360,7 +604,8 @@ pub fn run_variant(
             if tr.owner != Owner::LeasewaySpeed && !qcar {
                 if !v.communication && tr.last_speed.is_none() {
                     // No communication: it drives through at its speed, trusting nobody comes.
-                    sim.set_speed(&veh.id, frames.speed_to_net(cfg.limits.v_max)).map_err(sumo_err(t))?;
+                    sim.set_speed(&veh.id, frames.speed_to_net(cfg.limits.v_max))
+                        .map_err(sumo_err(t))?;
                     tr.last_speed = Some(cfg.limits.v_max);
                 }
                 continue;
@@ -376,16 +621,24 @@ pub fn run_variant(
             // slot its leader blocks). It follows, never faster than it could stop at the
             // line, and applies once it is first.
             let behind = phase == Phase::Planning && queued(veh);
-            let far = phase == Phase::Planning && (behind || zone_start - s > cfg.apply_distance * 1.25);
+            let far =
+                phase == Phase::Planning && (behind || zone_start - s > cfg.apply_distance * 1.25);
             let mut ps = vec![me.clone()];
             let mut mine: Vec<&Seen> = Vec::new();
             if !far {
-                let mine_idx = observed_by.as_ref().map(|b| b.get(&veh.id).cloned().unwrap_or_default());
+                let mine_idx = observed_by
+                    .as_ref()
+                    .map(|b| b.get(&veh.id).cloned().unwrap_or_default());
                 let sees = |j: usize, o: &Seen| match &mine_idx {
                     Some(set) => set.contains(&j),
                     None => visible(pos, o.pos, range, &buildings),
                 };
-                for (_, (o, parts)) in seen.iter().zip(&seen_parts).enumerate().filter(|(j, (o, _))| sees(*j, o)) {
+                for (_, (o, parts)) in seen
+                    .iter()
+                    .zip(&seen_parts)
+                    .enumerate()
+                    .filter(|(j, (o, _))| sees(*j, o))
+                {
                     ps.extend(parts.iter().cloned());
                     mine.push(o);
                 }
@@ -402,13 +655,33 @@ pub fn run_variant(
                 stage: phase,
                 time: now,
             };
-            let store_err = |source: StoreError| RunError::Store { run: v.name.clone(), t, source };
+            let store_err = |source: StoreError| RunError::Store {
+                run: v.name.clone(),
+                t,
+                source,
+            };
             let objects: Vec<(&str, SurroundingObject)> = mine
                 .iter()
-                .map(|o| (o.id.as_str(), SurroundingObject { kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed], time: now }))
+                .map(|o| {
+                    (
+                        o.id.as_str(),
+                        SurroundingObject {
+                            kind: o.kind,
+                            location: [o.pos.x, o.pos.y],
+                            speed: [o.dir.x * o.speed, o.dir.y * o.speed],
+                            time: now,
+                        },
+                    )
+                })
                 .collect();
             if pacer.is_some() {
-                batch.push((st, objects.iter().map(|(id, o)| (id.to_string(), o.clone())).collect()));
+                batch.push((
+                    st,
+                    objects
+                        .iter()
+                        .map(|(id, o)| (id.to_string(), o.clone()))
+                        .collect(),
+                ));
             } else {
                 store.publish(&st, &objects, &mut ops).map_err(store_err)?;
             }
@@ -417,19 +690,30 @@ pub fn run_variant(
                 // capped so that it can stop at the line if it is still without a lease.
                 let cap = sched.stop_line_speed(zone_start - me.s);
                 if qcar {
-                    fleet.as_mut().expect("a QCar has a fleet").command(&veh.id, cap.min(cfg.limits.v_max), false);
+                    fleet.as_mut().expect("a QCar has a fleet").command(
+                        &veh.id,
+                        cap.min(cfg.limits.v_max),
+                        false,
+                    );
                     latencies.push(started.elapsed().as_secs_f64() * 1e3);
                     continue;
                 }
-                let want = if cap < cfg.limits.v_max { Some(cap) } else { None };
+                let want = if cap < cfg.limits.v_max {
+                    Some(cap)
+                } else {
+                    None
+                };
                 if want != tr.last_speed {
-                    sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x))).map_err(sumo_err(t))?;
+                    sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x)))
+                        .map_err(sumo_err(t))?;
                     tr.last_speed = want;
                 }
                 latencies.push(started.elapsed().as_secs_f64() * 1e3);
                 continue;
             }
-            let d = store.step_cached(&mut table_cache, &sched, now, &ps, 20, &mut ops).map_err(store_err)?;
+            let d = store
+                .step_cached(&mut table_cache, &sched, now, &ps, 20, &mut ops)
+                .map_err(store_err)?;
             latencies.push(started.elapsed().as_secs_f64() * 1e3);
             for e in &d.events {
                 leases.count(e.kind);
@@ -437,10 +721,29 @@ pub fn run_variant(
             for (b, x, y) in d.table.overlaps() {
                 overlap_set.insert((b.0, x.owner.0.clone(), y.owner.0.clone()));
             }
-            let cmd = d.commands.iter().find(|c| c.id == me.id).expect("a command for every connected participant");
-            if trace && std::env::var("LEASEWAY_TRACE_TABLE").is_ok_and(|x| x.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05)) && !std::mem::replace(&mut table_dumped, true) {
+            let cmd = d
+                .commands
+                .iter()
+                .find(|c| c.id == me.id)
+                .expect("a command for every connected participant");
+            if trace
+                && std::env::var("LEASEWAY_TRACE_TABLE")
+                    .is_ok_and(|x| x.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05))
+                && !std::mem::replace(&mut table_dumped, true)
+            {
                 for (bi, b) in d.table.blocks.iter().enumerate() {
-                    let ls: Vec<String> = b.leases.iter().map(|l| format!("{}[{:.1},{:.1}]", l.owner.0, l.window.start.secs(), l.window.end.secs())).collect();
+                    let ls: Vec<String> = b
+                        .leases
+                        .iter()
+                        .map(|l| {
+                            format!(
+                                "{}[{:.1},{:.1}]",
+                                l.owner.0,
+                                l.window.start.secs(),
+                                l.window.end.secs()
+                            )
+                        })
+                        .collect();
                     eprintln!("table {} {}", ix.blocks[bi].name, ls.join(" "));
                 }
             }
@@ -458,18 +761,34 @@ pub fn run_variant(
                 continue;
             }
             if qcar {
-                let speed = if cmd.reason == Reason::Cruise { cfg.limits.v_max } else { cmd.speed };
-                fleet.as_mut().expect("a QCar has a fleet").command(&veh.id, speed, cmd.emergency);
+                let speed = if cmd.reason == Reason::Cruise {
+                    cfg.limits.v_max
+                } else {
+                    cmd.speed
+                };
+                fleet
+                    .as_mut()
+                    .expect("a QCar has a fleet")
+                    .command(&veh.id, speed, cmd.emergency);
                 continue;
             }
-            let mode = if cmd.emergency { SPEED_MODE_EMERGENCY } else { SPEED_MODE_IGNORE_JUNCTION };
+            let mode = if cmd.emergency {
+                SPEED_MODE_EMERGENCY
+            } else {
+                SPEED_MODE_IGNORE_JUNCTION
+            };
             if mode != tr.last_mode {
                 sim.set_speed_mode(&veh.id, mode).map_err(sumo_err(t))?;
                 tr.last_mode = mode;
             }
-            let want = if cmd.reason == Reason::Cruise { None } else { Some(cmd.speed) };
+            let want = if cmd.reason == Reason::Cruise {
+                None
+            } else {
+                Some(cmd.speed)
+            };
             if want != tr.last_speed {
-                sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x))).map_err(sumo_err(t))?;
+                sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x)))
+                    .map_err(sumo_err(t))?;
                 tr.last_speed = want;
             }
         }
@@ -478,12 +797,23 @@ pub fn run_variant(
             w.note_table(&store, tb);
         }
         if !batch.is_empty() {
-            store.publish_many(&batch, &mut ops).map_err(|source| RunError::Store { run: v.name.clone(), t, source })?;
+            store
+                .publish_many(&batch, &mut ops)
+                .map_err(|source| RunError::Store {
+                    run: v.name.clone(),
+                    t,
+                    source,
+                })?;
         }
         if let Some(f) = fleet.as_mut() {
             // What SUMO moves (and the obstacles present) into rapier; physics one step;
             // each QCar's pose back into SUMO, keeping its route.
-            let others: Vec<_> = footprints.iter().filter(|s| !f.has(&s.id)).chain(&obstacles_now).cloned().collect();
+            let others: Vec<_> = footprints
+                .iter()
+                .filter(|s| !f.has(&s.id))
+                .chain(&obstacles_now)
+                .cloned()
+                .collect();
             f.mirror(&others);
             for (a, b, _) in f.step(sc.step_s) {
                 physics_pairs.entry(pair(&a, &b)).or_insert(t);
@@ -491,13 +821,19 @@ pub fn run_variant(
             for id in f.ids() {
                 let (pos, dir) = f.pose(&id).expect("a QCar in the fleet has a pose");
                 let (x, y, angle) = frames.ix_to_vehicle(pos, dir, v2v_head);
-                sim.move_to_xy(&id, "", 0, x, y, angle, 1).map_err(sumo_err(t))?;
+                sim.move_to_xy(&id, "", 0, x, y, angle, 1)
+                    .map_err(sumo_err(t))?;
             }
         }
         // leaseway's own collision check: every footprint against every other, around the
         // crossroads (at the network's dead ends SUMO's walking areas overlap the road).
         let near = |s: &crate::world::Shape| s.obb.center.norm() <= check_radius;
-        let shapes: Vec<_> = footprints.iter().filter(|s| near(s)).chain(&obstacles_now).cloned().collect();
+        let shapes: Vec<_> = footprints
+            .iter()
+            .filter(|s| near(s))
+            .chain(&obstacles_now)
+            .cloned()
+            .collect();
         for p in overlapping_pairs(&shapes) {
             footprint_pairs.entry(p).or_insert(t);
         }
@@ -516,14 +852,29 @@ pub fn run_variant(
             break;
         }
     }
-    let final_table = if bridge.is_some() { store.read(&mut ops).ok() } else { None };
-    let physical = bridge.as_mut().map(|b| b.finish(t, &store, final_table.as_ref())).unwrap_or_default();
+    let final_table = if bridge.is_some() {
+        store.read(&mut ops).ok()
+    } else {
+        None
+    };
+    let physical = bridge
+        .as_mut()
+        .map(|b| b.finish(t, &store, final_table.as_ref()))
+        .unwrap_or_default();
     sim.close().map_err(sumo_err(t))?;
     drop(sim);
-    let trips = leaseway_sumo::tripinfo::read(&out_dir.join("tripinfo.xml")).map_err(RunError::Input)?;
+    let trips =
+        leaseway_sumo::tripinfo::read(&out_dir.join("tripinfo.xml")).map_err(RunError::Input)?;
     let veh_trips: Vec<_> = trips.iter().filter(|x| !x.person).collect();
-    let mean_delay_s = if veh_trips.is_empty() { 0.0 } else { veh_trips.iter().map(|x| x.time_loss).sum::<f64>() / veh_trips.len() as f64 };
-    let v2v: Vec<&Tracked> = tracked.values().filter(|x| x.kind == VehicleKind::V2v).collect();
+    let mean_delay_s = if veh_trips.is_empty() {
+        0.0
+    } else {
+        veh_trips.iter().map(|x| x.time_loss).sum::<f64>() / veh_trips.len() as f64
+    };
+    let v2v: Vec<&Tracked> = tracked
+        .values()
+        .filter(|x| x.kind == VehicleKind::V2v)
+        .collect();
     let first = v2v.iter().filter_map(|x| x.entered).min();
     let last = v2v.iter().filter_map(|x| x.exited).max();
     let crossing_time_s = match (first, last) {
@@ -537,22 +888,39 @@ pub fn run_variant(
     }
     let mut physical = physical;
     for p in &mut physical {
-        p.collisions = all_pairs.keys().filter(|(a, b)| *a == p.id || *b == p.id).count();
+        p.collisions = all_pairs
+            .keys()
+            .filter(|(a, b)| *a == p.id || *b == p.id)
+            .count();
     }
     latencies.sort_by(f64::total_cmp);
-    let pct = |q: f64| if latencies.is_empty() { 0.0 } else { latencies[((latencies.len() - 1) as f64 * q).round() as usize] };
+    let pct = |q: f64| {
+        if latencies.is_empty() {
+            0.0
+        } else {
+            latencies[((latencies.len() - 1) as f64 * q).round() as usize]
+        }
+    };
     leases.overlaps = overlap_set.len();
     let bytes = ops.bytes_read + ops.bytes_written;
     Ok(RunReport {
         name: v.name.clone(),
         junction: v.junction,
-        policy: if v.junction == Junction::Leaseway { Some(v.policy.as_str().to_string()) } else { None },
+        policy: if v.junction == Junction::Leaseway {
+            Some(v.policy.as_str().to_string())
+        } else {
+            None
+        },
         communication: v.communication,
         backend: String::new(),
         sim_seconds: t,
         wall_seconds: wall.elapsed().as_secs_f64(),
         // Vehicles that entered the network during the run, by kind.
-        vehicles: Vehicles { v2v: v2v.len(), non_v2v: tracked.len() - v2v.len(), total: tracked.len() },
+        vehicles: Vehicles {
+            v2v: v2v.len(),
+            non_v2v: tracked.len() - v2v.len(),
+            total: tracked.len(),
+        },
         pedestrians: pedestrians_seen.len(),
         arrived: veh_trips.len(),
         demand_served: veh_trips.len() as f64 / tracked.len().max(1) as f64,
@@ -569,25 +937,43 @@ pub fn run_variant(
             .into_iter()
             .map(|((a, b), at)| {
                 let k = (a.clone(), b.clone());
-                let by: Vec<&str> = [("sumo", &sumo_pairs), ("footprint", &footprint_pairs), ("physics", &physics_pairs)].iter().filter(|(_, m)| m.contains_key(&k)).map(|(n, _)| *n).collect();
+                let by: Vec<&str> = [
+                    ("sumo", &sumo_pairs),
+                    ("footprint", &footprint_pairs),
+                    ("physics", &physics_pairs),
+                ]
+                .iter()
+                .filter(|(_, m)| m.contains_key(&k))
+                .map(|(n, _)| *n)
+                .collect();
                 let by = by.join("+");
                 format!("{a} x {b} at {at:.1} s ({by})")
             })
             .collect(),
         mean_delay_s,
-        throughput_veh_per_h: if t > 0.0 { veh_trips.len() as f64 * 3600.0 / t } else { 0.0 },
+        throughput_veh_per_h: if t > 0.0 {
+            veh_trips.len() as f64 * 3600.0 / t
+        } else {
+            0.0
+        },
         crossing_time_s,
         first_entry_s: first.map(|x| x.secs()),
         last_exit_s: last.map(|x| x.secs()),
         leases,
         comm: Comm {
-            bytes_per_vehicle_per_s: if agent_seconds > 0.0 { bytes as f64 / agent_seconds } else { 0.0 },
+            bytes_per_vehicle_per_s: if agent_seconds > 0.0 {
+                bytes as f64 / agent_seconds
+            } else {
+                0.0
+            },
             etcd_ops: ops.total(),
             txns: ops.txns,
             conflicts: ops.conflicts,
-            latency_ms: Latency { p50: pct(0.5), p99: pct(0.99) },
+            latency_ms: Latency {
+                p50: pct(0.5),
+                p99: pct(0.99),
+            },
         },
         lease_saving_vs_lock: None,
     })
 }
-

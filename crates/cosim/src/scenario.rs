@@ -68,7 +68,9 @@ impl PolicyName {
             "lock" => Ok(PolicyName::Lock),
             "lease" => Ok(PolicyName::Lease),
             "lease-grid" => Ok(PolicyName::LeaseGrid),
-            _ => Err(format!("unknown policy \"{s}\" (expected lock, lease or lease-grid)")),
+            _ => Err(format!(
+                "unknown policy \"{s}\" (expected lock, lease or lease-grid)"
+            )),
         }
     }
 }
@@ -303,7 +305,10 @@ impl SchedulerOverrides {
         set(&mut cfg.pedestrian_margin, self.pedestrian_margin_ms);
         set(&mut cfg.stationary_hold, self.stationary_hold_ms);
         set(&mut cfg.max_priority_window, self.max_priority_window_ms);
-        set(&mut cfg.bring_forward_min_gain, self.bring_forward_min_gain_ms);
+        set(
+            &mut cfg.bring_forward_min_gain,
+            self.bring_forward_min_gain_ms,
+        );
         cfg
     }
 }
@@ -353,9 +358,13 @@ pub struct Variant {
 impl Scenario {
     /// Loads and checks a scenario file.
     pub fn load(file: &Path) -> Result<Scenario, ScenarioError> {
-        let err = |why: String| ScenarioError { file: file.display().to_string(), why };
+        let err = |why: String| ScenarioError {
+            file: file.display().to_string(),
+            why,
+        };
         let text = std::fs::read_to_string(file).map_err(|e| err(format!("cannot read: {e}")))?;
-        let mut s: Scenario = toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().to_string()))?;
+        let mut s: Scenario =
+            toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().to_string()))?;
         s.file = file.to_path_buf();
         s.check().map_err(err)?;
         Ok(s)
@@ -380,14 +389,23 @@ impl Scenario {
 
     /// The runs, resolved; `policy` (from the command line) replaces them with one run.
     pub fn variants(&self, policy: Option<PolicyName>) -> Vec<Variant> {
-        let base = Variant { name: String::new(), junction: self.junction, policy: self.policy, communication: self.communication };
+        let base = Variant {
+            name: String::new(),
+            junction: self.junction,
+            policy: self.policy,
+            communication: self.communication,
+        };
         let name = |v: &Variant| match (v.junction, v.communication) {
             (_, false) => "no-communication".to_string(),
             (Junction::Leaseway, true) => v.policy.as_str().to_string(),
             (j, true) => j.net_stem().replace('_', "-"),
         };
         if let Some(p) = policy {
-            let mut v = Variant { policy: p, junction: Junction::Leaseway, ..base };
+            let mut v = Variant {
+                policy: p,
+                junction: Junction::Leaseway,
+                ..base
+            };
             v.name = name(&v);
             return vec![v];
         }
@@ -422,14 +440,23 @@ impl Scenario {
     }
 
     fn check(&self) -> Result<(), String> {
-        let pos = |v: f64, f: &str| if v > 0.0 && v.is_finite() { Ok(()) } else { Err(format!("{f} must be a positive number, got {v}")) };
+        let pos = |v: f64, f: &str| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("{f} must be a positive number, got {v}"))
+            }
+        };
         pos(self.duration_s, "duration_s")?;
         pos(self.step_s, "step_s")?;
         if self.step_s > 1.0 {
             return Err(format!("step_s must be at most 1 s, got {}", self.step_s));
         }
         if ((self.step_s * 1000.0).round() - self.step_s * 1000.0).abs() > 1e-9 {
-            return Err(format!("step_s must be a whole number of milliseconds, got {}", self.step_s));
+            return Err(format!(
+                "step_s must be a whole number of milliseconds, got {}",
+                self.step_s
+            ));
         }
         if self.grid == 0 || self.grid > 16 {
             return Err(format!("grid must be 1..=16, got {}", self.grid));
@@ -438,7 +465,10 @@ impl Scenario {
             Scale::Lab => leaseway_core::SchedulerConfig::lab(leaseway_core::Policy::Lease),
             Scale::City => leaseway_core::SchedulerConfig::city(leaseway_core::Policy::Lease),
         };
-        self.scheduler.apply(base).validate().map_err(|e| format!("[scheduler]: {e}"))?;
+        self.scheduler
+            .apply(base)
+            .validate()
+            .map_err(|e| format!("[scheduler]: {e}"))?;
         if let Some(r) = self.perception_range_m {
             pos(r, "perception_range_m")?;
         }
@@ -446,7 +476,11 @@ impl Scenario {
         for v in self.variants(None) {
             let n = self.network(v.junction);
             if !n.is_file() {
-                return Err(format!("run {}: network {} does not exist (run `bash sumo/generate.sh`?)", v.name, n.display()));
+                return Err(format!(
+                    "run {}: network {} does not exist (run `bash sumo/generate.sh`?)",
+                    v.name,
+                    n.display()
+                ));
             }
         }
         let _ = net;
@@ -460,7 +494,9 @@ impl Scenario {
             crate::demand::side(&v.from).map_err(|e| format!("{at}: from: {e}"))?;
             crate::demand::turn(&v.turn).map_err(|e| format!("{at}: turn: {e}"))?;
             if v.depart_s < 0.0 || v.depart_pos_m < 0.0 {
-                return Err(format!("{at}: depart_s and depart_pos_m must not be negative"));
+                return Err(format!(
+                    "{at}: depart_s and depart_pos_m must not be negative"
+                ));
             }
         }
         let mut ids: Vec<&str> = self.demand.vehicle.iter().map(|v| v.id.as_str()).collect();
@@ -470,22 +506,36 @@ impl Scenario {
         }
         if let Some(f) = &self.demand.flows {
             if !(0.0..=1.0).contains(&f.penetration) {
-                return Err(format!("demand.flows.penetration must be within 0..=1, got {}", f.penetration));
+                return Err(format!(
+                    "demand.flows.penetration must be within 0..=1, got {}",
+                    f.penetration
+                ));
             }
             if !(f.veh_per_h_per_approach >= 0.0 && f.veh_per_h_per_approach < 3600.0) {
-                return Err(format!("demand.flows.veh_per_h_per_approach must be within 0..3600, got {}", f.veh_per_h_per_approach));
+                return Err(format!(
+                    "demand.flows.veh_per_h_per_approach must be within 0..3600, got {}",
+                    f.veh_per_h_per_approach
+                ));
             }
             if f.turn_shares.iter().any(|x| *x < 0.0) || f.turn_shares.iter().sum::<f64>() <= 0.0 {
-                return Err("demand.flows.turn_shares must be three non-negative numbers, not all zero".into());
+                return Err(
+                    "demand.flows.turn_shares must be three non-negative numbers, not all zero"
+                        .into(),
+                );
             }
             if f.non_v2v_behaviour == VehicleKind::V2v {
                 return Err("demand.flows.non_v2v_behaviour must be non-v2v or blind".into());
             }
             if f.pedestrians_per_h_per_crossing < 0.0 {
-                return Err("demand.flows.pedestrians_per_h_per_crossing must not be negative".into());
+                return Err(
+                    "demand.flows.pedestrians_per_h_per_crossing must not be negative".into(),
+                );
             }
             if f.pedestrians_per_h_per_crossing > 0.0 && self.scale == Scale::Lab {
-                return Err("demand.flows.pedestrians_per_h_per_crossing: the lab network has no crossings".into());
+                return Err(
+                    "demand.flows.pedestrians_per_h_per_crossing: the lab network has no crossings"
+                        .into(),
+                );
             }
         }
         self.perception.validate(self.step_s)?;
@@ -493,10 +543,18 @@ impl Scenario {
             if q.simulate && self.scale == Scale::City {
                 return Err("qcar.simulate: simulated QCars drive on the lab mat; use scale = \"lab\" (or simulate = false)".into());
             }
-            q.params.validate().map_err(|e| format!("qcar.params: {e}"))?;
+            q.params
+                .validate()
+                .map_err(|e| format!("qcar.params: {e}"))?;
             let g = q.speed;
-            if ![g.k_ff, g.k_p, g.k_i].iter().all(|x| x.is_finite() && *x >= 0.0) {
-                return Err(format!("qcar.speed: gains must be finite and >= 0, got k_ff {} k_p {} k_i {}", g.k_ff, g.k_p, g.k_i));
+            if ![g.k_ff, g.k_p, g.k_i]
+                .iter()
+                .all(|x| x.is_finite() && *x >= 0.0)
+            {
+                return Err(format!(
+                    "qcar.speed: gains must be finite and >= 0, got k_ff {} k_p {} k_i {}",
+                    g.k_ff, g.k_p, g.k_i
+                ));
             }
         }
         for (i, p) in self.physical.iter().enumerate() {
@@ -504,29 +562,45 @@ impl Scenario {
             crate::demand::side(&p.from).map_err(|e| format!("{at}: from: {e}"))?;
             crate::demand::turn(&p.turn).map_err(|e| format!("{at}: turn: {e}"))?;
             if !(p.lost_after_s > 0.0 && p.lost_after_s.is_finite()) {
-                return Err(format!("{at}: lost_after_s must be a positive number of seconds"));
+                return Err(format!(
+                    "{at}: lost_after_s must be a positive number of seconds"
+                ));
             }
             let lanes = if self.scale == Scale::City { 2 } else { 1 };
             if p.lane >= lanes {
-                return Err(format!("{at}: lane {} does not exist (the approach has {lanes})", p.lane));
+                return Err(format!(
+                    "{at}: lane {} does not exist (the approach has {lanes})",
+                    p.lane
+                ));
             }
-            if self.demand.vehicle.iter().any(|v| v.id == p.id) || self.physical[..i].iter().any(|q| q.id == p.id) {
+            if self.demand.vehicle.iter().any(|v| v.id == p.id)
+                || self.physical[..i].iter().any(|q| q.id == p.id)
+            {
                 return Err(format!("{at}: id \"{}\" is used twice", p.id));
             }
             if let Some(f) = &p.frame {
-                let file = crate::matframe::IntersectionFile { frame: f.clone(), ..Default::default() };
+                let file = crate::matframe::IntersectionFile {
+                    frame: f.clone(),
+                    ..Default::default()
+                };
                 file.check().map_err(|e| format!("{at}: {e}"))?;
             }
             if p.id.is_empty() || p.id.contains('/') {
                 return Err(format!("{at}: id must be non-empty and without '/'"));
             }
         }
-        if !self.physical.is_empty() && (self.variants(None).len() != 1 || self.junction != Junction::Leaseway || !self.communication) {
+        if !self.physical.is_empty()
+            && (self.variants(None).len() != 1
+                || self.junction != Junction::Leaseway
+                || !self.communication)
+        {
             return Err("physical cars join one run at a leaseway junction with communication: give a single run".into());
         }
         for (i, o) in self.obstacle.iter().enumerate() {
             if !(o.size > 0.0) || o.clears_s <= o.appears_s {
-                return Err(format!("obstacle[{i}]: needs size > 0 and clears_s > appears_s"));
+                return Err(format!(
+                    "obstacle[{i}]: needs size > 0 and clears_s > appears_s"
+                ));
             }
         }
         for (i, e) in self.expect.iter().enumerate() {
@@ -545,11 +619,19 @@ mod tests {
     #[test]
     fn scheduler_overrides_change_only_what_they_name() {
         let base = leaseway_core::SchedulerConfig::city(leaseway_core::Policy::Lease);
-        let o: SchedulerOverrides = toml::from_str("v2v_margin_ms = 150\npedestrian_margin_ms = 600\n").unwrap();
+        let o: SchedulerOverrides =
+            toml::from_str("v2v_margin_ms = 150\npedestrian_margin_ms = 600\n").unwrap();
         let cfg = o.apply(base.clone());
         assert_eq!(cfg.v2v_margin, leaseway_core::Dur::ms(150));
         assert_eq!(cfg.pedestrian_margin, leaseway_core::Dur::ms(600));
-        assert_eq!(SchedulerConfig { v2v_margin: base.v2v_margin, pedestrian_margin: base.pedestrian_margin, ..cfg }, base);
+        assert_eq!(
+            SchedulerConfig {
+                v2v_margin: base.v2v_margin,
+                pedestrian_margin: base.pedestrian_margin,
+                ..cfg
+            },
+            base
+        );
     }
     use leaseway_core::SchedulerConfig;
 }

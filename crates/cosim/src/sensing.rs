@@ -11,9 +11,15 @@
 
 use crate::perception::Seen;
 use crate::world::Shape;
-use leaseway_core::{fuse_observations, Intersection, Observation, ParticipantId, ParticipantKind, PerceivedObject, SchedulerConfig, Turn, Vec2};
+use leaseway_core::{
+    fuse_observations, Intersection, Observation, ParticipantId, ParticipantKind, PerceivedObject,
+    SchedulerConfig, Turn, Vec2,
+};
 use leaseway_perception::fusion::FusionStats;
-use leaseway_perception::{CameraRig, FusionConfig, LidarSpec, ObjectClass, Scene, SceneBody, Sensors, Tracker, TrackerConfig, TrackingMetrics, TruthObject};
+use leaseway_perception::{
+    CameraRig, FusionConfig, LidarSpec, ObjectClass, Scene, SceneBody, Sensors, Tracker,
+    TrackerConfig, TrackingMetrics, TruthObject,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeMap, BTreeSet};
@@ -55,26 +61,52 @@ pub struct PerceptionSpec {
 impl Default for PerceptionSpec {
     fn default() -> Self {
         let rig = CameraRig::qcar(1.0);
-        PerceptionSpec { mode: PerceptionMode::Truth, rate_hz: 10.0, lidar: LidarSpec::default(), miss_rate: rig.miss_rate, false_positive_rate: rig.false_positive_rate, pixel_noise: rig.pixel_noise, camera_bias_error_deg: 0.0 }
+        PerceptionSpec {
+            mode: PerceptionMode::Truth,
+            rate_hz: 10.0,
+            lidar: LidarSpec::default(),
+            miss_rate: rig.miss_rate,
+            false_positive_rate: rig.false_positive_rate,
+            pixel_noise: rig.pixel_noise,
+            camera_bias_error_deg: 0.0,
+        }
     }
 }
 
 impl PerceptionSpec {
     /// Refuses values the sensors cannot have.
     pub fn validate(&self, step_s: f64) -> Result<(), String> {
-        let unit = |name: &str, x: f64| if (0.0..=1.0).contains(&x) { Ok(()) } else { Err(format!("perception.{name} must be in [0, 1], got {x}")) };
+        let unit = |name: &str, x: f64| {
+            if (0.0..=1.0).contains(&x) {
+                Ok(())
+            } else {
+                Err(format!("perception.{name} must be in [0, 1], got {x}"))
+            }
+        };
         unit("miss_rate", self.miss_rate)?;
         unit("lidar.dropout", self.lidar.dropout)?;
         if !(self.false_positive_rate >= 0.0 && self.false_positive_rate.is_finite()) {
-            return Err(format!("perception.false_positive_rate must be >= 0, got {}", self.false_positive_rate));
+            return Err(format!(
+                "perception.false_positive_rate must be >= 0, got {}",
+                self.false_positive_rate
+            ));
         }
         if !(self.rate_hz > 0.0 && self.rate_hz <= 1.0 / step_s + 1e-9) {
-            return Err(format!("perception.rate_hz must be in (0, 1/step_s = {}], got {}", 1.0 / step_s, self.rate_hz));
+            return Err(format!(
+                "perception.rate_hz must be in (0, 1/step_s = {}], got {}",
+                1.0 / step_s,
+                self.rate_hz
+            ));
         }
-        if self.lidar.points < 8 || !(self.lidar.range_m > self.lidar.min_range_m && self.lidar.min_range_m >= 0.0) {
+        if self.lidar.points < 8
+            || !(self.lidar.range_m > self.lidar.min_range_m && self.lidar.min_range_m >= 0.0)
+        {
             return Err(format!("perception.lidar: need points >= 8 and range_m > min_range_m >= 0, got {} points, {}..{} m", self.lidar.points, self.lidar.min_range_m, self.lidar.range_m));
         }
-        if !(self.pixel_noise >= 0.0 && self.lidar.noise_m >= 0.0 && self.camera_bias_error_deg.is_finite()) {
+        if !(self.pixel_noise >= 0.0
+            && self.lidar.noise_m >= 0.0
+            && self.camera_bias_error_deg.is_finite())
+        {
             return Err("perception: noise values must be >= 0".into());
         }
         Ok(())
@@ -163,12 +195,20 @@ impl Sensing {
         rig.pixel_noise = spec.pixel_noise;
         for (i, c) in rig.cameras.iter_mut().enumerate() {
             // Alternate the sign so the error does not cancel out over the rig.
-            c.line.bias += if i % 2 == 0 { spec.camera_bias_error_deg } else { -spec.camera_bias_error_deg };
+            c.line.bias += if i % 2 == 0 {
+                spec.camera_bias_error_deg
+            } else {
+                -spec.camera_bias_error_deg
+            };
         }
         let fusion = FusionConfig::nominal(&rig, k);
         Sensing {
             spec: spec.clone(),
-            sensors: Sensors { lidar: spec.lidar.scaled(k), rig, fusion },
+            sensors: Sensors {
+                lidar: spec.lidar.scaled(k),
+                rig,
+                fusion,
+            },
             tracker_cfg: TrackerConfig::scaled(k),
             cars: BTreeMap::new(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5E45_0125),
@@ -178,21 +218,47 @@ impl Sensing {
             k,
             gate: 0.3 * k,
             stats: FusionStats::default(),
-            report: PerceptionReport { mode: PerceptionMode::Sensors, ..Default::default() },
+            report: PerceptionReport {
+                mode: PerceptionMode::Sensors,
+                ..Default::default()
+            },
             cost_s: 0.0,
-            trace: std::env::var_os("LEASEWAY_TRACE_PERCEPTION").is_some_and(|v| !v.is_empty() && v != "0"),
+            trace: std::env::var_os("LEASEWAY_TRACE_PERCEPTION")
+                .is_some_and(|v| !v.is_empty() && v != "0"),
         }
     }
 
     /// The scene: every footprint (connected cars too: they occlude and are seen) and the
     /// buildings. Returns it with the index of each body by id.
-    pub fn scene(shapes: &[Shape], buildings: &[leaseway_core::Rect], k: f64) -> (Scene, BTreeMap<String, usize>) {
+    pub fn scene(
+        shapes: &[Shape],
+        buildings: &[leaseway_core::Rect],
+        k: f64,
+    ) -> (Scene, BTreeMap<String, usize>) {
         let mut bodies: Vec<SceneBody> = shapes
             .iter()
-            .map(|s| SceneBody { id: s.id.clone(), class: Some(if s.person { ObjectClass::Person } else { ObjectClass::Car }), obb: s.obb.clone(), height: if s.person { 0.17 * k } else { 0.15 * k } })
+            .map(|s| SceneBody {
+                id: s.id.clone(),
+                class: Some(if s.person {
+                    ObjectClass::Person
+                } else {
+                    ObjectClass::Car
+                }),
+                obb: s.obb.clone(),
+                height: if s.person { 0.17 * k } else { 0.15 * k },
+            })
             .collect();
-        let index = bodies.iter().enumerate().map(|(i, b)| (b.id.clone(), i)).collect();
-        bodies.extend(buildings.iter().enumerate().map(|(i, r)| SceneBody::wall(format!("building{i}"), r, 1.0 * k)));
+        let index = bodies
+            .iter()
+            .enumerate()
+            .map(|(i, b)| (b.id.clone(), i))
+            .collect();
+        bodies.extend(
+            buildings
+                .iter()
+                .enumerate()
+                .map(|(i, r)| SceneBody::wall(format!("building{i}"), r, 1.0 * k)),
+        );
         (Scene { bodies }, index)
     }
 
@@ -217,15 +283,33 @@ impl Sensing {
         let period = 1.0 / self.spec.rate_hz;
         let live: BTreeSet<&str> = observers.iter().map(|o| o.id).collect();
         self.cars.retain(|id, _| live.contains(id.as_str()));
-        let peers: Vec<Vec2> = connected.iter().filter_map(|id| index.get(*id)).map(|&i| scene.bodies[i].obb.center).collect();
+        let peers: Vec<Vec2> = connected
+            .iter()
+            .filter_map(|id| index.get(*id))
+            .map(|&i| scene.bodies[i].obb.center)
+            .collect();
         for o in observers {
-            let car = self.cars.entry(o.id.to_string()).or_insert_with(|| CarSensors { tracker: Tracker::new(self.tracker_cfg.clone()), next_frame_s: t, tracks: Vec::new() });
+            let car = self
+                .cars
+                .entry(o.id.to_string())
+                .or_insert_with(|| CarSensors {
+                    tracker: Tracker::new(self.tracker_cfg.clone()),
+                    next_frame_s: t,
+                    tracks: Vec::new(),
+                });
             if t + 1e-9 < car.next_frame_s {
                 continue;
             }
             car.next_frame_s = t + period - 1e-9;
             let skip = index.get(o.id).copied();
-            let Ok(frame) = self.sensors.frame(scene, o.centre, o.heading, skip, &mut self.rng, &mut self.stats) else {
+            let Ok(frame) = self.sensors.frame(
+                scene,
+                o.centre,
+                o.heading,
+                skip,
+                &mut self.rng,
+                &mut self.stats,
+            ) else {
                 continue; // an unusable scan: the frame is skipped (counted as no frame)
             };
             self.report.lidar_points_rejected += frame.scan.rejected;
@@ -240,7 +324,10 @@ impl Sensing {
                 // reported (it is kept, for re-association, until 0.5 s unseen): an object
                 // that left view stops holding leases within 0.25 s.
                 .filter(|tr| t - tr.seen_s <= 2.5 * period)
-                .filter(|tr| tr.class != ObjectClass::Car || !peers.iter().any(|p| (*p - tr.pos()).norm() < gate))
+                .filter(|tr| {
+                    tr.class != ObjectClass::Car
+                        || !peers.iter().any(|p| (*p - tr.pos()).norm() < gate)
+                })
                 .map(|tr| (tr.id, tr.class, tr.pos(), tr.vel()))
                 .collect();
             self.report.car_frames += 1;
@@ -251,18 +338,51 @@ impl Sensing {
                 .filter(|&(_, i)| {
                     // In camera range and visible enough for a detection.
                     let b = &scene.bodies[i];
-                    (b.obb.center - o.centre).norm() - b.radius() <= self.sensors.rig.range_m && z.extent(b).is_some_and(|(lo, hi)| z.visible(i, lo, hi).0 >= self.sensors.rig.min_visible)
+                    (b.obb.center - o.centre).norm() - b.radius() <= self.sensors.rig.range_m
+                        && z.extent(b).is_some_and(|(lo, hi)| {
+                            z.visible(i, lo, hi).0 >= self.sensors.rig.min_visible
+                        })
                 })
-                .map(|(id, i)| TruthObject { id: id.to_string(), class: scene.bodies[i].class.expect("targets are objects"), pos: scene.bodies[i].obb.center })
+                .map(|(id, i)| TruthObject {
+                    id: id.to_string(),
+                    class: scene.bodies[i].class.expect("targets are objects"),
+                    pos: scene.bodies[i].obb.center,
+                })
                 .collect();
-            let tracks: Vec<(u64, ObjectClass, Vec2)> = car.tracks.iter().map(|x| (x.0, x.1, x.2)).collect();
+            let tracks: Vec<(u64, ObjectClass, Vec2)> =
+                car.tracks.iter().map(|x| (x.0, x.1, x.2)).collect();
             if self.trace {
-                let ts: Vec<String> = tracks.iter().map(|x| format!("t{}:{:?}({:.2},{:.2})", x.0, x.1, x.2.x, x.2.y)).collect();
-                let gs: Vec<String> = truth.iter().map(|x| format!("{}({:.2},{:.2})", x.id, x.pos.x, x.pos.y)).collect();
-                let ms: Vec<String> = objs.iter().map(|x| format!("{:?}({:.2},{:.2})<{}>", x.class, x.pos.x, x.pos.y, x.truth.join("+"))).collect();
-                eprintln!("perceive t={t:.1} {} truth [{}] tracks [{}] fused [{}]", o.id, gs.join(" "), ts.join(" "), ms.join(" "));
+                let ts: Vec<String> = tracks
+                    .iter()
+                    .map(|x| format!("t{}:{:?}({:.2},{:.2})", x.0, x.1, x.2.x, x.2.y))
+                    .collect();
+                let gs: Vec<String> = truth
+                    .iter()
+                    .map(|x| format!("{}({:.2},{:.2})", x.id, x.pos.x, x.pos.y))
+                    .collect();
+                let ms: Vec<String> = objs
+                    .iter()
+                    .map(|x| {
+                        format!(
+                            "{:?}({:.2},{:.2})<{}>",
+                            x.class,
+                            x.pos.x,
+                            x.pos.y,
+                            x.truth.join("+")
+                        )
+                    })
+                    .collect();
+                eprintln!(
+                    "perceive t={t:.1} {} truth [{}] tracks [{}] fused [{}]",
+                    o.id,
+                    gs.join(" "),
+                    ts.join(" "),
+                    ms.join(" ")
+                );
             }
-            self.report.tracking.add_frame(o.id, &truth, &tracks, 2.0 * gate);
+            self.report
+                .tracking
+                .add_frame(o.id, &truth, &tracks, 2.0 * gate);
         }
         // One object per real object across cars.
         let obs: Vec<Observation> = self
@@ -272,23 +392,43 @@ impl Sensing {
                 c.tracks.iter().map(move |x| Observation {
                     observer: ParticipantId(id.clone()),
                     track: x.0.to_string(),
-                    kind: if x.1 == ObjectClass::Person { ParticipantKind::Pedestrian } else { ParticipantKind::NonV2v },
+                    kind: if x.1 == ObjectClass::Person {
+                        ParticipantKind::Pedestrian
+                    } else {
+                        ParticipantKind::NonV2v
+                    },
                     pos: x.2,
                     vel: x.3,
                 })
             })
             .collect();
-        let fused = fuse_observations(&obs, &self.previous, t - self.last_t, 2.0 * self.gate, &mut self.next_object);
+        let fused = fuse_observations(
+            &obs,
+            &self.previous,
+            t - self.last_t,
+            2.0 * self.gate,
+            &mut self.next_object,
+        );
         self.last_t = t;
         let all: Vec<Seen> = fused.iter().map(|f| self.to_seen(f, ix, cfg)).collect();
         // As with the ground truth, a car queued behind another on its approach cannot
         // reach the box first and gets no priority lease yet.
-        let cars: Vec<Vec2> = peers.iter().copied().chain(all.iter().filter(|s| s.kind == ParticipantKind::NonV2v).map(|s| s.pos)).collect();
+        let cars: Vec<Vec2> = peers
+            .iter()
+            .copied()
+            .chain(
+                all.iter()
+                    .filter(|s| s.kind == ParticipantKind::NonV2v)
+                    .map(|s| s.pos),
+            )
+            .collect();
         let len = cfg.non_v2v_footprint.head + cfg.non_v2v_footprint.tail;
         let mut seen = Vec::with_capacity(fused.len());
         let mut by: BTreeMap<String, BTreeSet<usize>> = BTreeMap::new();
         for (f, s) in fused.iter().zip(all) {
-            if s.kind == ParticipantKind::NonV2v && queued(&s, &cars, ix.spec.half(), ix.spec.lane_width, len) {
+            if s.kind == ParticipantKind::NonV2v
+                && queued(&s, &cars, ix.spec.half(), ix.spec.lane_width, len)
+            {
                 continue;
             }
             let i = seen.len();
@@ -308,10 +448,19 @@ impl Sensing {
     fn to_seen(&self, f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig) -> Seen {
         let speed = f.vel.norm();
         let moving = speed > 0.05 * self.k;
-        let mut dir = if moving { f.vel * (1.0 / speed) } else { Vec2::new(1.0, 0.0) };
+        let mut dir = if moving {
+            f.vel * (1.0 / speed)
+        } else {
+            Vec2::new(1.0, 0.0)
+        };
         if f.kind == ParticipantKind::NonV2v && !moving {
             // Standing: the direction of the lane it stands in.
-            let best = ix.paths.iter().filter(|p| p.turn != Turn::Walk).map(|p| (p.line.project(f.pos), p)).min_by(|a, b| a.0 .1.total_cmp(&b.0 .1));
+            let best = ix
+                .paths
+                .iter()
+                .filter(|p| p.turn != Turn::Walk)
+                .map(|p| (p.line.project(f.pos), p))
+                .min_by(|a, b| a.0 .1.total_cmp(&b.0 .1));
             if let Some(((s, _), p)) = best {
                 dir = p.line.pose_at(s).1;
             }
@@ -322,7 +471,14 @@ impl Sensing {
         } else {
             f.pos
         };
-        Seen { id: f.id.0.clone(), kind: f.kind, pos, dir, speed, obstacle: false }
+        Seen {
+            id: f.id.0.clone(),
+            kind: f.kind,
+            pos,
+            dir,
+            speed,
+            obstacle: false,
+        }
     }
 
     /// The run's perception report.
@@ -331,7 +487,11 @@ impl Sensing {
         r.boxes = self.stats.boxes;
         r.boxes_without_range = self.stats.no_range;
         r.boxes_merged = self.stats.merged;
-        r.ms_per_car_frame = if r.car_frames > 0 { self.cost_s * 1e3 / r.car_frames as f64 } else { 0.0 };
+        r.ms_per_car_frame = if r.car_frames > 0 {
+            self.cost_s * 1e3 / r.car_frames as f64
+        } else {
+            0.0
+        };
         r
     }
 }

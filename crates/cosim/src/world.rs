@@ -2,7 +2,7 @@
 //! collision check that runs beside SUMO's own.
 
 use crate::scenario::{ObstacleSpec, VehicleKind};
-use leaseway_core::{OrientedBox, PathId, Time, Turn, Vec2, Approach};
+use leaseway_core::{Approach, OrientedBox, PathId, Time, Turn, Vec2};
 use leaseway_sumo::frames::{dir_from_sumo_angle, Frames};
 use leaseway_sumo::{PersonObs, VehicleObs};
 use std::collections::BTreeSet;
@@ -64,21 +64,51 @@ pub fn vehicle_shape(v: &VehicleObs, f: &Frames) -> Shape {
     let dir = dir_from_sumo_angle(v.angle);
     let front = f.net_to_ix(v.x, v.y);
     let (len, w) = (v.length / f.scale, v.width / f.scale);
-    let obb = OrientedBox { center: front - dir * (0.5 * len), axis: dir, half_len: 0.5 * len, half_width: 0.5 * w };
-    Shape { id: v.id.clone(), radius: 0.5 * (len * len + w * w).sqrt(), obb, person: false }
+    let obb = OrientedBox {
+        center: front - dir * (0.5 * len),
+        axis: dir,
+        half_len: 0.5 * len,
+        half_width: 0.5 * w,
+    };
+    Shape {
+        id: v.id.clone(),
+        radius: 0.5 * (len * len + w * w).sqrt(),
+        obb,
+        person: false,
+    }
 }
 
 /// A pedestrian's footprint (0.5 m square at city scale; SUMO's default person).
 pub fn person_shape(p: &PersonObs, f: &Frames) -> Shape {
     let dir = dir_from_sumo_angle(p.angle);
     let h = 0.25 / f.scale;
-    Shape { id: p.id.clone(), obb: OrientedBox { center: f.net_to_ix(p.x, p.y), axis: dir, half_len: h, half_width: h }, radius: h * 1.5, person: true }
+    Shape {
+        id: p.id.clone(),
+        obb: OrientedBox {
+            center: f.net_to_ix(p.x, p.y),
+            axis: dir,
+            half_len: h,
+            half_width: h,
+        },
+        radius: h * 1.5,
+        person: true,
+    }
 }
 
 /// An obstacle's footprint.
 pub fn obstacle_shape(i: usize, o: &ObstacleSpec) -> Shape {
     let h = 0.5 * o.size;
-    Shape { id: format!("obstacle{i}"), obb: OrientedBox { center: Vec2::new(o.x, o.y), axis: Vec2::new(1.0, 0.0), half_len: h, half_width: h }, radius: h * 1.5, person: false }
+    Shape {
+        id: format!("obstacle{i}"),
+        obb: OrientedBox {
+            center: Vec2::new(o.x, o.y),
+            axis: Vec2::new(1.0, 0.0),
+            half_len: h,
+            half_width: h,
+        },
+        radius: h * 1.5,
+        person: false,
+    }
 }
 
 /// Unordered pairs whose footprints overlap.
@@ -114,14 +144,33 @@ mod tests {
     use super::*;
 
     fn veh(id: &str, x: f64, y: f64, angle: f64) -> VehicleObs {
-        VehicleObs { id: id.into(), vtype: "v2v".into(), x, y, angle, speed: 0.0, road: String::new(), lane: 0, length: 5.0, width: 1.8 }
+        VehicleObs {
+            id: id.into(),
+            vtype: "v2v".into(),
+            x,
+            y,
+            angle,
+            speed: 0.0,
+            road: String::new(),
+            lane: 0,
+            length: 5.0,
+            width: 1.8,
+        }
     }
 
     #[test]
     fn crossing_cars_overlap_following_cars_do_not() {
-        let f = Frames { net_offset: Vec2::new(0.0, 0.0), centre: Vec2::new(0.0, 0.0), scale: 1.0 };
+        let f = Frames {
+            net_offset: Vec2::new(0.0, 0.0),
+            centre: Vec2::new(0.0, 0.0),
+            scale: 1.0,
+        };
         // a heading north with its front at (0, 2); b heading east through (0, 0).
-        let shapes = vec![vehicle_shape(&veh("a", 0.0, 2.0, 0.0), &f), vehicle_shape(&veh("b", 2.0, 0.0, 90.0), &f), vehicle_shape(&veh("c", 0.0, -5.5, 0.0), &f)];
+        let shapes = vec![
+            vehicle_shape(&veh("a", 0.0, 2.0, 0.0), &f),
+            vehicle_shape(&veh("b", 2.0, 0.0, 90.0), &f),
+            vehicle_shape(&veh("c", 0.0, -5.5, 0.0), &f),
+        ];
         let p = overlapping_pairs(&shapes);
         assert!(p.contains(&pair("a", "b")), "{p:?}");
         assert!(!p.contains(&pair("a", "c")), "0.5 m gap behind a: {p:?}");

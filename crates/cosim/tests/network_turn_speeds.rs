@@ -15,7 +15,10 @@ fn attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
 #[test]
 fn every_city_network_caps_turns_at_the_schedulers_speeds() {
     let spec = IntersectionSpec::city(BlockLayout::Grid { n: 4 });
-    let want = [("r", spec.right_turn_speed.unwrap()), ("l", spec.left_turn_speed.unwrap())];
+    let want = [
+        ("r", spec.right_turn_speed.unwrap()),
+        ("l", spec.left_turn_speed.unwrap()),
+    ];
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sumo/city");
     let mut checked = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {
@@ -31,14 +34,28 @@ fn every_city_network_caps_turns_at_the_schedulers_speeds() {
             .filter_map(|t| Some((attr(t, "id")?, attr(t, "speed")?.parse().ok()?)))
             .collect();
         for (d, v) in want {
-            let vias: Vec<&str> = tags.iter().filter(|t| t.starts_with("connection ") && attr(t, "dir") == Some(d)).filter_map(|t| attr(t, "via")).collect();
+            let vias: Vec<&str> = tags
+                .iter()
+                .filter(|t| t.starts_with("connection ") && attr(t, "dir") == Some(d))
+                .filter_map(|t| attr(t, "via"))
+                .collect();
             assert!(!vias.is_empty(), "{}: no {d} turns", path.display());
             for via in vias {
-                let got = speeds.get(via).copied().unwrap_or_else(|| panic!("{}: no lane {via}", path.display()));
-                assert!((got - v).abs() < 1e-9, "{}: turn {d} via {via} at {got} m/s, the scheduler plans {v}", path.display());
+                let got = speeds
+                    .get(via)
+                    .copied()
+                    .unwrap_or_else(|| panic!("{}: no lane {via}", path.display()));
+                assert!(
+                    (got - v).abs() < 1e-9,
+                    "{}: turn {d} via {via} at {got} m/s, the scheduler plans {v}",
+                    path.display()
+                );
             }
         }
         checked += 1;
     }
-    assert!(checked >= 4, "the four junction variants: {checked} checked");
+    assert!(
+        checked >= 4,
+        "the four junction variants: {checked} checked"
+    );
 }

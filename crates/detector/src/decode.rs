@@ -38,7 +38,12 @@ impl Detection {
 
 /// Rows `(cx, cy, w, h, objectness, p_0 .. p_{C-1})` to candidate boxes whose best class
 /// has confidence at least `min_score`. Rows with a non-finite value are skipped.
-pub fn candidates(rows: &[f32], n_classes: usize, min_score: f32, names: &[String]) -> Vec<Detection> {
+pub fn candidates(
+    rows: &[f32],
+    n_classes: usize,
+    min_score: f32,
+    names: &[String],
+) -> Vec<Detection> {
     let stride = 5 + n_classes;
     let mut out = Vec::new();
     for r in rows.chunks_exact(stride) {
@@ -46,7 +51,11 @@ pub fn candidates(rows: &[f32], n_classes: usize, min_score: f32, names: &[Strin
         if !(obj >= min_score) {
             continue; // cheap reject (also drops NaN): no class can beat its objectness
         }
-        let (class, p) = r[5..].iter().enumerate().fold((0, f32::MIN), |best, (i, &p)| if p > best.1 { (i, p) } else { best });
+        let (class, p) =
+            r[5..].iter().enumerate().fold(
+                (0, f32::MIN),
+                |best, (i, &p)| if p > best.1 { (i, p) } else { best },
+            );
         let score = obj * p;
         if !(score >= min_score) || !r[..4].iter().all(|x| x.is_finite()) {
             continue;
@@ -54,7 +63,10 @@ pub fn candidates(rows: &[f32], n_classes: usize, min_score: f32, names: &[Strin
         let (cx, cy, w, h) = (r[0], r[1], r[2], r[3]);
         out.push(Detection {
             class,
-            name: names.get(class).cloned().unwrap_or_else(|| format!("class{class}")),
+            name: names
+                .get(class)
+                .cloned()
+                .unwrap_or_else(|| format!("class{class}")),
             score,
             bbox: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0],
         });
@@ -70,13 +82,24 @@ pub fn nms(mut cands: Vec<Detection>, iou: f32) -> Vec<Detection> {
     order.sort_by(|&a, &b| cands[b].score.total_cmp(&cands[a].score).then(a.cmp(&b)));
     let mut keep: Vec<usize> = Vec::new();
     for i in order {
-        if keep.iter().all(|&k| cands[k].class != cands[i].class || cands[k].iou(&cands[i]) <= iou) {
+        if keep
+            .iter()
+            .all(|&k| cands[k].class != cands[i].class || cands[k].iou(&cands[i]) <= iou)
+        {
             keep.push(i);
         }
     }
     let mut out = Vec::with_capacity(keep.len());
     for k in keep {
-        out.push(std::mem::replace(&mut cands[k], Detection { class: 0, name: String::new(), score: 0.0, bbox: [0.0; 4] }));
+        out.push(std::mem::replace(
+            &mut cands[k],
+            Detection {
+                class: 0,
+                name: String::new(),
+                score: 0.0,
+                bbox: [0.0; 4],
+            },
+        ));
     }
     out
 }
@@ -86,7 +109,12 @@ mod tests {
     use super::*;
 
     fn det(class: usize, score: f32, bbox: [f32; 4]) -> Detection {
-        Detection { class, name: String::new(), score, bbox }
+        Detection {
+            class,
+            name: String::new(),
+            score,
+            bbox,
+        }
     }
 
     #[test]
@@ -108,10 +136,34 @@ mod tests {
     fn candidates_use_objectness_times_class_and_skip_nan_rows() {
         let names = vec!["person".to_string(), "car".to_string()];
         let rows = [
-            100.0, 50.0, 20.0, 10.0, 0.9, 0.1, 0.8, // car 0.72
-            100.0, 50.0, 20.0, 10.0, 0.5, 0.3, 0.2, // 0.15: below
-            f32::NAN, 50.0, 20.0, 10.0, 0.9, 0.9, 0.0, // NaN box
-            100.0, 50.0, 20.0, 10.0, f32::NAN, 0.9, 0.0, // NaN objectness
+            100.0,
+            50.0,
+            20.0,
+            10.0,
+            0.9,
+            0.1,
+            0.8, // car 0.72
+            100.0,
+            50.0,
+            20.0,
+            10.0,
+            0.5,
+            0.3,
+            0.2, // 0.15: below
+            f32::NAN,
+            50.0,
+            20.0,
+            10.0,
+            0.9,
+            0.9,
+            0.0, // NaN box
+            100.0,
+            50.0,
+            20.0,
+            10.0,
+            f32::NAN,
+            0.9,
+            0.0, // NaN objectness
         ];
         let c = candidates(&rows, 2, 0.25, &names);
         assert_eq!(c.len(), 1);

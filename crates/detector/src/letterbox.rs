@@ -17,7 +17,12 @@ pub struct Letterbox {
 impl Letterbox {
     /// A box in input pixels back to image pixels.
     pub fn unmap(&self, b: [f32; 4]) -> [f32; 4] {
-        [(b[0] - self.pad_x) / self.scale, (b[1] - self.pad_y) / self.scale, (b[2] - self.pad_x) / self.scale, (b[3] - self.pad_y) / self.scale]
+        [
+            (b[0] - self.pad_x) / self.scale,
+            (b[1] - self.pad_y) / self.scale,
+            (b[2] - self.pad_x) / self.scale,
+            (b[3] - self.pad_y) / self.scale,
+        ]
     }
 }
 
@@ -26,7 +31,10 @@ impl Letterbox {
 pub fn letterbox(img: &RgbImage, w: usize, h: usize) -> (Vec<f32>, Letterbox) {
     let (iw, ih) = (img.width() as usize, img.height() as usize);
     let scale = (w as f32 / iw as f32).min(h as f32 / ih as f32);
-    let (nw, nh) = (((iw as f32 * scale).round() as usize).clamp(1, w), ((ih as f32 * scale).round() as usize).clamp(1, h));
+    let (nw, nh) = (
+        ((iw as f32 * scale).round() as usize).clamp(1, w),
+        ((ih as f32 * scale).round() as usize).clamp(1, h),
+    );
     let (px, py) = ((w - nw) / 2, (h - nh) / 2);
     let mut out = vec![0.5f32; 3 * w * h];
     let raw = img.as_raw();
@@ -40,12 +48,20 @@ pub fn letterbox(img: &RgbImage, w: usize, h: usize) -> (Vec<f32>, Letterbox) {
             let (x0, fx) = (sx.floor() as usize, sx - sx.floor());
             let x1 = (x0 + 1).min(iw - 1);
             for c in 0..3 {
-                let v = (at(x0, y0, c) * (1.0 - fx) + at(x1, y0, c) * fx) * (1.0 - fy) + (at(x0, y1, c) * (1.0 - fx) + at(x1, y1, c) * fx) * fy;
+                let v = (at(x0, y0, c) * (1.0 - fx) + at(x1, y0, c) * fx) * (1.0 - fy)
+                    + (at(x0, y1, c) * (1.0 - fx) + at(x1, y1, c) * fx) * fy;
                 out[c * w * h + (y + py) * w + (x + px)] = v;
             }
         }
     }
-    (out, Letterbox { scale, pad_x: px as f32, pad_y: py as f32 })
+    (
+        out,
+        Letterbox {
+            scale,
+            pad_x: px as f32,
+            pad_y: py as f32,
+        },
+    )
 }
 
 #[cfg(test)]

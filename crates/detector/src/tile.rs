@@ -18,15 +18,31 @@ pub struct TiledDetection {
 pub fn tile_frames(frames: &[RgbImage]) -> Result<RgbImage, String> {
     let first = frames.first().ok_or("no frame to tile")?;
     if frames.len() > 4 {
-        return Err(format!("{} frames: at most four can be tiled", frames.len()));
+        return Err(format!(
+            "{} frames: at most four can be tiled",
+            frames.len()
+        ));
     }
     let (w, h) = first.dimensions();
-    if let Some((i, f)) = frames.iter().enumerate().find(|(_, f)| f.dimensions() != (w, h)) {
-        return Err(format!("frame {i} is {}x{}, frame 0 is {w}x{h}", f.width(), f.height()));
+    if let Some((i, f)) = frames
+        .iter()
+        .enumerate()
+        .find(|(_, f)| f.dimensions() != (w, h))
+    {
+        return Err(format!(
+            "frame {i} is {}x{}, frame 0 is {w}x{h}",
+            f.width(),
+            f.height()
+        ));
     }
     let mut out = RgbImage::new(2 * w, 2 * h);
     for (i, f) in frames.iter().enumerate() {
-        image::imageops::replace(&mut out, f, ((i % 2) as u32 * w) as i64, ((i / 2) as u32 * h) as i64);
+        image::imageops::replace(
+            &mut out,
+            f,
+            ((i % 2) as u32 * w) as i64,
+            ((i / 2) as u32 * h) as i64,
+        );
     }
     Ok(out)
 }
@@ -36,13 +52,21 @@ pub fn untile(dets: Vec<Detection>, w: f32, h: f32, frames: usize) -> Vec<TiledD
     dets.into_iter()
         .filter_map(|mut d| {
             let (cx, cy) = ((d.bbox[0] + d.bbox[2]) / 2.0, (d.bbox[1] + d.bbox[3]) / 2.0);
-            let (col, row) = ((cx / w).floor().clamp(0.0, 1.0), (cy / h).floor().clamp(0.0, 1.0));
+            let (col, row) = (
+                (cx / w).floor().clamp(0.0, 1.0),
+                (cy / h).floor().clamp(0.0, 1.0),
+            );
             let camera = (row * 2.0 + col) as usize;
             if camera >= frames {
                 return None;
             }
             let (ox, oy) = (col * w, row * h);
-            d.bbox = [(d.bbox[0] - ox).clamp(0.0, w), (d.bbox[1] - oy).clamp(0.0, h), (d.bbox[2] - ox).clamp(0.0, w), (d.bbox[3] - oy).clamp(0.0, h)];
+            d.bbox = [
+                (d.bbox[0] - ox).clamp(0.0, w),
+                (d.bbox[1] - oy).clamp(0.0, h),
+                (d.bbox[2] - ox).clamp(0.0, w),
+                (d.bbox[3] - oy).clamp(0.0, h),
+            ];
             Some(TiledDetection { camera, det: d })
         })
         .collect()
@@ -54,8 +78,21 @@ mod tests {
 
     #[test]
     fn boxes_go_back_to_the_tile_of_their_centre_clipped() {
-        let d = |bbox| Detection { class: 2, name: "car".into(), score: 0.9, bbox };
-        let out = untile(vec![d([900.0, 10.0, 1000.0, 100.0]), d([800.0, 400.0, 900.0, 460.0])], 820.0, 410.0, 4);
+        let d = |bbox| Detection {
+            class: 2,
+            name: "car".into(),
+            score: 0.9,
+            bbox,
+        };
+        let out = untile(
+            vec![
+                d([900.0, 10.0, 1000.0, 100.0]),
+                d([800.0, 400.0, 900.0, 460.0]),
+            ],
+            820.0,
+            410.0,
+            4,
+        );
         assert_eq!(out[0].camera, 1);
         assert_eq!(out[0].det.bbox, [80.0, 10.0, 180.0, 100.0]);
         // Centre (850, 430): bottom right; its left and top edges are clipped to the tile.
@@ -67,7 +104,9 @@ mod tests {
     fn frames_of_different_sizes_are_refused() {
         let a = RgbImage::new(820, 410);
         let b = RgbImage::new(640, 480);
-        assert!(tile_frames(&[a.clone(), b]).unwrap_err().contains("frame 1 is 640x480"));
+        assert!(tile_frames(&[a.clone(), b])
+            .unwrap_err()
+            .contains("frame 1 is 640x480"));
         let t = tile_frames(&[a.clone(), a.clone(), a.clone(), a]).unwrap();
         assert_eq!(t.dimensions(), (1640, 820));
     }

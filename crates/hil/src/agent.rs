@@ -13,10 +13,16 @@
 use crate::frame::IntersectionFile;
 use crate::link::{CarLink, CarReading, LinkError};
 use leaseway_clock::ClockClient;
-use leaseway_core::{Approach, Intersection, Participant, ParticipantId, ParticipantKind, PathId, Phase, Reason, Scheduler, Time, Turn, Vec2};
+use leaseway_core::{
+    Approach, Intersection, Participant, ParticipantId, ParticipantKind, PathId, Phase, Reason,
+    Scheduler, Time, Turn, Vec2,
+};
 use leaseway_cosim::perception::{participants, Seen};
 use leaseway_cosim::report::percentile;
-use leaseway_store::{ClockDoc, Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, TrafficDoc, VehicleState};
+use leaseway_store::{
+    ClockDoc, Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, TrafficDoc,
+    VehicleState,
+};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -108,18 +114,26 @@ struct Good {
 }
 
 /// The frame a co-simulation publishes for car `id` from its scenario (`Ok(None)`: none).
-pub fn published_file(kv: Arc<dyn Kv>, prefix: &str, id: &str) -> Result<Option<IntersectionFile>, String> {
+pub fn published_file(
+    kv: Arc<dyn Kv>,
+    prefix: &str,
+    id: &str,
+) -> Result<Option<IntersectionFile>, String> {
     let key = format!("{prefix}/car/{id}/frame");
     let (kvs, _) = kv.get_prefix(&key).map_err(|e| e.to_string())?;
-    let Some(v) = kvs.into_iter().find(|x| x.key == key) else { return Ok(None) };
-    let f: IntersectionFile = serde_json::from_slice(&v.value).map_err(|e| format!("{key}: {e}"))?;
+    let Some(v) = kvs.into_iter().find(|x| x.key == key) else {
+        return Ok(None);
+    };
+    let f: IntersectionFile =
+        serde_json::from_slice(&v.value).map_err(|e| format!("{key}: {e}"))?;
     f.check().map_err(|e| format!("{key}: {e}"))?;
     Ok(Some(f))
 }
 
 /// Whether a run serves a clock under `prefix`.
 pub fn run_published(kv: Arc<dyn Kv>, prefix: &str) -> bool {
-    kv.get_prefix(&format!("{prefix}/clock")).is_ok_and(|(v, _)| !v.is_empty())
+    kv.get_prefix(&format!("{prefix}/clock"))
+        .is_ok_and(|(v, _)| !v.is_empty())
 }
 
 /// A physical car's agent.
@@ -159,7 +173,11 @@ pub struct Agent {
 fn approach_of(dir: Vec2) -> Approach {
     // Heading north means coming from the south, and so on.
     if dir.y.abs() >= dir.x.abs() {
-        if dir.y > 0.0 { Approach::South } else { Approach::North }
+        if dir.y > 0.0 {
+            Approach::South
+        } else {
+            Approach::North
+        }
     } else if dir.x > 0.0 {
         Approach::West
     } else {
@@ -173,8 +191,12 @@ pub fn path_for(ix: &Intersection, pos: Vec2, dir: Vec2, turn: Turn) -> Option<P
     let from = approach_of(dir);
     let local = pos.rotated(-from.rotation());
     let lanes = ix.spec.lanes as f64;
-    let lane = ((lanes - local.x / ix.spec.lane_width - 0.5).round().clamp(0.0, lanes - 1.0)) as u16;
-    ix.find_path(from, lane, turn).or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn))).map(|p| p.id)
+    let lane = ((lanes - local.x / ix.spec.lane_width - 0.5)
+        .round()
+        .clamp(0.0, lanes - 1.0)) as u16;
+    ix.find_path(from, lane, turn)
+        .or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn)))
+        .map(|p| p.id)
 }
 
 impl Agent {
@@ -183,10 +205,14 @@ impl Agent {
     pub fn new(cfg: AgentConfig, link: Box<dyn CarLink>, kv: Arc<dyn Kv>) -> Result<Agent, String> {
         let sched = cfg.file.scheduler(cfg.v_max)?;
         let ix = sched.intersection().clone();
-        let layout = Layout { prefix: cfg.prefix.clone() };
+        let layout = Layout {
+            prefix: cfg.prefix.clone(),
+        };
         let store = LeaseStore::new(kv, layout.clone(), ix.clone());
         let mut ops = OpCounts::default();
-        let published: Option<leaseway_core::IntersectionSpec> = store.get_json(&layout.intersection_key(), &mut ops).map_err(|e| e.to_string())?;
+        let published: Option<leaseway_core::IntersectionSpec> = store
+            .get_json(&layout.intersection_key(), &mut ops)
+            .map_err(|e| e.to_string())?;
         if let Some(p) = published {
             if p != ix.spec {
                 return Err(format!(
@@ -195,21 +221,57 @@ impl Agent {
                 ));
             }
         }
-        let report = AgentReport { id: cfg.id.clone(), link: link.describe(), ..Default::default() };
+        let report = AgentReport {
+            id: cfg.id.clone(),
+            link: link.describe(),
+            ..Default::default()
+        };
         let base_margin = sched.config().v2v_margin;
         let mut report = report;
         report.margin_ms = base_margin.0;
-        Ok(Agent { cfg, link, store, sched, clock: None, clock_addr: None, last: None, path: None, ops, report, loop_ms: Vec::new(), started: Instant::now(), last_fault: None, lost_since: None, has_lease: false, base_margin, logged: BTreeMap::new(), last_t: 0.0, last_good_cmd: None, cmd_excess_ms: Vec::new(), table_watch: None, ix: Arc::new(ix), clock_watch: None, traffic_watch: None })
+        Ok(Agent {
+            cfg,
+            link,
+            store,
+            sched,
+            clock: None,
+            clock_addr: None,
+            last: None,
+            path: None,
+            ops,
+            report,
+            loop_ms: Vec::new(),
+            started: Instant::now(),
+            last_fault: None,
+            lost_since: None,
+            has_lease: false,
+            base_margin,
+            logged: BTreeMap::new(),
+            last_t: 0.0,
+            last_good_cmd: None,
+            cmd_excess_ms: Vec::new(),
+            table_watch: None,
+            ix: Arc::new(ix),
+            clock_watch: None,
+            traffic_watch: None,
+        })
     }
 
     fn fault(&mut self, kind: &'static str, why: &str) {
         *self.report.faults.entry(kind.to_string()).or_default() += 1;
         // Logged when the cause changes, and at most every 5 s for one cause (the
         // report counts every one).
-        let quiet = self.logged.get(kind).is_some_and(|t| t.elapsed() < Duration::from_secs(5));
+        let quiet = self
+            .logged
+            .get(kind)
+            .is_some_and(|t| t.elapsed() < Duration::from_secs(5));
         if self.last_fault != Some(kind) && !quiet {
             self.logged.insert(kind, Instant::now());
-            let then = if kind == "unreachable" { "the last command holds until the car counts as lost" } else { "car commanded to stop" };
+            let then = if kind == "unreachable" {
+                "the last command holds until the car counts as lost"
+            } else {
+                "car commanded to stop"
+            };
             eprintln!("leaseway agent {}: {why}; {then}", self.cfg.id);
             self.last_fault = Some(kind);
         }
@@ -218,13 +280,17 @@ impl Agent {
     /// The intersection's time: (re)connects to the clock the store names, one exchange.
     fn now(&mut self) -> Option<f64> {
         let key = self.store.layout().clock_key();
-        let doc: Option<ClockDoc> = match self.store.get_json_watched(&mut self.clock_watch, &key, &mut self.ops) {
-            Ok(d) => d,
-            Err(e) => {
-                self.fault("store", &format!("reading {key}: {e}"));
-                None
-            }
-        };
+        let doc: Option<ClockDoc> =
+            match self
+                .store
+                .get_json_watched(&mut self.clock_watch, &key, &mut self.ops)
+            {
+                Ok(d) => d,
+                Err(e) => {
+                    self.fault("store", &format!("reading {key}: {e}"));
+                    None
+                }
+            };
         if let Some(d) = &doc {
             if self.clock_addr.as_deref() != Some(d.addr.as_str()) {
                 self.clock = ClockClient::new(&d.addr, Duration::from_millis(100)).ok();
@@ -249,17 +315,29 @@ impl Agent {
     fn check(&self, r: &CarReading, t: f64) -> Result<(), LinkError> {
         if let Some(age) = r.age_s {
             if age > self.cfg.stale_s {
-                return Err(LinkError::Stale { what: "state".into(), age_s: age, limit_s: self.cfg.stale_s });
+                return Err(LinkError::Stale {
+                    what: "state".into(),
+                    age_s: age,
+                    limit_s: self.cfg.stale_s,
+                });
             }
         }
         if let Some(g) = &self.last {
             let dt = (t - g.t).max(0.0);
-            let predicted = [g.reading.pos[0] + g.reading.vel[0] * dt, g.reading.pos[1] + g.reading.vel[1] * dt];
-            let jump = ((r.pos[0] - predicted[0]).powi(2) + (r.pos[1] - predicted[1]).powi(2)).sqrt();
+            let predicted = [
+                g.reading.pos[0] + g.reading.vel[0] * dt,
+                g.reading.pos[1] + g.reading.vel[1] * dt,
+            ];
+            let jump =
+                ((r.pos[0] - predicted[0]).powi(2) + (r.pos[1] - predicted[1]).powi(2)).sqrt();
             // What it could have done besides its velocity: speed up or slow down to the limit.
             let limit = self.cfg.max_speed * dt + 0.1;
             if jump > limit {
-                return Err(LinkError::Jump { jump_m: jump, dt_s: dt, limit_m: limit });
+                return Err(LinkError::Jump {
+                    jump_m: jump,
+                    dt_s: dt,
+                    limit_m: limit,
+                });
             }
         }
         Ok(())
@@ -308,7 +386,10 @@ impl Agent {
                 Some(e)
             }
         };
-        let lost = self.last.as_ref().is_none_or(|g| t - g.t > self.cfg.lost_after_s);
+        let lost = self
+            .last
+            .as_ref()
+            .is_none_or(|g| t - g.t > self.cfg.lost_after_s);
         match (lost, self.lost_since) {
             (true, None) => self.lost_since = Some(t),
             (false, Some(s)) => {
@@ -320,7 +401,9 @@ impl Agent {
         if lost {
             self.stop_car();
         }
-        let Some(g) = &self.last else { return Tick::Fault(fault.unwrap_or(LinkError::Unreachable("no reading yet".into()))) };
+        let Some(g) = &self.last else {
+            return Tick::Fault(fault.unwrap_or(LinkError::Unreachable("no reading yet".into())));
+        };
         let frame = &self.cfg.file.frame;
         let k = frame.scale;
         let pos = frame.to_ix(g.reading.pos);
@@ -329,7 +412,11 @@ impl Agent {
         // The last good state; at a standstill unless this period's reading is good.
         // A missed answer keeps the last speed (the command holds) until the car is lost.
         let moving = fault.is_none() || (matches!(fault, Some(LinkError::Unreachable(_))) && !lost);
-        let speed = if moving { frame.vec_to_ix(g.reading.vel).norm() } else { 0.0 };
+        let speed = if moving {
+            frame.vec_to_ix(g.reading.vel).norm()
+        } else {
+            0.0
+        };
         let t_meas = g.t;
         let objects: Vec<Seen> = g
             .reading
@@ -338,7 +425,14 @@ impl Agent {
             .map(|o| {
                 let v = frame.vec_to_ix(o.vel);
                 let sp = v.norm();
-                Seen { id: format!("{}/{}", self.cfg.id, o.id), kind: ParticipantKind::NonV2v, pos: frame.to_ix(o.pos), dir: if sp > 1e-6 { v * (1.0 / sp) } else { dir }, speed: sp, obstacle: false }
+                Seen {
+                    id: format!("{}/{}", self.cfg.id, o.id),
+                    kind: ParticipantKind::NonV2v,
+                    pos: frame.to_ix(o.pos),
+                    dir: if sp > 1e-6 { v * (1.0 / sp) } else { dir },
+                    speed: sp,
+                    obstacle: false,
+                }
             })
             .collect();
         let ix = self.ix.clone();
@@ -346,15 +440,40 @@ impl Agent {
             self.path = path_for(&ix, pos, dir, self.cfg.turn);
         }
         let Some(path) = self.path else {
-            self.fault("off-map", &format!("no {:?} path from mat position {:?} heading {:.0} deg", self.cfg.turn, g.reading.pos, g.reading.heading.to_degrees()));
+            self.fault(
+                "off-map",
+                &format!(
+                    "no {:?} path from mat position {:?} heading {:.0} deg",
+                    self.cfg.turn,
+                    g.reading.pos,
+                    g.reading.heading.to_degrees()
+                ),
+            );
             self.stop_car();
-            return Tick::Fault(LinkError::Malformed { what: "position".into(), why: "not on an approach of the intersection".into() });
+            return Tick::Fault(LinkError::Malformed {
+                what: "position".into(),
+                why: "not on an approach of the intersection".into(),
+            });
         };
         let s_meas = ix.paths[path.0 as usize].line.project(pos).0;
         // Where it is now: the reading is `t - t_meas` old (dead reckoning).
         let s = s_meas + speed * (t - g.t).max(0.0);
-        let me = Participant { id: ParticipantId(self.cfg.id.clone()), kind: ParticipantKind::V2v, path, s, speed };
+        let me = Participant {
+            id: ParticipantId(self.cfg.id.clone()),
+            kind: ParticipantKind::V2v,
+            path,
+            s,
+            speed,
+        };
         let phase = self.sched.phase(&me);
+        // The record says where the car was at `t_meas` (its location and `s`), so its
+        // stage is that position's too, not the dead-reckoned one the decision uses: with
+        // the link cut, dead reckoning runs on for `lost_after_s` and then stops, and a
+        // stage taken from it would flip while the location stands still.
+        let measured_stage = self.sched.phase(&Participant {
+            s: s_meas,
+            ..me.clone()
+        });
         let st = VehicleState {
             name: self.cfg.id.clone(),
             kind: ParticipantKind::V2v,
@@ -363,12 +482,22 @@ impl Agent {
             heading: h,
             path: ix.paths[path.0 as usize].name.clone(),
             s: s_meas,
-            stage: phase,
+            stage: measured_stage,
             time: Time::from_secs(t_meas),
         };
         let surround: Vec<(&str, SurroundingObject)> = objects
             .iter()
-            .map(|o| (o.id.as_str(), SurroundingObject { kind: o.kind, location: [o.pos.x, o.pos.y], speed: [o.dir.x * o.speed, o.dir.y * o.speed], time: Time::from_secs(t_meas) }))
+            .map(|o| {
+                (
+                    o.id.as_str(),
+                    SurroundingObject {
+                        kind: o.kind,
+                        location: [o.pos.x, o.pos.y],
+                        speed: [o.dir.x * o.speed, o.dir.y * o.speed],
+                        time: Time::from_secs(t_meas),
+                    },
+                )
+            })
             .collect();
         if let Err(e) = self.store.publish(&st, &surround, &mut self.ops) {
             self.fault("store", &format!("publishing state: {e}"));
@@ -407,7 +536,14 @@ impl Agent {
         if phase == Phase::Planning && !self.has_lease {
             self.adapt_margin();
         }
-        let d = match self.store.step_watched(&mut self.table_watch, &self.sched, Time::from_secs(t), &ps, 20, &mut self.ops) {
+        let d = match self.store.step_watched(
+            &mut self.table_watch,
+            &self.sched,
+            Time::from_secs(t),
+            &ps,
+            20,
+            &mut self.ops,
+        ) {
             Ok(d) => d,
             Err(e) => {
                 self.fault("store", &format!("lease step: {e}"));
@@ -417,25 +553,56 @@ impl Agent {
         };
         self.has_lease = !d.table.windows_of(&me.id).is_empty();
         for e in d.events.iter().filter(|e| e.owner == me.id) {
-            *self.report.lease_events.entry(format!("{:?}", e.kind).to_lowercase()).or_default() += 1;
+            *self
+                .report
+                .lease_events
+                .entry(format!("{:?}", e.kind).to_lowercase())
+                .or_default() += 1;
         }
-        if phase != Phase::Planning && self.report.entered_s.is_none() {
+        // Entry and exit are stamped with the measurement's time, so they use its stage;
+        // so does the release (not on a dead-reckoned exit).
+        if measured_stage != Phase::Planning && self.report.entered_s.is_none() {
             self.report.entered_s = Some(t_meas);
         }
-        if phase == Phase::PostCrossing && self.report.exited_s.is_none() {
+        if measured_stage == Phase::PostCrossing && self.report.exited_s.is_none() {
             self.report.exited_s = Some(t_meas);
         }
-        if phase == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
+        if measured_stage == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
             self.report.released = true;
         }
         if fault.is_some() {
             return Tick::Fault(fault.expect("checked"));
         }
-        let cmd = d.commands.iter().find(|c| c.id == me.id).expect("a command for every connected participant");
-        let v_ix = if cmd.emergency { 0.0 } else if cmd.reason == Reason::Cruise { self.sched.config().limits.v_max } else { cmd.speed };
+        let cmd = d
+            .commands
+            .iter()
+            .find(|c| c.id == me.id)
+            .expect("a command for every connected participant");
+        let v_ix = if cmd.emergency {
+            0.0
+        } else if cmd.reason == Reason::Cruise {
+            self.sched.config().limits.v_max
+        } else {
+            cmd.speed
+        };
         let v = v_ix / k;
         if std::env::var_os("LEASEWAY_TRACE").is_some_and(|v| !v.is_empty() && v != "0") {
-            eprintln!("agent t={t:.1} {} s={s:.2} v={speed:.2} {phase:?} cmd={:.2} {:?} windows {:?}", self.cfg.id, cmd.speed, cmd.reason, d.table.windows_of(&me.id).iter().map(|(b, w)| format!("{}[{:.1},{:.1}]", ix.blocks[b.0 as usize].name, w.start.secs(), w.end.secs())).collect::<Vec<_>>());
+            eprintln!(
+                "agent t={t:.1} {} s={s:.2} v={speed:.2} {phase:?} cmd={:.2} {:?} windows {:?}",
+                self.cfg.id,
+                cmd.speed,
+                cmd.reason,
+                d.table
+                    .windows_of(&me.id)
+                    .iter()
+                    .map(|(b, w)| format!(
+                        "{}[{:.1},{:.1}]",
+                        ix.blocks[b.0 as usize].name,
+                        w.start.secs(),
+                        w.end.secs()
+                    ))
+                    .collect::<Vec<_>>()
+            );
         }
         if let Err(e) = self.link.command(v) {
             self.fault(e.kind(), &format!("commanding {v:.2} m/s: {e}"));
@@ -450,7 +617,8 @@ impl Agent {
     fn good_command(&mut self) {
         let now = Instant::now();
         if let Some(prev) = self.last_good_cmd.replace(now) {
-            self.cmd_excess_ms.push(((now - prev).as_secs_f64() - self.cfg.period_s).max(0.0) * 1e3);
+            self.cmd_excess_ms
+                .push(((now - prev).as_secs_f64() - self.cfg.period_s).max(0.0) * 1e3);
         }
     }
 
@@ -473,7 +641,8 @@ impl Agent {
             cfg.v2v_margin = want;
             // It reacts a period plus the link's lag after it is told: it counts as
             // unable to stop (committed, not to be postponed) that much sooner.
-            cfg.control_period = leaseway_core::Dur::ms(((self.cfg.period_s * 1e3) as i64).max(100)) + lag;
+            cfg.control_period =
+                leaseway_core::Dur::ms(((self.cfg.period_s * 1e3) as i64).max(100)) + lag;
             if let Ok(s) = Scheduler::new(self.sched.intersection().clone(), cfg) {
                 self.sched = s;
                 self.report.margin_ms = want.0;
@@ -484,7 +653,14 @@ impl Agent {
     /// Non-V2V cars and pedestrians the co-simulation publishes, within range.
     fn traffic(&mut self, t: f64, pos: Vec2) -> Result<Vec<Seen>, StoreError> {
         let key = self.store.layout().traffic_key();
-        let Some(doc) = self.store.get_json_watched::<TrafficDoc>(&mut self.traffic_watch, &key, &mut self.ops)? else { return Ok(Vec::new()) };
+        let Some(doc) = self.store.get_json_watched::<TrafficDoc>(
+            &mut self.traffic_watch,
+            &key,
+            &mut self.ops,
+        )?
+        else {
+            return Ok(Vec::new());
+        };
         // A document older than a second is a stalled co-simulation, not traffic now.
         if (t - doc.time.secs()).abs() > 1.0 {
             return Ok(Vec::new());
@@ -496,7 +672,18 @@ impl Agent {
             .map(|o| {
                 let v = Vec2::new(o.speed[0], o.speed[1]);
                 let sp = v.norm();
-                Seen { id: o.id.clone(), kind: o.kind, pos: Vec2::new(o.location[0], o.location[1]), dir: if sp > 1e-6 { v * (1.0 / sp) } else { Vec2::new(1.0, 0.0) }, speed: sp, obstacle: o.kind == ParticipantKind::Obstacle }
+                Seen {
+                    id: o.id.clone(),
+                    kind: o.kind,
+                    pos: Vec2::new(o.location[0], o.location[1]),
+                    dir: if sp > 1e-6 {
+                        v * (1.0 / sp)
+                    } else {
+                        Vec2::new(1.0, 0.0)
+                    },
+                    speed: sp,
+                    obstacle: o.kind == ParticipantKind::Obstacle,
+                }
             })
             .collect())
     }
@@ -509,7 +696,11 @@ impl Agent {
         }
         r.loop_ms_p50 = percentile(&self.loop_ms, 0.5);
         r.loop_ms_p99 = percentile(&self.loop_ms, 0.99);
-        r.clock_error_ms = self.clock.as_ref().and_then(|c| c.estimate().error_bound()).map(|x| x * 1e3);
+        r.clock_error_ms = self
+            .clock
+            .as_ref()
+            .and_then(|c| c.estimate().error_bound())
+            .map(|x| x * 1e3);
         let secs = self.started.elapsed().as_secs_f64().max(1e-3);
         r.etcd_bytes_per_s = (self.ops.bytes_read + self.ops.bytes_written) as f64 / secs;
         let (a, b) = self.link.wire_bytes();

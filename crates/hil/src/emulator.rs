@@ -33,7 +33,15 @@ pub struct EmulatorConfig {
 
 impl Default for EmulatorConfig {
     fn default() -> Self {
-        EmulatorConfig { start: [1.8, 0.0], heading_deg: 90.0, lane_length_m: 3.2, stop_margin_m: 0.3, watchdog_s: 1.0, seed: 1, period_s: 0.01 }
+        EmulatorConfig {
+            start: [1.8, 0.0],
+            heading_deg: 90.0,
+            lane_length_m: 3.2,
+            stop_margin_m: 0.3,
+            watchdog_s: 1.0,
+            seed: 1,
+            period_s: 0.01,
+        }
     }
 }
 
@@ -77,7 +85,10 @@ impl State {
         let pose = self.world.pose("qcar").expect("the emulator's car");
         let s = car.odometry.s;
         CarView {
-            pos: [self.cfg.start[0] + s * self.dir[0], self.cfg.start[1] + s * self.dir[1]],
+            pos: [
+                self.cfg.start[0] + s * self.dir[0],
+                self.cfg.start[1] + s * self.dir[1],
+            ],
             speed: car.odometry.speed,
             dir: self.dir,
             true_pos: [pose.x, pose.y],
@@ -97,7 +108,9 @@ impl State {
     }
 
     fn step(&mut self) {
-        if self.cfg.watchdog_s > 0.0 && self.last_command.elapsed().as_secs_f64() > self.cfg.watchdog_s {
+        if self.cfg.watchdog_s > 0.0
+            && self.last_command.elapsed().as_secs_f64() > self.cfg.watchdog_s
+        {
             self.tripped = true;
         }
         let end = self.cfg.lane_length_m - self.cfg.stop_margin_m;
@@ -107,7 +120,11 @@ impl State {
         let car = self.world.car_mut("qcar").expect("the emulator's car");
         let s = car.odometry.s;
         // The end of the mat: a lab car's own program stops it there.
-        car.target_speed = if tripped || s >= end { 0.0 } else { target.min(leaseway_core::stop_speed(end - s, 0.6)) };
+        car.target_speed = if tripped || s >= end {
+            0.0
+        } else {
+            target.min(leaseway_core::stop_speed(end - s, 0.6))
+        };
         self.world.step(period);
     }
 }
@@ -126,12 +143,41 @@ impl Emulator {
     pub fn start(cfg: EmulatorConfig) -> Emulator {
         let h = cfg.heading_deg.to_radians();
         let dir = [h.cos(), h.sin()];
-        let lane = Lane::new(vec![cfg.start, [cfg.start[0] + cfg.lane_length_m * dir[0], cfg.start[1] + cfg.lane_length_m * dir[1]]]);
+        let lane = Lane::new(vec![
+            cfg.start,
+            [
+                cfg.start[0] + cfg.lane_length_m * dir[0],
+                cfg.start[1] + cfg.lane_length_m * dir[1],
+            ],
+        ]);
         let mut world = QcarWorld::new();
-        let mut car = SimQcar::new("qcar", QcarParams::default(), lane, 0.0, SpeedGains::default(), cfg.seed);
+        let mut car = SimQcar::new(
+            "qcar",
+            QcarParams::default(),
+            lane,
+            0.0,
+            SpeedGains::default(),
+            cfg.seed,
+        );
         car.ramp = Some((leaseway_core::Limits::QCAR.accel, f64::INFINITY));
-        world.add_qcar(car, Pose { x: cfg.start[0], y: cfg.start[1], heading: h });
-        let state = Arc::new(Mutex::new(State { world, dir, target: 0.0, last_command: Instant::now(), tripped: false, commands: 0, started: Instant::now(), cfg: cfg.clone() }));
+        world.add_qcar(
+            car,
+            Pose {
+                x: cfg.start[0],
+                y: cfg.start[1],
+                heading: h,
+            },
+        );
+        let state = Arc::new(Mutex::new(State {
+            world,
+            dir,
+            target: 0.0,
+            last_command: Instant::now(),
+            tripped: false,
+            commands: 0,
+            started: Instant::now(),
+            cfg: cfg.clone(),
+        }));
         let stop = Arc::new(AtomicBool::new(false));
         let (st, flag) = (state.clone(), stop.clone());
         let thread = std::thread::Builder::new()
@@ -150,7 +196,13 @@ impl Emulator {
                 }
             })
             .expect("spawning the emulator's loop");
-        Emulator { state, stop, thread: Some(thread), http: None, udp: None }
+        Emulator {
+            state,
+            stop,
+            thread: Some(thread),
+            http: None,
+            udp: None,
+        }
     }
 
     /// What the car is doing now.
@@ -177,12 +229,21 @@ impl Emulator {
             let st = st.clone();
             move || {
                 let v = st.lock().unwrap_or_else(|e| e.into_inner()).view();
-                (v.pos, [v.speed * v.dir[0], v.speed * v.dir[1]], v.dir[1].atan2(v.dir[0]))
+                (
+                    v.pos,
+                    [v.speed * v.dir[0], v.speed * v.dir[1]],
+                    v.dir[1].atan2(v.dir[0]),
+                )
             }
         };
-        let command = move |speed: f64| st.lock().unwrap_or_else(|e| e.into_inner()).set_speed(speed);
+        let command = move |speed: f64| {
+            st.lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .set_speed(speed)
+        };
         let watchdog = std::time::Duration::from_secs_f64(watchdog_s.max(0.0));
-        let e = crate::protocol::CarEndpoint::start(bind, watchdog, Box::new(read), Box::new(command))?;
+        let e =
+            crate::protocol::CarEndpoint::start(bind, watchdog, Box::new(read), Box::new(command))?;
         let a = e.addr();
         self.udp = Some(e);
         Ok(a)

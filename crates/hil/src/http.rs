@@ -32,9 +32,19 @@ pub struct Response {
 }
 
 /// `METHOD path` to `host:port`, with a body (POST) or not, within `timeout`.
-pub fn request(addr: &str, method: &str, path: &str, body: Option<&[u8]>, timeout: Duration) -> Result<Response, HttpError> {
+pub fn request(
+    addr: &str,
+    method: &str,
+    path: &str,
+    body: Option<&[u8]>,
+    timeout: Duration,
+) -> Result<Response, HttpError> {
     let io = |e: std::io::Error| HttpError::Io(format!("{method} http://{addr}{path}: {e}"));
-    let target: SocketAddr = addr.to_socket_addrs().map_err(io)?.next().ok_or_else(|| HttpError::Io(format!("{addr}: no address")))?;
+    let target: SocketAddr = addr
+        .to_socket_addrs()
+        .map_err(io)?
+        .next()
+        .ok_or_else(|| HttpError::Io(format!("{addr}: no address")))?;
     let mut s = TcpStream::connect_timeout(&target, timeout).map_err(io)?;
     s.set_read_timeout(Some(timeout)).map_err(io)?;
     s.set_write_timeout(Some(timeout)).map_err(io)?;
@@ -46,13 +56,21 @@ pub fn request(addr: &str, method: &str, path: &str, body: Option<&[u8]>, timeou
     let mut raw = Vec::new();
     s.read_to_end(&mut raw).map_err(io)?;
     let sent = (head.len() + body.len()) as u64;
-    let (status, _, body) = parse(&raw, true).map_err(|why| HttpError::Malformed(format!("{method} http://{addr}{path}: {why}")))?;
-    Ok(Response { status, body, wire: (sent, raw.len() as u64) })
+    let (status, _, body) = parse(&raw, true)
+        .map_err(|why| HttpError::Malformed(format!("{method} http://{addr}{path}: {why}")))?;
+    Ok(Response {
+        status,
+        body,
+        wire: (sent, raw.len() as u64),
+    })
 }
 
 /// Splits a message into (status or 0, first line, body). `response`: parse a status line.
 fn parse(raw: &[u8], response: bool) -> Result<(u16, String, Vec<u8>), String> {
-    let end = raw.windows(4).position(|w| w == b"\r\n\r\n").ok_or("no end of headers")?;
+    let end = raw
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .ok_or("no end of headers")?;
     let head = std::str::from_utf8(&raw[..end]).map_err(|_| "headers are not UTF-8")?;
     let mut lines = head.split("\r\n");
     let first = lines.next().unwrap_or_default().to_string();
@@ -60,20 +78,28 @@ fn parse(raw: &[u8], response: bool) -> Result<(u16, String, Vec<u8>), String> {
     for l in lines {
         if let Some((k, v)) = l.split_once(':') {
             if k.trim().eq_ignore_ascii_case("content-length") {
-                len = Some(v.trim().parse().map_err(|_| format!("bad Content-Length {v:?}"))?);
+                len = Some(
+                    v.trim()
+                        .parse()
+                        .map_err(|_| format!("bad Content-Length {v:?}"))?,
+                );
             }
         }
     }
     let rest = &raw[end + 4..];
     let body = match len {
-        Some(n) if rest.len() < n => return Err(format!("body cut short: {} of {n} bytes", rest.len())),
+        Some(n) if rest.len() < n => {
+            return Err(format!("body cut short: {} of {n} bytes", rest.len()))
+        }
         Some(n) => rest[..n].to_vec(),
         None => rest.to_vec(),
     };
     let status = if response {
         let mut parts = first.split_whitespace();
         match (parts.next(), parts.next()) {
-            (Some(v), Some(code)) if v.starts_with("HTTP/1.") => code.parse().map_err(|_| format!("bad status line {first:?}"))?,
+            (Some(v), Some(code)) if v.starts_with("HTTP/1.") => code
+                .parse()
+                .map_err(|_| format!("bad status line {first:?}"))?,
             _ => return Err(format!("bad status line {first:?}")),
         }
     } else {
@@ -111,18 +137,24 @@ impl Server {
         let addr = listener.local_addr()?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
-        let thread = std::thread::Builder::new().name(format!("http-{addr}")).spawn(move || {
-            while !flag.load(Ordering::Relaxed) {
-                match listener.accept() {
-                    Ok((s, _)) => {
-                        let h = handler.clone();
-                        std::thread::spawn(move || serve_one(s, &h));
+        let thread = std::thread::Builder::new()
+            .name(format!("http-{addr}"))
+            .spawn(move || {
+                while !flag.load(Ordering::Relaxed) {
+                    match listener.accept() {
+                        Ok((s, _)) => {
+                            let h = handler.clone();
+                            std::thread::spawn(move || serve_one(s, &h));
+                        }
+                        Err(_) => std::thread::sleep(Duration::from_millis(2)),
                     }
-                    Err(_) => std::thread::sleep(Duration::from_millis(2)),
                 }
-            }
-        })?;
-        Ok(Server { addr, stop, thread: Some(thread) })
+            })?;
+        Ok(Server {
+            addr,
+            stop,
+            thread: Some(thread),
+        })
     }
 
     /// Where it listens.
@@ -159,7 +191,11 @@ fn serve_one(mut s: TcpStream, handler: &Handler) {
     let (status, body) = match parsed {
         Ok((_, first, body)) => {
             let mut parts = first.split_whitespace();
-            let inc = Incoming { method: parts.next().unwrap_or_default().to_string(), path: parts.next().unwrap_or_default().to_string(), body };
+            let inc = Incoming {
+                method: parts.next().unwrap_or_default().to_string(),
+                path: parts.next().unwrap_or_default().to_string(),
+                body,
+            };
             handler(&inc)
         }
         Err(why) => (400, serde_json::json!({ "error": why }).to_string()),
@@ -187,23 +223,53 @@ mod tests {
         });
         let s = Server::start("127.0.0.1:0", h).unwrap();
         let a = s.addr().to_string();
-        let r = request(&a, "POST", "/echo", Some(br#"{"speed":0.3}"#), Duration::from_secs(1)).unwrap();
-        assert_eq!((r.status, r.body.as_slice()), (200, br#"{"speed":0.3}"#.as_slice()));
+        let r = request(
+            &a,
+            "POST",
+            "/echo",
+            Some(br#"{"speed":0.3}"#),
+            Duration::from_secs(1),
+        )
+        .unwrap();
+        assert_eq!(
+            (r.status, r.body.as_slice()),
+            (200, br#"{"speed":0.3}"#.as_slice())
+        );
         assert!(r.wire.0 > 13 && r.wire.1 > 13);
-        assert_eq!(request(&a, "GET", "/nope", None, Duration::from_secs(1)).unwrap().status, 404);
+        assert_eq!(
+            request(&a, "GET", "/nope", None, Duration::from_secs(1))
+                .unwrap()
+                .status,
+            404
+        );
     }
 
     #[test]
     fn a_closed_port_is_an_io_error() {
-        let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-        let e = request(&format!("127.0.0.1:{port}"), "GET", "/x", None, Duration::from_millis(200)).unwrap_err();
+        let port = TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let e = request(
+            &format!("127.0.0.1:{port}"),
+            "GET",
+            "/x",
+            None,
+            Duration::from_millis(200),
+        )
+        .unwrap_err();
         assert!(matches!(e, HttpError::Io(_)), "{e}");
     }
 
     #[test]
     fn garbage_is_malformed() {
         assert!(parse(b"hello", true).is_err());
-        assert!(parse(b"HTTP/1.1 200 OK\r\nContent-Length: 10\r\n\r\nabc", true).unwrap_err().contains("cut short"));
+        assert!(
+            parse(b"HTTP/1.1 200 OK\r\nContent-Length: 10\r\n\r\nabc", true)
+                .unwrap_err()
+                .contains("cut short")
+        );
         assert!(parse(b"SMTP 200\r\n\r\n", true).is_err());
     }
 }

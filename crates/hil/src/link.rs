@@ -117,11 +117,19 @@ pub struct HttpCar {
 impl HttpCar {
     /// A link to `url` (`http://host:port` or `host:port`).
     pub fn new(url: &str, timeout: Duration) -> Result<HttpCar, String> {
-        let addr = url.strip_prefix("http://").unwrap_or(url).trim_end_matches('/');
+        let addr = url
+            .strip_prefix("http://")
+            .unwrap_or(url)
+            .trim_end_matches('/');
         if addr.is_empty() || addr.contains('/') || !addr.contains(':') {
             return Err(format!("--qcar-http wants http://HOST:PORT, got {url:?}"));
         }
-        Ok(HttpCar { addr: addr.to_string(), timeout, stale_s: 1.0, wire: (0, 0) })
+        Ok(HttpCar {
+            addr: addr.to_string(),
+            timeout,
+            stale_s: 1.0,
+            wire: (0, 0),
+        })
     }
 
     fn call(&mut self, method: &str, path: &str, body: Option<&[u8]>) -> Result<Value, LinkError> {
@@ -133,25 +141,56 @@ impl HttpCar {
 }
 
 /// One request: its `data`, and the bytes it took on the wire.
-fn fetch(addr: &str, method: &str, path: &str, body: Option<&[u8]>, timeout: Duration) -> (Result<Value, LinkError>, (u64, u64)) {
+fn fetch(
+    addr: &str,
+    method: &str,
+    path: &str,
+    body: Option<&[u8]>,
+    timeout: Duration,
+) -> (Result<Value, LinkError>, (u64, u64)) {
     let r = match request(addr, method, path, body, timeout) {
         Ok(r) => r,
         Err(HttpError::Io(m)) => return (Err(LinkError::Unreachable(m)), (0, 0)),
-        Err(HttpError::Malformed(m)) => return (Err(LinkError::Malformed { what: path.into(), why: m }), (0, 0)),
+        Err(HttpError::Malformed(m)) => {
+            return (
+                Err(LinkError::Malformed {
+                    what: path.into(),
+                    why: m,
+                }),
+                (0, 0),
+            )
+        }
     };
     let wire = r.wire;
     if r.status != 200 {
-        return (Err(LinkError::Status { status: r.status, what: format!("{method} {path}") }), wire);
+        return (
+            Err(LinkError::Status {
+                status: r.status,
+                what: format!("{method} {path}"),
+            }),
+            wire,
+        );
     }
     let v = serde_json::from_slice::<Value>(&r.body)
-        .map_err(|e| LinkError::Malformed { what: path.into(), why: format!("not JSON ({e})") })
-        .and_then(|v| v.get("data").cloned().ok_or_else(|| LinkError::Malformed { what: path.into(), why: "no \"data\" field".into() }));
+        .map_err(|e| LinkError::Malformed {
+            what: path.into(),
+            why: format!("not JSON ({e})"),
+        })
+        .and_then(|v| {
+            v.get("data").cloned().ok_or_else(|| LinkError::Malformed {
+                what: path.into(),
+                why: "no \"data\" field".into(),
+            })
+        });
     (v, wire)
 }
 
 /// A `[x, y]` of finite numbers.
 pub fn pair(v: &Value, what: &str) -> Result<[f64; 2], LinkError> {
-    let bad = |why: &str| LinkError::Malformed { what: what.into(), why: why.into() };
+    let bad = |why: &str| LinkError::Malformed {
+        what: what.into(),
+        why: why.into(),
+    };
     let a = v.as_array().ok_or_else(|| bad("expected [x, y]"))?;
     if a.len() != 2 {
         return Err(bad(&format!("expected 2 numbers, got {}", a.len())));
@@ -165,18 +204,38 @@ pub fn pair(v: &Value, what: &str) -> Result<[f64; 2], LinkError> {
 }
 
 fn unix_now() -> f64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
 }
 
 impl CarLink for HttpCar {
     fn read(&mut self) -> Result<CarReading, LinkError> {
         // The service answers one quantity per request: the four go out at once, so a
         // reading costs one round trip, not four.
-        const PATHS: [&str; 4] = ["/perception/getSelfLocation", "/perception/getSelfSpeed", "/perception/getSelfHeading", "/perception/getSurrounding"];
+        const PATHS: [&str; 4] = [
+            "/perception/getSelfLocation",
+            "/perception/getSelfSpeed",
+            "/perception/getSelfHeading",
+            "/perception/getSurrounding",
+        ];
         let (addr, timeout) = (self.addr.as_str(), self.timeout);
         let answers: Vec<(Result<Value, LinkError>, (u64, u64))> = std::thread::scope(|sc| {
-            let hs: Vec<_> = PATHS.iter().map(|p| sc.spawn(move || fetch(addr, "GET", p, None, timeout))).collect();
-            hs.into_iter().map(|h| h.join().unwrap_or_else(|_| (Err(LinkError::Unreachable("request thread panicked".into())), (0, 0)))).collect()
+            let hs: Vec<_> = PATHS
+                .iter()
+                .map(|p| sc.spawn(move || fetch(addr, "GET", p, None, timeout)))
+                .collect();
+            hs.into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        (
+                            Err(LinkError::Unreachable("request thread panicked".into())),
+                            (0, 0),
+                        )
+                    })
+                })
+                .collect()
         });
         let mut vals = Vec::with_capacity(4);
         for (v, w) in answers {
@@ -192,10 +251,16 @@ impl CarLink for HttpCar {
         let h = pair(&hdg?, "getSelfHeading")?;
         let norm = (h[0] * h[0] + h[1] * h[1]).sqrt();
         if !(0.5..=1.5).contains(&norm) {
-            return Err(LinkError::Malformed { what: "getSelfHeading".into(), why: format!("[{}, {}] is not a direction (cos, sin)", h[0], h[1]) });
+            return Err(LinkError::Malformed {
+                what: "getSelfHeading".into(),
+                why: format!("[{}, {}] is not a direction (cos, sin)", h[0], h[1]),
+            });
         }
         let sur = sur?;
-        let map = sur.as_object().ok_or_else(|| LinkError::Malformed { what: "getSurrounding".into(), why: "expected an object of tracks".into() })?;
+        let map = sur.as_object().ok_or_else(|| LinkError::Malformed {
+            what: "getSurrounding".into(),
+            why: "expected an object of tracks".into(),
+        })?;
         let mut objects = Vec::new();
         // The service stamps tracks with the car's Unix time: compared with ours only to
         // refuse stale ones (lease windows never use either wall clock).
@@ -204,16 +269,36 @@ impl CarLink for HttpCar {
             let what = format!("getSurrounding[{id}]");
             let p = pair(o.get("location").unwrap_or(&Value::Null), &what)?;
             let v = pair(o.get("speed").unwrap_or(&Value::Null), &what)?;
-            let t = o.get("time").and_then(Value::as_f64).ok_or_else(|| LinkError::Malformed { what: what.clone(), why: "no numeric \"time\"".into() })?;
+            let t = o
+                .get("time")
+                .and_then(Value::as_f64)
+                .ok_or_else(|| LinkError::Malformed {
+                    what: what.clone(),
+                    why: "no numeric \"time\"".into(),
+                })?;
             // Milliseconds or seconds since the epoch.
             let t = if t > 1e11 { t / 1000.0 } else { t };
             let age = now - t;
             if age > self.stale_s || age < -self.stale_s {
-                return Err(LinkError::Stale { what, age_s: age, limit_s: self.stale_s });
+                return Err(LinkError::Stale {
+                    what,
+                    age_s: age,
+                    limit_s: self.stale_s,
+                });
             }
-            objects.push(CarObject { id: id.clone(), pos: p, vel: v });
+            objects.push(CarObject {
+                id: id.clone(),
+                pos: p,
+                vel: v,
+            });
         }
-        Ok(CarReading { pos, vel, heading: h[1].atan2(h[0]), age_s: None, objects })
+        Ok(CarReading {
+            pos,
+            vel,
+            heading: h[1].atan2(h[0]),
+            age_s: None,
+            objects,
+        })
     }
 
     fn command(&mut self, speed: f64) -> Result<(), LinkError> {
@@ -222,7 +307,10 @@ impl CarLink for HttpCar {
         if v.as_str() == Some("success") {
             Ok(())
         } else {
-            Err(LinkError::Malformed { what: "setSelfSpeed".into(), why: format!("answer {v} is not \"success\"") })
+            Err(LinkError::Malformed {
+                what: "setSelfSpeed".into(),
+                why: format!("answer {v} is not \"success\""),
+            })
         }
     }
 

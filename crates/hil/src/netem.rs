@@ -69,16 +69,26 @@ impl Proxy {
                     std::thread::sleep(Duration::from_millis(2));
                     continue;
                 };
-                let Ok(up) = TcpStream::connect_timeout(&target, Duration::from_secs(1)) else { continue };
+                let Ok(up) = TcpStream::connect_timeout(&target, Duration::from_secs(1)) else {
+                    continue;
+                };
                 let _ = down.set_nonblocking(false);
-                for (from, to) in [(down.try_clone(), up.try_clone()), (up.try_clone(), down.try_clone())] {
+                for (from, to) in [
+                    (down.try_clone(), up.try_clone()),
+                    (up.try_clone(), down.try_clone()),
+                ] {
                     if let (Ok(from), Ok(to)) = (from, to) {
                         pump_tcp(from, to, imp, rng.clone(), c.clone());
                     }
                 }
             }
         });
-        Ok(Proxy { addr, stop, thread: Some(thread), counters })
+        Ok(Proxy {
+            addr,
+            stop,
+            thread: Some(thread),
+            counters,
+        })
     }
 
     /// A UDP proxy from `listen` to `target` (each client gets its own upstream socket).
@@ -91,12 +101,17 @@ impl Proxy {
         let (flag, c) = (stop.clone(), counters.clone());
         let thread = std::thread::spawn(move || {
             let mut rng = ChaCha8Rng::seed_from_u64(imp.seed);
-            let mut ups: HashMap<SocketAddr, (Arc<UdpSocket>, Sender<(Instant, Vec<u8>)>)> = HashMap::new();
+            let mut ups: HashMap<SocketAddr, (Arc<UdpSocket>, Sender<(Instant, Vec<u8>)>)> =
+                HashMap::new();
             let mut buf = [0u8; 65536];
             while !flag.load(Ordering::Relaxed) {
-                let Ok((n, client)) = sock.recv_from(&mut buf) else { continue };
+                let Ok((n, client)) = sock.recv_from(&mut buf) else {
+                    continue;
+                };
                 let entry = ups.entry(client).or_insert_with(|| {
-                    let up = Arc::new(UdpSocket::bind("127.0.0.1:0").expect("binding an upstream socket"));
+                    let up = Arc::new(
+                        UdpSocket::bind("127.0.0.1:0").expect("binding an upstream socket"),
+                    );
                     let _ = up.connect(target);
                     let _ = up.set_read_timeout(Some(Duration::from_millis(50)));
                     let (up2, back, f2, c2) = (up.clone(), sock.clone(), flag.clone(), c.clone());
@@ -114,7 +129,10 @@ impl Proxy {
                                 continue;
                             }
                             c2.forwarded.fetch_add(1, Ordering::Relaxed);
-                            let _ = down.send((Instant::now() + Duration::from_secs_f64(imp.delay_s), buf[..n].to_vec()));
+                            let _ = down.send((
+                                Instant::now() + Duration::from_secs_f64(imp.delay_s),
+                                buf[..n].to_vec(),
+                            ));
                         }
                     });
                     let up3 = up.clone();
@@ -128,10 +146,18 @@ impl Proxy {
                     continue;
                 }
                 c.forwarded.fetch_add(1, Ordering::Relaxed);
-                let _ = entry.1.send((Instant::now() + Duration::from_secs_f64(imp.delay_s), buf[..n].to_vec()));
+                let _ = entry.1.send((
+                    Instant::now() + Duration::from_secs_f64(imp.delay_s),
+                    buf[..n].to_vec(),
+                ));
             }
         });
-        Ok(Proxy { addr, stop, thread: Some(thread), counters })
+        Ok(Proxy {
+            addr,
+            stop,
+            thread: Some(thread),
+            counters,
+        })
     }
 }
 
@@ -168,7 +194,13 @@ fn delayed(deliver: impl Fn(Vec<u8>) + Send + 'static) -> Sender<(Instant, Vec<u
     tx
 }
 
-fn pump_tcp(mut from: TcpStream, to: TcpStream, imp: Impairment, rng: Arc<Mutex<ChaCha8Rng>>, c: Arc<Counters>) {
+fn pump_tcp(
+    mut from: TcpStream,
+    to: TcpStream,
+    imp: Impairment,
+    rng: Arc<Mutex<ChaCha8Rng>>,
+    c: Arc<Counters>,
+) {
     let to = Arc::new(Mutex::new(to));
     let sink = to.clone();
     let tx = delayed(move |b: Vec<u8>| {
@@ -185,7 +217,12 @@ fn pump_tcp(mut from: TcpStream, to: TcpStream, imp: Impairment, rng: Arc<Mutex<
         loop {
             let n = from.read(&mut buf).unwrap_or(0);
             let mut at = Instant::now() + Duration::from_secs_f64(imp.delay_s);
-            if n > 0 && rng.lock().unwrap_or_else(|e| e.into_inner()).random_bool_compat(imp.loss) {
+            if n > 0
+                && rng
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .random_bool_compat(imp.loss)
+            {
                 c.lost.fetch_add(1, Ordering::Relaxed);
                 at += Duration::from_secs_f64(RTO_S);
             }
@@ -210,18 +247,39 @@ mod tests {
     fn http_through_the_proxy_is_delayed_and_still_correct() {
         let h: Handler = Arc::new(|r: &Incoming| (200, format!("{{\"data\":\"{}\"}}", r.path)));
         let s = Server::start("127.0.0.1:0", h).unwrap();
-        let p = Proxy::tcp("127.0.0.1:0", s.addr(), Impairment { delay_s: 0.05, loss: 0.0, seed: 1 }).unwrap();
+        let p = Proxy::tcp(
+            "127.0.0.1:0",
+            s.addr(),
+            Impairment {
+                delay_s: 0.05,
+                loss: 0.0,
+                seed: 1,
+            },
+        )
+        .unwrap();
         let t = Instant::now();
-        let r = request(&p.addr().to_string(), "GET", "/x", None, Duration::from_secs(2)).unwrap();
+        let r = request(
+            &p.addr().to_string(),
+            "GET",
+            "/x",
+            None,
+            Duration::from_secs(2),
+        )
+        .unwrap();
         assert_eq!(r.body, br#"{"data":"/x"}"#);
         // Request and answer each wait 50 ms.
-        assert!(t.elapsed() >= Duration::from_millis(100), "{:?}", t.elapsed());
+        assert!(
+            t.elapsed() >= Duration::from_millis(100),
+            "{:?}",
+            t.elapsed()
+        );
     }
 
     #[test]
     fn udp_loss_drops_about_the_asked_fraction() {
         let echo = UdpSocket::bind("127.0.0.1:0").unwrap();
-        echo.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+        echo.set_read_timeout(Some(Duration::from_millis(50)))
+            .unwrap();
         let ea = echo.local_addr().unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let f = stop.clone();
@@ -233,7 +291,16 @@ mod tests {
                 }
             }
         });
-        let p = Proxy::udp("127.0.0.1:0", ea, Impairment { delay_s: 0.0, loss: 0.2, seed: 7 }).unwrap();
+        let p = Proxy::udp(
+            "127.0.0.1:0",
+            ea,
+            Impairment {
+                delay_s: 0.0,
+                loss: 0.2,
+                seed: 7,
+            },
+        )
+        .unwrap();
         let c = UdpSocket::bind("127.0.0.1:0").unwrap();
         c.set_read_timeout(Some(Duration::from_millis(30))).unwrap();
         let mut got = 0;

@@ -88,7 +88,11 @@ struct Envelope {
 
 /// Encodes a message.
 pub fn encode(m: &Message) -> Vec<u8> {
-    serde_json::to_vec(&Envelope { v: VERSION, msg: m.clone() }).expect("messages serialize")
+    serde_json::to_vec(&Envelope {
+        v: VERSION,
+        msg: m.clone(),
+    })
+    .expect("messages serialize")
 }
 
 /// Decodes a datagram: checks the version first, so that a message of another version
@@ -130,16 +134,32 @@ pub struct Follow {
 impl Follow {
     /// Whether to apply command `seq` of `session` arriving at car time `now` (s); the
     /// reason when not.
-    pub fn accept(&mut self, session: u64, seq: u64, now: f64, watchdog_s: f64) -> Result<(), String> {
+    pub fn accept(
+        &mut self,
+        session: u64,
+        seq: u64,
+        now: f64,
+        watchdog_s: f64,
+    ) -> Result<(), String> {
         let silent = self.last_at.is_none_or(|t| now - t >= watchdog_s);
         if session != self.session {
             if session < self.session && !silent {
-                return Err(format!("session {session} is older than the agent this car follows ({}); ignored", self.session));
+                return Err(format!(
+                    "session {session} is older than the agent this car follows ({}); ignored",
+                    self.session
+                ));
             }
-            *self = Follow { session, last_seq: 0, last_at: None };
+            *self = Follow {
+                session,
+                last_seq: 0,
+                last_at: None,
+            };
         }
         if seq <= self.last_seq {
-            return Err(format!("command {seq} out of order (newest {}); ignored", self.last_seq));
+            return Err(format!(
+                "command {seq} out of order (newest {}); ignored",
+                self.last_seq
+            ));
         }
         self.last_seq = seq;
         self.last_at = Some(now);
@@ -150,50 +170,90 @@ impl Follow {
 /// A new session number: microseconds since the Unix epoch. The wall clock only orders a
 /// side's restarts here; no lease or control time is taken from it.
 pub fn new_session() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(1, |d| d.as_micros() as u64)
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_micros() as u64)
 }
 
 impl CarEndpoint {
     /// Serves on `bind`; `watchdog` is the car's (after that long without a command any
     /// agent may take over).
-    pub fn start(bind: &str, watchdog: Duration, read: ReadFn, command: CommandFn) -> std::io::Result<CarEndpoint> {
+    pub fn start(
+        bind: &str,
+        watchdog: Duration,
+        read: ReadFn,
+        command: CommandFn,
+    ) -> std::io::Result<CarEndpoint> {
         let sock = UdpSocket::bind(bind)?;
         sock.set_read_timeout(Some(Duration::from_millis(50)))?;
         let addr = sock.local_addr()?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
-        let thread = std::thread::Builder::new().name("qcar-udp".into()).spawn(move || {
-            let epoch = Instant::now();
-            let me = new_session();
-            let mut seq = 0u64;
-            let mut follow = Follow::default();
-            let mut buf = [0u8; 2048];
-            while !flag.load(Ordering::Relaxed) {
-                let Ok((n, from)) = sock.recv_from(&mut buf) else { continue };
-                let got = Instant::now();
-                let now = epoch.elapsed().as_secs_f64();
-                let answer = |echo: u64, seq: &mut u64| {
-                    let (pos, vel, heading) = read();
-                    *seq += 1;
-                    Message::State { session: me, seq: *seq, t_car: epoch.elapsed().as_secs_f64(), pos, vel, heading, echo, held_s: got.elapsed().as_secs_f64() }
-                };
-                let reply = match decode(&buf[..n]) {
-                    Err(why) => Message::Error { echo: 0, why },
-                    Ok(Message::Command { seq: s, speed, .. }) if !speed.is_finite() => Message::Error { echo: s, why: "speed is not a number".into() },
-                    Ok(Message::Command { session, seq: s, speed, .. }) => match follow.accept(session, s, now, watchdog.as_secs_f64()) {
-                        Ok(()) => {
-                            command(speed);
-                            answer(s, &mut seq)
+        let thread = std::thread::Builder::new()
+            .name("qcar-udp".into())
+            .spawn(move || {
+                let epoch = Instant::now();
+                let me = new_session();
+                let mut seq = 0u64;
+                let mut follow = Follow::default();
+                let mut buf = [0u8; 2048];
+                while !flag.load(Ordering::Relaxed) {
+                    let Ok((n, from)) = sock.recv_from(&mut buf) else {
+                        continue;
+                    };
+                    let got = Instant::now();
+                    let now = epoch.elapsed().as_secs_f64();
+                    let answer = |echo: u64, seq: &mut u64| {
+                        let (pos, vel, heading) = read();
+                        *seq += 1;
+                        Message::State {
+                            session: me,
+                            seq: *seq,
+                            t_car: epoch.elapsed().as_secs_f64(),
+                            pos,
+                            vel,
+                            heading,
+                            echo,
+                            held_s: got.elapsed().as_secs_f64(),
                         }
-                        Err(why) => Message::Error { echo: s, why: format!("{why}; speed {speed} not applied") },
-                    },
-                    Ok(Message::Poll { seq: s, .. }) => answer(s, &mut seq),
-                    Ok(other) => Message::Error { echo: 0, why: format!("a car does not take {other:?}") },
-                };
-                let _ = sock.send_to(&encode(&reply), from);
-            }
-        })?;
-        Ok(CarEndpoint { addr, stop, thread: Some(thread) })
+                    };
+                    let reply = match decode(&buf[..n]) {
+                        Err(why) => Message::Error { echo: 0, why },
+                        Ok(Message::Command { seq: s, speed, .. }) if !speed.is_finite() => {
+                            Message::Error {
+                                echo: s,
+                                why: "speed is not a number".into(),
+                            }
+                        }
+                        Ok(Message::Command {
+                            session,
+                            seq: s,
+                            speed,
+                            ..
+                        }) => match follow.accept(session, s, now, watchdog.as_secs_f64()) {
+                            Ok(()) => {
+                                command(speed);
+                                answer(s, &mut seq)
+                            }
+                            Err(why) => Message::Error {
+                                echo: s,
+                                why: format!("{why}; speed {speed} not applied"),
+                            },
+                        },
+                        Ok(Message::Poll { seq: s, .. }) => answer(s, &mut seq),
+                        Ok(other) => Message::Error {
+                            echo: 0,
+                            why: format!("a car does not take {other:?}"),
+                        },
+                    };
+                    let _ = sock.send_to(&encode(&reply), from);
+                }
+            })?;
+        Ok(CarEndpoint {
+            addr,
+            stop,
+            thread: Some(thread),
+        })
     }
 
     /// Where it listens.
@@ -234,10 +294,32 @@ pub struct UdpCar {
 impl UdpCar {
     /// A link to the car agent at `addr` (`host:port`).
     pub fn new(addr: &str, timeout: Duration) -> Result<UdpCar, String> {
-        let target = addr.to_socket_addrs().map_err(|e| format!("--qcar-udp {addr}: {e}"))?.next().ok_or_else(|| format!("--qcar-udp {addr}: no address"))?;
-        let sock = UdpSocket::bind(if target.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }).map_err(|e| e.to_string())?;
+        let target = addr
+            .to_socket_addrs()
+            .map_err(|e| format!("--qcar-udp {addr}: {e}"))?
+            .next()
+            .ok_or_else(|| format!("--qcar-udp {addr}: no address"))?;
+        let sock = UdpSocket::bind(if target.is_ipv4() {
+            "0.0.0.0:0"
+        } else {
+            "[::]:0"
+        })
+        .map_err(|e| e.to_string())?;
         sock.connect(target).map_err(|e| e.to_string())?;
-        Ok(UdpCar { sock, addr: addr.into(), epoch: Instant::now(), session: new_session(), seq: 0, car_session: 0, last_state: 0, last_command: 0, car_restarts: 0, timeout, wire: (0, 0), out_of_order: 0 })
+        Ok(UdpCar {
+            sock,
+            addr: addr.into(),
+            epoch: Instant::now(),
+            session: new_session(),
+            seq: 0,
+            car_session: 0,
+            last_state: 0,
+            last_command: 0,
+            car_restarts: 0,
+            timeout,
+            wire: (0, 0),
+            out_of_order: 0,
+        })
     }
 
     /// Sends a request (a poll, or a command when `speed` is given) and waits for the
@@ -246,29 +328,61 @@ impl UdpCar {
         self.seq += 1;
         let t_agent = self.epoch.elapsed().as_secs_f64();
         let m = match speed {
-            Some(speed) => Message::Command { session: self.session, seq: self.seq, t_agent, speed },
-            None => Message::Poll { session: self.session, seq: self.seq, t_agent },
+            Some(speed) => Message::Command {
+                session: self.session,
+                seq: self.seq,
+                t_agent,
+                speed,
+            },
+            None => Message::Poll {
+                session: self.session,
+                seq: self.seq,
+                t_agent,
+            },
         };
         let bytes = encode(&m);
         self.wire.0 += bytes.len() as u64;
-        self.sock.send(&bytes).map_err(|e| LinkError::Unreachable(format!("udp {}: {e}", self.addr)))?;
+        self.sock
+            .send(&bytes)
+            .map_err(|e| LinkError::Unreachable(format!("udp {}: {e}", self.addr)))?;
         let sent = Instant::now();
         let deadline = sent + self.timeout;
         let mut buf = [0u8; 2048];
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
-                return Err(LinkError::Unreachable(format!("udp {}: no answer to request {} within {} ms", self.addr, self.seq, self.timeout.as_millis())));
+                return Err(LinkError::Unreachable(format!(
+                    "udp {}: no answer to request {} within {} ms",
+                    self.addr,
+                    self.seq,
+                    self.timeout.as_millis()
+                )));
             }
             let _ = self.sock.set_read_timeout(Some(left));
             let n = match self.sock.recv(&mut buf) {
                 Ok(n) => n,
-                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => continue,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    continue
+                }
                 Err(e) => return Err(LinkError::Unreachable(format!("udp {}: {e}", self.addr))),
             };
             self.wire.1 += n as u64;
             match decode(&buf[..n]).map_err(LinkError::Protocol)? {
-                Message::State { session, seq, pos, vel, heading, echo, held_s, .. } => {
+                Message::State {
+                    session,
+                    seq,
+                    pos,
+                    vel,
+                    heading,
+                    echo,
+                    held_s,
+                    ..
+                } => {
                     if session != self.car_session && echo == self.seq {
                         // The car's agent (re)started: its numbering starts again.
                         if self.car_session != 0 {
@@ -286,17 +400,32 @@ impl UdpCar {
                     let rtt = sent.elapsed().as_secs_f64() - held_s;
                     for x in pos.iter().chain(&vel).chain([&heading]) {
                         if !x.is_finite() {
-                            return Err(LinkError::Malformed { what: "state".into(), why: "a number is not finite".into() });
+                            return Err(LinkError::Malformed {
+                                what: "state".into(),
+                                why: "a number is not finite".into(),
+                            });
                         }
                     }
-                    return Ok(CarReading { pos, vel, heading, age_s: Some(0.5 * rtt.max(0.0)), objects: Vec::new() });
+                    return Ok(CarReading {
+                        pos,
+                        vel,
+                        heading,
+                        age_s: Some(0.5 * rtt.max(0.0)),
+                        objects: Vec::new(),
+                    });
                 }
-                Message::Error { echo, why } if echo == self.seq || echo == 0 => return Err(LinkError::Protocol(format!("car refused request {echo}: {why}"))),
+                Message::Error { echo, why } if echo == self.seq || echo == 0 => {
+                    return Err(LinkError::Protocol(format!(
+                        "car refused request {echo}: {why}"
+                    )))
+                }
                 // The car refused the command sent since the last read: say so now (the
                 // car is not doing what the agent thinks it told it).
                 Message::Error { echo, why } if echo == self.last_command && echo != 0 => {
                     self.last_command = 0;
-                    return Err(LinkError::Protocol(format!("car refused command {echo}: {why}")));
+                    return Err(LinkError::Protocol(format!(
+                        "car refused command {echo}: {why}"
+                    )));
                 }
                 _ => {
                     self.out_of_order += 1;
@@ -326,9 +455,17 @@ impl CarLink for UdpCar {
         self.seq += 1;
         self.last_command = self.seq;
         let t_agent = self.epoch.elapsed().as_secs_f64();
-        let bytes = encode(&Message::Command { session: self.session, seq: self.seq, t_agent, speed });
+        let bytes = encode(&Message::Command {
+            session: self.session,
+            seq: self.seq,
+            t_agent,
+            speed,
+        });
         self.wire.0 += bytes.len() as u64;
-        self.sock.send(&bytes).map(|_| ()).map_err(|e| LinkError::Unreachable(format!("udp {}: {e}", self.addr)))
+        self.sock
+            .send(&bytes)
+            .map(|_| ())
+            .map_err(|e| LinkError::Unreachable(format!("udp {}: {e}", self.addr)))
     }
     fn wire_bytes(&self) -> (u64, u64) {
         self.wire
@@ -344,13 +481,28 @@ mod tests {
 
     #[test]
     fn versions_are_checked_before_anything_else() {
-        let m = Message::Poll { session: 9, seq: 3, t_agent: 1.5 };
+        let m = Message::Poll {
+            session: 9,
+            seq: 3,
+            t_agent: 1.5,
+        };
         assert_eq!(decode(&encode(&m)).unwrap(), m);
         let v1 = br#"{"v":1,"type":"poll","seq":1,"t_agent":0}"#;
-        assert!(decode(v1).unwrap_err().contains("version 1, this side speaks 2"));
-        assert!(decode(br#"{"type":"poll","seq":1,"t_agent":0}"#).unwrap_err().contains("no protocol version"));
-        assert!(decode(br#"{"v":2,"type":"teleport"}"#).unwrap_err().contains("bad message"));
-        assert!(decode(br#"{"v":2,"type":"poll","seq":1,"t_agent":0}"#).unwrap_err().contains("session"), "a poll without a session");
+        assert!(decode(v1)
+            .unwrap_err()
+            .contains("version 1, this side speaks 2"));
+        assert!(decode(br#"{"type":"poll","seq":1,"t_agent":0}"#)
+            .unwrap_err()
+            .contains("no protocol version"));
+        assert!(decode(br#"{"v":2,"type":"teleport"}"#)
+            .unwrap_err()
+            .contains("bad message"));
+        assert!(
+            decode(br#"{"v":2,"type":"poll","seq":1,"t_agent":0}"#)
+                .unwrap_err()
+                .contains("session"),
+            "a poll without a session"
+        );
     }
 
     #[test]
@@ -358,11 +510,17 @@ mod tests {
         let mut f = Follow::default();
         assert!(f.accept(100, 1, 0.0, 0.5).is_ok());
         assert!(f.accept(100, 2, 0.1, 0.5).is_ok());
-        assert!(f.accept(100, 2, 0.15, 0.5).unwrap_err().contains("out of order"));
+        assert!(f
+            .accept(100, 2, 0.15, 0.5)
+            .unwrap_err()
+            .contains("out of order"));
         // A restarted agent (newer session) starts again at 1: taken at once.
         assert!(f.accept(200, 1, 0.2, 0.5).is_ok());
         // The old one, still sending: refused while the new one is alive...
-        assert!(f.accept(100, 3, 0.3, 0.5).unwrap_err().contains("older than the agent"));
+        assert!(f
+            .accept(100, 3, 0.3, 0.5)
+            .unwrap_err()
+            .contains("older than the agent"));
         // ...taken once the followed one has been silent for the watchdog time (an agent
         // machine whose clock went back between restarts still gets the car).
         assert!(f.accept(100, 4, 0.75, 0.5).is_ok());
@@ -372,21 +530,41 @@ mod tests {
     fn the_car_ignores_old_commands_and_the_agent_gets_its_state() {
         let applied = Arc::new(std::sync::Mutex::new(Vec::new()));
         let a2 = applied.clone();
-        let ep = CarEndpoint::start("127.0.0.1:0", Duration::from_millis(500), Box::new(|| ([1.0, 2.0], [0.0, 0.3], 1.57)), Box::new(move |v| a2.lock().unwrap().push(v))).unwrap();
+        let ep = CarEndpoint::start(
+            "127.0.0.1:0",
+            Duration::from_millis(500),
+            Box::new(|| ([1.0, 2.0], [0.0, 0.3], 1.57)),
+            Box::new(move |v| a2.lock().unwrap().push(v)),
+        )
+        .unwrap();
         let mut car = UdpCar::new(&ep.addr().to_string(), Duration::from_millis(500)).unwrap();
         let r = car.read().unwrap();
         assert_eq!(r.pos, [1.0, 2.0]);
         car.command(0.25).unwrap();
         // A replayed, older command of the same session: refused by the car.
         let raw = UdpSocket::bind("127.0.0.1:0").unwrap();
-        raw.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
-        raw.send_to(&encode(&Message::Command { session: car.session, seq: 1, t_agent: 0.0, speed: 2.0 }), ep.addr()).unwrap();
+        raw.set_read_timeout(Some(Duration::from_millis(500)))
+            .unwrap();
+        raw.send_to(
+            &encode(&Message::Command {
+                session: car.session,
+                seq: 1,
+                t_agent: 0.0,
+                speed: 2.0,
+            }),
+            ep.addr(),
+        )
+        .unwrap();
         let mut buf = [0u8; 1024];
         let n = raw.recv(&mut buf).unwrap();
         assert!(matches!(decode(&buf[..n]).unwrap(), Message::Error { .. }));
         assert_eq!(*applied.lock().unwrap(), vec![0.25]);
         // A message of another version: the car says why.
-        raw.send_to(br#"{"v":7,"type":"command","seq":99,"t_agent":0,"speed":1}"#, ep.addr()).unwrap();
+        raw.send_to(
+            br#"{"v":7,"type":"command","seq":99,"t_agent":0,"speed":1}"#,
+            ep.addr(),
+        )
+        .unwrap();
         let n = raw.recv(&mut buf).unwrap();
         match decode(&buf[..n]).unwrap() {
             Message::Error { why, .. } => assert!(why.contains("version 7"), "{why}"),
@@ -399,7 +577,13 @@ mod tests {
     fn a_restarted_agent_drives_the_car_at_once_and_a_refused_command_is_reported() {
         let applied = Arc::new(std::sync::Mutex::new(Vec::new()));
         let a2 = applied.clone();
-        let ep = CarEndpoint::start("127.0.0.1:0", Duration::from_secs(5), Box::new(|| ([0.0, 0.0], [0.0, 0.0], 0.0)), Box::new(move |v| a2.lock().unwrap().push(v))).unwrap();
+        let ep = CarEndpoint::start(
+            "127.0.0.1:0",
+            Duration::from_secs(5),
+            Box::new(|| ([0.0, 0.0], [0.0, 0.0], 0.0)),
+            Box::new(move |v| a2.lock().unwrap().push(v)),
+        )
+        .unwrap();
         let addr = ep.addr().to_string();
         let mut first = UdpCar::new(&addr, Duration::from_millis(500)).unwrap();
         for _ in 0..50 {
@@ -417,7 +601,10 @@ mod tests {
         // (the car's watchdog here is 5 s: the second agent is alive).
         first.command(0.2).unwrap();
         let e = first.read().unwrap_err();
-        assert!(matches!(&e, LinkError::Protocol(w) if w.contains("refused command") && w.contains("older than the agent")), "{e:?}");
+        assert!(
+            matches!(&e, LinkError::Protocol(w) if w.contains("refused command") && w.contains("older than the agent")),
+            "{e:?}"
+        );
         assert_eq!(applied.lock().unwrap().last(), Some(&0.4));
     }
 }

@@ -10,7 +10,9 @@ use leaseway_hil::emulator::{Emulator, EmulatorConfig};
 use leaseway_hil::frame::IntersectionFile;
 use leaseway_hil::http::{Handler, Incoming, Server};
 use leaseway_hil::link::{CarLink, HttpCar, LinkError};
-use leaseway_store::{shared_runtime, ClockDoc, EtcdKv, EtcdServer, Kv, Layout, LeaseStore, OpCounts, VehicleState};
+use leaseway_store::{
+    shared_runtime, ClockDoc, EtcdKv, EtcdServer, Kv, Layout, LeaseStore, OpCounts, VehicleState,
+};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -26,15 +28,29 @@ enum Mode {
 struct FakeCar {
     mode: Mode,
     y: f64,
+    /// Its speed north, m/s (what getSelfSpeed says).
+    vy: f64,
     speeds: Vec<f64>,
 }
 
 fn fake_car() -> (Server, Arc<Mutex<FakeCar>>) {
-    let car = Arc::new(Mutex::new(FakeCar { mode: Mode::Good, y: 0.6, speeds: Vec::new() }));
+    fake_car_at(0.6, 0.0)
+}
+
+fn fake_car_at(y: f64, vy: f64) -> (Server, Arc<Mutex<FakeCar>>) {
+    let car = Arc::new(Mutex::new(FakeCar {
+        mode: Mode::Good,
+        y,
+        vy,
+        speeds: Vec::new(),
+    }));
     let c = car.clone();
     let h: Handler = Arc::new(move |r: &Incoming| {
         let mut c = c.lock().unwrap();
-        let unix = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64();
+        let unix = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_secs_f64();
         match (c.mode, r.path.as_str()) {
             (_, "/control/setSelfSpeed") => {
                 let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
@@ -45,9 +61,15 @@ fn fake_car() -> (Server, Arc<Mutex<FakeCar>>) {
             (Mode::Malformed, "/perception/getSelfLocation") => (200, r#"{"data": [1.8, "#.into()),
             (Mode::Jump, "/perception/getSelfLocation") => (200, r#"{"data": [1.8, 2.9]}"#.into()),
             (_, "/perception/getSelfLocation") => (200, format!(r#"{{"data": [1.8, {}]}}"#, c.y)),
-            (_, "/perception/getSelfSpeed") => (200, r#"{"data": [0, 0]}"#.into()),
+            (_, "/perception/getSelfSpeed") => (200, format!(r#"{{"data": [0, {}]}}"#, c.vy)),
             (_, "/perception/getSelfHeading") => (200, r#"{"data": [0, 1]}"#.into()),
-            (Mode::Stale, "/perception/getSurrounding") => (200, format!(r#"{{"data": {{"7": {{"location": [1.4, 2.5], "speed": [0, -0.3], "time": {}}}}}}}"#, unix - 5.0)),
+            (Mode::Stale, "/perception/getSurrounding") => (
+                200,
+                format!(
+                    r#"{{"data": {{"7": {{"location": [1.4, 2.5], "speed": [0, -0.3], "time": {}}}}}}}"#,
+                    unix - 5.0
+                ),
+            ),
             (_, "/perception/getSurrounding") => (200, r#"{"data": {}}"#.into()),
             _ => (404, "{}".into()),
         }
@@ -74,18 +96,49 @@ fn config() -> AgentConfig {
 #[test]
 fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
     let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
-    let kv: Arc<dyn Kv> = Arc::new(EtcdKv::connect(shared_runtime().unwrap(), std::slice::from_ref(&etcd.client_url)).unwrap());
+    let kv: Arc<dyn Kv> = Arc::new(
+        EtcdKv::connect(
+            shared_runtime().unwrap(),
+            std::slice::from_ref(&etcd.client_url),
+        )
+        .unwrap(),
+    );
     let base = TimeBase::new(0.0, 10.0);
     let clock = TimeServer::start("127.0.0.1:0", base.clone()).unwrap();
-    let layout = Layout { prefix: "/test-hil".into() };
-    let ix = IntersectionFile::default().scheduler(None).unwrap().intersection().clone();
+    let layout = Layout {
+        prefix: "/test-hil".into(),
+    };
+    let ix = IntersectionFile::default()
+        .scheduler(None)
+        .unwrap()
+        .intersection()
+        .clone();
     let store = LeaseStore::new(kv.clone(), layout.clone(), ix);
     let mut ops = OpCounts::default();
-    store.put_json(&layout.clock_key(), &ClockDoc { addr: clock.addr().to_string(), running: true, step_s: 0.1 }, &mut ops).unwrap();
+    store
+        .put_json(
+            &layout.clock_key(),
+            &ClockDoc {
+                addr: clock.addr().to_string(),
+                running: true,
+                step_s: 0.1,
+            },
+            &mut ops,
+        )
+        .unwrap();
     let (server, car) = fake_car();
-    let link = HttpCar::new(&format!("http://{}", server.addr()), Duration::from_millis(500)).unwrap();
+    let link = HttpCar::new(
+        &format!("http://{}", server.addr()),
+        Duration::from_millis(500),
+    )
+    .unwrap();
     let mut agent = Agent::new(config(), Box::new(link), kv.clone()).unwrap();
-    let state = |ops: &mut OpCounts| store.get_json::<VehicleState>(&layout.state_key("qcar1"), ops).unwrap().expect("a state");
+    let state = |ops: &mut OpCounts| {
+        store
+            .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
+            .unwrap()
+            .expect("a state")
+    };
 
     // Good readings: a state in etcd, a lease applied (1 m from the box), a speed commanded.
     for _ in 0..3 {
@@ -94,21 +147,51 @@ fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
     }
     let good = state(&mut ops);
     let leases = store.read(&mut ops).unwrap();
-    assert!(!leases.windows_of(&"qcar1".into()).is_empty(), "the car applied for a lease");
+    assert!(
+        !leases.windows_of(&"qcar1".into()).is_empty(),
+        "the car applied for a lease"
+    );
     let before = car.lock().unwrap().speeds.len();
 
-    for (mode, kind) in [(Mode::Status500, "error-status"), (Mode::Malformed, "malformed"), (Mode::Stale, "stale"), (Mode::Jump, "jump")] {
+    for (mode, kind) in [
+        (Mode::Status500, "error-status"),
+        (Mode::Malformed, "malformed"),
+        (Mode::Stale, "stale"),
+        (Mode::Jump, "jump"),
+    ] {
         car.lock().unwrap().mode = mode;
         std::thread::sleep(Duration::from_millis(50));
         let t = agent.tick();
-        assert!(matches!(&t, Tick::Fault(e) if e.kind() == kind), "{mode:?}: {t:?}");
-        assert_eq!(*car.lock().unwrap().speeds.last().unwrap(), 0.0, "{mode:?}: the car is commanded to stop");
-        assert_eq!(agent.report().faults.get(kind), Some(&1), "{mode:?}: counted as {kind}");
+        assert!(
+            matches!(&t, Tick::Fault(e) if e.kind() == kind),
+            "{mode:?}: {t:?}"
+        );
+        assert_eq!(
+            *car.lock().unwrap().speeds.last().unwrap(),
+            0.0,
+            "{mode:?}: the car is commanded to stop"
+        );
+        assert_eq!(
+            agent.report().faults.get(kind),
+            Some(&1),
+            "{mode:?}: counted as {kind}"
+        );
         // Only the last good state: the bad reading never reached etcd.
         let st = state(&mut ops);
-        assert_eq!((st.location, st.time), (good.location, good.time), "{mode:?}");
+        assert_eq!(
+            (st.location, st.time),
+            (good.location, good.time),
+            "{mode:?}"
+        );
         assert_eq!(st.speed, [0.0, 0.0], "{mode:?}: published at a standstill");
-        assert!(!store.read(&mut ops).unwrap().windows_of(&"qcar1".into()).is_empty(), "{mode:?}: the lease stays");
+        assert!(
+            !store
+                .read(&mut ops)
+                .unwrap()
+                .windows_of(&"qcar1".into())
+                .is_empty(),
+            "{mode:?}: the lease stays"
+        );
     }
     assert!(car.lock().unwrap().speeds.len() > before);
     // Good again: it drives on.
@@ -118,22 +201,143 @@ fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
     assert!(state(&mut ops).time > good.time);
 }
 
+/// The published record says where the car was when measured, and its stage is that
+/// position's. Once the link is cut the agent dead-reckons for `lost_after_s` (for its own
+/// decision) while the record's location stands still: a stage taken from dead reckoning
+/// said "crossing" for a car last seen before the line, then went back to "planning".
+#[test]
+fn a_cut_link_publishes_the_stage_of_the_last_measured_position() {
+    let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
+    let kv: Arc<dyn Kv> = Arc::new(
+        EtcdKv::connect(
+            shared_runtime().unwrap(),
+            std::slice::from_ref(&etcd.client_url),
+        )
+        .unwrap(),
+    );
+    let clock = TimeServer::start("127.0.0.1:0", TimeBase::new(0.0, 10.0)).unwrap();
+    let layout = Layout {
+        prefix: "/test-hil".into(),
+    };
+    let sched = IntersectionFile::default().scheduler(None).unwrap();
+    let store = LeaseStore::new(kv.clone(), layout.clone(), sched.intersection().clone());
+    let mut ops = OpCounts::default();
+    store
+        .put_json(
+            &layout.clock_key(),
+            &ClockDoc {
+                addr: clock.addr().to_string(),
+                running: true,
+                step_s: 0.1,
+            },
+            &mut ops,
+        )
+        .unwrap();
+    let state = |ops: &mut OpCounts| {
+        store
+            .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
+            .unwrap()
+            .expect("a state")
+    };
+    // Where the zone begins on the car's path, from a first look at it.
+    let (server, _car) = fake_car();
+    let link = HttpCar::new(
+        &format!("http://{}", server.addr()),
+        Duration::from_millis(500),
+    )
+    .unwrap();
+    let mut agent = Agent::new(config(), Box::new(link), kv.clone()).unwrap();
+    assert!(matches!(agent.tick(), Tick::Drove(..)));
+    let first = state(&mut ops);
+    let path = sched
+        .intersection()
+        .paths
+        .iter()
+        .position(|p| p.name == first.path)
+        .expect("a path of the intersection");
+    let (zone_start, _) = sched.zone(
+        leaseway_core::ParticipantKind::V2v,
+        leaseway_core::PathId(path as u16),
+    );
+    drop((agent, server));
+
+    // 0.1 m before the line at 1 m/s.
+    let y = 0.6 + (zone_start - first.s) - 0.1;
+    let (server, _car) = fake_car_at(y, 1.0);
+    let link = HttpCar::new(
+        &format!("http://{}", server.addr()),
+        Duration::from_millis(500),
+    )
+    .unwrap();
+    let mut agent = Agent::new(config(), Box::new(link), kv.clone()).unwrap();
+    assert!(matches!(agent.tick(), Tick::Drove(..) | Tick::Fault(_)));
+    let seen = state(&mut ops);
+    assert!(
+        (seen.s - (zone_start - 0.1)).abs() < 1e-6,
+        "s {} (zone from {zone_start})",
+        seen.s
+    );
+    assert_eq!(seen.stage, leaseway_core::Phase::Planning);
+    // The link goes; 0.3 s later (dead reckoning: 0.2 m past the line) the record is the same place and stage.
+    drop(server);
+    std::thread::sleep(Duration::from_millis(300));
+    let t = agent.tick();
+    assert!(
+        matches!(&t, Tick::Fault(e) if e.kind() == "unreachable"),
+        "{t:?}"
+    );
+    let cut = state(&mut ops);
+    assert_eq!(
+        (cut.location, cut.s, cut.time),
+        (seen.location, seen.s, seen.time)
+    );
+    assert_eq!(
+        cut.stage,
+        leaseway_core::Phase::Planning,
+        "the stage of where it was last seen"
+    );
+}
+
 #[test]
 fn an_intersection_other_than_the_published_one_is_refused() {
     let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
-    let kv: Arc<dyn Kv> = Arc::new(EtcdKv::connect(shared_runtime().unwrap(), std::slice::from_ref(&etcd.client_url)).unwrap());
-    let layout = Layout { prefix: "/test-hil".into() };
+    let kv: Arc<dyn Kv> = Arc::new(
+        EtcdKv::connect(
+            shared_runtime().unwrap(),
+            std::slice::from_ref(&etcd.client_url),
+        )
+        .unwrap(),
+    );
+    let layout = Layout {
+        prefix: "/test-hil".into(),
+    };
     let city = leaseway_core::IntersectionSpec::city(leaseway_core::BlockLayout::Grid { n: 4 });
-    kv.put(&layout.intersection_key(), &serde_json::to_vec(&city).unwrap()).unwrap();
+    kv.put(
+        &layout.intersection_key(),
+        &serde_json::to_vec(&city).unwrap(),
+    )
+    .unwrap();
     let (server, _car) = fake_car();
-    let link = HttpCar::new(&format!("http://{}", server.addr()), Duration::from_millis(500)).unwrap();
-    let e = Agent::new(config(), Box::new(link), kv).err().expect("refused");
-    assert!(e.contains("\"city\"") && e.contains("--intersection"), "{e}");
+    let link = HttpCar::new(
+        &format!("http://{}", server.addr()),
+        Duration::from_millis(500),
+    )
+    .unwrap();
+    let e = Agent::new(config(), Box::new(link), kv)
+        .err()
+        .expect("refused");
+    assert!(
+        e.contains("\"city\"") && e.contains("--intersection"),
+        "{e}"
+    );
 }
 
 #[test]
 fn the_emulator_follows_commands_over_http_and_its_watchdog_stops_it() {
-    let mut emu = Emulator::start(EmulatorConfig { watchdog_s: 0.5, ..Default::default() });
+    let mut emu = Emulator::start(EmulatorConfig {
+        watchdog_s: 0.5,
+        ..Default::default()
+    });
     let addr = emu.serve_http("127.0.0.1:0").unwrap();
     let mut car = HttpCar::new(&format!("http://{addr}"), Duration::from_millis(500)).unwrap();
     for _ in 0..25 {
@@ -149,8 +353,18 @@ fn the_emulator_follows_commands_over_http_and_its_watchdog_stops_it() {
     let v = emu.view();
     assert!(v.watchdog_tripped && v.true_speed.abs() < 0.01, "{v:?}");
     // A bad command body is refused with a clear status.
-    let bad = leaseway_hil::http::request(&addr.to_string(), "POST", "/control/setSelfSpeed", Some(b"{\"speed\": \"fast\"}"), Duration::from_millis(500)).unwrap();
+    let bad = leaseway_hil::http::request(
+        &addr.to_string(),
+        "POST",
+        "/control/setSelfSpeed",
+        Some(b"{\"speed\": \"fast\"}"),
+        Duration::from_millis(500),
+    )
+    .unwrap();
     assert_eq!(bad.status, 400);
-    assert!(matches!(HttpCar::new("ftp://x", Duration::from_millis(1)), Err(_)));
+    assert!(matches!(
+        HttpCar::new("ftp://x", Duration::from_millis(1)),
+        Err(_)
+    ));
     let _ = LinkError::Unreachable(String::new());
 }

@@ -24,11 +24,26 @@ impl Drop for Kill {
 #[test]
 fn the_python_car_agent_speaks_protocol_v2() {
     let venv = root().join(".venv/bin/python");
-    let python = if venv.exists() { venv } else { PathBuf::from("python3") };
-    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let python = if venv.exists() {
+        venv
+    } else {
+        PathBuf::from("python3")
+    };
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
     let child = Command::new(&python)
         .arg(root().join("hil/qcar_agent.py"))
-        .args(["--bind", "127.0.0.1", "--port", &port.to_string(), "--watchdog", "0.5"])
+        .args([
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            &port.to_string(),
+            "--watchdog",
+            "0.5",
+        ])
         .env("PYTHONPATH", root().join("tests/python/fakepal"))
         .spawn()
         .unwrap_or_else(|e| panic!("python ({}) must be installed: {e}", python.display()));
@@ -50,7 +65,10 @@ fn the_python_car_agent_speaks_protocol_v2() {
     }
     let r = car.read().unwrap();
     assert!((r.vel[1] - 0.3).abs() < 0.05, "holds 0.3 m/s: {r:?}");
-    assert!(r.pos[1] > 0.4 && (r.pos[0] - 1.8).abs() < 1e-9, "odometry along its heading: {r:?}");
+    assert!(
+        r.pos[1] > 0.4 && (r.pos[0] - 1.8).abs() < 1e-9,
+        "odometry along its heading: {r:?}"
+    );
     assert!(r.age_s.is_some_and(|a| a < 0.1));
     std::thread::sleep(Duration::from_millis(1500));
     let r = car.read().unwrap();
@@ -63,5 +81,8 @@ fn the_python_car_agent_speaks_protocol_v2() {
         std::thread::sleep(Duration::from_millis(100));
     }
     let r = again.read().unwrap();
-    assert!((r.vel[1] - 0.3).abs() < 0.05, "the restarted agent drives it: {r:?}");
+    assert!(
+        (r.vel[1] - 0.3).abs() < 0.05,
+        "the restarted agent drives it: {r:?}"
+    );
 }

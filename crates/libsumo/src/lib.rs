@@ -26,7 +26,10 @@ fn py_err(what: &str) -> impl Fn(PyErr) -> SumoError + '_ {
         if msg.contains("FatalTraCIError") || msg.contains("connection") {
             SumoError::Closed(format!("{what}: {msg}"))
         } else {
-            SumoError::Refused { command: what.to_string(), message: msg }
+            SumoError::Refused {
+                command: what.to_string(),
+                message: msg,
+            }
         }
     }
 }
@@ -41,7 +44,12 @@ impl LibsumoBackend {
             .filter_map(|d| d.ok())
             .map(|d| d.path().join("site-packages"))
             .find(|p| p.join("libsumo").is_dir())
-            .ok_or_else(|| SumoError::Start(format!("no libsumo in {}: run scripts/setup.sh", venv.display())))?;
+            .ok_or_else(|| {
+                SumoError::Start(format!(
+                    "no libsumo in {}: run scripts/setup.sh",
+                    venv.display()
+                ))
+            })?;
         // SAFETY: set before any thread of ours reads the environment (SUMO reads it at start).
         unsafe { std::env::set_var("SUMO_HOME", sumo_home) };
         // libsumo's import pulls in numpy, whose OpenBLAS would otherwise start a spinning
@@ -53,14 +61,29 @@ impl LibsumoBackend {
         Python::attach(|py| -> Result<LibsumoBackend, SumoError> {
             let sys = py.import("sys").map_err(py_err("import sys"))?;
             let path = sys.getattr("path").map_err(py_err("sys.path"))?;
-            let path = path.cast::<PyList>().map_err(|e| SumoError::Start(format!("sys.path: {e}")))?;
-            path.insert(0, site.display().to_string()).map_err(py_err("sys.path.insert"))?;
-            let m = py.import("libsumo").map_err(|e| SumoError::Start(format!("import libsumo from {}: {e}", site.display())))?;
+            let path = path
+                .cast::<PyList>()
+                .map_err(|e| SumoError::Start(format!("sys.path: {e}")))?;
+            path.insert(0, site.display().to_string())
+                .map_err(py_err("sys.path.insert"))?;
+            let m = py.import("libsumo").map_err(|e| {
+                SumoError::Start(format!("import libsumo from {}: {e}", site.display()))
+            })?;
             let mut cmd = vec!["sumo".to_string()];
             cmd.extend(launch.args());
-            m.call_method1("start", (cmd,)).map_err(|e| SumoError::Start(format!("libsumo.start: {e}")))?;
-            let get = |n: &str| m.getattr(n).map(|x| x.unbind()).map_err(py_err("libsumo domain"));
-            Ok(LibsumoBackend { simulation: get("simulation")?, vehicle: get("vehicle")?, person: get("person")?, closed: false })
+            m.call_method1("start", (cmd,))
+                .map_err(|e| SumoError::Start(format!("libsumo.start: {e}")))?;
+            let get = |n: &str| {
+                m.getattr(n)
+                    .map(|x| x.unbind())
+                    .map_err(py_err("libsumo domain"))
+            };
+            Ok(LibsumoBackend {
+                simulation: get("simulation")?,
+                vehicle: get("vehicle")?,
+                person: get("person")?,
+                closed: false,
+            })
         })
     }
 }
@@ -73,13 +96,23 @@ fn subscribed<'py, T>(
 ) -> Result<Vec<T>, SumoError> {
     let py = domain.py();
     let e = py_err("getAllSubscriptionResults");
-    let all = domain.call_method0(intern!(py, "getAllSubscriptionResults")).map_err(&e)?;
-    let all = all.cast_into::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription results: {x}")))?;
+    let all = domain
+        .call_method0(intern!(py, "getAllSubscriptionResults"))
+        .map_err(&e)?;
+    let all = all
+        .cast_into::<PyDict>()
+        .map_err(|x| SumoError::Protocol(format!("subscription results: {x}")))?;
     let mut out = Vec::with_capacity(all.len());
     for (k, v) in all.iter() {
         let id: String = k.extract().map_err(&e)?;
-        let v = v.cast_into::<PyDict>().map_err(|x| SumoError::Protocol(format!("subscription of {id}: {x}")))?;
-        let get = |var: u8| v.get_item(var).map_err(&e)?.ok_or_else(|| SumoError::Protocol(format!("{id}: variable 0x{var:02x} missing")));
+        let v = v
+            .cast_into::<PyDict>()
+            .map_err(|x| SumoError::Protocol(format!("subscription of {id}: {x}")))?;
+        let get = |var: u8| {
+            v.get_item(var)
+                .map_err(&e)?
+                .ok_or_else(|| SumoError::Protocol(format!("{id}: variable 0x{var:02x} missing")))
+        };
         out.push(make(id.clone(), &get)?);
     }
     Ok(out)
@@ -93,18 +126,37 @@ impl SumoBackend for LibsumoBackend {
     fn step(&mut self) -> Result<f64, SumoError> {
         Python::attach(|py| {
             let s = self.simulation.bind(py);
-            s.call_method0(intern!(py, "step")).map_err(py_err("simulation.step"))?;
+            s.call_method0(intern!(py, "step"))
+                .map_err(py_err("simulation.step"))?;
             // Subscribe what departed, so `vehicles`/`persons` read everything in one call.
             let e = py_err("subscribe");
             let vars = PyList::new(py, var::VEHICLE).map_err(&e)?;
-            for id in s.call_method0(intern!(py, "getDepartedIDList")).map_err(&e)?.try_iter().map_err(&e)? {
-                self.vehicle.bind(py).call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &vars)).map_err(&e)?;
+            for id in s
+                .call_method0(intern!(py, "getDepartedIDList"))
+                .map_err(&e)?
+                .try_iter()
+                .map_err(&e)?
+            {
+                self.vehicle
+                    .bind(py)
+                    .call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &vars))
+                    .map_err(&e)?;
             }
             let pvars = PyList::new(py, var::PERSON).map_err(&e)?;
-            for id in s.call_method0(intern!(py, "getDepartedPersonIDList")).map_err(&e)?.try_iter().map_err(&e)? {
-                self.person.bind(py).call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &pvars)).map_err(&e)?;
+            for id in s
+                .call_method0(intern!(py, "getDepartedPersonIDList"))
+                .map_err(&e)?
+                .try_iter()
+                .map_err(&e)?
+            {
+                self.person
+                    .bind(py)
+                    .call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &pvars))
+                    .map_err(&e)?;
             }
-            s.call_method0(intern!(py, "getTime")).and_then(|t| t.extract()).map_err(py_err("simulation.getTime"))
+            s.call_method0(intern!(py, "getTime"))
+                .and_then(|t| t.extract())
+                .map_err(py_err("simulation.getTime"))
         })
     }
 
@@ -137,7 +189,14 @@ impl SumoBackend for LibsumoBackend {
             let e = py_err("person subscription");
             let mut out = subscribed(self.person.bind(py), |id, get| {
                 let (x, y): (f64, f64) = get(var::POSITION)?.extract().map_err(&e)?;
-                Ok(PersonObs { x, y, angle: get(var::ANGLE)?.extract().map_err(&e)?, speed: get(var::SPEED)?.extract().map_err(&e)?, road: get(var::ROAD_ID)?.extract().map_err(&e)?, id })
+                Ok(PersonObs {
+                    x,
+                    y,
+                    angle: get(var::ANGLE)?.extract().map_err(&e)?,
+                    speed: get(var::SPEED)?.extract().map_err(&e)?,
+                    road: get(var::ROAD_ID)?.extract().map_err(&e)?,
+                    id,
+                })
             })?;
             out.sort_by(|a, b| a.id.cmp(&b.id));
             Ok(out)
@@ -145,10 +204,23 @@ impl SumoBackend for LibsumoBackend {
     }
 
     fn route(&mut self, vehicle: &str) -> Result<Vec<String>, SumoError> {
-        Python::attach(|py| self.vehicle.bind(py).call_method1(intern!(py, "getRoute"), (vehicle,)).and_then(|x| x.extract()).map_err(py_err("vehicle.getRoute")))
+        Python::attach(|py| {
+            self.vehicle
+                .bind(py)
+                .call_method1(intern!(py, "getRoute"), (vehicle,))
+                .and_then(|x| x.extract())
+                .map_err(py_err("vehicle.getRoute"))
+        })
     }
 
-    fn add_vehicle(&mut self, id: &str, route: &str, vtype: &str, depart_lane: &str, depart_speed: &str) -> Result<(), SumoError> {
+    fn add_vehicle(
+        &mut self,
+        id: &str,
+        route: &str,
+        vtype: &str,
+        depart_lane: &str,
+        depart_speed: &str,
+    ) -> Result<(), SumoError> {
         Python::attach(|py| {
             let kw = pyo3::types::PyDict::new(py);
             let e = py_err("vehicle.add");
@@ -156,23 +228,51 @@ impl SumoBackend for LibsumoBackend {
             kw.set_item("depart", "now").map_err(&e)?;
             kw.set_item("departLane", depart_lane).map_err(&e)?;
             kw.set_item("departSpeed", depart_speed).map_err(&e)?;
-            self.vehicle.bind(py).call_method("add", (id, route), Some(&kw)).map(|_| ()).map_err(&e)
+            self.vehicle
+                .bind(py)
+                .call_method("add", (id, route), Some(&kw))
+                .map(|_| ())
+                .map_err(&e)
         })
     }
 
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
-        Python::attach(|py| self.vehicle.bind(py).call_method1(intern!(py, "setSpeed"), (vehicle, speed)).map(|_| ()).map_err(py_err(&format!("vehicle.setSpeed({vehicle})"))))
-    }
-
-    fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
-        Python::attach(|py| self.vehicle.bind(py).call_method1(intern!(py, "setSpeedMode"), (vehicle, mode)).map(|_| ()).map_err(py_err(&format!("vehicle.setSpeedMode({vehicle})"))))
-    }
-
-    fn move_to_xy(&mut self, vehicle: &str, edge: &str, lane: i32, x: f64, y: f64, angle: f64, keep_route: i32) -> Result<(), SumoError> {
         Python::attach(|py| {
             self.vehicle
                 .bind(py)
-                .call_method1(intern!(py, "moveToXY"), (vehicle, edge, lane, x, y, angle, keep_route))
+                .call_method1(intern!(py, "setSpeed"), (vehicle, speed))
+                .map(|_| ())
+                .map_err(py_err(&format!("vehicle.setSpeed({vehicle})")))
+        })
+    }
+
+    fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
+        Python::attach(|py| {
+            self.vehicle
+                .bind(py)
+                .call_method1(intern!(py, "setSpeedMode"), (vehicle, mode))
+                .map(|_| ())
+                .map_err(py_err(&format!("vehicle.setSpeedMode({vehicle})")))
+        })
+    }
+
+    fn move_to_xy(
+        &mut self,
+        vehicle: &str,
+        edge: &str,
+        lane: i32,
+        x: f64,
+        y: f64,
+        angle: f64,
+        keep_route: i32,
+    ) -> Result<(), SumoError> {
+        Python::attach(|py| {
+            self.vehicle
+                .bind(py)
+                .call_method1(
+                    intern!(py, "moveToXY"),
+                    (vehicle, edge, lane, x, y, angle, keep_route),
+                )
                 .map(|_| ())
                 .map_err(py_err(&format!("vehicle.moveToXY({vehicle})")))
         })
@@ -181,12 +281,21 @@ impl SumoBackend for LibsumoBackend {
     fn collisions(&mut self) -> Result<Vec<CollisionObs>, SumoError> {
         Python::attach(|py| {
             let e = py_err("simulation.getCollisions");
-            let cs = self.simulation.bind(py).call_method0(intern!(py, "getCollisions")).map_err(&e)?;
+            let cs = self
+                .simulation
+                .bind(py)
+                .call_method0(intern!(py, "getCollisions"))
+                .map_err(&e)?;
             let mut out = Vec::new();
             for c in cs.try_iter().map_err(&e)? {
                 let c = c.map_err(&e)?;
                 let s = |n: &str| c.getattr(n).and_then(|x| x.extract::<String>()).map_err(&e);
-                out.push(CollisionObs { collider: s("collider")?, victim: s("victim")?, kind: s("type")?, lane: s("lane")? });
+                out.push(CollisionObs {
+                    collider: s("collider")?,
+                    victim: s("victim")?,
+                    kind: s("type")?,
+                    lane: s("lane")?,
+                });
             }
             out.sort();
             Ok(out)
@@ -194,7 +303,13 @@ impl SumoBackend for LibsumoBackend {
     }
 
     fn min_expected(&mut self) -> Result<i32, SumoError> {
-        Python::attach(|py| self.simulation.bind(py).call_method0(intern!(py, "getMinExpectedNumber")).and_then(|x| x.extract()).map_err(py_err("simulation.getMinExpectedNumber")))
+        Python::attach(|py| {
+            self.simulation
+                .bind(py)
+                .call_method0(intern!(py, "getMinExpectedNumber"))
+                .and_then(|x| x.extract())
+                .map_err(py_err("simulation.getMinExpectedNumber"))
+        })
     }
 
     fn close(&mut self) -> Result<(), SumoError> {
@@ -202,7 +317,13 @@ impl SumoBackend for LibsumoBackend {
             return Ok(());
         }
         self.closed = true;
-        Python::attach(|py| self.simulation.bind(py).call_method0(intern!(py, "close")).map(|_| ()).map_err(py_err("simulation.close")))
+        Python::attach(|py| {
+            self.simulation
+                .bind(py)
+                .call_method0(intern!(py, "close"))
+                .map(|_| ())
+                .map_err(py_err("simulation.close"))
+        })
     }
 }
 

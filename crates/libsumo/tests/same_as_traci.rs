@@ -25,7 +25,14 @@ fn launch(tag: &str) -> SumoLaunch {
 </routes>"#,
     )
     .unwrap();
-    SumoLaunch { net: repo.join("sumo/city/leaseway.net.xml"), routes: vec![routes], step_s: 0.1, seed: 7, end_s: 90.0, out_dir: dir }
+    SumoLaunch {
+        net: repo.join("sumo/city/leaseway.net.xml"),
+        routes: vec![routes],
+        step_s: 0.1,
+        seed: 7,
+        end_s: 90.0,
+        out_dir: dir,
+    }
 }
 
 fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
@@ -36,24 +43,37 @@ fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
         for v in &vs {
             // Every third vehicle ignores the junction and is slowed: commands in the mix.
             if v.id.ends_with(".0") || v.id.ends_with(".3") {
-                sumo.set_speed_mode(&v.id, SPEED_MODE_IGNORE_JUNCTION).unwrap();
+                sumo.set_speed_mode(&v.id, SPEED_MODE_IGNORE_JUNCTION)
+                    .unwrap();
                 sumo.set_speed(&v.id, 6.0).unwrap();
             }
         }
         if k == 100 {
-            sumo.add_vehicle("extra", "sn", "car", "best", "max").unwrap();
+            sumo.add_vehicle("extra", "sn", "car", "best", "max")
+                .unwrap();
         }
         if k == 120 {
             log.push(format!("{:?}", sumo.route("extra").unwrap()));
             // An external vehicle placed by leaseway (as a physical car would be).
-            sumo.move_to_xy("extra", "S2C", 1, 4.8, -100.0, 0.0, 1).unwrap();
+            sumo.move_to_xy("extra", "S2C", 1, 4.8, -100.0, 0.0, 1)
+                .unwrap();
         }
         if k == 121 {
             let v = sumo.vehicles().unwrap();
-            let e = v.iter().find(|v| v.id == "extra").expect("extra is in the network");
-            assert!((e.x - 4.8).abs() < 0.01 && (e.y + 100.0).abs() < 0.5, "moved to x/y: {e:?}");
+            let e = v
+                .iter()
+                .find(|v| v.id == "extra")
+                .expect("extra is in the network");
+            assert!(
+                (e.x - 4.8).abs() < 0.01 && (e.y + 100.0).abs() < 0.5,
+                "moved to x/y: {e:?}"
+            );
         }
-        log.push(format!("{t:.1} {vs:?} {:?} {:?}", sumo.persons().unwrap(), sumo.collisions().unwrap()));
+        log.push(format!(
+            "{t:.1} {vs:?} {:?} {:?}",
+            sumo.persons().unwrap(),
+            sumo.collisions().unwrap()
+        ));
     }
     sumo.close().unwrap();
     log
@@ -62,7 +82,11 @@ fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
 #[test]
 fn libsumo_and_traci_give_identical_runs() {
     let home = find_sumo_home().expect("SUMO from the project venv (run scripts/setup.sh)");
-    if std::env::var_os("ONLY_TRACI").is_some() { let mut tr = launch("traci").start_traci(&home).unwrap(); drive(&mut tr); return; }
+    if std::env::var_os("ONLY_TRACI").is_some() {
+        let mut tr = launch("traci").start_traci(&home).unwrap();
+        drive(&mut tr);
+        return;
+    }
     if std::env::var_os("ONLY_TRACI").is_some() {
         let mut tr = launch("traci").start_traci(&home).unwrap();
         drive(&mut tr);
@@ -73,8 +97,14 @@ fn libsumo_and_traci_give_identical_runs() {
     let a = drive(&mut lib);
     let mut tr = launch("traci").start_traci(&home).expect("traci starts");
     let b = drive(&mut tr);
-    assert!(a.iter().any(|l| l.contains("VehicleObs")), "vehicles were driven");
-    assert!(a.iter().any(|l| l.contains("PersonObs")), "the person walked");
+    assert!(
+        a.iter().any(|l| l.contains("VehicleObs")),
+        "vehicles were driven"
+    );
+    assert!(
+        a.iter().any(|l| l.contains("PersonObs")),
+        "the person walked"
+    );
     for (i, (x, y)) in a.iter().zip(&b).enumerate() {
         assert_eq!(x, y, "step {i} differs");
     }

@@ -33,13 +33,37 @@ pub struct Frame {
 
 impl Sensors {
     /// Senses the scene from a car at `origin` heading `heading` (its own body `skip`).
-    pub fn frame(&self, scene: &Scene, origin: Vec2, heading: f64, skip: Option<usize>, rng: &mut ChaCha8Rng, stats: &mut FusionStats) -> Result<Frame, ScanError> {
+    pub fn frame(
+        &self,
+        scene: &Scene,
+        origin: Vec2,
+        heading: f64,
+        skip: Option<usize>,
+        rng: &mut ChaCha8Rng,
+        stats: &mut FusionStats,
+    ) -> Result<Frame, ScanError> {
         let reach = self.lidar.range_m.max(self.rig.range_m * 1.5);
-        let fan = ZBuffer::cast(scene, origin, heading - std::f64::consts::PI, self.lidar.step(), self.lidar.points, reach, skip);
+        let fan = ZBuffer::cast(
+            scene,
+            origin,
+            heading - std::f64::consts::PI,
+            self.lidar.step(),
+            self.lidar.points,
+            reach,
+            skip,
+        );
         let mut scan = Scan::from_zbuffer(&self.lidar, &fan, rng);
         scan.sanitize()?;
         let dets = self.rig.simulate_z(scene, &fan, origin, heading, skip, rng);
-        let objects = fuse(&dets, &scan, &self.rig, origin, heading, &self.fusion, stats);
+        let objects = fuse(
+            &dets,
+            &scan,
+            &self.rig,
+            origin,
+            heading,
+            &self.fusion,
+            stats,
+        );
         Ok(Frame { fan, scan, objects })
     }
 }

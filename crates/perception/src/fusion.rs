@@ -30,7 +30,17 @@ pub struct FusionConfig {
 impl FusionConfig {
     /// For a rig, believing each camera's nominal line; lengths x `k`.
     pub fn nominal(rig: &CameraRig, k: f64) -> FusionConfig {
-        FusionConfig { lines: rig.cameras.iter().map(|c| PixelLine::nominal(c.width)).collect(), core: 0.6, quantile: 0.25, depth: (0.1 * k, 0.02 * k), merge: (0.3 * k, 0.1 * k) }
+        FusionConfig {
+            lines: rig
+                .cameras
+                .iter()
+                .map(|c| PixelLine::nominal(c.width))
+                .collect(),
+            core: 0.6,
+            quantile: 0.25,
+            depth: (0.1 * k, 0.02 * k),
+            merge: (0.3 * k, 0.1 * k),
+        }
     }
 }
 
@@ -63,7 +73,15 @@ pub struct FusionStats {
 /// Fuses one frame: each box's angle range (through the believed pixel line) selects the
 /// lidar points whose bearing from that camera falls inside it; their low quantile is the
 /// near surface; the centre lies `depth` further on. Then greedy merging by score.
-pub fn fuse(dets: &[CameraDetection], scan: &Scan, rig: &CameraRig, pos: Vec2, heading: f64, cfg: &FusionConfig, stats: &mut FusionStats) -> Vec<FusedObject> {
+pub fn fuse(
+    dets: &[CameraDetection],
+    scan: &Scan,
+    rig: &CameraRig,
+    pos: Vec2,
+    heading: f64,
+    cfg: &FusionConfig,
+    stats: &mut FusionStats,
+) -> Vec<FusedObject> {
     // Scan points in the world frame, once.
     let points: Vec<Vec2> = scan
         .ranges
@@ -80,11 +98,19 @@ pub fn fuse(dets: &[CameraDetection], scan: &Scan, rig: &CameraRig, pos: Vec2, h
     stats.boxes += dets.len();
     for i in order {
         let d = &dets[i];
-        let Some(line) = cfg.lines.get(d.camera) else { continue };
+        let Some(line) = cfg.lines.get(d.camera) else {
+            continue;
+        };
         let (cpos, axis) = rig.pose(d.camera, pos, heading);
         // Clockwise degrees -> counter-clockwise radians from the camera axis.
-        let (a_left, a_right) = (-line.angle(d.bbox[0]).to_radians(), -line.angle(d.bbox[2]).to_radians());
-        let (mid, half) = (0.5 * (a_left + a_right), 0.5 * (a_left - a_right).abs() * cfg.core);
+        let (a_left, a_right) = (
+            -line.angle(d.bbox[0]).to_radians(),
+            -line.angle(d.bbox[2]).to_radians(),
+        );
+        let (mid, half) = (
+            0.5 * (a_left + a_right),
+            0.5 * (a_left - a_right).abs() * cfg.core,
+        );
         let mut ranges: Vec<(f64, Vec2)> = points
             .iter()
             .filter_map(|&p| {
@@ -117,7 +143,9 @@ pub fn fuse(dets: &[CameraDetection], scan: &Scan, rig: &CameraRig, pos: Vec2, h
                 inter > 0.5 * (s1 - s0).min(b1 - b0)
             })
         };
-        if let Some(k) = (0..objs.len()).find(|&k| objs[k].class == d.class && (objs[k].pos - centre).norm() < gate && same(&spans[k])) {
+        if let Some(k) = (0..objs.len()).find(|&k| {
+            objs[k].class == d.class && (objs[k].pos - centre).norm() < gate && same(&spans[k])
+        }) {
             spans[k].push((d.camera, b0, b1));
             let o = &mut objs[k];
             stats.merged += 1;
@@ -128,7 +156,13 @@ pub fn fuse(dets: &[CameraDetection], scan: &Scan, rig: &CameraRig, pos: Vec2, h
             continue;
         }
         spans.push(vec![(d.camera, b0, b1)]);
-        objs.push(FusedObject { class: d.class, pos: centre, score: d.score, cameras: vec![d.camera], truth: d.truth.iter().cloned().collect() });
+        objs.push(FusedObject {
+            class: d.class,
+            pos: centre,
+            score: d.score,
+            cameras: vec![d.camera],
+            truth: d.truth.iter().cloned().collect(),
+        });
     }
     objs
 }
@@ -144,24 +178,65 @@ mod tests {
 
     #[test]
     fn a_car_seen_by_two_cameras_is_one_object_near_its_centre() {
-        let rig = CameraRig { miss_rate: 0.0, false_positive_rate: 0.0, ..CameraRig::qcar(1.0) };
+        let rig = CameraRig {
+            miss_rate: 0.0,
+            false_positive_rate: 0.0,
+            ..CameraRig::qcar(1.0)
+        };
         // 45 degrees front-left: both the front and the left camera see it.
-        let body = SceneBody { id: "c".into(), class: Some(ObjectClass::Car), obb: OrientedBox { center: Vec2::new(1.5, 1.5), axis: Vec2::new(1.0, 0.0), half_len: 0.21, half_width: 0.1 }, height: 0.2 };
+        let body = SceneBody {
+            id: "c".into(),
+            class: Some(ObjectClass::Car),
+            obb: OrientedBox {
+                center: Vec2::new(1.5, 1.5),
+                axis: Vec2::new(1.0, 0.0),
+                half_len: 0.21,
+                half_width: 0.1,
+            },
+            height: 0.2,
+        };
         let scene = Scene { bodies: vec![body] };
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let scan = Scan::simulate(&LidarSpec::default(), &scene, Vec2::default(), 0.0, None, &mut rng);
+        let scan = Scan::simulate(
+            &LidarSpec::default(),
+            &scene,
+            Vec2::default(),
+            0.0,
+            None,
+            &mut rng,
+        );
         let dets = rig.simulate(&scene, Vec2::default(), 0.0, None, &mut rng);
         assert!(dets.len() >= 2, "{dets:?}");
         let mut stats = FusionStats::default();
-        let objs = fuse(&dets, &scan, &rig, Vec2::default(), 0.0, &FusionConfig::nominal(&rig, 1.0), &mut stats);
+        let objs = fuse(
+            &dets,
+            &scan,
+            &rig,
+            Vec2::default(),
+            0.0,
+            &FusionConfig::nominal(&rig, 1.0),
+            &mut stats,
+        );
         assert_eq!(objs.len(), 1, "{objs:?}");
         assert!(objs[0].cameras.len() >= 2);
         let err = (objs[0].pos - Vec2::new(1.5, 1.5)).norm();
         assert!(err < 0.1, "error {err} at {:?}", objs[0].pos);
         // Without lidar returns the box cannot be placed: dropped and counted.
-        let empty = Scan { ranges: vec![0.0; 800], ..scan };
+        let empty = Scan {
+            ranges: vec![0.0; 800],
+            ..scan
+        };
         let mut stats = FusionStats::default();
-        assert!(fuse(&dets, &empty, &rig, Vec2::default(), 0.0, &FusionConfig::nominal(&rig, 1.0), &mut stats).is_empty());
+        assert!(fuse(
+            &dets,
+            &empty,
+            &rig,
+            Vec2::default(),
+            0.0,
+            &FusionConfig::nominal(&rig, 1.0),
+            &mut stats
+        )
+        .is_empty());
         assert_eq!(stats.no_range, dets.len());
     }
 }

@@ -23,8 +23,8 @@ pub mod pipeline;
 pub mod scene;
 pub mod tracker;
 
-pub use frame::{Frame, Sensors};
 pub use camera::{calibrate, CameraDetection, CameraModel, CameraRig, PixelLine};
+pub use frame::{Frame, Sensors};
 pub use fusion::{fuse, FusedObject, FusionConfig};
 pub use lidar::{LidarSpec, Scan, ScanError};
 pub use metrics::{TrackingMetrics, TruthObject};

@@ -28,14 +28,26 @@ pub struct LidarSpec {
 
 impl Default for LidarSpec {
     fn default() -> Self {
-        LidarSpec { points: 800, rate_hz: 10.0, range_m: 12.0, min_range_m: 0.15, noise_m: 0.005, dropout: 0.02 }
+        LidarSpec {
+            points: 800,
+            rate_hz: 10.0,
+            range_m: 12.0,
+            min_range_m: 0.15,
+            noise_m: 0.005,
+            dropout: 0.02,
+        }
     }
 }
 
 impl LidarSpec {
     /// Lengths multiplied by `k` (10 for city scale, as Quanser's virtual QCar).
     pub fn scaled(&self, k: f64) -> LidarSpec {
-        LidarSpec { range_m: self.range_m * k, min_range_m: self.min_range_m * k, noise_m: self.noise_m * k, ..self.clone() }
+        LidarSpec {
+            range_m: self.range_m * k,
+            min_range_m: self.min_range_m * k,
+            noise_m: self.noise_m * k,
+            ..self.clone()
+        }
     }
 
     /// Angle between points, radians.
@@ -76,9 +88,24 @@ pub enum ScanError {
 impl Scan {
     /// Simulates one revolution from `origin` (sensor heading `heading`), skipping the
     /// observer's own body.
-    pub fn simulate(spec: &LidarSpec, scene: &Scene, origin: Vec2, heading: f64, skip: Option<usize>, rng: &mut ChaCha8Rng) -> Scan {
+    pub fn simulate(
+        spec: &LidarSpec,
+        scene: &Scene,
+        origin: Vec2,
+        heading: f64,
+        skip: Option<usize>,
+        rng: &mut ChaCha8Rng,
+    ) -> Scan {
         let step = spec.step();
-        let z = crate::scene::ZBuffer::cast(scene, origin, heading - std::f64::consts::PI, step, spec.points, spec.range_m, skip);
+        let z = crate::scene::ZBuffer::cast(
+            scene,
+            origin,
+            heading - std::f64::consts::PI,
+            step,
+            spec.points,
+            spec.range_m,
+            skip,
+        );
         Scan::from_zbuffer(spec, &z, rng)
     }
 
@@ -105,7 +132,13 @@ impl Scan {
                 }
             })
             .collect();
-        Scan { origin, start, step, ranges, rejected: 0 }
+        Scan {
+            origin,
+            start,
+            step,
+            ranges,
+            rejected: 0,
+        }
     }
 
     /// Makes NaN, infinite and negative ranges invalid (0) and counts them; refuses a
@@ -140,7 +173,10 @@ impl Scan {
         let k0 = ((a0 - self.start) / self.step).ceil() as i64;
         let k1 = ((a1 - self.start) / self.step).floor() as i64;
         let n = self.ranges.len() as i64;
-        (k0..=k1.min(k0 + n - 1)).map(|k| self.ranges[k.rem_euclid(n) as usize]).filter(|&r| r > 0.0).collect()
+        (k0..=k1.min(k0 + n - 1))
+            .map(|k| self.ranges[k.rem_euclid(n) as usize])
+            .filter(|&r| r > 0.0)
+            .collect()
     }
 }
 
@@ -160,16 +196,38 @@ mod tests {
 
     #[test]
     fn a_scan_sees_a_box_at_its_range_and_nans_are_rejected_not_used() {
-        let scene = Scene { bodies: vec![SceneBody { id: "c".into(), class: Some(ObjectClass::Car), obb: OrientedBox { center: Vec2::new(2.0, 0.0), axis: Vec2::new(1.0, 0.0), half_len: 0.2, half_width: 0.1 }, height: 0.2 }] };
-        let spec = LidarSpec { dropout: 0.0, ..LidarSpec::default() };
+        let scene = Scene {
+            bodies: vec![SceneBody {
+                id: "c".into(),
+                class: Some(ObjectClass::Car),
+                obb: OrientedBox {
+                    center: Vec2::new(2.0, 0.0),
+                    axis: Vec2::new(1.0, 0.0),
+                    half_len: 0.2,
+                    half_width: 0.1,
+                },
+                height: 0.2,
+            }],
+        };
+        let spec = LidarSpec {
+            dropout: 0.0,
+            ..LidarSpec::default()
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut s = Scan::simulate(&spec, &scene, Vec2::default(), 0.0, None, &mut rng);
         assert_eq!(s.ranges.len(), 800);
         let ahead = s.ranges[s.index(0.0)];
         assert!((ahead - 1.8).abs() < 0.03, "{ahead}");
-        assert_eq!(s.ranges[s.index(std::f64::consts::FRAC_PI_2)], 0.0, "nothing to the left");
+        assert_eq!(
+            s.ranges[s.index(std::f64::consts::FRAC_PI_2)],
+            0.0,
+            "nothing to the left"
+        );
         let hits = s.ranges_between(-0.1, 0.1);
-        assert!(hits.len() >= 12 && hits.iter().all(|r| (r - 1.8).abs() < 0.05), "{hits:?}");
+        assert!(
+            hits.len() >= 12 && hits.iter().all(|r| (r - 1.8).abs() < 0.05),
+            "{hits:?}"
+        );
         s.ranges[3] = f64::NAN;
         s.ranges[4] = -1.0;
         s.sanitize().unwrap();

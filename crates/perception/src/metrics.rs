@@ -43,7 +43,13 @@ pub struct TrackingMetrics {
 
 impl TrackingMetrics {
     /// One frame of one observer: `truth` it should see, `tracks` (id, class, position).
-    pub fn add_frame(&mut self, observer: &str, truth: &[TruthObject], tracks: &[(u64, ObjectClass, Vec2)], gate: f64) {
+    pub fn add_frame(
+        &mut self,
+        observer: &str,
+        truth: &[TruthObject],
+        tracks: &[(u64, ObjectClass, Vec2)],
+        gate: f64,
+    ) {
         self.frames += 1;
         self.truth += truth.len() as u64;
         let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
@@ -74,7 +80,11 @@ impl TrackingMetrics {
         }
         self.missed += ug.iter().filter(|m| !**m).count() as u64;
         self.false_tracks += ut.iter().filter(|m| !**m).count() as u64;
-        self.position_rmse_m = if self.matched > 0 { (self.sq_sum / self.matched as f64).sqrt() } else { 0.0 };
+        self.position_rmse_m = if self.matched > 0 {
+            (self.sq_sum / self.matched as f64).sqrt()
+        } else {
+            0.0
+        };
     }
 
     /// Share of true objects missed.
@@ -94,14 +104,39 @@ mod tests {
     #[test]
     fn misses_false_tracks_switches_and_rmse_are_counted() {
         let mut m = TrackingMetrics::default();
-        let g = |id: &str, x: f64| TruthObject { id: id.into(), class: ObjectClass::Car, pos: Vec2::new(x, 0.0) };
-        m.add_frame("a", &[g("x", 0.0), g("y", 5.0)], &[(1, ObjectClass::Car, Vec2::new(0.3, 0.4)), (2, ObjectClass::Car, Vec2::new(20.0, 0.0))], 1.0);
-        assert_eq!((m.matched, m.missed, m.false_tracks, m.id_switches), (1, 1, 1, 0));
+        let g = |id: &str, x: f64| TruthObject {
+            id: id.into(),
+            class: ObjectClass::Car,
+            pos: Vec2::new(x, 0.0),
+        };
+        m.add_frame(
+            "a",
+            &[g("x", 0.0), g("y", 5.0)],
+            &[
+                (1, ObjectClass::Car, Vec2::new(0.3, 0.4)),
+                (2, ObjectClass::Car, Vec2::new(20.0, 0.0)),
+            ],
+            1.0,
+        );
+        assert_eq!(
+            (m.matched, m.missed, m.false_tracks, m.id_switches),
+            (1, 1, 1, 0)
+        );
         assert!((m.position_rmse_m - 0.5).abs() < 1e-12);
-        m.add_frame("a", &[g("x", 0.0)], &[(7, ObjectClass::Car, Vec2::new(0.0, 0.0))], 1.0);
+        m.add_frame(
+            "a",
+            &[g("x", 0.0)],
+            &[(7, ObjectClass::Car, Vec2::new(0.0, 0.0))],
+            1.0,
+        );
         assert_eq!(m.id_switches, 1);
         // A person track does not match a car.
-        m.add_frame("a", &[g("x", 0.0)], &[(7, ObjectClass::Person, Vec2::new(0.0, 0.0))], 1.0);
+        m.add_frame(
+            "a",
+            &[g("x", 0.0)],
+            &[(7, ObjectClass::Person, Vec2::new(0.0, 0.0))],
+            1.0,
+        );
         assert_eq!((m.missed, m.false_tracks), (2, 2));
         assert!((m.miss_rate() - 0.5).abs() < 1e-12);
     }

@@ -21,14 +21,26 @@ pub struct Mailbox<T> {
 
 impl<T> Clone for Mailbox<T> {
     fn clone(&self) -> Self {
-        Mailbox { inner: self.inner.clone() }
+        Mailbox {
+            inner: self.inner.clone(),
+        }
     }
 }
 
 impl<T: Send + 'static> Mailbox<T> {
     /// An empty mailbox.
     pub fn new() -> Mailbox<T> {
-        Mailbox { inner: Arc::new((Mutex::new(Slot { frame: None, closed: false, offered: 0, dropped: 0 }), Condvar::new())) }
+        Mailbox {
+            inner: Arc::new((
+                Mutex::new(Slot {
+                    frame: None,
+                    closed: false,
+                    offered: 0,
+                    dropped: 0,
+                }),
+                Condvar::new(),
+            )),
+        }
     }
 
     /// Puts a frame in, replacing one not yet taken. Never blocks on the consumer.

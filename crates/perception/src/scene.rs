@@ -7,7 +7,9 @@
 use leaseway_core::{OrientedBox, Rect, Vec2};
 
 /// What a detector reports an object as.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum ObjectClass {
     /// A car (any vehicle).
@@ -33,7 +35,17 @@ impl SceneBody {
     /// A static box (building).
     pub fn wall(id: String, r: &Rect, height: f64) -> SceneBody {
         let c = r.center();
-        SceneBody { id, class: None, obb: OrientedBox { center: c, axis: Vec2::new(1.0, 0.0), half_len: 0.5 * (r.max.x - r.min.x), half_width: 0.5 * (r.max.y - r.min.y) }, height }
+        SceneBody {
+            id,
+            class: None,
+            obb: OrientedBox {
+                center: c,
+                axis: Vec2::new(1.0, 0.0),
+                half_len: 0.5 * (r.max.x - r.min.x),
+                half_width: 0.5 * (r.max.y - r.min.y),
+            },
+            height,
+        }
     }
 
     /// Bounding radius around the centre.
@@ -107,8 +119,21 @@ pub struct ZBuffer {
 
 impl ZBuffer {
     /// Casts the fan.
-    pub fn cast(scene: &Scene, origin: Vec2, start: f64, step: f64, n: usize, max: f64, skip: Option<usize>) -> ZBuffer {
-        ZBuffer { origin, start, step, hits: scene.zbuffer(origin, start, step, n, max, skip) }
+    pub fn cast(
+        scene: &Scene,
+        origin: Vec2,
+        start: f64,
+        step: f64,
+        n: usize,
+        max: f64,
+        skip: Option<usize>,
+    ) -> ZBuffer {
+        ZBuffer {
+            origin,
+            start,
+            step,
+            hits: scene.zbuffer(origin, start, step, n, max, skip),
+        }
     }
 
     /// The angular extent of a body's footprint from the origin ([`angular_extent`]).
@@ -173,9 +198,19 @@ impl Scene {
     /// Nearest hit for each of `n` rays at bearings `start + k * step` from `o`: the
     /// distance and the body index (None: nothing within `max`). Object-ordered: each
     /// body within range only tests the rays its angular extent covers.
-    pub fn zbuffer(&self, o: Vec2, start: f64, step: f64, n: usize, max: f64, skip: Option<usize>) -> Vec<Option<(f64, usize)>> {
+    pub fn zbuffer(
+        &self,
+        o: Vec2,
+        start: f64,
+        step: f64,
+        n: usize,
+        max: f64,
+        skip: Option<usize>,
+    ) -> Vec<Option<(f64, usize)>> {
         let mut out: Vec<Option<(f64, usize)>> = vec![None; n];
-        let dirs: Vec<Vec2> = (0..n).map(|k| Vec2::from_heading(start + k as f64 * step)).collect();
+        let dirs: Vec<Vec2> = (0..n)
+            .map(|k| Vec2::from_heading(start + k as f64 * step))
+            .collect();
         for (i, b) in self.bodies.iter().enumerate() {
             if Some(i) == skip {
                 continue;
@@ -214,7 +249,8 @@ impl Scene {
         if n < 1e-9 {
             return true;
         }
-        self.cast(o, d * (1.0 / n), max, skip).is_some_and(|(_, i)| i == target)
+        self.cast(o, d * (1.0 / n), max, skip)
+            .is_some_and(|(_, i)| i == target)
     }
 }
 
@@ -223,16 +259,40 @@ mod tests {
     use super::*;
 
     fn car(id: &str, x: f64, y: f64, heading: f64) -> SceneBody {
-        SceneBody { id: id.into(), class: Some(ObjectClass::Car), obb: OrientedBox { center: Vec2::new(x, y), axis: Vec2::from_heading(heading), half_len: 2.2, half_width: 0.9 }, height: 1.5 }
+        SceneBody {
+            id: id.into(),
+            class: Some(ObjectClass::Car),
+            obb: OrientedBox {
+                center: Vec2::new(x, y),
+                axis: Vec2::from_heading(heading),
+                half_len: 2.2,
+                half_width: 0.9,
+            },
+            height: 1.5,
+        }
     }
 
     #[test]
     fn the_zbuffer_scan_equals_casting_every_ray_against_every_body() {
         let mut s = Scene::default();
-        for (i, (x, y, h)) in [(10.0, 0.0, 0.3), (20.0, 1.0, 1.0), (-5.0, -8.0, 2.0), (0.5, 30.0, 0.0), (3.0, 3.0, 0.7), (0.0, 0.0, 0.0)].iter().enumerate() {
+        for (i, (x, y, h)) in [
+            (10.0, 0.0, 0.3),
+            (20.0, 1.0, 1.0),
+            (-5.0, -8.0, 2.0),
+            (0.5, 30.0, 0.0),
+            (3.0, 3.0, 0.7),
+            (0.0, 0.0, 0.0),
+        ]
+        .iter()
+        .enumerate()
+        {
             s.bodies.push(car(&format!("c{i}"), *x, *y, *h));
         }
-        s.bodies.push(SceneBody::wall("b".into(), &Rect::from_corners(Vec2::new(-20.0, 5.0), Vec2::new(-8.0, 15.0)), 10.0));
+        s.bodies.push(SceneBody::wall(
+            "b".into(),
+            &Rect::from_corners(Vec2::new(-20.0, 5.0), Vec2::new(-8.0, 15.0)),
+            10.0,
+        ));
         let o = Vec2::new(0.0, 0.0);
         let step = std::f64::consts::TAU / 800.0;
         let z = s.zbuffer(o, -std::f64::consts::PI, step, 800, 25.0, Some(5));
@@ -251,11 +311,16 @@ mod tests {
 
     #[test]
     fn a_car_behind_another_is_hidden() {
-        let s = Scene { bodies: vec![car("near", 10.0, 0.0, 0.0), car("far", 20.0, 0.0, 0.0)] };
+        let s = Scene {
+            bodies: vec![car("near", 10.0, 0.0, 0.0), car("far", 20.0, 0.0, 0.0)],
+        };
         assert!(s.sees(Vec2::default(), Vec2::new(10.0, 0.0), 0, 50.0, None));
         assert!(!s.sees(Vec2::default(), Vec2::new(20.0, 0.0), 1, 50.0, None));
         // From the side, both are visible.
         assert!(s.sees(Vec2::new(20.0, 10.0), Vec2::new(20.0, 0.0), 1, 50.0, None));
-        assert_eq!(s.bodies[0].ray(Vec2::default(), Vec2::new(1.0, 0.0)), Some(7.8));
+        assert_eq!(
+            s.bodies[0].ray(Vec2::default(), Vec2::new(1.0, 0.0)),
+            Some(7.8)
+        );
     }
 }

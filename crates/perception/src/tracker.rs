@@ -25,7 +25,13 @@ pub struct TrackerConfig {
 impl TrackerConfig {
     /// Lab-scale defaults, lengths x `k`.
     pub fn scaled(k: f64) -> TrackerConfig {
-        TrackerConfig { gate_m: 0.25 * k, accel_sd: 0.5 * k, meas_sd: 0.03 * k, max_age_s: 0.5, min_hits: 2 }
+        TrackerConfig {
+            gate_m: 0.25 * k,
+            accel_sd: 0.5 * k,
+            meas_sd: 0.03 * k,
+            max_age_s: 0.5,
+            min_hits: 2,
+        }
     }
 }
 
@@ -72,7 +78,11 @@ pub struct Tracker {
 impl Tracker {
     /// An empty tracker.
     pub fn new(cfg: TrackerConfig) -> Tracker {
-        Tracker { cfg, tracks: Vec::new(), next: 1 }
+        Tracker {
+            cfg,
+            tracks: Vec::new(),
+            next: 1,
+        }
     }
 
     fn predict(&mut self, t: f64) {
@@ -82,9 +92,13 @@ impl Tracker {
             if dt <= 0.0 {
                 continue;
             }
-            let f = Matrix4::new(1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+            let f = Matrix4::new(
+                1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, dt, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+            );
             let (d2, d3, d4) = (dt * dt, dt * dt * dt / 2.0, dt * dt * dt * dt / 4.0);
-            let qm = Matrix4::new(d4, 0.0, d3, 0.0, 0.0, d4, 0.0, d3, d3, 0.0, d2, 0.0, 0.0, d3, 0.0, d2) * q;
+            let qm = Matrix4::new(
+                d4, 0.0, d3, 0.0, 0.0, d4, 0.0, d3, d3, 0.0, d2, 0.0, 0.0, d3, 0.0, d2,
+            ) * q;
             tr.x = f * tr.x;
             tr.p = f * tr.p * f.transpose() + qm;
             tr.t_s = t;
@@ -129,8 +143,19 @@ impl Tracker {
             if used_m[j] {
                 continue;
             }
-            let (pv, vv) = (self.cfg.meas_sd * self.cfg.meas_sd, (2.0 * self.cfg.gate_m).powi(2));
-            self.tracks.push(Track { id: self.next, class: *c, x: Vector4::new(z.x, z.y, 0.0, 0.0), p: Matrix4::from_diagonal(&Vector4::new(pv, pv, vv, vv)), hits: 1, seen_s: t, t_s: t });
+            let (pv, vv) = (
+                self.cfg.meas_sd * self.cfg.meas_sd,
+                (2.0 * self.cfg.gate_m).powi(2),
+            );
+            self.tracks.push(Track {
+                id: self.next,
+                class: *c,
+                x: Vector4::new(z.x, z.y, 0.0, 0.0),
+                p: Matrix4::from_diagonal(&Vector4::new(pv, pv, vv, vv)),
+                hits: 1,
+                seen_s: t,
+                t_s: t,
+            });
             self.next += 1;
             born += 1;
         }
@@ -160,7 +185,11 @@ mod tests {
         }
         let t: Vec<&Track> = tr.confirmed().collect();
         assert_eq!(t.len(), 1);
-        assert!((t[0].vel().x - 0.3).abs() < 0.05 && t[0].vel().y.abs() < 0.02, "{:?}", t[0].vel());
+        assert!(
+            (t[0].vel().x - 0.3).abs() < 0.05 && t[0].vel().y.abs() < 0.02,
+            "{:?}",
+            t[0].vel()
+        );
         assert!((t[0].pos().x - 0.3 * 1.9).abs() < 0.02);
         let id = t[0].id;
         tr.update(2.3, &[]);
@@ -176,7 +205,13 @@ mod tests {
         let mut tr = Tracker::new(TrackerConfig::scaled(1.0));
         for k in 0..10 {
             let t = k as f64 * 0.1;
-            tr.update(t, &[(ObjectClass::Person, Vec2::new(1.0, 0.1 * t)), (ObjectClass::Car, Vec2::new(1.05, 0.0))]);
+            tr.update(
+                t,
+                &[
+                    (ObjectClass::Person, Vec2::new(1.0, 0.1 * t)),
+                    (ObjectClass::Car, Vec2::new(1.05, 0.0)),
+                ],
+            );
         }
         assert_eq!(tr.tracks.len(), 2);
         assert_eq!(tr.tracks.iter().map(|t| t.id).collect::<Vec<_>>(), [1, 2]);

@@ -47,7 +47,14 @@ pub struct SimQcar {
 }
 
 impl SimQcar {
-    pub fn new(id: &str, params: QcarParams, lane: Lane, s0: f64, gains: SpeedGains, seed: u64) -> SimQcar {
+    pub fn new(
+        id: &str,
+        params: QcarParams,
+        lane: Lane,
+        s0: f64,
+        gains: SpeedGains,
+        seed: u64,
+    ) -> SimQcar {
         let controller = SpeedController::new(gains, params.pwm_limit);
         let encoder = Encoder::new(&params, seed);
         let odometry = Odometry::new(&params, s0);
@@ -101,10 +108,17 @@ impl SimQcar {
         let v = self.odometry.speed;
         self.duty = if self.emergency {
             self.controller.reset();
-            if v.abs() > 0.02 { -self.params.pwm_limit * v.signum() } else { 0.0 }
+            if v.abs() > 0.02 {
+                -self.params.pwm_limit * v.signum()
+            } else {
+                0.0
+            }
         } else {
             self.setpoint = match self.ramp {
-                Some((up, down)) => self.target_speed.clamp(self.setpoint - down * self.control_period, self.setpoint + up * self.control_period),
+                Some((up, down)) => self.target_speed.clamp(
+                    self.setpoint - down * self.control_period,
+                    self.setpoint + up * self.control_period,
+                ),
                 None => self.target_speed,
             };
             self.controller.duty(self.setpoint, v, self.control_period)
@@ -116,7 +130,16 @@ impl SimQcar {
             self.duty = 0.0;
         }
         let limit = self.params.steering_limit_deg.to_radians();
-        let steer = self.steer_override.unwrap_or_else(|| pure_pursuit(&self.lane, rear_axle, heading, v, self.params.wheelbase_m, self.trim));
+        let steer = self.steer_override.unwrap_or_else(|| {
+            pure_pursuit(
+                &self.lane,
+                rear_axle,
+                heading,
+                v,
+                self.params.wheelbase_m,
+                self.trim,
+            )
+        });
         self.steer_cmd = steer.clamp(-limit, limit);
     }
 
@@ -125,7 +148,9 @@ impl SimQcar {
     pub(crate) fn dynamics(&mut self, dt: f64, v_long: f64, v_lat: f64) -> (f64, f64, f64) {
         let p = &self.params;
         let im = &p.imperfections;
-        self.battery_v = (self.battery_v - im.battery_sag_v_per_s * dt * (self.duty != 0.0) as u8 as f64).max(0.0);
+        self.battery_v = (self.battery_v
+            - im.battery_sag_v_per_s * dt * (self.duty != 0.0) as u8 as f64)
+            .max(0.0);
         let gain = p.motor_accel_per_duty * self.battery_v / BATTERY_NOMINAL_V;
         self.drive_accel += (gain * self.duty - self.drive_accel) * (dt / p.motor_tau_s).min(1.0);
         let grip = p.tire_friction * G;
@@ -133,7 +158,11 @@ impl SimQcar {
         let mut v = v_long + tire * dt;
         // Rolling resistance brings a car to rest; it never pushes it backwards.
         let roll = p.rolling_mps2 * dt;
-        v = if v.abs() <= roll { 0.0 } else { v - roll * v.signum() };
+        v = if v.abs() <= roll {
+            0.0
+        } else {
+            v - roll * v.signum()
+        };
         if v.abs() < STOPPED && self.duty == 0.0 {
             v = 0.0;
         }
@@ -144,7 +173,8 @@ impl SimQcar {
             self.drive_accel = self.drive_accel.max(0.0);
         }
         let limit = p.steering_limit_deg.to_radians();
-        self.steer += (self.steer_cmd.clamp(-limit, limit) - self.steer) * (dt / p.steering_tau_s).min(1.0);
+        self.steer +=
+            (self.steer_cmd.clamp(-limit, limit) - self.steer) * (dt / p.steering_tau_s).min(1.0);
         let mut yaw = v * self.steer.tan() / p.wheelbase_m + im.drift_curvature_per_m * v;
         if v.abs() > 1e-6 {
             let max_yaw = grip / v.abs();

@@ -26,7 +26,12 @@ pub struct SpeedGains {
 
 impl Default for SpeedGains {
     fn default() -> Self {
-        SpeedGains { k_ff: 0.1, k_p: 0.2, k_i: 0.2, mode: SpeedMode::FeedForwardPi }
+        SpeedGains {
+            k_ff: 0.1,
+            k_p: 0.2,
+            k_i: 0.2,
+            mode: SpeedMode::FeedForwardPi,
+        }
     }
 }
 
@@ -40,7 +45,11 @@ pub struct SpeedController {
 
 impl SpeedController {
     pub fn new(gains: SpeedGains, pwm_limit: f64) -> SpeedController {
-        SpeedController { gains, pwm_limit, integral: 0.0 }
+        SpeedController {
+            gains,
+            pwm_limit,
+            integral: 0.0,
+        }
     }
 
     /// Duty for a target and a measured speed over one control period `dt`.
@@ -137,7 +146,14 @@ impl Lane {
 
 /// Pure pursuit: the steering angle that arcs the rear axle onto the lane point one
 /// look-ahead distance ahead. The trim is added to cancel a known drift.
-pub fn pure_pursuit(lane: &Lane, rear_axle: [f64; 2], heading: f64, speed: f64, wheelbase: f64, trim: f64) -> f64 {
+pub fn pure_pursuit(
+    lane: &Lane,
+    rear_axle: [f64; 2],
+    heading: f64,
+    speed: f64,
+    wheelbase: f64,
+    trim: f64,
+) -> f64 {
     let look = (0.25 + 0.5 * speed.abs()).max(0.2);
     let (s, _) = lane.project(rear_axle);
     let target = lane.point_at(s + look);

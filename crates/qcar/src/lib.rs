@@ -24,11 +24,24 @@ pub fn calibrate_trim(params: &QcarParams, gains: SpeedGains) -> (f64, f64) {
     car.steer_override = Some(0.0);
     car.target_speed = 0.5;
     let mut w = QcarWorld::new();
-    w.add_qcar(car, Pose { x: 0.0, y: 0.0, heading: 0.0 });
+    w.add_qcar(
+        car,
+        Pose {
+            x: 0.0,
+            y: 0.0,
+            heading: 0.0,
+        },
+    );
     w.step(1.0);
-    let (p0, d0) = (w.pose("calibration").unwrap(), w.cars().next().unwrap().true_distance);
+    let (p0, d0) = (
+        w.pose("calibration").unwrap(),
+        w.cars().next().unwrap().true_distance,
+    );
     w.step(4.0);
-    let (p1, d1) = (w.pose("calibration").unwrap(), w.cars().next().unwrap().true_distance);
+    let (p1, d1) = (
+        w.pose("calibration").unwrap(),
+        w.cars().next().unwrap().true_distance,
+    );
     let curvature = (p1.heading - p0.heading) / (d1 - d0).max(1e-6);
     (trim_for_drift(curvature, params.wheelbase_m), curvature)
 }

@@ -18,8 +18,14 @@ pub struct Encoder {
 impl Encoder {
     pub fn new(p: &QcarParams, seed: u64) -> Encoder {
         let real_diameter = p.tire_diameter_m * (1.0 + p.imperfections.tire_diameter_error);
-        let counts_per_m = COUNTS_PER_MOTOR_REV / (std::f64::consts::PI * real_diameter * GEAR_RATIO);
-        Encoder { counts_per_m, exact: 0.0, noise: p.imperfections.encoder_noise_counts, rng: ChaCha8Rng::seed_from_u64(seed) }
+        let counts_per_m =
+            COUNTS_PER_MOTOR_REV / (std::f64::consts::PI * real_diameter * GEAR_RATIO);
+        Encoder {
+            counts_per_m,
+            exact: 0.0,
+            noise: p.imperfections.encoder_noise_counts,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
     }
 
     /// The wheels turned through `ds` metres (signed).
@@ -56,7 +62,14 @@ pub struct Odometry {
 impl Odometry {
     /// Starts at arc length `s0` (the hard-coded start pose).
     pub fn new(p: &QcarParams, s0: f64) -> Odometry {
-        Odometry { metres_per_count: p.metres_per_count(), s0, counts0: None, last: None, s: s0, speed: 0.0 }
+        Odometry {
+            metres_per_count: p.metres_per_count(),
+            s0,
+            counts0: None,
+            last: None,
+            s: s0,
+            speed: 0.0,
+        }
     }
 
     /// Takes a count read at time `t` (seconds).

@@ -153,18 +153,63 @@ impl QcarParams {
         for (field, value) in positive {
             // `!(x > 0)` also rejects NaN.
             if !(value > 0.0) || !value.is_finite() {
-                return Err(ParamError { field, value, why: "must be a finite number > 0" });
+                return Err(ParamError {
+                    field,
+                    value,
+                    why: "must be a finite number > 0",
+                });
             }
         }
         let checks: [(&'static str, f64, bool, &'static str); 8] = [
-            ("steering_limit_deg", self.steering_limit_deg, self.steering_limit_deg > 0.0 && self.steering_limit_deg < 90.0, "must be in (0, 90) degrees"),
-            ("pwm_limit", self.pwm_limit, self.pwm_limit > 0.0 && self.pwm_limit <= 1.0, "must be in (0, 1]"),
-            ("rolling_mps2", self.rolling_mps2, self.rolling_mps2 >= 0.0, "must be >= 0"),
-            ("wheelbase_m", self.wheelbase_m, self.wheelbase_m < self.length_m, "must be shorter than the body"),
-            ("imperfections.tire_diameter_error", self.imperfections.tire_diameter_error, self.imperfections.tire_diameter_error.abs() < 0.5, "must be within +-0.5"),
-            ("imperfections.encoder_noise_counts", self.imperfections.encoder_noise_counts, self.imperfections.encoder_noise_counts >= 0.0, "must be >= 0"),
-            ("imperfections.battery_start_v", self.imperfections.battery_start_v, self.imperfections.battery_start_v > BATTERY_SHUTDOWN_V && self.imperfections.battery_start_v <= 12.6, "must be in (10.0, 12.6] V (3S LiPo)"),
-            ("imperfections.drift_curvature_per_m", self.imperfections.drift_curvature_per_m, self.imperfections.drift_curvature_per_m.abs() < 2.0, "must be within +-2 1/m"),
+            (
+                "steering_limit_deg",
+                self.steering_limit_deg,
+                self.steering_limit_deg > 0.0 && self.steering_limit_deg < 90.0,
+                "must be in (0, 90) degrees",
+            ),
+            (
+                "pwm_limit",
+                self.pwm_limit,
+                self.pwm_limit > 0.0 && self.pwm_limit <= 1.0,
+                "must be in (0, 1]",
+            ),
+            (
+                "rolling_mps2",
+                self.rolling_mps2,
+                self.rolling_mps2 >= 0.0,
+                "must be >= 0",
+            ),
+            (
+                "wheelbase_m",
+                self.wheelbase_m,
+                self.wheelbase_m < self.length_m,
+                "must be shorter than the body",
+            ),
+            (
+                "imperfections.tire_diameter_error",
+                self.imperfections.tire_diameter_error,
+                self.imperfections.tire_diameter_error.abs() < 0.5,
+                "must be within +-0.5",
+            ),
+            (
+                "imperfections.encoder_noise_counts",
+                self.imperfections.encoder_noise_counts,
+                self.imperfections.encoder_noise_counts >= 0.0,
+                "must be >= 0",
+            ),
+            (
+                "imperfections.battery_start_v",
+                self.imperfections.battery_start_v,
+                self.imperfections.battery_start_v > BATTERY_SHUTDOWN_V
+                    && self.imperfections.battery_start_v <= 12.6,
+                "must be in (10.0, 12.6] V (3S LiPo)",
+            ),
+            (
+                "imperfections.drift_curvature_per_m",
+                self.imperfections.drift_curvature_per_m,
+                self.imperfections.drift_curvature_per_m.abs() < 2.0,
+                "must be within +-2 1/m",
+            ),
         ];
         for (field, value, ok, why) in checks {
             if !ok || !value.is_finite() {
@@ -172,7 +217,11 @@ impl QcarParams {
             }
         }
         if !(self.imperfections.battery_sag_v_per_s >= 0.0) {
-            return Err(ParamError { field: "imperfections.battery_sag_v_per_s", value: self.imperfections.battery_sag_v_per_s, why: "must be >= 0" });
+            return Err(ParamError {
+                field: "imperfections.battery_sag_v_per_s",
+                value: self.imperfections.battery_sag_v_per_s,
+                why: "must be >= 0",
+            });
         }
         Ok(())
     }

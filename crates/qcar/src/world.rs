@@ -65,7 +65,10 @@ fn iso(p: Pose) -> Isometry2<f32> {
 
 impl QcarWorld {
     pub fn new() -> QcarWorld {
-        let params = IntegrationParameters { dt: SUBSTEP_S as f32, ..IntegrationParameters::default() };
+        let params = IntegrationParameters {
+            dt: SUBSTEP_S as f32,
+            ..IntegrationParameters::default()
+        };
         QcarWorld {
             ph: Physics {
                 pipeline: PhysicsPipeline::new(),
@@ -100,8 +103,17 @@ impl QcarWorld {
     pub fn add_qcar_moving(&mut self, mut car: SimQcar, pose: Pose, speed: f64) {
         car.set_steady(speed);
         let p = &car.params;
-        let vel = Vector2::new((speed * pose.heading.cos()) as f32, (speed * pose.heading.sin()) as f32);
-        let body = RigidBodyBuilder::dynamic().pose(iso(pose)).linvel(vel).linear_damping(0.0).angular_damping(0.0).can_sleep(false).build();
+        let vel = Vector2::new(
+            (speed * pose.heading.cos()) as f32,
+            (speed * pose.heading.sin()) as f32,
+        );
+        let body = RigidBodyBuilder::dynamic()
+            .pose(iso(pose))
+            .linvel(vel)
+            .linear_damping(0.0)
+            .angular_damping(0.0)
+            .can_sleep(false)
+            .build();
         let h = self.ph.bodies.insert(body);
         let (half_l, half_w) = (p.length_m / 2.0, p.width_m / 2.0);
         let area = p.length_m * p.width_m;
@@ -114,7 +126,10 @@ impl QcarWorld {
             .friction(0.3)
             .active_events(ActiveEvents::COLLISION_EVENTS)
             .build();
-        let ch = self.ph.colliders.insert_with_parent(col, h, &mut self.ph.bodies);
+        let ch = self
+            .ph
+            .colliders
+            .insert_with_parent(col, h, &mut self.ph.bodies);
         self.names.insert(ch, car.id.clone());
         self.cars.push((car, h));
     }
@@ -122,7 +137,9 @@ impl QcarWorld {
     /// A static box (a building at a corner, an obstacle that appeared), by name.
     pub fn add_static_box(&mut self, name: &str, pose: Pose, half_length: f64, half_width: f64) {
         self.remove_static(name);
-        let col = ColliderBuilder::cuboid(half_length as f32, half_width as f32).position(iso(pose)).build();
+        let col = ColliderBuilder::cuboid(half_length as f32, half_width as f32)
+            .position(iso(pose))
+            .build();
         let ch = self.ph.colliders.insert(col);
         self.names.insert(ch, name.to_string());
         self.statics.insert(name.to_string(), ch);
@@ -130,7 +147,9 @@ impl QcarWorld {
 
     pub fn remove_static(&mut self, name: &str) {
         if let Some(ch) = self.statics.remove(name) {
-            self.ph.colliders.remove(ch, &mut self.ph.islands, &mut self.ph.bodies, true);
+            self.ph
+                .colliders
+                .remove(ch, &mut self.ph.islands, &mut self.ph.bodies, true);
             self.names.remove(&ch);
         }
     }
@@ -144,10 +163,17 @@ impl QcarWorld {
             }
             return;
         }
-        let body = RigidBodyBuilder::kinematic_position_based().pose(iso(pose)).build();
+        let body = RigidBodyBuilder::kinematic_position_based()
+            .pose(iso(pose))
+            .build();
         let h = self.ph.bodies.insert(body);
-        let col = ColliderBuilder::cuboid((length / 2.0) as f32, (width / 2.0) as f32).active_events(ActiveEvents::COLLISION_EVENTS).build();
-        let ch = self.ph.colliders.insert_with_parent(col, h, &mut self.ph.bodies);
+        let col = ColliderBuilder::cuboid((length / 2.0) as f32, (width / 2.0) as f32)
+            .active_events(ActiveEvents::COLLISION_EVENTS)
+            .build();
+        let ch = self
+            .ph
+            .colliders
+            .insert_with_parent(col, h, &mut self.ph.bodies);
         self.names.insert(ch, name.to_string());
         self.kinematic.insert(name.to_string(), h);
     }
@@ -173,7 +199,14 @@ impl QcarWorld {
                 self.names.remove(&ch);
             }
         }
-        self.ph.bodies.remove(h, &mut self.ph.islands, &mut self.ph.colliders, &mut self.ph.joints, &mut self.ph.multibody, true);
+        self.ph.bodies.remove(
+            h,
+            &mut self.ph.islands,
+            &mut self.ph.colliders,
+            &mut self.ph.joints,
+            &mut self.ph.multibody,
+            true,
+        );
     }
 
     /// Names of the kinematic bodies now in the world.
@@ -186,7 +219,10 @@ impl QcarWorld {
     }
 
     pub fn car_mut(&mut self, id: &str) -> Option<&mut SimQcar> {
-        self.cars.iter_mut().find(|(c, _)| c.id == id).map(|(c, _)| c)
+        self.cars
+            .iter_mut()
+            .find(|(c, _)| c.id == id)
+            .map(|(c, _)| c)
     }
 
     /// Ground-truth pose of a QCar (for mirroring into SUMO and for reports).
@@ -194,7 +230,11 @@ impl QcarWorld {
         let (_, h) = self.cars.iter().find(|(c, _)| c.id == id)?;
         let b = &self.ph.bodies[*h];
         let t = b.translation();
-        Some(Pose { x: t.x as f64, y: t.y as f64, heading: b.rotation().angle() as f64 })
+        Some(Pose {
+            x: t.x as f64,
+            y: t.y as f64,
+            heading: b.rotation().angle() as f64,
+        })
     }
 
     /// Advances by `dt` seconds in fixed substeps (rounded to whole substeps).
@@ -219,7 +259,10 @@ impl QcarWorld {
             let rear = [t.x as f64 - half_wb * f[0], t.y as f64 - half_wb * f[1]];
             car.control(self.time, rear, th);
             let (v, lat, yaw) = car.dynamics(dt, v_long, v_lat);
-            let nv = Vector2::new((v * f[0] + lat * n[0]) as f32, (v * f[1] + lat * n[1]) as f32);
+            let nv = Vector2::new(
+                (v * f[0] + lat * n[0]) as f32,
+                (v * f[1] + lat * n[1]) as f32,
+            );
             b.set_linvel(nv, true);
             b.set_angvel(yaw as f32, true);
         }
@@ -240,13 +283,30 @@ impl QcarWorld {
         );
         self.time += dt;
         let mut now = BTreeSet::new();
-        for pair in ph.narrow.contact_pairs().filter(|p| p.has_any_active_contact) {
-            let (Some(a), Some(b)) = (self.names.get(&pair.collider1), self.names.get(&pair.collider2)) else { continue };
-            let key = if a < b { (a.clone(), b.clone()) } else { (b.clone(), a.clone()) };
+        for pair in ph
+            .narrow
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact)
+        {
+            let (Some(a), Some(b)) = (
+                self.names.get(&pair.collider1),
+                self.names.get(&pair.collider2),
+            ) else {
+                continue;
+            };
+            let key = if a < b {
+                (a.clone(), b.clone())
+            } else {
+                (b.clone(), a.clone())
+            };
             now.insert(key);
         }
         for k in now.difference(&self.touching) {
-            self.contacts.push(Contact { a: k.0.clone(), b: k.1.clone(), t: self.time });
+            self.contacts.push(Contact {
+                a: k.0.clone(),
+                b: k.1.clone(),
+                t: self.time,
+            });
         }
         self.touching = now;
     }

@@ -29,17 +29,29 @@ pub fn shared_runtime() -> Result<Arc<Runtime>, StoreError> {
         .enable_all()
         .build()
         .map(Arc::new)
-        .map_err(|e| StoreError::Unavailable { endpoint: "runtime".into(), why: e.to_string() })
+        .map_err(|e| StoreError::Unavailable {
+            endpoint: "runtime".into(),
+            why: e.to_string(),
+        })
 }
 
 impl EtcdKv {
     /// Connects to `endpoints` (e.g. `http://127.0.0.1:2379`).
     pub fn connect(rt: Arc<Runtime>, endpoints: &[String]) -> Result<EtcdKv, StoreError> {
-        let opts = etcd_client::ConnectOptions::new().with_connect_timeout(Duration::from_secs(2)).with_timeout(Duration::from_secs(5));
+        let opts = etcd_client::ConnectOptions::new()
+            .with_connect_timeout(Duration::from_secs(2))
+            .with_timeout(Duration::from_secs(5));
         let client = rt
             .block_on(Client::connect(endpoints, Some(opts)))
-            .map_err(|e| StoreError::Unavailable { endpoint: endpoints.join(","), why: e.to_string() })?;
-        Ok(EtcdKv { rt, client, endpoints: endpoints.to_vec() })
+            .map_err(|e| StoreError::Unavailable {
+                endpoint: endpoints.join(","),
+                why: e.to_string(),
+            })?;
+        Ok(EtcdKv {
+            rt,
+            client,
+            endpoints: endpoints.to_vec(),
+        })
     }
 
     /// Runs `f` with retries and exponential backoff on transport errors.
@@ -63,7 +75,10 @@ impl EtcdKv {
                 }
             }
         }
-        Err(StoreError::Unavailable { endpoint: self.endpoints.join(","), why: format!("{what}: {last}") })
+        Err(StoreError::Unavailable {
+            endpoint: self.endpoints.join(","),
+            why: format!("{what}: {last}"),
+        })
     }
 }
 
@@ -78,7 +93,11 @@ impl Kv for EtcdKv {
         let kvs = resp
             .kvs()
             .iter()
-            .map(|kv| KeyValue { key: String::from_utf8_lossy(kv.key()).into_owned(), value: kv.value().to_vec(), mod_revision: kv.mod_revision() })
+            .map(|kv| KeyValue {
+                key: String::from_utf8_lossy(kv.key()).into_owned(),
+                value: kv.value().to_vec(),
+                mod_revision: kv.mod_revision(),
+            })
             .collect();
         Ok((kvs, rev))
     }
@@ -91,14 +110,19 @@ impl Kv for EtcdKv {
                 Guard::Absent(k) => Compare::create_revision(k.clone(), CompareOp::Equal, 0),
             })
             .collect();
-        let ops: Vec<TxnOp> = puts.iter().map(|(k, v)| TxnOp::put(k.clone(), v.clone(), None)).collect();
+        let ops: Vec<TxnOp> = puts
+            .iter()
+            .map(|(k, v)| TxnOp::put(k.clone(), v.clone(), None))
+            .collect();
         // A retried transaction that had in fact been applied fails its guards the
         // second time; the caller then re-reads and finds its own write.
         let resp = self.retry("txn", |mut c| {
             let txn = Txn::new().when(cmps.clone()).and_then(ops.clone());
             async move { c.txn(txn).await }
         })?;
-        Ok(resp.succeeded().then(|| resp.header().map_or(0, |h| h.revision())))
+        Ok(resp
+            .succeeded()
+            .then(|| resp.header().map_or(0, |h| h.revision())))
     }
 
     fn put(&self, key: &str, value: &[u8]) -> Result<i64, StoreError> {
@@ -114,7 +138,17 @@ impl Kv for EtcdKv {
         let p = prefix.to_string();
         let mut stream = self.retry("watch", |mut c| {
             let p = p.clone();
-            async move { c.watch(p, Some(WatchOptions::new().with_prefix().with_start_revision(after + 1))).await }
+            async move {
+                c.watch(
+                    p,
+                    Some(
+                        WatchOptions::new()
+                            .with_prefix()
+                            .with_start_revision(after + 1),
+                    ),
+                )
+                .await
+            }
         })?;
         let (tx, rx) = channel();
         let endpoint = self.endpoints.join(",");
@@ -124,8 +158,13 @@ impl Kv for EtcdKv {
                     Ok(Some(resp)) => {
                         for ev in resp.events() {
                             let Some(kv) = ev.kv() else { continue };
-                            let value = (ev.event_type() == EventType::Put).then(|| kv.value().to_vec());
-                            let we = WatchEvent { key: String::from_utf8_lossy(kv.key()).into_owned(), value, revision: kv.mod_revision() };
+                            let value =
+                                (ev.event_type() == EventType::Put).then(|| kv.value().to_vec());
+                            let we = WatchEvent {
+                                key: String::from_utf8_lossy(kv.key()).into_owned(),
+                                value,
+                                revision: kv.mod_revision(),
+                            };
                             if tx.send(we).is_err() {
                                 return;
                             }
@@ -157,15 +196,27 @@ pub struct EtcdServer {
 }
 
 fn free_port() -> Result<u16, StoreError> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| StoreError::Unavailable { endpoint: "127.0.0.1:0".into(), why: e.to_string() })?;
-    Ok(l.local_addr().map_err(|e| StoreError::Unavailable { endpoint: "127.0.0.1:0".into(), why: e.to_string() })?.port())
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| StoreError::Unavailable {
+        endpoint: "127.0.0.1:0".into(),
+        why: e.to_string(),
+    })?;
+    Ok(l.local_addr()
+        .map_err(|e| StoreError::Unavailable {
+            endpoint: "127.0.0.1:0".into(),
+            why: e.to_string(),
+        })?
+        .port())
 }
 
 impl EtcdServer {
     /// Starts `etcd` (from PATH, or `$LEASEWAY_ETCD`) and waits until it answers.
     pub fn start() -> Result<EtcdServer, StoreError> {
         let bin = std::env::var("LEASEWAY_ETCD").unwrap_or_else(|_| "etcd".into());
-        let base = if std::path::Path::new("/dev/shm").is_dir() { PathBuf::from("/dev/shm") } else { std::env::temp_dir() };
+        let base = if std::path::Path::new("/dev/shm").is_dir() {
+            PathBuf::from("/dev/shm")
+        } else {
+            std::env::temp_dir()
+        };
         static SEQ: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let data_dir = base.join(format!("leaseway-etcd-{}-{n}", std::process::id()));
@@ -175,27 +226,54 @@ impl EtcdServer {
         let child = Command::new(&bin)
             .args(["--name", "leaseway", "--data-dir"])
             .arg(&data_dir)
-            .args(["--listen-client-urls", &client_url, "--advertise-client-urls", &client_url])
-            .args(["--listen-peer-urls", &peer_url, "--initial-advertise-peer-urls", &peer_url])
-            .args(["--initial-cluster", &format!("leaseway={peer_url}"), "--log-level", "error"])
+            .args([
+                "--listen-client-urls",
+                &client_url,
+                "--advertise-client-urls",
+                &client_url,
+            ])
+            .args([
+                "--listen-peer-urls",
+                &peer_url,
+                "--initial-advertise-peer-urls",
+                &peer_url,
+            ])
+            .args([
+                "--initial-cluster",
+                &format!("leaseway={peer_url}"),
+                "--log-level",
+                "error",
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
             .map_err(|e| StoreError::Unavailable {
                 endpoint: bin.clone(),
-                why: format!("cannot start etcd ({e}); run scripts/setup.sh to install Debian's etcd-server"),
+                why: format!(
+                    "cannot start etcd ({e}); run scripts/setup.sh to install Debian's etcd-server"
+                ),
             })?;
-        let mut server = EtcdServer { child, data_dir, client_url };
+        let mut server = EtcdServer {
+            child,
+            data_dir,
+            client_url,
+        };
         let deadline = Instant::now() + Duration::from_secs(15);
         loop {
             if std::net::TcpStream::connect(("127.0.0.1", cp)).is_ok() {
                 return Ok(server);
             }
             if let Ok(Some(status)) = server.child.try_wait() {
-                return Err(StoreError::Unavailable { endpoint: server.client_url.clone(), why: format!("etcd exited at start: {status}") });
+                return Err(StoreError::Unavailable {
+                    endpoint: server.client_url.clone(),
+                    why: format!("etcd exited at start: {status}"),
+                });
             }
             if Instant::now() > deadline {
-                return Err(StoreError::Unavailable { endpoint: server.client_url.clone(), why: "etcd did not start within 15 s".into() });
+                return Err(StoreError::Unavailable {
+                    endpoint: server.client_url.clone(),
+                    why: "etcd did not start within 15 s".into(),
+                });
             }
             std::thread::sleep(Duration::from_millis(50));
         }

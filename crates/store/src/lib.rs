@@ -11,8 +11,11 @@ mod watch;
 pub use etcd::{shared_runtime, EtcdKv, EtcdServer};
 pub use kv::{Guard, KeyValue, Kv, WatchEvent};
 pub use memory::MemoryKv;
+pub use table::{
+    BlockDoc, ClockDoc, CommitOutcome, Layout, LeaseStore, OpCounts, SurroundingObject, TrafficDoc,
+    TrafficObject, VehicleState,
+};
 pub use watch::{Mirror, TableWatch};
-pub use table::{BlockDoc, ClockDoc, CommitOutcome, TrafficDoc, TrafficObject, Layout, LeaseStore, OpCounts, SurroundingObject, VehicleState};
 
 /// What can go wrong talking to a store.
 #[derive(Debug, thiserror::Error)]

@@ -22,7 +22,12 @@ pub struct MemoryKv {
 impl MemoryKv {
     /// An empty store at revision 1 (etcd starts there too).
     pub fn new() -> MemoryKv {
-        MemoryKv { inner: Mutex::new(Inner { revision: 1, ..Inner::default() }) }
+        MemoryKv {
+            inner: Mutex::new(Inner {
+                revision: 1,
+                ..Inner::default()
+            }),
+        }
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
@@ -38,7 +43,16 @@ impl Inner {
         let rev = self.revision;
         for (k, v) in puts {
             self.data.insert(k.clone(), (v.clone(), rev));
-            self.watchers.retain(|(p, tx)| !k.starts_with(p.as_str()) || tx.send(WatchEvent { key: k.clone(), value: Some(v.clone()), revision: rev }).is_ok());
+            self.watchers.retain(|(p, tx)| {
+                !k.starts_with(p.as_str())
+                    || tx
+                        .send(WatchEvent {
+                            key: k.clone(),
+                            value: Some(v.clone()),
+                            revision: rev,
+                        })
+                        .is_ok()
+            });
         }
         rev
     }
@@ -51,7 +65,11 @@ impl Kv for MemoryKv {
             .data
             .range(prefix.to_string()..)
             .take_while(|(k, _)| k.starts_with(prefix))
-            .map(|(k, (v, r))| KeyValue { key: k.clone(), value: v.clone(), mod_revision: *r })
+            .map(|(k, (v, r))| KeyValue {
+                key: k.clone(),
+                value: v.clone(),
+                mod_revision: *r,
+            })
             .collect();
         Ok((kvs, g.revision))
     }
@@ -78,9 +96,17 @@ impl Kv for MemoryKv {
         // As etcd: every change after revision `after`. This store keeps no history, so
         // a key changed since then is sent once, as it is now (etcd would send each
         // change; the last one, which is what a mirror keeps, is the same).
-        for (k, (v, r)) in g.data.range(prefix.to_string()..).take_while(|(k, _)| k.starts_with(prefix)) {
+        for (k, (v, r)) in g
+            .data
+            .range(prefix.to_string()..)
+            .take_while(|(k, _)| k.starts_with(prefix))
+        {
             if *r > after {
-                let _ = tx.send(WatchEvent { key: k.clone(), value: Some(v.clone()), revision: *r });
+                let _ = tx.send(WatchEvent {
+                    key: k.clone(),
+                    value: Some(v.clone()),
+                    revision: *r,
+                });
             }
         }
         g.watchers.push((prefix.to_string(), tx));

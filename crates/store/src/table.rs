@@ -14,7 +14,9 @@
 
 use crate::kv::{Guard, Kv, WatchEvent};
 use crate::StoreError;
-use leaseway_core::{BlockId, BlockLeases, Decision, Intersection, Lease, LeaseTable, Participant, Scheduler, Time};
+use leaseway_core::{
+    BlockId, BlockLeases, Decision, Intersection, Lease, LeaseTable, Participant, Scheduler, Time,
+};
 use serde::{Deserialize, Serialize};
 use std::sync::mpsc::Receiver;
 use std::sync::Arc;
@@ -28,7 +30,9 @@ pub struct Layout {
 
 impl Default for Layout {
     fn default() -> Self {
-        Layout { prefix: "/leaseway".into() }
+        Layout {
+            prefix: "/leaseway".into(),
+        }
     }
 }
 
@@ -202,7 +206,12 @@ impl LeaseStore {
     /// The table of `ix` in `kv` under `layout`.
     pub fn new(kv: Arc<dyn Kv>, layout: Layout, ix: Intersection) -> LeaseStore {
         let decoded = std::sync::Mutex::new(vec![None; ix.blocks.len()]);
-        LeaseStore { kv, layout, ix, decoded }
+        LeaseStore {
+            kv,
+            layout,
+            ix,
+            decoded,
+        }
     }
 
     /// The underlying store.
@@ -224,22 +233,38 @@ impl LeaseStore {
     /// (written by another tool, or by a different intersection layout) is an error
     /// naming the key: the caller must not act on a table it cannot read.
     pub fn read(&self, ops: &mut OpCounts) -> Result<LeaseTable, StoreError> {
-        let (kvs, _rev) = self.kv.get_prefix(&self.layout.lease_prefix(&self.ix.spec.name))?;
+        let (kvs, _rev) = self
+            .kv
+            .get_prefix(&self.layout.lease_prefix(&self.ix.spec.name))?;
         ops.reads += 1;
         for kv in &kvs {
             ops.bytes_read += (kv.key.len() + kv.value.len()) as u64;
         }
-        self.decode_table(kvs.iter().map(|kv| (kv.key.as_str(), kv.value.as_slice(), kv.mod_revision)))
+        self.decode_table(
+            kvs.iter()
+                .map(|kv| (kv.key.as_str(), kv.value.as_slice(), kv.mod_revision)),
+        )
     }
 
     /// The table from its block keys (key, value, mod revision), as a read or a
     /// [`crate::TableWatch`] has them.
-    pub fn decode_table<'a>(&self, kvs: impl Iterator<Item = (&'a str, &'a [u8], i64)>) -> Result<LeaseTable, StoreError> {
+    pub fn decode_table<'a>(
+        &self,
+        kvs: impl Iterator<Item = (&'a str, &'a [u8], i64)>,
+    ) -> Result<LeaseTable, StoreError> {
         let mut t = LeaseTable::new(self.ix.blocks.len());
         for (key, value, mod_revision) in kvs {
-            let decode = |why: String| StoreError::Decode { key: key.to_string(), why };
+            let decode = |why: String| StoreError::Decode {
+                key: key.to_string(),
+                why,
+            };
             let name = key.rsplit('/').next().unwrap_or_default();
-            let block = self.ix.block_by_name(name).ok_or_else(|| decode(format!("no block `{name}` in intersection `{}`", self.ix.spec.name)))?;
+            let block = self.ix.block_by_name(name).ok_or_else(|| {
+                decode(format!(
+                    "no block `{name}` in intersection `{}`",
+                    self.ix.spec.name
+                ))
+            })?;
             let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
             if let Some((rev, bl)) = &cache[block.id.0 as usize] {
                 if *rev == mod_revision {
@@ -251,7 +276,10 @@ impl LeaseStore {
             if doc.block != name {
                 return Err(decode(format!("document names block `{}`", doc.block)));
             }
-            let bl = BlockLeases { leases: doc.leases, version: mod_revision };
+            let bl = BlockLeases {
+                leases: doc.leases,
+                version: mod_revision,
+            };
             if !bl.is_consistent() {
                 return Err(decode("leases overlap or are out of order".into()));
             }
@@ -265,13 +293,24 @@ impl LeaseStore {
     pub fn block_doc(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
         let name = &self.ix.blocks[b.0 as usize].name;
         let key = self.layout.block_key(&self.ix.spec.name, name);
-        let doc = BlockDoc { block: name.clone(), leases: table.block(b).leases.clone() };
-        (key, serde_json::to_vec(&doc).expect("lease documents always serialize"))
+        let doc = BlockDoc {
+            block: name.clone(),
+            leases: table.block(b).leases.clone(),
+        };
+        (
+            key,
+            serde_json::to_vec(&doc).expect("lease documents always serialize"),
+        )
     }
 
     /// Writes the blocks that differ between `read` and `new` in one transaction
     /// guarded by the versions in `read`.
-    pub fn commit(&self, read: &LeaseTable, new: &LeaseTable, ops: &mut OpCounts) -> Result<CommitOutcome, StoreError> {
+    pub fn commit(
+        &self,
+        read: &LeaseTable,
+        new: &LeaseTable,
+        ops: &mut OpCounts,
+    ) -> Result<CommitOutcome, StoreError> {
         let changed = read.changed_blocks(new);
         if changed.is_empty() {
             return Ok(CommitOutcome::Unchanged);
@@ -281,7 +320,11 @@ impl LeaseStore {
         for b in changed {
             let (key, bytes) = self.block_doc(b, new);
             let v = read.block(b).version;
-            guards.push(if v == 0 { Guard::Absent(key.clone()) } else { Guard::ModRevision(key.clone(), v) });
+            guards.push(if v == 0 {
+                Guard::Absent(key.clone())
+            } else {
+                Guard::ModRevision(key.clone(), v)
+            });
             ops.bytes_written += (key.len() + bytes.len()) as u64;
             puts.push((key, bytes));
         }
@@ -298,7 +341,14 @@ impl LeaseStore {
     /// One agent step against the store: read, decide, commit; on a lost race read
     /// again and decide again (up to `attempts` times). Returns the decision that was
     /// committed, or an error; nothing is written unless the whole decision is.
-    pub fn step(&self, sched: &Scheduler, now: Time, participants: &[Participant], attempts: u32, ops: &mut OpCounts) -> Result<Decision, StoreError> {
+    pub fn step(
+        &self,
+        sched: &Scheduler,
+        now: Time,
+        participants: &[Participant],
+        attempts: u32,
+        ops: &mut OpCounts,
+    ) -> Result<Decision, StoreError> {
         for _ in 0..attempts.max(1) {
             let read = self.read(ops)?;
             let d = sched.decide(now, participants, &read);
@@ -315,7 +365,15 @@ impl LeaseStore {
     /// committed (new versions) and dropped on a lost race, so the retry reads. Agents
     /// that take turns in one process (the co-simulation's) save a read each; the
     /// guarded commit is the same, so nothing another writer changed is overwritten.
-    pub fn step_cached(&self, cache: &mut Option<LeaseTable>, sched: &Scheduler, now: Time, participants: &[Participant], attempts: u32, ops: &mut OpCounts) -> Result<Decision, StoreError> {
+    pub fn step_cached(
+        &self,
+        cache: &mut Option<LeaseTable>,
+        sched: &Scheduler,
+        now: Time,
+        participants: &[Participant],
+        attempts: u32,
+        ops: &mut OpCounts,
+    ) -> Result<Decision, StoreError> {
         for _ in 0..attempts.max(1) {
             let read = match cache.take() {
                 Some(t) => t,
@@ -344,7 +402,15 @@ impl LeaseStore {
     /// As [`LeaseStore::step`], starting from the table as `watch` has delivered it (no
     /// read request; see [`LeaseStore::table_watched`]); what it commits is noted in the
     /// watch at once. A lost race (the watch lagged a writer) reads afresh for the retry.
-    pub fn step_watched(&self, watch: &mut Option<crate::TableWatch>, sched: &Scheduler, now: Time, participants: &[Participant], attempts: u32, ops: &mut OpCounts) -> Result<Decision, StoreError> {
+    pub fn step_watched(
+        &self,
+        watch: &mut Option<crate::TableWatch>,
+        sched: &Scheduler,
+        now: Time,
+        participants: &[Participant],
+        attempts: u32,
+        ops: &mut OpCounts,
+    ) -> Result<Decision, StoreError> {
         let mut read = self.table_watched(watch, ops)?;
         for _ in 0..attempts.max(1) {
             let d = sched.decide(now, participants, &read);
@@ -373,28 +439,58 @@ impl LeaseStore {
 
     /// Publishes a car's state and everything it perceives in one request (one
     /// unguarded transaction: the paper's one package per car per control period).
-    pub fn publish(&self, st: &VehicleState, objects: &[(&str, SurroundingObject)], ops: &mut OpCounts) -> Result<(), StoreError> {
+    pub fn publish(
+        &self,
+        st: &VehicleState,
+        objects: &[(&str, SurroundingObject)],
+        ops: &mut OpCounts,
+    ) -> Result<(), StoreError> {
         let mut puts = Vec::with_capacity(1 + objects.len());
-        puts.push((self.layout.state_key(&st.name), serde_json::to_vec(st).expect("states always serialize")));
+        puts.push((
+            self.layout.state_key(&st.name),
+            serde_json::to_vec(st).expect("states always serialize"),
+        ));
         for (id, o) in objects {
-            puts.push((self.layout.surrounding_key(&st.name, id), serde_json::to_vec(o).expect("objects always serialize")));
+            puts.push((
+                self.layout.surrounding_key(&st.name, id),
+                serde_json::to_vec(o).expect("objects always serialize"),
+            ));
         }
-        ops.bytes_written += puts.iter().map(|(k, v)| (k.len() + v.len()) as u64).sum::<u64>();
+        ops.bytes_written += puts
+            .iter()
+            .map(|(k, v)| (k.len() + v.len()) as u64)
+            .sum::<u64>();
         ops.puts += 1;
         self.kv.txn(&[], &puts).map(|_| ())
     }
 
     /// Reads one JSON document; `None` if absent; a clear error if it does not decode.
-    pub fn get_json<T: serde::de::DeserializeOwned>(&self, key: &str, ops: &mut OpCounts) -> Result<Option<T>, StoreError> {
+    pub fn get_json<T: serde::de::DeserializeOwned>(
+        &self,
+        key: &str,
+        ops: &mut OpCounts,
+    ) -> Result<Option<T>, StoreError> {
         let (kvs, _) = self.kv.get_prefix(key)?;
         ops.reads += 1;
-        let Some(kv) = kvs.into_iter().find(|x| x.key == key) else { return Ok(None) };
+        let Some(kv) = kvs.into_iter().find(|x| x.key == key) else {
+            return Ok(None);
+        };
         ops.bytes_read += (kv.key.len() + kv.value.len()) as u64;
-        serde_json::from_slice(&kv.value).map(Some).map_err(|e| StoreError::Decode { key: key.to_string(), why: e.to_string() })
+        serde_json::from_slice(&kv.value)
+            .map(Some)
+            .map_err(|e| StoreError::Decode {
+                key: key.to_string(),
+                why: e.to_string(),
+            })
     }
 
     /// Writes one JSON document.
-    pub fn put_json<T: Serialize>(&self, key: &str, value: &T, ops: &mut OpCounts) -> Result<(), StoreError> {
+    pub fn put_json<T: Serialize>(
+        &self,
+        key: &str,
+        value: &T,
+        ops: &mut OpCounts,
+    ) -> Result<(), StoreError> {
         let v = serde_json::to_vec(value).expect("documents serialize");
         ops.bytes_written += (key.len() + v.len()) as u64;
         ops.puts += 1;
@@ -404,15 +500,28 @@ impl LeaseStore {
     /// Publishes many cars' states and surroundings in as few requests as etcd allows
     /// (128 puts per transaction): what a co-simulation paced to the wall clock does with
     /// its simulated cars, whose one-request-per-car publishes would not fit a 100 ms step.
-    pub fn publish_many(&self, cars: &[(VehicleState, Vec<(String, SurroundingObject)>)], ops: &mut OpCounts) -> Result<(), StoreError> {
+    pub fn publish_many(
+        &self,
+        cars: &[(VehicleState, Vec<(String, SurroundingObject)>)],
+        ops: &mut OpCounts,
+    ) -> Result<(), StoreError> {
         let mut puts = Vec::new();
         for (st, objects) in cars {
-            puts.push((self.layout.state_key(&st.name), serde_json::to_vec(st).expect("states always serialize")));
+            puts.push((
+                self.layout.state_key(&st.name),
+                serde_json::to_vec(st).expect("states always serialize"),
+            ));
             for (id, o) in objects {
-                puts.push((self.layout.surrounding_key(&st.name, id), serde_json::to_vec(o).expect("objects always serialize")));
+                puts.push((
+                    self.layout.surrounding_key(&st.name, id),
+                    serde_json::to_vec(o).expect("objects always serialize"),
+                ));
             }
         }
-        ops.bytes_written += puts.iter().map(|(k, v)| (k.len() + v.len()) as u64).sum::<u64>();
+        ops.bytes_written += puts
+            .iter()
+            .map(|(k, v)| (k.len() + v.len()) as u64)
+            .sum::<u64>();
         for chunk in puts.chunks(128) {
             ops.puts += 1;
             self.kv.txn(&[], chunk)?;
@@ -422,6 +531,7 @@ impl LeaseStore {
 
     /// Watches the lease table for changes after revision `after`.
     pub fn watch(&self, after: i64) -> Result<Receiver<WatchEvent>, StoreError> {
-        self.kv.watch_prefix(&self.layout.lease_prefix(&self.ix.spec.name), after)
+        self.kv
+            .watch_prefix(&self.layout.lease_prefix(&self.ix.spec.name), after)
     }
 }

@@ -23,13 +23,24 @@ pub struct Mirror {
 
 impl Mirror {
     /// Reads `prefix` from `store`'s key-value store and watches it from that revision on.
-    pub fn start(store: &LeaseStore, prefix: &str, ops: &mut OpCounts) -> Result<Mirror, StoreError> {
+    pub fn start(
+        store: &LeaseStore,
+        prefix: &str,
+        ops: &mut OpCounts,
+    ) -> Result<Mirror, StoreError> {
         let kv = store.kv();
         let (kvs, rev) = kv.get_prefix(prefix)?;
         ops.reads += 1;
         let rx = kv.watch_prefix(prefix, rev)?;
-        let values = kvs.into_iter().map(|k| (k.key, (k.value, k.mod_revision))).collect();
-        Ok(Mirror { prefix: prefix.to_string(), values, rx })
+        let values = kvs
+            .into_iter()
+            .map(|k| (k.key, (k.value, k.mod_revision)))
+            .collect();
+        Ok(Mirror {
+            prefix: prefix.to_string(),
+            values,
+            rx,
+        })
     }
 
     /// Applies every event that has arrived. An error when the watch has ended (etcd
@@ -38,12 +49,16 @@ impl Mirror {
         loop {
             match self.rx.try_recv() {
                 Ok(ev) => {
-                    ops.bytes_read += (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
+                    ops.bytes_read +=
+                        (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
                     self.apply(ev);
                 }
                 Err(TryRecvError::Empty) => return Ok(()),
                 Err(TryRecvError::Disconnected) => {
-                    return Err(StoreError::Unavailable { endpoint: "watch".into(), why: format!("the watch on `{}` ended", self.prefix) })
+                    return Err(StoreError::Unavailable {
+                        endpoint: "watch".into(),
+                        why: format!("the watch on `{}` ended", self.prefix),
+                    })
                 }
             }
         }
@@ -52,7 +67,11 @@ impl Mirror {
     fn apply(&mut self, ev: WatchEvent) {
         // A change we already hold (our own commit, noted before its event came) or an
         // older one is not applied again.
-        if self.values.get(&ev.key).is_some_and(|(_, r)| *r >= ev.revision) {
+        if self
+            .values
+            .get(&ev.key)
+            .is_some_and(|(_, r)| *r >= ev.revision)
+        {
             return;
         }
         match ev.value {
@@ -68,7 +87,11 @@ impl Mirror {
     /// Records a write this process made at `revision` (so the copy does not wait for its
     /// own event).
     pub fn note(&mut self, key: &str, value: &[u8], revision: i64) {
-        self.apply(WatchEvent { key: key.to_string(), value: Some(value.to_vec()), revision });
+        self.apply(WatchEvent {
+            key: key.to_string(),
+            value: Some(value.to_vec()),
+            revision,
+        });
     }
 
     /// The value of `key`, with its mod revision.
@@ -78,14 +101,21 @@ impl Mirror {
 
     /// Every key held, sorted.
     pub fn iter(&self) -> impl Iterator<Item = (&str, &[u8], i64)> {
-        self.values.iter().map(|(k, (v, r))| (k.as_str(), v.as_slice(), *r))
+        self.values
+            .iter()
+            .map(|(k, (v, r))| (k.as_str(), v.as_slice(), *r))
     }
 }
 
 impl LeaseStore {
     /// As [`LeaseStore::get_json`], from a mirror of `key` kept by watch (started on first
     /// use; dropped and read directly when the watch has ended, to start again next time).
-    pub fn get_json_watched<T: serde::de::DeserializeOwned>(&self, mirror: &mut Option<Mirror>, key: &str, ops: &mut OpCounts) -> Result<Option<T>, StoreError> {
+    pub fn get_json_watched<T: serde::de::DeserializeOwned>(
+        &self,
+        mirror: &mut Option<Mirror>,
+        key: &str,
+        ops: &mut OpCounts,
+    ) -> Result<Option<T>, StoreError> {
         if mirror.is_none() {
             *mirror = Some(Mirror::start(self, key, ops)?);
         }
@@ -97,13 +127,22 @@ impl LeaseStore {
         }
         match m.get(key) {
             None => Ok(None),
-            Some((v, _)) => serde_json::from_slice(v).map(Some).map_err(|e| StoreError::Decode { key: key.to_string(), why: e.to_string() }),
+            Some((v, _)) => serde_json::from_slice(v)
+                .map(Some)
+                .map_err(|e| StoreError::Decode {
+                    key: key.to_string(),
+                    why: e.to_string(),
+                }),
         }
     }
 
     /// The lease table from `watch` (started on first use; dropped and read directly
     /// when the watch has ended, to start again next time), as [`LeaseStore::read`] gives it.
-    pub fn table_watched(&self, watch: &mut Option<TableWatch>, ops: &mut OpCounts) -> Result<LeaseTable, StoreError> {
+    pub fn table_watched(
+        &self,
+        watch: &mut Option<TableWatch>,
+        ops: &mut OpCounts,
+    ) -> Result<LeaseTable, StoreError> {
         if watch.is_none() {
             *watch = Some(TableWatch::start(self, ops)?);
         }
@@ -127,19 +166,31 @@ impl TableWatch {
     /// Reads the table once and watches it.
     pub fn start(store: &LeaseStore, ops: &mut OpCounts) -> Result<TableWatch, StoreError> {
         let prefix = store.layout().lease_prefix(&store.intersection().spec.name);
-        Ok(TableWatch { mirror: Mirror::start(store, &prefix, ops)? })
+        Ok(TableWatch {
+            mirror: Mirror::start(store, &prefix, ops)?,
+        })
     }
 
     /// The table as the watch has delivered it so far, each block with its version. A
     /// value that does not decode is an error naming the key, as for a read.
-    pub fn table(&mut self, store: &LeaseStore, ops: &mut OpCounts) -> Result<LeaseTable, StoreError> {
+    pub fn table(
+        &mut self,
+        store: &LeaseStore,
+        ops: &mut OpCounts,
+    ) -> Result<LeaseTable, StoreError> {
         self.mirror.sync(ops)?;
         store.decode_table(self.mirror.iter())
     }
 
     /// Records what this process committed at `revision`: the blocks of `new` that
     /// differ from `read`.
-    pub fn note_commit(&mut self, store: &LeaseStore, read: &LeaseTable, new: &LeaseTable, revision: i64) {
+    pub fn note_commit(
+        &mut self,
+        store: &LeaseStore,
+        read: &LeaseTable,
+        new: &LeaseTable,
+        revision: i64,
+    ) {
         for b in read.changed_blocks(new) {
             let (key, bytes) = store.block_doc(b, new);
             self.mirror.note(&key, &bytes, revision);

@@ -11,7 +11,13 @@ fn lab() -> (Intersection, Scheduler) {
 }
 
 fn car(ix: &Intersection, id: &str, from: Approach) -> Participant {
-    Participant { id: id.into(), kind: ParticipantKind::V2v, path: ix.find_path(from, 0, Turn::Straight).unwrap().id, s: 0.5, speed: 0.3 }
+    Participant {
+        id: id.into(),
+        kind: ParticipantKind::V2v,
+        path: ix.find_path(from, 0, Turn::Straight).unwrap().id,
+        s: 0.5,
+        speed: 0.3,
+    }
 }
 
 #[test]
@@ -20,10 +26,27 @@ fn commit_then_read_round_trips() {
     for b in common::backends() {
         let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
         let mut ops = OpCounts::default();
-        let d = store.step(&sched, Time(0), &[car(&ix, "a", Approach::South)], 3, &mut ops).unwrap();
+        let d = store
+            .step(
+                &sched,
+                Time(0),
+                &[car(&ix, "a", Approach::South)],
+                3,
+                &mut ops,
+            )
+            .unwrap();
         let back = store.read(&mut ops).unwrap();
-        assert_eq!(back.windows_of(&"a".into()), d.table.windows_of(&"a".into()), "{}", b.name);
-        assert!(back.blocks.iter().any(|bl| bl.version > 0), "{}: versions read", b.name);
+        assert_eq!(
+            back.windows_of(&"a".into()),
+            d.table.windows_of(&"a".into()),
+            "{}",
+            b.name
+        );
+        assert!(
+            back.blocks.iter().any(|bl| bl.version > 0),
+            "{}: versions read",
+            b.name
+        );
     }
 }
 
@@ -37,13 +60,41 @@ fn stale_read_loses_the_race_and_writes_nothing() {
         // Two cars decide on the same read; the second commit must fail.
         let da = sched.decide(Time(0), &[car(&ix, "a", Approach::South)], &read);
         let db = sched.decide(Time(0), &[car(&ix, "b", Approach::West)], &read);
-        assert!(matches!(store.commit(&read, &da.table, &mut ops).unwrap(), CommitOutcome::Committed(_)), "{}", b.name);
-        assert_eq!(store.commit(&read, &db.table, &mut ops).unwrap(), CommitOutcome::Conflict, "{}", b.name);
+        assert!(
+            matches!(
+                store.commit(&read, &da.table, &mut ops).unwrap(),
+                CommitOutcome::Committed(_)
+            ),
+            "{}",
+            b.name
+        );
+        assert_eq!(
+            store.commit(&read, &db.table, &mut ops).unwrap(),
+            CommitOutcome::Conflict,
+            "{}",
+            b.name
+        );
         let now = store.read(&mut ops).unwrap();
-        assert!(now.windows_of(&"b".into()).is_empty(), "{}: loser wrote nothing", b.name);
-        assert!(!now.windows_of(&"a".into()).is_empty(), "{}: winner kept", b.name);
+        assert!(
+            now.windows_of(&"b".into()).is_empty(),
+            "{}: loser wrote nothing",
+            b.name
+        );
+        assert!(
+            !now.windows_of(&"a".into()).is_empty(),
+            "{}: winner kept",
+            b.name
+        );
         // Retrying through `step` resolves it.
-        store.step(&sched, Time(0), &[car(&ix, "b", Approach::West)], 3, &mut ops).unwrap();
+        store
+            .step(
+                &sched,
+                Time(0),
+                &[car(&ix, "b", Approach::West)],
+                3,
+                &mut ops,
+            )
+            .unwrap();
         let t = store.read(&mut ops).unwrap();
         assert!(!t.windows_of(&"a".into()).is_empty() && !t.windows_of(&"b".into()).is_empty());
         assert!(t.overlaps().is_empty(), "{}", b.name);
@@ -56,18 +107,39 @@ fn undecodable_value_is_reported_with_its_key_and_nothing_is_lost() {
     for b in common::backends() {
         let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
         let mut ops = OpCounts::default();
-        store.step(&sched, Time(0), &[car(&ix, "a", Approach::South)], 3, &mut ops).unwrap();
+        store
+            .step(
+                &sched,
+                Time(0),
+                &[car(&ix, "a", Approach::South)],
+                3,
+                &mut ops,
+            )
+            .unwrap();
         let bad_key = Layout::default().block_key("lab", "g1_0");
-        b.kv.put(&bad_key, b"leases: [yaml from another tool]").unwrap();
+        b.kv.put(&bad_key, b"leases: [yaml from another tool]")
+            .unwrap();
         let err = store.read(&mut ops).unwrap_err().to_string();
         assert!(err.contains(&bad_key), "{}: {err}", b.name);
         // The good blocks are still there, untouched.
-        let (kvs, _) = b.kv.get_prefix(&Layout::default().lease_prefix("lab")).unwrap();
+        let (kvs, _) =
+            b.kv.get_prefix(&Layout::default().lease_prefix("lab"))
+                .unwrap();
         let good: Vec<_> = kvs.iter().filter(|k| k.key != bad_key).collect();
-        assert!(good.iter().any(|k| String::from_utf8_lossy(&k.value).contains("\"owner\":\"a\"")), "{}", b.name);
+        assert!(
+            good.iter()
+                .any(|k| String::from_utf8_lossy(&k.value).contains("\"owner\":\"a\"")),
+            "{}",
+            b.name
+        );
         // An unknown block name is reported too.
-        b.kv.put(&bad_key, br#"{"block":"g1_0","leases":[]}"#).unwrap();
-        b.kv.put(&Layout::default().block_key("lab", "zz"), br#"{"block":"zz","leases":[]}"#).unwrap();
+        b.kv.put(&bad_key, br#"{"block":"g1_0","leases":[]}"#)
+            .unwrap();
+        b.kv.put(
+            &Layout::default().block_key("lab", "zz"),
+            br#"{"block":"zz","leases":[]}"#,
+        )
+        .unwrap();
         let err = store.read(&mut ops).unwrap_err().to_string();
         assert!(err.contains("no block `zz`"), "{}: {err}", b.name);
     }
@@ -80,8 +152,19 @@ fn watch_sees_every_commit_in_order() {
         let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
         let rx = store.watch(0).unwrap();
         let mut ops = OpCounts::default();
-        for (i, from) in [Approach::South, Approach::West, Approach::North].into_iter().enumerate() {
-            store.step(&sched, Time(0), &[car(&ix, &format!("c{i}"), from)], 5, &mut ops).unwrap();
+        for (i, from) in [Approach::South, Approach::West, Approach::North]
+            .into_iter()
+            .enumerate()
+        {
+            store
+                .step(
+                    &sched,
+                    Time(0),
+                    &[car(&ix, &format!("c{i}"), from)],
+                    5,
+                    &mut ops,
+                )
+                .unwrap();
         }
         let mut revs = Vec::new();
         while let Ok(ev) = rx.recv_timeout(std::time::Duration::from_secs(3)) {
@@ -91,7 +174,11 @@ fn watch_sees_every_commit_in_order() {
             }
         }
         assert!(revs.len() >= 3, "{}: {revs:?}", b.name);
-        assert!(revs.windows(2).all(|w| w[0] <= w[1]), "{}: in order {revs:?}", b.name);
+        assert!(
+            revs.windows(2).all(|w| w[0] <= w[1]),
+            "{}: in order {revs:?}",
+            b.name
+        );
     }
 }
 
@@ -99,7 +186,11 @@ fn watch_sees_every_commit_in_order() {
 fn unreachable_etcd_is_a_clear_error() {
     let rt = shared_runtime().unwrap();
     // A port nobody listens on.
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
     let url = format!("http://127.0.0.1:{port}");
     let r = EtcdKv::connect(rt, &[url.clone()]).and_then(|kv| kv.get_prefix("/x").map(|_| ()));
     let err = r.unwrap_err().to_string();
@@ -123,20 +214,52 @@ fn publish_writes_state_and_surroundings_in_one_request() {
             stage: Phase::Planning,
             time: Time(500),
         };
-        let seen = SurroundingObject { kind: ParticipantKind::Pedestrian, location: [1.0, 1.0], speed: [0.0, 0.0], time: Time(500) };
-        store.publish(&st, &[("p1", seen.clone()), ("p2", seen.clone())], &mut ops).unwrap();
+        let seen = SurroundingObject {
+            kind: ParticipantKind::Pedestrian,
+            location: [1.0, 1.0],
+            speed: [0.0, 0.0],
+            time: Time(500),
+        };
+        store
+            .publish(&st, &[("p1", seen.clone()), ("p2", seen.clone())], &mut ops)
+            .unwrap();
         assert_eq!(ops.puts, 1, "{}: one request", b.name);
         let (kvs, _) = b.kv.get_prefix("/leaseway/car/a/").unwrap();
         let keys: Vec<&str> = kvs.iter().map(|k| k.key.as_str()).collect();
-        assert_eq!(keys, ["/leaseway/car/a/state", "/leaseway/car/a/surrounding/p1", "/leaseway/car/a/surrounding/p2"], "{}", b.name);
+        assert_eq!(
+            keys,
+            [
+                "/leaseway/car/a/state",
+                "/leaseway/car/a/surrounding/p1",
+                "/leaseway/car/a/surrounding/p2"
+            ],
+            "{}",
+            b.name
+        );
         let back: VehicleState = serde_json::from_slice(&kvs[0].value).unwrap();
         assert_eq!(back, st, "{}", b.name);
         // Changed blocks are decoded again: a second writer's lease is seen.
         let mut other = store.read(&mut ops).unwrap();
-        other.block_mut(BlockId(0)).insert(Lease::new("z".into(), ParticipantKind::V2v, Window::new(Time(0), Time(10))));
+        other.block_mut(BlockId(0)).insert(Lease::new(
+            "z".into(),
+            ParticipantKind::V2v,
+            Window::new(Time(0), Time(10)),
+        ));
         let before = store.read(&mut ops).unwrap();
-        assert!(matches!(store.commit(&before, &other, &mut ops).unwrap(), CommitOutcome::Committed(_)));
-        assert!(store.read(&mut ops).unwrap().block(BlockId(0)).of(&"z".into()).is_some(), "{}", b.name);
+        assert!(matches!(
+            store.commit(&before, &other, &mut ops).unwrap(),
+            CommitOutcome::Committed(_)
+        ));
+        assert!(
+            store
+                .read(&mut ops)
+                .unwrap()
+                .block(BlockId(0))
+                .of(&"z".into())
+                .is_some(),
+            "{}",
+            b.name
+        );
     }
 }
 
@@ -148,21 +271,67 @@ fn a_cached_table_is_as_safe_as_a_fresh_read() {
         let mut ops = OpCounts::default();
         let mut cache = None;
         // a applies through the cache; the cache then holds what was committed, with versions.
-        let da = store.step_cached(&mut cache, &sched, Time(0), &[car(&ix, "a", Approach::South)], 3, &mut ops).unwrap();
+        let da = store
+            .step_cached(
+                &mut cache,
+                &sched,
+                Time(0),
+                &[car(&ix, "a", Approach::South)],
+                3,
+                &mut ops,
+            )
+            .unwrap();
         let fresh = store.read(&mut ops).unwrap();
-        assert_eq!(cache.as_ref().unwrap().blocks.iter().map(|x| x.version).collect::<Vec<_>>(), fresh.blocks.iter().map(|x| x.version).collect::<Vec<_>>(), "{}", b.name);
+        assert_eq!(
+            cache
+                .as_ref()
+                .unwrap()
+                .blocks
+                .iter()
+                .map(|x| x.version)
+                .collect::<Vec<_>>(),
+            fresh.blocks.iter().map(|x| x.version).collect::<Vec<_>>(),
+            "{}",
+            b.name
+        );
         // Another writer (a physical car's agent) commits behind the cache's back.
-        let other = store.step(&sched, Time(0), &[car(&ix, "w", Approach::West)], 3, &mut ops).unwrap();
+        let other = store
+            .step(
+                &sched,
+                Time(0),
+                &[car(&ix, "w", Approach::West)],
+                3,
+                &mut ops,
+            )
+            .unwrap();
         // c decides on the stale cache: its commit loses the race, it re-reads, and
         // nobody's lease is lost.
         let before = ops.conflicts;
-        store.step_cached(&mut cache, &sched, Time(0), &[car(&ix, "c", Approach::North)], 3, &mut ops).unwrap();
+        store
+            .step_cached(
+                &mut cache,
+                &sched,
+                Time(0),
+                &[car(&ix, "c", Approach::North)],
+                3,
+                &mut ops,
+            )
+            .unwrap();
         let t = store.read(&mut ops).unwrap();
         for (id, d) in [("a", &da), ("w", &other)] {
-            assert_eq!(t.windows_of(&id.into()), d.table.windows_of(&id.into()), "{}: {id} kept", b.name);
+            assert_eq!(
+                t.windows_of(&id.into()),
+                d.table.windows_of(&id.into()),
+                "{}: {id} kept",
+                b.name
+            );
         }
         assert!(!t.windows_of(&"c".into()).is_empty(), "{}", b.name);
-        assert!(ops.conflicts > before, "{}: the stale cache lost a race", b.name);
+        assert!(
+            ops.conflicts > before,
+            "{}: the stale cache lost a race",
+            b.name
+        );
         assert!(t.overlaps().is_empty());
     }
 }
@@ -176,16 +345,40 @@ fn many_cars_publish_in_chunks_etcd_accepts() {
         // 60 cars with 2 objects each: 180 puts, more than etcd's 128 per transaction.
         let cars: Vec<(VehicleState, Vec<(String, SurroundingObject)>)> = (0..60)
             .map(|i| {
-                let st = VehicleState { name: format!("c{i}"), kind: ParticipantKind::V2v, location: [0.2, -1.0], speed: [0.0, 0.3], heading: 1.57, path: "s0-straight".into(), s: 1.2, stage: Phase::Planning, time: Time(500) };
-                let o = SurroundingObject { kind: ParticipantKind::Pedestrian, location: [1.0, 1.0], speed: [0.0, 0.0], time: Time(500) };
-                (st, vec![("p1".to_string(), o.clone()), ("p2".to_string(), o)])
+                let st = VehicleState {
+                    name: format!("c{i}"),
+                    kind: ParticipantKind::V2v,
+                    location: [0.2, -1.0],
+                    speed: [0.0, 0.3],
+                    heading: 1.57,
+                    path: "s0-straight".into(),
+                    s: 1.2,
+                    stage: Phase::Planning,
+                    time: Time(500),
+                };
+                let o = SurroundingObject {
+                    kind: ParticipantKind::Pedestrian,
+                    location: [1.0, 1.0],
+                    speed: [0.0, 0.0],
+                    time: Time(500),
+                };
+                (
+                    st,
+                    vec![("p1".to_string(), o.clone()), ("p2".to_string(), o)],
+                )
             })
             .collect();
         store.publish_many(&cars, &mut ops).unwrap();
         assert_eq!(ops.puts, 2, "{}: two requests", b.name);
         let (kvs, _) = b.kv.get_prefix("/leaseway/car/").unwrap();
         assert_eq!(kvs.len(), 180, "{}", b.name);
-        let back: VehicleState = serde_json::from_slice(&kvs.iter().find(|k| k.key == "/leaseway/car/c59/state").unwrap().value).unwrap();
+        let back: VehicleState = serde_json::from_slice(
+            &kvs.iter()
+                .find(|k| k.key == "/leaseway/car/c59/state")
+                .unwrap()
+                .value,
+        )
+        .unwrap();
         assert_eq!(back, cars[59].0, "{}", b.name);
     }
 }
@@ -205,14 +398,32 @@ fn eventually(mut f: impl FnMut() -> bool) -> bool {
 fn a_watched_table_follows_other_writers_without_reading() {
     let (ix, sched) = lab();
     for b in common::backends() {
-        let prefix = Layout { prefix: format!("/watched-{}", b.name) };
+        let prefix = Layout {
+            prefix: format!("/watched-{}", b.name),
+        };
         let mine = LeaseStore::new(b.kv.clone(), prefix.clone(), ix.clone());
         let other = LeaseStore::new(b.kv.clone(), prefix, ix.clone());
         let (mut ops, mut theirs) = (OpCounts::default(), OpCounts::default());
         // A lease from before the watch starts, and one after.
-        other.step(&sched, Time(0), &[car(&ix, "early", Approach::West)], 5, &mut theirs).unwrap();
+        other
+            .step(
+                &sched,
+                Time(0),
+                &[car(&ix, "early", Approach::West)],
+                5,
+                &mut theirs,
+            )
+            .unwrap();
         let mut w = Some(TableWatch::start(&mine, &mut ops).unwrap());
-        let d = other.step(&sched, Time(0), &[car(&ix, "late", Approach::South)], 5, &mut theirs).unwrap();
+        let d = other
+            .step(
+                &sched,
+                Time(0),
+                &[car(&ix, "late", Approach::South)],
+                5,
+                &mut theirs,
+            )
+            .unwrap();
         assert!(!d.table.windows_of(&"late".into()).is_empty());
         let truth = other.read(&mut theirs).unwrap();
         assert!(
@@ -224,17 +435,36 @@ fn a_watched_table_follows_other_writers_without_reading() {
         // Deciding from the watch: its own commit is in the copy at once, with versions
         // that let the next commit through.
         let me = car(&ix, "me", Approach::North);
-        let d = mine.step_watched(&mut w, &sched, Time(100), std::slice::from_ref(&me), 5, &mut ops).unwrap();
+        let d = mine
+            .step_watched(
+                &mut w,
+                &sched,
+                Time(100),
+                std::slice::from_ref(&me),
+                5,
+                &mut ops,
+            )
+            .unwrap();
         assert!(!d.table.windows_of(&"me".into()).is_empty(), "{}", b.name);
         let copy = mine.table_watched(&mut w, &mut ops).unwrap();
-        assert_eq!(copy.windows_of(&"me".into()), d.table.windows_of(&"me".into()), "{}", b.name);
+        assert_eq!(
+            copy.windows_of(&"me".into()),
+            d.table.windows_of(&"me".into()),
+            "{}",
+            b.name
+        );
         let moved = Participant { s: 0.55, ..me };
-        mine.step_watched(&mut w, &sched, Time(200), &[moved], 5, &mut ops).unwrap();
+        mine.step_watched(&mut w, &sched, Time(200), &[moved], 5, &mut ops)
+            .unwrap();
         assert_eq!(ops.conflicts, 0, "{}: no race lost against itself", b.name);
         let fin = other.read(&mut theirs).unwrap();
         assert!(fin.overlaps().is_empty(), "{}", b.name);
         for id in ["early", "late", "me"] {
-            assert!(!fin.windows_of(&id.into()).is_empty(), "{}: {id}'s lease kept", b.name);
+            assert!(
+                !fin.windows_of(&id.into()).is_empty(),
+                "{}: {id}'s lease kept",
+                b.name
+            );
         }
     }
 }
@@ -243,22 +473,50 @@ fn a_watched_table_follows_other_writers_without_reading() {
 fn a_lagging_watch_loses_its_race_and_overwrites_nothing() {
     let (ix, sched) = lab();
     for b in common::backends() {
-        let prefix = Layout { prefix: format!("/lagging-{}", b.name) };
+        let prefix = Layout {
+            prefix: format!("/lagging-{}", b.name),
+        };
         let mine = LeaseStore::new(b.kv.clone(), prefix.clone(), ix.clone());
         let other = LeaseStore::new(b.kv.clone(), prefix, ix.clone());
         let (mut ops, mut theirs) = (OpCounts::default(), OpCounts::default());
         let mut w = Some(TableWatch::start(&mine, &mut ops).unwrap());
         let stale = mine.table_watched(&mut w, &mut ops).unwrap();
         // Someone takes the block this car wants; this car decides on its old copy.
-        other.step(&sched, Time(0), &[car(&ix, "first", Approach::South)], 5, &mut theirs).unwrap();
+        other
+            .step(
+                &sched,
+                Time(0),
+                &[car(&ix, "first", Approach::South)],
+                5,
+                &mut theirs,
+            )
+            .unwrap();
         let d = sched.decide(Time(0), &[car(&ix, "second", Approach::South)], &stale);
-        assert_eq!(mine.commit(&stale, &d.table, &mut ops).unwrap(), CommitOutcome::Conflict, "{}", b.name);
+        assert_eq!(
+            mine.commit(&stale, &d.table, &mut ops).unwrap(),
+            CommitOutcome::Conflict,
+            "{}",
+            b.name
+        );
         // step_watched reads again after a lost race; both leases end up in the table,
         // one after the other.
-        mine.step_watched(&mut w, &sched, Time(0), &[car(&ix, "second", Approach::South)], 5, &mut ops).unwrap();
+        mine.step_watched(
+            &mut w,
+            &sched,
+            Time(0),
+            &[car(&ix, "second", Approach::South)],
+            5,
+            &mut ops,
+        )
+        .unwrap();
         let fin = other.read(&mut theirs).unwrap();
         assert!(fin.overlaps().is_empty(), "{}", b.name);
-        assert!(!fin.windows_of(&"first".into()).is_empty() && !fin.windows_of(&"second".into()).is_empty(), "{}", b.name);
+        assert!(
+            !fin.windows_of(&"first".into()).is_empty()
+                && !fin.windows_of(&"second".into()).is_empty(),
+            "{}",
+            b.name
+        );
     }
 }
 
@@ -266,20 +524,26 @@ fn a_lagging_watch_loses_its_race_and_overwrites_nothing() {
 fn a_bad_value_arriving_by_watch_is_reported_with_its_key() {
     let (ix, _) = lab();
     for b in common::backends() {
-        let layout = Layout { prefix: format!("/badwatch-{}", b.name) };
+        let layout = Layout {
+            prefix: format!("/badwatch-{}", b.name),
+        };
         let store = LeaseStore::new(b.kv.clone(), layout.clone(), ix.clone());
         let mut ops = OpCounts::default();
         let mut w = TableWatch::start(&store, &mut ops).unwrap();
         let key = layout.block_key("lab", "g0_0");
         b.kv.put(&key, b"not a lease document").unwrap();
         let mut err = String::new();
-        assert!(eventually(|| match w.table(&store, &mut ops) {
-            Err(e) => {
-                err = e.to_string();
-                true
-            }
-            Ok(_) => false,
-        }), "{}", b.name);
+        assert!(
+            eventually(|| match w.table(&store, &mut ops) {
+                Err(e) => {
+                    err = e.to_string();
+                    true
+                }
+                Ok(_) => false,
+            }),
+            "{}",
+            b.name
+        );
         assert!(err.contains(&key), "{}: {err}", b.name);
     }
 }

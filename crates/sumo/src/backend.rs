@@ -93,14 +93,30 @@ pub trait SumoBackend {
     /// The edges of a vehicle's route.
     fn route(&mut self, vehicle: &str) -> Result<Vec<String>, SumoError>;
     /// Adds a vehicle on an existing route, departing now.
-    fn add_vehicle(&mut self, id: &str, route: &str, vtype: &str, depart_lane: &str, depart_speed: &str) -> Result<(), SumoError>;
+    fn add_vehicle(
+        &mut self,
+        id: &str,
+        route: &str,
+        vtype: &str,
+        depart_lane: &str,
+        depart_speed: &str,
+    ) -> Result<(), SumoError>;
     /// Commands a speed (m/s); negative hands control back to SUMO's model.
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError>;
     /// SUMO's speed mode bit set (see SUMO's `setSpeedMode`).
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError>;
     /// Puts a vehicle at network `x, y` with SUMO heading `angle` (an external vehicle:
     /// a physical car, or a rapier body). `keep_route` as in SUMO's `moveToXY`.
-    fn move_to_xy(&mut self, vehicle: &str, edge: &str, lane: i32, x: f64, y: f64, angle: f64, keep_route: i32) -> Result<(), SumoError>;
+    fn move_to_xy(
+        &mut self,
+        vehicle: &str,
+        edge: &str,
+        lane: i32,
+        x: f64,
+        y: f64,
+        angle: f64,
+        keep_route: i32,
+    ) -> Result<(), SumoError>;
     /// Collisions SUMO detected in the last step.
     fn collisions(&mut self) -> Result<Vec<CollisionObs>, SumoError>;
     /// Vehicles and persons still in the network or yet to depart.

@@ -41,12 +41,18 @@ pub fn sumo_angle_from_dir(d: Vec2) -> f64 {
 impl Frames {
     /// Network point -> intersection frame point.
     pub fn net_to_ix(&self, x: f64, y: f64) -> Vec2 {
-        Vec2::new((x - self.net_offset.x - self.centre.x) / self.scale, (y - self.net_offset.y - self.centre.y) / self.scale)
+        Vec2::new(
+            (x - self.net_offset.x - self.centre.x) / self.scale,
+            (y - self.net_offset.y - self.centre.y) / self.scale,
+        )
     }
 
     /// Intersection frame point -> network point.
     pub fn ix_to_net(&self, p: Vec2) -> (f64, f64) {
-        (p.x * self.scale + self.centre.x + self.net_offset.x, p.y * self.scale + self.centre.y + self.net_offset.y)
+        (
+            p.x * self.scale + self.centre.x + self.net_offset.x,
+            p.y * self.scale + self.centre.y + self.net_offset.y,
+        )
     }
 
     /// A SUMO vehicle's front bumper and angle -> its reference point and heading in the
@@ -97,13 +103,20 @@ mod tests {
         assert!(close(dir_from_sumo_angle(0.0), Vec2::new(0.0, 1.0)));
         assert!(close(dir_from_sumo_angle(90.0), Vec2::new(1.0, 0.0)));
         for a in [0.0, 10.0, 90.0, 181.0, 270.0, 359.0] {
-            assert!((sumo_angle_from_dir(dir_from_sumo_angle(a)) - a).abs() < 1e-9, "{a}");
+            assert!(
+                (sumo_angle_from_dir(dir_from_sumo_angle(a)) - a).abs() < 1e-9,
+                "{a}"
+            );
         }
     }
 
     #[test]
     fn offset_and_scale_are_applied_and_inverted() {
-        let f = Frames { net_offset: Vec2::new(200.0, 150.0), centre: Vec2::new(10.0, -5.0), scale: 10.0 };
+        let f = Frames {
+            net_offset: Vec2::new(200.0, 150.0),
+            centre: Vec2::new(10.0, -5.0),
+            scale: 10.0,
+        };
         let p = f.net_to_ix(200.0 + 10.0 + 2.0, 150.0 - 5.0 - 40.0);
         assert!(close(p, Vec2::new(0.2, -4.0)), "{p:?}");
         let (x, y) = f.ix_to_net(p);
@@ -113,7 +126,11 @@ mod tests {
     #[test]
     fn front_bumper_becomes_reference_point() {
         // Lab: a QCar heading north with its bumper at the box edge; reference 0.23 m behind.
-        let f = Frames { net_offset: Vec2::new(0.0, 0.0), centre: Vec2::new(0.0, 0.0), scale: 10.0 };
+        let f = Frames {
+            net_offset: Vec2::new(0.0, 0.0),
+            centre: Vec2::new(0.0, 0.0),
+            scale: 10.0,
+        };
         let (r, d) = f.vehicle_to_ix(2.0, -4.0, 0.0, 0.23);
         assert!(close(r, Vec2::new(0.2, -0.63)), "{r:?}");
         let (x, y, a) = f.ix_to_vehicle(r, d, 0.23);
@@ -124,6 +141,9 @@ mod tests {
     #[test]
     fn mat_frame_has_the_box_at_its_centre() {
         assert!(close(ix_to_mat(Vec2::new(0.0, 0.0)), Vec2::new(2.25, 2.25)));
-        assert!(close(mat_to_ix(ix_to_mat(Vec2::new(0.3, -1.0))), Vec2::new(0.3, -1.0)));
+        assert!(close(
+            mat_to_ix(ix_to_mat(Vec2::new(0.3, -1.0))),
+            Vec2::new(0.3, -1.0)
+        ));
     }
 }

@@ -29,7 +29,12 @@ impl SumoLaunch {
     /// SUMO's options (without the binary).
     pub fn args(&self) -> Vec<String> {
         let p = |x: &Path| x.display().to_string();
-        let routes = self.routes.iter().map(|r| p(r)).collect::<Vec<_>>().join(",");
+        let routes = self
+            .routes
+            .iter()
+            .map(|r| p(r))
+            .collect::<Vec<_>>()
+            .join(",");
         let mut a: Vec<String> = vec![
             "--net-file".into(),
             p(&self.net),
@@ -75,7 +80,8 @@ impl SumoLaunch {
                 return Err(SumoError::Start(format!("{} does not exist", f.display())));
             }
         }
-        std::fs::create_dir_all(&self.out_dir).map_err(|e| SumoError::Start(format!("creating {}: {e}", self.out_dir.display())))
+        std::fs::create_dir_all(&self.out_dir)
+            .map_err(|e| SumoError::Start(format!("creating {}: {e}", self.out_dir.display())))
     }
 
     /// Starts `sumo` from `sumo_home` listening for TraCI on a free loopback port and
@@ -84,24 +90,37 @@ impl SumoLaunch {
         self.check_files()?;
         let bin = sumo_home.join("bin").join("sumo");
         if !bin.is_file() {
-            return Err(SumoError::Start(format!("{} not found (SUMO_HOME {})", bin.display(), sumo_home.display())));
+            return Err(SumoError::Start(format!(
+                "{} not found (SUMO_HOME {})",
+                bin.display(),
+                sumo_home.display()
+            )));
         }
         let port = std::net::TcpListener::bind("127.0.0.1:0")
             .and_then(|l| l.local_addr())
             .map_err(|e| SumoError::Start(format!("no free port: {e}")))?
             .port();
         let log = self.out_dir.join("sumo.log");
-        let logf = std::fs::File::create(&log).map_err(|e| SumoError::Start(format!("creating {}: {e}", log.display())))?;
+        let logf = std::fs::File::create(&log)
+            .map_err(|e| SumoError::Start(format!("creating {}: {e}", log.display())))?;
         let child = Command::new(&bin)
             .args(self.args())
             .args(["--remote-port", &port.to_string(), "--num-clients", "1"])
             .env("SUMO_HOME", sumo_home)
             .stdin(Stdio::null())
-            .stdout(logf.try_clone().map_err(|e| SumoError::Start(e.to_string()))?)
+            .stdout(
+                logf.try_clone()
+                    .map_err(|e| SumoError::Start(e.to_string()))?,
+            )
             .stderr(logf)
             .spawn()
             .map_err(|e| SumoError::Start(format!("{}: {e}", bin.display())))?;
-        TraciBackend::connect(&format!("127.0.0.1:{port}"), Some(child), Duration::from_secs(20)).map_err(|e| match e {
+        TraciBackend::connect(
+            &format!("127.0.0.1:{port}"),
+            Some(child),
+            Duration::from_secs(20),
+        )
+        .map_err(|e| match e {
             SumoError::Start(m) => SumoError::Start(format!("{m}; see {}", log.display())),
             other => other,
         })
@@ -143,7 +162,9 @@ pub fn find_venv() -> Result<PathBuf, SumoError> {
             return Ok(v);
         }
         if !dir.pop() {
-            return Err(SumoError::Start("no .venv here or above (set LEASEWAY_VENV, or run scripts/setup.sh)".into()));
+            return Err(SumoError::Start(
+                "no .venv here or above (set LEASEWAY_VENV, or run scripts/setup.sh)".into(),
+            ));
         }
     }
 }

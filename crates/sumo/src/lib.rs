@@ -13,6 +13,9 @@ pub mod netfile;
 pub mod traci;
 pub mod tripinfo;
 
-pub use backend::{CollisionObs, PersonObs, SumoBackend, SumoError, VehicleObs, SPEED_MODE_DEFAULT, SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION};
+pub use backend::{
+    CollisionObs, PersonObs, SumoBackend, SumoError, VehicleObs, SPEED_MODE_DEFAULT,
+    SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
+};
 pub use frames::Frames;
 pub use launch::{find_sumo_home, SumoLaunch};

@@ -36,7 +36,10 @@ pub struct NetError {
 impl NetInfo {
     /// Reads `file`, taking `junction` as the crossroads.
     pub fn read(file: &Path, junction: &str) -> Result<NetInfo, NetError> {
-        let err = |why: String| NetError { file: file.display().to_string(), why };
+        let err = |why: String| NetError {
+            file: file.display().to_string(),
+            why,
+        };
         let text = std::fs::read_to_string(file).map_err(|e| err(format!("cannot read: {e}")))?;
         NetInfo::parse(&text, junction).map_err(err)
     }
@@ -46,16 +49,37 @@ impl NetInfo {
         let doc = roxmltree::Document::parse(text).map_err(|e| format!("not valid XML: {e}"))?;
         let root = doc.root_element();
         if root.tag_name().name() != "net" {
-            return Err(format!("root element is <{}>, not <net>: not a SUMO network", root.tag_name().name()));
+            return Err(format!(
+                "root element is <{}>, not <net>: not a SUMO network",
+                root.tag_name().name()
+            ));
         }
         let num = |n: &roxmltree::Node, a: &str| -> Result<f64, String> {
-            let v = n.attribute(a).ok_or_else(|| format!("<{}> at byte {} has no {a}", n.tag_name().name(), n.range().start))?;
-            v.parse().map_err(|_| format!("<{}> {a}=\"{v}\" is not a number", n.tag_name().name()))
+            let v = n.attribute(a).ok_or_else(|| {
+                format!(
+                    "<{}> at byte {} has no {a}",
+                    n.tag_name().name(),
+                    n.range().start
+                )
+            })?;
+            v.parse()
+                .map_err(|_| format!("<{}> {a}=\"{v}\" is not a number", n.tag_name().name()))
         };
-        let loc = root.children().find(|n| n.has_tag_name("location")).ok_or("no <location> element")?;
-        let off = loc.attribute("netOffset").ok_or("<location> has no netOffset")?;
-        let (ox, oy) = off.split_once(',').ok_or_else(|| format!("netOffset \"{off}\" is not x,y"))?;
-        let parse = |s: &str| s.trim().parse::<f64>().map_err(|_| format!("netOffset \"{off}\" is not x,y"));
+        let loc = root
+            .children()
+            .find(|n| n.has_tag_name("location"))
+            .ok_or("no <location> element")?;
+        let off = loc
+            .attribute("netOffset")
+            .ok_or("<location> has no netOffset")?;
+        let (ox, oy) = off
+            .split_once(',')
+            .ok_or_else(|| format!("netOffset \"{off}\" is not x,y"))?;
+        let parse = |s: &str| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("netOffset \"{off}\" is not x,y"))
+        };
         let net_offset = Vec2::new(parse(ox)?, parse(oy)?);
         let mut nodes = BTreeMap::new();
         let mut jtype = None;
@@ -70,7 +94,8 @@ impl NetInfo {
             }
             nodes.insert(id.to_string(), p);
         }
-        let junction_type = jtype.ok_or_else(|| format!("no junction \"{junction}\" in the network"))?;
+        let junction_type =
+            jtype.ok_or_else(|| format!("no junction \"{junction}\" in the network"))?;
         let centre = nodes[junction];
         let side = |p: Vec2| -> Approach {
             let d = p - centre;
@@ -86,42 +111,70 @@ impl NetInfo {
                 Approach::West
             }
         };
-        let (mut incoming, mut outgoing, mut edge_length) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
+        let (mut incoming, mut outgoing, mut edge_length) =
+            (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
         for e in root.children().filter(|n| n.has_tag_name("edge")) {
             if e.attribute("function").is_some() {
                 continue; // internal edges, crossings, walking areas
             }
-            let (id, from, to) = (e.attribute("id").unwrap_or_default(), e.attribute("from").unwrap_or_default(), e.attribute("to").unwrap_or_default());
+            let (id, from, to) = (
+                e.attribute("id").unwrap_or_default(),
+                e.attribute("from").unwrap_or_default(),
+                e.attribute("to").unwrap_or_default(),
+            );
             if let Some(lane) = e.children().find(|n| n.has_tag_name("lane")) {
                 edge_length.insert(id.to_string(), num(&lane, "length")?);
             }
             if to == junction {
-                let p = nodes.get(from).ok_or_else(|| format!("edge {id} starts at unknown node {from}"))?;
+                let p = nodes
+                    .get(from)
+                    .ok_or_else(|| format!("edge {id} starts at unknown node {from}"))?;
                 incoming.insert(id.to_string(), side(*p));
             } else if from == junction {
-                let p = nodes.get(to).ok_or_else(|| format!("edge {id} ends at unknown node {to}"))?;
+                let p = nodes
+                    .get(to)
+                    .ok_or_else(|| format!("edge {id} ends at unknown node {to}"))?;
                 outgoing.insert(id.to_string(), side(*p));
             }
         }
         if incoming.len() != 4 || outgoing.len() != 4 {
             return Err(format!("junction {junction} has {} incoming and {} outgoing edges; leaseway needs a four-arm crossroads", incoming.len(), outgoing.len()));
         }
-        Ok(NetInfo { net_offset, centre, incoming, outgoing, junction_type, edge_length })
+        Ok(NetInfo {
+            net_offset,
+            centre,
+            incoming,
+            outgoing,
+            junction_type,
+            edge_length,
+        })
     }
 
     /// Frames for this network at `scale` network metres per intersection metre.
     pub fn frames(&self, scale: f64) -> Frames {
-        Frames { net_offset: self.net_offset, centre: self.centre, scale }
+        Frames {
+            net_offset: self.net_offset,
+            centre: self.centre,
+            scale,
+        }
     }
 
     /// The incoming edge from side `a`.
     pub fn incoming_from(&self, a: Approach) -> &str {
-        self.incoming.iter().find(|(_, &s)| s == a).map(|(e, _)| e.as_str()).expect("four arms, checked on parse")
+        self.incoming
+            .iter()
+            .find(|(_, &s)| s == a)
+            .map(|(e, _)| e.as_str())
+            .expect("four arms, checked on parse")
     }
 
     /// The outgoing edge towards side `a`.
     pub fn outgoing_to(&self, a: Approach) -> &str {
-        self.outgoing.iter().find(|(_, &s)| s == a).map(|(e, _)| e.as_str()).expect("four arms, checked on parse")
+        self.outgoing
+            .iter()
+            .find(|(_, &s)| s == a)
+            .map(|(e, _)| e.as_str())
+            .expect("four arms, checked on parse")
     }
 
     /// The movement of a route through the junction: where it comes from and what it does.
@@ -135,7 +188,12 @@ impl NetInfo {
 
 /// The turn from approach side `from` to exit side `to` (right-hand traffic).
 pub fn turn_between(from: Approach, to: Approach) -> Turn {
-    let ix = |a: Approach| Approach::ALL.iter().position(|&x| x == a).expect("one of four");
+    let ix = |a: Approach| {
+        Approach::ALL
+            .iter()
+            .position(|&x| x == a)
+            .expect("one of four")
+    };
     match (ix(to) + 4 - ix(from)) % 4 {
         1 => Turn::Right,
         2 => Turn::Straight,
@@ -146,7 +204,10 @@ pub fn turn_between(from: Approach, to: Approach) -> Turn {
 
 /// The exit side of a movement.
 pub fn exit_side(from: Approach, turn: Turn) -> Approach {
-    let i = Approach::ALL.iter().position(|&x| x == from).expect("one of four");
+    let i = Approach::ALL
+        .iter()
+        .position(|&x| x == from)
+        .expect("one of four");
     let d = match turn {
         Turn::Right => 1,
         Turn::Left => 3,

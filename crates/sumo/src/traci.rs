@@ -36,7 +36,9 @@ pub mod var {
     /// Lane index.
     pub const LANE_INDEX: u8 = 0x52;
     /// What leaseway reads of a vehicle, in [`crate::VehicleObs`] order.
-    pub const VEHICLE: [u8; 8] = [TYPE, POSITION, ANGLE, SPEED, ROAD_ID, LANE_INDEX, LENGTH, WIDTH];
+    pub const VEHICLE: [u8; 8] = [
+        TYPE, POSITION, ANGLE, SPEED, ROAD_ID, LANE_INDEX, LENGTH, WIDTH,
+    ];
     /// What leaseway reads of a person, in [`crate::PersonObs`] order.
     pub const PERSON: [u8; 4] = [POSITION, ANGLE, SPEED, ROAD_ID];
 }
@@ -142,7 +144,11 @@ struct Reader<'a> {
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize) -> Result<&'a [u8], SumoError> {
         if self.at + n > self.b.len() {
-            return Err(SumoError::Protocol(format!("response ended at byte {} of {}, wanted {n} more", self.at, self.b.len())));
+            return Err(SumoError::Protocol(format!(
+                "response ended at byte {} of {}, wanted {n} more",
+                self.at,
+                self.b.len()
+            )));
         }
         let s = &self.b[self.at..self.at + n];
         self.at += n;
@@ -152,17 +158,22 @@ impl<'a> Reader<'a> {
         Ok(self.take(1)?[0])
     }
     fn i32(&mut self) -> Result<i32, SumoError> {
-        Ok(i32::from_be_bytes(self.take(4)?.try_into().expect("4 bytes")))
+        Ok(i32::from_be_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
     }
     fn f64(&mut self) -> Result<f64, SumoError> {
-        Ok(f64::from_be_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(f64::from_be_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
     fn string(&mut self) -> Result<String, SumoError> {
         let n = self.i32()?;
         if n < 0 {
             return Err(SumoError::Protocol(format!("negative string length {n}")));
         }
-        String::from_utf8(self.take(n as usize)?.to_vec()).map_err(|e| SumoError::Protocol(format!("string is not UTF-8: {e}")))
+        String::from_utf8(self.take(n as usize)?.to_vec())
+            .map_err(|e| SumoError::Protocol(format!("string is not UTF-8: {e}")))
     }
     fn value(&mut self) -> Result<Value, SumoError> {
         let t = self.u8()?;
@@ -173,14 +184,21 @@ impl<'a> Reader<'a> {
             TYPE_STRING => Value::Str(self.string()?),
             TYPE_STRINGLIST => {
                 let n = self.i32()?;
-                (0..n).map(|_| self.string()).collect::<Result<_, _>>().map(Value::StrList)?
+                (0..n)
+                    .map(|_| self.string())
+                    .collect::<Result<_, _>>()
+                    .map(Value::StrList)?
             }
             TYPE_POS2D => Value::Pos(self.f64()?, self.f64()?),
             TYPE_COMPOUND => {
                 let n = self.i32()?;
                 Value::Compound((0..n).map(|_| self.value()).collect::<Result<_, _>>()?)
             }
-            other => return Err(SumoError::Protocol(format!("unsupported value type 0x{other:02x}"))),
+            other => {
+                return Err(SumoError::Protocol(format!(
+                    "unsupported value type 0x{other:02x}"
+                )))
+            }
         })
     }
     /// A command's length prefix; returns the content length after the id byte.
@@ -213,25 +231,39 @@ pub struct TraciBackend {
 
 impl TraciBackend {
     /// Connects to a SUMO listening on `addr` (`host:port`), retrying while it starts.
-    pub fn connect(addr: &str, child: Option<Child>, timeout: Duration) -> Result<TraciBackend, SumoError> {
+    pub fn connect(
+        addr: &str,
+        child: Option<Child>,
+        timeout: Duration,
+    ) -> Result<TraciBackend, SumoError> {
         let started = std::time::Instant::now();
         let mut child = child;
         loop {
             match TcpStream::connect(addr) {
                 Ok(stream) => {
                     stream.set_nodelay(true).ok();
-                    let mut t = TraciBackend { stream, child, msg: Vec::new(), queue: Vec::new(), closed: false };
+                    let mut t = TraciBackend {
+                        stream,
+                        child,
+                        msg: Vec::new(),
+                        queue: Vec::new(),
+                        closed: false,
+                    };
                     t.check_version()?;
                     return Ok(t);
                 }
                 Err(e) => {
                     if let Some(c) = child.as_mut() {
                         if let Ok(Some(status)) = c.try_wait() {
-                            return Err(SumoError::Start(format!("sumo exited with {status} before accepting TraCI on {addr}")));
+                            return Err(SumoError::Start(format!(
+                                "sumo exited with {status} before accepting TraCI on {addr}"
+                            )));
                         }
                     }
                     if started.elapsed() > timeout {
-                        return Err(SumoError::Start(format!("no TraCI server on {addr} after {timeout:?}: {e}")));
+                        return Err(SumoError::Start(format!(
+                            "no TraCI server on {addr} after {timeout:?}: {e}"
+                        )));
                     }
                     std::thread::sleep(Duration::from_millis(20));
                 }
@@ -251,20 +283,31 @@ impl TraciBackend {
         let api = rd.i32()?;
         let text = rd.string()?;
         if api < 20 {
-            return Err(SumoError::Start(format!("TraCI API {api} ({text}) is too old; leaseway needs SUMO 1.x (API 20+)")));
+            return Err(SumoError::Start(format!(
+                "TraCI API {api} ({text}) is too old; leaseway needs SUMO 1.x (API 20+)"
+            )));
         }
         Ok(())
     }
 
     fn queue_cmd(&mut self, id: u8, body: &[u8], what: impl Into<String>, returns_value: bool) {
         put_command(&mut self.msg, id, body);
-        self.queue.push(Pending { id, what: what.into(), returns_value });
+        self.queue.push(Pending {
+            id,
+            what: what.into(),
+            returns_value,
+        });
     }
 
     fn queue_get(&mut self, domain: u8, var: u8, obj: &str) {
         let mut body = vec![var];
         put_string(&mut body, obj);
-        self.queue_cmd(domain, &body, format!("get 0x{domain:02x}/0x{var:02x}({obj})"), true);
+        self.queue_cmd(
+            domain,
+            &body,
+            format!("get 0x{domain:02x}/0x{var:02x}({obj})"),
+            true,
+        );
     }
 
     fn queue_set(&mut self, var: u8, obj: &str, v: &Value, what: String) {
@@ -279,7 +322,9 @@ impl TraciBackend {
     /// for getters; the whole content for others).
     fn flush(&mut self) -> Result<Vec<Vec<u8>>, SumoError> {
         if self.closed {
-            return Err(SumoError::Closed("the TraCI connection is already closed".into()));
+            return Err(SumoError::Closed(
+                "the TraCI connection is already closed".into(),
+            ));
         }
         if self.queue.is_empty() {
             return Ok(Vec::new()); // SUMO does not answer an empty message
@@ -291,13 +336,17 @@ impl TraciBackend {
         let lost = |e: std::io::Error| SumoError::Closed(format!("TraCI peer: {e}"));
         self.stream.write_all(&out).map_err(lost)?;
         let mut len = [0u8; 4];
-        self.stream.read_exact(&mut len).map_err(|e| SumoError::Closed(format!("TraCI peer closed the socket ({e})")))?;
+        self.stream
+            .read_exact(&mut len)
+            .map_err(|e| SumoError::Closed(format!("TraCI peer closed the socket ({e})")))?;
         let n = i32::from_be_bytes(len) as usize;
         if n < 4 {
             return Err(SumoError::Protocol(format!("message length {n}")));
         }
         let mut buf = vec![0u8; n - 4];
-        self.stream.read_exact(&mut buf).map_err(|e| SumoError::Closed(format!("TraCI peer closed the socket mid-message ({e})")))?;
+        self.stream.read_exact(&mut buf).map_err(|e| {
+            SumoError::Closed(format!("TraCI peer closed the socket mid-message ({e})"))
+        })?;
         let mut rd = Reader { b: &buf, at: 0 };
         let mut values = Vec::new();
         for p in &queue {
@@ -306,16 +355,24 @@ impl TraciBackend {
             let status = rd.u8()?;
             let text = rd.string()?;
             if id != p.id {
-                return Err(SumoError::Protocol(format!("answer for 0x{id:02x} to command 0x{:02x} ({})", p.id, p.what)));
+                return Err(SumoError::Protocol(format!(
+                    "answer for 0x{id:02x} to command 0x{:02x} ({})",
+                    p.id, p.what
+                )));
             }
             if status != 0 {
-                return Err(SumoError::Refused { command: p.what.clone(), message: text });
+                return Err(SumoError::Refused {
+                    command: p.what.clone(),
+                    message: text,
+                });
             }
             if p.id == CMD_SIMSTEP {
                 // Subscription results follow; leaseway subscribes to nothing.
                 let subs = rd.i32()?;
                 if subs != 0 {
-                    return Err(SumoError::Protocol(format!("{subs} unexpected subscription results")));
+                    return Err(SumoError::Protocol(format!(
+                        "{subs} unexpected subscription results"
+                    )));
                 }
                 continue;
             }
@@ -344,31 +401,41 @@ fn get_value(body: &[u8]) -> Result<Value, SumoError> {
 fn as_f64(v: Value, what: &str) -> Result<f64, SumoError> {
     match v {
         Value::Double(d) => Ok(d),
-        other => Err(SumoError::Protocol(format!("{what}: expected a double, got {other:?}"))),
+        other => Err(SumoError::Protocol(format!(
+            "{what}: expected a double, got {other:?}"
+        ))),
     }
 }
 fn as_i32(v: Value, what: &str) -> Result<i32, SumoError> {
     match v {
         Value::Int(i) => Ok(i),
-        other => Err(SumoError::Protocol(format!("{what}: expected an int, got {other:?}"))),
+        other => Err(SumoError::Protocol(format!(
+            "{what}: expected an int, got {other:?}"
+        ))),
     }
 }
 fn as_string(v: Value, what: &str) -> Result<String, SumoError> {
     match v {
         Value::Str(s) => Ok(s),
-        other => Err(SumoError::Protocol(format!("{what}: expected a string, got {other:?}"))),
+        other => Err(SumoError::Protocol(format!(
+            "{what}: expected a string, got {other:?}"
+        ))),
     }
 }
 fn as_list(v: Value, what: &str) -> Result<Vec<String>, SumoError> {
     match v {
         Value::StrList(l) => Ok(l),
-        other => Err(SumoError::Protocol(format!("{what}: expected a string list, got {other:?}"))),
+        other => Err(SumoError::Protocol(format!(
+            "{what}: expected a string list, got {other:?}"
+        ))),
     }
 }
 fn as_pos(v: Value, what: &str) -> Result<(f64, f64), SumoError> {
     match v {
         Value::Pos(x, y) => Ok((x, y)),
-        other => Err(SumoError::Protocol(format!("{what}: expected a position, got {other:?}"))),
+        other => Err(SumoError::Protocol(format!(
+            "{what}: expected a position, got {other:?}"
+        ))),
     }
 }
 
@@ -395,7 +462,10 @@ impl SumoBackend for TraciBackend {
     fn step(&mut self) -> Result<f64, SumoError> {
         self.queue_cmd(CMD_SIMSTEP, &0f64.to_be_bytes(), "simulationStep", false);
         self.flush()?;
-        as_f64(self.get_one(CMD_GET_SIM, VAR_TIME, "")?, "simulation.getTime")
+        as_f64(
+            self.get_one(CMD_GET_SIM, VAR_TIME, "")?,
+            "simulation.getTime",
+        )
     }
 
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
@@ -407,7 +477,10 @@ impl SumoBackend for TraciBackend {
         }
         let r = self.flush()?;
         let mut vals = r.iter().map(|b| get_value(b));
-        let mut next = || vals.next().unwrap_or_else(|| Err(SumoError::Protocol("missing vehicle value".into())));
+        let mut next = || {
+            vals.next()
+                .unwrap_or_else(|| Err(SumoError::Protocol("missing vehicle value".into())))
+        };
         let mut out = Vec::with_capacity(ids.len());
         for id in ids {
             let vtype = as_string(next()?, "vehicle type")?;
@@ -418,7 +491,18 @@ impl SumoBackend for TraciBackend {
             let lane = as_i32(next()?, "vehicle lane index")?;
             let length = as_f64(next()?, "vehicle length")?;
             let width = as_f64(next()?, "vehicle width")?;
-            out.push(VehicleObs { id, vtype, x, y, angle, speed, road, lane, length, width });
+            out.push(VehicleObs {
+                id,
+                vtype,
+                x,
+                y,
+                angle,
+                speed,
+                road,
+                lane,
+                length,
+                width,
+            });
         }
         Ok(out)
     }
@@ -432,23 +516,43 @@ impl SumoBackend for TraciBackend {
         }
         let r = self.flush()?;
         let mut vals = r.iter().map(|b| get_value(b));
-        let mut next = || vals.next().unwrap_or_else(|| Err(SumoError::Protocol("missing person value".into())));
+        let mut next = || {
+            vals.next()
+                .unwrap_or_else(|| Err(SumoError::Protocol("missing person value".into())))
+        };
         let mut out = Vec::with_capacity(ids.len());
         for id in ids {
             let (x, y) = as_pos(next()?, "person position")?;
             let angle = as_f64(next()?, "person angle")?;
             let speed = as_f64(next()?, "person speed")?;
             let road = as_string(next()?, "person road")?;
-            out.push(PersonObs { id, x, y, angle, speed, road });
+            out.push(PersonObs {
+                id,
+                x,
+                y,
+                angle,
+                speed,
+                road,
+            });
         }
         Ok(out)
     }
 
     fn route(&mut self, vehicle: &str) -> Result<Vec<String>, SumoError> {
-        as_list(self.get_one(CMD_GET_VEHICLE, VAR_EDGES, vehicle)?, "vehicle route")
+        as_list(
+            self.get_one(CMD_GET_VEHICLE, VAR_EDGES, vehicle)?,
+            "vehicle route",
+        )
     }
 
-    fn add_vehicle(&mut self, id: &str, route: &str, vtype: &str, depart_lane: &str, depart_speed: &str) -> Result<(), SumoError> {
+    fn add_vehicle(
+        &mut self,
+        id: &str,
+        route: &str,
+        vtype: &str,
+        depart_lane: &str,
+        depart_speed: &str,
+    ) -> Result<(), SumoError> {
         let s = |x: &str| Value::Str(x.to_string());
         let v = Value::Compound(vec![
             s(route),
@@ -473,16 +577,35 @@ impl SumoBackend for TraciBackend {
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
         // Sent with the next command that needs an answer (one round trip per step, not
         // one per car); an error is reported then, naming this command.
-        self.queue_set(VAR_SPEED, vehicle, &Value::Double(speed), format!("vehicle.setSpeed({vehicle})"));
+        self.queue_set(
+            VAR_SPEED,
+            vehicle,
+            &Value::Double(speed),
+            format!("vehicle.setSpeed({vehicle})"),
+        );
         Ok(())
     }
 
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
-        self.queue_set(VAR_SPEEDSETMODE, vehicle, &Value::Int(mode), format!("vehicle.setSpeedMode({vehicle})"));
+        self.queue_set(
+            VAR_SPEEDSETMODE,
+            vehicle,
+            &Value::Int(mode),
+            format!("vehicle.setSpeedMode({vehicle})"),
+        );
         Ok(())
     }
 
-    fn move_to_xy(&mut self, vehicle: &str, edge: &str, lane: i32, x: f64, y: f64, angle: f64, keep_route: i32) -> Result<(), SumoError> {
+    fn move_to_xy(
+        &mut self,
+        vehicle: &str,
+        edge: &str,
+        lane: i32,
+        x: f64,
+        y: f64,
+        angle: f64,
+        keep_route: i32,
+    ) -> Result<(), SumoError> {
         let v = Value::Compound(vec![
             Value::Str(edge.into()),
             Value::Int(lane),
@@ -491,7 +614,12 @@ impl SumoBackend for TraciBackend {
             Value::Double(angle),
             Value::Byte(keep_route as i8),
         ]);
-        self.queue_set(MOVE_TO_XY, vehicle, &v, format!("vehicle.moveToXY({vehicle})"));
+        self.queue_set(
+            MOVE_TO_XY,
+            vehicle,
+            &v,
+            format!("vehicle.moveToXY({vehicle})"),
+        );
         self.flush().map(|_| ())
     }
 
@@ -504,7 +632,9 @@ impl SumoBackend for TraciBackend {
         let _var = rd.u8()?;
         let _obj = rd.string()?;
         if rd.u8()? != TYPE_COMPOUND {
-            return Err(SumoError::Protocol("collisions: expected a compound".into()));
+            return Err(SumoError::Protocol(
+                "collisions: expected a compound".into(),
+            ));
         }
         let _items = rd.i32()?;
         let n = as_i32(rd.value()?, "collision count")?;
@@ -515,14 +645,22 @@ impl SumoBackend for TraciBackend {
             let kind = as_string(f.remove(6), "collision type")?;
             let victim = as_string(f.remove(1), "collision victim")?;
             let collider = as_string(f.remove(0), "collision collider")?;
-            out.push(CollisionObs { collider, victim, kind, lane });
+            out.push(CollisionObs {
+                collider,
+                victim,
+                kind,
+                lane,
+            });
         }
         out.sort();
         Ok(out)
     }
 
     fn min_expected(&mut self) -> Result<i32, SumoError> {
-        as_i32(self.get_one(CMD_GET_SIM, VAR_MIN_EXPECTED, "")?, "simulation.getMinExpectedNumber")
+        as_i32(
+            self.get_one(CMD_GET_SIM, VAR_MIN_EXPECTED, "")?,
+            "simulation.getMinExpectedNumber",
+        )
     }
 
     fn close(&mut self) -> Result<(), SumoError> {
@@ -559,7 +697,14 @@ mod tests {
 
     #[test]
     fn values_round_trip() {
-        let v = Value::Compound(vec![Value::Str("e".into()), Value::Int(-3), Value::Double(1.5), Value::Byte(2), Value::StrList(vec!["a".into(), "".into()]), Value::Pos(1.0, -2.0)]);
+        let v = Value::Compound(vec![
+            Value::Str("e".into()),
+            Value::Int(-3),
+            Value::Double(1.5),
+            Value::Byte(2),
+            Value::StrList(vec!["a".into(), "".into()]),
+            Value::Pos(1.0, -2.0),
+        ]);
         let mut b = Vec::new();
         put_value(&mut b, &v);
         let mut rd = Reader { b: &b, at: 0 };
@@ -580,7 +725,10 @@ mod tests {
 
     #[test]
     fn truncated_input_is_an_error_not_a_panic() {
-        let mut rd = Reader { b: &[TYPE_STRING, 0, 0, 0, 9, b'a'], at: 0 };
+        let mut rd = Reader {
+            b: &[TYPE_STRING, 0, 0, 0, 9, b'a'],
+            at: 0,
+        };
         assert!(matches!(rd.value(), Err(SumoError::Protocol(_))));
         let mut rd = Reader { b: &[0x42], at: 0 };
         assert!(matches!(rd.value(), Err(SumoError::Protocol(_))));

@@ -28,7 +28,11 @@ pub fn read(file: &Path) -> Result<Vec<Trip>, String> {
 /// Parses tripinfo XML.
 pub fn parse(text: &str) -> Result<Vec<Trip>, String> {
     let doc = roxmltree::Document::parse(text).map_err(|e| e.to_string())?;
-    let num = |n: &roxmltree::Node, a: &str| n.attribute(a).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    let num = |n: &roxmltree::Node, a: &str| {
+        n.attribute(a)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
     let mut out = Vec::new();
     for n in doc.root_element().children().filter(|n| n.is_element()) {
         match n.tag_name().name() {
@@ -41,9 +45,24 @@ pub fn parse(text: &str) -> Result<Vec<Trip>, String> {
                 person: false,
             }),
             "personinfo" => {
-                let loss = n.children().filter(|c| c.has_tag_name("walk")).map(|w| num(&w, "timeLoss")).sum();
-                let arrival = n.children().filter(|c| c.has_tag_name("walk")).map(|w| num(&w, "arrival")).fold(0.0, f64::max);
-                out.push(Trip { id: n.attribute("id").unwrap_or_default().into(), vtype: String::new(), depart: num(&n, "depart"), arrival, time_loss: loss, person: true });
+                let loss = n
+                    .children()
+                    .filter(|c| c.has_tag_name("walk"))
+                    .map(|w| num(&w, "timeLoss"))
+                    .sum();
+                let arrival = n
+                    .children()
+                    .filter(|c| c.has_tag_name("walk"))
+                    .map(|w| num(&w, "arrival"))
+                    .fold(0.0, f64::max);
+                out.push(Trip {
+                    id: n.attribute("id").unwrap_or_default().into(),
+                    vtype: String::new(),
+                    depart: num(&n, "depart"),
+                    arrival,
+                    time_loss: loss,
+                    person: true,
+                });
             }
             _ => {}
         }

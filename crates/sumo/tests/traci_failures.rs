@@ -42,21 +42,46 @@ fn sumo_killed_mid_run_is_reported() {
     let routes = dir.join("r.rou.xml");
     std::fs::write(&routes, "<routes><vType id=\"c\" tau=\"1\"/><route id=\"r\" edges=\"S2C C2N\"/><flow id=\"f\" type=\"c\" route=\"r\" begin=\"0\" end=\"100\" period=\"2\"/></routes>").unwrap();
     let net = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../sumo/lab/leaseway.net.xml");
-    let launch = SumoLaunch { net, routes: vec![routes], step_s: 0.1, seed: 1, end_s: 100.0, out_dir: dir };
-    let mut t = launch.start_traci(&find_sumo_home().expect("SUMO from the venv")).unwrap();
+    let launch = SumoLaunch {
+        net,
+        routes: vec![routes],
+        step_s: 0.1,
+        seed: 1,
+        end_s: 100.0,
+        out_dir: dir,
+    };
+    let mut t = launch
+        .start_traci(&find_sumo_home().expect("SUMO from the venv"))
+        .unwrap();
     for _ in 0..10 {
         t.step().unwrap();
     }
     let pid = t.child_pid().unwrap();
-    std::process::Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap();
+    std::process::Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .unwrap();
     std::thread::sleep(Duration::from_millis(200));
-    let e = (0..3).map(|_| t.step()).find_map(|r| r.err()).expect("an error after SUMO died");
+    let e = (0..3)
+        .map(|_| t.step())
+        .find_map(|r| r.err())
+        .expect("an error after SUMO died");
     assert!(matches!(e, SumoError::Closed(_)), "{e:?}");
 }
 
 #[test]
 fn a_missing_route_file_is_named_before_sumo_starts() {
-    let launch = SumoLaunch { net: "/nonexistent/x.net.xml".into(), routes: vec![], step_s: 0.1, seed: 1, end_s: 1.0, out_dir: std::env::temp_dir() };
-    let e = launch.start_traci(&find_sumo_home().unwrap()).err().expect("fails");
+    let launch = SumoLaunch {
+        net: "/nonexistent/x.net.xml".into(),
+        routes: vec![],
+        step_s: 0.1,
+        seed: 1,
+        end_s: 1.0,
+        out_dir: std::env::temp_dir(),
+    };
+    let e = launch
+        .start_traci(&find_sumo_home().unwrap())
+        .err()
+        .expect("fails");
     assert!(e.to_string().contains("/nonexistent/x.net.xml"), "{e}");
 }

@@ -32,18 +32,29 @@ fn traci_steps_reads_commands_and_sees_the_collision() {
     let dir = std::env::temp_dir().join(format!("leaseway-traci-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let home = find_sumo_home().expect("SUMO from the project venv (run scripts/setup.sh)");
-    let launch = SumoLaunch { net: repo().join("sumo/lab/leaseway.net.xml"), routes: vec![routes(&dir)], step_s: 0.1, seed: 1, end_s: 60.0, out_dir: dir.clone() };
+    let launch = SumoLaunch {
+        net: repo().join("sumo/lab/leaseway.net.xml"),
+        routes: vec![routes(&dir)],
+        step_s: 0.1,
+        seed: 1,
+        end_s: 60.0,
+        out_dir: dir.clone(),
+    };
     let mut sumo = launch.start_traci(&home).expect("sumo starts");
     let t = sumo.step().unwrap();
     assert!((t - 0.1).abs() < 1e-9, "{t}");
     let v = sumo.vehicles().unwrap();
-    assert_eq!(v.iter().map(|v| v.id.as_str()).collect::<Vec<_>>(), ["a", "b"]);
+    assert_eq!(
+        v.iter().map(|v| v.id.as_str()).collect::<Vec<_>>(),
+        ["a", "b"]
+    );
     assert_eq!(v[0].road, "S2C");
     assert!((v[0].length - 4.25).abs() < 1e-9 && (v[0].width - 1.92).abs() < 1e-9);
     assert_eq!(sumo.route("a").unwrap(), ["S2C", "C2N"]);
     // Both ignore the junction: they meet in the box and SUMO reports it.
     for id in ["a", "b"] {
-        sumo.set_speed_mode(id, leaseway_sumo::SPEED_MODE_IGNORE_JUNCTION).unwrap();
+        sumo.set_speed_mode(id, leaseway_sumo::SPEED_MODE_IGNORE_JUNCTION)
+            .unwrap();
         sumo.set_speed(id, 3.0).unwrap();
     }
     let mut seen = Vec::new();
@@ -54,7 +65,10 @@ fn traci_steps_reads_commands_and_sees_the_collision() {
             break;
         }
     }
-    assert!(!seen.is_empty(), "two cars driving through each other must collide");
+    assert!(
+        !seen.is_empty(),
+        "two cars driving through each other must collide"
+    );
     // Setters travel with the next request; an error names the command that failed.
     sumo.set_speed("nobody", 1.0).unwrap();
     let err = sumo.step().unwrap_err().to_string();
@@ -67,11 +81,18 @@ fn traci_steps_reads_commands_and_sees_the_collision() {
 
 #[test]
 fn committed_networks_match_the_core_geometry() {
-    for (scale, spec, factor) in [("lab", IntersectionSpec::lab(BlockLayout::Single), 10.0), ("city", IntersectionSpec::city(BlockLayout::Single), 1.0)] {
+    for (scale, spec, factor) in [
+        ("lab", IntersectionSpec::lab(BlockLayout::Single), 10.0),
+        ("city", IntersectionSpec::city(BlockLayout::Single), 1.0),
+    ] {
         for variant in ["leaseway", "priority", "traffic_light", "allway_stop"] {
             let f = repo().join(format!("sumo/{scale}/{variant}.net.xml"));
             let net = NetInfo::read(&f, "C").unwrap();
-            let want = if variant == "leaseway" { "priority" } else { variant };
+            let want = if variant == "leaseway" {
+                "priority"
+            } else {
+                variant
+            };
             assert_eq!(net.junction_type, want, "{}", f.display());
             assert_eq!(net.incoming_from(Approach::South), "S2C");
             assert_eq!(net.outgoing_to(Approach::West), "C2W");
@@ -80,9 +101,20 @@ fn committed_networks_match_the_core_geometry() {
             let ix = Intersection::build(spec.clone()).unwrap();
             let p = ix.find_path(Approach::South, 0, Turn::Straight).unwrap();
             let kerb_x = p.line.points()[0].x * factor;
-            let stop_y = -(spec.half() + if spec.crosswalks { spec.crosswalk_width } else { 0.0 }) * factor;
+            let stop_y = -(spec.half()
+                + if spec.crosswalks {
+                    spec.crosswalk_width
+                } else {
+                    0.0
+                })
+                * factor;
             let needle = format!("{:.2},{:.2}\"", kerb_x, stop_y);
-            assert!(text.lines().any(|l| l.contains("<lane id=\"S2C_") && l.contains(&needle)), "{}: no S2C lane ending at {needle}", f.display());
+            assert!(
+                text.lines()
+                    .any(|l| l.contains("<lane id=\"S2C_") && l.contains(&needle)),
+                "{}: no S2C lane ending at {needle}",
+                f.display()
+            );
         }
     }
 }
@@ -91,9 +123,16 @@ fn committed_networks_match_the_core_geometry() {
 fn a_broken_network_names_the_file_and_the_problem() {
     let dir = std::env::temp_dir();
     let f = dir.join(format!("leaseway-bad-{}.net.xml", std::process::id()));
-    std::fs::write(&f, "<net><location netOffset=\"0,0\"/><junction id=\"X\" x=\"0\" y=\"0\"/></net>").unwrap();
+    std::fs::write(
+        &f,
+        "<net><location netOffset=\"0,0\"/><junction id=\"X\" x=\"0\" y=\"0\"/></net>",
+    )
+    .unwrap();
     let e = NetInfo::read(&f, "C").unwrap_err().to_string();
-    assert!(e.contains(&f.display().to_string()) && e.contains("no junction \"C\""), "{e}");
+    assert!(
+        e.contains(&f.display().to_string()) && e.contains("no junction \"C\""),
+        "{e}"
+    );
     std::fs::write(&f, "<net><location").unwrap();
     let e = NetInfo::read(&f, "C").unwrap_err().to_string();
     assert!(e.contains("not valid XML"), "{e}");

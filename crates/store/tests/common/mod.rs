@@ -11,11 +11,20 @@ pub struct Backend {
 }
 
 pub fn backends() -> Vec<Backend> {
-    let server = EtcdServer::start().expect("etcd must be installed for the store tests (scripts/setup.sh)");
+    let server =
+        EtcdServer::start().expect("etcd must be installed for the store tests (scripts/setup.sh)");
     let rt = shared_runtime().unwrap();
     let etcd = EtcdKv::connect(rt, &[server.client_url.clone()]).expect("connect to our etcd");
     vec![
-        Backend { name: "memory", kv: Arc::new(MemoryKv::new()), _server: None },
-        Backend { name: "etcd", kv: Arc::new(etcd), _server: Some(server) },
+        Backend {
+            name: "memory",
+            kv: Arc::new(MemoryKv::new()),
+            _server: None,
+        },
+        Backend {
+            name: "etcd",
+            kv: Arc::new(etcd),
+            _server: Some(server),
+        },
     ]
 }
