@@ -77,6 +77,8 @@ pub fn run() -> Result<()> {
     let lidar = &sensors.lidar;
     let frames = 30;
     let observers: Vec<usize> = (0..60).collect();
+    // Every observer is connected: each one's footprint is known to the others.
+    let known: Vec<_> = observers.iter().map(|&i| scene.bodies[i].obb).collect();
     // The pipeline: one fan of rays, the lidar scan, the cameras, fusion, tracking.
     let mut trackers: Vec<Tracker> = observers
         .iter()
@@ -89,7 +91,15 @@ pub fn run() -> Result<()> {
         for (n, &i) in observers.iter().enumerate() {
             let b = &scene.bodies[i].obb;
             let heading = b.axis.y.atan2(b.axis.x);
-            let frame = sensors.frame(&scene, b.center, heading, Some(i), &mut rng, &mut stats)?;
+            let frame = sensors.frame(
+                &scene,
+                b.center,
+                heading,
+                Some(i),
+                &known,
+                &mut rng,
+                &mut stats,
+            )?;
             let meas: Vec<(ObjectClass, Vec2)> =
                 frame.objects.iter().map(|o| (o.class, o.pos)).collect();
             trackers[n].update(f as f64 * 0.1, &meas);

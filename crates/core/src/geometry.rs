@@ -139,6 +139,14 @@ impl OrientedBox {
         })
     }
 
+    /// Distance from `p` to the box (0 inside it).
+    pub fn distance_to(&self, p: Vec2) -> f64 {
+        let r = p - self.center;
+        let along = (r.dot(self.axis).abs() - self.half_len).max(0.0);
+        let across = (r.dot(self.axis.perp()).abs() - self.half_width).max(0.0);
+        (along * along + across * across).sqrt()
+    }
+
     /// Separating-axis test between two oriented boxes (footprint collision check).
     pub fn overlaps(&self, o: &OrientedBox) -> bool {
         let mine = self.corners();
@@ -163,6 +171,23 @@ fn project(pts: &[Vec2; 4], ax: Vec2) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn distance_to_a_box_is_zero_inside_and_to_the_nearest_edge_or_corner_outside() {
+        let b = OrientedBox {
+            center: Vec2::new(1.0, 1.0),
+            axis: Vec2::new(0.0, 1.0),
+            half_len: 2.0,
+            half_width: 1.0,
+        };
+        assert_eq!(b.distance_to(Vec2::new(1.5, 2.5)), 0.0);
+        // Beyond the front (along +y): 1 m past the end.
+        assert!((b.distance_to(Vec2::new(1.0, 4.0)) - 1.0).abs() < 1e-12);
+        // Beside it (x): 0.5 m past the side.
+        assert!((b.distance_to(Vec2::new(2.5, 1.0)) - 0.5).abs() < 1e-12);
+        // Off a corner (2, 3): a 3-4-5 triangle.
+        assert!((b.distance_to(Vec2::new(5.0, 6.0)) - 5.0).abs() < 1e-12);
+    }
 
     #[test]
     fn rotated_box_corner_touches_rect() {

@@ -2,8 +2,10 @@
 //! connected car near the crossroads scans with its lidar and cameras the scene that
 //! mirrors SUMO (vehicles, persons, corner buildings), fuses boxes with lidar ranges,
 //! tracks, and reports its tracks as its surroundings. Tracks of the same object from
-//! several cars are fused into one perceived object (one lease per real object); a track
-//! on a connected car (known through its own published state) is dropped. Tracking is
+//! several cars are fused into one perceived object (one lease per real object).
+//! Connected cars publish where they are, so fusion sets aside the lidar points on their
+//! footprints (a box on a connected car finds no range of its own; a pedestrian in front
+//! of one is ranged by its own points), and a car track next to one is dropped. Tracking is
 //! scored against the truth each frame (what each car could have seen).
 //!
 //! The default (`mode = "truth"`) hands agents SUMO's ground truth within range and line
@@ -12,8 +14,8 @@
 use crate::perception::Seen;
 use crate::world::Shape;
 use leaseway_core::{
-    fuse_observations, Intersection, Observation, ParticipantId, ParticipantKind, PerceivedObject,
-    SchedulerConfig, Turn, Vec2,
+    fuse_observations, Intersection, Observation, OrientedBox, ParticipantId, ParticipantKind,
+    PerceivedObject, SchedulerConfig, Turn, Vec2,
 };
 use leaseway_perception::fusion::FusionStats;
 use leaseway_perception::{
@@ -126,6 +128,9 @@ pub struct PerceptionReport {
     pub boxes_without_range: usize,
     /// Boxes merged into another (adjacent cameras, NMS doubles).
     pub boxes_merged: usize,
+    /// Boxes on a connected car (their lidar points all on its published footprint:
+    /// dropped, it is a peer, not a priority participant).
+    pub boxes_on_connected: usize,
     /// Lidar points rejected as invalid (NaN, negative).
     pub lidar_points_rejected: usize,
     /// Tracking accuracy against ground truth.
@@ -283,10 +288,11 @@ impl Sensing {
         let period = 1.0 / self.spec.rate_hz;
         let live: BTreeSet<&str> = observers.iter().map(|o| o.id).collect();
         self.cars.retain(|id, _| live.contains(id.as_str()));
-        let peers: Vec<Vec2> = connected
+        // Connected cars' footprints (known from their own states).
+        let peers: Vec<OrientedBox> = connected
             .iter()
             .filter_map(|id| index.get(*id))
-            .map(|&i| scene.bodies[i].obb.center)
+            .map(|&i| scene.bodies[i].obb)
             .collect();
         for o in observers {
             let car = self
@@ -307,6 +313,7 @@ impl Sensing {
                 o.centre,
                 o.heading,
                 skip,
+                &peers,
                 &mut self.rng,
                 &mut self.stats,
             ) else {
@@ -317,6 +324,7 @@ impl Sensing {
             let meas: Vec<(ObjectClass, Vec2)> = objs.iter().map(|x| (x.class, x.pos)).collect();
             car.tracker.update(t, &meas);
             let gate = self.gate;
+            let peer_margin = 0.15 * self.k;
             car.tracks = car
                 .tracker
                 .confirmed()
@@ -324,9 +332,11 @@ impl Sensing {
                 // reported (it is kept, for re-association, until 0.5 s unseen): an object
                 // that left view stops holding leases within 0.25 s.
                 .filter(|tr| t - tr.seen_s <= 2.5 * period)
+                // A car track on or next to a connected car's footprint is that car (a
+                // camera that sees only its front or back places it off its centre).
                 .filter(|tr| {
                     tr.class != ObjectClass::Car
-                        || !peers.iter().any(|p| (*p - tr.pos()).norm() < gate)
+                        || !peers.iter().any(|p| p.distance_to(tr.pos()) < peer_margin)
                 })
                 .map(|tr| (tr.id, tr.class, tr.pos(), tr.vel()))
                 .collect();
@@ -415,7 +425,7 @@ impl Sensing {
         // reach the box first and gets no priority lease yet.
         let cars: Vec<Vec2> = peers
             .iter()
-            .copied()
+            .map(|b| b.center)
             .chain(
                 all.iter()
                     .filter(|s| s.kind == ParticipantKind::NonV2v)
@@ -487,6 +497,7 @@ impl Sensing {
         r.boxes = self.stats.boxes;
         r.boxes_without_range = self.stats.no_range;
         r.boxes_merged = self.stats.merged;
+        r.boxes_on_connected = self.stats.on_known;
         r.ms_per_car_frame = if r.car_frames > 0 {
             self.cost_s * 1e3 / r.car_frames as f64
         } else {

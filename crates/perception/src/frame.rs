@@ -6,7 +6,7 @@ use crate::camera::CameraRig;
 use crate::fusion::{fuse, FusedObject, FusionConfig, FusionStats};
 use crate::lidar::{LidarSpec, Scan, ScanError};
 use crate::scene::{Scene, ZBuffer};
-use leaseway_core::Vec2;
+use leaseway_core::{OrientedBox, Vec2};
 use rand_chacha::ChaCha8Rng;
 
 /// A car's lidar, cameras and fusion settings.
@@ -32,13 +32,16 @@ pub struct Frame {
 }
 
 impl Sensors {
-    /// Senses the scene from a car at `origin` heading `heading` (its own body `skip`).
+    /// Senses the scene from a car at `origin` heading `heading` (its own body `skip`);
+    /// `known`: footprints of the cars that publish their own state (see [`fuse`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn frame(
         &self,
         scene: &Scene,
         origin: Vec2,
         heading: f64,
         skip: Option<usize>,
+        known: &[OrientedBox],
         rng: &mut ChaCha8Rng,
         stats: &mut FusionStats,
     ) -> Result<Frame, ScanError> {
@@ -61,6 +64,7 @@ impl Sensors {
             &self.rig,
             origin,
             heading,
+            known,
             &self.fusion,
             stats,
         );
