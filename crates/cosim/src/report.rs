@@ -283,6 +283,14 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
                 rt.steps, rt.late_steps, rt.late_from_work, rt.max_late_ms, rt.step_work_ms_p99, rt.max_wake_delay_ms
             );
         }
+        if let Some(p) = &x.perception {
+            let m = &p.tracking;
+            let per = |n: u64| n as f64 / m.frames.max(1) as f64;
+            println!(
+                "  {name}: perception (sensors), {} car-frames: missed {:.1}% of {} objects, position RMSE {:.2} m, {} ID switches, false tracks {:.2} per car-frame ({:.3} phantoms: nothing there), {:.2} ms per car-frame",
+                m.frames, 100.0 * m.miss_rate(), m.truth, m.position_rmse_m, m.id_switches, per(m.false_tracks), per(m.phantom_tracks), p.ms_per_car_frame
+            );
+        }
         for p in &x.physical {
             println!(
                 "  {name}: physical {}: {} states, age p50 {:.0} ms p99 {:.0} ms, mirror drift p50 {:.2} m (max {:.2}), lost {:.1} s, in a block without its lease {} of {} steps (clearing on a priority window {}), {:.0} B/s",

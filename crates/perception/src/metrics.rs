@@ -29,8 +29,13 @@ pub struct TrackingMetrics {
     pub matched: u64,
     /// True objects with no track.
     pub missed: u64,
-    /// Tracks with no true object.
+    /// Tracks with no true object (of those the observer could see).
     pub false_tracks: u64,
+    /// False tracks with nothing of their class within the gate at all, seen or not:
+    /// phantoms. The rest of the false tracks are real objects the observer could not
+    /// see in that frame (hidden, or just out of range: a track coasts 0.25 s) or a second
+    /// track on one object.
+    pub phantom_tracks: u64,
     /// A true object's track changed.
     pub id_switches: u64,
     /// Root mean square position error of the matches, metres.
@@ -42,11 +47,13 @@ pub struct TrackingMetrics {
 }
 
 impl TrackingMetrics {
-    /// One frame of one observer: `truth` it should see, `tracks` (id, class, position).
+    /// One frame of one observer: `truth` it should see, `hidden` the objects it could
+    /// not (they only tell false tracks from phantoms), `tracks` (id, class, position).
     pub fn add_frame(
         &mut self,
         observer: &str,
         truth: &[TruthObject],
+        hidden: &[TruthObject],
         tracks: &[(u64, ObjectClass, Vec2)],
         gate: f64,
     ) {
@@ -80,6 +87,17 @@ impl TrackingMetrics {
         }
         self.missed += ug.iter().filter(|m| !**m).count() as u64;
         self.false_tracks += ut.iter().filter(|m| !**m).count() as u64;
+        self.phantom_tracks += tracks
+            .iter()
+            .zip(&ut)
+            .filter(|(t, used)| {
+                !**used
+                    && !truth
+                        .iter()
+                        .chain(hidden)
+                        .any(|g| g.class == t.1 && (g.pos - t.2).norm() <= gate)
+            })
+            .count() as u64;
         self.position_rmse_m = if self.matched > 0 {
             (self.sq_sum / self.matched as f64).sqrt()
         } else {
@@ -112,20 +130,30 @@ mod tests {
         m.add_frame(
             "a",
             &[g("x", 0.0), g("y", 5.0)],
+            &[g("z", 30.0)],
             &[
                 (1, ObjectClass::Car, Vec2::new(0.3, 0.4)),
                 (2, ObjectClass::Car, Vec2::new(20.0, 0.0)),
+                // On `z`, which this observer could not see: false, not a phantom.
+                (3, ObjectClass::Car, Vec2::new(30.5, 0.0)),
             ],
             1.0,
         );
         assert_eq!(
-            (m.matched, m.missed, m.false_tracks, m.id_switches),
-            (1, 1, 1, 0)
+            (
+                m.matched,
+                m.missed,
+                m.false_tracks,
+                m.phantom_tracks,
+                m.id_switches
+            ),
+            (1, 1, 2, 1, 0)
         );
         assert!((m.position_rmse_m - 0.5).abs() < 1e-12);
         m.add_frame(
             "a",
             &[g("x", 0.0)],
+            &[],
             &[(7, ObjectClass::Car, Vec2::new(0.0, 0.0))],
             1.0,
         );
@@ -134,10 +162,11 @@ mod tests {
         m.add_frame(
             "a",
             &[g("x", 0.0)],
+            &[],
             &[(7, ObjectClass::Person, Vec2::new(0.0, 0.0))],
             1.0,
         );
-        assert_eq!((m.missed, m.false_tracks), (2, 2));
+        assert_eq!((m.missed, m.false_tracks, m.phantom_tracks), (2, 3, 2));
         assert!((m.miss_rate() - 0.5).abs() < 1e-12);
     }
 }
