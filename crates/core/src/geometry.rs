@@ -186,7 +186,7 @@ mod tests {
         // Beside it (x): 0.5 m past the side.
         assert!((b.distance_to(Vec2::new(2.5, 1.0)) - 0.5).abs() < 1e-12);
         // Off a corner (2, 3): a 3-4-5 triangle.
-        assert!((b.distance_to(Vec2::new(5.0, 6.0)) - 5.0).abs() < 1e-12);
+        assert!((b.distance_to(Vec2::new(5.0, 7.0)) - 5.0).abs() < 1e-12);
     }
 
     #[test]
