@@ -98,6 +98,11 @@ pub struct IntersectionFile {
     /// The mat's place in it.
     #[serde(default)]
     pub frame: MatFrame,
+    /// Scheduler settings that differ from the scale's defaults, as a scenario's
+    /// `[scheduler]` (the co-simulation publishes its scenario's with the frame, so a
+    /// physical car's agent leases with the same margins as the simulated cars).
+    #[serde(default)]
+    pub scheduler: crate::scenario::SchedulerOverrides,
 }
 
 fn lab() -> IxScale {
@@ -117,6 +122,7 @@ impl Default for IntersectionFile {
             policy: lease(),
             grid: 2,
             frame: MatFrame::default(),
+            scheduler: Default::default(),
         }
     }
 }
@@ -184,10 +190,10 @@ impl IntersectionFile {
         } else {
             Policy::Lease
         };
-        let mut cfg = match self.intersection {
+        let mut cfg = self.scheduler.apply(match self.intersection {
             IxScale::Lab => SchedulerConfig::lab(policy),
             IxScale::City => SchedulerConfig::city(policy),
-        };
+        });
         let k = self.frame.scale;
         let q = Limits::QCAR;
         cfg.limits = Limits {
@@ -264,5 +270,27 @@ mod tests {
         let s = ok.scheduler(None).unwrap();
         assert!((s.config().limits.v_max - 3.0).abs() < 1e-12);
         assert_eq!(ok.spec().name, "city");
+        assert_eq!(
+            s.config().v2v_margin,
+            leaseway_core::Dur::ms(200),
+            "the scale's default"
+        );
+        // A scenario's [scheduler] overrides, as the co-simulation publishes them.
+        let f = bad("intersection = \"city\"\n[scheduler]\nv2v_margin_ms = 350").unwrap();
+        assert_eq!(
+            f.scheduler(None).unwrap().config().v2v_margin,
+            leaseway_core::Dur::ms(350)
+        );
+        // As the run publishes it for the agent (JSON in etcd): the overrides come through.
+        let json = serde_json::to_vec(&f).unwrap();
+        assert_eq!(
+            serde_json::from_slice::<IntersectionFile>(&json).unwrap(),
+            f
+        );
+        assert!(bad("[scheduler]\nv2v_margin = 350")
+            .unwrap_err()
+            .contains("v2v_margin"));
+        let neg = bad("[scheduler]\npedestrian_margin_ms = -5").unwrap();
+        assert!(neg.scheduler(None).is_err(), "a negative margin is refused");
     }
 }

@@ -191,6 +191,7 @@ impl PhysicalBridge {
                     policy: policy.as_str().to_string(),
                     grid: sc.grid,
                     frame: frame.clone(),
+                    scheduler: sc.scheduler.clone(),
                 };
                 store.put_json(
                     &format!("{}/car/{}/frame", store.layout().prefix, p.id),
