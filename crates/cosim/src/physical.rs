@@ -125,6 +125,8 @@ struct Car {
     /// Where the mirror was put last step (SUMO moves it there during its step).
     placed: Option<Vec2>,
     lost_since: Option<f64>,
+    /// When its states came back after it was lost.
+    back_since: Option<f64>,
     released: bool,
     in_sumo_last: bool,
     ages: Vec<f64>,
@@ -221,6 +223,7 @@ impl PhysicalBridge {
                 state_watch: None,
                 placed: None,
                 lost_since: None,
+                back_since: None,
                 released: false,
                 in_sumo_last: false,
                 ages: Vec::new(),
@@ -330,6 +333,7 @@ impl PhysicalBridge {
                 (false, Some(since)) => {
                     car.report.lost_s += t - since;
                     car.lost_since = None;
+                    car.back_since = Some(t);
                 }
                 _ => {}
             }
@@ -354,6 +358,16 @@ impl PhysicalBridge {
             car.placed = Some(pos);
             if lost {
                 sim.set_speed(&car.spec.id, 0.0)?;
+            }
+            // The stand-in stays `lost_after_s` after the car is back: its (restarted)
+            // agent publishes its state before its first lease decision commits, and the
+            // windows it held ran out while it was gone (CI: a car standing in a crosswalk
+            // was 0.3 s without any lease after its agent restarted). The agent books from
+            // the stand-in's windows' end, so there is no gap.
+            let back_recently = car
+                .back_since
+                .is_some_and(|b| t - b <= car.spec.lost_after_s);
+            if lost || back_recently {
                 obstacles.push(Seen {
                     id: format!("lost:{}", car.spec.id),
                     kind: ParticipantKind::Obstacle,
