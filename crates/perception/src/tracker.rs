@@ -28,7 +28,11 @@ impl TrackerConfig {
         TrackerConfig {
             gate_m: 0.25 * k,
             accel_sd: 0.5 * k,
-            meas_sd: 0.03 * k,
+            // What fusion's positions actually scatter by (RMSE 0.11 m in the lab, 1.2 m at
+            // city scale). At 0.03 the filter followed every jitter: noisy velocities made
+            // noisy priority windows (city-60 with sensors, seeds 1-8: 631 arrivals against
+            // 737 at 0.1, same collisions, a fifth fewer ID switches).
+            meas_sd: 0.1 * k,
             max_age_s: 0.5,
             min_hits: 2,
         }
