@@ -343,27 +343,29 @@ impl Sensing {
             self.report.car_frames += 1;
             // Score against what this car could have seen: targets in camera range in line
             // of sight. The others only tell a phantom from a track of something hidden.
-            let (truth, hidden): (Vec<(bool, TruthObject)>, Vec<(bool, TruthObject)>) = targets
+            let (mut truth, mut hidden) = (Vec::new(), Vec::new());
+            for (id, i) in targets
                 .iter()
                 .filter_map(|id| index.get(*id).map(|&i| (id, i)))
-                .map(|(id, i)| {
-                    // In camera range and visible enough for a detection.
-                    let b = &scene.bodies[i];
-                    let seeable = (b.obb.center - o.centre).norm() - b.radius()
-                        <= self.sensors.rig.range_m
-                        && z.extent(b).is_some_and(|(lo, hi)| {
-                            z.visible(i, lo, hi).0 >= self.sensors.rig.min_visible
-                        });
-                    let g = TruthObject {
-                        id: id.to_string(),
-                        class: b.class.expect("targets are objects"),
-                        pos: b.obb.center,
-                    };
-                    (seeable, g)
-                })
-                .partition(|(seeable, _)| *seeable);
-            let truth: Vec<TruthObject> = truth.into_iter().map(|x| x.1).collect();
-            let hidden: Vec<TruthObject> = hidden.into_iter().map(|x| x.1).collect();
+            {
+                // In camera range and visible enough for a detection.
+                let b = &scene.bodies[i];
+                let seeable = (b.obb.center - o.centre).norm() - b.radius()
+                    <= self.sensors.rig.range_m
+                    && z.extent(b).is_some_and(|(lo, hi)| {
+                        z.visible(i, lo, hi).0 >= self.sensors.rig.min_visible
+                    });
+                let g = TruthObject {
+                    id: id.to_string(),
+                    class: b.class.expect("targets are objects"),
+                    pos: b.obb.center,
+                };
+                if seeable {
+                    truth.push(g)
+                } else {
+                    hidden.push(g)
+                }
+            }
             let tracks: Vec<(u64, ObjectClass, Vec2)> =
                 car.tracks.iter().map(|x| (x.0, x.1, x.2)).collect();
             if self.trace {

@@ -93,8 +93,16 @@ fn config() -> AgentConfig {
     }
 }
 
-#[test]
-fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
+/// A real etcd with the intersection's clock published under `/test-hil`, as a run does.
+struct HilStore {
+    _etcd: EtcdServer,
+    _clock: TimeServer,
+    kv: Arc<dyn Kv>,
+    layout: Layout,
+    store: LeaseStore,
+}
+
+fn hil_store() -> HilStore {
     let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
     let kv: Arc<dyn Kv> = Arc::new(
         EtcdKv::connect(
@@ -103,8 +111,7 @@ fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
         )
         .unwrap(),
     );
-    let base = TimeBase::new(0.0, 10.0);
-    let clock = TimeServer::start("127.0.0.1:0", base.clone()).unwrap();
+    let clock = TimeServer::start("127.0.0.1:0", TimeBase::new(0.0, 10.0)).unwrap();
     let layout = Layout {
         prefix: "/test-hil".into(),
     };
@@ -114,7 +121,6 @@ fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
         .intersection()
         .clone();
     let store = LeaseStore::new(kv.clone(), layout.clone(), ix);
-    let mut ops = OpCounts::default();
     store
         .put_json(
             &layout.clock_key(),
@@ -123,16 +129,41 @@ fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
                 running: true,
                 step_s: 0.1,
             },
-            &mut ops,
+            &mut OpCounts::default(),
         )
         .unwrap();
-    let (server, car) = fake_car();
+    HilStore {
+        _etcd: etcd,
+        _clock: clock,
+        kv,
+        layout,
+        store,
+    }
+}
+
+/// An agent (`config()`) for the car served by `server`, over HTTP.
+fn agent_for(server: &Server, kv: &Arc<dyn Kv>) -> Agent {
     let link = HttpCar::new(
         &format!("http://{}", server.addr()),
         Duration::from_millis(500),
     )
     .unwrap();
-    let mut agent = Agent::new(config(), Box::new(link), kv.clone()).unwrap();
+    Agent::new(config(), Box::new(link), kv.clone()).unwrap()
+}
+
+#[test]
+fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
+    // Bound by name, not `..`: the etcd and the clock must live to the end of the test.
+    let HilStore {
+        _etcd,
+        _clock,
+        kv,
+        layout,
+        store,
+    } = hil_store();
+    let mut ops = OpCounts::default();
+    let (server, car) = fake_car();
+    let mut agent = agent_for(&server, &kv);
     let state = |ops: &mut OpCounts| {
         store
             .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
@@ -207,32 +238,16 @@ fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
 /// said "crossing" for a car last seen before the line, then went back to "planning".
 #[test]
 fn a_cut_link_publishes_the_stage_of_the_last_measured_position() {
-    let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
-    let kv: Arc<dyn Kv> = Arc::new(
-        EtcdKv::connect(
-            shared_runtime().unwrap(),
-            std::slice::from_ref(&etcd.client_url),
-        )
-        .unwrap(),
-    );
-    let clock = TimeServer::start("127.0.0.1:0", TimeBase::new(0.0, 10.0)).unwrap();
-    let layout = Layout {
-        prefix: "/test-hil".into(),
-    };
+    // Bound by name, not `..`: the etcd and the clock must live to the end of the test.
+    let HilStore {
+        _etcd,
+        _clock,
+        kv,
+        layout,
+        store,
+    } = hil_store();
     let sched = IntersectionFile::default().scheduler(None).unwrap();
-    let store = LeaseStore::new(kv.clone(), layout.clone(), sched.intersection().clone());
     let mut ops = OpCounts::default();
-    store
-        .put_json(
-            &layout.clock_key(),
-            &ClockDoc {
-                addr: clock.addr().to_string(),
-                running: true,
-                step_s: 0.1,
-            },
-            &mut ops,
-        )
-        .unwrap();
     let state = |ops: &mut OpCounts| {
         store
             .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
@@ -241,12 +256,7 @@ fn a_cut_link_publishes_the_stage_of_the_last_measured_position() {
     };
     // Where the zone begins on the car's path, from a first look at it.
     let (server, _car) = fake_car();
-    let link = HttpCar::new(
-        &format!("http://{}", server.addr()),
-        Duration::from_millis(500),
-    )
-    .unwrap();
-    let mut agent = Agent::new(config(), Box::new(link), kv.clone()).unwrap();
+    let mut agent = agent_for(&server, &kv);
     assert!(matches!(agent.tick(), Tick::Drove(..)));
     let first = state(&mut ops);
     let path = sched
@@ -264,12 +274,7 @@ fn a_cut_link_publishes_the_stage_of_the_last_measured_position() {
     // 0.1 m before the line at 1 m/s.
     let y = 0.6 + (zone_start - first.s) - 0.1;
     let (server, _car) = fake_car_at(y, 1.0);
-    let link = HttpCar::new(
-        &format!("http://{}", server.addr()),
-        Duration::from_millis(500),
-    )
-    .unwrap();
-    let mut agent = Agent::new(config(), Box::new(link), kv.clone()).unwrap();
+    let mut agent = agent_for(&server, &kv);
     assert!(matches!(agent.tick(), Tick::Drove(..) | Tick::Fault(_)));
     let seen = state(&mut ops);
     assert!(

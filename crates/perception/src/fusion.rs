@@ -144,8 +144,9 @@ pub fn fuse(
             (a.abs() <= half.max(0.2_f64.to_radians())).then(|| (r.norm(), *p))
         };
         let mut ranges: Vec<(f64, Vec2)> = points.iter().filter_map(inside).collect();
+        let known_in = known_pts.iter().filter(|p| inside(p).is_some()).count();
         if ranges.is_empty() {
-            if known_pts.iter().any(|p| inside(p).is_some()) {
+            if known_in > 0 {
                 stats.on_known += 1;
             } else {
                 stats.no_range += 1;
@@ -156,7 +157,7 @@ pub fn fuse(
         let ranges = dominant_cluster(&ranges, cfg.cluster_gap, cfg.cluster_gap_per_m);
         // Mostly a known car: the box is that car's (what else it holds stands before or
         // behind it: a pedestrian in front of a connected car is not a car).
-        if known_pts.iter().filter(|p| inside(p).is_some()).count() > ranges.len() {
+        if known_in > ranges.len() {
             stats.on_known += 1;
             continue;
         }
