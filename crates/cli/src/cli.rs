@@ -124,8 +124,8 @@ pub struct EmulatorArgs {
     /// Serve leaseway's on-car protocol here.
     #[arg(long, default_value = "127.0.0.1:11002")]
     pub udp: String,
-    /// Start pose on the mat, X,Y metres (the reference point).
-    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [1.8, 0.0])]
+    /// Start pose on the mat, X,Y metres (the reference point), e.g. --start 0,1.4.
+    #[arg(long, value_name = "X,Y", value_delimiter = ',', allow_negative_numbers = true, default_values_t = [1.8, 0.0])]
     pub start: Vec<f64>,
     /// Heading, degrees (0 = +x, 90 = +y).
     #[arg(long, default_value_t = 90.0)]
