@@ -192,3 +192,32 @@ fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
         "etcd of pid {pid} still running"
     );
 }
+
+#[test]
+fn emulator_takes_its_start_pose_as_x_comma_y_and_refuses_a_bad_one() {
+    let args = |start: &str| {
+        leaseway(&[
+            "qcar-emulator",
+            "--http",
+            "127.0.0.1:0",
+            "--udp",
+            "127.0.0.1:0",
+            "--start",
+            start,
+            "--heading",
+            "0",
+            "--duration",
+            "0.2",
+        ])
+    };
+    let o = args("0,1.4");
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("start [0.0, 1.4] heading 0"),
+        "{}",
+        text(&o)
+    );
+    let o = args("1,2,3");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("--start wants X,Y"), "{}", text(&o));
+}

@@ -44,8 +44,7 @@ fn every_scenario_loads_and_every_physical_car_sits_on_its_lane() {
                 c[1] + 0.2 * right.y - 1.0 * d.y,
             ];
             let ix = frame.to_ix(mat);
-            let lane_x =
-                spec.lane_width * (spec.lanes - p.lane) as f64 - 0.5 * spec.lane_width;
+            let lane_x = spec.lane_width * (spec.lanes - p.lane) as f64 - 0.5 * spec.lane_width;
             let lateral = ix.x * right.x + ix.y * right.y;
             assert!(
                 (lateral - lane_x).abs() < 1e-6,
@@ -65,6 +64,10 @@ fn every_scenario_loads_and_every_physical_car_sits_on_its_lane() {
             cars += 1;
         }
     }
-    assert!(loaded >= 10, "only {loaded} scenarios found in {}", dir.display());
+    assert!(
+        loaded >= 10,
+        "only {loaded} scenarios found in {}",
+        dir.display()
+    );
     assert!(cars >= 5, "only {cars} physical cars with frames checked");
 }
