@@ -4,6 +4,7 @@
 
 pub mod demand;
 pub mod matframe;
+pub mod pacing;
 pub mod perception;
 pub mod physical;
 pub mod qcars;

@@ -9,6 +9,7 @@
 //! stopped where it was last seen, and is given to the simulated agents as an obstacle
 //! until it is heard from again; it is never removed.
 
+pub use crate::pacing::{Pacer, RealtimeReport};
 use crate::perception::Seen;
 use crate::report::percentile;
 use crate::scenario::Scenario;
@@ -95,25 +96,6 @@ pub struct PhysicalReport {
     pub lease_at_end: bool,
     /// Its mirror was still in SUMO when the run ended (never silently removed).
     pub in_sumo_at_end: bool,
-}
-
-/// Real-time pacing of a run.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct RealtimeReport {
-    /// Steps run.
-    pub steps: u64,
-    /// Steps whose work ended after their deadline.
-    pub late_steps: u64,
-    /// The latest one, ms past its deadline.
-    pub max_late_ms: f64,
-    /// Work per step, 99th percentile, ms (the budget is the step).
-    pub step_work_ms_p99: f64,
-    /// Of the late steps, those whose own work took longer than a step; the others
-    /// started late (the process woke from its wait late, or the step before overran).
-    pub late_from_work: u64,
-    /// The longest the process woke past a deadline it slept for, ms (the machine's
-    /// scheduling, not leaseway's work).
-    pub max_wake_delay_ms: f64,
 }
 
 struct Car {
@@ -490,70 +472,5 @@ impl PhysicalBridge {
                 r
             })
             .collect()
-    }
-}
-
-/// Paces steps to the wall clock: step k's work must end by start + k * step.
-pub struct Pacer {
-    start: std::time::Instant,
-    step_s: f64,
-    k: u64,
-    work_started: std::time::Instant,
-    work_ms: Vec<f64>,
-    report: RealtimeReport,
-}
-
-impl Pacer {
-    /// Starts now.
-    pub fn new(step_s: f64) -> Pacer {
-        let now = std::time::Instant::now();
-        Pacer {
-            start: now,
-            step_s,
-            k: 0,
-            work_started: now,
-            work_ms: Vec::new(),
-            report: RealtimeReport::default(),
-        }
-    }
-    /// A step's work begins.
-    pub fn begin(&mut self) {
-        self.work_started = std::time::Instant::now();
-    }
-    /// A step's work is done: counts it late or waits for the next deadline.
-    pub fn end(&mut self) {
-        self.k += 1;
-        self.report.steps += 1;
-        self.work_ms
-            .push(self.work_started.elapsed().as_secs_f64() * 1e3);
-        let deadline = self.start + std::time::Duration::from_secs_f64(self.k as f64 * self.step_s);
-        let now = std::time::Instant::now();
-        match deadline.checked_duration_since(now) {
-            Some(wait) => {
-                std::thread::sleep(wait);
-                let woke = std::time::Instant::now()
-                    .saturating_duration_since(deadline)
-                    .as_secs_f64()
-                    * 1e3;
-                self.report.max_wake_delay_ms = self.report.max_wake_delay_ms.max(woke);
-            }
-            None => {
-                self.report.late_steps += 1;
-                self.report.max_late_ms = self
-                    .report
-                    .max_late_ms
-                    .max(now.duration_since(deadline).as_secs_f64() * 1e3);
-                if self.work_ms.last().is_some_and(|w| *w > self.step_s * 1e3) {
-                    self.report.late_from_work += 1;
-                }
-            }
-        }
-    }
-    /// The report.
-    pub fn report(&self) -> RealtimeReport {
-        RealtimeReport {
-            step_work_ms_p99: percentile(&self.work_ms, 0.99),
-            ..self.report.clone()
-        }
     }
 }

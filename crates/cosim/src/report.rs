@@ -279,8 +279,8 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
         let x = &r.runs[name];
         if let Some(rt) = &x.realtime {
             println!(
-                "  {name}: real time, {} steps, {} late ({} from their own work; latest {:.1} ms past its deadline), step work p99 {:.1} ms, woke up to {:.1} ms late",
-                rt.steps, rt.late_steps, rt.late_from_work, rt.max_late_ms, rt.step_work_ms_p99, rt.max_wake_delay_ms
+                "  {name}: real time, {} steps, {} late ({} from their own work, {} from the machine's stalls of the process; latest {:.1} ms past its deadline), step work p99 {:.1} ms, woke up to {:.1} ms late; the machine stalled a sleeping thread {} times (up to {:.0} ms)",
+                rt.steps, rt.late_steps, rt.late_from_work, rt.late_from_machine, rt.max_late_ms, rt.step_work_ms_p99, rt.max_wake_delay_ms, rt.machine_stalls, rt.machine_stall_max_ms
             );
         }
         if let Some(p) = &x.perception {
