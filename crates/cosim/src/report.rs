@@ -108,7 +108,11 @@ pub struct RunReport {
     pub collisions_footprint: usize,
     /// Contacts between bodies in the QCar physics (lab scale).
     pub collisions_physics: usize,
-    /// Who collided with whom.
+    /// Pairs of which one stood still (under 0.1 m/s this step and the one before) when they
+    /// first touched and the other moved into it: most often a SUMO pedestrian walking into
+    /// a car that stands on its crossing (SUMO's walkers do not avoid a car there).
+    pub collisions_into_standing: usize,
+    /// Who collided with whom, when, which checks saw it, and who stood still then.
     pub colliding_pairs: Vec<String>,
     /// Mean SUMO time loss of arrived vehicles, s.
     pub mean_delay_s: f64,

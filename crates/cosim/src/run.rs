@@ -20,7 +20,7 @@ use leaseway_sumo::netfile::NetInfo;
 use leaseway_sumo::{
     SumoBackend, SumoError, SumoLaunch, SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
 };
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -184,6 +184,10 @@ pub fn run_variant(
         BTreeMap<(String, String), f64>,
         BTreeMap<(String, String), f64>,
     ) = (BTreeMap::new(), BTreeMap::new());
+    // Each colliding pair's standing still at first contact (a, b), from the speeds of
+    // this step and the one before.
+    let mut contact: BTreeMap<(String, String), (bool, bool)> = BTreeMap::new();
+    let mut speeds_before: HashMap<String, f64> = HashMap::new();
     let mut latencies: Vec<f64> = Vec::new();
     let mut agent_seconds = 0.0;
     let mut peak_approaching = 0;
@@ -837,6 +841,27 @@ pub fn run_variant(
         for p in overlapping_pairs(&shapes) {
             footprint_pairs.entry(p).or_insert(t);
         }
+        let speeds: HashMap<String, f64> = vehicles
+            .iter()
+            .map(|v| (v.id.clone(), v.speed))
+            .chain(persons.iter().map(|p| (p.id.clone(), p.speed)))
+            .collect();
+        for k in sumo_pairs
+            .keys()
+            .chain(footprint_pairs.keys())
+            .chain(physics_pairs.keys())
+        {
+            if !contact.contains_key(k) {
+                // Unknown (gone from SUMO, an obstacle) counts as moving.
+                let stood = |id: &str| {
+                    [speeds.get(id), speeds_before.get(id)]
+                        .iter()
+                        .all(|v| v.is_some_and(|v| v.abs() < 0.1))
+                };
+                contact.insert(k.clone(), (stood(&k.0), stood(&k.1)));
+            }
+        }
+        speeds_before = speeds;
         if let Some(limit) = trace_steps {
             let ms = |a: Instant, b: Instant| b.duration_since(a).as_secs_f64() * 1e3;
             let end = Instant::now();
@@ -929,6 +954,10 @@ pub fn run_variant(
         collisions_sumo: sumo_pairs.len(),
         collisions_footprint: footprint_pairs.len(),
         collisions_physics: physics_pairs.len(),
+        collisions_into_standing: all_pairs
+            .keys()
+            .filter(|k| matches!(contact.get(*k), Some((true, false) | (false, true))))
+            .count(),
         qcars: fleet.as_ref().map(|f| f.reports()).unwrap_or_default(),
         perception: sensing.as_ref().map(|s| s.report()),
         physical,
@@ -947,7 +976,13 @@ pub fn run_variant(
                 .map(|(n, _)| *n)
                 .collect();
                 let by = by.join("+");
-                format!("{a} x {b} at {at:.1} s ({by})")
+                let stood = match contact.get(&k) {
+                    Some((true, false)) => format!("; {a} standing"),
+                    Some((false, true)) => format!("; {b} standing"),
+                    Some((true, true)) => "; both standing".to_string(),
+                    _ => String::new(),
+                };
+                format!("{a} x {b} at {at:.1} s ({by}{stood})")
             })
             .collect(),
         mean_delay_s,
