@@ -188,6 +188,8 @@ pub fn run_variant(
     // this step and the one before.
     let mut contact: BTreeMap<(String, String), (bool, bool)> = BTreeMap::new();
     let mut speeds_before: HashMap<String, f64> = HashMap::new();
+    // LEASEWAY_TRACE: each connected car's blocks along its path, once.
+    let mut spans_traced: BTreeSet<String> = BTreeSet::new();
     let mut latencies: Vec<f64> = Vec::new();
     let mut agent_seconds = 0.0;
     let mut peak_approaching = 0;
@@ -330,6 +332,15 @@ pub fn run_variant(
             }
         }
         if trace {
+            for x in persons.iter() {
+                let at = frames.net_to_ix(x.x, x.y);
+                if at.norm() < check_radius {
+                    eprintln!(
+                        "person t={t:.1} {} {} v={:.2} at ({:.2}, {:.2})",
+                        x.id, x.road, x.speed, at.x, at.y
+                    );
+                }
+            }
             for x in vehicles
                 .iter()
                 .filter(|x| tracked[&x.id].kind != VehicleKind::V2v)
@@ -750,6 +761,19 @@ pub fn run_variant(
                         .collect();
                     eprintln!("table {} {}", ix.blocks[bi].name, ls.join(" "));
                 }
+            }
+            if trace && spans_traced.insert(me.id.0.clone()) {
+                let sp: Vec<String> = sched
+                    .spans(me.kind, me.path)
+                    .iter()
+                    .map(|b| {
+                        format!(
+                            "{}({}):{:.1}-{:.1}",
+                            b.block.0, ix.blocks[b.block.0 as usize].name, b.s_enter, b.s_exit
+                        )
+                    })
+                    .collect();
+                eprintln!("spans {} {:?} {}", me.id, me.path, sp.join(" "));
             }
             if trace {
                 eprintln!("trace t={t:.1} {} s={:.3} v={:.3} (true s={s:.3} v={:.3}) cmd={:.3} {:?} {:?} {:?} events {:?}", veh.id, me.s, me.speed, truth.speed, cmd.speed, cmd.reason, phase, d.table.windows_of(&me.id), d.events.iter().map(|e| format!("{}:{:?}", e.owner.0, e.kind)).collect::<Vec<_>>());
