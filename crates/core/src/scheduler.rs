@@ -208,6 +208,18 @@ impl Scheduler {
         for p in prio {
             self.observe_priority(now, p, &committed, &mut t, &mut events);
         }
+        // Crosswalk blocks a pedestrian is on now (by where it is, not by its window).
+        let walked: Vec<BlockId> = participants
+            .iter()
+            .filter(|p| p.kind == ParticipantKind::Pedestrian)
+            .flat_map(|p| {
+                self.spans(p.kind, p.path)
+                    .iter()
+                    .filter(|b| b.s_enter <= p.s && p.s < b.s_exit)
+                    .map(|b| b.block)
+            })
+            .filter(|b| self.ix.blocks[b.0 as usize].crosswalk)
+            .collect();
         let mut cars: Vec<(f64, &Participant)> = participants
             .iter()
             .filter(|p| !p.kind.has_priority())
@@ -221,7 +233,7 @@ impl Scheduler {
         let commands = cars
             .into_iter()
             .map(|(_, p)| {
-                let c = self.drive(now, p, &mut t, &mut events);
+                let c = self.drive(now, p, &walked, &mut t, &mut events);
                 // A moving car that can no longer stop before its zone is committed to its
                 // whole lease; one standing (at the line, or held in the zone) only to the
                 // blocks it is in: it can wait for the others.
@@ -577,6 +589,7 @@ impl Scheduler {
         &self,
         now: Time,
         p: &Participant,
+        walked: &[BlockId],
         t: &mut LeaseTable,
         events: &mut Vec<Event>,
     ) -> Command {
@@ -602,7 +615,7 @@ impl Scheduler {
                 }
                 cmd(l.v_max, false, Reason::Cruise)
             }
-            Phase::Crossing => self.cross(now, p, t, events, phase),
+            Phase::Crossing => self.cross(now, p, walked, t, events, phase),
             Phase::Planning => {
                 let t_arrive =
                     now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
@@ -841,6 +854,7 @@ impl Scheduler {
         &self,
         now: Time,
         p: &Participant,
+        walked: &[BlockId],
         t: &mut LeaseTable,
         events: &mut Vec<Event>,
         phase: Phase,
@@ -851,6 +865,8 @@ impl Scheduler {
         let standing = p.speed <= self.cfg.stationary_speed;
         let mut preempted = false;
         let mut clearing = false;
+        // It must stop before a crosswalk block a pedestrian is on now.
+        let mut before_pedestrian = false;
         // Distance to the nearest block it must stop before.
         let mut stop_room = f64::INFINITY;
         let mut extended = false;
@@ -914,6 +930,7 @@ impl Scheduler {
                     let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
                     if b.s_enter - p.s > stop {
                         preempted = true;
+                        before_pedestrian |= walked.contains(&b.block);
                         stop_room = stop_room.min(b.s_enter - p.s);
                         let prio_end = self.priority_end(now, b.block, t);
                         hold_until = hold_until.max(prio_end);
@@ -968,11 +985,16 @@ impl Scheduler {
                 if b.s_enter - p.s > stop {
                     preempted = true;
                     stop_room = stop_room.min(b.s_enter - p.s);
+                    // Until the lease that refused it ends: one that has begun, or a
+                    // committed one. (Every lease on the block counted, so the cars it had
+                    // postponed there with its own hold pushed the hold further, and it
+                    // them: seed 1 of city-60 had a hold grow 9 s a step, and a car wait
+                    // 250 s at the line.)
                     let held_until = t
                         .block(b.block)
                         .leases
                         .iter()
-                        .filter(|x| x.window.end > now)
+                        .filter(|x| x.window.end > now && (x.window.start <= now || x.committed))
                         .map(|x| x.window.end)
                         .max()
                         .unwrap_or(now);
@@ -980,6 +1002,26 @@ impl Scheduler {
                 } else {
                     clearing = true;
                 }
+            }
+        }
+        // A pedestrian on a crosswalk block still ahead of it (by where they are, whatever
+        // the table says: a car that had the block first keeps it there) stops it before
+        // the block if it can; inside the block already, it stops only when barely moving.
+        {
+            let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
+            for b in sp
+                .iter()
+                .filter(|b| b.s_exit > p.s && walked.contains(&b.block))
+            {
+                if b.s_enter - p.s > stop {
+                    stop_room = stop_room.min(b.s_enter - p.s);
+                } else if stop < CRAWL_STOP_LANES * self.ix.spec.lane_width {
+                    stop_room = 0.0;
+                } else {
+                    continue;
+                }
+                preempted = true;
+                before_pedestrian = true;
             }
         }
         // A car that stops inside the zone stands on the blocks before the one it yields
@@ -1029,7 +1071,12 @@ impl Scheduler {
                 kind: EventKind::Extended,
             });
         }
-        if preempted && !clearing {
+        if preempted && (!clearing || before_pedestrian) {
+            // (Also when it clears a block it is in for a priority participant, if a
+            // pedestrian is on the crosswalk block it would have to enter to clear it. A car
+            // held for a pedestrian on the crosswalk ahead, whose block in the box a non-V2V
+            // car behind it in its lane was then given, drove on "clearing" it, into the
+            // pedestrian: seed 12 of city-60.)
             // Stop right before the block it must not enter, not where it is: stopping at
             // once in the middle of the box would leave it on blocks it was about to clear
             // and that others hold next.
@@ -1214,6 +1261,9 @@ fn zone(sp: &[BlockSpan]) -> (f64, f64) {
 /// Speed at which `d` metres take at least `secs` seconds.
 /// Below this share of the top speed, an arrival is a crawl: wait at the line instead.
 const CRAWL_SHARE: f64 = 0.25;
+/// A car in a crosswalk block with a pedestrian on it stops, instead of clearing the block,
+/// when it can stop within this share of a lane's width (0.5 m in the city).
+const CRAWL_STOP_LANES: f64 = 0.15;
 
 fn gate_speed(d: f64, secs: f64) -> f64 {
     if secs <= 0.0 {

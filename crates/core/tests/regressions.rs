@@ -579,3 +579,124 @@ fn a_car_held_in_the_box_books_the_block_it_waits_for() {
     assert!(w.committed && w.window.start >= Time(13_000), "{w:?}");
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_pedestrian_on_a_crosswalk_block_ahead_stops_a_car_whose_lease_holds_it() {
+    // Found in city-60 (seeds 8 and 12): a car that had its exit crosswalk first kept it
+    // (a committed car's block is not taken from it), a pedestrian stepped onto it, and the
+    // car drove on at the limit; or, held before the crosswalk, it drove on to clear a box
+    // block a car behind it was given, into the pedestrian. Where the pedestrian *is*
+    // stops the car, whatever the table says.
+    let (ix, sched) = city();
+    let p0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 5.0);
+    let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
+    let c = Participant {
+        s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5,
+        ..p0
+    };
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in &sp {
+        t.block_mut(b.block).insert(Lease {
+            committed: true,
+            ..Lease::new(
+                c.id.clone(),
+                ParticipantKind::V2v,
+                Window::new(now - Dur::ms(500), now + Dur::ms(6_000)),
+            )
+        });
+    }
+    let exit = sp.last().unwrap().block;
+    assert!(ix.blocks[exit.0 as usize].crosswalk);
+    // A pedestrian walking across that exit crosswalk block, in the middle of it.
+    let walker = |on: bool| {
+        let (path, span) = ix
+            .paths
+            .iter()
+            .filter(|p| p.turn == Turn::Walk)
+            .find_map(|p| {
+                let s = sched.spans(ParticipantKind::Pedestrian, p.id);
+                s.iter().find(|b| b.block == exit).map(|b| (p.id, *b))
+            })
+            .expect("a walk over the exit crosswalk");
+        Participant {
+            id: "ped".into(),
+            kind: ParticipantKind::Pedestrian,
+            path,
+            // On it, or at the kerb 2 m before it.
+            s: if on {
+                0.5 * (span.s_enter + span.s_exit)
+            } else {
+                (span.s_enter - 2.0).max(0.0)
+            },
+            speed: 1.2,
+        }
+    };
+    let d = sched.decide(now, &[c.clone(), walker(true)], &t);
+    let cmd = d.commands.iter().find(|x| x.id == c.id).unwrap();
+    assert_eq!(cmd.reason, Reason::Preempted, "{cmd:?}");
+    // No faster than it can still stop from before the block.
+    let room = sp.last().unwrap().s_enter - c.s;
+    let brake = SchedulerConfig::city(Policy::Lease).limits.brake;
+    assert!(
+        cmd.speed <= (2.0 * brake * room).sqrt(),
+        "{cmd:?}, {room:.1} m to go"
+    );
+    assert!(d.table.overlaps().is_empty());
+    // Not yet on it: the committed car keeps its block and drives on.
+    let d = sched.decide(now, &[c.clone(), walker(false)], &t);
+    let cmd = d.commands.iter().find(|x| x.id == c.id).unwrap();
+    assert_eq!(cmd.reason, Reason::FollowLease, "{cmd:?}");
+}
+
+#[test]
+fn a_car_refused_a_block_holds_until_the_refusing_lease_ends_not_the_last_lease_there() {
+    // Found in city-60 (seed 1): a crossing car refused a block by a committed car held the
+    // blocks before it until the end of *every* lease on that block, including those of
+    // cars its own hold had postponed there; each step pushed them, and the hold, further
+    // (9 s a step), and a car at the line waited 250 s.
+    let (ix, sched) = city();
+    let p0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 3.0);
+    let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
+    let c = Participant {
+        s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5,
+        ..p0
+    };
+    let now = Time(100_000);
+    let refused = sp[3].block;
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in sp.iter().filter(|b| b.block != refused) {
+        t.block_mut(b.block).insert(Lease {
+            committed: true,
+            ..Lease::new(
+                c.id.clone(),
+                ParticipantKind::V2v,
+                Window::new(now - Dur::ms(500), now + Dur::ms(1_000)),
+            )
+        });
+    }
+    // A committed car holds the block now; another car is booked there much later.
+    t.block_mut(refused).insert(Lease {
+        committed: true,
+        ..lease("other", now.0 - 1_000, now.0 + 2_000)
+    });
+    t.block_mut(refused)
+        .insert(lease("late", now.0 + 100_000, now.0 + 102_000));
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    let cmd = &d.commands[0];
+    assert_eq!(cmd.reason, Reason::Preempted, "{cmd:?}");
+    let latest = d
+        .table
+        .windows_of(&c.id)
+        .iter()
+        .map(|(_, w)| w.end)
+        .max()
+        .unwrap();
+    assert!(
+        latest < now + Dur::ms(20_000),
+        "held until {:.1} s, the refusing lease ends at {:.1} s",
+        latest.secs(),
+        (now + Dur::ms(2_000)).secs()
+    );
+    assert!(d.table.overlaps().is_empty());
+}
