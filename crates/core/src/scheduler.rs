@@ -499,17 +499,25 @@ impl Scheduler {
                 if committed.contains(&b.block) || crossing_waits {
                     continue;
                 }
-                let next_v2v = t
-                    .block(b.block)
-                    .leases
-                    .iter()
-                    .filter(|l| l.kind == ParticipantKind::V2v && l.window.end > w.start)
-                    .map(|l| l.window.start)
-                    .min();
-                match next_v2v {
-                    Some(s) if s <= w.start => continue,
-                    Some(s) => Window::new(w.start, w.end.min(s)),
-                    None => w,
+                // A car standing *in* the block holds it against cars that have not
+                // entered yet: it is there, whoever it waits for. (Capped at the next
+                // connected lease, a non-V2V car stopped in the box to turn left had its
+                // blocks given to a car at the line, which drove into it: seed 6.)
+                if p.kind == ParticipantKind::NonV2v && b.s_enter <= p.s && p.s < b.s_exit {
+                    w
+                } else {
+                    let next_v2v = t
+                        .block(b.block)
+                        .leases
+                        .iter()
+                        .filter(|l| l.kind == ParticipantKind::V2v && l.window.end > w.start)
+                        .map(|l| l.window.start)
+                        .min();
+                    match next_v2v {
+                        Some(s) if s <= w.start => continue,
+                        Some(s) => Window::new(w.start, w.end.min(s)),
+                        None => w,
+                    }
                 }
             };
             // A car committed to this block (in it, or unable to stop before it) keeps

@@ -700,3 +700,74 @@ fn a_car_refused_a_block_holds_until_the_refusing_lease_ends_not_the_last_lease_
     );
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_non_v2v_car_standing_in_a_block_holds_it_against_a_car_at_the_line() {
+    // Found in city-60 (seed 6): a non-V2V car stopped in the box to turn left; a standing
+    // participant only got its blocks up to the next connected lease, so the car waiting
+    // at the line was given them, drove in, and hit it.
+    let (ix, sched) = city();
+    let nv_path = ix.find_path(Approach::South, 1, Turn::Left).unwrap().id;
+    let c_path = ix.find_path(Approach::South, 1, Turn::Straight).unwrap().id;
+    let c_spans = sched.spans(ParticipantKind::V2v, c_path).to_vec();
+    let shared = *sched
+        .spans(ParticipantKind::NonV2v, nv_path)
+        .iter()
+        .find(|b| {
+            !ix.blocks[b.block.0 as usize].crosswalk && c_spans.iter().any(|x| x.block == b.block)
+        })
+        .expect("a box block both paths cross");
+    let now = Time(100_000);
+    let c = Participant {
+        id: "c".into(),
+        kind: ParticipantKind::V2v,
+        path: c_path,
+        s: sched.zone(ParticipantKind::V2v, c_path).0 - 1.0,
+        speed: 0.0,
+    };
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in &c_spans {
+        t.block_mut(b.block).insert(Lease::new(
+            c.id.clone(),
+            ParticipantKind::V2v,
+            Window::new(now + Dur::ms(1_000), now + Dur::ms(5_000)),
+        ));
+    }
+    let nv = |s: f64| Participant {
+        id: "nv".into(),
+        kind: ParticipantKind::NonV2v,
+        path: nv_path,
+        s,
+        speed: 0.0,
+    };
+    // Standing in the shared block: it holds it from now, and the car's lease there, if
+    // it keeps one, starts after.
+    let d = sched.decide(
+        now,
+        &[c.clone(), nv(0.5 * (shared.s_enter + shared.s_exit))],
+        &t,
+    );
+    let bl = d.table.block(shared.block);
+    let held = bl
+        .of(&"nv".into())
+        .map(|l| l.window)
+        .expect("the standing car holds the block it stands in");
+    // Its full hold, not just until the car's lease began (1 s from now).
+    let hold = SchedulerConfig::city(Policy::Lease).stationary_hold;
+    assert!(held.start <= now && held.end >= now + hold, "{held:?}");
+    if let Some(l) = bl.of(&c.id) {
+        assert!(l.window.start >= held.end, "{:?} vs {held:?}", l.window);
+    }
+    assert!(d.table.overlaps().is_empty());
+    // Standing before the box (waiting at its line): it gives way to the booked car.
+    let d = sched.decide(now, &[c.clone(), nv(shared.s_enter - 8.0)], &t);
+    let bl = d.table.block(shared.block);
+    let cw = bl
+        .of(&c.id)
+        .map(|l| l.window)
+        .expect("the car keeps the block");
+    if let Some(l) = bl.of(&"nv".into()) {
+        assert!(l.window.end <= cw.start, "{:?} vs {cw:?}", l.window);
+    }
+    assert!(d.table.overlaps().is_empty());
+}
