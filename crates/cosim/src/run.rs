@@ -18,7 +18,8 @@ use leaseway_store::{
 use leaseway_sumo::frames::dir_from_sumo_angle;
 use leaseway_sumo::netfile::NetInfo;
 use leaseway_sumo::{
-    SumoBackend, SumoError, SumoLaunch, SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
+    SumoBackend, SumoError, SumoLaunch, LANE_CHANGE_STRATEGIC_ONLY, SPEED_MODE_EMERGENCY,
+    SPEED_MODE_IGNORE_JUNCTION,
 };
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
@@ -241,6 +242,7 @@ pub fn run_variant(
                         last_speed: None,
                         last_mode: -1,
                         prev: None,
+                        lane_kept: true,
                     },
                 );
                 continue;
@@ -269,6 +271,7 @@ pub fn run_variant(
                 last_speed: None,
                 last_mode: -1,
                 prev: None,
+                lane_kept: false,
             };
             let ignores_rules = kind == VehicleKind::Blind
                 || (kind == VehicleKind::V2v && v.junction == Junction::Leaseway);
@@ -636,6 +639,15 @@ pub fn run_variant(
             // slot its leader blocks). It follows, never faster than it could stop at the
             // line, and applies once it is first.
             let behind = phase == Phase::Planning && queued(veh);
+            // Within its apply distance it keeps its lane: a lease is for one lane's blocks,
+            // and SUMO moved cars waiting at the line to the free lane beside them (speed
+            // gain), whose blocks they then crossed on their old lane's lease, into a car
+            // holding them. Strategic changes (a lane its route needs) stay allowed.
+            if !tr.lane_kept && zone_start - s <= cfg.apply_distance {
+                sim.set_lane_change_mode(&veh.id, LANE_CHANGE_STRATEGIC_ONLY)
+                    .map_err(sumo_err(t))?;
+                tr.lane_kept = true;
+            }
             let far =
                 phase == Phase::Planning && (behind || zone_start - s > cfg.apply_distance * 1.25);
             let mut ps = vec![me.clone()];

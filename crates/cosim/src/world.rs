@@ -44,6 +44,8 @@ pub struct Tracked {
     pub last_mode: i32,
     /// Time and arc length at the previous step (connected cars).
     pub prev: Option<(f64, f64)>,
+    /// Its lane is kept from here on (a connected car near its zone: a lease is per lane).
+    pub lane_kept: bool,
 }
 
 /// An object's footprint for the overlap check, in the intersection frame.

@@ -256,6 +256,16 @@ impl SumoBackend for LibsumoBackend {
         })
     }
 
+    fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
+        Python::attach(|py| {
+            self.vehicle
+                .bind(py)
+                .call_method1(intern!(py, "setLaneChangeMode"), (vehicle, mode))
+                .map(|_| ())
+                .map_err(py_err(&format!("vehicle.setLaneChangeMode({vehicle})")))
+        })
+    }
+
     fn move_to_xy(
         &mut self,
         vehicle: &str,

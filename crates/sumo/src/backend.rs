@@ -105,6 +105,8 @@ pub trait SumoBackend {
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError>;
     /// SUMO's speed mode bit set (see SUMO's `setSpeedMode`).
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError>;
+    /// SUMO's lane change mode bit set (see SUMO's `setLaneChangeMode`).
+    fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError>;
     /// Puts a vehicle at network `x, y` with SUMO heading `angle` (an external vehicle:
     /// a physical car, or a rapier body). `keep_route` as in SUMO's `moveToXY`.
     fn move_to_xy(
@@ -134,3 +136,6 @@ pub const SPEED_MODE_IGNORE_JUNCTION: i32 = 0b10_0111;
 pub const SPEED_MODE_EMERGENCY: i32 = 0b10_0011;
 /// SUMO's default (all checks).
 pub const SPEED_MODE_DEFAULT: i32 = 0b01_1111;
+/// SUMO lane change mode with only strategic changes (those its route needs), none for
+/// speed gain, cooperation or keeping right.
+pub const LANE_CHANGE_STRATEGIC_ONLY: i32 = 0b00_0000_0001;

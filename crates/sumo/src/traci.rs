@@ -45,6 +45,7 @@ pub mod var {
 use var::SPEED as VAR_SPEED;
 const VAR_EDGES: u8 = 0x54;
 const VAR_SPEEDSETMODE: u8 = 0xb3;
+const VAR_LANECHANGE_MODE: u8 = 0xb6;
 const MOVE_TO_XY: u8 = 0xb4;
 const ADD_FULL: u8 = 0x85;
 const VAR_COLLISIONS: u8 = 0x23;
@@ -592,6 +593,16 @@ impl SumoBackend for TraciBackend {
             vehicle,
             &Value::Int(mode),
             format!("vehicle.setSpeedMode({vehicle})"),
+        );
+        Ok(())
+    }
+
+    fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
+        self.queue_set(
+            VAR_LANECHANGE_MODE,
+            vehicle,
+            &Value::Int(mode),
+            format!("vehicle.setLaneChangeMode({vehicle})"),
         );
         Ok(())
     }
