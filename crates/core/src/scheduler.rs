@@ -871,6 +871,8 @@ impl Scheduler {
         let sp = self.spans(p.kind, p.path);
         let remaining: Vec<&BlockSpan> = sp.iter().filter(|b| b.s_exit > p.s).collect();
         let standing = p.speed <= self.cfg.stationary_speed;
+        // How far it needs to stop, braking as hard as it can.
+        let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
         let mut preempted = false;
         let mut clearing = false;
         // It must stop before a crosswalk block a pedestrian is on now.
@@ -880,7 +882,7 @@ impl Scheduler {
         let mut extended = false;
         // When the participants it yields to will have left (if it stops for them).
         let mut hold_until = now;
-        for b in remaining {
+        for &b in &remaining {
             let cur = t.block(b.block).of(&p.id).map(|l| l.window);
             let inside_now = b.s_enter <= p.s;
             let need_until = now + self.extend_horizon();
@@ -935,10 +937,8 @@ impl Scheduler {
                     // Stop if it still can before this block; a car already in it, or too
                     // close to stop, clears it instead: stopping in the box would trap the
                     // participant it yields to (who waits for the box to clear).
-                    let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
                     if b.s_enter - p.s > stop {
                         preempted = true;
-                        before_pedestrian |= walked.contains(&b.block);
                         stop_room = stop_room.min(b.s_enter - p.s);
                         let prio_end = self.priority_end(now, b.block, t);
                         hold_until = hold_until.max(prio_end);
@@ -989,7 +989,6 @@ impl Scheduler {
             if t.block(b.block).of(&p.id).is_none() {
                 // Refused (a committed car holds it): stop before it if it still can, as for
                 // a priority window; else clear it.
-                let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
                 if b.s_enter - p.s > stop {
                     preempted = true;
                     stop_room = stop_room.min(b.s_enter - p.s);
@@ -1015,22 +1014,16 @@ impl Scheduler {
         // A pedestrian on a crosswalk block still ahead of it (by where they are, whatever
         // the table says: a car that had the block first keeps it there) stops it before
         // the block if it can; inside the block already, it stops only when barely moving.
-        {
-            let stop = p.speed * p.speed / (2.0 * l.emergency_brake);
-            for b in sp
-                .iter()
-                .filter(|b| b.s_exit > p.s && walked.contains(&b.block))
-            {
-                if b.s_enter - p.s > stop {
-                    stop_room = stop_room.min(b.s_enter - p.s);
-                } else if stop < CRAWL_STOP_LANES * self.ix.spec.lane_width {
-                    stop_room = 0.0;
-                } else {
-                    continue;
-                }
-                preempted = true;
-                before_pedestrian = true;
+        for b in remaining.iter().filter(|b| walked.contains(&b.block)) {
+            if b.s_enter - p.s > stop {
+                stop_room = stop_room.min(b.s_enter - p.s);
+            } else if stop < CRAWL_STOP_LANES * self.ix.spec.lane_width {
+                stop_room = 0.0;
+            } else {
+                continue;
             }
+            preempted = true;
+            before_pedestrian = true;
         }
         // A car that stops inside the zone stands on the blocks before the one it yields
         // to until that participant is gone: hold them that long now, while whoever

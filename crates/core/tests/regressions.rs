@@ -392,18 +392,24 @@ fn lab_grid() -> (Intersection, Scheduler, BlockId, BlockId, Time) {
     (ix, sched, g01, g11, Time(10_000))
 }
 
+/// Car `c` from the south, straight on, 0.5 m into its zone at `v`, and its blocks.
+fn just_in_zone(ix: &Intersection, sched: &Scheduler, v: f64) -> (Participant, Vec<BlockSpan>) {
+    let p0 = car("c", ix, Approach::South, Turn::Straight, 0.0, v);
+    let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
+    let c = Participant {
+        s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5,
+        ..p0
+    };
+    (c, sp)
+}
+
 #[test]
 fn a_crossing_car_claims_a_block_ahead_whose_window_opens_after_it_gets_there() {
     // Found in city-60 (seed 4): a car entered the zone with its box windows seconds in the
     // future (the table had changed under it) and, crossing, drove on at the limit into
     // the car that held the block then.
     let (ix, sched) = city();
-    let p0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 5.0);
-    let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
-    let c = Participant {
-        s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5,
-        ..p0
-    };
+    let (c, sp) = just_in_zone(&ix, &sched, 5.0);
     let now = Time(100_000);
     let mut t = LeaseTable::new(ix.blocks.len());
     for b in &sp {
@@ -588,12 +594,7 @@ fn a_pedestrian_on_a_crosswalk_block_ahead_stops_a_car_whose_lease_holds_it() {
     // block a car behind it was given, into the pedestrian. Where the pedestrian *is*
     // stops the car, whatever the table says.
     let (ix, sched) = city();
-    let p0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 5.0);
-    let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
-    let c = Participant {
-        s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5,
-        ..p0
-    };
+    let (c, sp) = just_in_zone(&ix, &sched, 5.0);
     let now = Time(100_000);
     let mut t = LeaseTable::new(ix.blocks.len());
     for b in &sp {
@@ -656,12 +657,7 @@ fn a_car_refused_a_block_holds_until_the_refusing_lease_ends_not_the_last_lease_
     // cars its own hold had postponed there; each step pushed them, and the hold, further
     // (9 s a step), and a car at the line waited 250 s.
     let (ix, sched) = city();
-    let p0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 3.0);
-    let sp = sched.spans(ParticipantKind::V2v, p0.path).to_vec();
-    let c = Participant {
-        s: sched.zone(ParticipantKind::V2v, p0.path).0 + 0.5,
-        ..p0
-    };
+    let (c, sp) = just_in_zone(&ix, &sched, 3.0);
     let now = Time(100_000);
     let refused = sp[3].block;
     let mut t = LeaseTable::new(ix.blocks.len());

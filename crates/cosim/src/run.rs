@@ -18,10 +18,10 @@ use leaseway_store::{
 use leaseway_sumo::frames::dir_from_sumo_angle;
 use leaseway_sumo::netfile::NetInfo;
 use leaseway_sumo::{
-    SumoBackend, SumoError, SumoLaunch, LANE_CHANGE_STRATEGIC_ONLY, SPEED_MODE_EMERGENCY,
-    SPEED_MODE_IGNORE_JUNCTION,
+    PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs, LANE_CHANGE_STRATEGIC_ONLY,
+    SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
 };
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -188,7 +188,7 @@ pub fn run_variant(
     // Each colliding pair's standing still at first contact (a, b), from the speeds of
     // this step and the one before.
     let mut contact: BTreeMap<(String, String), (bool, bool)> = BTreeMap::new();
-    let mut speeds_before: HashMap<String, f64> = HashMap::new();
+    let mut obs_before: (Vec<VehicleObs>, Vec<PersonObs>) = (Vec::new(), Vec::new());
     // LEASEWAY_TRACE: each connected car's blocks along its path, once.
     let mut spans_traced: BTreeSet<String> = BTreeSet::new();
     let mut latencies: Vec<f64> = Vec::new();
@@ -877,27 +877,31 @@ pub fn run_variant(
         for p in overlapping_pairs(&shapes) {
             footprint_pairs.entry(p).or_insert(t);
         }
-        let speeds: HashMap<String, f64> = vehicles
-            .iter()
-            .map(|v| (v.id.clone(), v.speed))
-            .chain(persons.iter().map(|p| (p.id.clone(), p.speed)))
-            .collect();
+        // Who stood still when a pair first touched: this step's speeds and the last
+        // step's (looked up only for a new pair; unknown, e.g. an obstacle, is moving).
+        let speed_in = |obs: &(Vec<VehicleObs>, Vec<PersonObs>), id: &str| {
+            obs.0
+                .iter()
+                .find(|v| v.id == id)
+                .map(|v| v.speed)
+                .or_else(|| obs.1.iter().find(|p| p.id == id).map(|p| p.speed))
+        };
+        let now_obs = (vehicles, persons);
         for k in sumo_pairs
             .keys()
             .chain(footprint_pairs.keys())
             .chain(physics_pairs.keys())
         {
             if !contact.contains_key(k) {
-                // Unknown (gone from SUMO, an obstacle) counts as moving.
                 let stood = |id: &str| {
-                    [speeds.get(id), speeds_before.get(id)]
+                    [speed_in(&now_obs, id), speed_in(&obs_before, id)]
                         .iter()
                         .all(|v| v.is_some_and(|v| v.abs() < 0.1))
                 };
                 contact.insert(k.clone(), (stood(&k.0), stood(&k.1)));
             }
         }
-        speeds_before = speeds;
+        obs_before = now_obs;
         if let Some(limit) = trace_steps {
             let ms = |a: Instant, b: Instant| b.duration_since(a).as_secs_f64() * 1e3;
             let end = Instant::now();
