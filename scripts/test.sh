@@ -30,7 +30,8 @@ LEASEWAY="$BIN" OUT=target/ci-hil-netem-udp NETEM="50 0.05" LINK=udp scripts/hil
 # obstacle, keep its lease, stay in SUMO, and nobody may hit it.
 LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENARIO=scenarios/city-60-hil-link-loss.toml scripts/hil-demo.sh
 # The agent dies mid-crossing (SIGKILL) and a new one starts 3 s later: it must take the
-# car and its lease over and finish the crossing inside the lease.
+# car and its lease over (and its stand-in's blocks, where its leases ran out meanwhile) and
+# finish the crossing inside the lease.
 LEASEWAY="$BIN" OUT=target/ci-hil-agent-restart CUT_AGENT=crossing RESTART_AGENT=3 LINK=udp SCENARIO=scenarios/city-60-hil-agent-restart.toml scripts/hil-demo.sh
 # Two physical cars at once (scenarios/city-60-hil-two-cars.toml) is not run here: in one of
 # four runs the first car, held at its line for a moment, overstayed a box block that the

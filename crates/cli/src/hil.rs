@@ -150,6 +150,9 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
                     .to_string()
             }
             Tick::Waiting => "waiting for --depart-at".to_string(),
+            Tick::StandIn => {
+                "back: waiting for the run to hand over its stand-in's blocks".to_string()
+            }
             Tick::Fault(e) => format!("car stopped: {e}"),
             Tick::Drove(v, ph) => format!("{ph:?}: {v:.2} m/s"),
             Tick::Done => "crossed, lease released".to_string(),
@@ -166,8 +169,8 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
     let r = agent.report();
     println!("\nagent {} ({})", r.id, r.link);
     println!(
-        "  periods {}, lost {:.1} s, released after crossing: {}",
-        r.periods, r.lost_s, r.released
+        "  periods {}, lost {:.1} s (then held {} periods for the hand-over), released after crossing: {}",
+        r.periods, r.lost_s, r.stand_in_periods, r.released
     );
     println!(
         "  loop (car -> etcd -> lease -> command) p50 {:.1} ms, p99 {:.1} ms; clock error bound {}",

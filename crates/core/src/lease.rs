@@ -227,6 +227,63 @@ impl LeaseTable {
         out
     }
 
+    /// Gives `to` the leases that stand-ins held for it (owners whose id starts with
+    /// `prefix`) on `blocks` (the ones the car is in), as one committed connected lease
+    /// per block, joined with `to`'s own where the windows touch; the stand-ins' other
+    /// leases are dropped (blocks ahead: the car claims them itself, yielding to whoever
+    /// has them). Where the windows do not touch, the one holding `now` (else the first
+    /// still to come) is kept. Returns whether anything changed.
+    ///
+    /// A physical car whose link came back: its stand-in (a stopped obstacle, with
+    /// priority) held the blocks it stood on, and the car's own leases there ran out.
+    /// Left in place, the car yielded to its own stand-in, and "cleared" the block it
+    /// stood in at full speed, into the next one's holder.
+    pub fn hand_over(
+        &mut self,
+        prefix: &str,
+        to: &ParticipantId,
+        blocks: &[BlockId],
+        now: Time,
+    ) -> bool {
+        let mut changed = false;
+        for (i, bl) in self.blocks.iter_mut().enumerate() {
+            let (mut ws, rest): (Vec<Lease>, Vec<Lease>) = std::mem::take(&mut bl.leases)
+                .into_iter()
+                .partition(|l| l.owner.0.starts_with(prefix));
+            bl.leases = rest;
+            if ws.is_empty() {
+                continue;
+            }
+            changed = true;
+            if !blocks.contains(&BlockId(i as u16)) {
+                continue;
+            }
+            ws.extend(bl.remove(to));
+            ws.sort_by_key(|l| l.window.start);
+            // Chains of touching windows (disjoint in a consistent table, so a chain's
+            // span holds no one else's lease).
+            let mut chains: Vec<Window> = Vec::new();
+            for l in ws {
+                match chains.last_mut() {
+                    Some(c) if l.window.start <= c.end => c.end = c.end.max(l.window.end),
+                    _ => chains.push(l.window),
+                }
+            }
+            let keep = chains
+                .iter()
+                .find(|c| c.start <= now && now < c.end)
+                .or_else(|| chains.iter().find(|c| c.end > now))
+                .copied();
+            if let Some(w) = keep {
+                bl.insert(Lease {
+                    committed: true,
+                    ..Lease::new(to.clone(), ParticipantKind::V2v, w)
+                });
+            }
+        }
+        changed
+    }
+
     /// The blocks whose lease lists differ between `self` and `other`.
     pub fn changed_blocks(&self, other: &LeaseTable) -> Vec<BlockId> {
         (0..self.blocks.len())

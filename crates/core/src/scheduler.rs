@@ -877,6 +877,8 @@ impl Scheduler {
         let mut clearing = false;
         // It must stop before a crosswalk block a pedestrian is on now.
         let mut before_pedestrian = false;
+        // It must stop before a block ahead that a committed car holds next.
+        let mut before_committed = false;
         // Distance to the nearest block it must stop before.
         let mut stop_room = f64::INFINITY;
         let mut extended = false;
@@ -981,16 +983,43 @@ impl Scheduler {
                 }
                 Some(c) => {
                     preempted |= c < need_until;
+                    // It cannot be out before the priority window opens: it stops before
+                    // the block if it still can. (Stopping only before the block where
+                    // its own window ran out, a car restarted standing at the box's edge
+                    // rolled into a block it would still be in when a non-V2V car, which
+                    // does not know of it, drove through: HIL agent-restart run.)
+                    if !inside_now && out_by > c && b.s_enter - p.s > stop {
+                        stop_room = stop_room.min(b.s_enter - p.s);
+                        let prio_end = t
+                            .block(b.block)
+                            .leases
+                            .iter()
+                            .filter(|x| x.kind.has_priority() && x.window.start == c)
+                            .map(|x| x.window.end)
+                            .max()
+                            .unwrap_or(c);
+                        hold_until = hold_until.max(prio_end);
+                        preempted = true;
+                        continue;
+                    }
                     Window::new(want.start, c)
                 }
                 None => want,
             };
             extended |= self.extend(now, p, b.block, want, inside_now && standing, t, events);
-            if t.block(b.block).of(&p.id).is_none() {
+            let got = t.block(b.block).of(&p.id).map(|l| l.window);
+            // Extended less than asked (a committed car's lease comes next) and not enough
+            // to be out of a block it has not entered: as good as refused. (Kept, a car
+            // released from a stop 2 m before the box drove on with windows that ended
+            // before it could be through, found itself too close to stop when they did,
+            // and "cleared" the block into the committed car: city-60 seeds 10 and 12.)
+            let short = got.is_some_and(|g| !inside_now && g.end < want.end && g.end < out_by);
+            if got.is_none() || short {
                 // Refused (a committed car holds it): stop before it if it still can, as for
                 // a priority window; else clear it.
                 if b.s_enter - p.s > stop {
                     preempted = true;
+                    before_committed = true;
                     stop_room = stop_room.min(b.s_enter - p.s);
                     // Until the lease that refused it ends: one that has begun, or a
                     // committed one. (Every lease on the block counted, so the cars it had
@@ -1006,7 +1035,7 @@ impl Scheduler {
                         .max()
                         .unwrap_or(now);
                     hold_until = hold_until.max(held_until);
-                } else {
+                } else if got.is_none() {
                     clearing = true;
                 }
             }
@@ -1072,12 +1101,15 @@ impl Scheduler {
                 kind: EventKind::Extended,
             });
         }
-        if preempted && (!clearing || before_pedestrian) {
+        if preempted && (!clearing || before_pedestrian || before_committed) {
             // (Also when it clears a block it is in for a priority participant, if a
             // pedestrian is on the crosswalk block it would have to enter to clear it. A car
             // held for a pedestrian on the crosswalk ahead, whose block in the box a non-V2V
             // car behind it in its lane was then given, drove on "clearing" it, into the
-            // pedestrian: seed 12 of city-60.)
+            // pedestrian: seed 12 of city-60. And if a committed car holds the block ahead
+            // next: clearing the block it stands in for a non-V2V car, a car held in the box
+            // drove into the car crossing ahead of it, city-60 seed 28; standing, it is in
+            // the non-V2V driver's sight.)
             // Stop right before the block it must not enter, not where it is: stopping at
             // once in the middle of the box would leave it on blocks it was about to clear
             // and that others hold next.

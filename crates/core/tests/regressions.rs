@@ -767,3 +767,224 @@ fn a_non_v2v_car_standing_in_a_block_holds_it_against_a_car_at_the_line() {
     }
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_car_back_from_lost_takes_over_its_stand_ins_blocks_and_still_yields_ahead() {
+    // Found in the HIL agent-restart run: while a physical car's agent was down, the
+    // co-simulation's stand-in for it (a stopped obstacle, with priority) held the block
+    // it stood in, and the car's own lease there ran out. The restarted agent then
+    // yielded to its own stand-in: inside the block, it "cleared" it at full speed, into
+    // the next block while a non-V2V car had it (a collision). Handed over, the block is
+    // the car's again and it waits at the next one.
+    let (ix, sched) = city();
+    let (c0, sp) = just_in_zone(&ix, &sched, 0.0);
+    let c = Participant {
+        s: sp[0].s_enter + 0.3,
+        ..c0
+    };
+    assert!(c.s < sp[1].s_enter, "stands in its first block only");
+    let now = Time(100_000);
+    let stand_in = format!("lost:{}~{}", c.id, ix.paths[c.path.0 as usize].name);
+    let prio = |owner: &str, kind, s: i64, e: i64| {
+        Lease::new(owner.into(), kind, Window::new(Time(s), Time(e)))
+    };
+    let mut t = LeaseTable::new(ix.blocks.len());
+    // Its own lease on the block it stands in ended as the stand-in's began.
+    t.block_mut(sp[0].block).insert(Lease {
+        committed: true,
+        ..lease(&c.id.0, now.0 - 4_000, now.0)
+    });
+    t.block_mut(sp[0].block).insert(prio(
+        &stand_in,
+        ParticipantKind::Obstacle,
+        now.0,
+        now.0 + 3_000,
+    ));
+    // The stand-in also held the next block; a non-V2V car drives through it now.
+    t.block_mut(sp[1].block).insert(prio(
+        &stand_in,
+        ParticipantKind::Obstacle,
+        now.0 - 2_000,
+        now.0 - 500,
+    ));
+    t.block_mut(sp[1].block).insert(prio(
+        "nv",
+        ParticipantKind::NonV2v,
+        now.0 - 500,
+        now.0 + 2_500,
+    ));
+    // With the stand-in in place, the car would drive off at full speed.
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::FollowLease,
+        "{:?}",
+        d.commands[0]
+    );
+    // Handed over: its block again, committed, from its old lease through the stand-in's.
+    let prefix = format!("lost:{}~", c.id);
+    assert!(t.hand_over(&prefix, &c.id, &[sp[0].block], now));
+    let own = t.block(sp[0].block).of(&c.id).expect("its block again");
+    assert!(own.committed);
+    assert_eq!(
+        own.window,
+        Window::new(now - Dur::ms(4_000), now + Dur::ms(3_000))
+    );
+    assert!(t.owners().iter().all(|(o, _)| !o.0.starts_with(&prefix)));
+    assert!(
+        t.block(sp[1].block).of(&"nv".into()).is_some(),
+        "the others' stay"
+    );
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    // (Held: it creeps on to stop before the next block, no faster than it can stop.)
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
+    assert!(d.table.block(sp[0].block).of(&c.id).is_some());
+    assert!(d.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_hand_over_keeps_the_window_holding_now_and_no_one_elses() {
+    let b = BlockId(0);
+    let me = ParticipantId::from("qcar1");
+    let stand = |s: i64, e: i64| {
+        Lease::new(
+            "lost:qcar1~s_1_straight".into(),
+            ParticipantKind::Obstacle,
+            Window::new(Time(s), Time(e)),
+        )
+    };
+    let mut t = LeaseTable::new(2);
+    // Its own lease later, apart from the stand-in's (someone between them).
+    t.block_mut(b).insert(stand(1_000, 3_000));
+    t.block_mut(b).insert(lease("other", 3_000, 4_000));
+    t.block_mut(b).insert(lease("qcar1", 4_000, 6_000));
+    // A car whose name starts the same is not the stand-in's.
+    t.block_mut(BlockId(1)).insert(Lease::new(
+        "lost:qcar10~s_1_straight".into(),
+        ParticipantKind::Obstacle,
+        Window::new(Time(0), Time(9_000)),
+    ));
+    assert!(t.hand_over("lost:qcar1~", &me, &[b, BlockId(1)], Time(2_000)));
+    let own = t.block(b).of(&me).unwrap();
+    assert_eq!(own.window, Window::new(Time(1_000), Time(3_000)));
+    assert!(own.committed && own.kind == ParticipantKind::V2v);
+    assert!(t.block(b).of(&"other".into()).is_some());
+    assert_eq!(
+        t.block(BlockId(1)).leases.len(),
+        1,
+        "qcar10's stand-in stays"
+    );
+    assert!(t.overlaps().is_empty());
+    // Nothing of its stand-in's left: nothing to do.
+    assert!(!t.hand_over("lost:qcar1~", &me, &[b], Time(2_000)));
+}
+
+#[test]
+fn a_car_that_cannot_clear_a_block_before_a_priority_window_opens_stops_before_it() {
+    // Found in the HIL agent-restart run: the restarted car stood at the edge of the box,
+    // its next block free for 1 s and then a non-V2V car's. It claimed the block up to
+    // that window, rolled in aiming to stop before the block after, and stood in the
+    // non-V2V car's way when it came (a collision). It must stay out of it.
+    let (ix, sched) = city();
+    let (c0, sp) = just_in_zone(&ix, &sched, 0.0);
+    let start = Participant {
+        s: sp[0].s_enter + 0.3,
+        ..c0
+    };
+    assert!(start.s < sp[1].s_enter);
+    let now = Time(100_000);
+    let cfg = SchedulerConfig::city(Policy::Lease);
+    let (dt, l) = (cfg.control_period.secs(), cfg.limits);
+    // The non-V2V car's window on the next block opens in `opens` ms.
+    for opens in (500..=3_000).step_by(250) {
+        let mut c = start.clone();
+        let mut t = LeaseTable::new(ix.blocks.len());
+        for b in sp.iter().filter(|b| b.block != sp[1].block) {
+            t.block_mut(b.block).insert(Lease {
+                committed: b.block == sp[0].block,
+                ..lease(&c.id.0, now.0 - 1_000, now.0 + 8_000)
+            });
+        }
+        let nv = Window::new(now + Dur::ms(opens), now + Dur::ms(opens + 3_000));
+        t.block_mut(sp[1].block)
+            .insert(Lease::new("nv".into(), ParticipantKind::NonV2v, nv));
+        // Closed loop at 10 Hz until the window has closed, each command applied a period
+        // late (the loop's latency) at the service brake: the car is never in the block
+        // while the non-V2V car may be.
+        let mut at = now;
+        let mut cmd = 0.0;
+        while at < nv.end {
+            let d = sched.decide(at, std::slice::from_ref(&c), &t);
+            t = d.table;
+            let v = if cmd > c.speed {
+                (c.speed + l.accel * dt).min(cmd)
+            } else {
+                (c.speed - l.brake * dt).max(cmd).max(0.0)
+            };
+            cmd = d.commands[0].speed;
+            c.s += 0.5 * (c.speed + v) * dt;
+            c.speed = v;
+            at = at + cfg.control_period;
+            // In it and still there when the window opens: in the non-V2V car's way.
+            let out_by_window = c.s > sp[1].s_exit;
+            assert!(
+                c.s <= sp[1].s_enter || at < nv.start || out_by_window,
+                "window opening at +{opens} ms: in the block at {:.1} s (s {:.2}, block {:.2}..{:.2})",
+                at.secs(),
+                c.s,
+                sp[1].s_enter,
+                sp[1].s_exit
+            );
+            assert!(t.overlaps().is_empty());
+        }
+    }
+}
+
+#[test]
+fn a_car_in_a_block_a_priority_window_has_taken_stays_rather_than_clear_into_a_committed_car() {
+    // Found in city-60 (seed 28): a car held in the box (the block ahead was a committed
+    // car's) stood in a block whose window ran out under a non-V2V car's priority window.
+    // "Clearing" that block at full speed, it drove into the committed car ahead. Standing
+    // in the junction it is in the non-V2V driver's sight; the car ahead is a sure hit.
+    let (ix, sched) = city();
+    let (c0, sp) = just_in_zone(&ix, &sched, 0.0);
+    let c = Participant {
+        s: sp[0].s_enter + 0.3,
+        ..c0
+    };
+    assert!(c.s < sp[1].s_enter);
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    // The block it stands in: a non-V2V car's now (its own window there has ended).
+    t.block_mut(sp[0].block).insert(Lease::new(
+        "nv".into(),
+        ParticipantKind::NonV2v,
+        Window::new(now - Dur::ms(200), now + Dur::ms(3_000)),
+    ));
+    // The block ahead: a committed car crossing it now.
+    t.block_mut(sp[1].block).insert(Lease {
+        committed: true,
+        ..lease("k", now.0 - 500, now.0 + 3_000)
+    });
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
+    // It creeps no further than it can stop before the block ahead.
+    let l = SchedulerConfig::city(Policy::Lease).limits;
+    let room = sp[1].s_enter - c.s;
+    assert!(
+        d.commands[0].speed <= (2.0 * l.brake * room).sqrt(),
+        "{:?} with {room:.2} m to the block ahead",
+        d.commands[0]
+    );
+    assert!(d.table.overlaps().is_empty());
+}

@@ -15,8 +15,8 @@ use crate::report::percentile;
 use crate::scenario::Scenario;
 use leaseway_clock::{TimeBase, TimeServer};
 use leaseway_core::{
-    Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase, Scheduler, Time,
-    Vec2,
+    BlockId, Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase, Scheduler,
+    Time, Vec2,
 };
 use leaseway_store::{
     ClockDoc, LeaseStore, OpCounts, StoreError, TrafficDoc, TrafficObject, VehicleState,
@@ -94,6 +94,9 @@ pub struct PhysicalReport {
     pub lost_in_zone: bool,
     /// It held a lease when the run ended.
     pub lease_at_end: bool,
+    /// Times its states came back after it was lost while its stand-in held blocks,
+    /// which were then handed back to it.
+    pub hand_overs: u64,
     /// Its mirror was still in SUMO when the run ended (never silently removed).
     pub in_sumo_at_end: bool,
 }
@@ -107,8 +110,9 @@ struct Car {
     /// Where the mirror was put last step (SUMO moves it there during its step).
     placed: Option<Vec2>,
     lost_since: Option<f64>,
-    /// When its states came back after it was lost.
-    back_since: Option<f64>,
+    /// Its states came back this step after it was lost: its stand-in's blocks go back
+    /// to it.
+    back: bool,
     released: bool,
     in_sumo_last: bool,
     ages: Vec<f64>,
@@ -142,6 +146,20 @@ pub struct PhysicalBridge {
     /// SUMO lanes below the first driving lane (city edges start with a sidewalk).
     sidewalk: u16,
     ops: OpCounts,
+    /// Cars back from lost this step, with the blocks they are in.
+    hand_overs: Vec<(ParticipantId, Vec<BlockId>)>,
+}
+
+/// The name of the obstacle that stands in the co-simulation for physical car `id`
+/// while its states are stale.
+pub fn stand_in_name(id: &str) -> String {
+    format!("lost:{id}")
+}
+
+/// What every lease owner standing in for car `id` starts with (the obstacle's name,
+/// then `~` and the path it holds: `lost:qcar10` is not `lost:qcar1`'s).
+pub fn stand_in_prefix(id: &str) -> String {
+    format!("{}~", stand_in_name(id))
 }
 
 impl PhysicalBridge {
@@ -205,7 +223,7 @@ impl PhysicalBridge {
                 state_watch: None,
                 placed: None,
                 lost_since: None,
-                back_since: None,
+                back: false,
                 released: false,
                 in_sumo_last: false,
                 ages: Vec::new(),
@@ -234,12 +252,28 @@ impl PhysicalBridge {
                 0
             },
             ops,
+            hand_overs: Vec::new(),
         })
     }
 
     /// The time server's address.
     pub fn clock_addr(&self) -> String {
         self.server.addr().to_string()
+    }
+
+    /// The cars whose states came back since the last call, each with the blocks it is
+    /// in: the caller gives it its stand-in's leases there in the store
+    /// ([`LeaseTable::hand_over`]) before anyone decides on the table again. Without that
+    /// the car's restarted agent found its blocks held by its own stand-in, with priority.
+    pub fn take_hand_overs(&mut self) -> Vec<(ParticipantId, Vec<BlockId>)> {
+        std::mem::take(&mut self.hand_overs)
+    }
+
+    /// Counts a hand-over that changed the table for car `id`.
+    pub fn handed_over(&mut self, id: &ParticipantId) {
+        if let Some(c) = self.cars.iter_mut().find(|c| c.spec.id == id.0) {
+            c.report.hand_overs += 1;
+        }
     }
 
     /// Whether `id` is a physical car's mirror.
@@ -315,7 +349,12 @@ impl PhysicalBridge {
                 (false, Some(since)) => {
                     car.report.lost_s += t - since;
                     car.lost_since = None;
-                    car.back_since = Some(t);
+                    car.back = true;
+                    // Its speed is SUMO's reckoning from the moves again, not the 0 it was
+                    // held at: kept at 0, SUMO's drivers took the car crossing the box
+                    // after its agent restarted for one standing there (HIL CI, a
+                    // collision with a non-V2V car reported as "qcar1 standing").
+                    sim.set_speed(&car.spec.id, -1.0)?;
                 }
                 _ => {}
             }
@@ -340,18 +379,8 @@ impl PhysicalBridge {
             car.placed = Some(pos);
             if lost {
                 sim.set_speed(&car.spec.id, 0.0)?;
-            }
-            // The stand-in stays `lost_after_s` after the car is back: its (restarted)
-            // agent publishes its state before its first lease decision commits, and the
-            // windows it held ran out while it was gone (CI: a car standing in a crosswalk
-            // was 0.3 s without any lease after its agent restarted). The agent books from
-            // the stand-in's windows' end, so there is no gap.
-            let back_recently = car
-                .back_since
-                .is_some_and(|b| t - b <= car.spec.lost_after_s);
-            if lost || back_recently {
                 obstacles.push(Seen {
-                    id: format!("lost:{}", car.spec.id),
+                    id: stand_in_name(&car.spec.id),
                     kind: ParticipantKind::Obstacle,
                     pos,
                     dir,
@@ -367,7 +396,7 @@ impl PhysicalBridge {
                 let now = Time::from_secs(t);
                 let mut inside = false;
                 // Its own lease, or (while its link is lost) the obstacle standing for it.
-                let stand_in = format!("lost:{}", car.spec.id);
+                let stand_in = stand_in_prefix(&car.spec.id);
                 for b in sp.iter().filter(|b| sn > b.s_enter && sn < b.s_exit) {
                     inside = true;
                     let leases = &table.blocks[b.block.0 as usize].leases;
@@ -388,6 +417,14 @@ impl PhysicalBridge {
                         car.report.outside_lease_steps += 1;
                         eprintln!("leaseway: physical car {} in block {name} at t = {t:.1} s without a lease on it", car.spec.id);
                     }
+                }
+                if std::mem::take(&mut car.back) {
+                    let blocks: Vec<BlockId> = sp
+                        .iter()
+                        .filter(|b| sn > b.s_enter && sn < b.s_exit)
+                        .map(|b| b.block)
+                        .collect();
+                    self.hand_overs.push((me.clone(), blocks));
                 }
                 if inside {
                     car.report.steps_in_box += 1;

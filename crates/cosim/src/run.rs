@@ -432,10 +432,9 @@ pub fn run_variant(
                 t,
                 source,
             };
-            let table = store
+            let mut table = store
                 .table_watched(&mut table_watch, &mut ops)
                 .map_err(store_err)?;
-            step_table = Some(table.clone());
             let lost = b
                 .step(
                     t,
@@ -459,6 +458,27 @@ pub fn run_variant(
                     },
                     crate::physical::BridgeError::Clock(m) => RunError::Input(m),
                 })?;
+            let back = b.take_hand_overs();
+            if !back.is_empty() {
+                let now = Time::from_secs(t);
+                // (Applied again to a fresh read after a lost race: what counts is the last.)
+                let changed = std::cell::RefCell::new(Vec::new());
+                table = store
+                    .update_watched(&mut table_watch, 20, &mut ops, |tb| {
+                        changed.borrow_mut().clear();
+                        for (id, blocks) in &back {
+                            let prefix = crate::physical::stand_in_prefix(&id.0);
+                            if tb.hand_over(&prefix, id, blocks, now) {
+                                changed.borrow_mut().push(id.clone());
+                            }
+                        }
+                    })
+                    .map_err(store_err)?;
+                for id in changed.into_inner() {
+                    b.handed_over(&id);
+                }
+            }
+            step_table = Some(table);
             for o in lost {
                 let j = seen.len();
                 seen.push(o);

@@ -62,6 +62,9 @@ pub enum Tick {
     NoClock,
     /// Waiting for its departure time.
     Waiting,
+    /// Back after the co-simulation counted it lost: the car is held until the run has
+    /// handed it the blocks its stand-in held for it (a step or two).
+    StandIn,
     /// The car answered badly; it was commanded to stop.
     Fault(LinkError),
     /// A normal period: speed commanded (mat m/s), phase.
@@ -83,6 +86,9 @@ pub struct AgentReport {
     pub faults: BTreeMap<String, u64>,
     /// Seconds the car was lost (no good reading for `lost_after_s`).
     pub lost_s: f64,
+    /// Periods it was held after coming back, until the run had handed it its
+    /// stand-in's blocks.
+    pub stand_in_periods: u64,
     /// Car read -> state in etcd -> lease step -> command acknowledged, ms.
     pub loop_ms_p50: f64,
     /// Same, 99th percentile.
@@ -153,10 +159,14 @@ pub struct Agent {
     last_fault: Option<&'static str>,
     lost_since: Option<f64>,
     has_lease: bool,
+    /// Whether its padding has been set from its measured lag yet.
+    adapted: bool,
     base_margin: leaseway_core::Dur,
     logged: BTreeMap<&'static str, Instant>,
     /// The intersection time of the latest period.
     last_t: f64,
+    /// The intersection time the clock last gave.
+    last_now: f64,
     /// When the last good command went out, and the intervals between good commands
     /// beyond the period (what lost datagrams and timeouts cost the car), ms.
     last_good_cmd: Option<Instant>,
@@ -204,6 +214,16 @@ impl Agent {
     /// intersection the store holds (if a co-simulation published one) is the file's.
     pub fn new(cfg: AgentConfig, link: Box<dyn CarLink>, kv: Arc<dyn Kv>) -> Result<Agent, String> {
         let sched = cfg.file.scheduler(cfg.v_max)?;
+        // Until it has measured its lag (`adapt_margin`, after ten periods) it assumes the
+        // worst its link allows: a command that holds until the car counts as lost. A
+        // restarted agent whose first second stalled left its car on a creeping command
+        // for 0.5 s, too fast to stop at the box's edge (HIL agent-restart run).
+        let sched = {
+            let mut c = sched.config().clone();
+            c.control_period = leaseway_core::Dur::ms(((cfg.period_s * 1e3) as i64).max(100))
+                + leaseway_core::Dur::ms((cfg.lost_after_s * 1e3) as i64);
+            Scheduler::new(sched.intersection().clone(), c).map_err(|e| e.to_string())?
+        };
         let ix = sched.intersection().clone();
         let layout = Layout {
             prefix: cfg.prefix.clone(),
@@ -245,9 +265,11 @@ impl Agent {
             last_fault: None,
             lost_since: None,
             has_lease: false,
+            adapted: false,
             base_margin,
             logged: BTreeMap::new(),
             last_t: 0.0,
+            last_now: f64::NEG_INFINITY,
             last_good_cmd: None,
             cmd_excess_ms: Vec::new(),
             table_watch: None,
@@ -354,6 +376,16 @@ impl Agent {
             self.stop_car();
             return Tick::NoClock;
         };
+        // The run's time base stands still while its process stalls, and a sample taken then
+        // moves the estimate back: under a second back is that, and its time does not go
+        // back for it (the car's states would, and the run ignores a state older than the
+        // last). A larger step back is a new run.
+        let t = if t < self.last_now && self.last_now - t < 1.0 {
+            self.last_now
+        } else {
+            t
+        };
+        self.last_now = t;
         let started = Instant::now();
         let read = self.link.read();
         // Measured when the answer came back (less its age when the link knows it), or
@@ -520,6 +552,15 @@ impl Agent {
                 return Tick::Waiting;
             }
         }
+        // Its link is back but the co-simulation's stand-in for it (a stopped obstacle, with
+        // priority) still holds blocks: deciding now, it would yield to itself, and a car
+        // standing in a block its stand-in holds "clears" it at full speed into the next
+        // one. The run hands the blocks over as soon as it sees the state just published.
+        if !lost && self.stand_in_holds() {
+            self.report.stand_in_periods += 1;
+            self.stop_car();
+            return Tick::StandIn;
+        }
         // Everyone it must give way to: its own detections, and the co-simulation's traffic.
         let mut ps = vec![me.clone()];
         for o in &objects {
@@ -533,7 +574,11 @@ impl Agent {
             }
             Err(e) => self.fault("store", &format!("reading traffic: {e}")),
         }
-        if phase == Phase::Planning && !self.has_lease {
+        // Padding is set before it applies; an agent started with the car already past
+        // that (restarted mid-crossing) sets it once it has measured its lag: on the
+        // defaults (no lag) the restarted agent's car overshot a stop into a crosswalk
+        // it had no lease on (HIL agent-restart run).
+        if (phase == Phase::Planning && !self.has_lease) || !self.adapted {
             self.adapt_margin();
         }
         let d = match self.store.step_watched(
@@ -614,6 +659,22 @@ impl Agent {
         Tick::Drove(v, phase)
     }
 
+    /// Whether a stand-in for this car holds any lease in the table (as the watch has it).
+    fn stand_in_holds(&mut self) -> bool {
+        let prefix = leaseway_cosim::physical::stand_in_prefix(&self.cfg.id);
+        match self
+            .store
+            .table_watched(&mut self.table_watch, &mut self.ops)
+        {
+            Ok(t) => t
+                .blocks
+                .iter()
+                .any(|b| b.leases.iter().any(|l| l.owner.0.starts_with(&prefix))),
+            // The lease step reads it again and reports the error.
+            Err(_) => false,
+        }
+    }
+
     fn good_command(&mut self) {
         let now = Instant::now();
         if let Some(prev) = self.last_good_cmd.replace(now) {
@@ -630,6 +691,7 @@ impl Agent {
         if n < 10 {
             return;
         }
+        self.adapted = true;
         let p99_of = |v: &[f64]| percentile(&v[v.len().saturating_sub(50)..], 0.99);
         // The loop's own latency, plus how much longer than a period the car has had to
         // run on one command (lost datagrams, timeouts).

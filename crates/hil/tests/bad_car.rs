@@ -97,6 +97,8 @@ fn config() -> AgentConfig {
 struct HilStore {
     _etcd: EtcdServer,
     _clock: TimeServer,
+    /// The time base the clock serves (a test may step it).
+    base: TimeBase,
     kv: Arc<dyn Kv>,
     layout: Layout,
     store: LeaseStore,
@@ -111,7 +113,8 @@ fn hil_store() -> HilStore {
         )
         .unwrap(),
     );
-    let clock = TimeServer::start("127.0.0.1:0", TimeBase::new(0.0, 10.0)).unwrap();
+    let base = TimeBase::new(0.0, 10.0);
+    let clock = TimeServer::start("127.0.0.1:0", base.clone()).unwrap();
     let layout = Layout {
         prefix: "/test-hil".into(),
     };
@@ -135,6 +138,7 @@ fn hil_store() -> HilStore {
     HilStore {
         _etcd: etcd,
         _clock: clock,
+        base,
         kv,
         layout,
         store,
@@ -157,6 +161,7 @@ fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
     let HilStore {
         _etcd,
         _clock,
+        base: _,
         kv,
         layout,
         store,
@@ -242,6 +247,7 @@ fn a_cut_link_publishes_the_stage_of_the_last_measured_position() {
     let HilStore {
         _etcd,
         _clock,
+        base: _,
         kv,
         layout,
         store,
@@ -372,4 +378,125 @@ fn the_emulator_follows_commands_over_http_and_its_watchdog_stops_it() {
         Err(_)
     ));
     let _ = LinkError::Unreachable(String::new());
+}
+
+/// Back after the co-simulation counted it lost, the car waits (commanded to stop, its
+/// state published) while its stand-in still holds blocks, and drives once the run has
+/// handed them over: deciding before, it yielded to itself.
+#[test]
+fn a_car_back_from_lost_waits_for_its_stand_ins_blocks() {
+    // Bound by name, not `..`: the etcd and the clock must live to the end of the test.
+    let HilStore {
+        _etcd,
+        _clock,
+        base: _,
+        kv,
+        layout,
+        store,
+    } = hil_store();
+    let mut ops = OpCounts::default();
+    let read = store.read(&mut ops).unwrap();
+    let mut with = read.clone();
+    let stand_in = leaseway_core::Lease::new(
+        "lost:qcar1~s_0_straight".into(),
+        leaseway_core::ParticipantKind::Obstacle,
+        leaseway_core::Window::new(leaseway_core::Time(0), leaseway_core::Time(3_600_000)),
+    );
+    with.block_mut(leaseway_core::BlockId(0)).insert(stand_in);
+    store.commit(&read, &with, &mut ops).unwrap();
+    let (server, car) = fake_car();
+    let mut agent = agent_for(&server, &kv);
+    for _ in 0..2 {
+        assert_eq!(agent.tick(), Tick::StandIn);
+        assert_eq!(car.lock().unwrap().speeds.last(), Some(&0.0), "held");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(store
+        .get_json::<VehicleState>(&layout.state_key("qcar1"), &mut ops)
+        .unwrap()
+        .is_some());
+    assert_eq!(agent.report().stand_in_periods, 2);
+    // Handed over (here: the stand-in's lease simply gone).
+    let read = store.read(&mut ops).unwrap();
+    let mut without = read.clone();
+    without.remove_owner(&"lost:qcar1~s_0_straight".into());
+    store.commit(&read, &without, &mut ops).unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(
+        matches!(agent.tick(), Tick::Drove(..)),
+        "drives once handed over"
+    );
+    // A stand-in for another car whose name starts the same does not hold it.
+    let read = store.read(&mut ops).unwrap();
+    let mut other = read.clone();
+    other
+        .block_mut(leaseway_core::BlockId(0))
+        .insert(leaseway_core::Lease::new(
+            "lost:qcar10~s_0_straight".into(),
+            leaseway_core::ParticipantKind::Obstacle,
+            // (Long after the car's own lease: a table never holds overlapping leases.)
+            leaseway_core::Window::new(
+                leaseway_core::Time(3_000_000),
+                leaseway_core::Time(3_600_000),
+            ),
+        ));
+    store.commit(&read, &other, &mut ops).unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    let t = agent.tick();
+    assert!(matches!(t, Tick::Drove(..)), "{t:?}");
+}
+
+/// The run's time base stands still while its process stalls, and a clock sample taken then
+/// moves the agent's estimate back: the agent's time (and its car's states') does not go
+/// back for under a second. A larger step back is a new run, which it follows.
+#[test]
+fn the_agents_time_does_not_step_back_for_the_clocks_noise_but_follows_a_new_run() {
+    // Bound by name, not `..`: the etcd and the clock must live to the end of the test.
+    let HilStore {
+        _etcd,
+        _clock,
+        base,
+        kv,
+        layout,
+        store,
+    } = hil_store();
+    let mut ops = OpCounts::default();
+    let (server, _car) = fake_car();
+    let mut agent = agent_for(&server, &kv);
+    let state_time = |ops: &mut OpCounts| {
+        store
+            .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
+            .unwrap()
+            .expect("a state")
+            .time
+    };
+    agent.tick();
+    base.set(base.now() + 50.0);
+    for _ in 0..10 {
+        agent.tick();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut last = state_time(&mut ops);
+    // Half a second back: noise. (Ten exchanges replace every sample the estimate has.)
+    base.set(base.now() - 0.5);
+    for _ in 0..12 {
+        agent.tick();
+        // (A measurement is stamped half-way through its request: that jitters by a few
+        // milliseconds, not by the step.)
+        let t = state_time(&mut ops);
+        assert!(
+            t.secs() >= last.secs() - 0.02,
+            "state time went back: {t:?} after {last:?}"
+        );
+        last = last.max(t);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Forty seconds back: a new run; the agent follows.
+    base.set(base.now() - 40.0);
+    for _ in 0..12 {
+        agent.tick();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let t = state_time(&mut ops);
+    assert!(t.secs() < last.secs() - 30.0, "{t:?} still near {last:?}");
 }

@@ -428,6 +428,38 @@ impl LeaseStore {
         Err(StoreError::Contended { attempts })
     }
 
+    /// Changes the table by `change` (applied to the table as `watch` has it, and again
+    /// to a fresh read after a lost race) in one guarded transaction; returns the table
+    /// as committed. For the co-simulation's own edits that are no agent's decision
+    /// (a physical car's stand-in handing its blocks back).
+    pub fn update_watched(
+        &self,
+        watch: &mut Option<crate::TableWatch>,
+        attempts: u32,
+        ops: &mut OpCounts,
+        change: impl Fn(&mut LeaseTable),
+    ) -> Result<LeaseTable, StoreError> {
+        let mut read = self.table_watched(watch, ops)?;
+        for _ in 0..attempts.max(1) {
+            let mut new = read.clone();
+            change(&mut new);
+            match self.commit(&read, &new, ops)? {
+                CommitOutcome::Conflict => read = self.read(ops)?,
+                CommitOutcome::Unchanged => return Ok(read),
+                CommitOutcome::Committed(rev) => {
+                    if let Some(w) = watch.as_mut() {
+                        w.note_commit(self, &read, &new, rev);
+                    }
+                    for b in read.changed_blocks(&new) {
+                        new.block_mut(b).version = rev;
+                    }
+                    return Ok(new);
+                }
+            }
+        }
+        Err(StoreError::Contended { attempts })
+    }
+
     /// Publishes a car's state.
     pub fn put_state(&self, st: &VehicleState, ops: &mut OpCounts) -> Result<(), StoreError> {
         let key = self.layout.state_key(&st.name);
