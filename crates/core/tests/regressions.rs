@@ -403,6 +403,17 @@ fn just_in_zone(ix: &Intersection, sched: &Scheduler, v: f64) -> (Participant, V
     (c, sp)
 }
 
+/// Car `c` (as [`just_in_zone`]) standing 0.3 m into its first block, before its second.
+fn standing_in_first_block(ix: &Intersection, sched: &Scheduler) -> (Participant, Vec<BlockSpan>) {
+    let (c0, sp) = just_in_zone(ix, sched, 0.0);
+    let c = Participant {
+        s: sp[0].s_enter + 0.3,
+        ..c0
+    };
+    assert!(c.s < sp[1].s_enter, "stands in its first block only");
+    (c, sp)
+}
+
 #[test]
 fn a_crossing_car_claims_a_block_ahead_whose_window_opens_after_it_gets_there() {
     // Found in city-60 (seed 4): a car entered the zone with its box windows seconds in the
@@ -777,12 +788,7 @@ fn a_car_back_from_lost_takes_over_its_stand_ins_blocks_and_still_yields_ahead()
     // the next block while a non-V2V car had it (a collision). Handed over, the block is
     // the car's again and it waits at the next one.
     let (ix, sched) = city();
-    let (c0, sp) = just_in_zone(&ix, &sched, 0.0);
-    let c = Participant {
-        s: sp[0].s_enter + 0.3,
-        ..c0
-    };
-    assert!(c.s < sp[1].s_enter, "stands in its first block only");
+    let (c, sp) = standing_in_first_block(&ix, &sched);
     let now = Time(100_000);
     let stand_in = format!("lost:{}~{}", c.id, ix.paths[c.path.0 as usize].name);
     let prio = |owner: &str, kind, s: i64, e: i64| {
@@ -891,12 +897,7 @@ fn a_car_that_cannot_clear_a_block_before_a_priority_window_opens_stops_before_i
     // that window, rolled in aiming to stop before the block after, and stood in the
     // non-V2V car's way when it came (a collision). It must stay out of it.
     let (ix, sched) = city();
-    let (c0, sp) = just_in_zone(&ix, &sched, 0.0);
-    let start = Participant {
-        s: sp[0].s_enter + 0.3,
-        ..c0
-    };
-    assert!(start.s < sp[1].s_enter);
+    let (start, sp) = standing_in_first_block(&ix, &sched);
     let now = Time(100_000);
     let cfg = SchedulerConfig::city(Policy::Lease);
     let (dt, l) = (cfg.control_period.secs(), cfg.limits);
@@ -952,12 +953,7 @@ fn a_car_in_a_block_a_priority_window_has_taken_stays_rather_than_clear_into_a_c
     // "Clearing" that block at full speed, it drove into the committed car ahead. Standing
     // in the junction it is in the non-V2V driver's sight; the car ahead is a sure hit.
     let (ix, sched) = city();
-    let (c0, sp) = just_in_zone(&ix, &sched, 0.0);
-    let c = Participant {
-        s: sp[0].s_enter + 0.3,
-        ..c0
-    };
-    assert!(c.s < sp[1].s_enter);
+    let (c, sp) = standing_in_first_block(&ix, &sched);
     let now = Time(100_000);
     let mut t = LeaseTable::new(ix.blocks.len());
     // The block it stands in: a non-V2V car's now (its own window there has ended).

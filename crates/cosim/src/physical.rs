@@ -394,12 +394,16 @@ impl PhysicalBridge {
                 let me = ParticipantId(car.spec.id.clone());
                 let sn = path.line.project(pos).0;
                 let now = Time::from_secs(t);
-                let mut inside = false;
+                // The blocks it is in.
+                let inside: Vec<BlockId> = sp
+                    .iter()
+                    .filter(|b| sn > b.s_enter && sn < b.s_exit)
+                    .map(|b| b.block)
+                    .collect();
                 // Its own lease, or (while its link is lost) the obstacle standing for it.
                 let stand_in = stand_in_prefix(&car.spec.id);
-                for b in sp.iter().filter(|b| sn > b.s_enter && sn < b.s_exit) {
-                    inside = true;
-                    let leases = &table.blocks[b.block.0 as usize].leases;
+                for b in &inside {
+                    let leases = &table.blocks[b.0 as usize].leases;
                     let covers =
                         |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
                     if leases
@@ -409,7 +413,7 @@ impl PhysicalBridge {
                     {
                         continue;
                     }
-                    let name = &ix.blocks[b.block.0 as usize].name;
+                    let name = &ix.blocks[b.0 as usize].name;
                     if let Some(p) = leases.iter().filter(covers).find(|l| l.kind.has_priority()) {
                         car.report.clearing_steps += 1;
                         eprintln!("leaseway: physical car {} clears block {name} at t = {t:.1} s inside {}'s priority window", car.spec.id, p.owner.0);
@@ -419,14 +423,9 @@ impl PhysicalBridge {
                     }
                 }
                 if std::mem::take(&mut car.back) {
-                    let blocks: Vec<BlockId> = sp
-                        .iter()
-                        .filter(|b| sn > b.s_enter && sn < b.s_exit)
-                        .map(|b| b.block)
-                        .collect();
-                    self.hand_overs.push((me.clone(), blocks));
+                    self.hand_overs.push((me.clone(), inside.clone()));
                 }
-                if inside {
+                if !inside.is_empty() {
                     car.report.steps_in_box += 1;
                     car.report.entered_s.get_or_insert(t);
                 }

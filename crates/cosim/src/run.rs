@@ -462,19 +462,19 @@ pub fn run_variant(
             if !back.is_empty() {
                 let now = Time::from_secs(t);
                 // (Applied again to a fresh read after a lost race: what counts is the last.)
-                let changed = std::cell::RefCell::new(Vec::new());
+                let mut changed = Vec::new();
                 table = store
                     .update_watched(&mut table_watch, 20, &mut ops, |tb| {
-                        changed.borrow_mut().clear();
+                        changed.clear();
                         for (id, blocks) in &back {
                             let prefix = crate::physical::stand_in_prefix(&id.0);
                             if tb.hand_over(&prefix, id, blocks, now) {
-                                changed.borrow_mut().push(id.clone());
+                                changed.push(id.clone());
                             }
                         }
                     })
                     .map_err(store_err)?;
-                for id in changed.into_inner() {
+                for id in changed {
                     b.handed_over(&id);
                 }
             }

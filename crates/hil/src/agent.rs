@@ -180,6 +180,12 @@ pub struct Agent {
     traffic_watch: Option<leaseway_store::Mirror>,
 }
 
+/// The scheduler's reaction time for a car commanded every `period_s` over a link that
+/// lags by `lag`: it reacts a period plus the lag after it is told (at least 100 ms).
+fn control_period(period_s: f64, lag: leaseway_core::Dur) -> leaseway_core::Dur {
+    leaseway_core::Dur::ms(((period_s * 1e3) as i64).max(100)) + lag
+}
+
 fn approach_of(dir: Vec2) -> Approach {
     // Heading north means coming from the south, and so on.
     if dir.y.abs() >= dir.x.abs() {
@@ -220,8 +226,10 @@ impl Agent {
         // for 0.5 s, too fast to stop at the box's edge (HIL agent-restart run).
         let sched = {
             let mut c = sched.config().clone();
-            c.control_period = leaseway_core::Dur::ms(((cfg.period_s * 1e3) as i64).max(100))
-                + leaseway_core::Dur::ms((cfg.lost_after_s * 1e3) as i64);
+            c.control_period = control_period(
+                cfg.period_s,
+                leaseway_core::Dur::ms((cfg.lost_after_s * 1e3) as i64),
+            );
             Scheduler::new(sched.intersection().clone(), c).map_err(|e| e.to_string())?
         };
         let ix = sched.intersection().clone();
@@ -703,8 +711,7 @@ impl Agent {
             cfg.v2v_margin = want;
             // It reacts a period plus the link's lag after it is told: it counts as
             // unable to stop (committed, not to be postponed) that much sooner.
-            cfg.control_period =
-                leaseway_core::Dur::ms(((self.cfg.period_s * 1e3) as i64).max(100)) + lag;
+            cfg.control_period = control_period(self.cfg.period_s, lag);
             if let Ok(s) = Scheduler::new(self.sched.intersection().clone(), cfg) {
                 self.sched = s;
                 self.report.margin_ms = want.0;

@@ -145,6 +145,14 @@ fn hil_store() -> HilStore {
     }
 }
 
+/// The state the agent last published for `qcar1`.
+fn published_state(store: &LeaseStore, layout: &Layout, ops: &mut OpCounts) -> VehicleState {
+    store
+        .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
+        .unwrap()
+        .expect("a state")
+}
+
 /// An agent (`config()`) for the car served by `server`, over HTTP.
 fn agent_for(server: &Server, kv: &Arc<dyn Kv>) -> Agent {
     let link = HttpCar::new(
@@ -169,12 +177,7 @@ fn a_misbehaving_car_is_stopped_and_nothing_bad_reaches_etcd() {
     let mut ops = OpCounts::default();
     let (server, car) = fake_car();
     let mut agent = agent_for(&server, &kv);
-    let state = |ops: &mut OpCounts| {
-        store
-            .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
-            .unwrap()
-            .expect("a state")
-    };
+    let state = |ops: &mut OpCounts| published_state(&store, &layout, ops);
 
     // Good readings: a state in etcd, a lease applied (1 m from the box), a speed commanded.
     for _ in 0..3 {
@@ -254,12 +257,7 @@ fn a_cut_link_publishes_the_stage_of_the_last_measured_position() {
     } = hil_store();
     let sched = IntersectionFile::default().scheduler(None).unwrap();
     let mut ops = OpCounts::default();
-    let state = |ops: &mut OpCounts| {
-        store
-            .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
-            .unwrap()
-            .expect("a state")
-    };
+    let state = |ops: &mut OpCounts| published_state(&store, &layout, ops);
     // Where the zone begins on the car's path, from a first look at it.
     let (server, _car) = fake_car();
     let mut agent = agent_for(&server, &kv);
@@ -463,13 +461,7 @@ fn the_agents_time_does_not_step_back_for_the_clocks_noise_but_follows_a_new_run
     let mut ops = OpCounts::default();
     let (server, _car) = fake_car();
     let mut agent = agent_for(&server, &kv);
-    let state_time = |ops: &mut OpCounts| {
-        store
-            .get_json::<VehicleState>(&layout.state_key("qcar1"), ops)
-            .unwrap()
-            .expect("a state")
-            .time
-    };
+    let state_time = |ops: &mut OpCounts| published_state(&store, &layout, ops).time;
     agent.tick();
     base.set(base.now() + 50.0);
     for _ in 0..10 {

@@ -411,21 +411,14 @@ impl LeaseStore {
         attempts: u32,
         ops: &mut OpCounts,
     ) -> Result<Decision, StoreError> {
-        let mut read = self.table_watched(watch, ops)?;
-        for _ in 0..attempts.max(1) {
-            let d = sched.decide(now, participants, &read);
-            match self.commit(&read, &d.table, ops)? {
-                CommitOutcome::Conflict => read = self.read(ops)?,
-                CommitOutcome::Unchanged => return Ok(d),
-                CommitOutcome::Committed(rev) => {
-                    if let Some(w) = watch.as_mut() {
-                        w.note_commit(self, &read, &d.table, rev);
-                    }
-                    return Ok(d);
-                }
-            }
-        }
-        Err(StoreError::Contended { attempts })
+        self.commit_watched(
+            watch,
+            attempts,
+            ops,
+            |read| sched.decide(now, participants, read),
+            |d| &d.table,
+        )
+        .map(|(_, d, _)| d)
     }
 
     /// Changes the table by `change` (applied to the table as `watch` has it, and again
@@ -437,23 +430,45 @@ impl LeaseStore {
         watch: &mut Option<crate::TableWatch>,
         attempts: u32,
         ops: &mut OpCounts,
-        change: impl Fn(&mut LeaseTable),
+        mut change: impl FnMut(&mut LeaseTable),
     ) -> Result<LeaseTable, StoreError> {
-        let mut read = self.table_watched(watch, ops)?;
-        for _ in 0..attempts.max(1) {
+        let changed = |read: &LeaseTable| {
             let mut new = read.clone();
             change(&mut new);
-            match self.commit(&read, &new, ops)? {
+            new
+        };
+        let (read, mut new, rev) = self.commit_watched(watch, attempts, ops, changed, |t| t)?;
+        if let Some(rev) = rev {
+            for b in read.changed_blocks(&new) {
+                new.block_mut(b).version = rev;
+            }
+        }
+        Ok(new)
+    }
+
+    /// The guarded loop of the watched writers: `decide` on the table as `watch` has it
+    /// (on a fresh read after a lost race), commit the table `table_of` its result, note
+    /// the commit in the watch. Returns the table it decided on, the result, and the
+    /// revision committed at (`None`: nothing to write).
+    fn commit_watched<R>(
+        &self,
+        watch: &mut Option<crate::TableWatch>,
+        attempts: u32,
+        ops: &mut OpCounts,
+        mut decide: impl FnMut(&LeaseTable) -> R,
+        table_of: impl Fn(&R) -> &LeaseTable,
+    ) -> Result<(LeaseTable, R, Option<i64>), StoreError> {
+        let mut read = self.table_watched(watch, ops)?;
+        for _ in 0..attempts.max(1) {
+            let r = decide(&read);
+            match self.commit(&read, table_of(&r), ops)? {
                 CommitOutcome::Conflict => read = self.read(ops)?,
-                CommitOutcome::Unchanged => return Ok(read),
+                CommitOutcome::Unchanged => return Ok((read, r, None)),
                 CommitOutcome::Committed(rev) => {
                     if let Some(w) = watch.as_mut() {
-                        w.note_commit(self, &read, &new, rev);
+                        w.note_commit(self, &read, table_of(&r), rev);
                     }
-                    for b in read.changed_blocks(&new) {
-                        new.block_mut(b).version = rev;
-                    }
-                    return Ok(new);
+                    return Ok((read, r, Some(rev)));
                 }
             }
         }
