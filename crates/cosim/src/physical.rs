@@ -24,6 +24,7 @@ use leaseway_store::{
 use leaseway_sumo::frames::Frames;
 use leaseway_sumo::{SumoBackend, SumoError, VehicleObs};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
 
 /// A `[[physical]]` entry of a scenario: a car that drives on a real mat (or in the
 /// emulator) and joins this run through its agent.
@@ -99,6 +100,8 @@ pub struct PhysicalReport {
     pub hand_overs: u64,
     /// Its mirror was still in SUMO when the run ended (never silently removed).
     pub in_sumo_at_end: bool,
+    /// SUMO-driven cars held behind it while it stood lost (see [`followers_behind`]).
+    pub followers_held: u64,
 }
 
 struct Car {
@@ -148,6 +151,28 @@ pub struct PhysicalBridge {
     ops: OpCounts,
     /// Cars back from lost this step, with the blocks they are in.
     hand_overs: Vec<(ParticipantId, Vec<BlockId>)>,
+    /// SUMO-driven cars held (speed 0) behind a lost physical car.
+    held: BTreeSet<String>,
+}
+
+/// A stand-in (position, heading) and SUMO's view of one vehicle (its front, its heading,
+/// both in the intersection frame): whether that vehicle is behind the stand-in in its
+/// lane. `net_per_ix` scales the thresholds, which are in network metres.
+///
+/// Why: a lost physical car's mirror stands where the car stopped, often just inside the
+/// box on its own internal lane. A SUMO driver behind it that turns another way takes
+/// another internal lane and sees no leader there (SUMO's leaders are per lane), so it
+/// drives on through the standing car where the two lanes diverge (HIL CI: a non-V2V car
+/// turning left clipped the lost QCar at the entry crosswalk). A real driver waits behind
+/// it; the bridge holds such a car until the physical car is back or out of its way.
+pub fn is_behind(stand_in: (Vec2, Vec2), front: Vec2, dir: Vec2, net_per_ix: f64) -> bool {
+    let (pos, sdir) = stand_in;
+    let d = (front - pos) * net_per_ix;
+    let along = d.dot(sdir);
+    let lateral = (d.x * sdir.y - d.y * sdir.x).abs();
+    // Up to 30 m back (it stops from 50 km/h), within half a lane of its line (the next
+    // lane's cars are 3.2 m over), heading its way within 50 degrees.
+    (-30.0..0.0).contains(&along) && lateral < 1.6 && dir.dot(sdir) > 0.64
 }
 
 /// The name of the obstacle that stands in the co-simulation for physical car `id`
@@ -253,6 +278,7 @@ impl PhysicalBridge {
             },
             ops,
             hand_overs: Vec::new(),
+            held: BTreeSet::new(),
         })
     }
 
@@ -444,7 +470,49 @@ impl PhysicalBridge {
                 }
             }
         }
+        self.hold_followers(sim, vehicles, frames, &obstacles)?;
         Ok(obstacles)
+    }
+
+    /// Holds the SUMO-driven cars behind a lost physical car (see [`is_behind`]) and lets
+    /// go of those no longer behind one. Connected cars are not touched: their agents see
+    /// the stand-in and its leases.
+    fn hold_followers(
+        &mut self,
+        sim: &mut dyn SumoBackend,
+        vehicles: &[VehicleObs],
+        frames: &Frames,
+        stand_ins: &[Seen],
+    ) -> Result<(), SumoError> {
+        let mut now = BTreeSet::new();
+        for v in vehicles {
+            if !matches!(v.vtype.as_str(), "non-v2v" | "blind") {
+                continue;
+            }
+            let (front, dir) = frames.vehicle_to_ix(v.x, v.y, v.angle, 0.0);
+            for o in stand_ins {
+                if is_behind((o.pos, o.dir), front, dir, frames.scale) {
+                    now.insert(v.id.clone());
+                    if !self.held.contains(&v.id) {
+                        sim.set_speed(&v.id, 0.0)?;
+                        let name = o.id.trim_start_matches("lost:");
+                        if let Some(c) = self.cars.iter_mut().find(|c| c.spec.id == name) {
+                            c.report.followers_held += 1;
+                        }
+                    }
+                    break;
+                }
+            }
+        }
+        let present: BTreeSet<&str> = vehicles.iter().map(|v| v.id.as_str()).collect();
+        for id in self.held.difference(&now) {
+            // (One that left SUMO meanwhile has nothing to let go of.)
+            if present.contains(id.as_str()) {
+                sim.set_speed(id, -1.0)?;
+            }
+        }
+        self.held = now;
+        Ok(())
     }
 
     /// Publishes what the physical cars' agents must give way to.
@@ -508,5 +576,43 @@ impl PhysicalBridge {
                 r
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stand-in at the origin heading +x; a vehicle's front at (x, y), heading `deg`.
+    fn behind(x: f64, y: f64, deg: f64, net_per_ix: f64) -> bool {
+        let a = deg.to_radians();
+        let stand_in = (Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0));
+        is_behind(
+            stand_in,
+            Vec2::new(x, y),
+            Vec2::new(a.cos(), a.sin()),
+            net_per_ix,
+        )
+    }
+
+    #[test]
+    fn a_car_behind_in_the_lost_cars_lane_is_held_and_others_are_not() {
+        // Right behind it, and one already turning off its line where the lanes diverge.
+        assert!(behind(-6.0, 0.0, 0.0, 1.0));
+        assert!(behind(-2.0, 0.7, 25.0, 1.0));
+        // The next lane over, ahead of it, far back, crossing, oncoming.
+        assert!(!behind(-6.0, 3.2, 0.0, 1.0));
+        assert!(!behind(3.0, 0.0, 0.0, 1.0));
+        assert!(!behind(-40.0, 0.0, 0.0, 1.0));
+        assert!(!behind(-3.0, 0.5, 90.0, 1.0));
+        assert!(!behind(-6.0, 0.0, 180.0, 1.0));
+    }
+
+    #[test]
+    fn the_thresholds_are_network_metres_whatever_the_intersection_frames_scale() {
+        // A lab network is the mat at scale 10: 0.6 mat metres back is 6 m in SUMO.
+        assert!(behind(-0.6, 0.0, 0.0, 10.0));
+        assert!(!behind(-0.6, 0.32, 0.0, 10.0));
+        assert!(!behind(-6.0, 0.0, 0.0, 10.0));
     }
 }

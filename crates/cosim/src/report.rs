@@ -297,8 +297,8 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
         }
         for p in &x.physical {
             println!(
-                "  {name}: physical {}: {} states, age p50 {:.0} ms p99 {:.0} ms, mirror drift p50 {:.2} m (max {:.2}), lost {:.1} s (stand-in's blocks handed back {}), in a block without its lease {} of {} steps (clearing on a priority window {}), {:.0} B/s",
-                p.id, p.states, p.state_age_ms_p50, p.state_age_ms_p99, p.mirror_drift_m_p50, p.mirror_drift_m_max, p.lost_s, p.hand_overs, p.outside_lease_steps, p.steps_in_box, p.clearing_steps, p.bytes_per_s
+                "  {name}: physical {}: {} states, age p50 {:.0} ms p99 {:.0} ms, mirror drift p50 {:.2} m (max {:.2}), lost {:.1} s (stand-in's blocks handed back {}, SUMO cars held behind it {}), in a block without its lease {} of {} steps (clearing on a priority window {}), {:.0} B/s",
+                p.id, p.states, p.state_age_ms_p50, p.state_age_ms_p99, p.mirror_drift_m_p50, p.mirror_drift_m_max, p.lost_s, p.hand_overs, p.followers_held, p.outside_lease_steps, p.steps_in_box, p.clearing_steps, p.bytes_per_s
             );
         }
     }
