@@ -14,7 +14,9 @@ over leaseway's on-car protocol, version 2 (hil/PROTOCOL.md):
   network or leaseway died) the target is 0 and the throttle is cut: the car holds
   still until a fresh command arrives;
 - optional (--lidar): `QCarLidar`; a return closer than --stop-distance in the
-  +-15 degree sector ahead stops the car whatever it was told.
+  +-15 degree sector ahead stops the car whatever it was told;
+- optional (--record DIR): the four CSI frames, the lidar scan and the pose at 10 Hz on a
+  thread of its own, for `leaseway perceive DIR` (the real detector on the car's frames).
 
 Usage on the car: python3 qcar_agent.py --start 1.8,0 --heading 90 [--port 11002]
 """
@@ -22,8 +24,10 @@ Usage on the car: python3 qcar_agent.py --start 1.8,0 --heading 90 [--port 11002
 import argparse
 import json
 import math
+import os
 import socket
 import sys
+import threading
 import time
 
 VERSION = 2
@@ -86,6 +90,10 @@ class CarAgent:
         self.watchdog_tripped = True
         self.obstacle_ahead = False
         self.refused = 0
+
+    def pose(self):
+        """(x, y, heading) on the mat from odometry."""
+        return (self.start[0] + self.s * self.dir[0], self.start[1] + self.s * self.dir[1], self.heading)
 
     # --- the protocol -------------------------------------------------------------
     def state(self, echo, held_s):
@@ -189,6 +197,103 @@ class CarAgent:
         return False
 
 
+class Recorder:
+    """--record DIR: at --record-rate, the four CSI frames, the lidar scan and the odometry
+    pose, in the layout `leaseway perceive DIR` reads (crates/detector/src/recording.rs):
+    DIR/frames.jsonl, one line a frame, and DIR/NNNNNN/{front,left,rear,right}.jpg.
+    Runs on its own thread: camera reads and JPEG writes never delay the 100 Hz loop."""
+
+    # The rig's order (front, left, rear, right) in QCarCameras' csi list (right 0, rear 1,
+    # left 2, front 3 on a QCar 1).
+    ORDER = (("front", 3), ("left", 2), ("rear", 1), ("right", 0))
+
+    def __init__(self, out_dir, cameras, lidar, pose, rate_hz=10.0, clock=time.monotonic, write_image=None,
+                 read_lidar=True):
+        self.dir, self.cameras, self.lidar, self.pose = out_dir, cameras, lidar, pose
+        self.read_lidar = read_lidar
+        self.period = 1.0 / rate_hz
+        self.clock = clock
+        self.epoch = clock()
+        self.write_image = write_image or _write_image
+        self.frames = 0
+        self.failed = 0
+        self.last_error = None
+        os.makedirs(out_dir, exist_ok=True)
+        self.index = open(os.path.join(out_dir, "frames.jsonl"), "a", encoding="utf-8")
+
+    def record(self):
+        """One frame: read the sensors, write the images and the index line."""
+        self.cameras.readAll()
+        if self.read_lidar:
+            self.lidar.read()
+        x, y, heading = self.pose()
+        t = self.clock() - self.epoch
+        sub = f"{self.frames:06d}"
+        os.makedirs(os.path.join(self.dir, sub), exist_ok=True)
+        names = []
+        for name, i in self.ORDER:
+            cam = self.cameras.csi[i]
+            if cam is None:
+                raise RuntimeError(f"camera {name} (csi {i}) is not enabled")
+            rel = f"{sub}/{name}.jpg"
+            self.write_image(os.path.join(self.dir, rel), cam.imageData)
+            names.append(rel)
+        # RPLIDAR angles run clockwise from the front on a regular grid; the recording
+        # wants bearings counter-clockwise in the mat frame with a positive step.
+        a = [float(v) for v in self.lidar.angles]
+        d = [float(v) for v in self.lidar.distances]
+        n = len(a)
+        if n < 2:
+            raise RuntimeError(f"lidar scan of {n} points")
+        step = (a[-1] - a[0]) / (n - 1)
+        ranges = [None if math.isnan(r) else r for r in reversed(d)]
+        line = {"t": t, "pose": [x, y, heading],
+                "scan": {"start": heading - a[-1], "step": step, "ranges": ranges}, "cameras": names}
+        self.index.write(json.dumps(line) + "\n")
+        self.index.flush()
+        self.frames += 1
+
+    def run(self, stop):
+        """Records every period until `stop` (a threading.Event) is set."""
+        nxt = self.clock()
+        while not stop.is_set():
+            try:
+                self.record()
+            except Exception as e:  # a bad read skips the frame; the car drives on
+                self.failed += 1
+                self.last_error = str(e)
+                print(f"qcar_agent: recording: frame skipped: {e}", file=sys.stderr)
+            nxt += self.period
+            stop.wait(max(0.0, nxt - self.clock()))
+
+
+def _write_image(path, bgr):
+    """JPEG through OpenCV (on the car's image); without it, PNG through numpy + zlib."""
+    try:
+        import cv2
+        if not cv2.imwrite(path, bgr):
+            raise RuntimeError(f"cannot write {path}")
+        return
+    except ImportError:
+        pass
+    import struct
+    import zlib
+    import numpy as np
+    rgb = np.ascontiguousarray(np.asarray(bgr, dtype=np.uint8)[:, :, ::-1])
+    h, w = rgb.shape[:2]
+    raw = b"".join(b"\x00" + rgb[y].tobytes() for y in range(h))
+
+    def chunk(kind, data):
+        c = kind + data
+        return struct.pack(">I", len(data)) + c + struct.pack(">I", zlib.crc32(c) & 0xFFFFFFFF)
+
+    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+    png += chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+    # (The name keeps .jpg so the index does not depend on OpenCV; readers sniff the format.)
+    with open(path, "wb") as f:
+        f.write(png)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--port", type=int, default=11002, help="UDP port of the on-car protocol")
@@ -200,6 +305,8 @@ def main(argv=None):
     p.add_argument("--lidar", action="store_true", help="stop for returns closer than --stop-distance ahead")
     p.add_argument("--stop-distance", type=float, default=0.3)
     p.add_argument("--rate", type=float, default=100.0, help="loop rate, Hz")
+    p.add_argument("--record", metavar="DIR", help="record camera frames, lidar scans and poses for `leaseway perceive DIR`")
+    p.add_argument("--record-rate", type=float, default=10.0, help="frames per second recorded, Hz")
     a = p.parse_args(argv)
     from pal.products.qcar import QCar  # Quanser's library, on the car
 
@@ -215,6 +322,16 @@ def main(argv=None):
     agent = CarAgent(qcar, sock, (x, y), a.heading, a.watchdog, a.steering_trim, lidar, a.stop_distance)
     print(f"qcar_agent: protocol v{VERSION} on udp {a.bind}:{a.port}, start ({x}, {y}) heading {a.heading} deg, "
           f"watchdog {a.watchdog} s", file=sys.stderr)
+    recorder, stop = None, threading.Event()
+    if a.record:
+        from pal.products.qcar import QCarCameras, QCarLidar
+        cameras = QCarCameras(frameWidth=820, frameHeight=410, frameRate=30,
+                              enableRight=True, enableBack=True, enableLeft=True, enableFront=True)
+        scan = lidar if lidar is not None else QCarLidar(numMeasurements=384)
+        # With --lidar the control loop reads the lidar; the recorder takes its last scan.
+        recorder = Recorder(a.record, cameras, scan, agent.pose, a.record_rate, read_lidar=lidar is None)
+        threading.Thread(target=recorder.run, args=(stop,), daemon=True).start()
+        print(f"qcar_agent: recording to {a.record} at {a.record_rate} Hz", file=sys.stderr)
     period = 1.0 / a.rate
     nxt = time.monotonic()
     try:
@@ -225,6 +342,7 @@ def main(argv=None):
     except KeyboardInterrupt:
         pass
     finally:
+        stop.set()
         qcar.read_write_std(throttle=0.0, steering=0.0, LEDs=[0] * 8)
         if hasattr(qcar, "terminate"):
             qcar.terminate()

@@ -1,6 +1,7 @@
 """hil/qcar_agent.py, the on-car agent, against a fake `pal` that records commands."""
 import importlib.util
 import json
+import math
 import os
 import socket
 import sys
@@ -134,3 +135,93 @@ def test_the_lidar_stops_it_for_something_close_ahead():
         exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": seq, "t_agent": 0.0, "speed": 0.3})
         run(clock, agent, 0.1)
     assert agent.obstacle_ahead and car.speed < 0.01
+
+
+def _recorder(tmp_path, write_image=None):
+    import numpy as np
+    from pal.products.qcar import QCarCameras
+
+    cams = QCarCameras(enableRight=True, enableBack=True, enableLeft=True, enableFront=True)
+    # Each camera a colour of its own (BGR): right blue, rear green, left red, front white.
+    for i, bgr in enumerate([(255, 0, 0), (0, 255, 0), (0, 0, 255), (255, 255, 255)]):
+        cams.csi[i].imageData = np.full((410, 820, 3), bgr, dtype=np.uint8)
+    lidar = QCarLidar()
+    # One return 1 m away, 10 degrees clockwise from the front (front right).
+    lidar.distances[10] = 1.0
+    clock = Clock()
+    pose = lambda: (1.8, 0.5, math.radians(90.0))  # noqa: E731
+    kw = {} if write_image is None else {"write_image": write_image}
+    rec = qa.Recorder(str(tmp_path), cams, lidar, pose, clock=clock, **kw)
+    return rec, cams, clock
+
+
+def test_the_recorder_writes_frames_scans_and_poses_as_leaseway_perceive_reads_them(tmp_path):
+    import cv2
+
+    rec, cams, clock = _recorder(tmp_path)
+    rec.record()
+    clock.t += 0.1
+    rec.record()
+    lines = [json.loads(l) for l in open(tmp_path / "frames.jsonl")]
+    assert len(lines) == 2 and abs(lines[1]["t"] - lines[0]["t"] - 0.1) < 1e-9
+    f = lines[0]
+    assert f["pose"] == [1.8, 0.5, math.radians(90.0)]
+    # The rig's order: front, left, rear, right (csi 3, 2, 1, 0).
+    assert f["cameras"] == ["000000/front.jpg", "000000/left.jpg", "000000/rear.jpg", "000000/right.jpg"]
+    want_bgr = [(255, 255, 255), (0, 0, 255), (0, 255, 0), (255, 0, 0)]
+    for rel, bgr in zip(f["cameras"], want_bgr):
+        img = cv2.imread(str(tmp_path / rel))
+        assert img.shape == (410, 820, 3)
+        assert all(abs(int(img[200, 400][c]) - bgr[c]) < 8 for c in range(3)), (rel, img[200, 400])
+    # Bearings counter-clockwise in the mat frame, positive step; the return 10 degrees
+    # clockwise of a car heading +y is at 80 degrees.
+    s = f["scan"]
+    assert s["step"] > 0 and len(s["ranges"]) == 360
+    k = [i for i, r in enumerate(s["ranges"]) if r and r > 0]
+    assert len(k) == 1
+    bearing = math.degrees(s["start"] + k[0] * s["step"])
+    assert abs(bearing - 80.0) < 1.5, bearing
+
+
+def test_without_opencv_frames_are_written_as_png_with_the_colours_right(tmp_path, monkeypatch):
+    import cv2
+
+    monkeypatch.setitem(sys.modules, "cv2", None)  # import cv2 now raises ImportError
+    rec, _, _ = _recorder(tmp_path, write_image=qa._write_image)
+    rec.record()
+    monkeypatch.undo()
+    data = open(tmp_path / "000000/left.jpg", "rb").read()
+    assert data.startswith(b"\x89PNG")
+    img = cv2.imread(str(tmp_path / "000000/left.jpg"))
+    assert tuple(int(v) for v in img[10, 10]) == (0, 0, 255)
+
+
+def test_a_frame_that_cannot_be_read_is_skipped_and_counted_and_recording_goes_on(tmp_path):
+    import threading
+
+    rec, cams, clock = _recorder(tmp_path)
+    cams.csi[3].imageData = None  # the front camera gives nothing
+    calls = []
+
+    def write(path, img):
+        calls.append(path)
+        if img is None:
+            raise RuntimeError("no image")
+
+    rec.write_image = write
+    stop = threading.Event()
+    real_wait = stop.wait
+
+    def wait(_):  # two periods, then stop
+        clock.t += 0.1
+        if rec.failed >= 2:
+            stop.set()
+        return real_wait(0)
+
+    stop.wait = wait
+    rec.run(stop)
+    assert rec.failed == 2 and rec.frames == 0
+    assert "no image" in rec.last_error
+    cams.csi[3].imageData = cams.csi[0].imageData
+    rec.record()
+    assert rec.frames == 1

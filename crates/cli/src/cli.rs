@@ -40,6 +40,15 @@ pub enum Command {
     /// image with the boxes drawn. --tile runs the paper's way: up to four frames tiled
     /// 2 x 2 into one inference, boxes handed back to each frame.
     Detect(DetectArgs),
+    /// The whole perception on a car's recorded frames (hil/qcar_agent.py --record DIR, or
+    /// --make-demo): the four camera frames tiled into one inference of the real model,
+    /// boxes back to each camera, pixel -> angle -> lidar range, duplicates merged,
+    /// Kalman tracks. The recording is replayed at its own pace (--speed) to a detector
+    /// on a thread of its own: frames that arrive while the model is busy are dropped,
+    /// never waited on, as on the car. Prints the tracks per perceived frame and a summary
+    /// (frames offered, perceived, dropped, skipped; inference p50/p99); --json writes
+    /// them all.
+    Perceive(PerceiveArgs),
     /// Join an intersection's lease table from a physical QCar (hardware in the loop):
     /// the same lease agent as a simulated car, against the same etcd. Reads the car
     /// through the lab's HTTP service (--qcar-http) or leaseway's on-car agent
@@ -196,6 +205,34 @@ pub struct DetectArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct PerceiveArgs {
+    /// The recording: a directory with frames.jsonl (format: crates/detector/src/recording.rs).
+    pub recording: PathBuf,
+    /// First write a demo recording into the directory (composited frames: a person
+    /// walking across in front of a standing QCar, a car parked to its left), then
+    /// perceive it.
+    #[arg(long)]
+    pub make_demo: bool,
+    /// Frames in the demo recording.
+    #[arg(long, default_value_t = 30)]
+    pub demo_frames: usize,
+    /// Replay speed: 1 = the recording's own pace; 0 = as fast as frames load (the
+    /// detector then drops most of them, which shows the threading).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// One inference per camera instead of one tiled (four times the cost, twice the
+    /// resolution).
+    #[arg(long)]
+    pub no_tile: bool,
+    /// ONNX model in the YOLOv5 export layout (default: models/yolov3-tiny.onnx).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Write every perceived frame (detections, objects, tracks) and the summary as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

@@ -9,6 +9,7 @@ mod compare;
 mod detect;
 mod hil;
 mod leases;
+mod perceive;
 mod runcmd;
 mod study;
 
@@ -39,6 +40,7 @@ fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
         cli::Command::Leases(a) => leases::run(a),
         cli::Command::Bench(a) => bench::run(a),
         cli::Command::Detect(a) => detect::run(a),
+        cli::Command::Perceive(a) => perceive::run(a),
         cli::Command::Agent(a) => hil::agent(a),
         cli::Command::QcarEmulator(a) => hil::emulator(a),
         cli::Command::Netem(a) => hil::netem(a),

@@ -7,13 +7,20 @@
 //! output `[1, N, 5 + C]` rows of (cx, cy, w, h) in input pixels, objectness, class
 //! probabilities. `models/darknet2onnx.py` writes YOLOv3-tiny in that layout.
 //!
+//! [`pipeline`] runs the whole perception on real frames: tiled inference, boxes to
+//! cameras, fusion with the lidar, tracking, on a thread of its own.
+//!
 //! Pure parts ([`letterbox`], [`decode`], [`tile`]) are unit-tested without a model.
 
 pub mod decode;
 pub mod letterbox;
 pub mod model;
+pub mod pipeline;
+pub mod recording;
+pub mod render;
 pub mod tile;
 
 pub use decode::{nms, Detection};
 pub use model::{find_runtime, DetectError, Detector, DetectorConfig};
+pub use pipeline::{class_of, CarFrame, DetectorThread, FramePipeline, FrameResult, TrackOut};
 pub use tile::{tile_frames, untile, TiledDetection};

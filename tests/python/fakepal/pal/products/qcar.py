@@ -54,3 +54,30 @@ class QCarLidar:
 
     def read(self):
         return None
+
+
+class Camera2D:
+    """One CSI camera: `imageData` is whatever a test put there (BGR uint8, 410 x 820 x 3)."""
+
+    def __init__(self, frameWidth=820, frameHeight=410, **_):
+        self.imageData = None
+        self.reads = 0
+
+    def read(self):
+        self.reads += 1
+        return True
+
+
+class QCarCameras:
+    """The four CSI cameras in QCarCameras' order (right 0, rear 1, left 2, front 3)."""
+
+    def __init__(self, frameWidth=820, frameHeight=410, frameRate=30, enableRight=False, enableBack=False,
+                 enableLeft=False, enableFront=False):
+        enable = [enableRight, enableBack, enableLeft, enableFront]
+        self.csi = [Camera2D(frameWidth, frameHeight) if e else None for e in enable]
+        self.csiRight, self.csiBack, self.csiLeft, self.csiFront = self.csi
+
+    def readAll(self):
+        for c in self.csi:
+            if c is not None:
+                c.read()
