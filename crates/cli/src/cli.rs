@@ -123,6 +123,17 @@ pub struct AgentArgs {
     /// Where to write the report.
     #[arg(long, default_value = "out/agent.json")]
     pub report: PathBuf,
+    /// Live perception: follow the recording the car writes here (hil/qcar_agent.py
+    /// --record DIR) and run the real detector on its newest frames; what it tracks joins
+    /// the car's surroundings and gets priority leases.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// With --frames: one inference per camera instead of one tiled.
+    #[arg(long)]
+    pub frames_no_tile: bool,
+    /// With --frames: the ONNX model (default: models/yolov3-tiny.onnx).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]

@@ -115,6 +115,22 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         v_max: a.v_max,
     };
     let mut agent = Agent::new(cfg, link, kv).map_err(anyhow::Error::msg)?;
+    if let Some(dir) = &a.frames {
+        let root = std::env::current_dir()?;
+        let live = leaseway_hil::perceive::LivePerception::start(
+            dir,
+            &root,
+            a.model.as_deref(),
+            !a.frames_no_tile,
+        )
+        .map_err(anyhow::Error::msg)
+        .with_context(|| format!("--frames {}", dir.display()))?;
+        eprintln!(
+            "leaseway agent: perceiving the frames recorded in {}",
+            dir.display()
+        );
+        agent = agent.with_perception(live);
+    }
     let stop = interrupted();
     let bar = indicatif::ProgressBar::new_spinner();
     bar.set_style(
@@ -183,6 +199,12 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         "  bandwidth: etcd {:.0} B/s, car {:.0} B/s",
         r.etcd_bytes_per_s, r.car_bytes_per_s
     );
+    if let Some(p) = &r.perception {
+        println!(
+            "  perception: {} frames offered, {} perceived, {} dropped while the detector was busy, {} skipped (bad input), {} superseded before it polled; tracks in {} periods (at most {})",
+            p.detector.offered, p.detector.perceived, p.detector.dropped, p.detector.failed, p.superseded, p.periods_with_tracks, p.max_tracks
+        );
+    }
     if !r.faults.is_empty() {
         println!(
             "  faults: {}",

@@ -139,6 +139,48 @@ pub struct PerceptionReport {
     pub ms_per_car_frame: f64,
 }
 
+/// A perceived object as the lease core's input wants it: a car's reference point (its
+/// centre moved by the footprint's head/tail asymmetry) and a heading (its velocity, or
+/// the lane's when it stands still: a standing track's velocity is noise, and a heading
+/// from it gave a parked car priority windows on a crossing path instead of its own).
+/// `k`: lengths x k (1 in the lab, 10 at city scale). Shared with the physical car's live
+/// perception (`leaseway agent --frames`).
+pub fn seen_of(f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig, k: f64) -> Seen {
+    let speed = f.vel.norm();
+    let moving = speed > 0.05 * k;
+    let mut dir = if moving {
+        f.vel * (1.0 / speed)
+    } else {
+        Vec2::new(1.0, 0.0)
+    };
+    if f.kind == ParticipantKind::NonV2v && !moving {
+        // Standing: the direction of the lane it stands in.
+        let best = ix
+            .paths
+            .iter()
+            .filter(|p| p.turn != Turn::Walk)
+            .map(|p| (p.line.project(f.pos), p))
+            .min_by(|a, b| a.0 .1.total_cmp(&b.0 .1));
+        if let Some(((s, _), p)) = best {
+            dir = p.line.pose_at(s).1;
+        }
+    }
+    let pos = if f.kind == ParticipantKind::NonV2v {
+        let fp = cfg.non_v2v_footprint;
+        f.pos - dir * (0.5 * (fp.head - fp.tail))
+    } else {
+        f.pos
+    };
+    Seen {
+        id: f.id.0.clone(),
+        kind: f.kind,
+        pos,
+        dir,
+        speed,
+        obstacle: false,
+    }
+}
+
 /// Whether a car approaching the box has another car right ahead of it in its lane.
 fn queued(s: &Seen, cars: &[Vec2], half: f64, lane_w: f64, len: f64) -> bool {
     let outside = s.pos.x.abs() > half || s.pos.y.abs() > half;
@@ -427,7 +469,7 @@ impl Sensing {
             &mut self.next_object,
         );
         self.last_t = t;
-        let all: Vec<Seen> = fused.iter().map(|f| self.to_seen(f, ix, cfg)).collect();
+        let all: Vec<Seen> = fused.iter().map(|f| seen_of(f, ix, cfg, self.k)).collect();
         // As with the ground truth, a car queued behind another on its approach cannot
         // reach the box first and gets no priority lease yet.
         let cars: Vec<Vec2> = peers
@@ -457,45 +499,6 @@ impl Sensing {
         self.previous = fused;
         self.cost_s += started.elapsed().as_secs_f64();
         (seen, by)
-    }
-
-    /// A fused object as the lease core's input wants it: a car's reference point (its
-    /// centre moved by the footprint's head/tail asymmetry) and a heading (its velocity,
-    /// or the lane's when it stands still).
-    fn to_seen(&self, f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig) -> Seen {
-        let speed = f.vel.norm();
-        let moving = speed > 0.05 * self.k;
-        let mut dir = if moving {
-            f.vel * (1.0 / speed)
-        } else {
-            Vec2::new(1.0, 0.0)
-        };
-        if f.kind == ParticipantKind::NonV2v && !moving {
-            // Standing: the direction of the lane it stands in.
-            let best = ix
-                .paths
-                .iter()
-                .filter(|p| p.turn != Turn::Walk)
-                .map(|p| (p.line.project(f.pos), p))
-                .min_by(|a, b| a.0 .1.total_cmp(&b.0 .1));
-            if let Some(((s, _), p)) = best {
-                dir = p.line.pose_at(s).1;
-            }
-        }
-        let pos = if f.kind == ParticipantKind::NonV2v {
-            let fp = cfg.non_v2v_footprint;
-            f.pos - dir * (0.5 * (fp.head - fp.tail))
-        } else {
-            f.pos
-        };
-        Seen {
-            id: f.id.0.clone(),
-            kind: f.kind,
-            pos,
-            dir,
-            speed,
-            obstacle: false,
-        }
     }
 
     /// The run's perception report.

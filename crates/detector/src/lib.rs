@@ -22,5 +22,7 @@ pub mod tile;
 
 pub use decode::{nms, Detection};
 pub use model::{find_runtime, DetectError, Detector, DetectorConfig};
-pub use pipeline::{class_of, CarFrame, DetectorThread, FramePipeline, FrameResult, TrackOut};
+pub use pipeline::{
+    class_of, CarFrame, DetectorThread, FramePipeline, FrameResult, ThreadCounts, TrackOut,
+};
 pub use tile::{tile_frames, untile, TiledDetection};

@@ -255,16 +255,28 @@ struct Shared {
     failed: u64,
 }
 
-/// The pipeline on a thread of its own, fed through a one-slot mailbox.
-pub struct DetectorThread {
-    mailbox: Mailbox<CarFrame>,
+/// The pipeline on a thread of its own, fed through a one-slot mailbox with what
+/// `prepare` turns into a [`CarFrame`] on that thread (a recorded frame's images are
+/// decoded there, not on the sensor side).
+pub struct DetectorThread<T: Send + 'static = CarFrame> {
+    mailbox: Mailbox<T>,
     shared: Arc<Mutex<Shared>>,
     worker: Option<JoinHandle<()>>,
 }
 
-impl DetectorThread {
-    /// Starts the worker.
-    pub fn start(mut pipeline: FramePipeline) -> DetectorThread {
+impl DetectorThread<CarFrame> {
+    /// Starts the worker on car frames.
+    pub fn start(pipeline: FramePipeline) -> DetectorThread<CarFrame> {
+        DetectorThread::start_with(pipeline, Ok)
+    }
+}
+
+impl<T: Send + 'static> DetectorThread<T> {
+    /// Starts the worker; each frame taken goes through `prepare`, then the pipeline.
+    pub fn start_with<P>(mut pipeline: FramePipeline, mut prepare: P) -> DetectorThread<T>
+    where
+        P: FnMut(T) -> Result<CarFrame, FrameError> + Send + 'static,
+    {
         let mailbox = Mailbox::new();
         let shared = Arc::new(Mutex::new(Shared {
             latest: None,
@@ -273,8 +285,8 @@ impl DetectorThread {
             failed: 0,
         }));
         let out = shared.clone();
-        let worker = mailbox.spawn_worker(move |f: CarFrame| {
-            let r = pipeline.frame(f);
+        let worker = mailbox.spawn_worker(move |f: T| {
+            let r = prepare(f).and_then(|f| pipeline.frame(f));
             let mut s = out.lock().unwrap_or_else(|p| p.into_inner());
             match r {
                 Ok(r) => {
@@ -295,7 +307,7 @@ impl DetectorThread {
     }
 
     /// Offers a frame; never waits for the detector.
-    pub fn offer(&self, f: CarFrame) {
+    pub fn offer(&self, f: T) {
         self.mailbox.offer(f);
     }
 
@@ -340,7 +352,7 @@ impl DetectorThread {
     }
 }
 
-impl Drop for DetectorThread {
+impl<T: Send + 'static> Drop for DetectorThread<T> {
     fn drop(&mut self) {
         self.mailbox.close();
         if let Some(w) = self.worker.take() {

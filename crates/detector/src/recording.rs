@@ -12,9 +12,9 @@
 
 use crate::model::Detector;
 use crate::pipeline::{CarFrame, FrameError};
-use crate::render::{blank_frame, paste, Sprites};
+use crate::render::{compose, scene_of, Placed, Sprites};
 use leaseway_core::{OrientedBox, Vec2};
-use leaseway_perception::{CameraRig, LidarSpec, ObjectClass, Scan, Scene, SceneBody};
+use leaseway_perception::{CameraRig, LidarSpec, ObjectClass, Scan};
 use rand::SeedableRng;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -131,6 +131,54 @@ pub fn load_frame(dir: &Path, f: &RecordedFrame) -> Result<CarFrame, FrameError>
     })
 }
 
+/// Writes one composited frame (see [`crate::render::compose`]) of a car at `pose` among
+/// `objects` as frame `k` of the recording in `dir`, appending its line to `index`.
+#[allow(clippy::too_many_arguments)]
+pub fn write_frame(
+    dir: &Path,
+    index: &mut std::fs::File,
+    k: usize,
+    t: f64,
+    pose: [f64; 3],
+    objects: &[Placed],
+    sprites: &Sprites,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Result<(), String> {
+    let rig = CameraRig::qcar(1.0);
+    let io = |p: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
+    let spec = LidarSpec {
+        noise_m: 0.005,
+        ..LidarSpec::default()
+    };
+    let pos = Vec2::new(pose[0], pose[1]);
+    let scan = Scan::simulate(&spec, &scene_of(objects, pos), pos, pose[2], None, rng);
+    let frames = compose(&rig, pos, pose[2], objects, sprites);
+    let sub = format!("{k:06}");
+    std::fs::create_dir_all(dir.join(&sub)).map_err(|e| io(dir, &e))?;
+    let mut cameras = Vec::new();
+    for (c, f) in rig.cameras.iter().zip(&frames) {
+        let rel = PathBuf::from(&sub).join(format!("{}.jpg", c.name));
+        let p = dir.join(&rel);
+        f.save(&p).map_err(|e| io(&p, &e))?;
+        cameras.push(rel);
+    }
+    let line = RecordedFrame {
+        t,
+        pose,
+        scan: RecordedScan {
+            start: scan.start,
+            step: scan.step,
+            ranges: scan.ranges.iter().map(|&r| Some(r)).collect(),
+        },
+        cameras,
+    };
+    let json = serde_json::to_string(&line).map_err(|e| e.to_string())?;
+    // One write per line: a reader following the file never sees half a line as whole.
+    index
+        .write_all(format!("{json}\n").as_bytes())
+        .map_err(|e| io(&dir.join("frames.jsonl"), &e))
+}
+
 /// Writes a demo recording into `dir`: a QCar standing at the origin heading +x, a
 /// person walking across in front of it from left to right 1 m ahead, a car parked 1.5 m
 /// to its left; `n` frames at 10 Hz. Returns where the person was in each frame (the
@@ -139,73 +187,192 @@ pub fn write_demo(dir: &Path, sprites: &Sprites, n: usize) -> Result<Vec<Vec2>, 
     let rig = CameraRig::qcar(1.0);
     let io = |p: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
     std::fs::create_dir_all(dir).map_err(|e| io(dir, &e))?;
-    let index = dir.join("frames.jsonl");
-    let mut out = std::fs::File::create(&index).map_err(|e| io(&index, &e))?;
-    let spec = LidarSpec {
-        noise_m: 0.005,
-        ..LidarSpec::default()
-    };
+    let path = dir.join("frames.jsonl");
+    let mut index = std::fs::File::create(&path).map_err(|e| io(&path, &e))?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let (front_cam, _) = rig.pose(0, Vec2::new(0.0, 0.0), 0.0);
     let (left_cam, left_axis) = rig.pose(1, Vec2::new(0.0, 0.0), 0.0);
-    let car = left_cam + Vec2::from_heading(left_axis - 10f64.to_radians()) * 1.5;
+    let car = Placed {
+        class: ObjectClass::Car,
+        pos: left_cam + Vec2::from_heading(left_axis - 10f64.to_radians()) * 1.5,
+        across: 0.7,
+        deep: 0.1,
+    };
     let mut truth = Vec::new();
     for k in 0..n {
         let t = k as f64 * 0.1;
         // Walking at 0.3 m/s from 0.6 m left of the axis to the right.
-        let person = front_cam + Vec2::new(1.0, 0.6 - 0.3 * t);
-        truth.push(person);
-        let facing = |p: Vec2, across: f64, deep: f64| OrientedBox {
-            center: p,
-            axis: p * (1.0 / p.norm()),
-            half_len: deep,
-            half_width: across,
+        let person = Placed {
+            class: ObjectClass::Person,
+            pos: front_cam + Vec2::new(1.0, 0.6 - 0.3 * t),
+            across: 0.1,
+            deep: 0.02,
         };
-        let body = |id: &str, class, obb| SceneBody {
-            id: id.into(),
-            class: Some(class),
-            obb,
-            height: 0.15,
-        };
-        let scene = Scene {
-            bodies: vec![
-                body("person", ObjectClass::Person, facing(person, 0.1, 0.02)),
-                body("car", ObjectClass::Car, facing(car, 0.7, 0.1)),
-            ],
-        };
-        let scan = Scan::simulate(&spec, &scene, Vec2::new(0.0, 0.0), 0.0, None, &mut rng);
-        let mut frames: Vec<_> = rig.cameras.iter().map(blank_frame).collect();
-        let rel = person - front_cam;
-        let bearing_cw = -rel.y.atan2(rel.x).to_degrees();
-        paste(
-            &mut frames[0],
-            &rig.cameras[0],
-            &sprites.person,
-            bearing_cw,
-            200,
-        );
-        paste(&mut frames[1], &rig.cameras[1], &sprites.car, 10.0, 150);
-        let sub = format!("{k:06}");
-        std::fs::create_dir_all(dir.join(&sub)).map_err(|e| io(dir, &e))?;
-        let mut cameras = Vec::new();
-        for (c, f) in rig.cameras.iter().zip(&frames) {
-            let rel = PathBuf::from(&sub).join(format!("{}.jpg", c.name));
-            let p = dir.join(&rel);
-            f.save(&p).map_err(|e| io(&p, &e))?;
-            cameras.push(rel);
+        truth.push(person.pos);
+        write_frame(
+            dir,
+            &mut index,
+            k,
+            t,
+            [0.0, 0.0, 0.0],
+            &[person, car],
+            sprites,
+            &mut rng,
+        )?;
+    }
+    Ok(truth)
+}
+
+/// Follows a recording that is being written (on the car, `qcar_agent.py --record`):
+/// each [`Follower::poll`] reads the lines added since the last and gives the newest
+/// frame; older ones are skipped (counted), as a sensor's stale frames are.
+pub struct Follower {
+    dir: PathBuf,
+    read: u64,
+    partial: String,
+    /// Frames skipped because a newer one had come.
+    pub skipped: u64,
+    /// Lines that were not frames.
+    pub bad_lines: u64,
+    line_no: usize,
+}
+
+impl Follower {
+    /// Follows `dir/frames.jsonl` from its current end (frames already there are old).
+    pub fn new(dir: &Path) -> Follower {
+        let old = std::fs::read(dir.join("frames.jsonl")).unwrap_or_default();
+        // (Lines after the last newline are a frame being written: read them next time.)
+        let end = old.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        Follower {
+            dir: dir.to_path_buf(),
+            read: end as u64,
+            partial: String::new(),
+            skipped: 0,
+            bad_lines: 0,
+            line_no: old[..end].iter().filter(|&&b| b == b'\n').count(),
         }
-        let line = RecordedFrame {
+    }
+
+    /// The directory followed.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The newest complete frame added since the last poll, if any, and the lines that
+    /// were not frames (file:line: why). A missing file is no frame yet.
+    pub fn poll(&mut self) -> (Option<RecordedFrame>, Vec<String>) {
+        use std::io::{Read, Seek, SeekFrom};
+        let path = self.dir.join("frames.jsonl");
+        let mut errors = Vec::new();
+        let Ok(mut f) = std::fs::File::open(&path) else {
+            return (None, errors);
+        };
+        let len = f.metadata().map_or(0, |m| m.len());
+        if len < self.read {
+            // Truncated or replaced: a new recording, from its start.
+            self.read = 0;
+            self.line_no = 0;
+            self.partial.clear();
+        }
+        let mut buf = Vec::new();
+        if f.seek(SeekFrom::Start(self.read)).is_err() || f.read_to_end(&mut buf).is_err() {
+            return (None, errors);
+        }
+        self.read += buf.len() as u64;
+        self.partial.push_str(&String::from_utf8_lossy(&buf));
+        let mut newest = None;
+        while let Some(nl) = self.partial.find('\n') {
+            let line: String = self.partial.drain(..=nl).collect();
+            self.line_no += 1;
+            if line.trim().is_empty() {
+                continue;
+            }
+            match serde_json::from_str::<RecordedFrame>(&line) {
+                Ok(fr) => {
+                    if newest.replace(fr).is_some() {
+                        self.skipped += 1;
+                    }
+                }
+                Err(e) => {
+                    self.bad_lines += 1;
+                    errors.push(format!("{}:{}: {e}", path.display(), self.line_no));
+                }
+            }
+        }
+        (newest, errors)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(t: f64) -> String {
+        let f = RecordedFrame {
             t,
             pose: [0.0, 0.0, 0.0],
             scan: RecordedScan {
-                start: scan.start,
-                step: scan.step,
-                ranges: scan.ranges.iter().map(|&r| Some(r)).collect(),
+                start: 0.0,
+                step: 0.1,
+                ranges: vec![Some(1.0), None],
             },
-            cameras,
+            cameras: vec![PathBuf::from("000000/front.jpg")],
         };
-        let json = serde_json::to_string(&line).map_err(|e| e.to_string())?;
-        writeln!(out, "{json}").map_err(|e| io(&index, &e))?;
+        serde_json::to_string(&f).unwrap() + "\n"
     }
-    Ok(truth)
+
+    #[test]
+    fn a_follower_gives_the_newest_whole_frame_and_counts_what_it_skips() {
+        let dir = std::env::temp_dir().join(format!("leaseway-follow-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("frames.jsonl");
+        // What is there when it starts is old; a missing file is no frame yet.
+        let mut fl = Follower::new(&dir);
+        assert_eq!(fl.poll().0, None);
+        std::fs::write(&path, line(0.0)).unwrap();
+        let mut fl = Follower::new(&dir);
+        assert_eq!(fl.poll().0, None);
+        // Two new lines and half of a third: the second, one skipped; then the third once whole.
+        let (l1, l2, l3) = (line(0.1), line(0.2), line(0.3));
+        let (a, b) = l3.split_at(20);
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .unwrap();
+        write!(f, "{l1}{l2}{a}").unwrap();
+        let (got, errs) = fl.poll();
+        assert_eq!(got.map(|x| x.t), Some(0.2));
+        assert!(errs.is_empty());
+        assert_eq!(fl.skipped, 1);
+        writeln!(f, "{b}not json").unwrap();
+        let (got, errs) = fl.poll();
+        assert_eq!(got.map(|x| x.t), Some(0.3));
+        assert_eq!(errs.len(), 1);
+        assert!(errs[0].contains("frames.jsonl:5:"), "{errs:?}");
+        // A new recording (the file replaced by a shorter one): read from its start.
+        std::fs::write(&path, line(9.0)).unwrap();
+        assert_eq!(fl.poll().0.map(|x| x.t), Some(9.0));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_bad_index_names_the_file_and_line() {
+        let dir = std::env::temp_dir().join(format!("leaseway-index-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("frames.jsonl"),
+            format!("{}\n{}", line(1.0), line(0.5)),
+        )
+        .unwrap();
+        let e = read_index(&dir).unwrap_err().to_string();
+        assert!(e.contains("frames.jsonl:3: time 0.5 goes back"), "{e}");
+        std::fs::write(dir.join("frames.jsonl"), "").unwrap();
+        assert!(read_index(&dir)
+            .unwrap_err()
+            .to_string()
+            .contains("no frames"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -6,7 +6,8 @@
 
 use crate::model::{DetectError, Detector};
 use image::{imageops, Rgb, RgbImage};
-use leaseway_perception::{CameraModel, ObjectClass};
+use leaseway_core::{OrientedBox, Vec2};
+use leaseway_perception::{CameraModel, CameraRig, ObjectClass, Scene, SceneBody};
 use std::path::Path;
 
 /// The two sprites.
@@ -91,4 +92,75 @@ pub fn paste(
         clip(x as f64 + w as f64, cam.width),
         clip(y as f64 + height as f64, cam.height),
     ]
+}
+
+/// An object of a composited scene: its class, centre, and its footprint's half extents
+/// across and along the line of sight from the car (it faces the car).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Placed {
+    /// car or person.
+    pub class: ObjectClass,
+    /// Centre, world frame.
+    pub pos: Vec2,
+    /// Half its extent across the line of sight, metres.
+    pub across: f64,
+    /// Half its depth along it, metres.
+    pub deep: f64,
+}
+
+impl Placed {
+    /// Its footprint, facing a car at `from`.
+    pub fn footprint(&self, from: Vec2) -> OrientedBox {
+        let d = self.pos - from;
+        OrientedBox {
+            center: self.pos,
+            axis: d * (1.0 / d.norm().max(1e-9)),
+            half_len: self.deep,
+            half_width: self.across,
+        }
+    }
+}
+
+/// The scene the lidar of a car at `from` sees: the objects' footprints.
+pub fn scene_of(objects: &[Placed], from: Vec2) -> Scene {
+    Scene {
+        bodies: objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| SceneBody {
+                id: format!("object{i}"),
+                class: Some(o.class),
+                obb: o.footprint(from),
+                height: 0.15,
+            })
+            .collect(),
+    }
+}
+
+/// The four frames of a car at `pos` heading `heading`: each object pasted into every
+/// camera whose view holds its centre (a person 200 pixels tall, a car 150: big enough for
+/// the model after tiling; not the size the camera would see it at).
+pub fn compose(
+    rig: &CameraRig,
+    pos: Vec2,
+    heading: f64,
+    objects: &[Placed],
+    sprites: &Sprites,
+) -> Vec<RgbImage> {
+    let mut frames: Vec<RgbImage> = rig.cameras.iter().map(blank_frame).collect();
+    for (i, cam) in rig.cameras.iter().enumerate() {
+        let (cpos, axis) = rig.pose(i, pos, heading);
+        for o in objects {
+            let rel = o.pos - cpos;
+            let ccw = leaseway_perception::wrap(rel.y.atan2(rel.x) - axis).to_degrees();
+            if ccw.abs() < 0.5 * cam.hfov_deg - 10.0 {
+                let h = match o.class {
+                    ObjectClass::Person => 200,
+                    ObjectClass::Car => 150,
+                };
+                paste(&mut frames[i], cam, sprites.of(o.class), -ccw, h);
+            }
+        }
+    }
+    frames
 }

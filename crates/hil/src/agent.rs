@@ -111,6 +111,8 @@ pub struct AgentReport {
     /// loop latency (p99) measured while it waited, so a slow link cannot make the car
     /// late for its own lease.
     pub margin_ms: i64,
+    /// Live perception on the car's frames (`--frames`), when on.
+    pub perception: Option<crate::perceive::LiveCounts>,
 }
 
 struct Good {
@@ -178,6 +180,8 @@ pub struct Agent {
     ix: Arc<Intersection>,
     clock_watch: Option<leaseway_store::Mirror>,
     traffic_watch: Option<leaseway_store::Mirror>,
+    /// The real detector on the car's frames (`--frames`).
+    perception: Option<crate::perceive::LivePerception>,
 }
 
 /// The scheduler's reaction time for a car commanded every `period_s` over a link that
@@ -284,7 +288,14 @@ impl Agent {
             ix: Arc::new(ix),
             clock_watch: None,
             traffic_watch: None,
+            perception: None,
         })
+    }
+
+    /// Adds live perception: its tracks join the objects the car reports.
+    pub fn with_perception(mut self, p: crate::perceive::LivePerception) -> Agent {
+        self.perception = Some(p);
+        self
     }
 
     fn fault(&mut self, kind: &'static str, why: &str) {
@@ -475,6 +486,33 @@ impl Agent {
                 }
             })
             .collect();
+        let mut objects = objects;
+        if let Some(p) = self.perception.as_mut() {
+            let (tracks, problems) = p.poll();
+            for tr in tracks {
+                // As the co-simulation's sensors hand theirs on: a standing car faces
+                // its lane (its velocity is noise), a car's reference point is not its centre.
+                let f = leaseway_core::PerceivedObject {
+                    id: ParticipantId(format!("{}/cam{}", self.cfg.id, tr.id)),
+                    kind: match tr.class {
+                        leaseway_perception::ObjectClass::Person => ParticipantKind::Pedestrian,
+                        leaseway_perception::ObjectClass::Car => ParticipantKind::NonV2v,
+                    },
+                    pos: frame.to_ix(tr.pos),
+                    vel: frame.vec_to_ix(tr.vel),
+                    observers: Vec::new(),
+                };
+                objects.push(leaseway_cosim::sensing::seen_of(
+                    &f,
+                    &self.ix,
+                    self.sched.config(),
+                    k,
+                ));
+            }
+            for m in problems {
+                eprintln!("leaseway agent {}: perception: {m}", self.cfg.id);
+            }
+        }
         let ix = self.ix.clone();
         if self.path.is_none() {
             self.path = path_for(&ix, pos, dir, self.cfg.turn);
@@ -774,6 +812,7 @@ impl Agent {
         r.etcd_bytes_per_s = (self.ops.bytes_read + self.ops.bytes_written) as f64 / secs;
         let (a, b) = self.link.wire_bytes();
         r.car_bytes_per_s = (a + b) as f64 / secs;
+        r.perception = self.perception.as_ref().map(|p| p.counts());
         r
     }
 
