@@ -102,7 +102,12 @@ impl Kv for EtcdKv {
         Ok((kvs, rev))
     }
 
-    fn txn(&self, guards: &[Guard], puts: &[(String, Vec<u8>)]) -> Result<Option<i64>, StoreError> {
+    fn txn_with_deletes(
+        &self,
+        guards: &[Guard],
+        puts: &[(String, Vec<u8>)],
+        deletes: &[String],
+    ) -> Result<Option<i64>, StoreError> {
         let cmps: Vec<Compare> = guards
             .iter()
             .map(|g| match g {
@@ -113,6 +118,7 @@ impl Kv for EtcdKv {
         let ops: Vec<TxnOp> = puts
             .iter()
             .map(|(k, v)| TxnOp::put(k.clone(), v.clone(), None))
+            .chain(deletes.iter().map(|k| TxnOp::delete(k.clone(), None)))
             .collect();
         // A retried transaction that had in fact been applied fails its guards the
         // second time; the caller then re-reads and finds its own write.

@@ -42,7 +42,17 @@ pub trait Kv: Send + Sync {
     fn get_prefix(&self, prefix: &str) -> Result<(Vec<KeyValue>, i64), StoreError>;
     /// If every guard holds, apply every put atomically and return the new revision;
     /// `Ok(None)` if a guard failed (nothing written).
-    fn txn(&self, guards: &[Guard], puts: &[(String, Vec<u8>)]) -> Result<Option<i64>, StoreError>;
+    fn txn(&self, guards: &[Guard], puts: &[(String, Vec<u8>)]) -> Result<Option<i64>, StoreError> {
+        self.txn_with_deletes(guards, puts, &[])
+    }
+    /// As [`Kv::txn`], also deleting `deletes` (a key that is not there is no error) in
+    /// the same transaction.
+    fn txn_with_deletes(
+        &self,
+        guards: &[Guard],
+        puts: &[(String, Vec<u8>)],
+        deletes: &[String],
+    ) -> Result<Option<i64>, StoreError>;
     /// Unconditional put; returns the new revision.
     fn put(&self, key: &str, value: &[u8]) -> Result<i64, StoreError>;
     /// Changes under `prefix` after revision `after`, in order.

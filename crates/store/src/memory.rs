@@ -38,6 +38,33 @@ impl MemoryKv {
 }
 
 impl Inner {
+    /// Removes `deletes` that are there (one revision with the puts, as etcd: a delete of
+    /// a key that is not there changes nothing).
+    fn apply_with_deletes(&mut self, puts: &[(String, Vec<u8>)], deletes: &[String]) -> i64 {
+        let present: Vec<&String> = deletes
+            .iter()
+            .filter(|k| self.data.contains_key(*k))
+            .collect();
+        if !deletes.is_empty() && puts.is_empty() && present.is_empty() {
+            return self.revision;
+        }
+        let rev = self.apply(puts);
+        for k in present {
+            self.data.remove(k);
+            self.watchers.retain(|(p, tx)| {
+                !k.starts_with(p.as_str())
+                    || tx
+                        .send(WatchEvent {
+                            key: k.clone(),
+                            value: None,
+                            revision: rev,
+                        })
+                        .is_ok()
+            });
+        }
+        rev
+    }
+
     fn apply(&mut self, puts: &[(String, Vec<u8>)]) -> i64 {
         self.revision += 1;
         let rev = self.revision;
@@ -74,7 +101,12 @@ impl Kv for MemoryKv {
         Ok((kvs, g.revision))
     }
 
-    fn txn(&self, guards: &[Guard], puts: &[(String, Vec<u8>)]) -> Result<Option<i64>, StoreError> {
+    fn txn_with_deletes(
+        &self,
+        guards: &[Guard],
+        puts: &[(String, Vec<u8>)],
+        deletes: &[String],
+    ) -> Result<Option<i64>, StoreError> {
         let mut g = self.lock();
         let holds = guards.iter().all(|gd| match gd {
             Guard::ModRevision(k, r) => g.data.get(k).is_some_and(|(_, m)| m == r),
@@ -83,7 +115,7 @@ impl Kv for MemoryKv {
         if !holds {
             return Ok(None);
         }
-        Ok(Some(g.apply(puts)))
+        Ok(Some(g.apply_with_deletes(puts, deletes)))
     }
 
     fn put(&self, key: &str, value: &[u8]) -> Result<i64, StoreError> {

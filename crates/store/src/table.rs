@@ -5,7 +5,8 @@
 //! - `{prefix}/lease/{intersection}/{block}`: `{"block": .., "leases": [{owner, kind, start, end}]}`
 //!   with times in milliseconds on the intersection's time base;
 //! - `{prefix}/car/{id}/state`: a [`VehicleState`];
-//! - `{prefix}/car/{id}/surrounding/{object}`: a [`SurroundingObject`];
+//! - `{prefix}/car/{id}/surrounding/{object}`: a [`SurroundingObject`], one per object the car
+//!   reports now (one it no longer reports is deleted with its next publish);
 //! - `{prefix}/clock`: the time base published by the co-simulation.
 //!
 //! Each block is one key, so every lease change is one transaction that compares the
@@ -198,6 +199,11 @@ pub struct LeaseStore {
     kv: Arc<dyn Kv>,
     layout: Layout,
     ix: Intersection,
+    /// The surrounding object ids this handle last published per car (read from the store
+    /// the first time: an agent restarted finds its predecessor's), so the next publish
+    /// deletes those no longer seen.
+    published:
+        std::sync::Mutex<std::collections::BTreeMap<String, std::collections::BTreeSet<String>>>,
     /// Decoded blocks by mod revision: a block that did not change is not decoded again.
     decoded: std::sync::Mutex<Vec<Option<(i64, BlockLeases)>>>,
 }
@@ -211,6 +217,7 @@ impl LeaseStore {
             layout,
             ix,
             decoded,
+            published: Default::default(),
         }
     }
 
@@ -484,8 +491,9 @@ impl LeaseStore {
         self.kv.put(&key, &v).map(|_| ())
     }
 
-    /// Publishes a car's state and everything it perceives in one request (one
-    /// unguarded transaction: the paper's one package per car per control period).
+    /// Publishes a car's state and surroundings in one request (one etcd transaction);
+    /// objects it published before and no longer reports are deleted in it (a vanished
+    /// object is not left in the store as if still seen).
     pub fn publish(
         &self,
         st: &VehicleState,
@@ -503,12 +511,59 @@ impl LeaseStore {
                 serde_json::to_vec(o).expect("objects always serialize"),
             ));
         }
+        let ids = objects.iter().map(|(id, _)| id.to_string()).collect();
+        let gone = self.gone(&st.name, ids, ops)?;
         ops.bytes_written += puts
             .iter()
             .map(|(k, v)| (k.len() + v.len()) as u64)
             .sum::<u64>();
         ops.puts += 1;
-        self.kv.txn(&[], &puts).map(|_| ())
+        match self.kv.txn_with_deletes(&[], &puts, &gone) {
+            Ok(_) => Ok(()),
+            Err(e) => {
+                // Not known to be gone: try them again next time.
+                self.forget(&st.name);
+                Err(e)
+            }
+        }
+    }
+
+    /// The surrounding keys of `car` published before and not in `now`; records `now`.
+    fn gone(
+        &self,
+        car: &str,
+        now: std::collections::BTreeSet<String>,
+        ops: &mut OpCounts,
+    ) -> Result<Vec<String>, StoreError> {
+        let mut published = self.published.lock().unwrap_or_else(|p| p.into_inner());
+        let before = match published.remove(car) {
+            Some(b) => b,
+            None => {
+                let prefix = self.layout.surrounding_key(car, "");
+                let (kvs, _) = self.kv.get_prefix(&prefix)?;
+                ops.reads += 1;
+                ops.bytes_read += kvs
+                    .iter()
+                    .map(|kv| (kv.key.len() + kv.value.len()) as u64)
+                    .sum::<u64>();
+                kvs.iter()
+                    .filter_map(|kv| kv.key.strip_prefix(&prefix).map(String::from))
+                    .collect()
+            }
+        };
+        let gone = before
+            .difference(&now)
+            .map(|id| self.layout.surrounding_key(car, id))
+            .collect();
+        published.insert(car.to_string(), now);
+        Ok(gone)
+    }
+
+    fn forget(&self, car: &str) {
+        self.published
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .remove(car);
     }
 
     /// Reads one JSON document; `None` if absent; a clear error if it does not decode.
@@ -553,6 +608,7 @@ impl LeaseStore {
         ops: &mut OpCounts,
     ) -> Result<(), StoreError> {
         let mut puts = Vec::new();
+        let mut gone = Vec::new();
         for (st, objects) in cars {
             puts.push((
                 self.layout.state_key(&st.name),
@@ -564,16 +620,31 @@ impl LeaseStore {
                     serde_json::to_vec(o).expect("objects always serialize"),
                 ));
             }
+            let ids = objects.iter().map(|(id, _)| id.clone()).collect();
+            gone.extend(self.gone(&st.name, ids, ops)?);
         }
         ops.bytes_written += puts
             .iter()
             .map(|(k, v)| (k.len() + v.len()) as u64)
             .sum::<u64>();
-        for chunk in puts.chunks(128) {
-            ops.puts += 1;
-            self.kv.txn(&[], chunk)?;
+        let sent = (|| {
+            for chunk in puts.chunks(128) {
+                ops.puts += 1;
+                self.kv.txn(&[], chunk)?;
+            }
+            // (Deletes after the puts, 128 to a transaction as etcd allows.)
+            for chunk in gone.chunks(128) {
+                ops.puts += 1;
+                self.kv.txn_with_deletes(&[], &[], chunk)?;
+            }
+            Ok(())
+        })();
+        if sent.is_err() {
+            for (st, _) in cars {
+                self.forget(&st.name);
+            }
         }
-        Ok(())
+        sent
     }
 
     /// Watches the lease table for changes after revision `after`.

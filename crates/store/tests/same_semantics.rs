@@ -238,6 +238,21 @@ fn publish_writes_state_and_surroundings_in_one_request() {
         );
         let back: VehicleState = serde_json::from_slice(&kvs[0].value).unwrap();
         assert_eq!(back, st, "{}", b.name);
+        // What it no longer reports is deleted in the same request; a new handle (an
+        // agent restarted) finds what its predecessor published and deletes that too.
+        let keys = |b: &common::Backend| -> Vec<String> {
+            let (kvs, _) = b.kv.get_prefix("/leaseway/car/a/surrounding/").unwrap();
+            kvs.iter().map(|k| k.key.clone()).collect()
+        };
+        let before = ops.puts;
+        store
+            .publish(&st, &[("p2", seen.clone())], &mut ops)
+            .unwrap();
+        assert_eq!(ops.puts, before + 1, "{}: still one request", b.name);
+        assert_eq!(keys(&b), ["/leaseway/car/a/surrounding/p2"], "{}", b.name);
+        let again = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        again.publish(&st, &[], &mut ops).unwrap();
+        assert!(keys(&b).is_empty(), "{}: {:?}", b.name, keys(&b));
         // Changed blocks are decoded again: a second writer's lease is seen.
         let mut other = store.read(&mut ops).unwrap();
         other.block_mut(BlockId(0)).insert(Lease::new(
@@ -380,6 +395,15 @@ fn many_cars_publish_in_chunks_etcd_accepts() {
         )
         .unwrap();
         assert_eq!(back, cars[59].0, "{}", b.name);
+        // The next round reports p2 only: every p1 goes (its own requests, 128 a time).
+        let fewer: Vec<_> = cars
+            .iter()
+            .map(|(st, o)| (st.clone(), vec![o[1].clone()]))
+            .collect();
+        store.publish_many(&fewer, &mut ops).unwrap();
+        let (kvs, _) = b.kv.get_prefix("/leaseway/car/").unwrap();
+        assert_eq!(kvs.len(), 120, "{}", b.name);
+        assert!(!kvs.iter().any(|k| k.key.ends_with("/p1")), "{}", b.name);
     }
 }
 
