@@ -4,25 +4,25 @@
 
 mod common;
 use common::{leaseway, text, tmp};
+use std::path::Path;
+
+/// `leaseway perceive REC ARGS... --json REC.json`: must succeed; its JSON and its output.
+fn perceive(rec: &Path, args: &[&str]) -> (serde_json::Value, String) {
+    let json = rec.with_extension("json");
+    let mut all = vec!["perceive", rec.to_str().unwrap()];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--json", json.to_str().unwrap()]);
+    let o = leaseway(&all);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("| recording | frames |"), "{}", text(&o));
+    let v = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    (v, text(&o))
+}
 
 #[test]
 fn the_demo_recording_is_perceived_and_the_walking_person_is_tracked_where_it_walks() {
-    let d = tmp("perceive-demo");
-    let rec = d.join("rec");
-    let json = d.join("perceived.json");
-    let o = leaseway(&[
-        "perceive",
-        rec.to_str().unwrap(),
-        "--make-demo",
-        "--demo-frames",
-        "12",
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
-    assert!(text(&o).contains("| recording | frames |"), "{}", text(&o));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rec = tmp("perceive-demo").join("rec");
+    let (v, _) = perceive(&rec, &["--make-demo", "--demo-frames", "12"]);
     let c = &v["counts"];
     assert_eq!(c["offered"], 12, "{c}");
     let (perceived, dropped) = (
@@ -55,23 +55,11 @@ fn the_demo_recording_is_perceived_and_the_walking_person_is_tracked_where_it_wa
 
 #[test]
 fn as_fast_as_it_loads_every_frame_is_perceived_or_dropped_and_the_newest_is_perceived() {
-    let d = tmp("perceive-fast");
-    let rec = d.join("rec");
-    let json = d.join("perceived.json");
-    let o = leaseway(&[
-        "perceive",
-        rec.to_str().unwrap(),
-        "--make-demo",
-        "--demo-frames",
-        "20",
-        "--speed",
-        "0",
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rec = tmp("perceive-fast").join("rec");
+    let (v, _) = perceive(
+        &rec,
+        &["--make-demo", "--demo-frames", "20", "--speed", "0"],
+    );
     let c = &v["counts"];
     assert_eq!(c["offered"], 20, "{c}");
     // How many are dropped depends on how fast frames load against the model (a debug
@@ -113,20 +101,7 @@ fn a_bad_recording_is_refused_with_the_line_and_a_bad_image_skips_its_frame() {
     // An image that does not decode: that frame is skipped and said, the others perceived.
     std::fs::write(&index, &good).unwrap();
     std::fs::write(rec.join("000001/front.jpg"), b"not a jpeg").unwrap();
-    let json = d.join("perceived.json");
-    let o = leaseway(&[
-        "perceive",
-        rec.to_str().unwrap(),
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
-    assert!(
-        text(&o).contains("skipped frame at t = 0.100 s"),
-        "{}",
-        text(&o)
-    );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let (v, out) = perceive(&rec, &[]);
+    assert!(out.contains("skipped frame at t = 0.100 s"), "{out}");
     assert_eq!(v["counts"]["offered"], 2, "{}", v["counts"]);
 }
