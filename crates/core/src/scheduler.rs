@@ -1014,7 +1014,13 @@ impl Scheduler {
             // before it could be through, found itself too close to stop when they did,
             // and "cleared" the block into the committed car: city-60 seeds 10 and 12.)
             let short = got.is_some_and(|g| !inside_now && g.end < want.end && g.end < out_by);
-            if got.is_none() || short {
+            // Its window there still opens after it can be there (the claim from now above
+            // was refused: another car holds the block now): a crossing car is driven at
+            // the limit or stopped, so it stops before the block as for a refusal. (Kept, it
+            // drove on at the limit towards a block it had a window on only 15 s later,
+            // into the car standing there: city-60 at 450/h, seed 3.)
+            let early = got.is_some_and(|g| !inside_now && g.start > reach);
+            if got.is_none() || short || early {
                 // Refused (a committed car holds it): stop before it if it still can, as for
                 // a priority window; else clear it.
                 if b.s_enter - p.s > stop {

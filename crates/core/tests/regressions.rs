@@ -984,3 +984,38 @@ fn a_car_in_a_block_a_priority_window_has_taken_stays_rather_than_clear_into_a_c
     );
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_crossing_car_whose_claim_on_a_block_ahead_is_refused_stops_before_it() {
+    // Found in city-60 at 450 vehicles/h (seed 3): a car just into the zone had its windows
+    // on blocks ahead postponed 15 s by a car standing in the box, which held them now. Its
+    // claim from now was refused, and driven at the limit it went into the standing car.
+    let (ix, sched) = city();
+    let (c, sp) = just_in_zone(&ix, &sched, 2.0);
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    let ahead = sp[1].block;
+    for b in &sp {
+        let w = if b.block == ahead {
+            Window::new(now + Dur::ms(15_000), now + Dur::ms(17_000))
+        } else {
+            Window::new(now - Dur::ms(500), now + Dur::ms(19_000))
+        };
+        t.block_mut(b.block).insert(Lease::new(c.id.clone(), ParticipantKind::V2v, w));
+    }
+    // The car standing in the block ahead, committed, there until 4 s from now.
+    t.block_mut(ahead).insert(Lease {
+        committed: true,
+        ..lease("k", now.0 - 3_000, now.0 + 4_000)
+    });
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    assert_eq!(d.commands[0].reason, Reason::Preempted, "{:?}", d.commands[0]);
+    let l = SchedulerConfig::city(Policy::Lease).limits;
+    let room = sp[1].s_enter - c.s;
+    assert!(
+        d.commands[0].speed <= (2.0 * l.brake * room).sqrt(),
+        "{:?} with {room:.2} m to the block ahead",
+        d.commands[0]
+    );
+    assert!(d.table.overlaps().is_empty());
+}
