@@ -1194,6 +1194,14 @@ impl Scheduler {
 
     /// How far a car moves before it can stop (one control period, then braking).
     fn stopping_distance(&self, p: &Participant) -> f64 {
+        // A car standing before its zone has stopped: it needs no room, not even the stop
+        // buffer (which is where to stop, not what braking needs). Counted, a car that had crept into the
+        // buffer at its line (its window opening as it got there) kept a lease that a
+        // non-V2V car had just cut blocks out of, "could not stop", rolled into the box and
+        // stood in that car's way (city-60 seed 21, 229 s).
+        if p.speed <= self.cfg.stationary_speed && p.s < zone(self.spans(p.kind, p.path)).0 {
+            return 0.0;
+        }
         p.speed * self.cfg.control_period.secs()
             + p.speed * p.speed / (2.0 * self.cfg.limits.brake)
             + self.cfg.stop_buffer

@@ -1019,3 +1019,46 @@ fn a_crossing_car_whose_claim_on_a_block_ahead_is_refused_stops_before_it() {
     );
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_car_standing_in_the_stop_buffer_rebooks_a_lease_cut_short_rather_than_roll_in() {
+    // Found in city-60 (seed 21, 229 s): a car crept to its line as its window opened,
+    // stood inside the stop buffer, and counted as "cannot stop" (the buffer was part of
+    // its stopping distance). So it kept a lease out of which a non-V2V car had just taken
+    // two box blocks, rolled in, and stood in that car's way.
+    let (ix, sched) = city();
+    let (c0, sp) = just_in_zone(&ix, &sched, 0.0);
+    let c = Participant {
+        s: sp[0].s_enter - 0.2,
+        ..c0
+    };
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    let taken = sp[2].block;
+    for b in sp.iter().filter(|b| b.block != taken) {
+        let w = Window::new(now - Dur::ms(300), now + Dur::ms(9_000));
+        t.block_mut(b.block)
+            .insert(Lease::new(c.id.clone(), ParticipantKind::V2v, w));
+    }
+    // Someone else's priority window on the block taken out of its lease, for 4 s from now.
+    t.block_mut(taken).insert(Lease::new(
+        ParticipantId("x".into()),
+        ParticipantKind::NonV2v,
+        Window::new(now, now + Dur::ms(4_000)),
+    ));
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    let mine = d.table.windows_of(&c.id);
+    assert!(
+        sp.iter().all(|b| mine.iter().any(|(x, _)| *x == b.block)),
+        "it holds every block of its path again: {mine:?}"
+    );
+    let first = mine.iter().map(|(_, w)| w.start).min().unwrap();
+    assert!(first > now + Dur::ms(2_000), "its lease moved after x's: {mine:?}");
+    let step = SchedulerConfig::city(Policy::Lease).control_period.secs();
+    assert!(
+        d.commands[0].speed * step < sp[0].s_enter - c.s,
+        "it stays out of its zone: {:?}",
+        d.commands[0]
+    );
+    assert!(d.table.overlaps().is_empty());
+}
