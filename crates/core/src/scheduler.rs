@@ -879,6 +879,9 @@ impl Scheduler {
         let mut before_pedestrian = false;
         // It must stop before a block ahead that a committed car holds next.
         let mut before_committed = false;
+        // It must stop before a block ahead that a priority participant holds now, or
+        // before it could be through: it cannot clear a block it is in by driving on.
+        let mut before_priority = false;
         // Distance to the nearest block it must stop before.
         let mut stop_room = f64::INFINITY;
         let mut extended = false;
@@ -941,6 +944,7 @@ impl Scheduler {
                     // participant it yields to (who waits for the box to clear).
                     if b.s_enter - p.s > stop {
                         preempted = true;
+                        before_priority = true;
                         stop_room = stop_room.min(b.s_enter - p.s);
                         let prio_end = self.priority_end(now, b.block, t);
                         hold_until = hold_until.max(prio_end);
@@ -1000,6 +1004,7 @@ impl Scheduler {
                             .unwrap_or(c);
                         hold_until = hold_until.max(prio_end);
                         preempted = true;
+                        before_priority = true;
                         continue;
                     }
                     Window::new(want.start, c)
@@ -1107,7 +1112,7 @@ impl Scheduler {
                 kind: EventKind::Extended,
             });
         }
-        if preempted && (!clearing || before_pedestrian || before_committed) {
+        if preempted && (!clearing || before_pedestrian || before_committed || before_priority) {
             // (Also when it clears a block it is in for a priority participant, if a
             // pedestrian is on the crosswalk block it would have to enter to clear it. A car
             // held for a pedestrian on the crosswalk ahead, whose block in the box a non-V2V
@@ -1115,7 +1120,10 @@ impl Scheduler {
             // pedestrian: seed 12 of city-60. And if a committed car holds the block ahead
             // next: clearing the block it stands in for a non-V2V car, a car held in the box
             // drove into the car crossing ahead of it, city-60 seed 28; standing, it is in
-            // the non-V2V driver's sight.)
+            // the non-V2V driver's sight. And if a priority participant holds the block
+            // ahead now or before it could be through: a car held in the box, clearing the
+            // block it stood in for a non-V2V car predicted through both, drove into the
+            // block ahead and the connected car booked there next, city-60 seed 22.)
             // Stop right before the block it must not enter, not where it is: stopping at
             // once in the middle of the box would leave it on blocks it was about to clear
             // and that others hold next.

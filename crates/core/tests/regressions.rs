@@ -819,11 +819,13 @@ fn a_car_back_from_lost_takes_over_its_stand_ins_blocks_and_still_yields_ahead()
         now.0 - 500,
         now.0 + 2_500,
     ));
-    // With the stand-in in place, the car would drive off at full speed.
+    // With the stand-in in place, the car "cleared" its block at full speed (before the
+    // hand-over existed); it no longer does even then, since the block ahead is a priority
+    // participant's now (the rule of seed 22).
     let d = sched.decide(now, std::slice::from_ref(&c), &t);
     assert_eq!(
         d.commands[0].reason,
-        Reason::FollowLease,
+        Reason::Preempted,
         "{:?}",
         d.commands[0]
     );
@@ -1058,6 +1060,43 @@ fn a_car_standing_in_the_stop_buffer_rebooks_a_lease_cut_short_rather_than_roll_
     assert!(
         d.commands[0].speed * step < sp[0].s_enter - c.s,
         "it stays out of its zone: {:?}",
+        d.commands[0]
+    );
+    assert!(d.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_car_held_in_the_box_does_not_clear_its_block_into_a_priority_block_ahead() {
+    // Found in city-60 (seed 22, 210.7 s): a car stood in the box 0.57 m before its next
+    // block when a non-V2V car was predicted through both. Clearing the block it stood in,
+    // it drove at the limit into the block ahead, and into the connected car booked there
+    // right after the non-V2V car.
+    let (ix, sched) = city();
+    let (c, sp) = standing_in_first_block(&ix, &sched);
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in &sp {
+        t.block_mut(b.block).insert(Lease::new(
+            c.id.clone(),
+            ParticipantKind::V2v,
+            Window::new(now - Dur::ms(3_000), now + Dur::ms(500)),
+        ));
+    }
+    for b in [sp[0].block, sp[1].block] {
+        let bl = t.block_mut(b);
+        bl.remove(&c.id);
+        bl.insert(Lease::new(
+            ParticipantId("x".into()),
+            ParticipantKind::NonV2v,
+            Window::new(now - Dur::ms(100), now + Dur::ms(1_500)),
+        ));
+    }
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    let step = SchedulerConfig::city(Policy::Lease).control_period.secs();
+    assert_eq!(d.commands[0].reason, Reason::Preempted, "{:?}", d.commands[0]);
+    assert!(
+        c.s + d.commands[0].speed * step < sp[1].s_enter,
+        "it stays out of the block ahead: {:?}",
         d.commands[0]
     );
     assert!(d.table.overlaps().is_empty());
