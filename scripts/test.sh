@@ -33,7 +33,7 @@ LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENAR
 # car and its lease over (and its stand-in's blocks, where its leases ran out meanwhile) and
 # finish the crossing inside the lease.
 LEASEWAY="$BIN" OUT=target/ci-hil-agent-restart CUT_AGENT=crossing RESTART_AGENT=3 LINK=udp SCENARIO=scenarios/city-60-hil-agent-restart.toml scripts/hil-demo.sh
-# Two physical cars at once (scenarios/city-60-hil-two-cars.toml) is not run here: in one of
-# four runs the first car, held at its line for a moment, overstayed a box block that the
-# second car was committed to right after (3 steps without its lease; see README, Status).
+# Two physical cars at once (scenarios/city-60-hil-two-cars.toml) is not run here yet: with
+# session 11's scheduler one run of four had the first car 3 steps in a box block without
+# its lease; with session 12's, six of six passed (see README, Status).
 echo "hil runs: 4 passed, 0 failed"
