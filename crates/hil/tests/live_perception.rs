@@ -27,7 +27,7 @@ fn a_car_the_detector_sees_ahead_gets_a_priority_lease_and_is_let_go_when_the_fr
     let HilStore {
         _etcd,
         _clock,
-        base: _,
+        base,
         kv,
         layout,
         store,
@@ -46,6 +46,14 @@ fn a_car_the_detector_sees_ahead_gets_a_priority_lease_and_is_let_go_when_the_fr
     let live = LivePerception::start(&dir, &root(), None, true)
         .expect("the project's model (run scripts/model.sh)");
     let mut agent = agent_for(&server, &kv).with_perception(live);
+    // The time base runs as a co-simulation's would, stepped here: left alone it stops
+    // 10 s after its last step (its cap on running ahead), and so would the leases' clock.
+    let t0 = std::time::Instant::now();
+    let mut tick = |agent: &mut leaseway_hil::agent::Agent| {
+        base.set(t0.elapsed().as_secs_f64());
+        agent.tick();
+        std::thread::sleep(Duration::from_millis(100));
+    };
     let parked = Placed {
         class: ObjectClass::Car,
         pos: Vec2::new(1.8, 1.7),
@@ -66,8 +74,7 @@ fn a_car_the_detector_sees_ahead_gets_a_priority_lease_and_is_let_go_when_the_fr
             &mut rng,
         )
         .unwrap();
-        agent.tick();
-        std::thread::sleep(Duration::from_millis(100));
+        tick(&mut agent);
     }
     // Published among its surroundings, where it stands (the mat's (1.8, 1.7) is the
     // intersection's (0.2, 0.1)).
@@ -128,8 +135,7 @@ fn a_car_the_detector_sees_ahead_gets_a_priority_lease_and_is_let_go_when_the_fr
     // The frames stop: after a second its tracks no longer count, and once its windows
     // have run out it holds nothing.
     for _ in 0..60 {
-        agent.tick();
-        std::thread::sleep(Duration::from_millis(100));
+        tick(&mut agent);
     }
     let table = store.read(&mut ops).unwrap();
     let left: Vec<String> = table
