@@ -168,17 +168,7 @@ impl Scheduler {
     pub fn phase(&self, p: &Participant) -> Phase {
         let sp = self.spans(p.kind, p.path);
         let (first, last) = zone(sp);
-        // A connected car that has crept up to its line is not in its zone until it is
-        // past it by a tenth of the stop buffer: counted in by a hair (a creep of 4 mm/s),
-        // a car standing at the line took the crossing car's privileges, claimed its whole
-        // path from now and had a non-V2V car standing at the box give way to it, then
-        // drove through at the limit as that car moved off (city-60 seed 8).
-        let entered = if p.kind == ParticipantKind::V2v {
-            first + 0.1 * self.cfg.stop_buffer
-        } else {
-            first
-        };
-        if p.s < entered {
+        if p.s < first {
             Phase::Planning
         } else if p.s < last {
             Phase::Crossing
