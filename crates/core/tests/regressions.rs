@@ -1003,7 +1003,8 @@ fn a_crossing_car_whose_claim_on_a_block_ahead_is_refused_stops_before_it() {
         } else {
             Window::new(now - Dur::ms(500), now + Dur::ms(19_000))
         };
-        t.block_mut(b.block).insert(Lease::new(c.id.clone(), ParticipantKind::V2v, w));
+        t.block_mut(b.block)
+            .insert(Lease::new(c.id.clone(), ParticipantKind::V2v, w));
     }
     // The car standing in the block ahead, committed, there until 4 s from now.
     t.block_mut(ahead).insert(Lease {
@@ -1011,7 +1012,12 @@ fn a_crossing_car_whose_claim_on_a_block_ahead_is_refused_stops_before_it() {
         ..lease("k", now.0 - 3_000, now.0 + 4_000)
     });
     let d = sched.decide(now, std::slice::from_ref(&c), &t);
-    assert_eq!(d.commands[0].reason, Reason::Preempted, "{:?}", d.commands[0]);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
     let l = SchedulerConfig::city(Policy::Lease).limits;
     let room = sp[1].s_enter - c.s;
     assert!(
@@ -1055,7 +1061,10 @@ fn a_car_standing_in_the_stop_buffer_rebooks_a_lease_cut_short_rather_than_roll_
         "it holds every block of its path again: {mine:?}"
     );
     let first = mine.iter().map(|(_, w)| w.start).min().unwrap();
-    assert!(first > now + Dur::ms(2_000), "its lease moved after x's: {mine:?}");
+    assert!(
+        first > now + Dur::ms(2_000),
+        "its lease moved after x's: {mine:?}"
+    );
     let step = SchedulerConfig::city(Policy::Lease).control_period.secs();
     assert!(
         d.commands[0].speed * step < sp[0].s_enter - c.s,
@@ -1093,7 +1102,12 @@ fn a_car_held_in_the_box_does_not_clear_its_block_into_a_priority_block_ahead() 
     }
     let d = sched.decide(now, std::slice::from_ref(&c), &t);
     let step = SchedulerConfig::city(Policy::Lease).control_period.secs();
-    assert_eq!(d.commands[0].reason, Reason::Preempted, "{:?}", d.commands[0]);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
     assert!(
         c.s + d.commands[0].speed * step < sp[1].s_enter,
         "it stays out of the block ahead: {:?}",

@@ -8,8 +8,7 @@ use leaseway_hil::agent::{Agent, Tick};
 use leaseway_hil::emulator::{Emulator, EmulatorConfig};
 use leaseway_hil::frame::IntersectionFile;
 use leaseway_hil::link::{CarLink, HttpCar, LinkError};
-use leaseway_store::{shared_runtime, EtcdKv, EtcdServer, Kv, Layout, OpCounts, VehicleState};
-use std::sync::Arc;
+use leaseway_store::{Layout, OpCounts, VehicleState};
 use std::time::Duration;
 
 mod common;
@@ -161,14 +160,7 @@ fn a_cut_link_publishes_the_stage_of_the_last_measured_position() {
 
 #[test]
 fn an_intersection_other_than_the_published_one_is_refused() {
-    let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
-    let kv: Arc<dyn Kv> = Arc::new(
-        EtcdKv::connect(
-            shared_runtime().unwrap(),
-            std::slice::from_ref(&etcd.client_url),
-        )
-        .unwrap(),
-    );
+    let (_etcd, kv) = etcd_kv();
     let layout = Layout {
         prefix: "/test-hil".into(),
     };

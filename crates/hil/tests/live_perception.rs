@@ -49,7 +49,7 @@ fn a_car_the_detector_sees_ahead_gets_a_priority_lease_and_is_let_go_when_the_fr
     // The time base runs as a co-simulation's would, stepped here: left alone it stops
     // 10 s after its last step (its cap on running ahead), and so would the leases' clock.
     let t0 = std::time::Instant::now();
-    let mut tick = |agent: &mut leaseway_hil::agent::Agent| {
+    let tick = |agent: &mut leaseway_hil::agent::Agent| {
         base.set(t0.elapsed().as_secs_f64());
         agent.tick();
         std::thread::sleep(Duration::from_millis(100));

@@ -101,7 +101,8 @@ pub struct HilStore {
     pub store: LeaseStore,
 }
 
-pub fn hil_store() -> HilStore {
+/// A fresh etcd of the test's own and a client for it.
+pub fn etcd_kv() -> (EtcdServer, Arc<dyn Kv>) {
     let etcd = EtcdServer::start().expect("etcd-server must be installed (scripts/setup.sh)");
     let kv: Arc<dyn Kv> = Arc::new(
         EtcdKv::connect(
@@ -110,6 +111,11 @@ pub fn hil_store() -> HilStore {
         )
         .unwrap(),
     );
+    (etcd, kv)
+}
+
+pub fn hil_store() -> HilStore {
+    let (etcd, kv) = etcd_kv();
     let base = TimeBase::new(0.0, 10.0);
     let clock = TimeServer::start("127.0.0.1:0", base.clone()).unwrap();
     let layout = Layout {
