@@ -33,7 +33,7 @@ fn decision_bench() -> Result<()> {
     let paths: Vec<&Path> = ix.paths.iter().filter(|p| p.turn != Turn::Walk).collect();
     let ps: Vec<Participant> = (0..60)
         .map(|i| Participant {
-            id: ParticipantId(format!("c{i}")),
+            id: ParticipantId::from(format!("c{i}")),
             kind: ParticipantKind::V2v,
             path: paths[i % paths.len()].id,
             s: 30.0 + (i as f64 * 1.7) % 110.0,
@@ -163,7 +163,7 @@ fn etcd_bench(ops: usize) -> Result<()> {
             let bl = new.block_mut(BlockId(0));
             bl.leases.clear();
             bl.insert(Lease::new(
-                ParticipantId(format!("car{c}")),
+                ParticipantId::from(format!("car{c}")),
                 ParticipantKind::V2v,
                 Window::new(Time(i as i64 * 100), Time(i as i64 * 100 + 2500)),
             ));

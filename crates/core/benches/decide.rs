@@ -34,7 +34,7 @@ fn setup() -> (Scheduler, Vec<Participant>, LeaseTable) {
             10.0
         };
         ps.push(Participant {
-            id: ParticipantId(format!("p{i}")),
+            id: ParticipantId::from(format!("p{i}")),
             kind,
             path: path.id,
             s,

@@ -85,6 +85,20 @@ impl Rect {
     pub fn contains(&self, p: Vec2) -> bool {
         p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
     }
+    /// True when the two overlap or touch.
+    pub fn touches(&self, o: &Rect) -> bool {
+        self.min.x <= o.max.x
+            && o.min.x <= self.max.x
+            && self.min.y <= o.max.y
+            && o.min.y <= self.max.y
+    }
+    /// The smallest rectangle holding both.
+    pub fn union(&self, o: &Rect) -> Rect {
+        Rect {
+            min: Vec2::new(self.min.x.min(o.min.x), self.min.y.min(o.min.y)),
+            max: Vec2::new(self.max.x.max(o.max.x), self.max.y.max(o.max.y)),
+        }
+    }
     fn corners(&self) -> [Vec2; 4] {
         [
             self.min,
@@ -125,18 +139,24 @@ impl OrientedBox {
     /// overlap, so that the test errs on the safe side.
     pub fn overlaps_rect(&self, r: &Rect) -> bool {
         let mine = self.corners();
+        // The x and y axes of the separating-axis test are the bounding-box test, done
+        // first on the corners' own coordinates (the same numbers a projection onto x or
+        // y gives): most block checks end here, without projecting the rectangle.
+        if !bounds(&mine).touches(r) {
+            return false;
+        }
         let theirs = r.corners();
-        let axes = [
-            Vec2::new(1.0, 0.0),
-            Vec2::new(0.0, 1.0),
-            self.axis,
-            self.axis.perp(),
-        ];
+        let axes = [self.axis, self.axis.perp()];
         axes.iter().all(|ax| {
             let (a0, a1) = project(&mine, *ax);
             let (b0, b1) = project(&theirs, *ax);
             a0 <= b1 && b0 <= a1
         })
+    }
+
+    /// The axis-aligned rectangle around it (from its corners, as the overlap tests).
+    pub fn bounds(&self) -> Rect {
+        bounds(&self.corners())
     }
 
     /// Distance from `p` to the box (0 inside it).
@@ -158,6 +178,17 @@ impl OrientedBox {
             a0 < b1 && b0 < a1
         })
     }
+}
+
+/// The axis-aligned bounds of four points.
+fn bounds(pts: &[Vec2; 4]) -> Rect {
+    let mut min = pts[0];
+    let mut max = pts[0];
+    for p in &pts[1..] {
+        min = Vec2::new(min.x.min(p.x), min.y.min(p.y));
+        max = Vec2::new(max.x.max(p.x), max.y.max(p.y));
+    }
+    Rect { min, max }
 }
 
 fn project(pts: &[Vec2; 4], ax: Vec2) -> (f64, f64) {
@@ -205,6 +236,57 @@ mod tests {
             ..b
         };
         assert!(!far.overlaps_rect(&r));
+    }
+
+    #[test]
+    fn rect_test_with_the_bounds_first_agrees_with_the_full_separating_axis_test() {
+        // The four-axis test as it was, before the bounding box was checked first.
+        let full = |b: &OrientedBox, r: &Rect| {
+            let (mine, theirs) = (b.corners(), r.corners());
+            [
+                Vec2::new(1.0, 0.0),
+                Vec2::new(0.0, 1.0),
+                b.axis,
+                b.axis.perp(),
+            ]
+            .iter()
+            .all(|ax| {
+                let (a0, a1) = project(&mine, *ax);
+                let (b0, b1) = project(&theirs, *ax);
+                a0 <= b1 && b0 <= a1
+            })
+        };
+        let r = Rect::from_corners(Vec2::new(-1.0, -0.5), Vec2::new(1.0, 0.5));
+        let mut seen = [0; 2];
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20_000 {
+            let b = OrientedBox {
+                center: Vec2::new(6.0 * next() - 3.0, 4.0 * next() - 2.0),
+                axis: Vec2::from_heading(std::f64::consts::TAU * next()),
+                half_len: 1.5 * next(),
+                half_width: 0.8 * next(),
+            };
+            let got = b.overlaps_rect(&r);
+            assert_eq!(got, full(&b, &r), "{b:?}");
+            seen[got as usize] += 1;
+            // Whatever touches the rectangle touches any rectangle around it.
+            if got {
+                assert!(b.bounds().touches(&r.union(&Rect::from_corners(
+                    Vec2::new(2.0, 2.0),
+                    Vec2::new(3.0, 3.0)
+                ))));
+            }
+        }
+        assert!(
+            seen[0] > 1000 && seen[1] > 1000,
+            "both outcomes drawn: {seen:?}"
+        );
     }
 
     #[test]

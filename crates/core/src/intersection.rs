@@ -359,10 +359,20 @@ impl Intersection {
         let grow = self.spec.clearance + step;
         let n = (line.length() / step).ceil() as usize;
         let mut spans: Vec<Option<(f64, f64)>> = vec![None; self.blocks.len()];
+        // Around every block: a footprint clear of it is clear of each (most samples, on
+        // the approach and exit legs, end there).
+        let all = self
+            .blocks
+            .iter()
+            .map(|b| b.rect)
+            .reduce(|a, b| a.union(&b));
         for i in 0..=n {
             let s = i as f64 * step;
             let (pos, dir) = line.pose_at(s);
             let fpbox = fp.at(pos, dir, grow);
+            if all.is_none_or(|a| !fpbox.bounds().touches(&a)) {
+                continue;
+            }
             for b in &self.blocks {
                 if fpbox.overlaps_rect(&b.rect) {
                     let e = spans[b.id.0 as usize].get_or_insert((s, s));

@@ -4,12 +4,13 @@ use crate::intersection::BlockId;
 use crate::time::{Time, Window};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::sync::Arc;
 
 /// Who holds a lease: a connected car's name, or the canonical name of a perceived
 /// non-V2V participant.
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(transparent)]
-pub struct ParticipantId(pub String);
+pub struct ParticipantId(pub Arc<str>);
 
 impl fmt::Display for ParticipantId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -19,7 +20,20 @@ impl fmt::Display for ParticipantId {
 
 impl From<&str> for ParticipantId {
     fn from(s: &str) -> Self {
-        ParticipantId(s.to_string())
+        ParticipantId(s.into())
+    }
+}
+
+impl From<String> for ParticipantId {
+    fn from(s: String) -> Self {
+        ParticipantId(s.into())
+    }
+}
+
+impl ParticipantId {
+    /// The id as text.
+    pub fn as_str(&self) -> &str {
+        &self.0
     }
 }
 

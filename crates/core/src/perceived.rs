@@ -111,7 +111,7 @@ pub fn fuse_observations(
                 a.observers.push(o.observer.clone());
             }
             None => {
-                let id = ParticipantId(format!("obj-{next_id}"));
+                let id = ParticipantId::from(format!("obj-{next_id}"));
                 *next_id += 1;
                 accs.push(Acc {
                     id,

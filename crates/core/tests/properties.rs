@@ -15,12 +15,12 @@ proptest! {
         for (i, (s, e)) in raw.iter().enumerate() {
             let w = Window::new(Time(*s), Time(*e));
             if bl.first_conflict_brute(&w, None).is_none() {
-                bl.insert(Lease::new(ParticipantId(format!("c{i}")), ParticipantKind::V2v, w));
+                bl.insert(Lease::new(ParticipantId::from(format!("c{i}")), ParticipantKind::V2v, w));
             }
         }
         prop_assert!(bl.is_consistent());
         let w = Window::new(Time(probe.0), Time(probe.1));
-        let ex = ParticipantId(format!("c{except}"));
+        let ex = ParticipantId::from(format!("c{except}"));
         prop_assert_eq!(bl.first_conflict(&w, Some(&ex)), bl.first_conflict_brute(&w, Some(&ex)));
         prop_assert_eq!(bl.first_conflict(&w, None), bl.first_conflict_brute(&w, None));
     }
@@ -134,7 +134,7 @@ fn run(
         // Cancellations: the participant leaves (its lease must not linger as overlap).
         for (i, a) in arr.iter().enumerate() {
             if a.7 == Some(step) {
-                if let Some(b) = w.bodies.iter_mut().find(|b| b.p.id.0 == format!("p{i}")) {
+                if let Some(b) = w.bodies.iter_mut().find(|b| *b.p.id.0 == *format!("p{i}")) {
                     if b.finished.is_none() && sched.phase(&b.p) == Phase::Planning {
                         b.finished = Some(w.now);
                         table.remove_owner(&b.p.id);

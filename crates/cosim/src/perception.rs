@@ -70,7 +70,7 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
     let mut out = Vec::new();
     let mut push = |path: &leaseway_core::Path, s: f64, speed: f64| {
         out.push(Participant {
-            id: ParticipantId(format!("{}~{}", o.id, path.name)),
+            id: ParticipantId::from(format!("{}~{}", o.id, path.name)),
             kind: o.kind,
             path: path.id,
             s,
@@ -141,7 +141,7 @@ mod tests {
         };
         let mut names: Vec<String> = participants(&ix, &o)
             .iter()
-            .map(|p| p.id.0.clone())
+            .map(|p| p.id.0.to_string())
             .collect();
         names.sort();
         assert_eq!(names, ["h~s0-left", "h~s0-right", "h~s0-straight"]);
@@ -153,7 +153,7 @@ mod tests {
         };
         let mut names: Vec<String> = participants(&ix, &o)
             .iter()
-            .map(|p| p.id.0.clone())
+            .map(|p| p.id.0.to_string())
             .collect();
         names.sort();
         assert_eq!(names, ["h~e0-right", "h~s0-straight", "h~w0-left"]);
@@ -200,7 +200,7 @@ mod tests {
         };
         let names: Vec<String> = participants(&ix, &o)
             .iter()
-            .map(|p| p.id.0.clone())
+            .map(|p| p.id.0.to_string())
             .collect();
         assert!(!names.is_empty(), "{names:?}");
         assert!(names.iter().all(|n| n.starts_with("p~walk-")), "{names:?}");

@@ -297,7 +297,7 @@ impl PhysicalBridge {
 
     /// Counts a hand-over that changed the table for car `id`.
     pub fn handed_over(&mut self, id: &ParticipantId) {
-        if let Some(c) = self.cars.iter_mut().find(|c| c.spec.id == id.0) {
+        if let Some(c) = self.cars.iter_mut().find(|c| *c.spec.id == *id.0) {
             c.report.hand_overs += 1;
         }
     }
@@ -417,7 +417,7 @@ impl PhysicalBridge {
             // Inside a block only with a lease on it now.
             if let (Some(table), Some(path)) = (table, ix.path_by_name(&s.path)) {
                 let sp = ix.spans(path.id, &self.footprint);
-                let me = ParticipantId(car.spec.id.clone());
+                let me = ParticipantId::from(car.spec.id.clone());
                 let sn = path.line.project(pos).0;
                 let now = Time::from_secs(t);
                 // The blocks it is in.
@@ -566,8 +566,10 @@ impl PhysicalBridge {
                 }
                 let mut r = c.report.clone();
                 r.in_sumo_at_end = c.in_sumo_last && !c.released;
-                r.lease_at_end = table
-                    .is_some_and(|tb| !tb.windows_of(&ParticipantId(c.spec.id.clone())).is_empty());
+                r.lease_at_end = table.is_some_and(|tb| {
+                    !tb.windows_of(&ParticipantId::from(c.spec.id.clone()))
+                        .is_empty()
+                });
                 r.state_age_ms_p50 = percentile(&c.ages, 0.5);
                 r.state_age_ms_p99 = percentile(&c.ages, 0.99);
                 r.mirror_drift_m_p50 = percentile(&c.drift, 0.5);

@@ -21,7 +21,7 @@ use leaseway_sumo::{
     PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs, LANE_CHANGE_STRATEGIC_ONLY,
     SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
 };
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -289,14 +289,23 @@ pub fn run_variant(
         // A car queued behind another on its approach lane cannot reach the box first:
         // only the first in each lane is given a priority lease (else a non-V2V car
         // stuck behind a connected car would hold the blocks that car waits for).
+        // (The nearest distance to the centre on each approach lane, once per step: some
+        // other car in the lane is nearer exactly when that minimum is below one's own.)
+        let mut lane_nearest: HashMap<(&str, i32), f64> = HashMap::new();
+        for o in vehicles
+            .iter()
+            .filter(|o| net.incoming.contains_key(&o.road))
+        {
+            let d = frames.net_to_ix(o.x, o.y).norm();
+            lane_nearest
+                .entry((o.road.as_str(), o.lane))
+                .and_modify(|m| *m = m.min(d))
+                .or_insert(d);
+        }
         let queued = |x: &leaseway_sumo::VehicleObs| {
-            net.incoming.contains_key(&x.road)
-                && vehicles.iter().any(|o| {
-                    o.id != x.id
-                        && o.road == x.road
-                        && o.lane == x.lane
-                        && frames.net_to_ix(o.x, o.y).norm() < frames.net_to_ix(x.x, x.y).norm()
-                })
+            lane_nearest
+                .get(&(x.road.as_str(), x.lane))
+                .is_some_and(|&m| m < frames.net_to_ix(x.x, x.y).norm())
         };
         for veh in vehicles
             .iter()
@@ -565,7 +574,7 @@ pub fn run_variant(
             let Some(path) = tr.path else { continue };
             let s = ix.paths[path.0 as usize].line.project(pos).0;
             let truth = Participant {
-                id: ParticipantId(veh.id.clone()),
+                id: ParticipantId::from(veh.id.clone()),
                 kind: ParticipantKind::V2v,
                 path,
                 s,
@@ -766,7 +775,7 @@ pub fn run_variant(
                 leases.count(e.kind);
             }
             for (b, x, y) in d.table.overlaps() {
-                overlap_set.insert((b.0, x.owner.0.clone(), y.owner.0.clone()));
+                overlap_set.insert((b.0, x.owner.0.to_string(), y.owner.0.to_string()));
             }
             let cmd = d
                 .commands
@@ -794,7 +803,7 @@ pub fn run_variant(
                     eprintln!("table {} {}", ix.blocks[bi].name, ls.join(" "));
                 }
             }
-            if trace && spans_traced.insert(me.id.0.clone()) {
+            if trace && spans_traced.insert(me.id.0.to_string()) {
                 let sp: Vec<String> = sched
                     .spans(me.kind, me.path)
                     .iter()

@@ -172,7 +172,7 @@ pub fn seen_of(f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig, k:
         f.pos
     };
     Seen {
-        id: f.id.0.clone(),
+        id: f.id.0.to_string(),
         kind: f.kind,
         pos,
         dir,
@@ -449,7 +449,7 @@ impl Sensing {
             .iter()
             .flat_map(|(id, c)| {
                 c.tracks.iter().map(move |x| Observation {
-                    observer: ParticipantId(id.clone()),
+                    observer: ParticipantId::from(id.clone()),
                     track: x.0.to_string(),
                     kind: if x.1 == ObjectClass::Person {
                         ParticipantKind::Pedestrian
@@ -493,7 +493,7 @@ impl Sensing {
             let i = seen.len();
             seen.push(s);
             for ob in &f.observers {
-                by.entry(ob.0.clone()).or_default().insert(i);
+                by.entry(ob.0.to_string()).or_default().insert(i);
             }
         }
         self.previous = fused;

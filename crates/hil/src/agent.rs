@@ -493,7 +493,7 @@ impl Agent {
                 // As the co-simulation's sensors hand theirs on: a standing car faces
                 // its lane (its velocity is noise), a car's reference point is not its centre.
                 let f = leaseway_core::PerceivedObject {
-                    id: ParticipantId(format!("{}/cam{}", self.cfg.id, tr.id)),
+                    id: ParticipantId::from(format!("{}/cam{}", self.cfg.id, tr.id)),
                     kind: match tr.class {
                         leaseway_perception::ObjectClass::Person => ParticipantKind::Pedestrian,
                         leaseway_perception::ObjectClass::Car => ParticipantKind::NonV2v,
@@ -537,7 +537,7 @@ impl Agent {
         // Where it is now: the reading is `t - t_meas` old (dead reckoning).
         let s = s_meas + speed * (t - g.t).max(0.0);
         let me = Participant {
-            id: ParticipantId(self.cfg.id.clone()),
+            id: ParticipantId::from(self.cfg.id.clone()),
             kind: ParticipantKind::V2v,
             path,
             s,

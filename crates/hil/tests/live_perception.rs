@@ -113,7 +113,7 @@ fn a_car_the_detector_sees_ahead_gets_a_priority_lease_and_is_let_go_when_the_fr
         "no priority lease for what it saw: {leases:?}"
     );
     let mine: Vec<&&leaseway_core::Lease> =
-        leases.iter().filter(|l| l.owner.0 == "qcar1").collect();
+        leases.iter().filter(|l| &*l.owner.0 == "qcar1").collect();
     assert!(!mine.is_empty(), "{leases:?}");
     for m in &mine {
         for t in &theirs {

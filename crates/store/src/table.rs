@@ -206,19 +206,36 @@ pub struct LeaseStore {
         std::sync::Mutex<std::collections::BTreeMap<String, std::collections::BTreeSet<String>>>,
     /// Decoded blocks by mod revision: a block that did not change is not decoded again.
     decoded: std::sync::Mutex<Vec<Option<(i64, BlockLeases)>>>,
+    /// Each block's key, and the block of each name (both asked for every block of
+    /// every table read and commit).
+    block_keys: Vec<String>,
+    block_ids: std::collections::HashMap<String, BlockId>,
 }
 
 impl LeaseStore {
     /// The table of `ix` in `kv` under `layout`.
     pub fn new(kv: Arc<dyn Kv>, layout: Layout, ix: Intersection) -> LeaseStore {
         let decoded = std::sync::Mutex::new(vec![None; ix.blocks.len()]);
+        let block_keys = ix
+            .blocks
+            .iter()
+            .map(|b| layout.block_key(&ix.spec.name, &b.name))
+            .collect();
+        let block_ids = ix.blocks.iter().map(|b| (b.name.clone(), b.id)).collect();
         LeaseStore {
             kv,
             layout,
             ix,
             decoded,
             published: Default::default(),
+            block_keys,
+            block_ids,
         }
+    }
+
+    /// The key of block `b`.
+    pub fn block_key(&self, b: BlockId) -> &str {
+        &self.block_keys[b.0 as usize]
     }
 
     /// The underlying store.
@@ -266,7 +283,11 @@ impl LeaseStore {
                 why,
             };
             let name = key.rsplit('/').next().unwrap_or_default();
-            let block = self.ix.block_by_name(name).ok_or_else(|| {
+            let block = self
+                .block_ids
+                .get(name)
+                .map(|&b| &self.ix.blocks[b.0 as usize]);
+            let block = block.ok_or_else(|| {
                 decode(format!(
                     "no block `{name}` in intersection `{}`",
                     self.ix.spec.name
@@ -299,7 +320,7 @@ impl LeaseStore {
     /// Block `b` of `table` as stored: its key and JSON document.
     pub fn block_doc(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
         let name = &self.ix.blocks[b.0 as usize].name;
-        let key = self.layout.block_key(&self.ix.spec.name, name);
+        let key = self.block_key(b).to_string();
         let doc = BlockDoc {
             block: name.clone(),
             leases: table.block(b).leases.clone(),
@@ -324,7 +345,7 @@ impl LeaseStore {
         }
         let mut guards = Vec::with_capacity(changed.len());
         let mut puts = Vec::with_capacity(changed.len());
-        for b in changed {
+        for &b in &changed {
             let (key, bytes) = self.block_doc(b, new);
             let v = read.block(b).version;
             guards.push(if v == 0 {
@@ -337,7 +358,21 @@ impl LeaseStore {
         }
         ops.txns += 1;
         match self.kv.txn(&guards, &puts)? {
-            Some(rev) => Ok(CommitOutcome::Committed(rev)),
+            Some(rev) => {
+                // What this process wrote need not be decoded when it reads it back (the
+                // key's mod revision is the transaction's).
+                let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
+                for b in changed {
+                    let bl = BlockLeases {
+                        leases: new.block(b).leases.clone(),
+                        version: rev,
+                    };
+                    if bl.is_consistent() {
+                        cache[b.0 as usize] = Some((rev, bl));
+                    }
+                }
+                Ok(CommitOutcome::Committed(rev))
+            }
             None => {
                 ops.conflicts += 1;
                 Ok(CommitOutcome::Conflict)

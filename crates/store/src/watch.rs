@@ -200,10 +200,9 @@ impl TableWatch {
     /// Records `table` as this process last committed it: each block whose version is
     /// newer than the copy's.
     pub fn note_table(&mut self, store: &LeaseStore, table: &LeaseTable) {
-        let ix = store.intersection();
         for (i, bl) in table.blocks.iter().enumerate() {
-            let key = store.layout().block_key(&ix.spec.name, &ix.blocks[i].name);
-            if bl.version > self.mirror.get(&key).map_or(0, |(_, r)| r) {
+            let key = store.block_key(leaseway_core::BlockId(i as u16));
+            if bl.version > self.mirror.get(key).map_or(0, |(_, r)| r) {
                 let (key, bytes) = store.block_doc(leaseway_core::BlockId(i as u16), table);
                 self.mirror.note(&key, &bytes, bl.version);
             }

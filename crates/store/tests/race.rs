@@ -38,7 +38,7 @@ fn sixty_concurrent_clients_never_overlap_or_lose_a_lease() {
             .collect();
         handles.push(std::thread::spawn(move || {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64);
-            let id = ParticipantId(format!("car{i:02}"));
+            let id = ParticipantId::from(format!("car{i:02}"));
             let path = paths[rng.gen_range(0..paths.len())];
             let mut p = Participant {
                 id: id.clone(),
