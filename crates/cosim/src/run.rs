@@ -557,9 +557,10 @@ pub fn run_variant(
             // kerb lane's blocks cross on the inner lane's (a collision). A changed path
             // no longer matches the lease, which the agent then gives up and re-places.
             // (A QCar drives the path it was spawned on.)
-            let before_zone = tr.path.is_none_or(|p| {
-                ix.paths[p.0 as usize].line.project(pos).0 < sched.zone(ParticipantKind::V2v, p).0
-            });
+            let kept = tr
+                .path
+                .map(|p| (p, ix.paths[p.0 as usize].line.project(pos).0));
+            let before_zone = kept.is_none_or(|(p, s)| s < sched.zone(ParticipantKind::V2v, p).0);
             if tr.path.is_none() || (before_zone && tr.owner != Owner::Qcar) {
                 let local = pos.rotated(-from.rotation());
                 let lanes = ix.spec.lanes as f64;
@@ -572,7 +573,10 @@ pub fn run_variant(
                 tr.path = p.map(|p| p.id).or(tr.path);
             }
             let Some(path) = tr.path else { continue };
-            let s = ix.paths[path.0 as usize].line.project(pos).0;
+            let s = match kept {
+                Some((p, s)) if p == path => s,
+                _ => ix.paths[path.0 as usize].line.project(pos).0,
+            };
             let truth = Participant {
                 id: ParticipantId::from(veh.id.clone()),
                 kind: ParticipantKind::V2v,

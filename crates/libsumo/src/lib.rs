@@ -18,6 +18,10 @@ pub struct LibsumoBackend {
     vehicle: Py<PyAny>,
     person: Py<PyAny>,
     closed: bool,
+    /// Each vehicle's vType, length and width, read once when it is first seen (they
+    /// do not change while it drives; subscribed every step they cost a third of the
+    /// reading).
+    fixed: std::collections::HashMap<String, (String, f64, f64)>,
 }
 
 fn py_err(what: &str) -> impl Fn(PyErr) -> SumoError + '_ {
@@ -83,6 +87,7 @@ impl LibsumoBackend {
                 vehicle: get("vehicle")?,
                 person: get("person")?,
                 closed: false,
+                fixed: Default::default(),
             })
         })
     }
@@ -92,7 +97,10 @@ impl LibsumoBackend {
 /// and a getter of its subscribed variables.
 fn subscribed<'py, T>(
     domain: &Bound<'py, PyAny>,
-    make: impl Fn(String, &dyn Fn(u8) -> Result<Bound<'py, PyAny>, SumoError>) -> Result<T, SumoError>,
+    mut make: impl FnMut(
+        String,
+        &dyn Fn(u8) -> Result<Bound<'py, PyAny>, SumoError>,
+    ) -> Result<T, SumoError>,
 ) -> Result<Vec<T>, SumoError> {
     let py = domain.py();
     let e = py_err("getAllSubscriptionResults");
@@ -130,7 +138,7 @@ impl SumoBackend for LibsumoBackend {
                 .map_err(py_err("simulation.step"))?;
             // Subscribe what departed, so `vehicles`/`persons` read everything in one call.
             let e = py_err("subscribe");
-            let vars = PyList::new(py, var::VEHICLE).map_err(&e)?;
+            let vars = PyList::new(py, var::VEHICLE_MOVING).map_err(&e)?;
             for id in s
                 .call_method0(intern!(py, "getDepartedIDList"))
                 .map_err(&e)?
@@ -164,22 +172,47 @@ impl SumoBackend for LibsumoBackend {
         // One call for every subscribed vehicle (subscribed on departure, in `step`).
         Python::attach(|py| {
             let e = py_err("vehicle subscription");
-            let mut out = subscribed(self.vehicle.bind(py), |id, get| {
+            let vehicle = self.vehicle.bind(py);
+            let fixed = &mut self.fixed;
+            let mut out = subscribed(vehicle, |id, get| {
                 let (x, y): (f64, f64) = get(var::POSITION)?.extract().map_err(&e)?;
+                let (vtype, length, width) = match fixed.get(&id) {
+                    Some(f) => f.clone(),
+                    None => {
+                        let ask = |m: &str| {
+                            vehicle
+                                .call_method1(m, (id.as_str(),))
+                                .map_err(py_err("vehicle.get*"))
+                        };
+                        let f: (String, f64, f64) = (
+                            ask("getTypeID")?.extract().map_err(&e)?,
+                            ask("getLength")?.extract().map_err(&e)?,
+                            ask("getWidth")?.extract().map_err(&e)?,
+                        );
+                        fixed.insert(id.clone(), f.clone());
+                        f
+                    }
+                };
                 Ok(VehicleObs {
-                    vtype: get(var::TYPE)?.extract().map_err(&e)?,
+                    vtype,
                     x,
                     y,
                     angle: get(var::ANGLE)?.extract().map_err(&e)?,
                     speed: get(var::SPEED)?.extract().map_err(&e)?,
                     road: get(var::ROAD_ID)?.extract().map_err(&e)?,
                     lane: get(var::LANE_INDEX)?.extract().map_err(&e)?,
-                    length: get(var::LENGTH)?.extract().map_err(&e)?,
-                    width: get(var::WIDTH)?.extract().map_err(&e)?,
+                    length,
+                    width,
                     id,
                 })
             })?;
             out.sort_by(|a, b| a.id.cmp(&b.id));
+            // Forget the vehicles that have left (now and then: it costs a pass).
+            if self.fixed.len() > 2 * out.len() + 64 {
+                let here: std::collections::HashSet<&str> =
+                    out.iter().map(|v| v.id.as_str()).collect();
+                self.fixed.retain(|k, _| here.contains(k.as_str()));
+            }
             Ok(out)
         })
     }

@@ -210,12 +210,15 @@ pub struct LeaseStore {
     /// every table read and commit).
     block_keys: Vec<String>,
     block_ids: std::collections::HashMap<String, BlockId>,
+    /// The document this process last committed for each block, with its revision.
+    written: std::sync::Mutex<Vec<Option<(i64, Vec<u8>)>>>,
 }
 
 impl LeaseStore {
     /// The table of `ix` in `kv` under `layout`.
     pub fn new(kv: Arc<dyn Kv>, layout: Layout, ix: Intersection) -> LeaseStore {
         let decoded = std::sync::Mutex::new(vec![None; ix.blocks.len()]);
+        let ix_blocks = ix.blocks.len();
         let block_keys = ix
             .blocks
             .iter()
@@ -230,6 +233,7 @@ impl LeaseStore {
             published: Default::default(),
             block_keys,
             block_ids,
+            written: std::sync::Mutex::new(vec![None; ix_blocks]),
         }
     }
 
@@ -331,6 +335,21 @@ impl LeaseStore {
         )
     }
 
+    /// As [`LeaseStore::block_doc`], reusing the document this process committed when
+    /// the block's version is that commit's.
+    pub fn block_doc_as_written(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
+        let written = self.written.lock().unwrap_or_else(|p| p.into_inner());
+        match &written[b.0 as usize] {
+            Some((rev, bytes)) if *rev == table.block(b).version => {
+                (self.block_key(b).to_string(), bytes.clone())
+            }
+            _ => {
+                drop(written);
+                self.block_doc(b, table)
+            }
+        }
+    }
+
     /// Writes the blocks that differ between `read` and `new` in one transaction
     /// guarded by the versions in `read`.
     pub fn commit(
@@ -362,6 +381,10 @@ impl LeaseStore {
                 // What this process wrote need not be decoded when it reads it back (the
                 // key's mod revision is the transaction's).
                 let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
+                let mut written = self.written.lock().unwrap_or_else(|p| p.into_inner());
+                for (b, (_, bytes)) in changed.iter().zip(puts) {
+                    written[b.0 as usize] = Some((rev, bytes));
+                }
                 for b in changed {
                     let bl = BlockLeases {
                         leases: new.block(b).leases.clone(),

@@ -203,7 +203,8 @@ impl TableWatch {
         for (i, bl) in table.blocks.iter().enumerate() {
             let key = store.block_key(leaseway_core::BlockId(i as u16));
             if bl.version > self.mirror.get(key).map_or(0, |(_, r)| r) {
-                let (key, bytes) = store.block_doc(leaseway_core::BlockId(i as u16), table);
+                let b = leaseway_core::BlockId(i as u16);
+                let (key, bytes) = store.block_doc_as_written(b, table);
                 self.mirror.note(&key, &bytes, bl.version);
             }
         }

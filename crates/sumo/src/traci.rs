@@ -35,10 +35,10 @@ pub mod var {
     pub const ROAD_ID: u8 = 0x50;
     /// Lane index.
     pub const LANE_INDEX: u8 = 0x52;
-    /// What leaseway reads of a vehicle, in [`crate::VehicleObs`] order.
-    pub const VEHICLE: [u8; 8] = [
-        TYPE, POSITION, ANGLE, SPEED, ROAD_ID, LANE_INDEX, LENGTH, WIDTH,
-    ];
+    /// What changes as a vehicle moves (read every step).
+    pub const VEHICLE_MOVING: [u8; 5] = [POSITION, ANGLE, SPEED, ROAD_ID, LANE_INDEX];
+    /// What stays as it was at departure (read once per vehicle).
+    pub const VEHICLE_FIXED: [u8; 3] = [TYPE, LENGTH, WIDTH];
     /// What leaseway reads of a person, in [`crate::PersonObs`] order.
     pub const PERSON: [u8; 4] = [POSITION, ANGLE, SPEED, ROAD_ID];
 }
@@ -228,6 +228,8 @@ pub struct TraciBackend {
     msg: Vec<u8>,
     queue: Vec<Pending>,
     closed: bool,
+    /// Each vehicle's vType, length and width, read once when it is first seen.
+    fixed: std::collections::HashMap<String, (String, f64, f64)>,
 }
 
 impl TraciBackend {
@@ -249,6 +251,7 @@ impl TraciBackend {
                         msg: Vec::new(),
                         queue: Vec::new(),
                         closed: false,
+                        fixed: Default::default(),
                     };
                     t.check_version()?;
                     return Ok(t);
@@ -472,7 +475,12 @@ impl SumoBackend for TraciBackend {
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
         let ids = self.id_list(CMD_GET_VEHICLE)?;
         for id in &ids {
-            for v in var::VEHICLE {
+            if !self.fixed.contains_key(id) {
+                for v in var::VEHICLE_FIXED {
+                    self.queue_get(CMD_GET_VEHICLE, v, id);
+                }
+            }
+            for v in var::VEHICLE_MOVING {
                 self.queue_get(CMD_GET_VEHICLE, v, id);
             }
         }
@@ -484,14 +492,23 @@ impl SumoBackend for TraciBackend {
         };
         let mut out = Vec::with_capacity(ids.len());
         for id in ids {
-            let vtype = as_string(next()?, "vehicle type")?;
+            let (vtype, length, width) = match self.fixed.get(&id) {
+                Some(f) => f.clone(),
+                None => {
+                    let f = (
+                        as_string(next()?, "vehicle type")?,
+                        as_f64(next()?, "vehicle length")?,
+                        as_f64(next()?, "vehicle width")?,
+                    );
+                    self.fixed.insert(id.clone(), f.clone());
+                    f
+                }
+            };
             let (x, y) = as_pos(next()?, "vehicle position")?;
             let angle = as_f64(next()?, "vehicle angle")?;
             let speed = as_f64(next()?, "vehicle speed")?;
             let road = as_string(next()?, "vehicle road")?;
             let lane = as_i32(next()?, "vehicle lane index")?;
-            let length = as_f64(next()?, "vehicle length")?;
-            let width = as_f64(next()?, "vehicle width")?;
             out.push(VehicleObs {
                 id,
                 vtype,
@@ -504,6 +521,11 @@ impl SumoBackend for TraciBackend {
                 length,
                 width,
             });
+        }
+        // Forget the vehicles that have left (now and then: it costs a pass).
+        if self.fixed.len() > 2 * out.len() + 64 {
+            let here: std::collections::HashSet<&str> = out.iter().map(|v| v.id.as_str()).collect();
+            self.fixed.retain(|k, _| here.contains(k.as_str()));
         }
         Ok(out)
     }
