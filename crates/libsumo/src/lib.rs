@@ -22,6 +22,9 @@ pub struct LibsumoBackend {
     /// do not change while it drives; subscribed every step they cost a third of the
     /// reading).
     fixed: std::collections::HashMap<String, (String, f64, f64)>,
+    /// Whether vehicles / persons are read: subscriptions start with the first read (so
+    /// that SUMO stepping alone, the benchmark's baseline, computes none).
+    reading: [bool; 2],
 }
 
 fn py_err(what: &str) -> impl Fn(PyErr) -> SumoError + '_ {
@@ -88,9 +91,33 @@ impl LibsumoBackend {
                 person: get("person")?,
                 closed: false,
                 fixed: Default::default(),
+                reading: [false; 2],
             })
         })
     }
+}
+
+/// Subscribes `vars` of every object that `source.list()` names in `domain`.
+fn subscribe<'py>(
+    domain: &Bound<'py, PyAny>,
+    source: &Bound<'py, PyAny>,
+    list: &Bound<'py, pyo3::types::PyString>,
+    vars: &[u8],
+) -> Result<(), SumoError> {
+    let e = py_err("subscribe");
+    let py = domain.py();
+    let vars = PyList::new(py, vars).map_err(&e)?;
+    for id in source
+        .call_method0(list)
+        .map_err(&e)?
+        .try_iter()
+        .map_err(&e)?
+    {
+        domain
+            .call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &vars))
+            .map_err(&e)?;
+    }
+    Ok(())
 }
 
 /// Every object of a libsumo domain's subscription results, built by `make` from its id
@@ -137,30 +164,21 @@ impl SumoBackend for LibsumoBackend {
             s.call_method0(intern!(py, "step"))
                 .map_err(py_err("simulation.step"))?;
             // Subscribe what departed, so `vehicles`/`persons` read everything in one call.
-            let e = py_err("subscribe");
-            let vars = PyList::new(py, var::VEHICLE_MOVING).map_err(&e)?;
-            for id in s
-                .call_method0(intern!(py, "getDepartedIDList"))
-                .map_err(&e)?
-                .try_iter()
-                .map_err(&e)?
-            {
-                self.vehicle
-                    .bind(py)
-                    .call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &vars))
-                    .map_err(&e)?;
+            if self.reading[0] {
+                subscribe(
+                    self.vehicle.bind(py),
+                    s,
+                    intern!(py, "getDepartedIDList"),
+                    &var::VEHICLE_MOVING,
+                )?;
             }
-            let pvars = PyList::new(py, var::PERSON).map_err(&e)?;
-            for id in s
-                .call_method0(intern!(py, "getDepartedPersonIDList"))
-                .map_err(&e)?
-                .try_iter()
-                .map_err(&e)?
-            {
-                self.person
-                    .bind(py)
-                    .call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &pvars))
-                    .map_err(&e)?;
+            if self.reading[1] {
+                subscribe(
+                    self.person.bind(py),
+                    s,
+                    intern!(py, "getDepartedPersonIDList"),
+                    &var::PERSON,
+                )?;
             }
             s.call_method0(intern!(py, "getTime"))
                 .and_then(|t| t.extract())
@@ -173,6 +191,14 @@ impl SumoBackend for LibsumoBackend {
         Python::attach(|py| {
             let e = py_err("vehicle subscription");
             let vehicle = self.vehicle.bind(py);
+            if !std::mem::replace(&mut self.reading[0], true) {
+                subscribe(
+                    vehicle,
+                    vehicle,
+                    intern!(py, "getIDList"),
+                    &var::VEHICLE_MOVING,
+                )?;
+            }
             let fixed = &mut self.fixed;
             let mut out = subscribed(vehicle, |id, get| {
                 let (x, y): (f64, f64) = get(var::POSITION)?.extract().map_err(&e)?;
@@ -220,7 +246,11 @@ impl SumoBackend for LibsumoBackend {
     fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
         Python::attach(|py| {
             let e = py_err("person subscription");
-            let mut out = subscribed(self.person.bind(py), |id, get| {
+            let person = self.person.bind(py);
+            if !std::mem::replace(&mut self.reading[1], true) {
+                subscribe(person, person, intern!(py, "getIDList"), &var::PERSON)?;
+            }
+            let mut out = subscribed(person, |id, get| {
                 let (x, y): (f64, f64) = get(var::POSITION)?.extract().map_err(&e)?;
                 Ok(PersonObs {
                     x,
