@@ -15,16 +15,18 @@ cargo test --workspace --all-targets --features leaseway/libsumo 2>&1
 cargo run -q -p leaseway --features libsumo -- study --out target/ci-study >/dev/null
 cargo run -q -p leaseway --features libsumo -- study --store memory --cars 12 --seed 3 --out target/ci-study-12 >/dev/null
 echo "study runs: 2 passed, 0 failed"
-# Hardware in the loop without a car: the emulated QCar in city-60-hil (60+ simulated cars
-# and pedestrians, real time), through the lab's HTTP interface; the same run with 50 ms
-# added each way and 5% loss between agent and car, through the on-car UDP protocol (real
-# datagram loss; over HTTP the proxy can only model loss as TCP retransmission delay, run
-# by hand: NETEM="50 0.05" scripts/hil-demo.sh); link loss; and the agent killed
-# mid-crossing and restarted. Each exits 1 on a collision, a lease overlap, the car not crossing, or the car
-# in a block without its lease (see each scenario's expectations).
+# Hardware in the loop without a car: two emulated QCars at once in city-60-hil-two-cars
+# (60+ simulated cars and pedestrians, real time; from the south and the west, reaching the
+# box together), each through the lab's HTTP interface and its own agent; the one-car
+# city-60-hil with 50 ms added each way and 5% loss between agent and car, through the
+# on-car UDP protocol (real datagram loss; over HTTP the proxy can only model loss as TCP
+# retransmission delay, run by hand: NETEM="50 0.05" scripts/hil-demo.sh); link loss; and
+# the agent killed mid-crossing and restarted. Each exits 1 on a collision, a lease
+# overlap, a car not crossing, or a car in a block without its lease (see each scenario's
+# expectations).
 cargo build --release -q -p leaseway --features libsumo
 BIN="${CARGO_TARGET_DIR:-target}/release/leaseway"
-LEASEWAY="$BIN" OUT=target/ci-hil scripts/hil-demo.sh
+LEASEWAY="$BIN" OUT=target/ci-hil-two-cars SCENARIO=scenarios/city-60-hil-two-cars.toml scripts/hil-demo.sh
 LEASEWAY="$BIN" OUT=target/ci-hil-netem-udp NETEM="50 0.05" LINK=udp scripts/hil-demo.sh
 # Link loss: the link to the car is cut while it crosses; it must stand as a stopped
 # obstacle, keep its lease, stay in SUMO, and nobody may hit it.
@@ -33,7 +35,4 @@ LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENAR
 # car and its lease over (and its stand-in's blocks, where its leases ran out meanwhile) and
 # finish the crossing inside the lease.
 LEASEWAY="$BIN" OUT=target/ci-hil-agent-restart CUT_AGENT=crossing RESTART_AGENT=3 LINK=udp SCENARIO=scenarios/city-60-hil-agent-restart.toml scripts/hil-demo.sh
-# Two physical cars at once (scenarios/city-60-hil-two-cars.toml) is not run here yet: with
-# session 11's scheduler one run of four had the first car 3 steps in a box block without
-# its lease; with session 12's, six of six passed (see README, Status).
 echo "hil runs: 4 passed, 0 failed"
