@@ -122,7 +122,7 @@ fn etcd_bench(ops: usize) -> Result<()> {
     for clients in [1usize, 8, 60] {
         let kvs: Vec<Arc<dyn Kv>> = (0..clients)
             .map(|_| {
-                EtcdKv::connect(rt.clone(), &[server.client_url.clone()])
+                EtcdKv::connect(rt.clone(), std::slice::from_ref(&server.client_url))
                     .map(|k| Arc::new(k) as Arc<dyn Kv>)
             })
             .collect::<Result<_, _>>()?;

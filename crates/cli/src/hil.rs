@@ -155,7 +155,7 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
             break;
         }
         // Once a second: has the run that serves the clock ended?
-        if k % 10 == 0 && agent.run_ended() {
+        if k.is_multiple_of(10) && agent.run_ended() {
             bar.println("the intersection's run has ended");
             break;
         }

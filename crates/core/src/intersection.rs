@@ -426,7 +426,7 @@ impl Intersection {
                 0.05
             };
             let score = d + penalty;
-            if best.map_or(true, |(_, _, bs)| score < bs) {
+            if best.is_none_or(|(_, _, bs)| score < bs) {
                 best = Some((p.id, s, score));
             }
         }

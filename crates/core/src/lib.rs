@@ -1,6 +1,8 @@
 //! leaseway's pure core: the crossroads model, the lease table and the lease
 //! scheduler. Nothing here does I/O or reads a clock; time comes in as [`Time`].
 #![deny(missing_docs)]
+// `!(x > 0.0)` is how the checks here reject NaN as well as non-positive values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod config;
 mod geometry;

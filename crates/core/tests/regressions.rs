@@ -231,7 +231,7 @@ fn non_v2v_preempts_connected_lease_never_the_reverse() {
     let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
     let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
     let c = car("c", &ix, Approach::South, Turn::Straight, 1.0, 0.3);
-    let d = sched.decide(Time(0), &[c.clone()], &LeaseTable::new(1));
+    let d = sched.decide(Time(0), std::slice::from_ref(&c), &LeaseTable::new(1));
     let before = d.table.windows_of(&c.id)[0].1;
     let nv = Participant {
         id: "nv".into(),

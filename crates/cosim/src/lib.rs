@@ -1,6 +1,8 @@
 //! The co-simulation of leaseway's scheduler with SUMO: scenario files, the demand
 //! leaseway writes for SUMO, the per-car agents, collision checks and reports.
 #![deny(missing_docs)]
+// `!(x > 0.0)` is how the checks here reject NaN as well as non-positive values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod demand;
 pub mod matframe;

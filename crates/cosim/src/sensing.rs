@@ -291,7 +291,7 @@ impl Sensing {
                 } else {
                     ObjectClass::Car
                 }),
-                obb: s.obb.clone(),
+                obb: s.obb,
                 height: if s.person { 0.17 * k } else { 0.15 * k },
             })
             .collect();

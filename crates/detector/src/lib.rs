@@ -11,6 +11,8 @@
 //! cameras, fusion with the lidar, tracking, on a thread of its own.
 //!
 //! Pure parts ([`letterbox`], [`decode`], [`tile`]) are unit-tested without a model.
+// `!(x > 0.0)` is how the checks here reject NaN as well as non-positive values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod decode;
 pub mod letterbox;

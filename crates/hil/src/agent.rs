@@ -661,8 +661,8 @@ impl Agent {
         if measured_stage == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
             self.report.released = true;
         }
-        if fault.is_some() {
-            return Tick::Fault(fault.expect("checked"));
+        if let Some(f) = fault {
+            return Tick::Fault(f);
         }
         let cmd = d
             .commands

@@ -215,10 +215,7 @@ fn the_emulator_follows_commands_over_http_and_its_watchdog_stops_it() {
     )
     .unwrap();
     assert_eq!(bad.status, 400);
-    assert!(matches!(
-        HttpCar::new("ftp://x", Duration::from_millis(1)),
-        Err(_)
-    ));
+    assert!(HttpCar::new("ftp://x", Duration::from_millis(1)).is_err());
     let _ = LinkError::Unreachable(String::new());
 }
 

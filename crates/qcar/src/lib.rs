@@ -2,6 +2,8 @@
 //! friction limits and imperfections; the paper's speed controller (feed-forward, or
 //! feed-forward plus PI) and pure-pursuit steering with a drift trim; encoder odometry
 //! along the known path. Facts: `shared/reference/qcar.md`, the paper's section 4.1.
+// `!(x > 0.0)` is how the checks here reject NaN as well as non-positive values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod car;
 pub mod control;

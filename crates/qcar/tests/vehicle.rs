@@ -96,8 +96,10 @@ fn speed_is_held_as_the_battery_sags() {
 
 #[test]
 fn a_drifting_car_goes_straight_once_trimmed() {
-    let mut p = QcarParams::default();
-    p.imperfections = Imperfections::typical();
+    let p = QcarParams {
+        imperfections: Imperfections::typical(),
+        ..QcarParams::default()
+    };
     let gains = SpeedGains::default();
     let (trim, measured) = calibrate_trim(&p, gains);
     assert!(
@@ -140,8 +142,10 @@ fn a_drifting_car_goes_straight_once_trimmed() {
 
 #[test]
 fn odometry_over_ten_metres_is_within_two_percent() {
-    let mut p = QcarParams::default();
-    p.imperfections = Imperfections::typical();
+    let p = QcarParams {
+        imperfections: Imperfections::typical(),
+        ..QcarParams::default()
+    };
     let mut w = world(p, SpeedGains::default(), 0.0);
     w.car_mut("q").unwrap().target_speed = TARGET;
     while w.cars().next().unwrap().true_distance < 10.0 {
@@ -179,8 +183,10 @@ fn emergency_stop_from_half_a_metre_per_second_is_short() {
 #[test]
 fn same_seed_same_trajectory() {
     let run = |seed: u64| {
-        let mut p = QcarParams::default();
-        p.imperfections = Imperfections::typical();
+        let p = QcarParams {
+            imperfections: Imperfections::typical(),
+            ..QcarParams::default()
+        };
         let mut car = SimQcar::new("q", p, straight(), 0.0, SpeedGains::default(), seed);
         car.target_speed = TARGET;
         let mut w = QcarWorld::new();

@@ -21,8 +21,9 @@ fn sixty_concurrent_clients_never_overlap_or_lose_a_lease() {
     let totals = Arc::new(Mutex::new(OpCounts::default()));
     let mut handles = Vec::new();
     for i in 0..CARS {
-        let kv: Arc<dyn Kv> =
-            Arc::new(EtcdKv::connect(rt.clone(), &[server.client_url.clone()]).unwrap());
+        let kv: Arc<dyn Kv> = Arc::new(
+            EtcdKv::connect(rt.clone(), std::slice::from_ref(&server.client_url)).unwrap(),
+        );
         let store = LeaseStore::new(kv, Layout::default(), ix.clone());
         let (sched, barrier, problems, totals) = (
             sched.clone(),
@@ -99,7 +100,8 @@ fn sixty_concurrent_clients_never_overlap_or_lose_a_lease() {
     for h in handles {
         h.join().unwrap();
     }
-    let kv: Arc<dyn Kv> = Arc::new(EtcdKv::connect(rt, &[server.client_url.clone()]).unwrap());
+    let kv: Arc<dyn Kv> =
+        Arc::new(EtcdKv::connect(rt, std::slice::from_ref(&server.client_url)).unwrap());
     let store = LeaseStore::new(kv, Layout::default(), ix);
     let table = store.read(&mut OpCounts::default()).unwrap();
     let problems = problems.lock().unwrap();

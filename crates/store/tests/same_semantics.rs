@@ -192,7 +192,8 @@ fn unreachable_etcd_is_a_clear_error() {
         .unwrap()
         .port();
     let url = format!("http://127.0.0.1:{port}");
-    let r = EtcdKv::connect(rt, &[url.clone()]).and_then(|kv| kv.get_prefix("/x").map(|_| ()));
+    let r = EtcdKv::connect(rt, std::slice::from_ref(&url))
+        .and_then(|kv| kv.get_prefix("/x").map(|_| ()));
     let err = r.unwrap_err().to_string();
     assert!(err.contains(&url) && err.contains("unavailable"), "{err}");
 }

@@ -14,7 +14,8 @@ pub fn backends() -> Vec<Backend> {
     let server =
         EtcdServer::start().expect("etcd must be installed for the store tests (scripts/setup.sh)");
     let rt = shared_runtime().unwrap();
-    let etcd = EtcdKv::connect(rt, &[server.client_url.clone()]).expect("connect to our etcd");
+    let etcd =
+        EtcdKv::connect(rt, std::slice::from_ref(&server.client_url)).expect("connect to our etcd");
     vec![
         Backend {
             name: "memory",
