@@ -4,7 +4,9 @@
 #![deny(missing_docs)]
 
 use leaseway_sumo::launch::find_venv;
-use leaseway_sumo::{CollisionObs, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs};
+use leaseway_sumo::{
+    CollisionObs, FixedInfo, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs,
+};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use pyo3::{intern, Py, PyAny};
@@ -18,13 +20,12 @@ pub struct LibsumoBackend {
     vehicle: Py<PyAny>,
     person: Py<PyAny>,
     closed: bool,
-    /// Each vehicle's vType, length and width, read once when it is first seen (they
-    /// do not change while it drives; subscribed every step they cost a third of the
-    /// reading).
-    fixed: std::collections::HashMap<String, (String, f64, f64)>,
-    /// Whether vehicles / persons are read: subscriptions start with the first read (so
-    /// that SUMO stepping alone, the benchmark's baseline, computes none).
-    reading: [bool; 2],
+    /// Each vehicle's vType, length and width, read once.
+    fixed: FixedInfo,
+    /// Whether vehicles (persons) have been read: subscriptions start with the first read,
+    /// so that SUMO stepping alone, the benchmark's baseline, computes none.
+    reading_vehicles: bool,
+    reading_persons: bool,
 }
 
 fn py_err(what: &str) -> impl Fn(PyErr) -> SumoError + '_ {
@@ -90,8 +91,9 @@ impl LibsumoBackend {
                 vehicle: get("vehicle")?,
                 person: get("person")?,
                 closed: false,
-                fixed: Default::default(),
-                reading: [false; 2],
+                fixed: FixedInfo::default(),
+                reading_vehicles: false,
+                reading_persons: false,
             })
         })
     }
@@ -164,7 +166,7 @@ impl SumoBackend for LibsumoBackend {
             s.call_method0(intern!(py, "step"))
                 .map_err(py_err("simulation.step"))?;
             // Subscribe what departed, so `vehicles`/`persons` read everything in one call.
-            if self.reading[0] {
+            if self.reading_vehicles {
                 subscribe(
                     self.vehicle.bind(py),
                     s,
@@ -172,7 +174,7 @@ impl SumoBackend for LibsumoBackend {
                     &var::VEHICLE_MOVING,
                 )?;
             }
-            if self.reading[1] {
+            if self.reading_persons {
                 subscribe(
                     self.person.bind(py),
                     s,
@@ -191,7 +193,7 @@ impl SumoBackend for LibsumoBackend {
         Python::attach(|py| {
             let e = py_err("vehicle subscription");
             let vehicle = self.vehicle.bind(py);
-            if !std::mem::replace(&mut self.reading[0], true) {
+            if !std::mem::replace(&mut self.reading_vehicles, true) {
                 subscribe(
                     vehicle,
                     vehicle,
@@ -215,7 +217,7 @@ impl SumoBackend for LibsumoBackend {
                             ask("getLength")?.extract().map_err(&e)?,
                             ask("getWidth")?.extract().map_err(&e)?,
                         );
-                        fixed.insert(id.clone(), f.clone());
+                        fixed.insert(&id, f.clone());
                         f
                     }
                 };
@@ -233,12 +235,7 @@ impl SumoBackend for LibsumoBackend {
                 })
             })?;
             out.sort_by(|a, b| a.id.cmp(&b.id));
-            // Forget the vehicles that have left (now and then: it costs a pass).
-            if self.fixed.len() > 2 * out.len() + 64 {
-                let here: std::collections::HashSet<&str> =
-                    out.iter().map(|v| v.id.as_str()).collect();
-                self.fixed.retain(|k, _| here.contains(k.as_str()));
-            }
+            self.fixed.forget_gone(&out);
             Ok(out)
         })
     }
@@ -247,7 +244,7 @@ impl SumoBackend for LibsumoBackend {
         Python::attach(|py| {
             let e = py_err("person subscription");
             let person = self.person.bind(py);
-            if !std::mem::replace(&mut self.reading[1], true) {
+            if !std::mem::replace(&mut self.reading_persons, true) {
                 subscribe(person, person, intern!(py, "getIDList"), &var::PERSON)?;
             }
             let mut out = subscribed(person, |id, get| {

@@ -204,21 +204,29 @@ pub struct LeaseStore {
     /// deletes those no longer seen.
     published:
         std::sync::Mutex<std::collections::BTreeMap<String, std::collections::BTreeSet<String>>>,
-    /// Decoded blocks by mod revision: a block that did not change is not decoded again.
-    decoded: std::sync::Mutex<Vec<Option<(i64, BlockLeases)>>>,
+    /// Each block as last decoded or committed here, by mod revision: a block that did
+    /// not change is not decoded again, nor one this process wrote itself (whose
+    /// document is kept too, for the watch to note without serializing it again).
+    decoded: std::sync::Mutex<Vec<Option<Cached>>>,
     /// Each block's key, and the block of each name (both asked for every block of
     /// every table read and commit).
     block_keys: Vec<String>,
     block_ids: std::collections::HashMap<String, BlockId>,
-    /// The document this process last committed for each block, with its revision.
-    written: std::sync::Mutex<Vec<Option<(i64, Vec<u8>)>>>,
+}
+
+/// One block of [`LeaseStore`]'s cache.
+#[derive(Clone)]
+struct Cached {
+    revision: i64,
+    block: BlockLeases,
+    /// The document, where this process committed it.
+    doc: Option<Vec<u8>>,
 }
 
 impl LeaseStore {
     /// The table of `ix` in `kv` under `layout`.
     pub fn new(kv: Arc<dyn Kv>, layout: Layout, ix: Intersection) -> LeaseStore {
         let decoded = std::sync::Mutex::new(vec![None; ix.blocks.len()]);
-        let ix_blocks = ix.blocks.len();
         let block_keys = ix
             .blocks
             .iter()
@@ -233,7 +241,6 @@ impl LeaseStore {
             published: Default::default(),
             block_keys,
             block_ids,
-            written: std::sync::Mutex::new(vec![None; ix_blocks]),
         }
     }
 
@@ -298,9 +305,9 @@ impl LeaseStore {
                 ))
             })?;
             let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
-            if let Some((rev, bl)) = &cache[block.id.0 as usize] {
-                if *rev == mod_revision {
-                    *t.block_mut(block.id) = bl.clone();
+            if let Some(c) = &cache[block.id.0 as usize] {
+                if c.revision == mod_revision {
+                    *t.block_mut(block.id) = c.block.clone();
                     continue;
                 }
             }
@@ -315,7 +322,11 @@ impl LeaseStore {
             if !bl.is_consistent() {
                 return Err(decode("leases overlap or are out of order".into()));
             }
-            cache[block.id.0 as usize] = Some((mod_revision, bl.clone()));
+            cache[block.id.0 as usize] = Some(Cached {
+                revision: mod_revision,
+                block: bl.clone(),
+                doc: None,
+            });
             *t.block_mut(block.id) = bl;
         }
         Ok(t)
@@ -338,13 +349,17 @@ impl LeaseStore {
     /// As [`LeaseStore::block_doc`], reusing the document this process committed when
     /// the block's version is that commit's.
     pub fn block_doc_as_written(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
-        let written = self.written.lock().unwrap_or_else(|p| p.into_inner());
-        match &written[b.0 as usize] {
-            Some((rev, bytes)) if *rev == table.block(b).version => {
-                (self.block_key(b).to_string(), bytes.clone())
+        let cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
+        match &cache[b.0 as usize] {
+            Some(Cached {
+                revision,
+                doc: Some(doc),
+                ..
+            }) if *revision == table.block(b).version => {
+                (self.block_key(b).to_string(), doc.clone())
             }
             _ => {
-                drop(written);
+                drop(cache);
                 self.block_doc(b, table)
             }
         }
@@ -381,17 +396,17 @@ impl LeaseStore {
                 // What this process wrote need not be decoded when it reads it back (the
                 // key's mod revision is the transaction's).
                 let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
-                let mut written = self.written.lock().unwrap_or_else(|p| p.into_inner());
-                for (b, (_, bytes)) in changed.iter().zip(puts) {
-                    written[b.0 as usize] = Some((rev, bytes));
-                }
-                for b in changed {
-                    let bl = BlockLeases {
+                for (b, (_, doc)) in changed.into_iter().zip(puts) {
+                    let block = BlockLeases {
                         leases: new.block(b).leases.clone(),
                         version: rev,
                     };
-                    if bl.is_consistent() {
-                        cache[b.0 as usize] = Some((rev, bl));
+                    if block.is_consistent() {
+                        cache[b.0 as usize] = Some(Cached {
+                            revision: rev,
+                            block,
+                            doc: Some(doc),
+                        });
                     }
                 }
                 Ok(CommitOutcome::Committed(rev))

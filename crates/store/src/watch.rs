@@ -201,9 +201,8 @@ impl TableWatch {
     /// newer than the copy's.
     pub fn note_table(&mut self, store: &LeaseStore, table: &LeaseTable) {
         for (i, bl) in table.blocks.iter().enumerate() {
-            let key = store.block_key(leaseway_core::BlockId(i as u16));
-            if bl.version > self.mirror.get(key).map_or(0, |(_, r)| r) {
-                let b = leaseway_core::BlockId(i as u16);
+            let b = leaseway_core::BlockId(i as u16);
+            if bl.version > self.mirror.get(store.block_key(b)).map_or(0, |(_, r)| r) {
                 let (key, bytes) = store.block_doc_as_written(b, table);
                 self.mirror.note(&key, &bytes, bl.version);
             }

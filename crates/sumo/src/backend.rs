@@ -2,6 +2,30 @@
 
 use thiserror::Error;
 
+/// Each vehicle's vType, length and width, read once when it is first seen: they do not
+/// change while it drives, and read every step they cost a third of the reading. Both
+/// backends keep one.
+#[derive(Clone, Debug, Default)]
+pub struct FixedInfo(std::collections::HashMap<String, (String, f64, f64)>);
+
+impl FixedInfo {
+    /// What is known of `id`.
+    pub fn get(&self, id: &str) -> Option<&(String, f64, f64)> {
+        self.0.get(id)
+    }
+    /// Records what `id` is.
+    pub fn insert(&mut self, id: &str, info: (String, f64, f64)) {
+        self.0.insert(id.to_string(), info);
+    }
+    /// Forgets the vehicles that are not in `now` (now and then: it costs a pass).
+    pub fn forget_gone(&mut self, now: &[VehicleObs]) {
+        if self.0.len() > 2 * now.len() + 64 {
+            let here: std::collections::HashSet<&str> = now.iter().map(|v| v.id.as_str()).collect();
+            self.0.retain(|k, _| here.contains(k.as_str()));
+        }
+    }
+}
+
 /// A vehicle as SUMO reports it, in network coordinates. `x, y` is the front bumper.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VehicleObs {

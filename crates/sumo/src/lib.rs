@@ -14,8 +14,9 @@ pub mod traci;
 pub mod tripinfo;
 
 pub use backend::{
-    CollisionObs, PersonObs, SumoBackend, SumoError, VehicleObs, LANE_CHANGE_STRATEGIC_ONLY,
-    SPEED_MODE_DEFAULT, SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
+    CollisionObs, FixedInfo, PersonObs, SumoBackend, SumoError, VehicleObs,
+    LANE_CHANGE_STRATEGIC_ONLY, SPEED_MODE_DEFAULT, SPEED_MODE_EMERGENCY,
+    SPEED_MODE_IGNORE_JUNCTION,
 };
 pub use frames::Frames;
 pub use launch::{find_sumo_home, SumoLaunch};

@@ -228,8 +228,8 @@ pub struct TraciBackend {
     msg: Vec<u8>,
     queue: Vec<Pending>,
     closed: bool,
-    /// Each vehicle's vType, length and width, read once when it is first seen.
-    fixed: std::collections::HashMap<String, (String, f64, f64)>,
+    /// Each vehicle's vType, length and width, read once.
+    fixed: crate::FixedInfo,
 }
 
 impl TraciBackend {
@@ -475,7 +475,7 @@ impl SumoBackend for TraciBackend {
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
         let ids = self.id_list(CMD_GET_VEHICLE)?;
         for id in &ids {
-            if !self.fixed.contains_key(id) {
+            if self.fixed.get(id).is_none() {
                 for v in var::VEHICLE_FIXED {
                     self.queue_get(CMD_GET_VEHICLE, v, id);
                 }
@@ -500,7 +500,7 @@ impl SumoBackend for TraciBackend {
                         as_f64(next()?, "vehicle length")?,
                         as_f64(next()?, "vehicle width")?,
                     );
-                    self.fixed.insert(id.clone(), f.clone());
+                    self.fixed.insert(&id, f.clone());
                     f
                 }
             };
@@ -522,11 +522,7 @@ impl SumoBackend for TraciBackend {
                 width,
             });
         }
-        // Forget the vehicles that have left (now and then: it costs a pass).
-        if self.fixed.len() > 2 * out.len() + 64 {
-            let here: std::collections::HashSet<&str> = out.iter().map(|v| v.id.as_str()).collect();
-            self.fixed.retain(|k, _| here.contains(k.as_str()));
-        }
+        self.fixed.forget_gone(&out);
         Ok(out)
     }
 
