@@ -168,17 +168,7 @@ impl Scheduler {
     pub fn phase(&self, p: &Participant) -> Phase {
         let sp = self.spans(p.kind, p.path);
         let (first, last) = zone(sp);
-        // A connected car that has crept up to its line is not in its zone until it is
-        // past it by a tenth of the stop buffer: counted in by a hair (a creep of 4 mm/s),
-        // a car standing at the line took the crossing car's privileges, claimed its whole
-        // path from now and had a non-V2V car standing at the box give way to it, then
-        // drove through at the limit as that car moved off (city-60 seed 8).
-        let entered = if p.kind == ParticipantKind::V2v {
-            first + 0.1 * self.cfg.stop_buffer
-        } else {
-            first
-        };
-        if p.s < entered {
+        if p.s < first {
             Phase::Planning
         } else if p.s < last {
             Phase::Crossing
@@ -205,22 +195,14 @@ impl Scheduler {
         }
         // Blocks a crossing connected car in this decision still has ahead of it: it is
         // physically committed to them.
-        // (A car over its line by less than the margin that puts it in its zone is there
-        // physically: it is committed to the blocks it is in or cannot stop before.)
         let committed: Vec<BlockId> = participants
             .iter()
-            .filter(|p| !p.kind.has_priority())
-            .flat_map(|p| match self.phase(p) {
-                Phase::Crossing => self
-                    .spans(p.kind, p.path)
+            .filter(|p| !p.kind.has_priority() && self.phase(p) == Phase::Crossing)
+            .flat_map(|p| {
+                self.spans(p.kind, p.path)
                     .iter()
                     .filter(|b| b.s_exit > p.s)
                     .map(|b| b.block)
-                    .collect(),
-                Phase::Planning if p.s >= zone(self.spans(p.kind, p.path)).0 => {
-                    self.committed_blocks(p)
-                }
-                _ => Vec::new(),
             })
             .collect();
         for p in prio {
