@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Idempotent set-up of everything leaseway needs on a fresh Debian machine:
-# etcd (Debian etcd-server/etcd-client 3.4.x), protoc (for the etcd-client crate),
+# etcd (Debian etcd-server/etcd-client 3.4.x), protoc (for the etcd-client crate), g++
+# (for the libsumo-cpp backend's shim),
 # the X/GL libraries SUMO's wheels load even headless, and the project virtualenv
 # (.venv) with SUMO 1.28 and onnxruntime pinned from PyPI, and the detector model
 # (scripts/model.sh). Safe to run again: it only installs what is missing.
@@ -12,6 +13,8 @@ need_apt=()
 command -v etcd    >/dev/null 2>&1 || need_apt+=(etcd-server)
 command -v etcdctl >/dev/null 2>&1 || need_apt+=(etcd-client)
 command -v protoc  >/dev/null 2>&1 || need_apt+=(protobuf-compiler)
+# A C++ compiler for the shim over SUMO's C++ library (--backend libsumo-cpp).
+command -v c++     >/dev/null 2>&1 || need_apt+=(g++)
 for lib in libx11-6 libxext6 libxrender1 libgl1; do
   dpkg -s "$lib" >/dev/null 2>&1 || need_apt+=("$lib")
 done

@@ -36,11 +36,15 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
     sc.run.truncate(1);
     let out = std::path::PathBuf::from("target/bench-cosim");
     let backends: Vec<BackendArg> = if cfg!(feature = "libsumo") {
-        vec![BackendArg::Libsumo, BackendArg::Traci]
+        vec![
+            BackendArg::Libsumo,
+            BackendArg::LibsumoCpp,
+            BackendArg::Traci,
+        ]
     } else {
         vec![BackendArg::Traci]
     };
-    let mut rows: Vec<(String, f64, f64, f64)> = Vec::new();
+    let mut rows: Vec<(String, BackendArg, f64, f64, f64)> = Vec::new();
     // Fast runs: best of three (the first also warms up libsumo's import and the page
     // cache); etcd runs take a minute each: one.
     for &b in &backends {
@@ -50,7 +54,7 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
             for k in 0..3 {
                 let (t, w) = sumo_alone(
                     &sc,
-                    &out.join(format!("alone-{b:?}-{read}-{k}")),
+                    &out.join(format!("alone-{}-{read}-{k}", b.name())),
                     &mut *start,
                     read,
                 )
@@ -60,11 +64,11 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
                 }
             }
             let name = if read {
-                format!("SUMO + reading all ({b:?})")
+                format!("SUMO + reading all ({})", b.name())
             } else {
-                format!("SUMO alone ({b:?})")
+                format!("SUMO alone ({})", b.name())
             };
-            rows.push((name, best.0, best.1, peak_rss_mib()));
+            rows.push((name, b, best.0, best.1, peak_rss_mib()));
         }
     }
     for (store, b) in backends
@@ -82,7 +86,7 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
                 prefix: format!("/leaseway-bench/{store:?}-{b:?}-{k}"),
                 out: &out.join(format!("{store:?}-{b:?}-{k}")),
                 policy: None,
-                backend: format!("{b:?}"),
+                backend: b.name().to_string(),
                 print: false,
             };
             let r = run_scenario(&sc, &opt, &mut *start)?;
@@ -91,32 +95,41 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
             }
         }
         rows.push((
-            format!("leaseway, {store:?} store ({b:?})"),
+            format!("leaseway, {store:?} store ({})", b.name()),
+            b,
             best.0,
             best.1,
             peak_rss_mib(),
         ));
     }
-    let alone = rows[0].2;
+    let alone = rows[0].3;
+    // SUMO alone through the same backend: what coupling costs on top of that backend.
+    let alone_on = |b: BackendArg| {
+        rows.iter()
+            .find(|r| r.1 == b && r.0.starts_with("SUMO alone"))
+            .map_or(f64::NAN, |r| r.3)
+    };
     println!(
         "\nco-simulation benchmark: {} ({} s simulated, step {} s)",
         sc.name, sc.duration_s, sc.step_s
     );
     println!(
-        "{:<34} {:>8} {:>8} {:>14} {:>12} {:>14}",
-        "run", "sim s", "wall s", "x real time", "vs SUMO alone", "peak RSS MiB"
+        "{:<38} {:>7} {:>7} {:>12} {:>14} {:>14} {:>13}",
+        "run", "sim s", "wall s", "x real time", "vs SUMO alone", "same backend", "peak RSS MiB"
     );
-    for (name, t, w, rss) in &rows {
+    for (name, b, t, w, rss) in &rows {
         println!(
-            "{:<34} {:>8.1} {:>8.2} {:>14.1} {:>11.2}x {:>14.0}",
+            "{:<38} {:>7.1} {:>7.2} {:>12.1} {:>13.2}x {:>13.2}x {:>13.0}",
             name,
             t,
             w,
             t / w,
             w / alone,
+            w / alone_on(*b),
             rss
         );
     }
+    println!("(\"vs SUMO alone\": against SUMO alone through libsumo (Python), the first row; \"same backend\": against SUMO alone through the row's own backend)");
     println!("(peak RSS is this process's high-water mark so far: libsumo runs in-process, a TraCI SUMO is a separate process)");
     Ok(std::process::ExitCode::SUCCESS)
 }

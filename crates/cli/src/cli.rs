@@ -375,10 +375,25 @@ pub struct StoreArgs {
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BackendArg {
-    /// SUMO in this process through pyo3 (fastest; needs a build with --features libsumo).
+    /// SUMO in this process, the PyPI libsumo wheel through pyo3 (needs a build with
+    /// --features libsumo).
     Libsumo,
+    /// SUMO in this process, SUMO's own C++ library (libsumocpp from the eclipse-sumo
+    /// wheel) without Python: the fastest (needs a build with --features libsumo).
+    LibsumoCpp,
     /// SUMO as a separate process over TCP.
     Traci,
+}
+
+impl BackendArg {
+    /// The name `--backend` takes, as reports record it.
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendArg::Libsumo => "libsumo",
+            BackendArg::LibsumoCpp => "libsumo-cpp",
+            BackendArg::Traci => "traci",
+        }
+    }
 }
 
 #[derive(Args, Debug, Clone)]

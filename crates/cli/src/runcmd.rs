@@ -43,8 +43,8 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
 
 pub fn backend_name(a: &SimArgs) -> Result<BackendArg> {
     match a.backend {
-        Some(BackendArg::Libsumo) if !cfg!(feature = "libsumo") => {
-            anyhow::bail!("this leaseway was built without libsumo: build with `cargo build --release --features libsumo` (run.sh does), or pass --backend traci")
+        Some(b @ (BackendArg::Libsumo | BackendArg::LibsumoCpp)) if !cfg!(feature = "libsumo") => {
+            anyhow::bail!("--backend {}: this leaseway was built without libsumo: build with `cargo build --release --features libsumo` (run.sh does), or pass --backend traci", b.name())
         }
         Some(b) => Ok(b),
         None if cfg!(feature = "libsumo") => Ok(BackendArg::Libsumo),
@@ -60,20 +60,26 @@ pub fn starter(b: BackendArg) -> Result<Box<StartSumo<'static>>> {
             l.start_traci(&home)
                 .map(|t| Box::new(t) as Box<dyn SumoBackend>)
         }),
-        BackendArg::Libsumo => libsumo_starter(home),
+        BackendArg::Libsumo => libsumo_starter(home, false),
+        BackendArg::LibsumoCpp => libsumo_starter(home, true),
     })
 }
 
 #[cfg(feature = "libsumo")]
-fn libsumo_starter(home: std::path::PathBuf) -> Box<StartSumo<'static>> {
+fn libsumo_starter(home: std::path::PathBuf, cpp: bool) -> Box<StartSumo<'static>> {
     Box::new(move |l: &SumoLaunch| {
-        leaseway_libsumo::LibsumoBackend::start(l, &home)
-            .map(|t| Box::new(t) as Box<dyn SumoBackend>)
+        if cpp {
+            leaseway_libsumo::LibsumoCppBackend::start(l, &home)
+                .map(|t| Box::new(t) as Box<dyn SumoBackend>)
+        } else {
+            leaseway_libsumo::LibsumoBackend::start(l, &home)
+                .map(|t| Box::new(t) as Box<dyn SumoBackend>)
+        }
     })
 }
 
 #[cfg(not(feature = "libsumo"))]
-fn libsumo_starter(_home: std::path::PathBuf) -> Box<StartSumo<'static>> {
+fn libsumo_starter(_home: std::path::PathBuf, _cpp: bool) -> Box<StartSumo<'static>> {
     Box::new(|_l: &SumoLaunch| {
         Err(leaseway_sumo::SumoError::Start(
             "built without libsumo".into(),
@@ -119,7 +125,7 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
         prefix: format!("{}/{}", a.sim.store.prefix, sc.name),
         out: &a.out,
         policy,
-        backend: format!("{backend:?}").to_lowercase(),
+        backend: backend.name().to_string(),
         print: true,
     };
     let report = run_scenario(&sc, &opt, &mut *start)

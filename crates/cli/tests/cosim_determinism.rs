@@ -1,4 +1,5 @@
-//! Same scenario and seed, same report (wall time aside), on libsumo and on TraCI; and
+//! Same scenario and seed, same report (wall time aside), on libsumo (Python and C++) and on
+//! TraCI; and
 //! a shortened city-60 with pedestrians and non-V2V cars on a real etcd.
 
 mod common;
@@ -134,7 +135,7 @@ fn shortened_city_60_on_etcd_reports_and_never_overlaps_leases() {
 }
 
 #[test]
-fn city_traffic_is_the_same_on_both_backends() {
+fn city_traffic_is_the_same_on_every_backend() {
     let first = if cfg!(feature = "libsumo") {
         "libsumo"
     } else {
@@ -161,6 +162,27 @@ fn city_traffic_is_the_same_on_both_backends() {
         a["vehicles"]["v2v"].as_u64().unwrap() > 10 && a["pedestrians"].as_u64().unwrap() > 0,
         "non-trivial traffic"
     );
+    if cfg!(feature = "libsumo") {
+        // SUMO's C++ library without Python: the same SUMO again.
+        let c = run(
+            "city-60",
+            "city-cpp",
+            &[
+                "--store",
+                "memory",
+                "--duration",
+                "60",
+                "--backend",
+                "libsumo-cpp",
+            ],
+        );
+        assert_eq!(c["backend"], "libsumo-cpp");
+        assert_eq!(
+            comparable(c),
+            comparable(b.clone()),
+            "libsumo-cpp and TraCI differ on city traffic"
+        );
+    }
     assert_eq!(
         comparable(a),
         comparable(b),

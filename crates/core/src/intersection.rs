@@ -410,10 +410,9 @@ impl Intersection {
             if (p.turn == Turn::Walk) != walking {
                 continue;
             }
-            let (s, d) = p.line.project(pos);
-            if d > max_dist {
+            let Some((s, d)) = p.line.project_within(pos, max_dist) else {
                 continue;
-            }
+            };
             let (_, tangent) = p.line.pose_at(s);
             if tangent.dot(dir) < 0.7 {
                 continue;

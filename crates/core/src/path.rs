@@ -5,9 +5,56 @@ use serde::{Deserialize, Serialize};
 
 /// A polyline with cumulative arc length, so a pose can be read at any distance `s`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "PolylineDoc", into = "PolylineDoc")]
 pub struct Polyline {
     points: Vec<Vec2>,
     cumulative: Vec<f64>,
+    /// Corners of the bounding box (derived, not serialized).
+    lo: Vec2,
+    hi: Vec2,
+}
+
+/// A polyline as serialized.
+#[derive(Clone, Serialize, Deserialize)]
+struct PolylineDoc {
+    points: Vec<Vec2>,
+    cumulative: Vec<f64>,
+}
+
+impl From<PolylineDoc> for Polyline {
+    fn from(d: PolylineDoc) -> Polyline {
+        let (lo, hi) = bounds(&d.points);
+        Polyline {
+            points: d.points,
+            cumulative: d.cumulative,
+            lo,
+            hi,
+        }
+    }
+}
+
+impl From<Polyline> for PolylineDoc {
+    fn from(p: Polyline) -> PolylineDoc {
+        PolylineDoc {
+            points: p.points,
+            cumulative: p.cumulative,
+        }
+    }
+}
+
+fn bounds(points: &[Vec2]) -> (Vec2, Vec2) {
+    points.iter().fold(
+        (
+            Vec2::new(f64::INFINITY, f64::INFINITY),
+            Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
+        ),
+        |(lo, hi), p| {
+            (
+                Vec2::new(lo.x.min(p.x), lo.y.min(p.y)),
+                Vec2::new(hi.x.max(p.x), hi.y.max(p.y)),
+            )
+        },
+    )
 }
 
 impl Polyline {
@@ -21,7 +68,24 @@ impl Polyline {
             }
             cumulative.push(acc);
         }
-        Polyline { points, cumulative }
+        let (lo, hi) = bounds(&points);
+        Polyline {
+            points,
+            cumulative,
+            lo,
+            hi,
+        }
+    }
+
+    /// As [`Polyline::project`] where the polyline passes within `max_d` of `p`; `None`
+    /// where it does not (told by its bounding box before any segment where it can be).
+    pub fn project_within(&self, p: Vec2, max_d: f64) -> Option<(f64, f64)> {
+        let dx = (self.lo.x - p.x).max(p.x - self.hi.x).max(0.0);
+        let dy = (self.lo.y - p.y).max(p.y - self.hi.y).max(0.0);
+        if dx * dx + dy * dy > max_d * max_d {
+            return None;
+        }
+        Some(self.project(p)).filter(|&(_, d)| d <= max_d)
     }
 
     /// Total length.

@@ -24,6 +24,29 @@ proptest! {
         prop_assert_eq!(bl.first_conflict(&w, Some(&ex)), bl.first_conflict_brute(&w, Some(&ex)));
         prop_assert_eq!(bl.first_conflict(&w, None), bl.first_conflict_brute(&w, None));
     }
+
+    /// The bounding-box shortcut of `project_within` answers as `project` does: the same
+    /// (s, d) where the polyline passes within the distance, nothing where it does not.
+    #[test]
+    fn project_within_matches_project(pts in prop::collection::vec((-20.0f64..20.0, -20.0f64..20.0), 2..8), px in -40.0f64..40.0, py in -40.0f64..40.0, max_d in 0.0f64..15.0) {
+        let mut points: Vec<Vec2> = Vec::new();
+        for (x, y) in pts {
+            let p = Vec2::new(x, y);
+            if points.last().is_none_or(|q: &Vec2| (*q - p).norm() > 1e-6) {
+                points.push(p);
+            }
+        }
+        prop_assume!(points.len() >= 2);
+        let line = Polyline::new(points);
+        let p = Vec2::new(px, py);
+        let full = line.project(p);
+        let within = line.project_within(p, max_d);
+        if full.1 <= max_d {
+            prop_assert_eq!(within, Some(full));
+        } else {
+            prop_assert_eq!(within, None);
+        }
+    }
 }
 
 /// One random arrival: approach, lane, turn choice, distance before the box, speed,

@@ -134,6 +134,9 @@ pub fn sumo_alone(
     start: &mut StartSumo,
     read: bool,
 ) -> Result<(f64, f64), RunError> {
+    // Timed over the same span as a co-simulated run's wall_seconds (network read and
+    // demand written included), so the ratio measures the coupling alone.
+    let wall = std::time::Instant::now();
     let v = &sc.variants(None)[0];
     let net_file = sc.network(v.junction);
     let net = leaseway_sumo::netfile::NetInfo::read(&net_file, "C")
@@ -151,7 +154,6 @@ pub fn sumo_alone(
         end_s: sc.duration_s,
         out_dir: out.to_path_buf(),
     };
-    let wall = std::time::Instant::now();
     let err = |t: f64| {
         move |source| RunError::Sumo {
             run: "sumo-alone".into(),

@@ -81,9 +81,9 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
         (_, true) => {
             // Every vehicle path through it: it holds what lies ahead of it on each.
             for p in ix.paths.iter().filter(|p| p.turn != Turn::Walk) {
-                let (s, d) = p.line.project(o.pos);
-                if d < 0.5 * lane_w {
-                    push(p, s, 0.0);
+                match p.line.project_within(o.pos, 0.5 * lane_w) {
+                    Some((s, d)) if d < 0.5 * lane_w => push(p, s, 0.0),
+                    _ => {}
                 }
             }
         }
@@ -109,8 +109,10 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
         }
         _ => {
             for p in ix.paths.iter().filter(|p| p.turn != Turn::Walk) {
-                let (s, d) = p.line.project(o.pos);
-                if d > 0.6 * lane_w || s <= 0.0 || s >= p.line.length() {
+                let Some((s, _)) = p.line.project_within(o.pos, 0.6 * lane_w) else {
+                    continue;
+                };
+                if s <= 0.0 || s >= p.line.length() {
                     continue;
                 }
                 let (_, tangent) = p.line.pose_at(s);

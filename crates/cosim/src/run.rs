@@ -939,7 +939,7 @@ pub fn run_variant(
             let ms = |a: Instant, b: Instant| b.duration_since(a).as_secs_f64() * 1e3;
             let end = Instant::now();
             if ms(step_began, end) > limit {
-                eprintln!("step t={t:.1}: {:.1} ms: sumo {:.1}, reads+perception {:.1}, bridge {:.1}, agents {:.1}, publish+physics+checks {:.1}", ms(step_began, end), ms(step_began, sumo_stepped), ms(sumo_stepped, perceived), ms(perceived, bridged), ms(bridged, decided), ms(decided, end));
+                eprintln!("step t={t:.1}: {:.3} ms: sumo {:.3}, reads+perception {:.3}, bridge {:.3}, agents {:.3}, publish+physics+checks {:.3}", ms(step_began, end), ms(step_began, sumo_stepped), ms(sumo_stepped, perceived), ms(perceived, bridged), ms(bridged, decided), ms(decided, end));
             }
         }
         bar.inc(1);

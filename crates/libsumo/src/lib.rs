@@ -1,7 +1,11 @@
 //! SUMO in-process: the PyPI `libsumo` wheel (a CPython extension) driven through an
 //! embedded interpreter. Same verbs as the TraCI backend, 30-60x cheaper per call.
 //! Kept out of the workspace's default members: it needs the project virtualenv to build.
+//! [`LibsumoCppBackend`] drives SUMO's C++ library directly, without Python.
 #![deny(missing_docs)]
+
+mod cpp;
+pub use cpp::LibsumoCppBackend;
 
 use leaseway_sumo::launch::find_venv;
 use leaseway_sumo::{

@@ -1,8 +1,9 @@
-//! libsumo and TraCI are the same SUMO behind the same trait: driving both with the same
-//! commands must give identical vehicles, persons and collisions at every step.
-//! One test per binary: libsumo is a process-wide singleton.
+//! libsumo (Python), libsumo (C++) and TraCI are the same SUMO behind the same trait:
+//! driving each with the same commands must give identical vehicles, persons and collisions
+//! at every step. One test per binary: libsumo is a process-wide singleton (the Python and
+//! the C++ one each; that both live in one process, one after the other, is tested too).
 
-use leaseway_libsumo::LibsumoBackend;
+use leaseway_libsumo::{LibsumoBackend, LibsumoCppBackend};
 use leaseway_sumo::{find_sumo_home, SumoBackend, SumoLaunch, SPEED_MODE_IGNORE_JUNCTION};
 use std::path::PathBuf;
 
@@ -80,13 +81,8 @@ fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
 }
 
 #[test]
-fn libsumo_and_traci_give_identical_runs() {
+fn libsumo_libsumo_cpp_and_traci_give_identical_runs() {
     let home = find_sumo_home().expect("SUMO from the project venv (run scripts/setup.sh)");
-    if std::env::var_os("ONLY_TRACI").is_some() {
-        let mut tr = launch("traci").start_traci(&home).unwrap();
-        drive(&mut tr);
-        return;
-    }
     if std::env::var_os("ONLY_TRACI").is_some() {
         let mut tr = launch("traci").start_traci(&home).unwrap();
         drive(&mut tr);
@@ -95,6 +91,9 @@ fn libsumo_and_traci_give_identical_runs() {
     let mut lib = LibsumoBackend::start(&launch("lib"), &home).expect("libsumo starts");
     assert_eq!(lib.name(), "libsumo");
     let a = drive(&mut lib);
+    let mut cpp = LibsumoCppBackend::start(&launch("cpp"), &home).expect("libsumo C++ starts");
+    assert_eq!(cpp.name(), "libsumo-cpp");
+    let c = drive(&mut cpp);
     let mut tr = launch("traci").start_traci(&home).expect("traci starts");
     let b = drive(&mut tr);
     assert!(
@@ -106,7 +105,11 @@ fn libsumo_and_traci_give_identical_runs() {
         "the person walked"
     );
     for (i, (x, y)) in a.iter().zip(&b).enumerate() {
-        assert_eq!(x, y, "step {i} differs");
+        assert_eq!(x, y, "step {i} differs (libsumo, traci)");
+    }
+    for (i, (x, y)) in c.iter().zip(&b).enumerate() {
+        assert_eq!(x, y, "step {i} differs (libsumo-cpp, traci)");
     }
     assert_eq!(a.len(), b.len());
+    assert_eq!(c.len(), b.len());
 }

@@ -53,6 +53,16 @@ pub trait Kv: Send + Sync {
         puts: &[(String, Vec<u8>)],
         deletes: &[String],
     ) -> Result<Option<i64>, StoreError>;
+    /// As [`Kv::txn_with_deletes`], taking the puts by value (a store in this process
+    /// keeps them without copying).
+    fn txn_owned(
+        &self,
+        guards: &[Guard],
+        puts: Vec<(String, Vec<u8>)>,
+        deletes: &[String],
+    ) -> Result<Option<i64>, StoreError> {
+        self.txn_with_deletes(guards, &puts, deletes)
+    }
     /// Unconditional put; returns the new revision.
     fn put(&self, key: &str, value: &[u8]) -> Result<i64, StoreError>;
     /// Changes under `prefix` after revision `after`, in order.

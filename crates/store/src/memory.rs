@@ -38,9 +38,17 @@ impl MemoryKv {
 }
 
 impl Inner {
+    /// Whether every guard holds now.
+    fn holds(&self, guards: &[Guard]) -> bool {
+        guards.iter().all(|gd| match gd {
+            Guard::ModRevision(k, r) => self.data.get(k).is_some_and(|(_, m)| m == r),
+            Guard::Absent(k) => !self.data.contains_key(k),
+        })
+    }
+
     /// Removes `deletes` that are there (one revision with the puts, as etcd: a delete of
     /// a key that is not there changes nothing).
-    fn apply_with_deletes(&mut self, puts: &[(String, Vec<u8>)], deletes: &[String]) -> i64 {
+    fn apply_with_deletes(&mut self, puts: Vec<(String, Vec<u8>)>, deletes: &[String]) -> i64 {
         let present: Vec<&String> = deletes
             .iter()
             .filter(|k| self.data.contains_key(*k))
@@ -48,7 +56,7 @@ impl Inner {
         if !deletes.is_empty() && puts.is_empty() && present.is_empty() {
             return self.revision;
         }
-        let rev = self.apply(puts);
+        let rev = self.apply_owned(puts);
         for k in present {
             self.data.remove(k);
             self.watchers.retain(|(p, tx)| {
@@ -65,11 +73,10 @@ impl Inner {
         rev
     }
 
-    fn apply(&mut self, puts: &[(String, Vec<u8>)]) -> i64 {
+    fn apply_owned(&mut self, puts: Vec<(String, Vec<u8>)>) -> i64 {
         self.revision += 1;
         let rev = self.revision;
         for (k, v) in puts {
-            self.data.insert(k.clone(), (v.clone(), rev));
             self.watchers.retain(|(p, tx)| {
                 !k.starts_with(p.as_str())
                     || tx
@@ -80,6 +87,7 @@ impl Inner {
                         })
                         .is_ok()
             });
+            self.data.insert(k, (v, rev));
         }
         rev
     }
@@ -108,18 +116,29 @@ impl Kv for MemoryKv {
         deletes: &[String],
     ) -> Result<Option<i64>, StoreError> {
         let mut g = self.lock();
-        let holds = guards.iter().all(|gd| match gd {
-            Guard::ModRevision(k, r) => g.data.get(k).is_some_and(|(_, m)| m == r),
-            Guard::Absent(k) => !g.data.contains_key(k),
-        });
-        if !holds {
+        if !g.holds(guards) {
+            return Ok(None);
+        }
+        Ok(Some(g.apply_with_deletes(puts.to_vec(), deletes)))
+    }
+
+    fn txn_owned(
+        &self,
+        guards: &[Guard],
+        puts: Vec<(String, Vec<u8>)>,
+        deletes: &[String],
+    ) -> Result<Option<i64>, StoreError> {
+        let mut g = self.lock();
+        if !g.holds(guards) {
             return Ok(None);
         }
         Ok(Some(g.apply_with_deletes(puts, deletes)))
     }
 
     fn put(&self, key: &str, value: &[u8]) -> Result<i64, StoreError> {
-        Ok(self.lock().apply(&[(key.to_string(), value.to_vec())]))
+        Ok(self
+            .lock()
+            .apply_owned(vec![(key.to_string(), value.to_vec())]))
     }
 
     fn watch_prefix(&self, prefix: &str, after: i64) -> Result<Receiver<WatchEvent>, StoreError> {

@@ -467,9 +467,14 @@ impl LeaseStore {
                     return Ok(d);
                 }
                 CommitOutcome::Committed(rev) => {
-                    let mut t = d.table.clone();
-                    for b in read.changed_blocks(&d.table) {
-                        t.block_mut(b).version = rev;
+                    // The table read, with the blocks committed replaced (cloning only
+                    // those: the decision's table goes back to the caller).
+                    let mut t = read;
+                    for b in t.changed_blocks(&d.table) {
+                        *t.block_mut(b) = BlockLeases {
+                            leases: d.table.block(b).leases.clone(),
+                            version: rev,
+                        };
                     }
                     *cache = Some(t);
                     return Ok(d);
@@ -591,7 +596,7 @@ impl LeaseStore {
             .map(|(k, v)| (k.len() + v.len()) as u64)
             .sum::<u64>();
         ops.puts += 1;
-        match self.kv.txn_with_deletes(&[], &puts, &gone) {
+        match self.kv.txn_owned(&[], puts, &gone) {
             Ok(_) => Ok(()),
             Err(e) => {
                 // Not known to be gone: try them again next time.
