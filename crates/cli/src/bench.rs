@@ -161,7 +161,7 @@ fn etcd_bench(ops: usize) -> Result<()> {
             let read = w.table(st, &mut ops)?;
             let mut new = read.clone();
             let bl = new.block_mut(BlockId(0));
-            bl.leases.clear();
+            bl.leases_mut().clear();
             bl.insert(Lease::new(
                 ParticipantId::from(format!("car{c}")),
                 ParticipantKind::V2v,

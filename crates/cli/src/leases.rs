@@ -58,7 +58,7 @@ fn print(ix: &Intersection, t: &LeaseTable) {
     );
     let mut any = false;
     for (b, bl) in ix.blocks.iter().zip(&t.blocks) {
-        for l in &bl.leases {
+        for l in bl.leases.iter() {
             any = true;
             let kind = match l.kind {
                 ParticipantKind::V2v => "v2v",

@@ -92,16 +92,38 @@ impl Lease {
 pub type Version = i64;
 
 /// The lease list of one block, sorted by start, windows pairwise disjoint.
+///
+/// The list is shared between copies of a table until one of them changes it (a decision
+/// works on a copy of the table and changes a few blocks of it; copying every list made
+/// that copy a sizeable part of each decision).
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct BlockLeases {
-    /// The leases.
-    pub leases: Vec<Lease>,
+    /// The leases (change them through [`BlockLeases::leases_mut`]).
+    pub leases: Arc<Vec<Lease>>,
     /// The version it was read at.
     #[serde(skip)]
     pub version: Version,
 }
 
 impl BlockLeases {
+    /// A block holding `leases` (sorted by start, disjoint), read at `version`.
+    pub fn new(leases: Vec<Lease>, version: Version) -> BlockLeases {
+        BlockLeases {
+            leases: Arc::new(leases),
+            version,
+        }
+    }
+
+    /// The leases, to change: this copy's own list from now on.
+    pub fn leases_mut(&mut self) -> &mut Vec<Lease> {
+        Arc::make_mut(&mut self.leases)
+    }
+
+    /// Whether `self` and `other` hold the same leases (the same shared list, or equal).
+    pub fn same_leases(&self, other: &BlockLeases) -> bool {
+        Arc::ptr_eq(&self.leases, &other.leases) || self.leases == other.leases
+    }
+
     /// The first lease overlapping `w` not held by `except`. Binary search: since the
     /// list is sorted and disjoint, the ends are sorted too.
     pub fn first_conflict(&self, w: &Window, except: Option<&ParticipantId>) -> Option<&Lease> {
@@ -135,20 +157,21 @@ impl BlockLeases {
         let i = self
             .leases
             .partition_point(|l| l.window.start <= lease.window.start);
-        self.leases.insert(i, lease);
+        self.leases_mut().insert(i, lease);
     }
 
     /// Marks `owner`'s lease committed (it can no longer stop before this block).
     pub fn commit(&mut self, owner: &ParticipantId) {
-        if let Some(l) = self.leases.iter_mut().find(|l| &l.owner == owner) {
-            l.committed = true;
+        match self.leases.iter().position(|l| &l.owner == owner) {
+            Some(i) if !self.leases[i].committed => self.leases_mut()[i].committed = true,
+            _ => {}
         }
     }
 
     /// Removes `owner`'s lease, returning it.
     pub fn remove(&mut self, owner: &ParticipantId) -> Option<Lease> {
         let i = self.leases.iter().position(|l| &l.owner == owner)?;
-        Some(self.leases.remove(i))
+        Some(self.leases_mut().remove(i))
     }
 
     /// True when no two leases overlap and the list is sorted.
@@ -218,9 +241,11 @@ impl LeaseTable {
     pub fn expire(&mut self, now: Time) -> usize {
         let mut n = 0;
         for b in &mut self.blocks {
-            let before = b.leases.len();
-            b.leases.retain(|l| l.window.end > now);
-            n += before - b.leases.len();
+            if b.leases.iter().any(|l| l.window.end <= now) {
+                let before = b.leases.len();
+                b.leases_mut().retain(|l| l.window.end > now);
+                n += before - b.leases.len();
+            }
         }
         n
     }
@@ -261,13 +286,13 @@ impl LeaseTable {
     ) -> bool {
         let mut changed = false;
         for (i, bl) in self.blocks.iter_mut().enumerate() {
-            let (mut ws, rest): (Vec<Lease>, Vec<Lease>) = std::mem::take(&mut bl.leases)
-                .into_iter()
-                .partition(|l| l.owner.0.starts_with(prefix));
-            bl.leases = rest;
-            if ws.is_empty() {
+            if !bl.leases.iter().any(|l| l.owner.0.starts_with(prefix)) {
                 continue;
             }
+            let (mut ws, rest): (Vec<Lease>, Vec<Lease>) = std::mem::take(bl.leases_mut())
+                .into_iter()
+                .partition(|l| l.owner.0.starts_with(prefix));
+            *bl.leases_mut() = rest;
             changed = true;
             if !blocks.contains(&BlockId(i as u16)) {
                 continue;
@@ -301,7 +326,7 @@ impl LeaseTable {
     /// The blocks whose lease lists differ between `self` and `other`.
     pub fn changed_blocks(&self, other: &LeaseTable) -> Vec<BlockId> {
         (0..self.blocks.len())
-            .filter(|&i| self.blocks[i].leases != other.blocks[i].leases)
+            .filter(|&i| !self.blocks[i].same_leases(&other.blocks[i]))
             .map(|i| BlockId(i as u16))
             .collect()
     }

@@ -589,7 +589,7 @@ impl Scheduler {
             if bl.leases.iter().any(|l| l.window.overlaps(&w)) {
                 // Only priority windows remain here: two uncontrolled participants can
                 // genuinely conflict, so cover their union instead of overlapping.
-                for l in bl.leases.iter_mut().filter(|l| l.window.overlaps(&w)) {
+                for l in bl.leases_mut().iter_mut().filter(|l| l.window.overlaps(&w)) {
                     l.window = Window::new(l.window.start.min(w.start), l.window.end.max(w.end));
                 }
                 fold_overlaps(bl);
@@ -1345,16 +1345,17 @@ fn gate_speed(d: f64, secs: f64) -> f64 {
 }
 
 fn fold_overlaps(bl: &mut crate::lease::BlockLeases) {
-    bl.leases.sort_by_key(|l| l.window.start);
+    let leases = bl.leases_mut();
+    leases.sort_by_key(|l| l.window.start);
     let mut i = 0;
-    while i + 1 < bl.leases.len() {
-        if bl.leases[i].window.end > bl.leases[i + 1].window.start {
-            let end = bl.leases[i].window.end.max(bl.leases[i + 1].window.end);
-            bl.leases[i].window.end = end;
-            bl.leases[i + 1].window.start = end;
-            bl.leases[i + 1].window.end = bl.leases[i + 1].window.end.max(end);
-            if bl.leases[i + 1].window.is_empty() {
-                bl.leases.remove(i + 1);
+    while i + 1 < leases.len() {
+        if leases[i].window.end > leases[i + 1].window.start {
+            let end = leases[i].window.end.max(leases[i + 1].window.end);
+            leases[i].window.end = end;
+            leases[i + 1].window.start = end;
+            leases[i + 1].window.end = leases[i + 1].window.end.max(end);
+            if leases[i + 1].window.is_empty() {
+                leases.remove(i + 1);
                 continue;
             }
         }

@@ -111,7 +111,7 @@ pub struct BlockDoc {
     /// The block's name.
     pub block: String,
     /// Its leases, sorted by start.
-    pub leases: Vec<Lease>,
+    pub leases: Arc<Vec<Lease>>,
 }
 
 /// A car's published state (the paper's `state`: metadata and dynamics).
