@@ -92,11 +92,24 @@ int lw_vehicles(const LwVehicle** out, size_t* n) {
         for (size_t i = 0; i < vehicle_ids.size(); ++i) {
             const std::string& id = vehicle_ids[i];
             const libsumo::TraCIPosition p = libsumo::Vehicle::getPosition(id);
-            vehicle_roads[i] = libsumo::Vehicle::getRoadID(id);
+            // Edge and lane index from the lane id (`<edge>_<index>`, internal lanes too):
+            // one lookup of the vehicle instead of two; SUMO's own answers where a vehicle
+            // is on no lane.
+            std::string lane = libsumo::Vehicle::getLaneID(id);
+            const size_t cut = lane.rfind('_');
+            int index = -1;
+            if (cut != std::string::npos && cut > 0 && cut + 1 < lane.size() &&
+                lane.find_first_not_of("0123456789", cut + 1) == std::string::npos) {
+                index = std::stoi(lane.substr(cut + 1));
+                lane.resize(cut);
+                vehicle_roads[i] = std::move(lane);
+            } else {
+                vehicle_roads[i] = libsumo::Vehicle::getRoadID(id);
+                index = libsumo::Vehicle::getLaneIndex(id);
+            }
             vehicle_buf[i] = LwVehicle{id.c_str(), vehicle_roads[i].c_str(), p.x, p.y,
                                        libsumo::Vehicle::getAngle(id),
-                                       libsumo::Vehicle::getSpeed(id),
-                                       libsumo::Vehicle::getLaneIndex(id)};
+                                       libsumo::Vehicle::getSpeed(id), index};
         }
         *out = vehicle_buf.data();
         *n = vehicle_buf.size();

@@ -242,28 +242,24 @@ impl SumoBackend for LibsumoCppBackend {
         // SAFETY: out-pointers to locals.
         let rc = unsafe { (self.shim.vehicles)(&mut p, &mut n) };
         self.call(rc, || "vehicle read".into())?;
-        // SAFETY: the shim points at n records, valid until its next vehicle read (after
-        // this loop: fixed_of calls another shim function, not that one).
-        let moving: Vec<(String, String, f64, f64, f64, f64, i32)> = unsafe { records(p, n) }
-            .iter()
-            .map(|v| {
-                // SAFETY: the records' strings are the shim's, valid as above.
-                let (id, road) = unsafe { (text(v.id), text(v.road)) };
-                (id, road, v.x, v.y, v.angle, v.speed, v.lane)
-            })
-            .collect();
-        let mut out = Vec::with_capacity(moving.len());
-        for (id, road, x, y, angle, speed, lane) in moving {
+        // SAFETY: the shim points at n records, valid until its next vehicle read (the
+        // vType read in the loop uses another of its buffers).
+        let records = unsafe { records(p, n) };
+        let mut out = Vec::with_capacity(records.len());
+        for v in records {
+            // SAFETY: the records' strings are the shim's, valid as above.
+            let id = unsafe { text(v.id) };
             let (vtype, length, width) = self.fixed_of(&id)?;
             out.push(VehicleObs {
+                // SAFETY: as above.
+                road: unsafe { text(v.road) },
                 id,
                 vtype,
-                x,
-                y,
-                angle,
-                speed,
-                road,
-                lane,
+                x: v.x,
+                y: v.y,
+                angle: v.angle,
+                speed: v.speed,
+                lane: v.lane,
                 length,
                 width,
             });
