@@ -49,6 +49,13 @@ pub struct SchedulerConfig {
     pub max_horizon: Dur,
     /// A car waiting without a lease stops this far before its first block, metres.
     pub stop_buffer: f64,
+    /// A connected car counts as in its zone (crossing) once it is this far past its line,
+    /// metres. In the city a tenth of the stop buffer (5 cm): counted in by a hair, a SUMO
+    /// car creeping up to its line at 4 mm/s took a crossing car's privileges, claimed its
+    /// whole path from now and had a non-V2V car standing at the box give way to it
+    /// (city-60 seed 8). On the mat 0: a QCar that overshot its stop point (a physical car
+    /// behind a lossy link does) must hold its blocks from the moment it is over its line.
+    pub line_tolerance: f64,
     /// How often commands are updated: a command holds this long, so the stop-line
     /// speed leaves room for one period at that speed before braking starts.
     pub control_period: Dur,
@@ -91,6 +98,7 @@ impl SchedulerConfig {
             max_priority_window: Dur::ms(20_000),
             max_horizon: Dur::ms(300_000),
             stop_buffer: 0.02,
+            line_tolerance: 0.0,
             control_period: Dur::ms(100),
             crossing_accel_factor: 0.5,
             limits: Limits::QCAR,
@@ -117,6 +125,7 @@ impl SchedulerConfig {
             lock_request_distance: 8.0,
             stationary_speed: 0.3,
             stop_buffer: 0.5,
+            line_tolerance: 0.05,
             limits: Limits::CITY,
             v2v_footprint: Footprint::CITY_CAR,
             non_v2v_footprint: Footprint::CITY_CAR,
@@ -173,6 +182,17 @@ impl SchedulerConfig {
             return bad(
                 "crossing_accel_factor",
                 format!("must be in (0, 1], got {}", self.crossing_accel_factor),
+            );
+        }
+        if !(self.line_tolerance == 0.0
+            || (self.line_tolerance > 0.0 && self.line_tolerance < self.stop_buffer))
+        {
+            return bad(
+                "line_tolerance",
+                format!(
+                    "must be >= 0 and below stop_buffer ({}), got {}",
+                    self.stop_buffer, self.line_tolerance
+                ),
             );
         }
         if !(self.apply_distance > 0.0) {

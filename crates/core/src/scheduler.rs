@@ -168,7 +168,14 @@ impl Scheduler {
     pub fn phase(&self, p: &Participant) -> Phase {
         let sp = self.spans(p.kind, p.path);
         let (first, last) = zone(sp);
-        if p.s < first {
+        // A connected car crept up to its line is not in its zone until it is past it by
+        // the line tolerance (see `SchedulerConfig::line_tolerance`).
+        let entered = if p.kind == ParticipantKind::V2v {
+            first + self.cfg.line_tolerance
+        } else {
+            first
+        };
+        if p.s < entered {
             Phase::Planning
         } else if p.s < last {
             Phase::Crossing
@@ -194,15 +201,23 @@ impl Scheduler {
             t.remove_owner(&p.id);
         }
         // Blocks a crossing connected car in this decision still has ahead of it: it is
-        // physically committed to them.
+        // physically committed to them. (A car over its line by less than the line
+        // tolerance is there physically too: committed to the blocks it is in or cannot
+        // stop before.)
         let committed: Vec<BlockId> = participants
             .iter()
-            .filter(|p| !p.kind.has_priority() && self.phase(p) == Phase::Crossing)
-            .flat_map(|p| {
-                self.spans(p.kind, p.path)
+            .filter(|p| !p.kind.has_priority())
+            .flat_map(|p| match self.phase(p) {
+                Phase::Crossing => self
+                    .spans(p.kind, p.path)
                     .iter()
                     .filter(|b| b.s_exit > p.s)
                     .map(|b| b.block)
+                    .collect(),
+                Phase::Planning if p.s >= zone(self.spans(p.kind, p.path)).0 => {
+                    self.committed_blocks(p)
+                }
+                _ => Vec::new(),
             })
             .collect();
         for p in prio {

@@ -1115,3 +1115,68 @@ fn a_car_held_in_the_box_does_not_clear_its_block_into_a_priority_block_ahead() 
     );
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_car_crept_a_hair_over_its_line_is_still_at_the_line() {
+    // Found in city-60 (seed 8, 240.6 s): a car creeping at 4 mm/s as its first window
+    // opened was counted in its zone by a hair. As a car standing in the zone it claimed
+    // every block of its path from now, and a non-V2V car standing at the box lost its
+    // priority there to it; the car drove through at the limit as that car moved off.
+    let (ix, sched) = city();
+    let (c0, sp) = just_in_zone(&ix, &sched, 0.004);
+    let c = Participant {
+        s: sp[0].s_enter + 0.001,
+        ..c0
+    };
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for (i, b) in sp.iter().enumerate() {
+        let w = if i == 0 {
+            Window::new(now - Dur::ms(300), now + Dur::ms(5_000))
+        } else {
+            Window::new(now + Dur::ms(2_000), now + Dur::ms(6_000))
+        };
+        t.block_mut(b.block)
+            .insert(Lease::new(c.id.clone(), ParticipantKind::V2v, w));
+    }
+    assert_eq!(sched.phase(&c), Phase::Planning);
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    assert_eq!(d.commands[0].phase, Phase::Planning, "{:?}", d.commands[0]);
+    let mine = d.table.windows_of(&c.id);
+    assert!(
+        mine.iter()
+            .filter(|(b, _)| *b != sp[0].block)
+            .all(|(_, w)| w.start >= now + Dur::ms(1_500)),
+        "its box windows were not claimed from now: {mine:?}"
+    );
+    // Past the line by more than the tolerance it is crossing.
+    let inside = Participant {
+        s: sp[0].s_enter + 0.2,
+        ..c.clone()
+    };
+    assert_eq!(sched.phase(&inside), Phase::Crossing);
+}
+
+#[test]
+fn on_the_mat_a_car_over_its_line_by_a_hair_is_crossing() {
+    // The lab default has no line tolerance: a QCar that overshot its stop point (a
+    // physical car behind a lossy link does) holds its blocks from the moment it is over.
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    assert_eq!(sched.config().line_tolerance, 0.0);
+    let path = ix.paths.iter().find(|p| p.turn == Turn::Straight).unwrap();
+    let first = sched.zone(ParticipantKind::V2v, path.id).0;
+    let c = Participant {
+        id: ParticipantId::from("q"),
+        kind: ParticipantKind::V2v,
+        path: path.id,
+        s: first + 0.0005,
+        speed: 0.0,
+    };
+    assert_eq!(sched.phase(&c), Phase::Crossing);
+    let before = Participant {
+        s: first - 0.0005,
+        ..c
+    };
+    assert_eq!(sched.phase(&before), Phase::Planning);
+}

@@ -208,6 +208,12 @@ impl IntersectionFile {
             tail: f.tail * k,
             width: f.width * k,
         };
+        // A physical car is in its zone the moment it is over its line: behind a lossy
+        // link it may overshoot its stop point, and must then hold the blocks it is in.
+        // (With the city's 5 cm tolerance, 2 of 8 netem-UDP HIL runs counted a step of the
+        // car in a block without a lease: a car over its line but within the tolerance is
+        // still planning, and its lease there may be one still to come.)
+        cfg.line_tolerance = 0.0;
         Scheduler::new(ix, cfg).map_err(|e| e.to_string())
     }
 }
