@@ -204,3 +204,26 @@ impl SchedulerConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_valid_and_a_bad_line_tolerance_is_named() {
+        let city = SchedulerConfig::city(Policy::Lease);
+        assert!(city.validate().is_ok());
+        assert!(SchedulerConfig::lab(Policy::Lease).validate().is_ok());
+        assert_eq!(city.line_tolerance, 0.1 * city.stop_buffer);
+        for bad in [-0.01, city.stop_buffer, f64::NAN] {
+            let cfg = SchedulerConfig {
+                line_tolerance: bad,
+                ..city.clone()
+            };
+            match cfg.validate() {
+                Err(crate::Error::InvalidSpec { field, .. }) => assert_eq!(field, "line_tolerance"),
+                other => panic!("line_tolerance {bad} accepted: {other:?}"),
+            }
+        }
+    }
+}
