@@ -48,11 +48,12 @@ impl Layout {
     }
     /// Key of a car's state.
     pub fn state_key(&self, car: &str) -> String {
-        format!("{}/car/{car}/state", self.prefix)
+        // (Concatenated, not format!: every car's key is built every step.)
+        [self.prefix.as_str(), "/car/", car, "/state"].concat()
     }
     /// Key of one object a car perceives.
     pub fn surrounding_key(&self, car: &str, object: &str) -> String {
-        format!("{}/car/{car}/surrounding/{object}", self.prefix)
+        [self.prefix.as_str(), "/car/", car, "/surrounding/", object].concat()
     }
     /// Key of the published time base.
     pub fn clock_key(&self) -> String {
@@ -589,8 +590,8 @@ impl LeaseStore {
                 serde_json::to_vec(o).expect("objects always serialize"),
             ));
         }
-        let ids = objects.iter().map(|(id, _)| id.to_string()).collect();
-        let gone = self.gone(&st.name, ids, ops)?;
+        let ids: Vec<&str> = objects.iter().map(|(id, _)| *id).collect();
+        let gone = self.gone(&st.name, &ids, ops)?;
         ops.bytes_written += puts
             .iter()
             .map(|(k, v)| (k.len() + v.len()) as u64)
@@ -607,13 +608,15 @@ impl LeaseStore {
     }
 
     /// The surrounding keys of `car` published before and not in `now`; records `now`.
-    fn gone(
-        &self,
-        car: &str,
-        now: std::collections::BTreeSet<String>,
-        ops: &mut OpCounts,
-    ) -> Result<Vec<String>, StoreError> {
+    fn gone(&self, car: &str, now: &[&str], ops: &mut OpCounts) -> Result<Vec<String>, StoreError> {
         let mut published = self.published.lock().unwrap_or_else(|p| p.into_inner());
+        // Mostly a car sees what it saw a step ago: nothing to delete, nothing to record.
+        if let Some(before) = published.get(car) {
+            if before.len() == now.len() && now.iter().all(|id| before.contains(*id)) {
+                return Ok(Vec::new());
+            }
+        }
+        let now: std::collections::BTreeSet<String> = now.iter().map(|id| id.to_string()).collect();
         let before = match published.remove(car) {
             Some(b) => b,
             None => {
@@ -698,8 +701,8 @@ impl LeaseStore {
                     serde_json::to_vec(o).expect("objects always serialize"),
                 ));
             }
-            let ids = objects.iter().map(|(id, _)| id.clone()).collect();
-            gone.extend(self.gone(&st.name, ids, ops)?);
+            let ids: Vec<&str> = objects.iter().map(|(id, _)| id.as_str()).collect();
+            gone.extend(self.gone(&st.name, &ids, ops)?);
         }
         ops.bytes_written += puts
             .iter()

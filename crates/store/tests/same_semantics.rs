@@ -251,6 +251,15 @@ fn publish_writes_state_and_surroundings_in_one_request() {
             .unwrap();
         assert_eq!(ops.puts, before + 1, "{}: still one request", b.name);
         assert_eq!(keys(&b), ["/leaseway/car/a/surrounding/p2"], "{}", b.name);
+        // The same objects again (nothing to delete), then another one in their place.
+        store
+            .publish(&st, &[("p2", seen.clone())], &mut ops)
+            .unwrap();
+        assert_eq!(keys(&b), ["/leaseway/car/a/surrounding/p2"], "{}", b.name);
+        store
+            .publish(&st, &[("p3", seen.clone())], &mut ops)
+            .unwrap();
+        assert_eq!(keys(&b), ["/leaseway/car/a/surrounding/p3"], "{}", b.name);
         let again = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
         again.publish(&st, &[], &mut ops).unwrap();
         assert!(keys(&b).is_empty(), "{}: {:?}", b.name, keys(&b));
