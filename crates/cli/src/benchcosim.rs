@@ -86,7 +86,7 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
                 prefix: format!("/leaseway-bench/{store:?}-{b:?}-{k}"),
                 out: &out.join(format!("{store:?}-{b:?}-{k}")),
                 policy: None,
-                backend: b.name().to_string(),
+                backend: b.name(),
                 print: false,
             };
             let r = run_scenario(&sc, &opt, &mut *start)?;

@@ -387,12 +387,11 @@ pub enum BackendArg {
 
 impl BackendArg {
     /// The name `--backend` takes, as reports record it.
-    pub fn name(self) -> &'static str {
-        match self {
-            BackendArg::Libsumo => "libsumo",
-            BackendArg::LibsumoCpp => "libsumo-cpp",
-            BackendArg::Traci => "traci",
-        }
+    pub fn name(self) -> String {
+        self.to_possible_value()
+            .expect("no backend is skipped")
+            .get_name()
+            .to_string()
     }
 }
 

@@ -36,7 +36,7 @@ pub fn run(a: CompareArgs) -> Result<std::process::ExitCode> {
         prefix: format!("{}/compare-{}", a.sim.store.prefix, sc.name),
         out: &a.out,
         policy: None,
-        backend: backend.name().to_string(),
+        backend: backend.name(),
         print: true,
     };
     let report = run_scenario(&sc, &opt, &mut *start)

@@ -125,7 +125,7 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
         prefix: format!("{}/{}", a.sim.store.prefix, sc.name),
         out: &a.out,
         policy,
-        backend: backend.name().to_string(),
+        backend: backend.name(),
         print: true,
     };
     let report = run_scenario(&sc, &opt, &mut *start)

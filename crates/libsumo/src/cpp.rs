@@ -205,22 +205,24 @@ impl LibsumoCppBackend {
         self.fixed.insert(id, f.clone());
         Ok(f)
     }
-
-    fn call(&self, rc: c_int, command: impl FnOnce() -> String) -> Result<(), SumoError> {
-        self.shim.check(rc, command)
-    }
 }
 
-/// The records the shim points at.
-///
-/// # Safety
-/// `p` points at `n` initialised records (or `n` is 0).
-unsafe fn records<'a, T>(p: *const T, n: usize) -> &'a [T] {
-    if n == 0 {
-        &[]
-    } else {
-        // SAFETY: as the caller promises.
-        unsafe { std::slice::from_raw_parts(p, n) }
+impl Shim {
+    /// Calls one of the shim's readers (`read` gets the out-pointers for the records and
+    /// their count) and returns the records, valid until that reader is called again.
+    fn listed<'a, T>(
+        &self,
+        command: impl FnOnce() -> String,
+        read: impl FnOnce(*mut *const T, *mut usize) -> c_int,
+    ) -> Result<&'a [T], SumoError> {
+        let (mut p, mut n) = (std::ptr::null(), 0usize);
+        self.check(read(&mut p, &mut n), command)?;
+        Ok(if n == 0 {
+            &[]
+        } else {
+            // SAFETY: a reader that succeeded points `p` at `n` records it owns.
+            unsafe { std::slice::from_raw_parts(p, n) }
+        })
     }
 }
 
@@ -233,18 +235,17 @@ impl SumoBackend for LibsumoCppBackend {
         let mut t = 0.0;
         // SAFETY: out-pointer to a local.
         let rc = unsafe { (self.shim.step)(&mut t) };
-        self.call(rc, || "simulation.step".into())?;
+        self.shim.check(rc, || "simulation.step".into())?;
         Ok(t)
     }
 
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
-        let (mut p, mut n) = (std::ptr::null(), 0usize);
-        // SAFETY: out-pointers to locals.
-        let rc = unsafe { (self.shim.vehicles)(&mut p, &mut n) };
-        self.call(rc, || "vehicle read".into())?;
-        // SAFETY: the shim points at n records, valid until its next vehicle read (the
-        // vType read in the loop uses another of its buffers).
-        let records = unsafe { records(p, n) };
+        // (Valid through the loop: the vType read in it uses another of the shim's buffers.)
+        let records: &[LwVehicle] = self.shim.listed(
+            || "vehicle read".into(),
+            // SAFETY: out-pointers the caller provides.
+            |p, n| unsafe { (self.shim.vehicles)(p, n) },
+        )?;
         let mut out = Vec::with_capacity(records.len());
         for v in records {
             // SAFETY: the records' strings are the shim's, valid as above.
@@ -270,12 +271,12 @@ impl SumoBackend for LibsumoCppBackend {
     }
 
     fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
-        let (mut p, mut n) = (std::ptr::null(), 0usize);
-        // SAFETY: out-pointers to locals.
-        let rc = unsafe { (self.shim.persons)(&mut p, &mut n) };
-        self.call(rc, || "person read".into())?;
-        // SAFETY: the shim points at n records with valid strings.
-        let mut out: Vec<PersonObs> = unsafe { records(p, n) }
+        let records: &[LwPerson] = self.shim.listed(
+            || "person read".into(),
+            // SAFETY: out-pointers the caller provides.
+            |p, n| unsafe { (self.shim.persons)(p, n) },
+        )?;
+        let mut out: Vec<PersonObs> = records
             .iter()
             .map(|v| PersonObs {
                 // SAFETY: as above.
@@ -294,12 +295,12 @@ impl SumoBackend for LibsumoCppBackend {
 
     fn route(&mut self, vehicle: &str) -> Result<Vec<String>, SumoError> {
         let id = c(vehicle)?;
-        let (mut p, mut n) = (std::ptr::null(), 0usize);
-        // SAFETY: out-pointers to locals.
-        let rc = unsafe { (self.shim.route)(id.as_ptr(), &mut p, &mut n) };
-        self.call(rc, || format!("vehicle.getRoute({vehicle})"))?;
-        // SAFETY: n valid C strings.
-        Ok(unsafe { records(p, n) }
+        let edges: &[*const c_char] = self.shim.listed(
+            || format!("vehicle.getRoute({vehicle})"),
+            // SAFETY: a valid C string and out-pointers the caller provides.
+            |p, n| unsafe { (self.shim.route)(id.as_ptr(), p, n) },
+        )?;
+        Ok(edges
             .iter()
             // SAFETY: as above.
             .map(|&e| unsafe { text(e) })
@@ -331,28 +332,31 @@ impl SumoBackend for LibsumoCppBackend {
                 a[4].as_ptr(),
             )
         };
-        self.call(rc, || "vehicle.add".into())
+        self.shim.check(rc, || "vehicle.add".into())
     }
 
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
         let id = c(vehicle)?;
         // SAFETY: a valid C string.
         let rc = unsafe { (self.shim.set_speed)(id.as_ptr(), speed) };
-        self.call(rc, || format!("vehicle.setSpeed({vehicle})"))
+        self.shim
+            .check(rc, || format!("vehicle.setSpeed({vehicle})"))
     }
 
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
         let id = c(vehicle)?;
         // SAFETY: a valid C string.
         let rc = unsafe { (self.shim.set_speed_mode)(id.as_ptr(), mode) };
-        self.call(rc, || format!("vehicle.setSpeedMode({vehicle})"))
+        self.shim
+            .check(rc, || format!("vehicle.setSpeedMode({vehicle})"))
     }
 
     fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
         let id = c(vehicle)?;
         // SAFETY: a valid C string.
         let rc = unsafe { (self.shim.set_lane_change_mode)(id.as_ptr(), mode) };
-        self.call(rc, || format!("vehicle.setLaneChangeMode({vehicle})"))
+        self.shim
+            .check(rc, || format!("vehicle.setLaneChangeMode({vehicle})"))
     }
 
     fn move_to_xy(
@@ -370,16 +374,17 @@ impl SumoBackend for LibsumoCppBackend {
         let rc = unsafe {
             (self.shim.move_to_xy)(id.as_ptr(), e.as_ptr(), lane, x, y, angle, keep_route)
         };
-        self.call(rc, || format!("vehicle.moveToXY({vehicle})"))
+        self.shim
+            .check(rc, || format!("vehicle.moveToXY({vehicle})"))
     }
 
     fn collisions(&mut self) -> Result<Vec<CollisionObs>, SumoError> {
-        let (mut p, mut n) = (std::ptr::null(), 0usize);
-        // SAFETY: out-pointers to locals.
-        let rc = unsafe { (self.shim.collisions)(&mut p, &mut n) };
-        self.call(rc, || "simulation.getCollisions".into())?;
-        // SAFETY: n records with valid strings.
-        let mut out: Vec<CollisionObs> = unsafe { records(p, n) }
+        let records: &[LwCollision] = self.shim.listed(
+            || "simulation.getCollisions".into(),
+            // SAFETY: out-pointers the caller provides.
+            |p, n| unsafe { (self.shim.collisions)(p, n) },
+        )?;
+        let mut out: Vec<CollisionObs> = records
             .iter()
             .map(|r| {
                 // SAFETY: as above.
@@ -401,7 +406,8 @@ impl SumoBackend for LibsumoCppBackend {
         let mut n = 0;
         // SAFETY: out-pointer to a local.
         let rc = unsafe { (self.shim.min_expected)(&mut n) };
-        self.call(rc, || "simulation.getMinExpectedNumber".into())?;
+        self.shim
+            .check(rc, || "simulation.getMinExpectedNumber".into())?;
         Ok(n)
     }
 
@@ -411,7 +417,7 @@ impl SumoBackend for LibsumoCppBackend {
         }
         // SAFETY: no arguments.
         let rc = unsafe { (self.shim.close)() };
-        self.call(rc, || "simulation.close".into())
+        self.shim.check(rc, || "simulation.close".into())
     }
 }
 

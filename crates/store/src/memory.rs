@@ -115,11 +115,7 @@ impl Kv for MemoryKv {
         puts: &[(String, Vec<u8>)],
         deletes: &[String],
     ) -> Result<Option<i64>, StoreError> {
-        let mut g = self.lock();
-        if !g.holds(guards) {
-            return Ok(None);
-        }
-        Ok(Some(g.apply_with_deletes(puts.to_vec(), deletes)))
+        self.txn_owned(guards, puts.to_vec(), deletes)
     }
 
     fn txn_owned(
