@@ -18,7 +18,12 @@ fn peak_rss_mib() -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
-pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process::ExitCode> {
+pub fn run(
+    path: &std::path::Path,
+    duration: Option<f64>,
+    only: &[BackendArg],
+    with_etcd: bool,
+) -> Result<std::process::ExitCode> {
     let sim = |store: StoreKind, backend: BackendArg| SimArgs {
         store: StoreArgs {
             kind: store,
@@ -35,7 +40,7 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
     sc.expect.clear();
     sc.run.truncate(1);
     let out = std::path::PathBuf::from("target/bench-cosim");
-    let backends: Vec<BackendArg> = if cfg!(feature = "libsumo") {
+    let built: Vec<BackendArg> = if cfg!(feature = "libsumo") {
         vec![
             BackendArg::Libsumo,
             BackendArg::LibsumoCpp,
@@ -43,6 +48,23 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
         ]
     } else {
         vec![BackendArg::Traci]
+    };
+    if let Some(b) = only.iter().find(|b| !built.contains(b)) {
+        anyhow::bail!(
+            "backend {} is not built into this leaseway (build with --features libsumo)",
+            b.name()
+        );
+    }
+    // The first row (SUMO alone on the first of these) is the baseline of "vs SUMO alone".
+    let backends: Vec<BackendArg> = if only.is_empty() {
+        built
+    } else {
+        built.into_iter().filter(|b| only.contains(b)).collect()
+    };
+    let stores: &[StoreKind] = if with_etcd {
+        &[StoreKind::Memory, StoreKind::Etcd]
+    } else {
+        &[StoreKind::Memory]
     };
     let mut rows: Vec<(String, BackendArg, f64, f64, f64)> = Vec::new();
     // Fast runs: best of three (the first also warms up libsumo's import and the page
@@ -73,7 +95,7 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
     }
     for (store, b) in backends
         .iter()
-        .flat_map(|&b| [(StoreKind::Memory, b), (StoreKind::Etcd, b)])
+        .flat_map(|&b| stores.iter().map(move |&s| (s, b)))
     {
         let reps = if store == StoreKind::Memory { 3 } else { 1 };
         let mut best = (0.0, f64::INFINITY);
@@ -129,7 +151,7 @@ pub fn run(path: &std::path::Path, duration: Option<f64>) -> Result<std::process
             rss
         );
     }
-    println!("(\"vs SUMO alone\": against SUMO alone through libsumo (Python), the first row; \"same backend\": against SUMO alone through the row's own backend)");
+    println!("(\"vs SUMO alone\": against the first row, SUMO alone through {}; \"same backend\": against SUMO alone through the row's own backend)", backends[0].name());
     println!("(peak RSS is this process's high-water mark so far: libsumo runs in-process, a TraCI SUMO is a separate process)");
     Ok(std::process::ExitCode::SUCCESS)
 }

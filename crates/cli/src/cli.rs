@@ -338,9 +338,17 @@ pub struct BenchArgs {
     /// Lease operations per client and level.
     #[arg(long, default_value_t = 300)]
     pub ops: usize,
-    /// Skip the etcd part.
+    /// Skip the etcd part (with --cosim: the runs on etcd).
     #[arg(long)]
     pub no_etcd: bool,
+    /// With --cosim: only these backends (comma-separated; default: all that are built in).
+    #[arg(
+        long = "backend",
+        value_enum,
+        value_delimiter = ',',
+        requires = "cosim"
+    )]
+    pub backends: Vec<BackendArg>,
     /// Co-simulation benchmark instead: this scenario (e.g. scenarios/city-60.toml) with
     /// SUMO alone, then with leaseway on the memory store and on etcd, libsumo and TraCI.
     #[arg(long)]

@@ -43,17 +43,18 @@ impl Mirror {
         })
     }
 
-    /// Applies every event that has arrived. An error when the watch has ended (etcd
-    /// went away): the caller starts a new mirror.
-    pub fn sync(&mut self, ops: &mut OpCounts) -> Result<(), StoreError> {
+    /// Applies every event that has arrived; whether any changed the copy. An error when
+    /// the watch has ended (etcd went away): the caller starts a new mirror.
+    pub fn sync(&mut self, ops: &mut OpCounts) -> Result<bool, StoreError> {
+        let mut changed = false;
         loop {
             match self.rx.try_recv() {
                 Ok(ev) => {
                     ops.bytes_read +=
                         (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
-                    self.apply(ev);
+                    changed |= self.apply(ev);
                 }
-                Err(TryRecvError::Empty) => return Ok(()),
+                Err(TryRecvError::Empty) => return Ok(changed),
                 Err(TryRecvError::Disconnected) => {
                     return Err(StoreError::Unavailable {
                         endpoint: "watch".into(),
@@ -64,7 +65,8 @@ impl Mirror {
         }
     }
 
-    fn apply(&mut self, ev: WatchEvent) {
+    /// Whether it changed the copy.
+    fn apply(&mut self, ev: WatchEvent) -> bool {
         // A change we already hold (our own commit, noted before its event came) or an
         // older one is not applied again.
         if self
@@ -72,22 +74,21 @@ impl Mirror {
             .get(&ev.key)
             .is_some_and(|(_, r)| *r >= ev.revision)
         {
-            return;
+            return false;
         }
         match ev.value {
             Some(v) => {
                 self.values.insert(ev.key, (v, ev.revision));
+                true
             }
-            None => {
-                self.values.remove(&ev.key);
-            }
+            None => self.values.remove(&ev.key).is_some(),
         }
     }
 
     /// Records a write this process made at `revision` (so the copy does not wait for its
     /// own event).
     pub fn note(&mut self, key: &str, value: &[u8], revision: i64) {
-        self.apply(WatchEvent {
+        let _ = self.apply(WatchEvent {
             key: key.to_string(),
             value: Some(value.to_vec()),
             revision,
@@ -160,6 +161,9 @@ impl LeaseStore {
 /// One intersection's lease table, kept current by watch.
 pub struct TableWatch {
     mirror: Mirror,
+    /// The mirror's table, decoded, while the mirror holds exactly it (each block at its
+    /// version): most steps nobody else wrote, and the table is not decoded again.
+    decoded: Option<LeaseTable>,
 }
 
 impl TableWatch {
@@ -168,6 +172,7 @@ impl TableWatch {
         let prefix = store.layout().lease_prefix(&store.intersection().spec.name);
         Ok(TableWatch {
             mirror: Mirror::start(store, &prefix, ops)?,
+            decoded: None,
         })
     }
 
@@ -178,8 +183,15 @@ impl TableWatch {
         store: &LeaseStore,
         ops: &mut OpCounts,
     ) -> Result<LeaseTable, StoreError> {
-        self.mirror.sync(ops)?;
-        store.decode_table(self.mirror.iter())
+        if self.mirror.sync(ops)? {
+            self.decoded = None;
+        }
+        if let Some(t) = &self.decoded {
+            return Ok(t.clone());
+        }
+        let t = store.decode_table(self.mirror.iter())?;
+        self.decoded = Some(t.clone());
+        Ok(t)
     }
 
     /// Records what this process committed at `revision`: the blocks of `new` that
@@ -191,6 +203,7 @@ impl TableWatch {
         new: &LeaseTable,
         revision: i64,
     ) {
+        self.decoded = None;
         for b in read.changed_blocks(new) {
             let (key, bytes) = store.block_doc(b, new);
             self.mirror.note(&key, &bytes, revision);
@@ -200,12 +213,26 @@ impl TableWatch {
     /// Records `table` as this process last committed it: each block whose version is
     /// newer than the copy's.
     pub fn note_table(&mut self, store: &LeaseStore, table: &LeaseTable) {
+        let decoded = self.decoded.take();
+        let mut exact = decoded.is_some();
         for (i, bl) in table.blocks.iter().enumerate() {
             let b = leaseway_core::BlockId(i as u16);
-            if bl.version > self.mirror.get(store.block_key(b)).map_or(0, |(_, r)| r) {
+            // The decoded copy has each block at the mirror's revision.
+            let held = match &decoded {
+                Some(d) => d.blocks.get(i).map_or(0, |x| x.version),
+                None => self.mirror.get(store.block_key(b)).map_or(0, |(_, r)| r),
+            };
+            if bl.version > held {
                 let (key, bytes) = store.block_doc_as_written(b, table);
                 self.mirror.note(&key, &bytes, bl.version);
+            } else if bl.version < held || (held == 0 && !bl.leases.is_empty()) {
+                exact = false;
             }
+        }
+        // Every block now as `table` has it (a block at the same version is the same
+        // document): the mirror holds `table`.
+        if exact && decoded.is_some_and(|d| d.blocks.len() == table.blocks.len()) {
+            self.decoded = Some(table.clone());
         }
     }
 }

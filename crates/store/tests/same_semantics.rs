@@ -581,3 +581,58 @@ fn a_bad_value_arriving_by_watch_is_reported_with_its_key() {
         assert!(err.contains(&key), "{}: {err}", b.name);
     }
 }
+
+#[test]
+fn a_watched_table_kept_decoded_still_follows_other_writers_and_bad_values() {
+    // The co-simulation's path: the table from the watch, agents deciding on a cached
+    // copy, the copy noted back; the next step's table is the noted one without a decode,
+    // until another writer's commit (or a bad value) arrives.
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let layout = Layout {
+            prefix: format!("/kept-{}", b.name),
+        };
+        let mine = LeaseStore::new(b.kv.clone(), layout.clone(), ix.clone());
+        let other = LeaseStore::new(b.kv.clone(), layout.clone(), ix.clone());
+        let (mut ops, mut theirs) = (OpCounts::default(), OpCounts::default());
+        let mut w = TableWatch::start(&mine, &mut ops).unwrap();
+        let mut cache = Some(w.table(&mine, &mut ops).unwrap());
+        let me = car(&ix, "me", Approach::North);
+        mine.step_cached(&mut cache, &sched, Time(0), &[me], 5, &mut ops)
+            .unwrap();
+        let noted = cache.unwrap();
+        w.note_table(&mine, &noted);
+        assert!(!noted.windows_of(&"me".into()).is_empty(), "{}", b.name);
+        assert_eq!(w.table(&mine, &mut ops).unwrap(), noted, "{}", b.name);
+        assert_eq!(
+            other.read(&mut theirs).unwrap(),
+            noted,
+            "{}: the noted copy is the store's table",
+            b.name
+        );
+        other
+            .step(
+                &sched,
+                Time(0),
+                &[car(&ix, "late", Approach::South)],
+                5,
+                &mut theirs,
+            )
+            .unwrap();
+        let truth = other.read(&mut theirs).unwrap();
+        assert!(
+            eventually(|| w.table(&mine, &mut ops).unwrap() == truth),
+            "{}: the other writer's commit replaces the kept copy",
+            b.name
+        );
+        let key = layout.block_key("lab", "g0_0");
+        b.kv.put(&key, b"not a lease document").unwrap();
+        assert!(
+            eventually(|| w
+                .table(&mine, &mut ops)
+                .is_err_and(|e| e.to_string().contains(&key))),
+            "{}: a bad value is reported, not hidden by the kept copy",
+            b.name
+        );
+    }
+}
