@@ -1180,3 +1180,34 @@ fn on_the_mat_a_car_over_its_line_by_a_hair_is_crossing() {
     };
     assert_eq!(sched.phase(&before), Phase::Planning);
 }
+
+/// A lease's document keeps its flat shape (what the etcd lease table holds and what other
+/// tools read): owner, kind, start, end, and `committed` only when set; it reads back the
+/// same, and an unknown field is ignored.
+#[test]
+fn a_lease_document_is_flat_and_reads_back() {
+    let mut l = Lease::new(
+        "v2v.e1".into(),
+        ParticipantKind::V2v,
+        Window::new(Time(1200), Time(3400)),
+    );
+    assert_eq!(
+        serde_json::to_string(&l).unwrap(),
+        r#"{"owner":"v2v.e1","kind":"v2v","start":1200,"end":3400}"#
+    );
+    l.committed = true;
+    let doc = serde_json::to_string(&l).unwrap();
+    assert_eq!(
+        doc,
+        r#"{"owner":"v2v.e1","kind":"v2v","start":1200,"end":3400,"committed":true}"#
+    );
+    assert_eq!(serde_json::from_str::<Lease>(&doc).unwrap(), l);
+    let extra = r#"{"owner":"p1","kind":"pedestrian","start":5,"end":9,"note":"x"}"#;
+    let p: Lease = serde_json::from_str(extra).unwrap();
+    assert_eq!(
+        (p.window.start, p.window.end, p.committed),
+        (Time(5), Time(9), false)
+    );
+    let missing = serde_json::from_str::<Lease>(r#"{"owner":"p1","kind":"pedestrian","start":5}"#);
+    assert!(missing.unwrap_err().to_string().contains("end"));
+}

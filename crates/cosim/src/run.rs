@@ -503,9 +503,11 @@ pub fn run_variant(
             }
             b.publish_traffic(t, &seen, &store).map_err(store_err)?;
         }
-        // Each object's candidate paths, once per step (not once per observer).
+        // Each object's candidate paths, once per step (not once per observer), and only
+        // for objects some deciding agent sees.
         let bridged = Instant::now();
-        let seen_parts: Vec<Vec<Participant>> = seen.iter().map(|o| participants(&ix, o)).collect();
+        let seen_parts: Vec<std::cell::OnceCell<Vec<Participant>>> =
+            seen.iter().map(|_| std::cell::OnceCell::new()).collect();
         let mut table_dumped = false;
         // The agents take turns: each starts from the table as the previous one left it
         // (a guarded commit still catches a physical car's agent writing in between).
@@ -699,7 +701,7 @@ pub fn run_variant(
                     .enumerate()
                     .filter(|(j, (o, _))| sees(*j, o))
                 {
-                    ps.extend(parts.iter().cloned());
+                    ps.extend(parts.get_or_init(|| participants(&ix, o)).iter().cloned());
                     mine.push(o);
                 }
             }

@@ -347,21 +347,19 @@ impl LeaseStore {
         )
     }
 
-    /// As [`LeaseStore::block_doc`], reusing the document this process committed when
-    /// the block's version is that commit's.
-    pub fn block_doc_as_written(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
-        let cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
-        match &cache[b.0 as usize] {
+    /// Block `b`'s document as `table` has it: the one this process committed when the
+    /// block's version is that commit's (handed over: it is asked for once), else encoded.
+    pub fn take_doc_as_written(&self, b: BlockId, table: &LeaseTable) -> Vec<u8> {
+        let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
+        match &mut cache[b.0 as usize] {
             Some(Cached {
                 revision,
-                doc: Some(doc),
+                doc: doc @ Some(_),
                 ..
-            }) if *revision == table.block(b).version => {
-                (self.block_key(b).to_string(), doc.clone())
-            }
+            }) if *revision == table.block(b).version => doc.take().expect("matched Some"),
             _ => {
                 drop(cache);
-                self.block_doc(b, table)
+                self.block_doc(b, table).1
             }
         }
     }

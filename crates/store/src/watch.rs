@@ -87,12 +87,14 @@ impl Mirror {
 
     /// Records a write this process made at `revision` (so the copy does not wait for its
     /// own event).
-    pub fn note(&mut self, key: &str, value: &[u8], revision: i64) {
-        let _ = self.apply(WatchEvent {
-            key: key.to_string(),
-            value: Some(value.to_vec()),
-            revision,
-        });
+    pub fn note(&mut self, key: &str, value: Vec<u8>, revision: i64) {
+        match self.values.get_mut(key) {
+            Some(held) if held.1 >= revision => {}
+            Some(held) => *held = (value, revision),
+            None => {
+                self.values.insert(key.to_string(), (value, revision));
+            }
+        }
     }
 
     /// The value of `key`, with its mod revision.
@@ -206,7 +208,7 @@ impl TableWatch {
         self.decoded = None;
         for b in read.changed_blocks(new) {
             let (key, bytes) = store.block_doc(b, new);
-            self.mirror.note(&key, &bytes, revision);
+            self.mirror.note(&key, bytes, revision);
         }
     }
 
@@ -223,8 +225,8 @@ impl TableWatch {
                 None => self.mirror.get(store.block_key(b)).map_or(0, |(_, r)| r),
             };
             if bl.version > held {
-                let (key, bytes) = store.block_doc_as_written(b, table);
-                self.mirror.note(&key, &bytes, bl.version);
+                let bytes = store.take_doc_as_written(b, table);
+                self.mirror.note(store.block_key(b), bytes, bl.version);
             } else if bl.version < held || (held == 0 && !bl.leases.is_empty()) {
                 exact = false;
             }
