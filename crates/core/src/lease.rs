@@ -216,6 +216,14 @@ impl LeaseTable {
             .collect()
     }
 
+    /// Whether any of `owner`'s windows has begun by `now` (as `windows_of` would say,
+    /// without collecting them).
+    pub fn has_begun(&self, owner: &ParticipantId, now: Time) -> bool {
+        self.blocks
+            .iter()
+            .any(|bl| bl.of(owner).is_some_and(|l| l.window.start <= now))
+    }
+
     /// Removes all of `owner`'s leases; true if there were any.
     pub fn remove_owner(&mut self, owner: &ParticipantId) -> bool {
         let mut any = false;

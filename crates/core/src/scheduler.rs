@@ -523,9 +523,7 @@ impl Scheduler {
                 // held in the box stood 44 s for a non-V2V car that, stopped, waited for it:
                 // the rule applied only in the held car's own decision, which did not see it.)
                 let crossing_waits = t.block(b.block).leases.iter().any(|l| {
-                    l.kind == ParticipantKind::V2v
-                        && l.committed
-                        && t.windows_of(&l.owner).iter().any(|(_, w)| w.start <= now)
+                    l.kind == ParticipantKind::V2v && l.committed && t.has_begun(&l.owner, now)
                 });
                 if committed.contains(&b.block) || crossing_waits {
                     continue;

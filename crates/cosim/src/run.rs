@@ -206,7 +206,7 @@ pub fn run_variant(
     let trace_steps: Option<f64> = std::env::var("LEASEWAY_TRACE_STEPS")
         .ok()
         .and_then(|x| x.parse().ok());
-    for _ in 0..steps {
+    for step in 1..=steps {
         if let Some(p) = pacer.as_mut() {
             p.begin();
         }
@@ -220,7 +220,9 @@ pub fn run_variant(
             sumo_pairs.entry(pair(&c.collider, &c.victim)).or_insert(t);
         }
         for p in &persons {
-            pedestrians_seen.insert(p.id.clone());
+            if !pedestrians_seen.contains(&p.id) {
+                pedestrians_seen.insert(p.id.clone());
+            }
         }
         // New vehicles: kind, movement, and who drives them.
         for veh in &vehicles {
@@ -944,7 +946,10 @@ pub fn run_variant(
                 eprintln!("step t={t:.1}: {:.3} ms: sumo {:.3}, reads+perception {:.3}, bridge {:.3}, agents {:.3}, publish+physics+checks {:.3}", ms(step_began, end), ms(step_began, sumo_stepped), ms(sumo_stepped, perceived), ms(perceived, bridged), ms(bridged, decided), ms(decided, end));
             }
         }
-        bar.inc(1);
+        // Every 16th step (a bar update cost 1% of a fast run); the bar draws at 20 Hz anyway.
+        if step % 16 == 0 {
+            bar.set_position(step);
+        }
         if let Some(p) = pacer.as_mut() {
             p.end();
         }
