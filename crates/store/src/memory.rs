@@ -2,14 +2,19 @@
 
 use crate::kv::{Guard, KeyValue, Kv, WatchEvent};
 use crate::StoreError;
-use std::collections::BTreeMap;
+use std::collections::{BTreeSet, HashMap};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Mutex;
 
 #[derive(Default)]
 struct Inner {
     revision: i64,
-    data: BTreeMap<String, (Vec<u8>, i64)>,
+    /// Value and mod revision by key: a hash map, because most writes replace a key's
+    /// value (a car's state every step) and long keys with a shared prefix made every
+    /// ordered lookup a dozen long comparisons.
+    data: HashMap<String, (Vec<u8>, i64)>,
+    /// The same keys in order, for prefix reads (changed only when a key comes or goes).
+    order: BTreeSet<String>,
     watchers: Vec<(String, Sender<WatchEvent>)>,
 }
 
@@ -38,6 +43,20 @@ impl MemoryKv {
 }
 
 impl Inner {
+    /// The keys under `prefix` in order, with value and mod revision.
+    fn under<'a>(
+        &'a self,
+        prefix: &'a str,
+    ) -> impl Iterator<Item = (&'a String, &'a (Vec<u8>, i64))> + 'a {
+        self.order
+            .range::<str, _>((
+                std::ops::Bound::Included(prefix),
+                std::ops::Bound::Unbounded,
+            ))
+            .take_while(move |k| k.starts_with(prefix))
+            .map(|k| (k, &self.data[k]))
+    }
+
     /// Whether every guard holds now.
     fn holds(&self, guards: &[Guard]) -> bool {
         guards.iter().all(|gd| match gd {
@@ -59,6 +78,7 @@ impl Inner {
         let rev = self.apply_owned(puts);
         for k in present {
             self.data.remove(k);
+            self.order.remove(k);
             self.watchers.retain(|(p, tx)| {
                 !k.starts_with(p.as_str())
                     || tx
@@ -87,7 +107,13 @@ impl Inner {
                         })
                         .is_ok()
             });
-            self.data.insert(k, (v, rev));
+            match self.data.get_mut(&k) {
+                Some(held) => *held = (v, rev),
+                None => {
+                    self.order.insert(k.clone());
+                    self.data.insert(k, (v, rev));
+                }
+            }
         }
         rev
     }
@@ -97,9 +123,7 @@ impl Kv for MemoryKv {
     fn get_prefix(&self, prefix: &str) -> Result<(Vec<KeyValue>, i64), StoreError> {
         let g = self.lock();
         let kvs = g
-            .data
-            .range(prefix.to_string()..)
-            .take_while(|(k, _)| k.starts_with(prefix))
+            .under(prefix)
             .map(|(k, (v, r))| KeyValue {
                 key: k.clone(),
                 value: v.clone(),
@@ -143,11 +167,7 @@ impl Kv for MemoryKv {
         // As etcd: every change after revision `after`. This store keeps no history, so
         // a key changed since then is sent once, as it is now (etcd would send each
         // change; the last one, which is what a mirror keeps, is the same).
-        for (k, (v, r)) in g
-            .data
-            .range(prefix.to_string()..)
-            .take_while(|(k, _)| k.starts_with(prefix))
-        {
+        for (k, (v, r)) in g.under(prefix) {
             if *r > after {
                 let _ = tx.send(WatchEvent {
                     key: k.clone(),
