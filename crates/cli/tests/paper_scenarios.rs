@@ -66,6 +66,16 @@ fn run_paper(name: &str) -> serde_json::Value {
         if x["collisions"] != 0 {
             continue;
         }
+        // A simulated QCar brakes through its motor model: never harder than the limit the
+        // scheduler plans stops with (in the report for every run; SUMO-driven city cars can
+        // exceed it, see the README).
+        let b = &x["braking"];
+        assert_eq!(b["steps_over"], 0, "{name}/{run}: {b}");
+        assert!(
+            b["max_decel"].as_f64().unwrap() <= b["limit"].as_f64().unwrap() * 1.01
+                && b["max_decel"].as_f64().unwrap() > 0.1,
+            "{name}/{run}: they braked, within the limit: {b}"
+        );
         for q in qcars {
             let drift = q["odometry_drift_m"].as_f64().unwrap();
             let rms = q["speed_rms_error_mps"].as_f64().unwrap();

@@ -114,6 +114,12 @@ pub struct RunReport {
     pub collisions_into_standing: usize,
     /// Who collided with whom, when, which checks saw it, and who stood still then.
     pub colliding_pairs: Vec<String>,
+    /// How hard the connected cars braked.
+    pub braking: Braking,
+    /// A vehicle's footprint touching a walker on the pavement at a corner, its centre
+    /// outside the vehicle (a turning car's body over the kerb edge; SUMO reported none
+    /// of them): not collisions. Who, and when first.
+    pub kerb_contacts: Vec<String>,
     /// Mean SUMO time loss of arrived vehicles, s.
     pub mean_delay_s: f64,
     /// Arrived vehicles per hour.
@@ -281,6 +287,20 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
     }
     for name in order {
         let x = &r.runs[name];
+        let b = &x.braking;
+        if b.steps_over > 0 {
+            println!(
+                "  {name}: connected cars braked up to {:.1} m/s^2, {} car-steps harder than the scheduler's emergency limit ({:.1} m/s^2; SUMO applies an emergency stop at once)",
+                b.max_decel, b.steps_over, b.limit
+            );
+        }
+        if !x.kerb_contacts.is_empty() {
+            println!(
+                "  {name}: {} kerb contacts, not counted as collisions (a turning car's body over the kerb edge where a walker stood on the pavement): {}",
+                x.kerb_contacts.len(),
+                x.kerb_contacts.join(", ")
+            );
+        }
         if let Some(rt) = &x.realtime {
             println!(
                 "  {name}: real time, {} steps, {} late ({} from their own work, {} from the machine's stalls of the process; latest {:.1} ms past its deadline), step work p99 {:.1} ms, woke up to {:.1} ms late; the machine stalled a sleeping thread {} times (up to {:.0} ms)",
@@ -320,4 +340,17 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
             );
         }
     }
+}
+
+/// The connected cars' hardest braking, step to step (intersection frame, m/s^2).
+/// SUMO applies an emergency speed command (its deceleration limit off) within one step, so
+/// a stop the scheduler asks for late can exceed what a car can brake: counted here.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Braking {
+    /// The hardest, m/s^2.
+    pub max_decel: f64,
+    /// The scheduler's emergency braking limit (`limits.emergency_brake`), m/s^2.
+    pub limit: f64,
+    /// Car-steps braking harder than the limit (by over 1%).
+    pub steps_over: usize,
 }

@@ -185,6 +185,11 @@ pub fn run_variant(
         BTreeMap<(String, String), f64>,
         BTreeMap<(String, String), f64>,
     ) = (BTreeMap::new(), BTreeMap::new());
+    // Footprint contacts with walkers on the pavement (see `world::kerb_contact`): not
+    // collisions, reported beside them.
+    let mut kerb_pairs: BTreeMap<(String, String), f64> = BTreeMap::new();
+    // Connected cars' hardest braking, against the scheduler's emergency limit.
+    let mut braking = crate::report::Braking::default();
     // Each colliding pair's standing still at first contact (a, b), from the speeds of
     // this step and the one before.
     let mut contact: BTreeMap<(String, String), (bool, bool)> = BTreeMap::new();
@@ -244,6 +249,7 @@ pub fn run_variant(
                         last_speed: None,
                         last_mode: -1,
                         prev: None,
+                        prev_speed: None,
                         lane_kept: true,
                     },
                 );
@@ -273,6 +279,7 @@ pub fn run_variant(
                 last_speed: None,
                 last_mode: -1,
                 prev: None,
+                prev_speed: None,
                 lane_kept: false,
             };
             let ignores_rules = kind == VehicleKind::Blind
@@ -641,6 +648,17 @@ pub fn run_variant(
                 if true_phase == Phase::PostCrossing && tr.exited.is_none() {
                     tr.exited = Some(at(last));
                 }
+                // How hard it braked since the last step (consecutive steps only).
+                if let (Some((t0, _)), Some(v0)) = (tr.prev, tr.prev_speed) {
+                    if (t - t0 - sc.step_s).abs() < 1e-6 {
+                        let decel = (v0 - truth.speed) / sc.step_s;
+                        braking.max_decel = braking.max_decel.max(decel);
+                        if decel > cfg.limits.emergency_brake * 1.01 {
+                            braking.steps_over += 1;
+                        }
+                    }
+                }
+                tr.prev_speed = Some(truth.speed);
                 tr.prev = Some((t, s));
             }
             if qcar && !v.communication {
@@ -911,7 +929,21 @@ pub fn run_variant(
             .chain(&obstacles_now)
             .cloned()
             .collect();
-        for p in overlapping_pairs(&shapes) {
+        let overlaps = overlapping_pairs(&shapes);
+        for p in overlaps.kerb {
+            kerb_pairs.entry(p).or_insert(t);
+        }
+        for p in overlaps.collisions {
+            if trace && !footprint_pairs.contains_key(&p) {
+                // Where the two footprints were when they first touched.
+                for s in shapes.iter().filter(|s| s.id == p.0 || s.id == p.1) {
+                    let o = &s.obb;
+                    eprintln!(
+                        "footprint t={t:.1} {} centre ({:.2}, {:.2}) axis ({:.3}, {:.3}) half {:.2} x {:.2}",
+                        s.id, o.center.x, o.center.y, o.axis.x, o.axis.y, o.half_len, o.half_width
+                    );
+                }
+            }
             footprint_pairs.entry(p).or_insert(t);
         }
         // Who stood still when a pair first touched: this step's speeds and the last
@@ -1042,6 +1074,15 @@ pub fn run_variant(
         perception: sensing.as_ref().map(|s| s.report()),
         physical,
         realtime: pacer.as_ref().map(|p| p.report()),
+        braking: crate::report::Braking {
+            limit: cfg.limits.emergency_brake,
+            ..braking
+        },
+        kerb_contacts: kerb_pairs
+            .iter()
+            .filter(|(k, _)| !sumo_pairs.contains_key(*k) && !footprint_pairs.contains_key(*k))
+            .map(|((a, b), at)| format!("{a} x {b} at {at:.1} s"))
+            .collect(),
         colliding_pairs: all_pairs
             .into_iter()
             .map(|((a, b), at)| {
