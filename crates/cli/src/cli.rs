@@ -28,6 +28,13 @@ pub enum Command {
     /// with the lease table in etcd (started here unless --etcd is given) or in
     /// memory; prints a summary table and writes report.json.
     Study(StudyArgs),
+    /// Run a scenario over many seeds (--seeds 1-48), each a `leaseway run` of its own,
+    /// several at once (memory store unless --store etcd), and sum them up: seeds passing
+    /// every expectation, vehicles served, the spread of the mean delay, colliding pairs by
+    /// kind of participant, kerb contacts, hard braking. Writes sweep.json and each seed's
+    /// outputs (report.json, SUMO's, run.log) under --out/s<seed>. Exits 1 when a seed
+    /// failed an expectation, 2 when one could not run.
+    Sweep(SweepArgs),
     /// Print the live lease table of an intersection, per block (--watch: on every change).
     Leases(LeasesArgs),
     /// Benchmarks: scheduler decision time, and lease operations through the etcd
@@ -436,6 +443,33 @@ pub struct RunArgs {
     pub policy: Option<String>,
     #[command(flatten)]
     pub sim: SimArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// The scenario file, e.g. scenarios/city-60.toml.
+    pub scenario: PathBuf,
+    /// Seeds: a range (`1-48`), a list (`1,5,9`), or both (`1-8,12`).
+    #[arg(long, default_value = "1-8")]
+    pub seeds: String,
+    /// Runs at once (default: one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output directory (each seed in s<seed>/).
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+    /// Where each run's lease table lives (an etcd of its own per run, or in memory).
+    #[arg(long = "store", value_name = "STORE", value_enum, default_value_t = StoreKind::Memory)]
+    pub store: StoreKind,
+    /// How to drive SUMO (default: libsumo when built in, else traci).
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendArg>,
+    /// Overrides the scenario's duration, simulated seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Run only this policy at a leaseway junction (lock, lease, lease-grid).
+    #[arg(long)]
+    pub policy: Option<String>,
 }
 
 #[derive(Args, Debug)]

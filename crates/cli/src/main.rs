@@ -12,6 +12,7 @@ mod leases;
 mod perceive;
 mod runcmd;
 mod study;
+mod sweep;
 
 use clap::Parser;
 
@@ -37,6 +38,7 @@ fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
         cli::Command::Run(a) => runcmd::run(a),
         cli::Command::Compare(a) => compare::run(a),
         cli::Command::Study(a) => study::run(a),
+        cli::Command::Sweep(a) => sweep::run(a),
         cli::Command::Leases(a) => leases::run(a),
         cli::Command::Bench(a) => bench::run(a),
         cli::Command::Detect(a) => detect::run(a),
