@@ -400,6 +400,16 @@ pub enum BackendArg {
     Traci,
 }
 
+impl StoreKind {
+    /// The name `--store` takes.
+    pub fn name(self) -> String {
+        self.to_possible_value()
+            .expect("no store is skipped")
+            .get_name()
+            .to_string()
+    }
+}
+
 impl BackendArg {
     /// The name `--backend` takes, as reports record it.
     pub fn name(self) -> String {

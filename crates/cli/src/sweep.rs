@@ -147,10 +147,7 @@ fn run_args(a: &SweepArgs, seed: u64, dir: &Path) -> Vec<String> {
         "--seed".into(),
         seed.to_string(),
         "--store".into(),
-        match a.store {
-            StoreKind::Memory => "memory".into(),
-            StoreKind::Etcd => "etcd".into(),
-        },
+        a.store.name(),
     ];
     if let Some(b) = a.backend {
         v.extend(["--backend".into(), b.name().to_string()]);
@@ -342,10 +339,7 @@ impl Summary {
             a.scenario.display(),
             self.seeds,
             a.seeds,
-            match a.store {
-                StoreKind::Memory => "memory",
-                StoreKind::Etcd => "etcd",
-            }
+            a.store.name()
         );
         let line = |k: &str, v: String| println!("  {k:<34} {v}");
         line(

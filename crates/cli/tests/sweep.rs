@@ -5,6 +5,14 @@
 mod common;
 use common::*;
 
+fn sweep_json(out: &std::path::Path) -> serde_json::Value {
+    let f = out.join("sweep.json");
+    serde_json::from_str(
+        &std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display())),
+    )
+    .unwrap()
+}
+
 #[test]
 fn a_sweep_runs_every_seed_and_sums_them_up() {
     let out = tmp("sweep");
@@ -22,8 +30,7 @@ fn a_sweep_runs_every_seed_and_sums_them_up() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let j = sweep_json(&out);
     let seeds: Vec<u64> = j["seeds"]
         .as_array()
         .unwrap()
@@ -69,8 +76,7 @@ fn a_sweep_of_passing_seeds_exits_0_and_bad_seeds_are_an_error() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let j = sweep_json(&out);
     assert_eq!(j["summary"]["passing"], 2, "{j}");
     assert_eq!(j["summary"]["colliding_pairs"], 0, "{j}");
     let bad = leaseway(&[

@@ -216,7 +216,10 @@ impl TableWatch {
     /// newer than the copy's.
     pub fn note_table(&mut self, store: &LeaseStore, table: &LeaseTable) {
         let decoded = self.decoded.take();
-        let mut exact = decoded.is_some();
+        // Only a decoded copy of the same shape can be carried forward.
+        let mut exact = decoded
+            .as_ref()
+            .is_some_and(|d| d.blocks.len() == table.blocks.len());
         for (i, bl) in table.blocks.iter().enumerate() {
             let b = leaseway_core::BlockId(i as u16);
             // The decoded copy has each block at the mirror's revision.
@@ -233,7 +236,7 @@ impl TableWatch {
         }
         // Every block now as `table` has it (a block at the same version is the same
         // document): the mirror holds `table`.
-        if exact && decoded.is_some_and(|d| d.blocks.len() == table.blocks.len()) {
+        if exact {
             self.decoded = Some(table.clone());
         }
     }
