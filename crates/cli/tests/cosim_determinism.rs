@@ -132,6 +132,16 @@ fn shortened_city_60_on_etcd_reports_and_never_overlaps_leases() {
     assert!(r["comm"]["etcd_ops"].as_u64().unwrap() > 1000);
     assert!(r["comm"]["bytes_per_vehicle_per_s"].as_f64().unwrap() > 0.0);
     assert!(r["sim_seconds"].as_f64().unwrap() >= 149.9);
+    // Emergency stops are braked at the car's limit (scenario default `emergency_stops =
+    // "physical"`), not made within one SUMO step: some car braked harder than SUMO's
+    // normal 4.5 m/s^2, none harder than the limit.
+    let b = &r["braking"];
+    assert_eq!(b["steps_over"], 0, "{b}");
+    let (max, limit) = (
+        b["max_decel"].as_f64().unwrap(),
+        b["limit"].as_f64().unwrap(),
+    );
+    assert!(max > 4.6 && max <= limit * 1.01, "{b}");
 }
 
 #[test]

@@ -1040,14 +1040,26 @@ impl Scheduler {
                 }
                 None => want,
             };
-            extended |= self.extend(now, p, b.block, want, inside_now && standing, t, events);
+            let held = if inside_now && standing {
+                Held::In
+            } else {
+                Held::No
+            };
+            extended |= self.extend(now, p, b.block, want, held, t, events);
             let got = t.block(b.block).of(&p.id).map(|l| l.window);
             // Extended less than asked (a committed car's lease comes next) and not enough
             // to be out of a block it has not entered: as good as refused. (Kept, a car
             // released from a stop 2 m before the box drove on with windows that ended
             // before it could be through, found itself too close to stop when they did,
             // and "cleared" the block into the committed car: city-60 seeds 10 and 12.)
-            let short = got.is_some_and(|g| !inside_now && g.end < want.end && g.end < out_by);
+            // (Short by less than half a margin is not short: the window is padded by a
+            // margin, and so is the next car's. Stopping for a few milliseconds' overstay
+            // made most of the crossing cars' emergency stops, and a car braking to a stop
+            // overstays the blocks it is in by far more than it would have driving on:
+            // city-60 seed 10, 28 ms short, stopped in a block a committed car then crossed.)
+            let tolerance = Dur(self.cfg.v2v_margin.0 / 2);
+            let short =
+                got.is_some_and(|g| !inside_now && g.end < want.end && g.end + tolerance < out_by);
             // Its window there still opens after it can be there (the claim from now above
             // was refused: another car holds the block now): a crossing car is driven at
             // the limit or stopped, so it stops before the block as for a refusal. (Kept, it
@@ -1111,6 +1123,19 @@ impl Scheduler {
                 if cur.is_some_and(|w| w.end >= out) {
                     continue;
                 }
+                // A block it will still be in once stopped is one it stands in: its hold
+                // there comes before a committed car that has not begun to cross (see
+                // `extend`). (Held only as firmly as a car still driving through, a car
+                // braking for a pedestrian on its exit crosswalk stopped on two blocks whose
+                // hold a car waiting at its line, committed, had refused; that car drove off
+                // into it: city-60 seed 19, once stops were braked at the car's limit.)
+                let held = if standing && b.s_enter <= p.s {
+                    Held::In
+                } else if b.s_exit > stop_s {
+                    Held::Stopping
+                } else {
+                    Held::No
+                };
                 let start = cur.map_or(now, |w| w.start.min(now));
                 let cap = t
                     .block(b.block)
@@ -1123,15 +1148,7 @@ impl Scheduler {
                     .min();
                 let want = Window::new(start, cap.map_or(out, |c| c.min(out)));
                 if want.end > cur.map_or(start, |w| w.end) {
-                    extended |= self.extend(
-                        now,
-                        p,
-                        b.block,
-                        want,
-                        standing && b.s_enter <= p.s,
-                        t,
-                        events,
-                    );
+                    extended |= self.extend(now, p, b.block, want, held, t, events);
                 }
             }
         }
@@ -1277,12 +1294,14 @@ impl Scheduler {
     /// cannot be postponed (it would enter anyway): the extension stops at its window.
     /// Returns whether the table changed.
     ///
-    /// A car standing in the block it extends (`held_in`: held there) also postpones a
+    /// A car standing in the block it extends (`Held::In`) also postpones a
     /// committed lease that has not begun: it will not be out in time whatever the table
     /// says, and the mark can be stale (a car that could not stop on its approach and then
     /// did, at the line, keeps it). Kept against such a mark, the held car's window ran
     /// out while it stood in the block and the car from the line drove into it. (A car
-    /// still moving through the block does not: it may well be out in time.)
+    /// still moving through the block does not: it may well be out in time.) A car braking
+    /// to a stop in the block (`Held::Stopping`) does the same to a car that has not begun
+    /// to cross.
     #[allow(clippy::too_many_arguments)]
     fn extend(
         &self,
@@ -1290,7 +1309,7 @@ impl Scheduler {
         p: &Participant,
         block: BlockId,
         want: Window,
-        held_in: bool,
+        held: Held,
         t: &mut LeaseTable,
         events: &mut Vec<Event>,
     ) -> bool {
@@ -1302,7 +1321,15 @@ impl Scheduler {
                 x.owner != p.id
                     && !x.kind.has_priority()
                     && x.committed
-                    && (!held_in || x.window.start <= now)
+                    && match held {
+                        Held::No => true,
+                        Held::In => x.window.start <= now,
+                        // Not one that is crossing already (its lease has begun elsewhere):
+                        // it may be about to reach the block. (Moved, two cars braking in
+                        // the box took each other's next blocks and stood facing each
+                        // other for the rest of the run.)
+                        Held::Stopping => x.window.start <= now || t.has_begun(&x.owner, now),
+                    }
                     && x.window.overlaps(&want)
             })
             .map(|x| x.window.start)
@@ -1374,4 +1401,16 @@ fn fold_overlaps(bl: &mut crate::lease::BlockLeases) {
         }
         i += 1;
     }
+}
+
+/// How firmly a car's extension holds a block against committed cars (see `Scheduler::extend`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Held {
+    /// Driving through it: a committed car's lease stops the extension.
+    No,
+    /// Standing in it: only a committed lease that has begun stops it.
+    In,
+    /// Braking to a stop it will make in the block: as `In`, and a lease of a car that
+    /// is crossing already stops it too.
+    Stopping,
 }

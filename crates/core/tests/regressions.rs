@@ -1211,3 +1211,164 @@ fn a_lease_document_is_flat_and_reads_back() {
     let missing = serde_json::from_str::<Lease>(r#"{"owner":"p1","kind":"pedestrian","start":5}"#);
     assert!(missing.unwrap_err().to_string().contains("end"));
 }
+
+#[test]
+fn a_crossing_car_a_few_milliseconds_short_on_a_block_ahead_drives_on_not_brakes() {
+    // Found in city-60 (seed 10), once emergency stops were braked at the car's limit: a
+    // car crossing at 11 m/s was 28 ms short on a block ahead (a committed car's lease came
+    // next), braked, and so overstayed the blocks it was in by seconds, into a car that
+    // crossed them next. Both windows are padded by a margin: a shortfall under half of it
+    // is driven through; one over it still stops the car.
+    let (ix, sched) = city();
+    let cfg = SchedulerConfig::city(Policy::Lease);
+    let v = 10.0;
+    let (c, sp) = just_in_zone(&ix, &sched, v);
+    let now = Time(100_000);
+    // A block ahead that it can still stop before, braking as hard as it can.
+    let ahead = *sp
+        .iter()
+        .find(|b| b.s_enter - c.s > 1.5 * v * v / (2.0 * cfg.limits.emergency_brake))
+        .expect("a block beyond its stopping distance");
+    // When it is out of that block at the scheduler's crossing estimate.
+    let cap = cfg.limits.v_max.min(ix.paths[c.path.0 as usize].v_limit);
+    let a = cfg.limits.accel * cfg.crossing_accel_factor;
+    let out_by = now + Dur::from_secs_ceil(earliest_time(ahead.s_exit - c.s, v, a, cap));
+    let decide_short_by = |short: Dur| {
+        let end = Time(out_by.0 - short.0);
+        let mut t = LeaseTable::new(ix.blocks.len());
+        for b in &sp {
+            let w = if b.block == ahead.block {
+                Window::new(now - Dur::ms(500), end)
+            } else {
+                Window::new(now - Dur::ms(500), now + Dur::ms(6_000))
+            };
+            t.block_mut(b.block)
+                .insert(Lease::new(c.id.clone(), ParticipantKind::V2v, w));
+        }
+        // The next car on that block, committed: the extension is refused.
+        t.block_mut(ahead.block).insert(Lease {
+            committed: true,
+            ..lease("k", end.0, end.0 + 3_000)
+        });
+        sched.decide(now, std::slice::from_ref(&c), &t)
+    };
+    let within = decide_short_by(Dur(cfg.v2v_margin.0 / 4));
+    assert_eq!(
+        within.commands[0].reason,
+        Reason::FollowLease,
+        "{:?}",
+        within.commands[0]
+    );
+    assert!(within.table.overlaps().is_empty());
+    let over = decide_short_by(Dur(cfg.v2v_margin.0));
+    assert_eq!(
+        over.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        over.commands[0]
+    );
+    assert!(over.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_car_braking_to_a_stop_in_the_box_holds_the_blocks_it_will_stand_in() {
+    // Found in city-60 (seed 19), once emergency stops were braked at the car's limit: a
+    // car braking in the box stopped on blocks whose hold a car committed at its line had
+    // refused; that car then drove off into it. The hold of a block it will stand in comes
+    // before a committed car that has not begun to cross (it is postponed), not before one
+    // already crossing (moved, two cars braking in the box took each other's next blocks
+    // and waited for each other for good).
+    let (ix, sched) = city();
+    let cfg = SchedulerConfig::city(Policy::Lease);
+    let v = 8.0;
+    let (c, sp) = just_in_zone(&ix, &sched, v);
+    let now = Time(100_000);
+    let stop = v * v / (2.0 * cfg.limits.emergency_brake);
+    // The block it must stop before: a car stands in it, committed, for 4 s more.
+    let x = *sp
+        .iter()
+        .find(|b| b.s_enter - c.s > stop + 2.0)
+        .expect("a block beyond its stopping distance");
+    let stop_s = x.s_enter - cfg.stop_buffer;
+    // A block it is not in yet and will still be in once stopped before `x`.
+    let y = *sp
+        .iter()
+        .find(|b| {
+            b.block != x.block && b.s_enter > c.s && b.s_enter < x.s_enter && b.s_exit > stop_s
+        })
+        .expect("a block it will stand in");
+    let other = ix
+        .blocks
+        .iter()
+        .map(|b| b.id)
+        .find(|id| sp.iter().all(|b| b.block != *id))
+        .expect("a block off its path");
+    let decide = |m_crossing: bool| {
+        let mut t = LeaseTable::new(ix.blocks.len());
+        for b in sp.iter().filter(|b| b.block != x.block) {
+            t.block_mut(b.block).insert(Lease {
+                committed: true,
+                ..Lease::new(
+                    c.id.clone(),
+                    ParticipantKind::V2v,
+                    Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
+                )
+            });
+        }
+        t.block_mut(x.block).insert(Lease {
+            committed: true,
+            ..lease("k", now.0 - 2_000, now.0 + 4_000)
+        });
+        // Car m holds `y` next, committed (too close to stop at its line) ...
+        t.block_mut(y.block).insert(Lease {
+            committed: true,
+            ..lease("m", now.0 + 3_000, now.0 + 5_000)
+        });
+        if m_crossing {
+            // ... or already crossing: its lease has begun on a block of its own.
+            t.block_mut(other).insert(Lease {
+                committed: true,
+                ..lease("m", now.0 - 1_000, now.0 + 3_000)
+            });
+        }
+        sched.decide(now, std::slice::from_ref(&c), &t)
+    };
+    let m = ParticipantId("m".into());
+    let d = decide(false);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
+    let held = d
+        .table
+        .block(y.block)
+        .of(&c.id)
+        .expect("still holds y")
+        .window;
+    assert!(
+        held.end > now + Dur::ms(4_000),
+        "held past k's lease: {held:?}"
+    );
+    let moved = d.table.block(y.block).of(&m).map(|l| l.window);
+    assert!(
+        moved.is_none_or(|w| w.start >= held.end),
+        "m postponed: {moved:?}"
+    );
+    assert!(d.table.overlaps().is_empty());
+    let d = decide(true);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
+    let kept = d.table.block(y.block).of(&m).expect("m keeps y").window;
+    assert_eq!(
+        kept.start,
+        now + Dur::ms(3_000),
+        "crossing m keeps its lease"
+    );
+    assert!(d.table.overlaps().is_empty());
+}

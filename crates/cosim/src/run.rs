@@ -6,7 +6,9 @@ use crate::demand::{kind_of_vtype, routes_xml};
 use crate::perception::{corner_buildings, participants, visible, Seen};
 use crate::qcars::QcarFleet;
 use crate::report::{Comm, Latency, LeaseCounts, RunReport, Vehicles};
-use crate::scenario::{Junction, PolicyName, Scale, Scenario, Variant, VehicleKind};
+use crate::scenario::{
+    EmergencyStops, Junction, PolicyName, Scale, Scenario, Variant, VehicleKind,
+};
 use crate::sensing::{Observer, PerceptionMode, Sensing};
 use crate::world::{
     obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked,
@@ -878,6 +880,13 @@ pub fn run_variant(
             }
             let want = if cmd.reason == Reason::Cruise {
                 None
+            } else if cmd.emergency && sc.emergency_stops == EmergencyStops::Physical {
+                // SUMO would stop it within the step (its deceleration limit is off for an
+                // emergency stop): brake it at the limit the scheduler counts on instead.
+                Some(
+                    cmd.speed
+                        .max(truth.speed - cfg.limits.emergency_brake * sc.step_s),
+                )
             } else {
                 Some(cmd.speed)
             };

@@ -29,6 +29,18 @@ pub enum Junction {
     AllwayStop,
 }
 
+/// How a connected car's emergency stop reaches SUMO.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EmergencyStops {
+    /// Braked at the scheduler's emergency limit (`limits.emergency_brake`), as a car can.
+    #[default]
+    Physical,
+    /// As SUMO applies a speed with its deceleration limit off: within one step, whatever
+    /// the speed (not physical; kept to compare with).
+    Instant,
+}
+
 impl Junction {
     /// The network variant's file stem.
     pub fn net_stem(self) -> &'static str {
@@ -255,6 +267,9 @@ pub struct Scenario {
     /// Pace every step to the wall clock (on whenever there are physical cars).
     #[serde(default)]
     pub realtime: bool,
+    /// How connected cars' emergency stops are applied in SUMO (default: physically).
+    #[serde(default)]
+    pub emergency_stops: EmergencyStops,
     /// Where the intersection's time server listens (default: 127.0.0.1, any port;
     /// agents find it in `{prefix}/clock`).
     pub clock_bind: Option<String>,
@@ -634,4 +649,19 @@ mod tests {
         );
     }
     use leaseway_core::SchedulerConfig;
+
+    #[test]
+    fn emergency_stops_default_to_physical_and_a_bad_value_is_named() {
+        let base = "name = \"x\"\nscale = \"city\"\nduration_s = 10\n";
+        let s: Scenario = toml::from_str(base).unwrap();
+        assert_eq!(s.emergency_stops, EmergencyStops::Physical);
+        let s: Scenario =
+            toml::from_str(&format!("{base}emergency_stops = \"instant\"\n")).unwrap();
+        assert_eq!(s.emergency_stops, EmergencyStops::Instant);
+        let e = toml::from_str::<Scenario>(&format!("{base}emergency_stops = \"soft\"\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("emergency_stops") || e.contains("soft"), "{e}");
+        assert!(e.contains("physical") && e.contains("instant"), "{e}");
+    }
 }
