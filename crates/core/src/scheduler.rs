@@ -1110,12 +1110,31 @@ impl Scheduler {
         // to until that participant is gone: hold them that long now, while whoever
         // booked them next can still stop (extending step by step once it stands let a
         // car book right behind it that no longer could).
+        // The stop: braking normally to just before the block it must not enter if that is
+        // gentle enough, else as hard as it can from here (the co-simulation brakes it at the
+        // emergency limit, as a car would).
+        let room = stop_room - self.cfg.stop_buffer;
+        let tp = self.cfg.control_period.secs();
+        let v_stop = if room > 0.0 {
+            let b = l.brake;
+            -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt()
+        } else {
+            0.0
+        };
+        let gentle = v_stop >= p.speed - l.brake * tp && v_stop > 0.05 * l.v_max;
+        // Where it will stand.
+        let stop_s = p.s
+            + if gentle {
+                room.max(0.0)
+            } else {
+                (p.speed * tp + stop).min(room.max(0.0))
+            };
         if preempted && !clearing && hold_until > now {
-            let stop_s = p.s + (stop_room - self.cfg.stop_buffer).max(0.0);
-            for b in sp
-                .iter()
-                .filter(|b| b.s_exit > p.s && b.s_enter < p.s + stop_room)
-            {
+            // (Only the blocks it will stand in or pass, not those in the stop buffer beyond:
+            // a car standing before two blocks held both, the one it waited for and the one
+            // before it, which a car held facing it needed; each waited for the other for the
+            // rest of the run: city-60 seed 27.)
+            for b in sp.iter().filter(|b| b.s_exit > p.s && b.s_enter <= stop_s) {
                 let out = hold_until
                     + self.time_to_cover(p.path, b.s_exit - stop_s, 0.0)
                     + self.cfg.v2v_margin;
@@ -1173,14 +1192,7 @@ impl Scheduler {
             // Stop right before the block it must not enter, not where it is: stopping at
             // once in the middle of the box would leave it on blocks it was about to clear
             // and that others hold next.
-            let room = stop_room - self.cfg.stop_buffer;
-            let (b, tp) = (l.brake, self.cfg.control_period.secs());
-            let v = if room > 0.0 {
-                -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt()
-            } else {
-                0.0
-            };
-            let gentle = v >= p.speed - l.brake * tp && v > 0.05 * l.v_max;
+            let v = v_stop;
             Command {
                 id: p.id.clone(),
                 speed: if gentle { v.min(l.v_max) } else { 0.0 },

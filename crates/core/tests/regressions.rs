@@ -1372,3 +1372,78 @@ fn a_car_braking_to_a_stop_in_the_box_holds_the_blocks_it_will_stand_in() {
     );
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_car_braking_to_a_stop_holds_only_the_blocks_up_to_where_it_will_stand() {
+    // Found in city-60 (seed 27), once emergency stops were braked at the car's limit: a
+    // car held before a block also held the block before it, which it had not entered and
+    // would not (it was in its stop buffer), and a car held facing it needed that block;
+    // each waited for the other for the rest of the run. A block beyond where the car
+    // will stand keeps the window it has.
+    let (ix, sched) = city();
+    let cfg = SchedulerConfig::city(Policy::Lease);
+    let v = 10.0;
+    // A left turn: its blocks are close together.
+    let c0 = Participant {
+        path: (0..2)
+            .find_map(|lane| ix.find_path(Approach::South, lane, Turn::Left))
+            .expect("a left turn from the south")
+            .id,
+        ..car("c", &ix, Approach::South, Turn::Straight, 0.0, v)
+    };
+    let sp = sched.spans(ParticipantKind::V2v, c0.path).to_vec();
+    let first = sched.zone(ParticipantKind::V2v, c0.path).0;
+    let tp = cfg.control_period.secs();
+    // Where braking as hard as it can from here stops it, measured from where it is.
+    let reach = v * tp + v * v / (2.0 * cfg.limits.emergency_brake);
+    // Two blocks: `z`, beyond where it will stand, and `x`, just after, that it must not enter.
+    let mut by_entry = sp.clone();
+    by_entry.sort_by(|a, b| a.s_enter.total_cmp(&b.s_enter));
+    let (z, x) = by_entry
+        .windows(2)
+        .map(|w| (w[0], w[1]))
+        .find(|(z, x)| {
+            (0.2..2.0).contains(&(x.s_enter - z.s_enter))
+                && z.s_enter - reach - 0.1 > first + 2.0 * cfg.line_tolerance
+        })
+        .expect("two blocks past its stopping distance from inside the zone");
+    let c = Participant {
+        s: z.s_enter - reach - 0.1,
+        ..c0
+    };
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in sp.iter().filter(|b| b.block != x.block) {
+        t.block_mut(b.block).insert(Lease {
+            committed: true,
+            ..Lease::new(
+                c.id.clone(),
+                ParticipantKind::V2v,
+                Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
+            )
+        });
+    }
+    // A car stands in `x`, committed, for 4 s more: the car stops before it.
+    t.block_mut(x.block).insert(Lease {
+        committed: true,
+        ..lease("k", now.0 - 2_000, now.0 + 4_000)
+    });
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
+    assert!(d.commands[0].emergency, "{:?}", d.commands[0]);
+    // The blocks it is in are held past k's lease; `z`, beyond its stop, is not.
+    let inside = sp
+        .iter()
+        .find(|b| b.s_enter <= c.s && c.s < b.s_exit)
+        .unwrap();
+    let held = d.table.block(inside.block).of(&c.id).unwrap().window;
+    assert!(held.end > now + Dur::ms(4_000), "{held:?}");
+    let beyond = d.table.block(z.block).of(&c.id).unwrap().window;
+    assert_eq!(beyond.end, now + Dur::ms(3_000), "{beyond:?}");
+    assert!(d.table.overlaps().is_empty());
+}

@@ -201,22 +201,41 @@ pub struct EtcdServer {
     pub client_url: String,
 }
 
-fn free_port() -> Result<u16, StoreError> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| StoreError::Unavailable {
+/// Two distinct free loopback ports (both probed before either is released).
+fn free_ports() -> Result<(u16, u16), StoreError> {
+    let bind = || {
+        let l = std::net::TcpListener::bind("127.0.0.1:0")?;
+        let port = l.local_addr()?.port();
+        Ok::<_, std::io::Error>((l, port))
+    };
+    let err = |e: std::io::Error| StoreError::Unavailable {
         endpoint: "127.0.0.1:0".into(),
         why: e.to_string(),
-    })?;
-    Ok(l.local_addr()
-        .map_err(|e| StoreError::Unavailable {
-            endpoint: "127.0.0.1:0".into(),
-            why: e.to_string(),
-        })?
-        .port())
+    };
+    let (_a, cp) = bind().map_err(err)?;
+    let (_b, pp) = bind().map_err(err)?;
+    Ok((cp, pp))
 }
 
 impl EtcdServer {
     /// Starts `etcd` (from PATH, or `$LEASEWAY_ETCD`) and waits until it answers.
     pub fn start() -> Result<EtcdServer, StoreError> {
+        // A free port can be taken by another process between the probe and etcd's bind
+        // (tests start etcds in parallel): etcd then exits at once. Try fresh ports then.
+        let mut tries = 0;
+        loop {
+            match Self::start_once() {
+                Err(StoreError::Unavailable { why, .. })
+                    if why.starts_with("etcd exited at start") && tries < 2 =>
+                {
+                    tries += 1;
+                }
+                r => return r,
+            }
+        }
+    }
+
+    fn start_once() -> Result<EtcdServer, StoreError> {
         let bin = std::env::var("LEASEWAY_ETCD").unwrap_or_else(|_| "etcd".into());
         let base = if std::path::Path::new("/dev/shm").is_dir() {
             PathBuf::from("/dev/shm")
@@ -226,7 +245,7 @@ impl EtcdServer {
         static SEQ: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let data_dir = base.join(format!("leaseway-etcd-{}-{n}", std::process::id()));
-        let (cp, pp) = (free_port()?, free_port()?);
+        let (cp, pp) = free_ports()?;
         let client_url = format!("http://127.0.0.1:{cp}");
         let peer_url = format!("http://127.0.0.1:{pp}");
         let child = Command::new(&bin)
