@@ -290,7 +290,7 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
         let b = &x.braking;
         if b.steps_over > 0 {
             println!(
-                "  {name}: connected cars braked up to {:.1} m/s^2, {} car-steps harder than the scheduler's emergency limit ({:.1} m/s^2; SUMO applies an emergency stop at once)",
+                "  {name}: connected cars braked up to {:.1} m/s^2, {} car-steps harder than the scheduler's emergency limit ({:.1} m/s^2; emergency_stops = \"instant\": SUMO applies an emergency stop at once)",
                 b.max_decel, b.steps_over, b.limit
             );
         }
@@ -343,8 +343,9 @@ pub fn print_table(r: &ScenarioReport, order: &[String]) {
 }
 
 /// The connected cars' hardest braking, step to step (intersection frame, m/s^2).
-/// SUMO applies an emergency speed command (its deceleration limit off) within one step, so
-/// a stop the scheduler asks for late can exceed what a car can brake: counted here.
+/// With `emergency_stops = "instant"` SUMO applies an emergency speed command (its
+/// deceleration limit off) within one step, so a stop the scheduler asks for late can exceed
+/// what a car can brake: counted here. (The default, physical, brakes at the limit.)
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Braking {
     /// The hardest, m/s^2.
