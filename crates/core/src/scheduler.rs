@@ -1106,10 +1106,6 @@ impl Scheduler {
             preempted = true;
             before_pedestrian = true;
         }
-        // A car that stops inside the zone stands on the blocks before the one it yields
-        // to until that participant is gone: hold them that long now, while whoever
-        // booked them next can still stop (extending step by step once it stands let a
-        // car book right behind it that no longer could).
         // The stop: braking normally to just before the block it must not enter if that is
         // gentle enough, else as hard as it can from here (the co-simulation brakes it at the
         // emergency limit, as a car would).
@@ -1129,6 +1125,10 @@ impl Scheduler {
             } else {
                 (p.speed * tp + stop).min(room.max(0.0))
             };
+        // A car that stops inside the zone stands on the blocks before the one it yields
+        // to until that participant is gone: hold them that long now, while whoever
+        // booked them next can still stop (extending step by step once it stands let a
+        // car book right behind it that no longer could).
         if preempted && !clearing && hold_until > now {
             // (Only the blocks it will stand in or pass, not those in the stop buffer beyond:
             // a car standing before two blocks held both, the one it waited for and the one
