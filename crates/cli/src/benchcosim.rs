@@ -34,6 +34,7 @@ pub fn run(
         seed: None,
         duration,
         perception: None,
+        emergency_stops: None,
     };
     let base = sim(StoreKind::Memory, BackendArg::Libsumo);
     let mut sc = load(path, &base)?;

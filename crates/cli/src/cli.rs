@@ -254,6 +254,25 @@ pub struct PerceiveArgs {
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EmergencyStopsArg {
+    /// Braked at the scheduler's emergency limit (9 m/s^2 in the city), as a car can.
+    Physical,
+    /// Made within one SUMO step, as SUMO applies a speed with its deceleration limit off
+    /// (not physical; to compare with).
+    Instant,
+}
+
+impl EmergencyStopsArg {
+    /// As written on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            EmergencyStopsArg::Physical => "physical",
+            EmergencyStopsArg::Instant => "instant",
+        }
+    }
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PerceptionArg {
     /// SUMO's ground truth within range and line of sight.
     Truth,
@@ -438,6 +457,10 @@ pub struct SimArgs {
     /// Kalman tracking; tracking accuracy goes into report.json `perception`).
     #[arg(long, value_enum)]
     pub perception: Option<PerceptionArg>,
+    /// Overrides how connected cars' emergency stops reach SUMO (scenario key
+    /// `emergency_stops`; default physical).
+    #[arg(long, value_enum)]
+    pub emergency_stops: Option<EmergencyStopsArg>,
 }
 
 #[derive(Args, Debug)]
@@ -480,6 +503,9 @@ pub struct SweepArgs {
     /// Run only this policy at a leaseway junction (lock, lease, lease-grid).
     #[arg(long)]
     pub policy: Option<String>,
+    /// Overrides how connected cars' emergency stops reach SUMO (physical, instant).
+    #[arg(long, value_enum)]
+    pub emergency_stops: Option<EmergencyStopsArg>,
 }
 
 #[derive(Args, Debug)]

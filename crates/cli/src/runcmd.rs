@@ -99,6 +99,16 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
         );
         sc.duration_s = d;
     }
+    if let Some(e) = a.emergency_stops {
+        sc.emergency_stops = match e {
+            crate::cli::EmergencyStopsArg::Physical => {
+                leaseway_cosim::scenario::EmergencyStops::Physical
+            }
+            crate::cli::EmergencyStopsArg::Instant => {
+                leaseway_cosim::scenario::EmergencyStops::Instant
+            }
+        };
+    }
     if let Some(p) = a.perception {
         sc.perception.mode = match p {
             crate::cli::PerceptionArg::Truth => leaseway_cosim::sensing::PerceptionMode::Truth,

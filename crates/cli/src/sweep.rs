@@ -158,6 +158,9 @@ fn run_args(a: &SweepArgs, seed: u64, dir: &Path) -> Vec<String> {
     if let Some(p) = &a.policy {
         v.extend(["--policy".into(), p.clone()]);
     }
+    if let Some(e) = a.emergency_stops {
+        v.extend(["--emergency-stops".into(), e.name().to_string()]);
+    }
     v
 }
 
@@ -179,6 +182,7 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
             seed: None,
             duration: a.duration,
             perception: None,
+            emergency_stops: a.emergency_stops,
         },
     )?;
     let exe = std::env::current_exe().context("finding the leaseway binary")?;

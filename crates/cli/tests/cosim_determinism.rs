@@ -221,3 +221,34 @@ fn turning_cars_stay_inside_their_windows_at_the_city_crossroads() {
     );
     assert_eq!(r["leases"]["overlaps"].as_u64(), Some(0));
 }
+
+#[test]
+fn emergency_stops_are_braked_at_the_limit_unless_asked_to_be_instant() {
+    // The same 150 s of city-60: by default a connected car's emergency stop is braked at
+    // the scheduler's limit; `--emergency-stops instant` lets SUMO make it within one step,
+    // which some stop then exceeds (the behaviour before session 16, kept to compare).
+    let physical = run(
+        "city-60",
+        "stops-physical",
+        &["--store", "memory", "--duration", "150"],
+    );
+    let instant = run(
+        "city-60",
+        "stops-instant",
+        &[
+            "--store",
+            "memory",
+            "--duration",
+            "150",
+            "--emergency-stops",
+            "instant",
+        ],
+    );
+    let (p, i) = (&physical["braking"], &instant["braking"]);
+    assert_eq!(p["steps_over"], 0, "{p}");
+    assert!(i["steps_over"].as_u64().unwrap() > 0, "{i}");
+    assert!(
+        i["max_decel"].as_f64().unwrap() > i["limit"].as_f64().unwrap() * 1.01,
+        "{i}"
+    );
+}
