@@ -11,6 +11,21 @@ fn lease(owner: &str, s: i64, e: i64) -> Lease {
     )
 }
 
+/// `owner` holds every block in `blocks` over `w`, marked committed (a car crossing them).
+fn hold_committed<'a>(
+    t: &mut LeaseTable,
+    owner: &ParticipantId,
+    blocks: impl IntoIterator<Item = &'a BlockSpan>,
+    w: Window,
+) {
+    for b in blocks {
+        t.block_mut(b.block).insert(Lease {
+            committed: true,
+            ..Lease::new(owner.clone(), ParticipantKind::V2v, w)
+        });
+    }
+}
+
 fn car(id: &str, ix: &Intersection, from: Approach, turn: Turn, s: f64, v: f64) -> Participant {
     Participant {
         id: id.into(),
@@ -608,16 +623,12 @@ fn a_pedestrian_on_a_crosswalk_block_ahead_stops_a_car_whose_lease_holds_it() {
     let (c, sp) = just_in_zone(&ix, &sched, 5.0);
     let now = Time(100_000);
     let mut t = LeaseTable::new(ix.blocks.len());
-    for b in &sp {
-        t.block_mut(b.block).insert(Lease {
-            committed: true,
-            ..Lease::new(
-                c.id.clone(),
-                ParticipantKind::V2v,
-                Window::new(now - Dur::ms(500), now + Dur::ms(6_000)),
-            )
-        });
-    }
+    hold_committed(
+        &mut t,
+        &c.id,
+        &sp,
+        Window::new(now - Dur::ms(500), now + Dur::ms(6_000)),
+    );
     let exit = sp.last().unwrap().block;
     assert!(ix.blocks[exit.0 as usize].crosswalk);
     // A pedestrian walking across that exit crosswalk block, in the middle of it.
@@ -1305,16 +1316,12 @@ fn a_car_braking_to_a_stop_in_the_box_holds_the_blocks_it_will_stand_in() {
         .expect("a block off its path");
     let decide = |m_crossing: bool| {
         let mut t = LeaseTable::new(ix.blocks.len());
-        for b in sp.iter().filter(|b| b.block != x.block) {
-            t.block_mut(b.block).insert(Lease {
-                committed: true,
-                ..Lease::new(
-                    c.id.clone(),
-                    ParticipantKind::V2v,
-                    Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
-                )
-            });
-        }
+        hold_committed(
+            &mut t,
+            &c.id,
+            sp.iter().filter(|b| b.block != x.block),
+            Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
+        );
         t.block_mut(x.block).insert(Lease {
             committed: true,
             ..lease("k", now.0 - 2_000, now.0 + 4_000)
@@ -1413,16 +1420,12 @@ fn a_car_braking_to_a_stop_holds_only_the_blocks_up_to_where_it_will_stand() {
     };
     let now = Time(100_000);
     let mut t = LeaseTable::new(ix.blocks.len());
-    for b in sp.iter().filter(|b| b.block != x.block) {
-        t.block_mut(b.block).insert(Lease {
-            committed: true,
-            ..Lease::new(
-                c.id.clone(),
-                ParticipantKind::V2v,
-                Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
-            )
-        });
-    }
+    hold_committed(
+        &mut t,
+        &c.id,
+        sp.iter().filter(|b| b.block != x.block),
+        Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
+    );
     // A car stands in `x`, committed, for 4 s more: the car stops before it.
     t.block_mut(x.block).insert(Lease {
         committed: true,
