@@ -38,6 +38,7 @@ fn decision_bench() -> Result<()> {
             path: paths[i % paths.len()].id,
             s: 30.0 + (i as f64 * 1.7) % 110.0,
             speed: 10.0,
+            seen_at: None,
         })
         .collect();
     let mut table = LeaseTable::new(ix.blocks.len());

@@ -39,6 +39,7 @@ fn setup() -> (Scheduler, Vec<Participant>, LeaseTable) {
             path: path.id,
             s,
             speed,
+            seen_at: None,
         });
     }
     // Warm the table: a few steps so that leases exist.

@@ -13,6 +13,7 @@ mod path;
 mod perceived;
 mod pointmass;
 mod scheduler;
+mod swept;
 mod time;
 
 pub use config::{Policy, SchedulerConfig};
@@ -29,6 +30,7 @@ pub use path::{Footprint, Polyline};
 pub use perceived::{fuse_observations, Observation, PerceivedObject};
 pub use pointmass::{Body, PointMassWorld};
 pub use scheduler::{Command, Decision, Event, EventKind, Participant, Phase, Reason, Scheduler};
+pub use swept::SweptPaths;
 pub use time::{Dur, Time, Window};
 
 /// Errors of the core: only invalid configuration; the scheduler itself cannot fail.

@@ -62,6 +62,7 @@ impl PointMassWorld {
             path,
             s,
             speed,
+            seen_at: None,
         };
         self.bodies.push(Body {
             p,

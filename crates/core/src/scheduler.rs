@@ -3,10 +3,12 @@
 //! car come out. No I/O, no clock: the store adapter commits the table changes.
 
 use crate::config::{Policy, SchedulerConfig};
+use crate::geometry::{OrientedBox, Vec2};
 use crate::intersection::{BlockId, BlockSpan, Intersection, PathId};
 use crate::kinematics::{earliest_time, plan_arrival, ArrivalPlan};
 use crate::lease::{Lease, LeaseTable, ParticipantId, ParticipantKind};
 use crate::path::Footprint;
+use crate::swept::SweptPaths;
 use crate::time::{Dur, Time, Window};
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +26,11 @@ pub struct Participant {
     pub s: f64,
     /// Speed along the path, m/s.
     pub speed: f64,
+    /// Where perception saw it (reference point, unit heading), for a priority
+    /// participant: the checks that need where it is, not where its path puts it (a car
+    /// turning off SUMO's lane shape stands up to a metre off its path here).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seen_at: Option<(Vec2, Vec2)>,
 }
 
 /// Where a connected car is relative to its zone (the blocks on its path).
@@ -120,6 +127,7 @@ pub struct Scheduler {
     ix: Intersection,
     cfg: SchedulerConfig,
     spans: [Vec<Vec<BlockSpan>>; 3],
+    swept: SweptPaths,
 }
 
 fn kind_index(k: ParticipantKind) -> usize {
@@ -140,7 +148,13 @@ impl Scheduler {
             cfg.pedestrian_footprint,
         ];
         let spans = fps.map(|fp| ix.paths.iter().map(|p| ix.spans(p.id, &fp)).collect());
-        Ok(Scheduler { ix, cfg, spans })
+        let swept = SweptPaths::new(&ix, &cfg.v2v_footprint);
+        Ok(Scheduler {
+            ix,
+            cfg,
+            spans,
+            swept,
+        })
     }
 
     /// The intersection.
@@ -235,6 +249,22 @@ impl Scheduler {
             })
             .filter(|b| self.ix.blocks[b.0 as usize].crosswalk)
             .collect();
+        // Where non-V2V cars stand now: a connected car does not leave its line onto a path
+        // one of them blocks (see `drive`).
+        let stood: Vec<OrientedBox> = participants
+            .iter()
+            .filter(|p| p.kind == ParticipantKind::NonV2v && p.speed <= self.cfg.stationary_speed)
+            .map(|p| {
+                let (pos, dir) = p
+                    .seen_at
+                    .unwrap_or_else(|| self.ix.paths[p.path.0 as usize].line.pose_at(p.s));
+                self.cfg.non_v2v_footprint.at(pos, dir, 0.0)
+            })
+            .collect();
+        let occupied = Occupied {
+            walked: &walked,
+            stood: &stood,
+        };
         let mut cars: Vec<(f64, &Participant)> = participants
             .iter()
             .filter(|p| !p.kind.has_priority())
@@ -248,7 +278,7 @@ impl Scheduler {
         let commands = cars
             .into_iter()
             .map(|(_, p)| {
-                let c = self.drive(now, p, &walked, &mut t, &mut events);
+                let c = self.drive(now, p, &occupied, &mut t, &mut events);
                 // A moving car that can no longer stop before its zone is committed to its
                 // whole lease; one standing (at the line, or held in the zone) only to the
                 // blocks it is in: it can wait for the others.
@@ -626,7 +656,7 @@ impl Scheduler {
         &self,
         now: Time,
         p: &Participant,
-        walked: &[BlockId],
+        occupied: &Occupied,
         t: &mut LeaseTable,
         events: &mut Vec<Event>,
     ) -> Command {
@@ -652,7 +682,7 @@ impl Scheduler {
                 }
                 cmd(l.v_max, false, Reason::Cruise)
             }
-            Phase::Crossing => self.cross(now, p, walked, t, events, phase),
+            Phase::Crossing => self.cross(now, p, occupied.walked, t, events, phase),
             Phase::Planning => {
                 let t_arrive =
                     now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
@@ -737,6 +767,19 @@ impl Scheduler {
                         } else {
                             v.min(self.edge_speed(d).max(gate_speed(d, (opens - now).secs())))
                         };
+                        // Don't block the box: while a non-V2V car stands on its path, it
+                        // keeps its stop line (if it still can), whatever its lease says. The
+                        // standing car's window is a guess (it may stand on); booked just
+                        // behind it, a car drove off the line and, once in the box, had the
+                        // block ahead of it, into the car still standing there: seed 2.
+                        if !self.cannot_stop(p)
+                            && self
+                                .swept
+                                .first_touch(p.path.0 as usize, p.s, occupied.stood)
+                                .is_some()
+                        {
+                            return cmd(v.min(self.edge_speed(d)), false, Reason::WaitAtEdge);
+                        }
                         cmd(v, false, Reason::FollowLease)
                     }
                     None => cmd(self.edge_speed(d), false, Reason::WaitAtEdge),
@@ -1413,6 +1456,14 @@ fn fold_overlaps(bl: &mut crate::lease::BlockLeases) {
         }
         i += 1;
     }
+}
+
+/// Where participants physically are now, whatever the table says.
+struct Occupied<'a> {
+    /// Crosswalk blocks a pedestrian is on.
+    walked: &'a [BlockId],
+    /// The footprints of the non-V2V cars standing still.
+    stood: &'a [OrientedBox],
 }
 
 /// How firmly a car's extension holds a block against committed cars (see `Scheduler::extend`).

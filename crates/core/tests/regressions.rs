@@ -33,6 +33,7 @@ fn car(id: &str, ix: &Intersection, from: Approach, turn: Turn, s: f64, v: f64) 
         path: ix.find_path(from, 0, turn).unwrap().id,
         s,
         speed: v,
+        seen_at: None,
     }
 }
 
@@ -176,6 +177,7 @@ fn multi_block_leases_work() {
         path: ix.find_path(Approach::South, 1, Turn::Left).unwrap().id,
         s: 100.0,
         speed: 10.0,
+        seen_at: None,
     };
     let d = sched.decide(Time(0), &[p], &LeaseTable::new(ix.blocks.len()));
     let w = d.table.windows_of(&"c".into());
@@ -213,6 +215,7 @@ fn two_observers_of_one_car_make_one_lease() {
         path,
         s,
         speed: 0.3,
+        seen_at: None,
     };
     let d = sched.decide(Time(0), &[p.clone(), p], &LeaseTable::new(1));
     assert_eq!(d.table.block(BlockId(0)).leases.len(), 1);
@@ -254,6 +257,7 @@ fn non_v2v_preempts_connected_lease_never_the_reverse() {
         path: ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id,
         s: 1.0,
         speed: 0.3,
+        seen_at: None,
     };
     let d2 = sched.decide(
         Time(100),
@@ -301,6 +305,7 @@ fn a_car_committed_to_a_block_keeps_it_when_a_priority_participant_appears() {
         path,
         s: first - 0.1,
         speed: 0.3,
+        seen_at: None,
     };
     let d = sched.decide(Time(500), &[y, h], &t);
     assert_eq!(
@@ -477,6 +482,7 @@ fn a_car_displaced_inside_its_braking_distance_brakes_hard_if_that_stops_it() {
         path,
         s: first - d,
         speed: 13.89,
+        seen_at: None,
     };
     let displaced = |d: f64| {
         let p = at(d);
@@ -560,6 +566,7 @@ fn a_stopped_participant_gives_way_to_a_car_crossing_even_in_another_cars_decisi
         path,
         s: sched.zone(ParticipantKind::NonV2v, path).0 - 0.05,
         speed: 0.0,
+        seen_at: None,
     };
     let b = car("b", &ix, Approach::West, Turn::Straight, 0.1, 0.3);
     let d = sched.decide(now, &[b, h], &t);
@@ -604,6 +611,7 @@ fn a_car_held_in_the_box_books_the_block_it_waits_for() {
         path,
         s: g11_enter - 0.1,
         speed: 0.0,
+        seen_at: None,
     };
     let d = sched.decide(now, &[a], &t);
     assert_eq!(d.commands[0].reason, Reason::Preempted);
@@ -653,6 +661,7 @@ fn a_pedestrian_on_a_crosswalk_block_ahead_stops_a_car_whose_lease_holds_it() {
                 (span.s_enter - 2.0).max(0.0)
             },
             speed: 1.2,
+            seen_at: None,
         }
     };
     let d = sched.decide(now, &[c.clone(), walker(true)], &t);
@@ -742,6 +751,7 @@ fn a_non_v2v_car_standing_in_a_block_holds_it_against_a_car_at_the_line() {
         path: c_path,
         s: sched.zone(ParticipantKind::V2v, c_path).0 - 1.0,
         speed: 0.0,
+        seen_at: None,
     };
     let mut t = LeaseTable::new(ix.blocks.len());
     for b in &c_spans {
@@ -757,6 +767,7 @@ fn a_non_v2v_car_standing_in_a_block_holds_it_against_a_car_at_the_line() {
         path: nv_path,
         s,
         speed: 0.0,
+        seen_at: None,
     };
     // Standing in the shared block: it holds it from now, and the car's lease there, if
     // it keeps one, starts after.
@@ -1183,6 +1194,7 @@ fn on_the_mat_a_car_over_its_line_by_a_hair_is_crossing() {
         path: path.id,
         s: first + 0.0005,
         speed: 0.0,
+        seen_at: None,
     };
     assert_eq!(sched.phase(&c), Phase::Crossing);
     let before = Participant {
@@ -1449,4 +1461,70 @@ fn a_car_braking_to_a_stop_holds_only_the_blocks_up_to_where_it_will_stand() {
     let beyond = d.table.block(z.block).of(&c.id).unwrap().window;
     assert_eq!(beyond.end, now + Dur::ms(3_000), "{beyond:?}");
     assert!(d.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_car_does_not_leave_its_line_onto_a_path_a_standing_non_v2v_car_blocks() {
+    // Found in city-60 (seed 2): a non-V2V car stood in the box across a connected car's
+    // lane; its window there lasts a moment beyond now (renewed while it stands), so the
+    // car at the line was booked right behind it, drove off, and once in the box had the
+    // block ahead of it: it drove into the car still standing there.
+    let (ix, sched) = city();
+    let c_path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let nv_path = ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id;
+    let now = Time(100_000);
+    let first = sched.zone(ParticipantKind::V2v, c_path).0;
+    let c = Participant {
+        id: "c".into(),
+        kind: ParticipantKind::V2v,
+        path: c_path,
+        // Standing at its line (in the stop buffer before its first block).
+        s: first - 0.3,
+        speed: 0.0,
+        seen_at: None,
+    };
+    // Its lease opens just after the standing car's hold runs out.
+    let hold = SchedulerConfig::city(Policy::Lease).stationary_hold;
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in sched.spans(ParticipantKind::V2v, c_path) {
+        t.block_mut(b.block).insert(Lease::new(
+            c.id.clone(),
+            ParticipantKind::V2v,
+            Window::new(now + hold + Dur::ms(100), now + hold + Dur::ms(6_000)),
+        ));
+    }
+    // A non-V2V car standing with its front where it is (`x` east of the centre, in the
+    // eastbound kerb lane); the car's lane is the northbound kerb lane, x = 4.8.
+    let nv = |x: f64| {
+        let at = Vec2::new(x, -4.8);
+        let line = &ix.paths[nv_path.0 as usize].line;
+        Participant {
+            id: "nv".into(),
+            kind: ParticipantKind::NonV2v,
+            path: nv_path,
+            s: line.project(at).0,
+            speed: 0.0,
+            seen_at: Some((at, Vec2::new(1.0, 0.0))),
+        }
+    };
+    let command = |others: &[Participant]| {
+        let mut ps = vec![c.clone()];
+        ps.extend_from_slice(others);
+        let d = sched.decide(now, &ps, &t);
+        assert!(d.table.overlaps().is_empty());
+        d.commands.into_iter().find(|x| x.id == c.id).unwrap()
+    };
+    let stop_line = sched.stop_line_speed(first - c.s);
+    // Nobody standing in its way: it sets off to make its window.
+    let free = command(&[]);
+    assert_eq!(free.reason, Reason::FollowLease, "{free:?}");
+    assert!(free.speed > stop_line, "{free:?}");
+    // Standing at its own line, clear of the car's path: no difference.
+    let waiting = command(&[nv(-11.0)]);
+    assert_eq!(waiting.reason, Reason::FollowLease, "{waiting:?}");
+    assert!(waiting.speed > stop_line, "{waiting:?}");
+    // Standing across the car's lane (its body from x = 2 to 7): it keeps its line.
+    let blocked = command(&[nv(7.0)]);
+    assert_eq!(blocked.reason, Reason::WaitAtEdge, "{blocked:?}");
+    assert!(blocked.speed <= stop_line, "{blocked:?}");
 }

@@ -75,6 +75,7 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
             path: path.id,
             s,
             speed,
+            seen_at: Some((o.pos, o.dir)),
         });
     };
     match (o.kind, o.obstacle) {

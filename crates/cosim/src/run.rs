@@ -596,6 +596,7 @@ pub fn run_variant(
                 path,
                 s,
                 speed: frames.speed_to_ix(veh.speed),
+                seen_at: None,
             };
             if let Some(f) = fleet.as_mut() {
                 // It becomes a QCar where SUMO inserted it, once, before its zone.

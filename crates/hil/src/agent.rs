@@ -542,6 +542,7 @@ impl Agent {
             path,
             s,
             speed,
+            seen_at: None,
         };
         let phase = self.sched.phase(&me);
         // The record says where the car was at `t_meas` (its location and `s`), so its

@@ -17,6 +17,7 @@ fn car(ix: &Intersection, id: &str, from: Approach) -> Participant {
         path: ix.find_path(from, 0, Turn::Straight).unwrap().id,
         s: 0.5,
         speed: 0.3,
+        seen_at: None,
     }
 }
 
