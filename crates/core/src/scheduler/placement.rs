@@ -1,0 +1,196 @@
+//! Placing a connected car's lease: window offsets from its planned entry, the earliest
+//! free slot, and moving a lease later when something of higher precedence takes its place.
+
+use super::*;
+
+impl Scheduler {
+    /// Window offsets of a connected car's blocks from its zone entry: the earliest
+    /// start assumes it crosses at the speed limit; the latest exit assumes it enters at
+    /// `v_entry` and then speeds up at reduced acceleration. Any crossing in between
+    /// stays inside. With `v_entry = 0` this is the standstill bound.
+    pub(super) fn offsets(&self, path: PathId, margin: Dur, v_entry: f64) -> Vec<Offset> {
+        let sp = self.spans(ParticipantKind::V2v, path);
+        let (first, _) = zone(sp);
+        let l = &self.cfg.limits;
+        let a_slow = l.accel * self.cfg.crossing_accel_factor;
+        // A turn's top speed caps the latest exit: a car arriving faster slows to it before
+        // the box (entering that much later than planned), then crosses at no more than it.
+        // (Planning turns at the cars' own limit let a turning car, slowed by SUMO's
+        // junction lane, overstay its windows into a crossing car's.)
+        let cap = self.v_cap(path);
+        let late = self.slowing_delay(v_entry, cap);
+        sp.iter()
+            .map(|b| {
+                // Earliest arrival at the block: full acceleration from the entry speed (plus
+                // what a car held at the line gains over its stop buffer). A car entering at
+                // speed is at v_max already; one starting from the line is seconds later at
+                // the far blocks, which is what makes a standing start not hold the whole box.
+                let v_in = (v_entry + (2.0 * l.accel * self.cfg.stop_buffer).sqrt()).min(l.v_max);
+                let fast = earliest_time(b.s_enter - first, v_in, l.accel, l.v_max);
+                let slow = late + earliest_time(b.s_exit - first, v_entry.min(cap), a_slow, cap);
+                Offset {
+                    block: b.block,
+                    start: Dur((fast * 1000.0).floor() as i64 - margin.0),
+                    end: Dur((slow * 1000.0).ceil() as i64 + margin.0),
+                }
+            })
+            .collect()
+    }
+
+    /// The time a car aims to enter when its lease says `te`: a little into the
+    /// allowed range `[te, te + late_tolerance]`, so small delays stay inside it.
+    pub(super) fn aim(&self, te: Time) -> Time {
+        te + Dur(self.cfg.late_tolerance.0 / 4)
+    }
+
+    /// The speed a car `d` metres from its zone, at `v0`, will enter with when it
+    /// times its arrival for entry `te`.
+    pub(super) fn entry_speed(&self, now: Time, d: f64, v0: f64, te: Time) -> f64 {
+        self.arrival(now, d, v0, te).entry_speed
+    }
+
+    pub(super) fn arrival(&self, now: Time, d: f64, v0: f64, te: Time) -> ArrivalPlan {
+        let l = &self.cfg.limits;
+        let args = [d, (self.aim(te) - now).secs(), v0, l.accel, l.v_max];
+        // One decision asks for the same plan two or three times (placing or checking the
+        // lease, then commanding the speed), and each is a bisection: the last answer is
+        // kept, keyed by the exact arguments (a pure function, so the same bits either way).
+        thread_local! {
+            static LAST: std::cell::Cell<Option<([u64; 5], ArrivalPlan)>> =
+                const { std::cell::Cell::new(None) };
+        }
+        let key = args.map(f64::to_bits);
+        if let Some((k, plan)) = LAST.get() {
+            if k == key {
+                return plan;
+            }
+        }
+        let plan = plan_arrival(args[0], args[1], args[2], args[3], args[4]);
+        LAST.set(Some((key, plan)));
+        plan
+    }
+
+    /// Places a connected car's lease at the earliest feasible entry at or after
+    /// `t_min`, with window lengths matched to the speed it will enter with. The later
+    /// the entry, the slower the arrival and the longer the windows, so iterate; fall
+    /// back to the standstill bound if that does not settle.
+    pub(super) fn place_car(
+        &self,
+        now: Time,
+        p: &Participant,
+        d: f64,
+        t_min: Time,
+        t: &LeaseTable,
+    ) -> Option<(Time, Vec<Offset>)> {
+        let mut te = t_min;
+        for _ in 0..4 {
+            let offs = self.offsets(
+                p.path,
+                self.cfg.v2v_margin,
+                self.entry_speed(now, d, p.speed, te),
+            );
+            let next = self.place(now, &p.id, &offs, te, t)?;
+            if next == te {
+                return Some((te, offs));
+            }
+            te = next;
+        }
+        let offs = self.offsets(p.path, self.cfg.v2v_margin, 0.0);
+        self.place(now, &p.id, &offs, te, t).map(|te| (te, offs))
+    }
+
+    /// The earliest entry time at or after `t_min` at which every offset window is
+    /// free (of leases not held by `owner`), or `None` beyond the horizon.
+    pub(super) fn place(
+        &self,
+        now: Time,
+        owner: &ParticipantId,
+        offs: &[Offset],
+        t_min: Time,
+        t: &LeaseTable,
+    ) -> Option<Time> {
+        let mut te = t_min;
+        let limit = now + self.cfg.max_horizon;
+        loop {
+            if te > limit {
+                return None;
+            }
+            let mut next = te;
+            for o in offs {
+                let w = Window::new(te + o.start, te + o.end);
+                if let Some(c) = t.block(o.block).first_conflict(&w, Some(owner)) {
+                    next = next.max(c.window.end - o.start);
+                }
+            }
+            if next == te {
+                return Some(te);
+            }
+            te = next;
+        }
+    }
+
+    pub(super) fn insert_at(
+        &self,
+        owner: &ParticipantId,
+        offs: &[Offset],
+        te: Time,
+        t: &mut LeaseTable,
+    ) {
+        for o in offs {
+            let window = Window::new(te + o.start, te + o.end);
+            t.block_mut(o.block)
+                .insert(Lease::new(owner.clone(), ParticipantKind::V2v, window));
+        }
+    }
+
+    /// Moves a connected car's lease to the first free slot at or after its current
+    /// entry (after something of higher precedence took its place).
+    pub(super) fn postpone(
+        &self,
+        now: Time,
+        owner: &ParticipantId,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) {
+        let old = t.windows_of(owner);
+        if t.remove_owner(owner) {
+            self.displace(now, owner, old, t, events);
+        }
+    }
+
+    /// Places `old` (a connected car's windows, already out of the table) at the first
+    /// free slot at or after its own start, keeping its shape.
+    pub(super) fn displace(
+        &self,
+        now: Time,
+        owner: &ParticipantId,
+        old: Vec<(BlockId, Window)>,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) {
+        let Some(start) = old.iter().map(|(_, w)| w.start).min() else {
+            return;
+        };
+        let offs: Vec<Offset> = old
+            .iter()
+            .map(|(b, w)| Offset {
+                block: *b,
+                start: w.start - start,
+                end: w.end - start,
+            })
+            .collect();
+        match self.place(now, owner, &offs, start, t) {
+            Some(te) => {
+                self.insert_at(owner, &offs, te, t);
+                events.push(Event {
+                    owner: owner.clone(),
+                    kind: EventKind::Postponed,
+                });
+            }
+            None => events.push(Event {
+                owner: owner.clone(),
+                kind: EventKind::Cancelled,
+            }),
+        }
+    }
+}
