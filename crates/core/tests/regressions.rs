@@ -1528,3 +1528,61 @@ fn a_car_does_not_leave_its_line_onto_a_path_a_standing_non_v2v_car_blocks() {
     assert_eq!(blocked.reason, Reason::WaitAtEdge, "{blocked:?}");
     assert!(blocked.speed <= stop_line, "{blocked:?}");
 }
+
+#[test]
+fn a_car_does_not_leave_its_line_ahead_of_a_non_v2v_car_pulling_away_across_its_path() {
+    // Found in city-60 (seed 113): a non-V2V car pulled away from its line; at 0.8 m/s its
+    // window on the box was seconds off, so a connected car at its line left on its lease
+    // and met it in the box, the non-V2V car having reached 6 m/s at SUMO's 2.6 m/s^2.
+    let (ix, sched) = city();
+    let c_path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let first = sched.zone(ParticipantKind::V2v, c_path).0;
+    let now = Time(100_000);
+    let c = Participant {
+        id: "c".into(),
+        kind: ParticipantKind::V2v,
+        path: c_path,
+        s: first - 0.3,
+        speed: 0.0,
+        seen_at: None,
+    };
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in sched.spans(ParticipantKind::V2v, c_path) {
+        t.block_mut(b.block).insert(Lease::new(
+            c.id.clone(),
+            ParticipantKind::V2v,
+            Window::new(now + Dur::ms(300), now + Dur::ms(6_000)),
+        ));
+    }
+    // A non-V2V car 1 m before its zone at `v`, from `from`, straight on in its kerb lane.
+    let nv = |from: Approach, v: f64| {
+        let path = ix.find_path(from, 0, Turn::Straight).unwrap().id;
+        Participant {
+            id: "nv".into(),
+            kind: ParticipantKind::NonV2v,
+            path,
+            s: sched.zone(ParticipantKind::NonV2v, path).0 - 1.0,
+            speed: v,
+            seen_at: None,
+        }
+    };
+    let command = |others: &[Participant]| {
+        let mut ps = vec![c.clone()];
+        ps.extend_from_slice(others);
+        let d = sched.decide(now, &ps, &t);
+        assert!(d.table.overlaps().is_empty());
+        d.commands.into_iter().find(|x| x.id == c.id).unwrap()
+    };
+    let stop_line = sched.stop_line_speed(first - c.s);
+    // Pulling away on the opposite side's kerb lane (no block in common): it goes.
+    let apart = command(&[nv(Approach::North, 1.0)]);
+    assert_eq!(apart.reason, Reason::FollowLease, "{apart:?}");
+    assert!(apart.speed > stop_line, "{apart:?}");
+    // Standing at its line across the car's path: it goes (the driver waits to yield).
+    let standing = command(&[nv(Approach::West, 0.0)]);
+    assert_eq!(standing.reason, Reason::FollowLease, "{standing:?}");
+    // Pulling away across the car's path: it keeps its line.
+    let crossing = command(&[nv(Approach::West, 1.0)]);
+    assert_eq!(crossing.reason, Reason::WaitAtEdge, "{crossing:?}");
+    assert!(crossing.speed <= stop_line, "{crossing:?}");
+}

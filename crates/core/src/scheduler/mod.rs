@@ -266,9 +266,19 @@ impl Scheduler {
                 self.cfg.non_v2v_footprint.at(pos, dir, 0.0)
             })
             .collect();
+        // Non-V2V cars pulling away slowly (from their line, or from a stop in the box).
+        let starting: Vec<&Participant> = participants
+            .iter()
+            .filter(|p| {
+                p.kind == ParticipantKind::NonV2v
+                    && p.speed > self.cfg.stationary_speed
+                    && p.speed < STARTING_SPEED
+            })
+            .collect();
         let occupied = Occupied {
             walked: &walked,
             stood: &stood,
+            starting: &starting,
         };
         let mut cars: Vec<(f64, &Participant)> = participants
             .iter()
@@ -357,7 +367,13 @@ struct Occupied<'a> {
     walked: &'a [BlockId],
     /// The footprints of the non-V2V cars standing still.
     stood: &'a [OrientedBox],
+    /// The non-V2V cars pulling away slowly.
+    starting: &'a [&'a Participant],
 }
+
+/// Below this speed (m/s) a moving non-V2V car is pulling away: it may reach the blocks
+/// ahead far sooner than its speed says.
+const STARTING_SPEED: f64 = 3.0;
 
 /// How firmly a car's extension holds a block against committed cars (see `Scheduler::extend`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

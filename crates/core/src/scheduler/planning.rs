@@ -120,6 +120,9 @@ impl Scheduler {
                         {
                             return cmd(v.min(self.edge_speed(d)), false, Reason::WaitAtEdge);
                         }
+                        if !self.cannot_stop(p) && self.pulled_ahead(now, p, occupied.starting, t) {
+                            return cmd(v.min(self.edge_speed(d)), false, Reason::WaitAtEdge);
+                        }
                         cmd(v, false, Reason::FollowLease)
                     }
                     None => cmd(self.edge_speed(d), false, Reason::WaitAtEdge),
@@ -261,6 +264,38 @@ impl Scheduler {
             });
         }
         te
+    }
+
+    /// True when a non-V2V car pulling away could reach a block of `p`'s path, accelerating
+    /// as a car can, before `p`'s window there ends: its window, estimated at its speed,
+    /// opens seconds later. (A car at its line left as a non-V2V car pulled away from its
+    /// own at 2 m/s^2 and met it in the box: city-60 seed 113.)
+    fn pulled_ahead(
+        &self,
+        now: Time,
+        p: &Participant,
+        starting: &[&Participant],
+        t: &LeaseTable,
+    ) -> bool {
+        let l = &self.cfg.limits;
+        starting.iter().any(|o| {
+            self.spans(o.kind, o.path)
+                .iter()
+                .filter(|b| b.s_exit > o.s && !self.ix.blocks[b.block.0 as usize].crosswalk)
+                .any(|b| {
+                    let Some(mine) = t.block(b.block).of(&p.id) else {
+                        return false;
+                    };
+                    let early =
+                        now + Dur::from_secs_ceil(earliest_time(
+                            b.s_enter - o.s,
+                            o.speed,
+                            l.accel,
+                            l.v_max,
+                        )) - self.cfg.non_v2v_margin;
+                    early < mine.window.end
+                })
+        })
     }
 
     /// The lock: free only if nobody holds any window from now until this car would be
