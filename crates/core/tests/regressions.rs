@@ -1463,6 +1463,46 @@ fn a_car_braking_to_a_stop_holds_only_the_blocks_up_to_where_it_will_stand() {
     assert!(d.table.overlaps().is_empty());
 }
 
+/// Car `c` from the south, straight on in the kerb lane, standing at its line (in the stop
+/// buffer before its first block), holding `w` on every block of its path (not committed).
+fn at_its_line_holding(
+    ix: &Intersection,
+    sched: &Scheduler,
+    w: Window,
+) -> (Participant, LeaseTable) {
+    let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let c = Participant {
+        id: "c".into(),
+        kind: ParticipantKind::V2v,
+        path,
+        s: sched.zone(ParticipantKind::V2v, path).0 - 0.3,
+        speed: 0.0,
+        seen_at: None,
+    };
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in sched.spans(ParticipantKind::V2v, path) {
+        t.block_mut(b.block)
+            .insert(Lease::new(c.id.clone(), ParticipantKind::V2v, w));
+    }
+    (c, t)
+}
+
+/// `c`'s command when it decides at `now` with `others` on `t` (the table it leaves stays
+/// free of overlaps).
+fn command_beside(
+    sched: &Scheduler,
+    now: Time,
+    c: &Participant,
+    t: &LeaseTable,
+    others: &[Participant],
+) -> Command {
+    let mut ps = vec![c.clone()];
+    ps.extend_from_slice(others);
+    let d = sched.decide(now, &ps, t);
+    assert!(d.table.overlaps().is_empty());
+    d.commands.into_iter().find(|x| x.id == c.id).unwrap()
+}
+
 #[test]
 fn a_car_does_not_leave_its_line_onto_a_path_a_standing_non_v2v_car_blocks() {
     // Found in city-60 (seed 2): a non-V2V car stood in the box across a connected car's
@@ -1470,29 +1510,16 @@ fn a_car_does_not_leave_its_line_onto_a_path_a_standing_non_v2v_car_blocks() {
     // car at the line was booked right behind it, drove off, and once in the box had the
     // block ahead of it: it drove into the car still standing there.
     let (ix, sched) = city();
-    let c_path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
     let nv_path = ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id;
     let now = Time(100_000);
-    let first = sched.zone(ParticipantKind::V2v, c_path).0;
-    let c = Participant {
-        id: "c".into(),
-        kind: ParticipantKind::V2v,
-        path: c_path,
-        // Standing at its line (in the stop buffer before its first block).
-        s: first - 0.3,
-        speed: 0.0,
-        seen_at: None,
-    };
     // Its lease opens just after the standing car's hold runs out.
     let hold = SchedulerConfig::city(Policy::Lease).stationary_hold;
-    let mut t = LeaseTable::new(ix.blocks.len());
-    for b in sched.spans(ParticipantKind::V2v, c_path) {
-        t.block_mut(b.block).insert(Lease::new(
-            c.id.clone(),
-            ParticipantKind::V2v,
-            Window::new(now + hold + Dur::ms(100), now + hold + Dur::ms(6_000)),
-        ));
-    }
+    let (c, t) = at_its_line_holding(
+        &ix,
+        &sched,
+        Window::new(now + hold + Dur::ms(100), now + hold + Dur::ms(6_000)),
+    );
+    let first = sched.zone(ParticipantKind::V2v, c.path).0;
     // A non-V2V car standing with its front where it is (`x` east of the centre, in the
     // eastbound kerb lane); the car's lane is the northbound kerb lane, x = 4.8.
     let nv = |x: f64| {
@@ -1507,13 +1534,7 @@ fn a_car_does_not_leave_its_line_onto_a_path_a_standing_non_v2v_car_blocks() {
             seen_at: Some((at, Vec2::new(1.0, 0.0))),
         }
     };
-    let command = |others: &[Participant]| {
-        let mut ps = vec![c.clone()];
-        ps.extend_from_slice(others);
-        let d = sched.decide(now, &ps, &t);
-        assert!(d.table.overlaps().is_empty());
-        d.commands.into_iter().find(|x| x.id == c.id).unwrap()
-    };
+    let command = |others: &[Participant]| command_beside(&sched, now, &c, &t, others);
     let stop_line = sched.stop_line_speed(first - c.s);
     // Nobody standing in its way: it sets off to make its window.
     let free = command(&[]);
@@ -1535,25 +1556,13 @@ fn a_car_does_not_leave_its_line_ahead_of_a_non_v2v_car_pulling_away_across_its_
     // window on the box was seconds off, so a connected car at its line left on its lease
     // and met it in the box, the non-V2V car having reached 6 m/s at SUMO's 2.6 m/s^2.
     let (ix, sched) = city();
-    let c_path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
-    let first = sched.zone(ParticipantKind::V2v, c_path).0;
     let now = Time(100_000);
-    let c = Participant {
-        id: "c".into(),
-        kind: ParticipantKind::V2v,
-        path: c_path,
-        s: first - 0.3,
-        speed: 0.0,
-        seen_at: None,
-    };
-    let mut t = LeaseTable::new(ix.blocks.len());
-    for b in sched.spans(ParticipantKind::V2v, c_path) {
-        t.block_mut(b.block).insert(Lease::new(
-            c.id.clone(),
-            ParticipantKind::V2v,
-            Window::new(now + Dur::ms(300), now + Dur::ms(6_000)),
-        ));
-    }
+    let (c, t) = at_its_line_holding(
+        &ix,
+        &sched,
+        Window::new(now + Dur::ms(300), now + Dur::ms(6_000)),
+    );
+    let first = sched.zone(ParticipantKind::V2v, c.path).0;
     // A non-V2V car 1 m before its zone at `v`, from `from`, straight on in its kerb lane.
     let nv = |from: Approach, v: f64| {
         let path = ix.find_path(from, 0, Turn::Straight).unwrap().id;
@@ -1566,13 +1575,7 @@ fn a_car_does_not_leave_its_line_ahead_of_a_non_v2v_car_pulling_away_across_its_
             seen_at: None,
         }
     };
-    let command = |others: &[Participant]| {
-        let mut ps = vec![c.clone()];
-        ps.extend_from_slice(others);
-        let d = sched.decide(now, &ps, &t);
-        assert!(d.table.overlaps().is_empty());
-        d.commands.into_iter().find(|x| x.id == c.id).unwrap()
-    };
+    let command = |others: &[Participant]| command_beside(&sched, now, &c, &t, others);
     let stop_line = sched.stop_line_speed(first - c.s);
     // Pulling away on the opposite side's kerb lane (no block in common): it goes.
     let apart = command(&[nv(Approach::North, 1.0)]);

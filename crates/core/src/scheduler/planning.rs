@@ -107,20 +107,19 @@ impl Scheduler {
                         } else {
                             v.min(self.edge_speed(d).max(gate_speed(d, (opens - now).secs())))
                         };
-                        // Don't block the box: while a non-V2V car stands on its path, it
-                        // keeps its stop line (if it still can), whatever its lease says. The
-                        // standing car's window is a guess (it may stand on); booked just
-                        // behind it, a car drove off the line and, once in the box, had the
-                        // block ahead of it, into the car still standing there: seed 2.
-                        if !self.cannot_stop(p)
-                            && self
-                                .swept
+                        // Don't block the box: while a non-V2V car stands on its path, or one
+                        // pulling away could get onto it first (`pulled_ahead`), it keeps its
+                        // stop line (if it still can), whatever its lease says. The standing
+                        // car's window is a guess (it may stand on); booked just behind it, a
+                        // car drove off the line and, once in the box, had the block ahead
+                        // of it, into the car still standing there: seed 2.
+                        let in_the_way = || {
+                            self.swept
                                 .first_touch(p.path.0 as usize, p.s, occupied.stood)
                                 .is_some()
-                        {
-                            return cmd(v.min(self.edge_speed(d)), false, Reason::WaitAtEdge);
-                        }
-                        if !self.cannot_stop(p) && self.pulled_ahead(now, p, occupied.starting, t) {
+                                || self.pulled_ahead(now, p, occupied.starting, t)
+                        };
+                        if !self.cannot_stop(p) && in_the_way() {
                             return cmd(v.min(self.edge_speed(d)), false, Reason::WaitAtEdge);
                         }
                         cmd(v, false, Reason::FollowLease)
