@@ -168,6 +168,14 @@ impl BlockLeases {
         }
     }
 
+    /// Clears the mark of `owner`'s lease here (it can stop before the block again).
+    pub fn uncommit(&mut self, owner: &ParticipantId) {
+        match self.leases.iter().position(|l| &l.owner == owner) {
+            Some(i) if self.leases[i].committed => self.leases_mut()[i].committed = false,
+            _ => {}
+        }
+    }
+
     /// Removes `owner`'s lease, returning it.
     pub fn remove(&mut self, owner: &ParticipantId) -> Option<Lease> {
         let i = self.leases.iter().position(|l| &l.owner == owner)?;

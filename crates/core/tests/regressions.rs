@@ -1589,3 +1589,155 @@ fn a_car_does_not_leave_its_line_ahead_of_a_non_v2v_car_pulling_away_across_its_
     assert_eq!(crossing.reason, Reason::WaitAtEdge, "{crossing:?}");
     assert!(crossing.speed <= stop_line, "{crossing:?}");
 }
+
+#[test]
+fn a_car_pulling_off_its_line_gives_way_to_a_car_stopping_in_the_box() {
+    // Found in city-60 (seed 103): a car braking hard in the box for a pedestrian on its exit
+    // crosswalk stopped on a block that a car just pulled off its line (0.9 m/s, 7 m from
+    // the block) held next. That car had marked its whole lease committed once over its
+    // line, so the braking car's hold there was refused, and the slow car drove into it.
+    // A car pulling away commits only the blocks it cannot stop before (as one standing):
+    // it can still wait; at speed in the box it commits its whole lease.
+    let (ix, sched) = city();
+    let cfg = SchedulerConfig::city(Policy::Lease);
+    let v = 8.0;
+    let (c, sp) = just_in_zone(&ix, &sched, v);
+    let now = Time(100_000);
+    let stop = v * v / (2.0 * cfg.limits.emergency_brake);
+    let x = *sp
+        .iter()
+        .find(|b| b.s_enter - c.s > stop + 2.0)
+        .expect("a block beyond its stopping distance");
+    let stop_s = x.s_enter - cfg.stop_buffer;
+    // A block c will stand in, on the path of a car from a side approach, straight on.
+    let (y, mpath) = sp
+        .iter()
+        .filter(|b| b.s_enter > c.s && b.s_enter < x.s_enter && b.s_exit > stop_s)
+        .find_map(|b| {
+            ix.paths
+                .iter()
+                .filter(|p| p.turn == Turn::Straight && p.from != Approach::South)
+                .find(|p| {
+                    let msp = sched.spans(ParticipantKind::V2v, p.id);
+                    // y is not m's first block: m is in that one, pulling away.
+                    msp.iter()
+                        .any(|m| m.block == b.block && m.s_enter > msp[0].s_exit)
+                        && msp.iter().all(|m| m.block != x.block)
+                })
+                .map(|p| (*b, p.id))
+        })
+        .expect("a block c stands in that a side approach crosses");
+    let msp = sched.spans(ParticipantKind::V2v, mpath).to_vec();
+    let m_at = |speed: f64| Participant {
+        id: "m".into(),
+        kind: ParticipantKind::V2v,
+        path: mpath,
+        s: sched.zone(ParticipantKind::V2v, mpath).0 + cfg.line_tolerance + 0.1,
+        speed,
+        seen_at: None,
+    };
+    let m_y = msp.iter().find(|b| b.block == y.block).unwrap();
+    let table = || {
+        let mut t = LeaseTable::new(ix.blocks.len());
+        hold_committed(
+            &mut t,
+            &c.id,
+            sp.iter().filter(|b| b.block != x.block),
+            Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
+        );
+        t.block_mut(x.block).insert(Lease {
+            committed: true,
+            ..lease("k", now.0 - 2_000, now.0 + 4_000)
+        });
+        // m's lease has begun (it is over its line); it holds y once c is through.
+        for b in &msp {
+            let w = if b.block == y.block {
+                Window::new(now + Dur::ms(3_000), now + Dur::ms(5_000))
+            } else if sp.iter().any(|s| s.block == b.block) {
+                continue;
+            } else {
+                Window::new(now - Dur::ms(500), now + Dur::ms(6_000))
+            };
+            t.block_mut(b.block)
+                .insert(Lease::new("m".into(), ParticipantKind::V2v, w));
+        }
+        t
+    };
+    let m_id = ParticipantId("m".into());
+    // Pulling away, m commits the block it is in, not y (7 m on, it can stop before it).
+    let slow = m_at(0.9);
+    assert!(m_y.s_enter - slow.s > 2.0, "y well ahead of m");
+    let d = sched.decide(now, std::slice::from_ref(&slow), &table());
+    assert!(d.table.block(msp[0].block).of(&m_id).unwrap().committed);
+    assert!(!d.table.block(y.block).of(&m_id).unwrap().committed);
+    // So c, braking to a stop it will make in y, holds y, and m's lease there moves later.
+    let d = sched.decide(now, std::slice::from_ref(&c), &d.table);
+    assert_eq!(d.commands[0].reason, Reason::Preempted);
+    let held = d.table.block(y.block).of(&c.id).unwrap().window;
+    assert!(held.end > now + Dur::ms(4_000), "c holds y: {held:?}");
+    let moved = d.table.block(y.block).of(&m_id).map(|l| l.window);
+    assert!(
+        moved.is_none_or(|w| w.start >= held.end),
+        "m postponed: {moved:?}"
+    );
+    assert!(d.table.overlaps().is_empty());
+    // And m, deciding next, stops before y.
+    let d = sched.decide(now + Dur::ms(100), std::slice::from_ref(&slow), &d.table);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
+    // At speed in the box, m commits its whole lease: c's hold on y stops at m's window.
+    let fast = m_at(8.0);
+    let d = sched.decide(now, std::slice::from_ref(&fast), &table());
+    assert!(d.table.block(y.block).of(&m_id).unwrap().committed);
+}
+
+#[test]
+fn a_car_that_stopped_at_its_line_after_all_clears_its_commitment() {
+    // Found in city-60 (seed 59): a left-turner that could not stop on its approach marked
+    // its whole lease committed, then did stop, crept at its line for 5 s and pulled away
+    // with the marks still on: a car braking in the box was refused its hold on the blocks
+    // it stopped in, and the turner drove into it. Before its zone a car's marks say what it
+    // can do now.
+    let (ix, sched) = city();
+    let now = Time(100_000);
+    let (c, _) = at_its_line_holding(&ix, &sched, Window::new(now, now));
+    // Its own lease, as it applied for it, then marked as by a car that could not stop.
+    let mut t = sched
+        .decide(
+            now,
+            std::slice::from_ref(&c),
+            &LeaseTable::new(ix.blocks.len()),
+        )
+        .table;
+    let placed = t.windows_of(&c.id);
+    assert!(!placed.is_empty());
+    for b in sched.spans(ParticipantKind::V2v, c.path) {
+        t.block_mut(b.block).commit(&c.id);
+    }
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    let held = d.table.windows_of(&c.id);
+    assert_eq!(held, placed, "keeps its lease");
+    for (b, _) in held {
+        assert!(
+            !d.table.block(b).of(&c.id).unwrap().committed,
+            "standing at its line, it can wait: {b:?}"
+        );
+    }
+    // Moving too fast to stop before its zone, it commits its whole lease again.
+    let first = sched.zone(ParticipantKind::V2v, c.path).0;
+    let fast = Participant {
+        s: first - 2.0,
+        speed: 10.0,
+        ..c.clone()
+    };
+    let d = sched.decide(now + Dur::ms(200), std::slice::from_ref(&fast), &d.table);
+    let held = d.table.windows_of(&c.id);
+    assert!(!held.is_empty());
+    assert!(held
+        .iter()
+        .all(|(b, _)| d.table.block(*b).of(&c.id).unwrap().committed));
+}

@@ -812,8 +812,12 @@ pub fn run_variant(
                 .find(|c| c.id == me.id)
                 .expect("a command for every connected participant");
             if trace
-                && std::env::var("LEASEWAY_TRACE_TABLE")
-                    .is_ok_and(|x| x.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05))
+                // LEASEWAY_TRACE_TABLE=T[@ID]: the table after the first (or ID's) decision at T.
+                && std::env::var("LEASEWAY_TRACE_TABLE").is_ok_and(|x| {
+                    let (at, who) = x.split_once('@').unwrap_or((&x, ""));
+                    at.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05)
+                        && (who.is_empty() || who == &*me.id.0)
+                })
                 && !std::mem::replace(&mut table_dumped, true)
             {
                 for (bi, b) in d.table.blocks.iter().enumerate() {
@@ -822,8 +826,9 @@ pub fn run_variant(
                         .iter()
                         .map(|l| {
                             format!(
-                                "{}[{:.1},{:.1}]",
+                                "{}{}[{:.2},{:.2}]",
                                 l.owner.0,
+                                if l.committed { "*" } else { "" },
                                 l.window.start.secs(),
                                 l.window.end.secs()
                             )

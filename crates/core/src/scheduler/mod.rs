@@ -295,9 +295,24 @@ impl Scheduler {
             .map(|(_, p)| {
                 let c = self.drive(now, p, &occupied, &mut t, &mut events);
                 // A moving car that can no longer stop before its zone is committed to its
-                // whole lease; one standing (at the line, or held in the zone) only to the
-                // blocks it is in: it can wait for the others.
-                if p.speed <= self.cfg.stationary_speed {
+                // whole lease; one standing (at the line, or held in the zone), or pulling
+                // away from a stop, only to the blocks it is in or cannot stop before: it
+                // can wait for the others. (Committed to its whole lease from its line on, a
+                // car at 0.9 m/s, 7 m from a block, had a car braking hard in the box for a
+                // pedestrian refused the hold of that block, where it stopped; the slow car
+                // drove into it: city-60 seed 103.)
+                // Before its zone the marks are this decision's alone: a car that could not
+                // stop on its approach and then did, at its line, can wait again. (Kept, a
+                // left-turner crept to its line for 5 s with its whole lease marked, and
+                // pulled away into the box: a car braking there was refused its hold on the
+                // blocks it stopped in, and the turner drove into it: city-60 seed 59.)
+                if self.phase(p) == Phase::Planning {
+                    for b in self.spans(p.kind, p.path) {
+                        t.block_mut(b.block).uncommit(&p.id);
+                    }
+                }
+                let slow = p.speed < STARTING_SPEED;
+                if p.speed <= self.cfg.stationary_speed || (slow && self.cannot_stop(p)) {
                     for b in self.committed_blocks(p) {
                         t.block_mut(b).commit(&p.id);
                     }
@@ -371,8 +386,8 @@ struct Occupied<'a> {
     starting: &'a [&'a Participant],
 }
 
-/// Below this speed (m/s) a moving non-V2V car is pulling away: it may reach the blocks
-/// ahead far sooner than its speed says.
+/// Below this speed (m/s) a moving car is pulling away: a non-V2V one may reach the blocks
+/// ahead far sooner than its speed says; a connected one can still stop for the others.
 const STARTING_SPEED: f64 = 3.0;
 
 /// How firmly a car's extension holds a block against committed cars (see `Scheduler::extend`).
