@@ -115,6 +115,27 @@ pub struct IntersectionSpec {
     /// Top speed through the box on a right turn, m/s (`None`: the cars' own limit).
     #[serde(default)]
     pub right_turn_speed: Option<f64>,
+    /// The shape of a turn's path through the junction (default: [`TurnShape::Arc`]).
+    #[serde(default)]
+    pub turn_shape: TurnShape,
+}
+
+/// How a turn's path bends through the junction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TurnShape {
+    /// A quarter circle from box edge to box edge (the lab mat's painted turns).
+    #[default]
+    Arc,
+    /// SUMO's junction lane: the quadratic Bezier from the junction's edge (beyond the
+    /// crosswalks) to the junction's edge, its control point where the two lane lines
+    /// cross, as the 5-point polyline netconvert makes of it (internal-link detail 5) and
+    /// SUMO drives along. At the city crossroads the quarter circle is up to 1.3 m off
+    /// where SUMO drives a turning car (beyond the spans' 0.3 m clearance); this shape is
+    /// within 5 cm of it. (Not the city default yet: the scheduler's rules were tuned on
+    /// the arcs, and with this shape city-60 had more collisions and 3 s more delay; see
+    /// the README. A scenario picks it with `turn_shape = "sumo"`.)
+    Sumo,
 }
 
 impl IntersectionSpec {
@@ -133,6 +154,7 @@ impl IntersectionSpec {
             clearance: 0.01,
             left_turn_speed: None,
             right_turn_speed: None,
+            turn_shape: TurnShape::Arc,
         }
     }
     /// A city crossroads: two 3.2 m lanes per direction, 4 m crosswalks, 150 m arms.
@@ -150,6 +172,7 @@ impl IntersectionSpec {
             // sumo/city/*.net.xml: the junction's internal lanes (tested in crates/cosim).
             left_turn_speed: Some(9.26),
             right_turn_speed: Some(6.51),
+            turn_shape: TurnShape::Arc,
         }
     }
     /// Half the side of the box.
@@ -448,25 +471,49 @@ fn vehicle_line(spec: &IntersectionSpec, lane: u16, turn: Turn, a: Approach) -> 
     let l = spec.arm_length;
     // Right-hand traffic, heading north on the east half; lane 0 is the kerb lane.
     let x = spec.lane_width * (spec.lanes - lane) as f64 - 0.5 * spec.lane_width;
-    let mut pts = vec![Vec2::new(x, -h - l), Vec2::new(x, -h)];
+    let mut pts = vec![Vec2::new(x, -h - l)];
     const ARC: usize = 24;
-    match turn {
-        Turn::Straight | Turn::Walk => pts.push(Vec2::new(x, h + l)),
-        Turn::Right => {
+    // A turn ends on the exit lane line `x` off the centre line (left) or `-x` (right).
+    let (exit_y, sign) = match turn {
+        Turn::Left => (x, -1.0),
+        _ => (-x, 1.0),
+    };
+    match (turn, spec.turn_shape) {
+        (Turn::Straight | Turn::Walk, _) => pts.extend([Vec2::new(x, -h), Vec2::new(x, h + l)]),
+        (Turn::Left | Turn::Right, TurnShape::Sumo) => {
+            let j = h + if spec.crosswalks {
+                spec.crosswalk_width
+            } else {
+                0.0
+            };
+            let (p0, c, p2) = (
+                Vec2::new(x, -j),
+                Vec2::new(x, exit_y),
+                Vec2::new(sign * j, exit_y),
+            );
+            for k in 0..=4 {
+                let t = k as f64 / 4.0;
+                pts.push(p0 * ((1.0 - t) * (1.0 - t)) + c * (2.0 * (1.0 - t) * t) + p2 * (t * t));
+            }
+            pts.push(Vec2::new(sign * (h + l), exit_y));
+        }
+        (Turn::Right, TurnShape::Arc) => {
+            pts.push(Vec2::new(x, -h));
             let (c, r) = (Vec2::new(h, -h), h - x);
             for k in 1..=ARC {
                 let t = PI - FRAC_PI_2 * k as f64 / ARC as f64; // from west of centre to north
                 pts.push(c + Vec2::new(t.cos(), t.sin()) * r);
             }
-            pts.push(Vec2::new(h + l, -h + r));
+            pts.push(Vec2::new(h + l, exit_y));
         }
-        Turn::Left => {
+        (Turn::Left, TurnShape::Arc) => {
+            pts.push(Vec2::new(x, -h));
             let (c, r) = (Vec2::new(-h, -h), h + x);
             for k in 1..=ARC {
                 let t = FRAC_PI_2 * k as f64 / ARC as f64; // from east of centre to north
                 pts.push(c + Vec2::new(t.cos(), t.sin()) * r);
             }
-            pts.push(Vec2::new(-h - l, -h + r));
+            pts.push(Vec2::new(-h - l, exit_y));
         }
     }
     Polyline::new(pts.into_iter().map(|p| p.rotated(a.rotation())).collect())

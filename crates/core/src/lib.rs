@@ -20,7 +20,7 @@ pub use config::{Policy, SchedulerConfig};
 pub use geometry::{OrientedBox, Rect, Vec2};
 pub use intersection::{
     Approach, Block, BlockId, BlockLayout, BlockSpan, Intersection, IntersectionSpec, Path, PathId,
-    Turn,
+    Turn, TurnShape,
 };
 pub use kinematics::{
     earliest_time, plan_arrival, speed_for_arrival, stop_speed, time_at_speed, ArrivalPlan, Limits,

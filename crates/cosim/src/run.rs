@@ -71,10 +71,13 @@ pub fn scheduler_for(sc: &Scenario, policy: PolicyName) -> Result<Scheduler, Run
     } else {
         Policy::Lease
     };
-    let (spec, cfg) = match sc.scale {
+    let (mut spec, cfg) = match sc.scale {
         Scale::Lab => (IntersectionSpec::lab(layout), SchedulerConfig::lab(pol)),
         Scale::City => (IntersectionSpec::city(layout), SchedulerConfig::city(pol)),
     };
+    if let Some(shape) = sc.turn_shape {
+        spec.turn_shape = shape;
+    }
     let cfg = sc.scheduler.apply(cfg);
     let ix = Intersection::build(spec).map_err(|e| RunError::Input(e.to_string()))?;
     Scheduler::new(ix, cfg)

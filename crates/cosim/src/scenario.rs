@@ -270,6 +270,9 @@ pub struct Scenario {
     /// How connected cars' emergency stops are applied in SUMO (default: physically).
     #[serde(default)]
     pub emergency_stops: EmergencyStops,
+    /// The shape of turns through the junction in the scheduler's paths (default: the
+    /// scale's, quarter circles; `"sumo"`: SUMO's junction lanes).
+    pub turn_shape: Option<leaseway_core::TurnShape>,
     /// Where the intersection's time server listens (default: 127.0.0.1, any port;
     /// agents find it in `{prefix}/clock`).
     pub clock_bind: Option<String>,

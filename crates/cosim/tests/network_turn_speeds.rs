@@ -1,9 +1,12 @@
 //! The city crossroads' turn speeds in the scheduler are SUMO's: each committed network's
 //! junction lanes for right and left turns have exactly the top speed
 //! `IntersectionSpec::city` gives those movements (regenerating the networks with other
-//! turn speeds fails here, rather than letting turning cars overstay their windows).
+//! turn speeds fails here, rather than letting turning cars overstay their windows), and
+//! the scheduler's paths through the junction are the lanes SUMO drives its cars along.
 
-use leaseway_core::{BlockLayout, IntersectionSpec};
+use leaseway_core::{
+    Approach, BlockLayout, Intersection, IntersectionSpec, Polyline, Turn, TurnShape, Vec2,
+};
 use std::collections::BTreeMap;
 
 fn attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
@@ -52,6 +55,123 @@ fn every_city_network_caps_turns_at_the_schedulers_speeds() {
                 );
             }
         }
+        checked += 1;
+    }
+    assert!(
+        checked >= 4,
+        "the four junction variants: {checked} checked"
+    );
+}
+
+/// The points of a SUMO `shape` attribute.
+fn shape(s: &str) -> Vec<Vec2> {
+    s.split(' ')
+        .map(|xy| {
+            let (x, y) = xy.split_once(',').unwrap();
+            Vec2::new(x.parse().unwrap(), y.parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn every_city_networks_junction_lanes_are_the_schedulers_paths() {
+    // A connected car's place on its path is its SUMO position projected onto the path: where
+    // the two part (quarter-circle turns are up to 1.3 m off SUMO's lanes), its blocks are
+    // not the ones it crosses. With `TurnShape::Sumo` each vehicle movement's junction lane
+    // and the scheduler's path agree, both ways, within 5 cm.
+    let ix = Intersection::build(IntersectionSpec {
+        turn_shape: TurnShape::Sumo,
+        ..IntersectionSpec::city(BlockLayout::Grid { n: 4 })
+    })
+    .unwrap();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sumo/city");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if !path.to_string_lossy().ends_with(".net.xml") {
+            continue;
+        }
+        let xml = std::fs::read_to_string(&path).unwrap();
+        let tags: Vec<&str> = xml.split('<').collect();
+        let shapes: BTreeMap<&str, &str> = tags
+            .iter()
+            .filter(|t| t.starts_with("lane "))
+            .filter_map(|t| Some((attr(t, "id")?, attr(t, "shape")?)))
+            .collect();
+        let mut movements = 0;
+        for t in tags.iter().filter(|t| t.starts_with("connection ")) {
+            let (Some(from), Some(lane), Some(d), Some(via)) = (
+                attr(t, "from"),
+                attr(t, "fromLane"),
+                attr(t, "dir"),
+                attr(t, "via"),
+            ) else {
+                continue;
+            };
+            let a = match from {
+                "S2C" => Approach::South,
+                "N2C" => Approach::North,
+                "E2C" => Approach::East,
+                "W2C" => Approach::West,
+                _ => continue,
+            };
+            let turn = match d {
+                "s" => Turn::Straight,
+                "l" => Turn::Left,
+                "r" => Turn::Right,
+                _ => continue,
+            };
+            // SUMO's lane 0 is the pavement; its lane 1 is the kerb lane, the scheduler's 0.
+            let lane: u16 = lane.parse::<u16>().unwrap() - 1;
+            let ours = &ix
+                .find_path(a, lane, turn)
+                .unwrap_or_else(|| panic!("{}: no path for {from} lane {lane} {d}", path.display()))
+                .line;
+            // The movement's junction lanes: at a traffic light a turn is split where it
+            // waits (an internal junction), the next part the connection from the first.
+            let mut pts = shape(shapes[via]);
+            let mut cur = via;
+            while let Some(next) = tags.iter().find_map(|t| {
+                let (edge, idx) = cur.rsplit_once('_')?;
+                (t.starts_with("connection ")
+                    && attr(t, "from") == Some(edge)
+                    && attr(t, "fromLane") == Some(idx))
+                .then(|| attr(t, "via"))
+                .flatten()
+            }) {
+                pts.extend(shape(shapes[next]));
+                cur = next;
+            }
+            let sumo = Polyline::new(pts);
+            let junction = 10.4 + 1e-9;
+            for p in sumo.points() {
+                let (_, off) = ours.project(*p);
+                assert!(
+                    off < 0.05,
+                    "{}: {via} at {p:?} is {off:.2} m off the path",
+                    path.display()
+                );
+            }
+            for p in ours
+                .points()
+                .iter()
+                .filter(|p| p.x.abs() <= junction && p.y.abs() <= junction)
+            {
+                let (_, off) = sumo.project(*p);
+                assert!(
+                    off < 0.05,
+                    "{}: the path at {p:?} is {off:.2} m off {via}",
+                    path.display()
+                );
+            }
+            movements += 1;
+        }
+        assert_eq!(
+            movements,
+            12 + 4,
+            "{}: every vehicle movement",
+            path.display()
+        );
         checked += 1;
     }
     assert!(
