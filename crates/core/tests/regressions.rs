@@ -1293,6 +1293,55 @@ fn a_crossing_car_a_few_milliseconds_short_on_a_block_ahead_drives_on_not_brakes
     assert!(over.table.overlaps().is_empty());
 }
 
+/// Car `c` from the south, straight on, 0.5 m into its zone at 8 m/s and braking: `x` is
+/// the first block beyond its stopping distance (plus 2 m), where car `k`, committed,
+/// stands for 4 s more, so `c` stops before it, its front at `stop_s`.
+struct BrakingInTheBox {
+    c: Participant,
+    sp: Vec<BlockSpan>,
+    now: Time,
+    x: BlockSpan,
+    stop_s: f64,
+}
+
+fn braking_in_the_box(ix: &Intersection, sched: &Scheduler) -> BrakingInTheBox {
+    let cfg = sched.config();
+    let v = 8.0;
+    let (c, sp) = just_in_zone(ix, sched, v);
+    let stop = v * v / (2.0 * cfg.limits.emergency_brake);
+    let x = *sp
+        .iter()
+        .find(|b| b.s_enter - c.s > stop + 2.0)
+        .expect("a block beyond its stopping distance");
+    let stop_s = x.s_enter - cfg.stop_buffer;
+    BrakingInTheBox {
+        c,
+        sp,
+        now: Time(100_000),
+        x,
+        stop_s,
+    }
+}
+
+impl BrakingInTheBox {
+    /// The table: `c` holds its blocks but `x` from 0.5 s ago for 3 s, committed; `k` holds `x`.
+    fn table(&self, n_blocks: usize) -> LeaseTable {
+        let (c, now) = (&self.c, self.now);
+        let mut t = LeaseTable::new(n_blocks);
+        hold_committed(
+            &mut t,
+            &c.id,
+            self.sp.iter().filter(|b| b.block != self.x.block),
+            Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
+        );
+        t.block_mut(self.x.block).insert(Lease {
+            committed: true,
+            ..lease("k", now.0 - 2_000, now.0 + 4_000)
+        });
+        t
+    }
+}
+
 #[test]
 fn a_car_braking_to_a_stop_in_the_box_holds_the_blocks_it_will_stand_in() {
     // Found in city-60 (seed 19), once emergency stops were braked at the car's limit: a
@@ -1302,17 +1351,8 @@ fn a_car_braking_to_a_stop_in_the_box_holds_the_blocks_it_will_stand_in() {
     // already crossing (moved, two cars braking in the box took each other's next blocks
     // and waited for each other for good).
     let (ix, sched) = city();
-    let cfg = SchedulerConfig::city(Policy::Lease);
-    let v = 8.0;
-    let (c, sp) = just_in_zone(&ix, &sched, v);
-    let now = Time(100_000);
-    let stop = v * v / (2.0 * cfg.limits.emergency_brake);
-    // The block it must stop before: a car stands in it, committed, for 4 s more.
-    let x = *sp
-        .iter()
-        .find(|b| b.s_enter - c.s > stop + 2.0)
-        .expect("a block beyond its stopping distance");
-    let stop_s = x.s_enter - cfg.stop_buffer;
+    let setup = braking_in_the_box(&ix, &sched);
+    let (c, sp, now, x, stop_s) = (&setup.c, &setup.sp, setup.now, setup.x, setup.stop_s);
     // A block it is not in yet and will still be in once stopped before `x`.
     let y = *sp
         .iter()
@@ -1327,17 +1367,7 @@ fn a_car_braking_to_a_stop_in_the_box_holds_the_blocks_it_will_stand_in() {
         .find(|id| sp.iter().all(|b| b.block != *id))
         .expect("a block off its path");
     let decide = |m_crossing: bool| {
-        let mut t = LeaseTable::new(ix.blocks.len());
-        hold_committed(
-            &mut t,
-            &c.id,
-            sp.iter().filter(|b| b.block != x.block),
-            Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
-        );
-        t.block_mut(x.block).insert(Lease {
-            committed: true,
-            ..lease("k", now.0 - 2_000, now.0 + 4_000)
-        });
+        let mut t = setup.table(ix.blocks.len());
         // Car m holds `y` next, committed (too close to stop at its line) ...
         t.block_mut(y.block).insert(Lease {
             committed: true,
@@ -1350,7 +1380,7 @@ fn a_car_braking_to_a_stop_in_the_box_holds_the_blocks_it_will_stand_in() {
                 ..lease("m", now.0 - 1_000, now.0 + 3_000)
             });
         }
-        sched.decide(now, std::slice::from_ref(&c), &t)
+        sched.decide(now, std::slice::from_ref(c), &t)
     };
     let m = ParticipantId("m".into());
     let d = decide(false);
@@ -1600,15 +1630,8 @@ fn a_car_pulling_off_its_line_gives_way_to_a_car_stopping_in_the_box() {
     // it can still wait; at speed in the box it commits its whole lease.
     let (ix, sched) = city();
     let cfg = SchedulerConfig::city(Policy::Lease);
-    let v = 8.0;
-    let (c, sp) = just_in_zone(&ix, &sched, v);
-    let now = Time(100_000);
-    let stop = v * v / (2.0 * cfg.limits.emergency_brake);
-    let x = *sp
-        .iter()
-        .find(|b| b.s_enter - c.s > stop + 2.0)
-        .expect("a block beyond its stopping distance");
-    let stop_s = x.s_enter - cfg.stop_buffer;
+    let setup = braking_in_the_box(&ix, &sched);
+    let (c, sp, now, x, stop_s) = (&setup.c, &setup.sp, setup.now, setup.x, setup.stop_s);
     // A block c will stand in, on the path of a car from a side approach, straight on.
     let (y, mpath) = sp
         .iter()
@@ -1638,17 +1661,7 @@ fn a_car_pulling_off_its_line_gives_way_to_a_car_stopping_in_the_box() {
     };
     let m_y = msp.iter().find(|b| b.block == y.block).unwrap();
     let table = || {
-        let mut t = LeaseTable::new(ix.blocks.len());
-        hold_committed(
-            &mut t,
-            &c.id,
-            sp.iter().filter(|b| b.block != x.block),
-            Window::new(now - Dur::ms(500), now + Dur::ms(3_000)),
-        );
-        t.block_mut(x.block).insert(Lease {
-            committed: true,
-            ..lease("k", now.0 - 2_000, now.0 + 4_000)
-        });
+        let mut t = setup.table(ix.blocks.len());
         // m's lease has begun (it is over its line); it holds y once c is through.
         for b in &msp {
             let w = if b.block == y.block {
@@ -1671,7 +1684,7 @@ fn a_car_pulling_off_its_line_gives_way_to_a_car_stopping_in_the_box() {
     assert!(d.table.block(msp[0].block).of(&m_id).unwrap().committed);
     assert!(!d.table.block(y.block).of(&m_id).unwrap().committed);
     // So c, braking to a stop it will make in y, holds y, and m's lease there moves later.
-    let d = sched.decide(now, std::slice::from_ref(&c), &d.table);
+    let d = sched.decide(now, std::slice::from_ref(c), &d.table);
     assert_eq!(d.commands[0].reason, Reason::Preempted);
     let held = d.table.block(y.block).of(&c.id).unwrap().window;
     assert!(held.end > now + Dur::ms(4_000), "c holds y: {held:?}");

@@ -15,6 +15,26 @@ fn attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
     Some(&tag[i..i + tag[i..].find('"')?])
 }
 
+/// Every committed city network (the four junction variants): its path and its text.
+fn city_networks() -> Vec<(std::path::PathBuf, String)> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sumo/city");
+    let nets: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with(".net.xml"))
+        .map(|p| {
+            let xml = std::fs::read_to_string(&p).unwrap();
+            (p, xml)
+        })
+        .collect();
+    assert!(
+        nets.len() >= 4,
+        "the four junction variants: {} found",
+        nets.len()
+    );
+    nets
+}
+
 #[test]
 fn every_city_network_caps_turns_at_the_schedulers_speeds() {
     let spec = IntersectionSpec::city(BlockLayout::Grid { n: 4 });
@@ -22,14 +42,7 @@ fn every_city_network_caps_turns_at_the_schedulers_speeds() {
         ("r", spec.right_turn_speed.unwrap()),
         ("l", spec.left_turn_speed.unwrap()),
     ];
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sumo/city");
-    let mut checked = 0;
-    for entry in std::fs::read_dir(&dir).unwrap() {
-        let path = entry.unwrap().path();
-        if !path.to_string_lossy().ends_with(".net.xml") {
-            continue;
-        }
-        let xml = std::fs::read_to_string(&path).unwrap();
+    for (path, xml) in city_networks() {
         let tags: Vec<&str> = xml.split('<').collect();
         let speeds: BTreeMap<&str, f64> = tags
             .iter()
@@ -55,12 +68,7 @@ fn every_city_network_caps_turns_at_the_schedulers_speeds() {
                 );
             }
         }
-        checked += 1;
     }
-    assert!(
-        checked >= 4,
-        "the four junction variants: {checked} checked"
-    );
 }
 
 /// The points of a SUMO `shape` attribute.
@@ -84,14 +92,7 @@ fn every_city_networks_junction_lanes_are_the_schedulers_paths() {
         ..IntersectionSpec::city(BlockLayout::Grid { n: 4 })
     })
     .unwrap();
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sumo/city");
-    let mut checked = 0;
-    for entry in std::fs::read_dir(&dir).unwrap() {
-        let path = entry.unwrap().path();
-        if !path.to_string_lossy().ends_with(".net.xml") {
-            continue;
-        }
-        let xml = std::fs::read_to_string(&path).unwrap();
+    for (path, xml) in city_networks() {
         let tags: Vec<&str> = xml.split('<').collect();
         let shapes: BTreeMap<&str, &str> = tags
             .iter()
@@ -172,10 +173,5 @@ fn every_city_networks_junction_lanes_are_the_schedulers_paths() {
             "{}: every vehicle movement",
             path.display()
         );
-        checked += 1;
     }
-    assert!(
-        checked >= 4,
-        "the four junction variants: {checked} checked"
-    );
 }
