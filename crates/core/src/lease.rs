@@ -162,16 +162,16 @@ impl BlockLeases {
 
     /// Marks `owner`'s lease committed (it can no longer stop before this block).
     pub fn commit(&mut self, owner: &ParticipantId) {
-        match self.leases.iter().position(|l| &l.owner == owner) {
-            Some(i) if !self.leases[i].committed => self.leases_mut()[i].committed = true,
-            _ => {}
-        }
+        self.set_committed(owner, true);
     }
 
-    /// Clears the mark of `owner`'s lease here (it can stop before the block again).
-    pub fn uncommit(&mut self, owner: &ParticipantId) {
+    /// Sets or clears the mark of `owner`'s lease here (the list is copied only if it
+    /// changes).
+    pub fn set_committed(&mut self, owner: &ParticipantId, committed: bool) {
         match self.leases.iter().position(|l| &l.owner == owner) {
-            Some(i) if self.leases[i].committed => self.leases_mut()[i].committed = false,
+            Some(i) if self.leases[i].committed != committed => {
+                self.leases_mut()[i].committed = committed
+            }
             _ => {}
         }
     }

@@ -1500,17 +1500,13 @@ fn at_its_line_holding(
     sched: &Scheduler,
     w: Window,
 ) -> (Participant, LeaseTable) {
-    let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let c0 = car("c", ix, Approach::South, Turn::Straight, 0.0, 0.0);
     let c = Participant {
-        id: "c".into(),
-        kind: ParticipantKind::V2v,
-        path,
-        s: sched.zone(ParticipantKind::V2v, path).0 - 0.3,
-        speed: 0.0,
-        seen_at: None,
+        s: sched.zone(ParticipantKind::V2v, c0.path).0 - 0.3,
+        ..c0
     };
     let mut t = LeaseTable::new(ix.blocks.len());
-    for b in sched.spans(ParticipantKind::V2v, path) {
+    for b in sched.spans(ParticipantKind::V2v, c.path) {
         t.block_mut(b.block)
             .insert(Lease::new(c.id.clone(), ParticipantKind::V2v, w));
     }

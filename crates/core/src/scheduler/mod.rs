@@ -294,33 +294,7 @@ impl Scheduler {
             .into_iter()
             .map(|(_, p)| {
                 let c = self.drive(now, p, &occupied, &mut t, &mut events);
-                // A moving car that can no longer stop before its zone is committed to its
-                // whole lease; one standing (at the line, or held in the zone), or pulling
-                // away from a stop, only to the blocks it is in or cannot stop before: it
-                // can wait for the others. (Committed to its whole lease from its line on, a
-                // car at 0.9 m/s, 7 m from a block, had a car braking hard in the box for a
-                // pedestrian refused the hold of that block, where it stopped; the slow car
-                // drove into it: city-60 seed 103.)
-                // Before its zone the marks are this decision's alone: a car that could not
-                // stop on its approach and then did, at its line, can wait again. (Kept, a
-                // left-turner crept to its line for 5 s with its whole lease marked, and
-                // pulled away into the box: a car braking there was refused its hold on the
-                // blocks it stopped in, and the turner drove into it: city-60 seed 59.)
-                if self.phase(p) == Phase::Planning {
-                    for b in self.spans(p.kind, p.path) {
-                        t.block_mut(b.block).uncommit(&p.id);
-                    }
-                }
-                let slow = p.speed < STARTING_SPEED;
-                if p.speed <= self.cfg.stationary_speed || (slow && self.cannot_stop(p)) {
-                    for b in self.committed_blocks(p) {
-                        t.block_mut(b).commit(&p.id);
-                    }
-                } else if self.cannot_stop(p) {
-                    for b in self.spans(p.kind, p.path) {
-                        t.block_mut(b.block).commit(&p.id);
-                    }
-                }
+                self.mark_commitment(p, &mut t);
                 c
             })
             .collect();
@@ -328,6 +302,40 @@ impl Scheduler {
             table: t,
             events,
             commands,
+        }
+    }
+}
+
+impl Scheduler {
+    /// Marks `p`'s leases committed on the blocks it can no longer stop before. A moving car
+    /// that cannot stop before its zone is committed to its whole lease; one standing (at
+    /// the line, or held in the zone), or pulling away from a stop, only to the blocks it is
+    /// in or cannot stop before: it can wait for the others. (Committed to its whole lease
+    /// from its line on, a car at 0.9 m/s, 7 m from a block, had a car braking hard in the
+    /// box for a pedestrian refused the hold of that block, where it stopped; the slow car
+    /// drove into it: city-60 seed 103.) Before its zone the marks are this decision's
+    /// alone: a car that could not stop on its approach and then did, at its line, can wait
+    /// again. (Kept, a left-turner crept to its line for 5 s with its whole lease marked,
+    /// and pulled away into the box: a car braking there was refused its hold on the blocks
+    /// it stopped in, and the turner drove into it: city-60 seed 59.)
+    fn mark_commitment(&self, p: &Participant, t: &mut LeaseTable) {
+        let cannot_stop = self.cannot_stop(p);
+        let spans = self.spans(p.kind, p.path);
+        let marked: Vec<BlockId> =
+            if p.speed <= self.cfg.stationary_speed || (cannot_stop && p.speed < STARTING_SPEED) {
+                self.committed_blocks(p)
+            } else if cannot_stop {
+                spans.iter().map(|b| b.block).collect()
+            } else {
+                Vec::new()
+            };
+        let afresh = self.phase(p) == Phase::Planning;
+        for b in spans {
+            if marked.contains(&b.block) {
+                t.block_mut(b.block).commit(&p.id);
+            } else if afresh {
+                t.block_mut(b.block).set_committed(&p.id, false);
+            }
         }
     }
 }
