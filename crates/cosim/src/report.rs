@@ -117,8 +117,9 @@ pub struct RunReport {
     /// How hard the connected cars braked.
     pub braking: Braking,
     /// A vehicle's footprint touching a walker on the pavement at a corner, its centre
-    /// outside the vehicle (a turning car's body over the kerb edge; SUMO reported none
-    /// of them): not collisions. Who, and when first.
+    /// outside the vehicle's body bent along its lane as SUMO has it (a turning car's
+    /// chord rectangle over the kerb edge; SUMO reported none of them): not collisions.
+    /// Who, and when first.
     pub kerb_contacts: Vec<String>,
     /// Mean SUMO time loss of arrived vehicles, s.
     pub mean_delay_s: f64,

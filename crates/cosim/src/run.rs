@@ -193,6 +193,7 @@ pub fn run_variant(
     // Footprint contacts with walkers on the pavement (see `world::kerb_contact`): not
     // collisions, reported beside them.
     let mut kerb_pairs: BTreeMap<(String, String), f64> = BTreeMap::new();
+    let mut trails = crate::world::Trails::default();
     // Connected cars' hardest braking, against the scheduler's emergency limit.
     let mut braking = crate::report::Braking::default();
     // Each colliding pair's standing still at first contact (a, b), from the speeds of
@@ -387,6 +388,7 @@ pub fn run_variant(
         let mut footprints: Vec<crate::world::Shape> =
             vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
         footprints.extend(persons.iter().map(|p| person_shape(p, &frames)));
+        trails.update(&mut footprints);
         let obstacles_now: Vec<crate::world::Shape> = sc
             .obstacle
             .iter()

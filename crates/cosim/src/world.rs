@@ -5,7 +5,7 @@ use crate::scenario::{ObstacleSpec, VehicleKind};
 use leaseway_core::{Approach, OrientedBox, PathId, Time, Turn, Vec2};
 use leaseway_sumo::frames::{dir_from_sumo_angle, Frames};
 use leaseway_sumo::{PersonObs, VehicleObs};
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Which simulator moves a vehicle. Recorded in one place ([`Tracked::owner`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -63,6 +63,9 @@ pub struct Shape {
     pub person: bool,
     /// A pedestrian on a walking area: the pavement at a corner of the crossroads.
     pub on_pavement: bool,
+    /// A vehicle's centre line bent along the way it came, front bumper first, back to its
+    /// length (see [`Trails`]); None until it has come that far, or for others.
+    pub spine: Option<Vec<Vec2>>,
 }
 
 /// A vehicle's footprint: SUMO's position is the front bumper.
@@ -82,6 +85,7 @@ pub fn vehicle_shape(v: &VehicleObs, f: &Frames) -> Shape {
         obb,
         person: false,
         on_pavement: false,
+        spine: None,
     }
 }
 
@@ -100,6 +104,7 @@ pub fn person_shape(p: &PersonObs, f: &Frames) -> Shape {
         radius: h * 1.5,
         person: true,
         on_pavement: on_walking_area(&p.road),
+        spine: None,
     }
 }
 
@@ -126,6 +131,7 @@ pub fn obstacle_shape(i: usize, o: &ObstacleSpec) -> Shape {
         radius: h * 1.5,
         person: false,
         on_pavement: false,
+        spine: None,
     }
 }
 
@@ -162,20 +168,92 @@ pub struct Overlaps {
 }
 
 /// A pedestrian on the pavement of a corner whose footprint a vehicle's touches without
-/// covering its centre. A turning car's body is a rectangle along the chord of its curved
-/// lane, so it sweeps the first decimetres of road inside the curve; SUMO's walkers, at the
-/// kerb edge of the walking area, have half their 0.5 m square there. Every footprint
-/// contact with a pedestrian over seeds 1-96 of city-60 was of this kind, and SUMO's own
-/// check reported none of them: they are kept apart from collisions (and listed in the
-/// report), a walker on a crossing or with its centre under a car is a collision.
+/// covering its centre. A turning car's footprint is a rectangle along the chord of its
+/// curved lane, so it sweeps the first decimetres of road inside the curve; SUMO's walkers,
+/// at the kerb edge of the walking area, have half their 0.5 m square there. SUMO's own
+/// check reported none of these: they are kept apart from collisions (and listed in the
+/// report); a walker on a crossing or with its centre under a car is a collision. "Under"
+/// is judged on the car's body as SUMO has it, bent along its lane (its [`Shape::spine`]),
+/// where the car has come that far: on a tight right turn the chord rectangle covers up
+/// to 0.6 m of the corner that the car's body never reaches (city-60 seed 147, 403.6 s: a
+/// walker's centre 0.07 m inside the rectangle, 0.34 m outside the bent body).
 pub fn kerb_contact(walker: &Shape, vehicle: &Shape) -> bool {
     if !walker.on_pavement || vehicle.person {
         return false;
     }
+    let c = walker.obb.center;
     let o = &vehicle.obb;
-    let d = walker.obb.center - o.center;
-    let inside = d.dot(o.axis).abs() <= o.half_len && d.dot(o.axis.perp()).abs() <= o.half_width;
+    let inside = match vehicle.spine.as_deref() {
+        Some(sp) if sp.len() >= 2 => sp
+            .windows(2)
+            .any(|w| segment_distance(c, w[0], w[1]) <= o.half_width),
+        _ => {
+            let d = c - o.center;
+            d.dot(o.axis).abs() <= o.half_len && d.dot(o.axis.perp()).abs() <= o.half_width
+        }
+    };
     !inside
+}
+
+/// Distance from `p` to the segment `a`-`b`.
+fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
+    let ab = b - a;
+    let l2 = ab.dot(ab);
+    let u = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * u)).norm()
+}
+
+/// Where each vehicle's front bumper has been, to bend its footprint along its lane as SUMO
+/// does (SUMO moves a vehicle along its lane's centre line, so the trail is that line).
+#[derive(Debug, Default)]
+pub struct Trails {
+    fronts: BTreeMap<String, Vec<Vec2>>,
+}
+
+impl Trails {
+    /// Adds this step's front bumpers and sets each vehicle's spine; forgets vehicles not
+    /// seen this step. A jump longer than the car (a vehicle moved to x/y) starts afresh.
+    pub fn update(&mut self, shapes: &mut [Shape]) {
+        let mut seen = BTreeSet::new();
+        for s in shapes.iter_mut().filter(|s| !s.person) {
+            let o = &s.obb;
+            let front = o.center + o.axis * o.half_len;
+            let len = 2.0 * o.half_len;
+            let tr = self.fronts.entry(s.id.clone()).or_default();
+            if tr.last().is_some_and(|&last| (front - last).norm() > len) {
+                tr.clear();
+            }
+            if tr.last().is_none_or(|&last| (front - last).norm() >= 1e-3) {
+                tr.push(front);
+            }
+            s.spine = spine(tr, len);
+            seen.insert(s.id.clone());
+        }
+        self.fronts.retain(|id, _| seen.contains(id));
+    }
+}
+
+/// The polyline from the newest point of `trail` back along it for `len`, or None if the
+/// trail is shorter; the trail's points beyond that are dropped.
+fn spine(trail: &mut Vec<Vec2>, len: f64) -> Option<Vec<Vec2>> {
+    let mut out = vec![*trail.last()?];
+    let mut left = len;
+    for i in (0..trail.len() - 1).rev() {
+        let (a, b) = (trail[i + 1], trail[i]);
+        let d = (b - a).norm();
+        if d >= left {
+            out.push(a + (b - a) * (left / d));
+            trail.drain(..i);
+            return Some(out);
+        }
+        left -= d;
+        out.push(b);
+    }
+    None
 }
 
 /// An unordered pair, smaller id first.
@@ -260,5 +338,71 @@ mod tests {
             "{o:?}"
         );
         assert!(on_walking_area(":C_w12") && !on_walking_area(":C_12_0") && !on_walking_area("w2"));
+    }
+
+    #[test]
+    fn a_turning_cars_body_is_bent_along_the_way_it_came() {
+        let f = Frames {
+            net_offset: Vec2::new(0.0, 0.0),
+            centre: Vec2::new(0.0, 0.0),
+            scale: 1.0,
+        };
+        // A right turn on a circle of 5 m round (5, 0), from heading north at the origin;
+        // SUMO's angle is the chord's, from the back bumper to the front.
+        let at = |th: f64| Vec2::new(5.0 - 5.0 * th.cos(), 5.0 * th.sin());
+        let car_at = |th: f64| {
+            let (front, back) = (at(th), at(th - 1.0));
+            let d = front - back;
+            vehicle_shape(
+                &veh("car", front.x, front.y, d.x.atan2(d.y).to_degrees()),
+                &f,
+            )
+        };
+        let mut trails = Trails::default();
+        let mut last = Vec::new();
+        for i in 0..=26 {
+            last = vec![car_at(0.05 * f64::from(i))];
+            trails.update(&mut last);
+        }
+        let car = last.pop().unwrap();
+        let spine = car.spine.clone().expect("the car has come 6.5 m");
+        assert!((spine[0] - at(1.3)).norm() < 1e-9, "{spine:?}");
+        let arc: f64 = spine.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        assert!((arc - 5.0).abs() < 1e-9, "{arc}");
+        assert!(
+            (*spine.last().unwrap() - at(0.3)).norm() < 0.02,
+            "{spine:?}"
+        );
+        // A walker on the corner's pavement 0.8 m inside the chord, 1.4 m from the bent body:
+        // within the rectangle, a kerb contact once the car is bent (a collision while the
+        // car has no trail, judged on its rectangle as before).
+        let (mid, c) = (car.obb.center, Vec2::new(5.0, 0.0));
+        let inward = (c - mid) * (1.0 / (c - mid).norm());
+        let corner = person_shape(
+            &walker(
+                "ped",
+                mid.x + 0.8 * inward.x,
+                mid.y + 0.8 * inward.y,
+                ":C_w2",
+            ),
+            &f,
+        );
+        let p = pair("car", "ped");
+        let o = overlapping_pairs(&[car.clone(), corner.clone()]);
+        assert!(o.kerb.contains(&p) && o.collisions.is_empty(), "{o:?}");
+        let mut straight = car.clone();
+        straight.spine = None;
+        let o = overlapping_pairs(&[straight, corner]);
+        assert!(o.collisions.contains(&p), "{o:?}");
+        // One 0.5 m inside the arc itself is under the car: a collision.
+        let q = at(0.8) + (c - at(0.8)) * 0.1;
+        let under = person_shape(&walker("ped", q.x, q.y, ":C_w2"), &f);
+        let o = overlapping_pairs(&[car.clone(), under]);
+        assert!(o.collisions.contains(&p) && o.kerb.is_empty(), "{o:?}");
+        // A vehicle moved to x/y (a jump longer than itself) starts its trail afresh.
+        let mut jumped = vec![car_at(1.3)];
+        jumped[0].obb.center = jumped[0].obb.center + Vec2::new(20.0, 0.0);
+        trails.update(&mut jumped);
+        assert!(jumped[0].spine.is_none());
     }
 }
