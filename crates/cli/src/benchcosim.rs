@@ -35,6 +35,7 @@ pub fn run(
         duration,
         perception: None,
         emergency_stops: None,
+        junction: None,
     };
     let base = sim(StoreKind::Memory, BackendArg::Libsumo);
     let mut sc = load(path, &base)?;

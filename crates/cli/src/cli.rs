@@ -254,6 +254,41 @@ pub struct PerceiveArgs {
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JunctionArg {
+    /// leaseway's scheduler for the connected cars, SUMO's rules for the others.
+    Leaseway,
+    /// SUMO's priority junction (right before left on these equal roads).
+    Priority,
+    /// SUMO's fixed-time traffic light.
+    TrafficLight,
+    /// SUMO's all-way stop.
+    AllwayStop,
+}
+
+impl JunctionArg {
+    /// As written on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            JunctionArg::Leaseway => "leaseway",
+            JunctionArg::Priority => "priority",
+            JunctionArg::TrafficLight => "traffic-light",
+            JunctionArg::AllwayStop => "allway-stop",
+        }
+    }
+
+    /// The scenario's junction.
+    pub fn junction(self) -> leaseway_cosim::scenario::Junction {
+        use leaseway_cosim::scenario::Junction;
+        match self {
+            JunctionArg::Leaseway => Junction::Leaseway,
+            JunctionArg::Priority => Junction::Priority,
+            JunctionArg::TrafficLight => Junction::TrafficLight,
+            JunctionArg::AllwayStop => Junction::AllwayStop,
+        }
+    }
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EmergencyStopsArg {
     /// Braked at the scheduler's emergency limit (9 m/s^2 in the city), as a car can.
     Physical,
@@ -461,6 +496,12 @@ pub struct SimArgs {
     /// `emergency_stops`; default physical).
     #[arg(long, value_enum)]
     pub emergency_stops: Option<EmergencyStopsArg>,
+    /// Runs the scenario's demand once at this junction instead of the scenario's runs:
+    /// SUMO's own (priority, traffic-light, allway-stop), every car by SUMO's rules, or
+    /// leaseway's with the scenario's policy. With `sweep`, SUMO's junctions judged by the
+    /// same checks over the same seeds.
+    #[arg(long, value_enum)]
+    pub junction: Option<JunctionArg>,
 }
 
 #[derive(Args, Debug)]
@@ -506,6 +547,10 @@ pub struct SweepArgs {
     /// Overrides how connected cars' emergency stops reach SUMO (physical, instant).
     #[arg(long, value_enum)]
     pub emergency_stops: Option<EmergencyStopsArg>,
+    /// Every seed at this junction instead of the scenario's runs (priority,
+    /// traffic-light, allway-stop: SUMO's own, judged by the same checks; leaseway).
+    #[arg(long, value_enum)]
+    pub junction: Option<JunctionArg>,
 }
 
 #[derive(Args, Debug)]

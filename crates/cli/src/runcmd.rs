@@ -109,6 +109,10 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
             }
         };
     }
+    if let Some(j) = a.junction {
+        sc.at_junction(j.junction())
+            .map_err(|why| anyhow::anyhow!("--junction {}: {why}", j.name()))?;
+    }
     if let Some(p) = a.perception {
         sc.perception.mode = match p {
             crate::cli::PerceptionArg::Truth => leaseway_cosim::sensing::PerceptionMode::Truth,
@@ -126,6 +130,13 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
         .transpose()
         .map_err(anyhow::Error::msg)
         .context("--policy")?;
+    if let (Some(_), Some(j)) = (policy, a.sim.junction) {
+        anyhow::ensure!(
+            j == crate::cli::JunctionArg::Leaseway,
+            "--policy runs at a leaseway junction, not with --junction {}",
+            j.name()
+        );
+    }
     let sc = load(&a.scenario, &a.sim)?;
     let backend = backend_name(&a.sim)?;
     let mut start = starter(backend)?;

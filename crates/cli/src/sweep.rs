@@ -161,6 +161,9 @@ fn run_args(a: &SweepArgs, seed: u64, dir: &Path) -> Vec<String> {
     if let Some(e) = a.emergency_stops {
         v.extend(["--emergency-stops".into(), e.name().to_string()]);
     }
+    if let Some(j) = a.junction {
+        v.extend(["--junction".into(), j.name().to_string()]);
+    }
     v
 }
 
@@ -168,6 +171,13 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
     let seeds = parse_seeds(&a.seeds)?;
     if !a.scenario.is_file() {
         bail!("scenario {}: no such file", a.scenario.display());
+    }
+    if let (Some(_), Some(j)) = (&a.policy, a.junction) {
+        anyhow::ensure!(
+            j == crate::cli::JunctionArg::Leaseway,
+            "--policy runs at a leaseway junction, not with --junction {}",
+            j.name()
+        );
     }
     // Checked once here rather than failing in every run.
     crate::runcmd::load(
@@ -183,6 +193,7 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
             duration: a.duration,
             perception: None,
             emergency_stops: a.emergency_stops,
+            junction: a.junction,
         },
     )?;
     let exe = std::env::current_exe().context("finding the leaseway binary")?;
@@ -240,6 +251,7 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
         &f,
         serde_json::to_vec_pretty(&serde_json::json!({
             "scenario": a.scenario.display().to_string(),
+            "junction": a.junction.map(|j| j.name()),
             "summary": summary,
             "seeds": rows,
         }))?,
@@ -339,8 +351,11 @@ impl Summary {
             .collect();
         println!();
         println!(
-            "sweep {} over {} seeds ({}), {} store",
+            "sweep {}{} over {} seeds ({}), {} store",
             a.scenario.display(),
+            a.junction
+                .map(|j| format!(" at a {} junction", j.name()))
+                .unwrap_or_default(),
             self.seeds,
             a.seeds,
             a.store.name()

@@ -92,3 +92,64 @@ fn a_sweep_of_passing_seeds_exits_0_and_bad_seeds_are_an_error() {
         text(&bad)
     );
 }
+
+#[test]
+fn a_sweep_at_sumos_junction_runs_the_same_demand_there() {
+    let out = tmp("sweep-tl");
+    let o = leaseway(&[
+        "sweep",
+        scenario("city-60").to_str().unwrap(),
+        "--seeds",
+        "3",
+        "--duration",
+        "60",
+        "--junction",
+        "traffic-light",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.code().is_some_and(|c| c < 2), "{}", text(&o));
+    assert!(
+        text(&o).contains("at a traffic-light junction"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(sweep_json(&out)["junction"], "traffic-light");
+    let tl = report(&out.join("s3"));
+    assert_eq!(tl["junction"], "traffic_light", "{tl}");
+    assert!(tl["policy"].is_null(), "{tl}");
+    // The scenario's own junction on the same seed: the same demand.
+    let own = tmp("sweep-tl-own");
+    let o = leaseway(&[
+        "run",
+        scenario("city-60").to_str().unwrap(),
+        "--seed",
+        "3",
+        "--duration",
+        "60",
+        "--store",
+        "memory",
+        "--out",
+        own.to_str().unwrap(),
+    ]);
+    assert!(o.status.code().is_some_and(|c| c < 2), "{}", text(&o));
+    let lw = report(&own);
+    assert_eq!(lw["junction"], "leaseway", "{lw}");
+    assert!(lw["vehicles"]["total"].as_u64().unwrap() > 0);
+    assert_eq!(tl["vehicles"], lw["vehicles"], "same demand");
+    // A policy is leaseway's: not with SUMO's junction.
+    let bad = leaseway(&[
+        "run",
+        scenario("city-60").to_str().unwrap(),
+        "--junction",
+        "priority",
+        "--policy",
+        "lock",
+    ]);
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+    assert!(
+        text(&bad).contains("--policy runs at a leaseway junction, not with --junction priority"),
+        "{}",
+        text(&bad)
+    );
+}

@@ -388,6 +388,15 @@ impl Scenario {
         Ok(s)
     }
 
+    /// The same demand in one run at junction `j` instead of the scenario's runs (SUMO's
+    /// own junctions, to compare with leaseway's over many seeds: `leaseway sweep
+    /// --junction`). Checked as a loaded scenario is.
+    pub fn at_junction(&mut self, j: Junction) -> Result<(), String> {
+        self.junction = j;
+        self.run.clear();
+        self.check()
+    }
+
     /// The network directory.
     pub fn network_dir(&self) -> PathBuf {
         let base = self.file.parent().unwrap_or(Path::new("."));
