@@ -388,7 +388,7 @@ pub fn run_variant(
         let mut footprints: Vec<crate::world::Shape> =
             vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
         footprints.extend(persons.iter().map(|p| person_shape(p, &frames)));
-        trails.update(&mut footprints);
+        trails.update(&mut footprints, check_radius);
         let obstacles_now: Vec<crate::world::Shape> = sc
             .obstacle
             .iter()

@@ -5,7 +5,7 @@ use crate::scenario::{ObstacleSpec, VehicleKind};
 use leaseway_core::{Approach, OrientedBox, PathId, Time, Turn, Vec2};
 use leaseway_sumo::frames::{dir_from_sumo_angle, Frames};
 use leaseway_sumo::{PersonObs, VehicleObs};
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 
 /// Which simulator moves a vehicle. Recorded in one place ([`Tracked::owner`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -211,29 +211,59 @@ fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
 /// does (SUMO moves a vehicle along its lane's centre line, so the trail is that line).
 #[derive(Debug, Default)]
 pub struct Trails {
-    fronts: BTreeMap<String, Vec<Vec2>>,
+    /// Per vehicle: the step it was last seen, and its trail, oldest first.
+    fronts: std::collections::HashMap<String, (u64, Vec<Vec2>)>,
+    step: u64,
 }
 
 impl Trails {
-    /// Adds this step's front bumpers and sets each vehicle's spine; forgets vehicles not
-    /// seen this step. A jump longer than the car (a vehicle moved to x/y) starts afresh.
-    pub fn update(&mut self, shapes: &mut [Shape]) {
-        let mut seen = BTreeSet::new();
+    /// Adds this step's front bumpers of the vehicles within `radius` of the crossroads'
+    /// centre (grown by two of their lengths, so that a car has its trail when it gets
+    /// there) and sets the spines of those within `radius` near a walker on the pavement
+    /// (the only contacts a spine decides); forgets vehicles not seen this
+    /// step. A jump longer than the car (a vehicle moved to x/y) starts afresh. Points are
+    /// kept a fiftieth of the car's length apart (the newest is always the front), so that
+    /// a car creeping in a queue does not pile up thousands.
+    pub fn update(&mut self, shapes: &mut [Shape], radius: f64) {
+        self.step += 1;
+        // Only a vehicle that may touch a walker on the pavement needs its spine.
+        let walkers: Vec<(Vec2, f64)> = shapes
+            .iter()
+            .filter(|s| s.on_pavement)
+            .map(|s| (s.obb.center, s.radius))
+            .collect();
         for s in shapes.iter_mut().filter(|s| !s.person) {
             let o = &s.obb;
-            let front = o.center + o.axis * o.half_len;
             let len = 2.0 * o.half_len;
-            let tr = self.fronts.entry(s.id.clone()).or_default();
+            let r = o.center.norm();
+            if r > radius + 2.0 * len {
+                continue;
+            }
+            let front = o.center + o.axis * o.half_len;
+            let tr = match self.fronts.get_mut(&s.id) {
+                Some(e) => e,
+                None => self.fronts.entry(s.id.clone()).or_default(),
+            };
+            tr.0 = self.step;
+            let tr = &mut tr.1;
             if tr.last().is_some_and(|&last| (front - last).norm() > len) {
                 tr.clear();
             }
-            if tr.last().is_none_or(|&last| (front - last).norm() >= 1e-3) {
+            let n = tr.len();
+            if n >= 2 && (front - tr[n - 2]).norm() < len / 50.0 {
+                tr[n - 1] = front;
+            } else if tr.last() != Some(&front) {
                 tr.push(front);
             }
-            s.spine = spine(tr, len);
-            seen.insert(s.id.clone());
+            let near_walker = walkers
+                .iter()
+                .any(|(c, wr)| (*c - o.center).norm() <= s.radius + wr);
+            if r <= radius && near_walker {
+                s.spine = spine(tr, len);
+            }
         }
-        self.fronts.retain(|id, _| seen.contains(id));
+        let step = self.step;
+        self.fronts.retain(|_, (seen, _)| *seen == step);
     }
 }
 
@@ -358,14 +388,23 @@ mod tests {
                 &f,
             )
         };
+        // A walker on the corner's pavement 0.8 m inside the final chord, 1.4 m from the
+        // bent body: within the rectangle.
+        let (mid, c) = (car_at(1.3).obb.center, Vec2::new(5.0, 0.0));
+        let inward = (c - mid) * (1.0 / (c - mid).norm());
+        let w = mid + inward * 0.8;
+        let corner = person_shape(&walker("ped", w.x, w.y, ":C_w2"), &f);
         let mut trails = Trails::default();
         let mut last = Vec::new();
         for i in 0..=26 {
-            last = vec![car_at(0.05 * f64::from(i))];
-            trails.update(&mut last);
+            last = vec![car_at(0.05 * f64::from(i)), corner.clone()];
+            trails.update(&mut last, 10.0);
         }
-        let car = last.pop().unwrap();
-        let spine = car.spine.clone().expect("the car has come 6.5 m");
+        let car = last[0].clone();
+        let spine = car
+            .spine
+            .clone()
+            .expect("the car has come 6.5 m, near a walker");
         assert!((spine[0] - at(1.3)).norm() < 1e-9, "{spine:?}");
         let arc: f64 = spine.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
         assert!((arc - 5.0).abs() < 1e-9, "{arc}");
@@ -373,26 +412,18 @@ mod tests {
             (*spine.last().unwrap() - at(0.3)).norm() < 0.02,
             "{spine:?}"
         );
-        // A walker on the corner's pavement 0.8 m inside the chord, 1.4 m from the bent body:
-        // within the rectangle, a kerb contact once the car is bent (a collision while the
-        // car has no trail, judged on its rectangle as before).
-        let (mid, c) = (car.obb.center, Vec2::new(5.0, 0.0));
-        let inward = (c - mid) * (1.0 / (c - mid).norm());
-        let corner = person_shape(
-            &walker(
-                "ped",
-                mid.x + 0.8 * inward.x,
-                mid.y + 0.8 * inward.y,
-                ":C_w2",
-            ),
-            &f,
-        );
+        // Without a walker on the pavement near it, no spine is needed (nor made).
+        let mut alone = vec![car_at(1.3)];
+        trails.update(&mut alone, 10.0);
+        assert!(alone[0].spine.is_none());
+        // A kerb contact once the car is bent (a collision while it has no spine, judged
+        // on its rectangle as before).
         let p = pair("car", "ped");
         let o = overlapping_pairs(&[car.clone(), corner.clone()]);
         assert!(o.kerb.contains(&p) && o.collisions.is_empty(), "{o:?}");
         let mut straight = car.clone();
         straight.spine = None;
-        let o = overlapping_pairs(&[straight, corner]);
+        let o = overlapping_pairs(&[straight, corner.clone()]);
         assert!(o.collisions.contains(&p), "{o:?}");
         // One 0.5 m inside the arc itself is under the car: a collision.
         let q = at(0.8) + (c - at(0.8)) * 0.1;
@@ -400,9 +431,17 @@ mod tests {
         let o = overlapping_pairs(&[car.clone(), under]);
         assert!(o.collisions.contains(&p) && o.kerb.is_empty(), "{o:?}");
         // A vehicle moved to x/y (a jump longer than itself) starts its trail afresh.
-        let mut jumped = vec![car_at(1.3)];
-        jumped[0].obb.center = jumped[0].obb.center + Vec2::new(20.0, 0.0);
-        trails.update(&mut jumped);
-        assert!(jumped[0].spine.is_none());
+        let mut jumped = vec![car_at(1.3), corner.clone()];
+        for s in &mut jumped {
+            s.obb.center = s.obb.center + Vec2::new(6.0, 0.0);
+        }
+        trails.update(&mut jumped, 10.0);
+        assert!(jumped[0].spine.is_none(), "{:?}", jumped[0].spine);
+        // Far from the crossroads a vehicle has no trail kept (nor a spine).
+        let mut far = vec![car_at(1.3)];
+        far[0].obb.center = far[0].obb.center + Vec2::new(100.0, 0.0);
+        trails.update(&mut far, 10.0);
+        trails.update(&mut far, 10.0);
+        assert!(far[0].spine.is_none() && trails.fronts.is_empty());
     }
 }
