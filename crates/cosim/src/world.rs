@@ -220,10 +220,10 @@ impl Trails {
     /// Adds this step's front bumpers of the vehicles within `radius` of the crossroads'
     /// centre (grown by two of their lengths, so that a car has its trail when it gets
     /// there) and sets the spines of those within `radius` near a walker on the pavement
-    /// (the only contacts a spine decides); forgets vehicles not seen this
-    /// step. A jump longer than the car (a vehicle moved to x/y) starts afresh. Points are
-    /// kept a fiftieth of the car's length apart (the newest is always the front), so that
-    /// a car creeping in a queue does not pile up thousands.
+    /// (the only contacts a spine decides); forgets vehicles not seen this step. A jump
+    /// longer than the car (a vehicle moved to x/y) starts afresh. Points are kept a
+    /// fiftieth of the car's length apart (the newest is always the front), so that a car
+    /// creeping in a queue does not pile up thousands.
     pub fn update(&mut self, shapes: &mut [Shape], radius: f64) {
         self.step += 1;
         // Only a vehicle that may touch a walker on the pavement needs its spine.
