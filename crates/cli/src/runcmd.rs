@@ -122,6 +122,20 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
     Ok(sc)
 }
 
+/// `--policy` names leaseway's policy: refused beside `--junction` of SUMO's own.
+pub fn policy_needs_leaseway(
+    policy: bool,
+    junction: Option<crate::cli::JunctionArg>,
+) -> Result<()> {
+    match junction {
+        Some(j) if policy && j != crate::cli::JunctionArg::Leaseway => anyhow::bail!(
+            "--policy runs at a leaseway junction, not with --junction {}",
+            j.name()
+        ),
+        _ => Ok(()),
+    }
+}
+
 pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
     let policy = a
         .policy
@@ -130,13 +144,7 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
         .transpose()
         .map_err(anyhow::Error::msg)
         .context("--policy")?;
-    if let (Some(_), Some(j)) = (policy, a.sim.junction) {
-        anyhow::ensure!(
-            j == crate::cli::JunctionArg::Leaseway,
-            "--policy runs at a leaseway junction, not with --junction {}",
-            j.name()
-        );
-    }
+    policy_needs_leaseway(policy.is_some(), a.sim.junction)?;
     let sc = load(&a.scenario, &a.sim)?;
     let backend = backend_name(&a.sim)?;
     let mut start = starter(backend)?;

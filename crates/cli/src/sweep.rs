@@ -172,13 +172,7 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
     if !a.scenario.is_file() {
         bail!("scenario {}: no such file", a.scenario.display());
     }
-    if let (Some(_), Some(j)) = (&a.policy, a.junction) {
-        anyhow::ensure!(
-            j == crate::cli::JunctionArg::Leaseway,
-            "--policy runs at a leaseway junction, not with --junction {}",
-            j.name()
-        );
-    }
+    crate::runcmd::policy_needs_leaseway(a.policy.is_some(), a.junction)?;
     // Checked once here rather than failing in every run.
     crate::runcmd::load(
         &a.scenario,
