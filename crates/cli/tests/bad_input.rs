@@ -79,6 +79,10 @@ fn out_of_range_values_are_rejected_on_load() {
             "[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1.5\n",
             "penetration",
         ),
+        (
+            "[demand]\nnon_v2v_impatience = 2\n",
+            "demand.non_v2v_impatience",
+        ),
         // Out-of-range QCar parameters fail at load, not at step 10,000.
         (
             "[qcar.params]\nmass_kg = -2.7\n",

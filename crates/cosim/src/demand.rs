@@ -208,10 +208,12 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
         Scale::City => {
             let car = "length=\"5.0\" width=\"1.8\" minGap=\"2.5\" maxSpeed=\"13.89\" accel=\"2.6\" decel=\"4.5\" emergencyDecel=\"9.0\"";
             let _ = writeln!(x, "  <vType id=\"v2v\" {car} speedFactor=\"1\" speedDev=\"0\" sigma=\"0\" tau=\"{tau}\" color=\"0,0.4,1\"/>");
-            // impatience: a driver waiting at the line goes when a car with right of way stands
-            // still there (a connected car waiting for its lease), as people do; without it
-            // both would wait for each other for ever.
-            let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\" impatience=\"1\" color=\"1,0.6,0\"/>");
+            // impatience (default 1): a driver waiting at the line goes when a car with right
+            // of way stands still there (a connected car waiting for its lease), as people
+            // do; at 0 it waits, and both wait for each other until the lease table gives
+            // the car the blocks (a standing driver does not hold them).
+            let imp = sc.demand.non_v2v_impatience;
+            let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\" impatience=\"{imp}\" color=\"1,0.6,0\"/>");
             let _ = writeln!(x, "  <vType id=\"blind\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }
     }

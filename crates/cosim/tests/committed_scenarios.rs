@@ -71,3 +71,26 @@ fn every_scenario_loads_and_every_physical_car_sits_on_its_lane() {
     );
     assert!(cars >= 5, "only {cars} physical cars with frames checked");
 }
+
+/// `demand.non_v2v_impatience` reaches the yielding drivers' vType SUMO loads, and only
+/// theirs (connected cars follow their leases; blind drivers ignore right of way anyway).
+#[test]
+fn the_drivers_impatience_is_the_scenarios() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut s = Scenario::load(&dir.join("city-60.toml")).unwrap();
+    let v = &s.variants(None)[0];
+    let net = leaseway_sumo::netfile::NetInfo::read(&s.network(v.junction), "C").unwrap();
+    let vtype = |xml: &str, id: &str| {
+        let at = xml.find(&format!("<vType id=\"{id}\"")).unwrap();
+        xml[at..at + xml[at..].find("/>").unwrap()].to_string()
+    };
+    let xml = leaseway_cosim::demand::routes_xml(&s, &net);
+    assert!(vtype(&xml, "non-v2v").contains("impatience=\"1\""), "{xml}");
+    s.demand.non_v2v_impatience = 0.25;
+    let xml = leaseway_cosim::demand::routes_xml(&s, &net);
+    assert!(
+        vtype(&xml, "non-v2v").contains("impatience=\"0.25\""),
+        "{xml}"
+    );
+    assert!(!vtype(&xml, "v2v").contains("impatience"), "{xml}");
+}
