@@ -199,9 +199,15 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
                 x,
                 "  <vType id=\"v2v\" {qcar} tau=\"{tau}\" color=\"0,0.4,1\"/>"
             );
+            // SUMO's own impatience (0) unless the scenario sets one.
+            let imp = sc
+                .demand
+                .non_v2v_impatience
+                .map(|i| format!(" impatience=\"{i}\""))
+                .unwrap_or_default();
             let _ = writeln!(
                 x,
-                "  <vType id=\"non-v2v\" {qcar} tau=\"{tau}\" color=\"1,0.6,0\"/>"
+                "  <vType id=\"non-v2v\" {qcar} tau=\"{tau}\"{imp} color=\"1,0.6,0\"/>"
             );
             let _ = writeln!(x, "  <vType id=\"blind\" {qcar} tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }
@@ -212,7 +218,7 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
             // of way stands still there (a connected car waiting for its lease), as people
             // do; at 0 it waits, and both wait for each other until the lease table gives
             // the car the blocks (a standing driver does not hold them).
-            let imp = sc.demand.non_v2v_impatience;
+            let imp = sc.demand.non_v2v_impatience.unwrap_or(1.0);
             let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\" impatience=\"{imp}\" color=\"1,0.6,0\"/>");
             let _ = writeln!(x, "  <vType id=\"blind\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }

@@ -201,7 +201,7 @@ pub struct Expectation {
 }
 
 /// Demand: explicit vehicles, flows, or both.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Demand {
     /// Explicit vehicles.
@@ -209,27 +209,14 @@ pub struct Demand {
     pub vehicle: Vec<VehicleSpec>,
     /// Random flows.
     pub flows: Option<FlowSpec>,
-    /// SUMO's `impatience` of the non-V2V (yielding) drivers at city scale, 0..=1 (default
-    /// 1): how far a driver whose link yields assumes that a car with right of way will
-    /// brake for it. At 1 a driver goes when such a car stands still at its line (a
-    /// connected car waiting for its lease); at 0 it waits for it (see the README's
-    /// session-20 measurements: no collisions with connected cars, twice the delay).
-    #[serde(default = "default_impatience")]
-    pub non_v2v_impatience: f64,
-}
-
-fn default_impatience() -> f64 {
-    1.0
-}
-
-impl Default for Demand {
-    fn default() -> Demand {
-        Demand {
-            vehicle: Vec::new(),
-            flows: None,
-            non_v2v_impatience: default_impatience(),
-        }
-    }
+    /// SUMO's `impatience` of the non-V2V (yielding) drivers, 0..=1: how far a driver whose
+    /// link yields assumes that a car with right of way will brake for it. Default: 1 at
+    /// city scale (a driver goes when such a car stands still at its line, as a connected
+    /// car waiting for its lease does), SUMO's own (0) at lab scale. At 0 city drivers wait
+    /// for the standing car (README, session 20: 3 pairs with connected cars over seeds
+    /// 1-192 against 9, twice the delay).
+    #[serde(default)]
+    pub non_v2v_impatience: Option<f64>,
 }
 
 /// A scenario file.
@@ -552,11 +539,12 @@ impl Scenario {
         if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
             return Err(format!("demand.vehicle: id \"{}\" is used twice", w[0]));
         }
-        if !(0.0..=1.0).contains(&self.demand.non_v2v_impatience) {
-            return Err(format!(
-                "demand.non_v2v_impatience must be within 0..=1, got {}",
-                self.demand.non_v2v_impatience
-            ));
+        if let Some(i) = self.demand.non_v2v_impatience {
+            if !(0.0..=1.0).contains(&i) {
+                return Err(format!(
+                    "demand.non_v2v_impatience must be within 0..=1, got {i}"
+                ));
+            }
         }
         if let Some(f) = &self.demand.flows {
             if !(0.0..=1.0).contains(&f.penetration) {

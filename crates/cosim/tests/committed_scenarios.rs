@@ -86,11 +86,23 @@ fn the_drivers_impatience_is_the_scenarios() {
     };
     let xml = leaseway_cosim::demand::routes_xml(&s, &net);
     assert!(vtype(&xml, "non-v2v").contains("impatience=\"1\""), "{xml}");
-    s.demand.non_v2v_impatience = 0.25;
+    s.demand.non_v2v_impatience = Some(0.25);
     let xml = leaseway_cosim::demand::routes_xml(&s, &net);
     assert!(
         vtype(&xml, "non-v2v").contains("impatience=\"0.25\""),
         "{xml}"
     );
     assert!(!vtype(&xml, "v2v").contains("impatience"), "{xml}");
+    // At lab scale SUMO's own unless set.
+    let mut lab = Scenario::load(&dir.join("paper-3-non-v2v.toml")).unwrap();
+    let v = &lab.variants(None)[0];
+    let net = leaseway_sumo::netfile::NetInfo::read(&lab.network(v.junction), "C").unwrap();
+    let xml = leaseway_cosim::demand::routes_xml(&lab, &net);
+    assert!(!vtype(&xml, "non-v2v").contains("impatience"), "{xml}");
+    lab.demand.non_v2v_impatience = Some(0.5);
+    let xml = leaseway_cosim::demand::routes_xml(&lab, &net);
+    assert!(
+        vtype(&xml, "non-v2v").contains("impatience=\"0.5\""),
+        "{xml}"
+    );
 }
