@@ -191,6 +191,15 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
     let _ = writeln!(x, "{} (seed {}). -->\n<routes>", sc.name, sc.seed);
     // tau >= the step, or SUMO reports false collisions.
     let tau = sc.step_s.max(1.0);
+    // The yielding drivers' impatience attribute: the scenario's, else the scale's default
+    // (none: SUMO's own).
+    let impatience = |default: Option<f64>| {
+        sc.demand
+            .non_v2v_impatience
+            .or(default)
+            .map(|i| format!(" impatience=\"{i}\""))
+            .unwrap_or_default()
+    };
     match sc.scale {
         Scale::Lab => {
             // The QCar at scale 10: 0.425 x 0.192 m, 0.3 m/s, 0.5 / 0.6 m/s^2.
@@ -200,11 +209,7 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
                 "  <vType id=\"v2v\" {qcar} tau=\"{tau}\" color=\"0,0.4,1\"/>"
             );
             // SUMO's own impatience (0) unless the scenario sets one.
-            let imp = sc
-                .demand
-                .non_v2v_impatience
-                .map(|i| format!(" impatience=\"{i}\""))
-                .unwrap_or_default();
+            let imp = impatience(None);
             let _ = writeln!(
                 x,
                 "  <vType id=\"non-v2v\" {qcar} tau=\"{tau}\"{imp} color=\"1,0.6,0\"/>"
@@ -218,8 +223,8 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
             // of way stands still there (a connected car waiting for its lease), as people
             // do; at 0 it waits, and both wait for each other until the lease table gives
             // the car the blocks (a standing driver does not hold them).
-            let imp = sc.demand.non_v2v_impatience.unwrap_or(1.0);
-            let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\" impatience=\"{imp}\" color=\"1,0.6,0\"/>");
+            let imp = impatience(Some(1.0));
+            let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\"{imp} color=\"1,0.6,0\"/>");
             let _ = writeln!(x, "  <vType id=\"blind\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }
     }

@@ -240,6 +240,7 @@ impl Trails {
                 continue;
             }
             let front = o.center + o.axis * o.half_len;
+            // (Looked up first: `entry` would clone the id every step.)
             let tr = match self.fronts.get_mut(&s.id) {
                 Some(e) => e,
                 None => self.fronts.entry(s.id.clone()).or_default(),

@@ -77,17 +77,20 @@ fn every_scenario_loads_and_every_physical_car_sits_on_its_lane() {
 #[test]
 fn the_drivers_impatience_is_the_scenarios() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let routes = |s: &Scenario| {
+        let v = &s.variants(None)[0];
+        let net = leaseway_sumo::netfile::NetInfo::read(&s.network(v.junction), "C").unwrap();
+        leaseway_cosim::demand::routes_xml(s, &net)
+    };
     let mut s = Scenario::load(&dir.join("city-60.toml")).unwrap();
-    let v = &s.variants(None)[0];
-    let net = leaseway_sumo::netfile::NetInfo::read(&s.network(v.junction), "C").unwrap();
     let vtype = |xml: &str, id: &str| {
         let at = xml.find(&format!("<vType id=\"{id}\"")).unwrap();
         xml[at..at + xml[at..].find("/>").unwrap()].to_string()
     };
-    let xml = leaseway_cosim::demand::routes_xml(&s, &net);
+    let xml = routes(&s);
     assert!(vtype(&xml, "non-v2v").contains("impatience=\"1\""), "{xml}");
     s.demand.non_v2v_impatience = Some(0.25);
-    let xml = leaseway_cosim::demand::routes_xml(&s, &net);
+    let xml = routes(&s);
     assert!(
         vtype(&xml, "non-v2v").contains("impatience=\"0.25\""),
         "{xml}"
@@ -95,12 +98,10 @@ fn the_drivers_impatience_is_the_scenarios() {
     assert!(!vtype(&xml, "v2v").contains("impatience"), "{xml}");
     // At lab scale SUMO's own unless set.
     let mut lab = Scenario::load(&dir.join("paper-3-non-v2v.toml")).unwrap();
-    let v = &lab.variants(None)[0];
-    let net = leaseway_sumo::netfile::NetInfo::read(&lab.network(v.junction), "C").unwrap();
-    let xml = leaseway_cosim::demand::routes_xml(&lab, &net);
+    let xml = routes(&lab);
     assert!(!vtype(&xml, "non-v2v").contains("impatience"), "{xml}");
     lab.demand.non_v2v_impatience = Some(0.5);
-    let xml = leaseway_cosim::demand::routes_xml(&lab, &net);
+    let xml = routes(&lab);
     assert!(
         vtype(&xml, "non-v2v").contains("impatience=\"0.5\""),
         "{xml}"
