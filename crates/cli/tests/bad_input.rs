@@ -83,6 +83,10 @@ fn out_of_range_values_are_rejected_on_load() {
             "[demand]\nnon_v2v_impatience = 2\n",
             "demand.non_v2v_impatience",
         ),
+        (
+            "[demand]\nnon_v2v_advance = -1\n",
+            "demand.non_v2v_advance must be a distance >= 0",
+        ),
         // Out-of-range QCar parameters fail at load, not at step 10,000.
         (
             "[qcar.params]\nmass_kg = -2.7\n",

@@ -118,6 +118,13 @@ pub struct IntersectionSpec {
     /// The shape of a turn's path through the junction (default: [`TurnShape::Arc`]).
     #[serde(default)]
     pub turn_shape: TurnShape,
+    /// The shape of the turns non-V2V cars drive, where it differs from `turn_shape`
+    /// (`None`: the same). Their windows and their place on a path are judged on these:
+    /// at the city crossroads SUMO's drivers turn along SUMO's junction lanes, and judged
+    /// on the quarter circles a left-turning driver was up to 2 m off its path, so its
+    /// windows were on blocks it did not cross (city-60 seeds 23, 47, 160, 185).
+    #[serde(default)]
+    pub non_v2v_turn_shape: Option<TurnShape>,
 }
 
 /// How a turn's path bends through the junction.
@@ -155,6 +162,7 @@ impl IntersectionSpec {
             left_turn_speed: None,
             right_turn_speed: None,
             turn_shape: TurnShape::Arc,
+            non_v2v_turn_shape: None,
         }
     }
     /// A city crossroads: two 3.2 m lanes per direction, 4 m crosswalks, 150 m arms.
@@ -173,6 +181,8 @@ impl IntersectionSpec {
             left_turn_speed: Some(9.26),
             right_turn_speed: Some(6.51),
             turn_shape: TurnShape::Arc,
+            // SUMO's drivers turn along SUMO's junction lanes (see the field).
+            non_v2v_turn_shape: Some(TurnShape::Sumo),
         }
     }
     /// Half the side of the box.
@@ -234,6 +244,9 @@ pub struct Intersection {
     pub blocks: Vec<Block>,
     /// Its paths; `paths[i].id == PathId(i)`.
     pub paths: Vec<Path>,
+    /// The same paths as non-V2V cars drive them (`spec.non_v2v_turn_shape`): the same
+    /// ids, names and movements, only the turns' lines may differ.
+    pub non_v2v_paths: Vec<Path>,
 }
 
 impl Intersection {
@@ -297,62 +310,16 @@ impl Intersection {
                 }
             }
         }
-        let mut paths = Vec::new();
-        for a in Approach::ALL {
-            for lane in 0..spec.lanes {
-                let turns: &[Turn] = match (spec.lanes, lane) {
-                    (1, _) => &[Turn::Straight, Turn::Left, Turn::Right],
-                    (_, 0) => &[Turn::Straight, Turn::Right],
-                    (n, l) if l + 1 == n => &[Turn::Straight, Turn::Left],
-                    _ => &[Turn::Straight],
-                };
-                for &turn in turns {
-                    let line = vehicle_line(&spec, lane, turn, a);
-                    let name = format!("{}{}-{}", a.letter(), lane, turn_name(turn));
-                    let v_limit = match turn {
-                        Turn::Left => spec.left_turn_speed,
-                        Turn::Right => spec.right_turn_speed,
-                        _ => None,
-                    }
-                    .unwrap_or(f64::INFINITY);
-                    paths.push(Path {
-                        id: PathId(paths.len() as u16),
-                        name,
-                        from: a,
-                        lane,
-                        turn,
-                        line,
-                        v_limit,
-                    });
-                }
-            }
-        }
-        if spec.crosswalks {
-            for a in Approach::ALL {
-                for (dir, tag) in [(1.0, "ccw"), (-1.0, "cw")] {
-                    // The south crosswalk walked west->east (ccw) or east->west.
-                    let y = -h - 0.5 * spec.crosswalk_width;
-                    let x0 = -(h + 1.5) * dir;
-                    let pts = vec![Vec2::new(x0, y), Vec2::new(-x0, y)];
-                    let line =
-                        Polyline::new(pts.into_iter().map(|p| p.rotated(a.rotation())).collect());
-                    let name = format!("walk-{}-{}", a.letter(), tag);
-                    paths.push(Path {
-                        id: PathId(paths.len() as u16),
-                        name,
-                        from: a,
-                        lane: 0,
-                        turn: Turn::Walk,
-                        line,
-                        v_limit: f64::INFINITY,
-                    });
-                }
-            }
-        }
+        let paths = build_paths(&spec, spec.turn_shape);
+        let non_v2v_paths = match spec.non_v2v_turn_shape {
+            Some(shape) if shape != spec.turn_shape => build_paths(&spec, shape),
+            _ => paths.clone(),
+        };
         Ok(Intersection {
             spec,
             blocks,
             paths,
+            non_v2v_paths,
         })
     }
 
@@ -377,7 +344,24 @@ impl Intersection {
     /// every `sample_step` and widened by one step on each side, with the footprint
     /// grown by the spec's clearance, so the spans over-approximate the true ones.
     pub fn spans(&self, path: PathId, fp: &Footprint) -> Vec<BlockSpan> {
-        let line = &self.paths[path.0 as usize].line;
+        self.spans_along(&self.paths[path.0 as usize].line, fp)
+    }
+
+    /// As [`Intersection::spans`], on the path as non-V2V cars drive it.
+    pub fn non_v2v_spans(&self, path: PathId, fp: &Footprint) -> Vec<BlockSpan> {
+        self.spans_along(&self.non_v2v_paths[path.0 as usize].line, fp)
+    }
+
+    /// The paths a participant of kind `kind` drives (or walks).
+    pub fn paths_of(&self, kind: crate::lease::ParticipantKind) -> &[Path] {
+        if kind == crate::lease::ParticipantKind::NonV2v {
+            &self.non_v2v_paths
+        } else {
+            &self.paths
+        }
+    }
+
+    fn spans_along(&self, line: &Polyline, fp: &Footprint) -> Vec<BlockSpan> {
         let step = self.spec.sample_step;
         let grow = self.spec.clearance + step;
         let n = (line.length() / step).ceil() as usize;
@@ -456,6 +440,64 @@ impl Intersection {
     }
 }
 
+/// The vehicle movements (their turns shaped `shape`), then the crosswalks' walks.
+fn build_paths(spec: &IntersectionSpec, shape: TurnShape) -> Vec<Path> {
+    let h = spec.half();
+    let mut paths = Vec::new();
+    for a in Approach::ALL {
+        for lane in 0..spec.lanes {
+            let turns: &[Turn] = match (spec.lanes, lane) {
+                (1, _) => &[Turn::Straight, Turn::Left, Turn::Right],
+                (_, 0) => &[Turn::Straight, Turn::Right],
+                (n, l) if l + 1 == n => &[Turn::Straight, Turn::Left],
+                _ => &[Turn::Straight],
+            };
+            for &turn in turns {
+                let line = vehicle_line(spec, shape, lane, turn, a);
+                let name = format!("{}{}-{}", a.letter(), lane, turn_name(turn));
+                let v_limit = match turn {
+                    Turn::Left => spec.left_turn_speed,
+                    Turn::Right => spec.right_turn_speed,
+                    _ => None,
+                }
+                .unwrap_or(f64::INFINITY);
+                paths.push(Path {
+                    id: PathId(paths.len() as u16),
+                    name,
+                    from: a,
+                    lane,
+                    turn,
+                    line,
+                    v_limit,
+                });
+            }
+        }
+    }
+    if spec.crosswalks {
+        for a in Approach::ALL {
+            for (dir, tag) in [(1.0, "ccw"), (-1.0, "cw")] {
+                // The south crosswalk walked west->east (ccw) or east->west.
+                let y = -h - 0.5 * spec.crosswalk_width;
+                let x0 = -(h + 1.5) * dir;
+                let pts = vec![Vec2::new(x0, y), Vec2::new(-x0, y)];
+                let line =
+                    Polyline::new(pts.into_iter().map(|p| p.rotated(a.rotation())).collect());
+                let name = format!("walk-{}-{}", a.letter(), tag);
+                paths.push(Path {
+                    id: PathId(paths.len() as u16),
+                    name,
+                    from: a,
+                    lane: 0,
+                    turn: Turn::Walk,
+                    line,
+                    v_limit: f64::INFINITY,
+                });
+            }
+        }
+    }
+    paths
+}
+
 fn turn_name(t: Turn) -> &'static str {
     match t {
         Turn::Straight => "straight",
@@ -466,7 +508,13 @@ fn turn_name(t: Turn) -> &'static str {
 }
 
 /// Centreline of a vehicle movement, built for the south approach and rotated.
-fn vehicle_line(spec: &IntersectionSpec, lane: u16, turn: Turn, a: Approach) -> Polyline {
+fn vehicle_line(
+    spec: &IntersectionSpec,
+    shape: TurnShape,
+    lane: u16,
+    turn: Turn,
+    a: Approach,
+) -> Polyline {
     let h = spec.half();
     let l = spec.arm_length;
     // Right-hand traffic, heading north on the east half; lane 0 is the kerb lane.
@@ -478,7 +526,7 @@ fn vehicle_line(spec: &IntersectionSpec, lane: u16, turn: Turn, a: Approach) -> 
         Turn::Left => (x, -1.0),
         _ => (-x, 1.0),
     };
-    match (turn, spec.turn_shape) {
+    match (turn, shape) {
         (Turn::Straight | Turn::Walk, _) => pts.extend([Vec2::new(x, -h), Vec2::new(x, h + l)]),
         (Turn::Left | Turn::Right, TurnShape::Sumo) => {
             let j = h + if spec.crosswalks {

@@ -193,12 +193,15 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
     let tau = sc.step_s.max(1.0);
     // The yielding drivers' impatience attribute: the scenario's, else the scale's default
     // (none: SUMO's own).
-    let impatience = |default: Option<f64>| {
-        sc.demand
-            .non_v2v_impatience
-            .or(default)
-            .map(|i| format!(" impatience=\"{i}\""))
+    // And how far into the junction they move up when they must wait (jmAdvance).
+    let impatience = |default: Option<f64>, advance: Option<f64>| {
+        let imp = sc.demand.non_v2v_impatience.or(default);
+        let adv = sc.demand.non_v2v_advance.or(advance);
+        imp.map(|i| format!(" impatience=\"{i}\""))
             .unwrap_or_default()
+            + &adv
+                .map(|a| format!(" jmAdvance=\"{a}\""))
+                .unwrap_or_default()
     };
     match sc.scale {
         Scale::Lab => {
@@ -208,8 +211,8 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
                 x,
                 "  <vType id=\"v2v\" {qcar} tau=\"{tau}\" color=\"0,0.4,1\"/>"
             );
-            // SUMO's own impatience (0) unless the scenario sets one.
-            let imp = impatience(None);
+            // SUMO's own impatience (0) and advance unless the scenario sets them.
+            let imp = impatience(None, None);
             let _ = writeln!(
                 x,
                 "  <vType id=\"non-v2v\" {qcar} tau=\"{tau}\"{imp} color=\"1,0.6,0\"/>"
@@ -223,7 +226,12 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
             // of way stands still there (a connected car waiting for its lease), as people
             // do; at 0 it waits, and both wait for each other until the lease table gives
             // the car the blocks (a standing driver does not hold them).
-            let imp = impatience(Some(1.0));
+            // jmAdvance 0: a driver that must wait does so at its stop line. (Moved up into
+            // the box, it stood with its nose at the body of the connected car crossing in
+            // front of it, and SUMO, which keeps no time gap behind a crossing car there,
+            // let it pull away 0.1-0.2 s before the car's tail had passed: city-60 seeds 6,
+            // 8, 154. Over seeds 1-192, 5 pairs with connected cars instead of 9.)
+            let imp = impatience(Some(1.0), Some(0.0));
             let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\"{imp} color=\"1,0.6,0\"/>");
             let _ = writeln!(x, "  <vType id=\"blind\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }

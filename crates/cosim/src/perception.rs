@@ -109,7 +109,8 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
             }
         }
         _ => {
-            for p in ix.paths.iter().filter(|p| p.turn != Turn::Walk) {
+            // (A non-V2V car on its paths as it drives them: see `non_v2v_turn_shape`.)
+            for p in ix.paths_of(o.kind).iter().filter(|p| p.turn != Turn::Walk) {
                 let Some((s, _)) = p.line.project_within(o.pos, 0.6 * lane_w) else {
                     continue;
                 };
@@ -207,5 +208,33 @@ mod tests {
             .collect();
         assert!(!names.is_empty(), "{names:?}");
         assert!(names.iter().all(|n| n.starts_with("p~walk-")), "{names:?}");
+    }
+
+    #[test]
+    fn a_non_v2v_car_turning_along_sumos_lane_is_on_its_path() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+        // Halfway through SUMO's left turn from the south's inner lane (the junction lane's
+        // quadratic Bezier from (1.6, -10.4) by (1.6, 1.6) to (-10.4, 1.6), at t = 0.5).
+        let o = Seen {
+            id: "h".into(),
+            kind: ParticipantKind::NonV2v,
+            pos: Vec2::new(-1.4, -1.4),
+            dir: Vec2::new(-1.0, 1.0) * std::f64::consts::FRAC_1_SQRT_2,
+            speed: 5.0,
+            obstacle: false,
+        };
+        let ps = participants(&ix, &o);
+        let left = ps
+            .iter()
+            .find(|p| p.id.as_str() == "h~s1-left")
+            .unwrap_or_else(|| panic!("not on its left turn: {ps:?}"));
+        let on = ix.non_v2v_paths[left.path.0 as usize]
+            .line
+            .pose_at(left.s)
+            .0;
+        assert!((on - o.pos).norm() < 0.05, "placed at {on:?}");
+        // The connected cars' quarter circle is nearly a metre off where it drives.
+        let (_, off) = ix.paths[left.path.0 as usize].line.project(o.pos);
+        assert!(off > 0.5, "{off}");
     }
 }

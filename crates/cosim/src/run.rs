@@ -78,6 +78,9 @@ pub fn scheduler_for(sc: &Scenario, policy: PolicyName) -> Result<Scheduler, Run
     if let Some(shape) = sc.turn_shape {
         spec.turn_shape = shape;
     }
+    if let Some(shape) = sc.non_v2v_turn_shape {
+        spec.non_v2v_turn_shape = Some(shape);
+    }
     let cfg = sc.scheduler.apply(cfg);
     let ix = Intersection::build(spec).map_err(|e| RunError::Input(e.to_string()))?;
     Scheduler::new(ix, cfg)

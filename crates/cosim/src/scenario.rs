@@ -217,6 +217,13 @@ pub struct Demand {
     /// 1-192 against 9, twice the delay).
     #[serde(default)]
     pub non_v2v_impatience: Option<f64>,
+    /// SUMO's `jmAdvance` of the non-V2V (yielding) drivers, metres >= 0: how far into the
+    /// junction a driver that has to wait moves up. Default: 0 at city scale (it waits at
+    /// its stop line), SUMO's own (no limit) at lab scale. Moved up, a city driver waited
+    /// in the box with its nose at a connected car's body and pulled away before the car
+    /// had passed (SUMO keeps no gap behind a crossing car there; README, session 21).
+    #[serde(default)]
+    pub non_v2v_advance: Option<f64>,
 }
 
 /// A scenario file.
@@ -281,6 +288,10 @@ pub struct Scenario {
     /// The shape of turns through the junction in the scheduler's paths (default: the
     /// scale's, quarter circles; `"sumo"`: SUMO's junction lanes).
     pub turn_shape: Option<leaseway_core::TurnShape>,
+    /// The shape of the turns non-V2V cars drive in the scheduler's paths (default: the
+    /// scale's: SUMO's junction lanes at city scale, where SUMO's drivers turn along
+    /// them; the connected cars' shape at lab scale).
+    pub non_v2v_turn_shape: Option<leaseway_core::TurnShape>,
     /// Where the intersection's time server listens (default: 127.0.0.1, any port;
     /// agents find it in `{prefix}/clock`).
     pub clock_bind: Option<String>,
@@ -543,6 +554,13 @@ impl Scenario {
             if !(0.0..=1.0).contains(&i) {
                 return Err(format!(
                     "demand.non_v2v_impatience must be within 0..=1, got {i}"
+                ));
+            }
+        }
+        if let Some(a) = self.demand.non_v2v_advance {
+            if !(a >= 0.0 && a.is_finite()) {
+                return Err(format!(
+                    "demand.non_v2v_advance must be a distance >= 0 (metres), got {a}"
                 ));
             }
         }

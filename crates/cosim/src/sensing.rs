@@ -156,7 +156,7 @@ pub fn seen_of(f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig, k:
     if f.kind == ParticipantKind::NonV2v && !moving {
         // Standing: the direction of the lane it stands in.
         let best = ix
-            .paths
+            .non_v2v_paths
             .iter()
             .filter(|p| p.turn != Turn::Walk)
             .map(|p| (p.line.project(f.pos), p))

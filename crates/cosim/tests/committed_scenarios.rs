@@ -72,8 +72,9 @@ fn every_scenario_loads_and_every_physical_car_sits_on_its_lane() {
     assert!(cars >= 5, "only {cars} physical cars with frames checked");
 }
 
-/// `demand.non_v2v_impatience` reaches the yielding drivers' vType SUMO loads, and only
-/// theirs (connected cars follow their leases; blind drivers ignore right of way anyway).
+/// `demand.non_v2v_impatience` and `demand.non_v2v_advance` reach the yielding drivers'
+/// vType SUMO loads, and only theirs (connected cars follow their leases; blind drivers
+/// ignore right of way anyway).
 #[test]
 fn the_drivers_impatience_is_the_scenarios() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
@@ -89,17 +90,25 @@ fn the_drivers_impatience_is_the_scenarios() {
     };
     let xml = routes(&s);
     assert!(vtype(&xml, "non-v2v").contains("impatience=\"1\""), "{xml}");
+    // City drivers that must wait do so at their line by default.
+    assert!(vtype(&xml, "non-v2v").contains("jmAdvance=\"0\""), "{xml}");
     s.demand.non_v2v_impatience = Some(0.25);
+    s.demand.non_v2v_advance = Some(1.5);
     let xml = routes(&s);
     assert!(
         vtype(&xml, "non-v2v").contains("impatience=\"0.25\""),
         "{xml}"
     );
+    assert!(vtype(&xml, "non-v2v").contains("jmAdvance=\"1.5\""), "{xml}");
+    for other in ["v2v", "blind"] {
+        assert!(!vtype(&xml, other).contains("jmAdvance"), "{xml}");
+    }
     assert!(!vtype(&xml, "v2v").contains("impatience"), "{xml}");
     // At lab scale SUMO's own unless set.
     let mut lab = Scenario::load(&dir.join("paper-3-non-v2v.toml")).unwrap();
     let xml = routes(&lab);
     assert!(!vtype(&xml, "non-v2v").contains("impatience"), "{xml}");
+    assert!(!vtype(&xml, "non-v2v").contains("jmAdvance"), "{xml}");
     lab.demand.non_v2v_impatience = Some(0.5);
     let xml = routes(&lab);
     assert!(

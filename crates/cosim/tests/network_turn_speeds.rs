@@ -83,15 +83,22 @@ fn shape(s: &str) -> Vec<Vec2> {
 
 #[test]
 fn every_city_networks_junction_lanes_are_the_schedulers_paths() {
-    // A connected car's place on its path is its SUMO position projected onto the path: where
-    // the two part (quarter-circle turns are up to 1.3 m off SUMO's lanes), its blocks are
-    // not the ones it crosses. With `TurnShape::Sumo` each vehicle movement's junction lane
-    // and the scheduler's path agree, both ways, within 5 cm.
-    let ix = Intersection::build(IntersectionSpec {
+    // A car's place on its path is its SUMO position projected onto the path: where the
+    // two part (quarter-circle turns are up to 1.3 m off SUMO's lanes), its blocks are not
+    // the ones it crosses. The paths non-V2V cars are judged on at city scale (SUMO's
+    // drivers) are SUMO's junction lanes: each vehicle movement's junction lane and the
+    // path agree, both ways, within 5 cm. So are the connected cars' with `TurnShape::Sumo`.
+    let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+    let sumo_shaped = Intersection::build(IntersectionSpec {
         turn_shape: TurnShape::Sumo,
         ..IntersectionSpec::city(BlockLayout::Grid { n: 4 })
     })
     .unwrap();
+    assert_eq!(sumo_shaped.paths, ix.non_v2v_paths);
+    assert_ne!(
+        ix.paths, ix.non_v2v_paths,
+        "connected cars keep the quarter circles"
+    );
     for (path, xml) in city_networks() {
         let tags: Vec<&str> = xml.split('<').collect();
         let shapes: BTreeMap<&str, &str> = tags
@@ -125,7 +132,9 @@ fn every_city_networks_junction_lanes_are_the_schedulers_paths() {
             // SUMO's lane 0 is the pavement; its lane 1 is the kerb lane, the scheduler's 0.
             let lane: u16 = lane.parse::<u16>().unwrap() - 1;
             let ours = &ix
-                .find_path(a, lane, turn)
+                .non_v2v_paths
+                .iter()
+                .find(|p| p.from == a && p.lane == lane && p.turn == turn)
                 .unwrap_or_else(|| panic!("{}: no path for {from} lane {lane} {d}", path.display()))
                 .line;
             // The movement's junction lanes: at a traffic light a turn is split where it

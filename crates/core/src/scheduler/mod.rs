@@ -131,15 +131,19 @@ struct Offset {
 pub struct Scheduler {
     ix: Intersection,
     cfg: SchedulerConfig,
-    spans: [Vec<Vec<BlockSpan>>; 3],
+    /// By kind (see `kind_index`), then path.
+    spans: [Vec<Vec<BlockSpan>>; 4],
     swept: SweptPaths,
 }
 
 fn kind_index(k: ParticipantKind) -> usize {
     match k {
         ParticipantKind::V2v => 0,
-        ParticipantKind::NonV2v | ParticipantKind::Obstacle => 1,
+        ParticipantKind::NonV2v => 1,
         ParticipantKind::Pedestrian => 2,
+        // A non-V2V car's footprint, on the paths as connected cars drive them (it is
+        // placed on the paths through it, where it stands).
+        ParticipantKind::Obstacle => 3,
     }
 }
 
@@ -147,12 +151,16 @@ impl Scheduler {
     /// Builds the scheduler, precomputing spans for every path and footprint.
     pub fn new(ix: Intersection, cfg: SchedulerConfig) -> Result<Scheduler, crate::Error> {
         cfg.validate()?;
-        let fps: [Footprint; 3] = [
-            cfg.v2v_footprint,
-            cfg.non_v2v_footprint,
-            cfg.pedestrian_footprint,
+        let of = |fp: &Footprint| ix.paths.iter().map(|p| ix.spans(p.id, fp)).collect();
+        let spans = [
+            of(&cfg.v2v_footprint),
+            ix.paths
+                .iter()
+                .map(|p| ix.non_v2v_spans(p.id, &cfg.non_v2v_footprint))
+                .collect(),
+            of(&cfg.pedestrian_footprint),
+            of(&cfg.non_v2v_footprint),
         ];
-        let spans = fps.map(|fp| ix.paths.iter().map(|p| ix.spans(p.id, &fp)).collect());
         let swept = SweptPaths::new(&ix, &cfg.v2v_footprint);
         Ok(Scheduler {
             ix,
@@ -260,9 +268,11 @@ impl Scheduler {
             .iter()
             .filter(|p| p.kind == ParticipantKind::NonV2v && p.speed <= self.cfg.stationary_speed)
             .map(|p| {
-                let (pos, dir) = p
-                    .seen_at
-                    .unwrap_or_else(|| self.ix.paths[p.path.0 as usize].line.pose_at(p.s));
+                let (pos, dir) = p.seen_at.unwrap_or_else(|| {
+                    self.ix.paths_of(p.kind)[p.path.0 as usize]
+                        .line
+                        .pose_at(p.s)
+                });
                 self.cfg.non_v2v_footprint.at(pos, dir, 0.0)
             })
             .collect();
