@@ -404,7 +404,8 @@ impl Intersection {
 
     /// The path best matching a participant seen at `pos` moving along `dir` (unit
     /// vector), with its arc length; `None` when no path passes within `max_dist`.
-    /// Used to give perceived non-V2V participants a route.
+    /// Used to give perceived non-V2V participants a route (on the paths as non-V2V cars
+    /// drive them; walks are the same on both).
     pub fn locate(
         &self,
         pos: Vec2,
@@ -413,7 +414,7 @@ impl Intersection {
         max_dist: f64,
     ) -> Option<(PathId, f64)> {
         let mut best: Option<(PathId, f64, f64)> = None;
-        for p in &self.paths {
+        for p in &self.non_v2v_paths {
             if (p.turn == Turn::Walk) != walking {
                 continue;
             }

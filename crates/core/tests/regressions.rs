@@ -1750,3 +1750,47 @@ fn a_car_that_stopped_at_its_line_after_all_clears_its_commitment() {
         .iter()
         .all(|(b, _)| d.table.block(*b).of(&c.id).unwrap().committed));
 }
+
+#[test]
+fn a_turning_non_v2v_car_is_booked_on_the_lane_it_drives() {
+    // At the city crossroads SUMO's drivers turn along SUMO's junction lanes, which run up
+    // to 2 m inside the quarter circles connected cars are planned on: a driver's windows
+    // judged on the arc were on blocks it did not cross, and not on one it did (city-60
+    // seeds 23, 47, 160, 185). Its windows are on the blocks of the lane it drives.
+    let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+    let cfg = SchedulerConfig::city(Policy::Lease);
+    let fp = cfg.non_v2v_footprint;
+    let sched = Scheduler::new(ix.clone(), cfg).unwrap();
+    let blocks = |spans: &[BlockSpan]| {
+        let mut b: Vec<BlockId> = spans.iter().map(|b| b.block).collect();
+        b.sort();
+        b
+    };
+    let mut differ = 0;
+    for path in ix.paths.iter().filter(|p| p.turn == Turn::Left) {
+        let drives = blocks(&ix.non_v2v_spans(path.id, &fp));
+        if drives != blocks(&ix.spans(path.id, &fp)) {
+            differ += 1;
+        }
+        let h = Participant {
+            id: "h".into(),
+            kind: ParticipantKind::NonV2v,
+            path: path.id,
+            s: 100.0,
+            speed: 8.0,
+            seen_at: None,
+        };
+        let d = sched.decide(Time(0), &[h.clone()], &LeaseTable::new(ix.blocks.len()));
+        let booked: Vec<BlockId> = ix
+            .blocks
+            .iter()
+            .map(|b| b.id)
+            .filter(|b| d.table.block(*b).of(&h.id).is_some())
+            .collect();
+        assert_eq!(booked, drives, "{}", path.name);
+    }
+    assert!(
+        differ > 0,
+        "the arcs and SUMO's lanes cross the same blocks"
+    );
+}

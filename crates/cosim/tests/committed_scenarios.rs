@@ -99,7 +99,10 @@ fn the_drivers_impatience_is_the_scenarios() {
         vtype(&xml, "non-v2v").contains("impatience=\"0.25\""),
         "{xml}"
     );
-    assert!(vtype(&xml, "non-v2v").contains("jmAdvance=\"1.5\""), "{xml}");
+    assert!(
+        vtype(&xml, "non-v2v").contains("jmAdvance=\"1.5\""),
+        "{xml}"
+    );
     for other in ["v2v", "blind"] {
         assert!(!vtype(&xml, other).contains("jmAdvance"), "{xml}");
     }
