@@ -1794,3 +1794,58 @@ fn a_turning_non_v2v_car_is_booked_on_the_lane_it_drives() {
         "the arcs and SUMO's lanes cross the same blocks"
     );
 }
+
+#[test]
+fn a_preempted_car_does_not_stop_in_a_block_a_priority_participant_needs_next() {
+    // A car just off its line is preempted for the block after its first box block; braking
+    // to just before that block, it would stand in the first box block, which a non-V2V car
+    // turning across (that does not know of it) holds a moment later. It stops before the
+    // first box block instead, while it still can. (It moved up to the block it had to
+    // stop before, and the driver's turn passed through the block it stood in: city-60
+    // seeds 79 and 111.)
+    let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
+    let cfg = sched.config().clone();
+    let c = car("c", &ix, Approach::North, Turn::Straight, 0.0, 1.75);
+    let spans = sched.spans(ParticipantKind::V2v, c.path).to_vec();
+    let (first, _) = sched.zone(ParticipantKind::V2v, c.path);
+    let c = Participant {
+        s: first + 0.8,
+        ..c
+    };
+    let in_box: Vec<&BlockSpan> = spans
+        .iter()
+        .filter(|b| !ix.blocks[b.block.0 as usize].crosswalk)
+        .collect();
+    let (x, y) = (in_box[0], in_box[1]);
+    assert!(y.s_enter - cfg.stop_buffer > x.s_enter && y.s_enter < x.s_exit);
+    let now = Time(10_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    // The car's lease has begun. Driving on it would be out of the first box block seconds
+    // before the driver's window there opens; standing in it until the driver is through
+    // the next block, it would not.
+    let mine = Window::new(Time(9_000), Time(16_000));
+    hold_committed(
+        &mut t,
+        &c.id,
+        spans.iter().filter(|b| b.block != y.block),
+        mine,
+    );
+    let h = |w: Window| Lease::new("h".into(), ParticipantKind::NonV2v, w);
+    t.block_mut(y.block)
+        .insert(h(Window::new(now, Time(16_000))));
+    t.block_mut(x.block)
+        .insert(h(Window::new(Time(16_000), Time(21_000))));
+    let d = sched.decide(now, &[c.clone()], &t);
+    let cmd = &d.commands[0];
+    assert_eq!(cmd.reason, Reason::Preempted);
+    // No faster than what stops it before the first box block.
+    let room = x.s_enter - c.s - cfg.stop_buffer;
+    let (b, tp) = (cfg.limits.brake, cfg.control_period.secs());
+    let v_x = -b * tp + ((b * tp).powi(2) + 2.0 * b * room.max(0.0)).sqrt();
+    assert!(
+        cmd.speed <= v_x + 1e-9,
+        "{} m/s, stops before x at {v_x}",
+        cmd.speed
+    );
+}

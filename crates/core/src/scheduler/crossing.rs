@@ -225,17 +225,36 @@ impl Scheduler {
             preempted = true;
             before_pedestrian = true;
         }
+        // Where it would stand, it must not stand in a block a priority participant holds
+        // before the car could be out of it again (after those it yields to have left): it
+        // stops before that block instead, if it still can gently. (Moving up to the block
+        // it had to stop before, a car just off its line stood in the block before it, where
+        // the turning driver it had given way to passed next and met its corner: city-60
+        // seeds 79 and 111. Braking hard for it from speed, a car stood in the middle of
+        // the box, in the way of the cars booked there next: seed 9.)
+        if preempted && stop_room.is_finite() {
+            let stand_at = p.s + stop_room;
+            let tp = self.cfg.control_period.secs();
+            for b in remaining
+                .iter()
+                .filter(|b| b.s_enter - p.s > stop && b.s_enter < stand_at && b.s_exit > stand_at)
+            {
+                let free_by = hold_until + self.time_to_cover(p.path, b.s_exit - stand_at, 0.0);
+                let needed = t.block(b.block).leases.iter().any(|x| {
+                    x.kind.has_priority() && x.window.end > now && x.window.start < free_by
+                });
+                let room = b.s_enter - p.s - self.cfg.stop_buffer;
+                if needed && room > 0.0 && self.stop_speed(room) >= p.speed - l.brake * tp {
+                    stop_room = stop_room.min(b.s_enter - p.s);
+                }
+            }
+        }
         // The stop: braking normally to just before the block it must not enter if that is
         // gentle enough, else as hard as it can from here (the co-simulation brakes it at the
         // emergency limit, as a car would).
         let room = stop_room - self.cfg.stop_buffer;
         let tp = self.cfg.control_period.secs();
-        let v_stop = if room > 0.0 {
-            let b = l.brake;
-            -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt()
-        } else {
-            0.0
-        };
+        let v_stop = self.stop_speed(room);
         let gentle = v_stop >= p.speed - l.brake * tp && v_stop > 0.05 * l.v_max;
         // Where it will stand.
         let stop_s = p.s
@@ -328,6 +347,17 @@ impl Scheduler {
                 phase,
             }
         }
+    }
+
+    /// The speed from which a car stops within `room` braking normally, after one control
+    /// period of reaction (0 without room).
+    fn stop_speed(&self, room: f64) -> f64 {
+        if room <= 0.0 {
+            return 0.0;
+        }
+        let b = self.cfg.limits.brake;
+        let tp = self.cfg.control_period.secs();
+        -b * tp + ((b * tp).powi(2) + 2.0 * b * room).sqrt()
     }
 
     /// Time for a crossing car on `path` to cover `d` from speed `v0` (reduced
