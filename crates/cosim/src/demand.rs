@@ -191,11 +191,10 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
     let _ = writeln!(x, "{} (seed {}). -->\n<routes>", sc.name, sc.seed);
     // tau >= the step, or SUMO reports false collisions.
     let tau = sc.step_s.max(1.0);
-    // The yielding drivers' impatience attribute: the scenario's, else the scale's default
-    // (none: SUMO's own).
-    // And how far into the junction they move up when they must wait (jmAdvance).
-    let impatience = |default: Option<f64>, advance: Option<f64>| {
-        let imp = sc.demand.non_v2v_impatience.or(default);
+    // The yielding drivers' impatience and how far into the junction they move up when they
+    // must wait (jmAdvance): the scenario's, else the scale's default (none: SUMO's own).
+    let driver_attrs = |impatience: Option<f64>, advance: Option<f64>| {
+        let imp = sc.demand.non_v2v_impatience.or(impatience);
         let adv = sc.demand.non_v2v_advance.or(advance);
         imp.map(|i| format!(" impatience=\"{i}\""))
             .unwrap_or_default()
@@ -212,7 +211,7 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
                 "  <vType id=\"v2v\" {qcar} tau=\"{tau}\" color=\"0,0.4,1\"/>"
             );
             // SUMO's own impatience (0) and advance unless the scenario sets them.
-            let imp = impatience(None, None);
+            let imp = driver_attrs(None, None);
             let _ = writeln!(
                 x,
                 "  <vType id=\"non-v2v\" {qcar} tau=\"{tau}\"{imp} color=\"1,0.6,0\"/>"
@@ -231,7 +230,7 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
             // front of it, and SUMO, which keeps no time gap behind a crossing car there,
             // let it pull away 0.1-0.2 s before the car's tail had passed: city-60 seeds 6,
             // 8, 154. Over seeds 1-192, 5 pairs with connected cars instead of 9.)
-            let imp = impatience(Some(1.0), Some(0.0));
+            let imp = driver_attrs(Some(1.0), Some(0.0));
             let _ = writeln!(x, "  <vType id=\"non-v2v\" {car} sigma=\"0.5\" tau=\"{tau}\"{imp} color=\"1,0.6,0\"/>");
             let _ = writeln!(x, "  <vType id=\"blind\" {car} sigma=\"0.5\" tau=\"{tau}\" color=\"1,0,0\" jmIgnoreFoeProb=\"1\" jmIgnoreFoeSpeed=\"100\" jmIgnoreJunctionFoeProb=\"1\"/>");
         }
