@@ -2,6 +2,7 @@
 //! stretch of each path on which a footprint occupies each block.
 
 use crate::geometry::{Rect, Vec2};
+use crate::lease::ParticipantKind;
 use crate::path::{Footprint, Polyline};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -353,8 +354,8 @@ impl Intersection {
     }
 
     /// The paths a participant of kind `kind` drives (or walks).
-    pub fn paths_of(&self, kind: crate::lease::ParticipantKind) -> &[Path] {
-        if kind == crate::lease::ParticipantKind::NonV2v {
+    pub fn paths_of(&self, kind: ParticipantKind) -> &[Path] {
+        if kind == ParticipantKind::NonV2v {
             &self.non_v2v_paths
         } else {
             &self.paths

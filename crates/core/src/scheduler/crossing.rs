@@ -232,9 +232,9 @@ impl Scheduler {
         // the turning driver it had given way to passed next and met its corner: city-60
         // seeds 79 and 111. Braking hard for it from speed, a car stood in the middle of
         // the box, in the way of the cars booked there next: seed 9.)
+        let tp = self.cfg.control_period.secs();
         if preempted && stop_room.is_finite() {
             let stand_at = p.s + stop_room;
-            let tp = self.cfg.control_period.secs();
             for b in remaining
                 .iter()
                 .filter(|b| b.s_enter - p.s > stop && b.s_enter < stand_at && b.s_exit > stand_at)
@@ -253,7 +253,6 @@ impl Scheduler {
         // gentle enough, else as hard as it can from here (the co-simulation brakes it at the
         // emergency limit, as a car would).
         let room = stop_room - self.cfg.stop_buffer;
-        let tp = self.cfg.control_period.secs();
         let v_stop = self.stop_speed(room);
         let gentle = v_stop >= p.speed - l.brake * tp && v_stop > 0.05 * l.v_max;
         // Where it will stand.
