@@ -1849,3 +1849,60 @@ fn a_preempted_car_does_not_stop_in_a_block_a_priority_participant_needs_next() 
         cmd.speed
     );
 }
+
+#[test]
+fn a_crossing_car_stops_before_a_non_v2v_car_standing_across_its_path() {
+    // A driver turning left stopped in the middle of its turn (for walkers at its exit),
+    // its tail across the lane of a car that is crossing from its line. The car's blocks
+    // are its (committed, begun): a standing driver does not take blocks from a crossing
+    // car. The car stops before the driver's body all the same. (It drove on into the
+    // driver's tail: city-60 seed 160.)
+    let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
+    let cfg = sched.config().clone();
+    let c = car("c", &ix, Approach::South, Turn::Straight, 0.0, 3.0);
+    let (first, _) = sched.zone(ParticipantKind::V2v, c.path);
+    let c = Participant {
+        s: first + 0.5,
+        ..c
+    };
+    let c_line = &ix.paths[c.path.0 as usize].line;
+    // The driver, from the east, standing with its front 2 m past the car's lane centre.
+    let h_path = ix.find_path(Approach::East, 0, Turn::Straight).unwrap();
+    let h_line = &ix.paths_of(ParticipantKind::NonV2v)[h_path.id.0 as usize].line;
+    let across = (0..(h_line.length() * 10.0) as usize)
+        .map(|i| i as f64 * 0.1)
+        .find(|&s| c_line.project(h_line.pose_at(s).0).1 < 0.1)
+        .expect("the paths cross");
+    let (pos, dir) = h_line.pose_at(across + 2.0);
+    let h = Participant {
+        id: "h".into(),
+        kind: ParticipantKind::NonV2v,
+        path: h_path.id,
+        s: across + 2.0,
+        speed: 0.0,
+        seen_at: Some((pos, dir)),
+    };
+    let now = Time(10_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    hold_committed(
+        &mut t,
+        &c.id,
+        sched.spans(ParticipantKind::V2v, c.path),
+        Window::new(Time(9_000), Time(20_000)),
+    );
+    // Nobody in the way: it drives on.
+    let free = sched.decide(now, &[c.clone()], &t);
+    assert_eq!(free.commands[0].reason, Reason::FollowLease);
+    let d = sched.decide(now, &[c.clone(), h.clone()], &t);
+    let cmd = d.commands.iter().find(|x| x.id == c.id).unwrap();
+    assert_eq!(cmd.reason, Reason::Preempted, "{cmd:?}");
+    // Braking normally to a stop before the driver's body, not through it.
+    let touch = SweptPaths::new(&ix, &cfg.v2v_footprint)
+        .first_touch(c.path.0 as usize, c.s, &[cfg.non_v2v_footprint.at(pos, dir, 0.0)])
+        .expect("the driver is on the car's swept path");
+    let room = touch - c.s - cfg.stop_buffer;
+    let (b, tp) = (cfg.limits.brake, cfg.control_period.secs());
+    let v_stop = -b * tp + ((b * tp).powi(2) + 2.0 * b * room.max(0.0)).sqrt();
+    assert!(!cmd.emergency && cmd.speed <= v_stop + 1e-9, "{cmd:?}, stops at {v_stop}");
+}

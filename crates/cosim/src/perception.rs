@@ -98,8 +98,18 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
                     && s < p.line.length();
                 // Near the corner where it starts, walking towards it or standing: may step
                 // onto it within seconds (two crosswalk widths is about 7 s of walking).
+                // Not one walking this crosswalk the other way, towards that corner: it is
+                // finishing its crossing, not about to cross back. (Taken to, a pedestrian
+                // on the east crosswalk held the far end of it from behind their back for
+                // 20 s; a car turning across it stood at the box's edge all that time, in
+                // a non-V2V driver's way, who waited for it: city-60 seed 6.)
                 let to_start = start - o.pos;
-                let at_corner = to_start.norm() < 2.0 * ix.spec.crosswalk_width
+                let walking_back = o.speed >= 0.2
+                    && d < 0.6 * ix.spec.crosswalk_width
+                    && s > 0.0
+                    && tangent.dot(o.dir) < -0.3;
+                let at_corner = !walking_back
+                    && to_start.norm() < 2.0 * ix.spec.crosswalk_width
                     && (o.speed < 0.2
                         || to_start.dot(o.dir) > 0.0
                         || to_start.norm() < 0.75 * ix.spec.crosswalk_width);
@@ -208,6 +218,34 @@ mod tests {
             .collect();
         assert!(!names.is_empty(), "{names:?}");
         assert!(names.iter().all(|n| n.starts_with("p~walk-")), "{names:?}");
+    }
+
+    #[test]
+    fn a_pedestrian_finishing_a_crossing_is_not_taken_to_cross_back() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
+        // On the east crosswalk (x about 8.4), walking north, 6 m from its north-east end.
+        let o = Seen {
+            id: "p".into(),
+            kind: ParticipantKind::Pedestrian,
+            pos: Vec2::new(8.4, 1.9),
+            dir: Vec2::new(0.0, 1.0),
+            speed: 1.4,
+            obstacle: false,
+        };
+        let names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        // (The north crosswalk, which it may step onto from that corner, stays.)
+        assert!(names.iter().any(|n| n == "p~walk-e-ccw"), "{names:?}");
+        assert!(!names.iter().any(|n| n == "p~walk-e-cw"), "{names:?}");
+        // Standing there, it may turn round: both ways.
+        let standing = Seen { speed: 0.0, ..o };
+        let names: Vec<String> = participants(&ix, &standing)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        assert!(names.iter().any(|n| n == "p~walk-e-cw"), "{names:?}");
     }
 
     #[test]

@@ -11,6 +11,7 @@ impl Scheduler {
         now: Time,
         p: &Participant,
         walked: &[BlockId],
+        slow: &[OrientedBox],
         t: &mut LeaseTable,
         events: &mut Vec<Event>,
         phase: Phase,
@@ -225,6 +226,21 @@ impl Scheduler {
             preempted = true;
             before_pedestrian = true;
         }
+        // A non-V2V car standing, or pulling away slowly, where this car's footprint would
+        // touch it further on: it stops before it if it still can, whatever the table says
+        // (the table says blocks, and a car standing may wait for anyone, this car too).
+        // (Given the block the driver's tail was in, a car crossing from its line drove
+        // into a driver stopped for walkers in the middle of its left turn: city-60 seed
+        // 160.)
+        let mut before_car = false;
+        if let Some(touch) = self.swept.first_touch(p.path.0 as usize, p.s, slow) {
+            if touch - p.s > stop {
+                stop_room = stop_room.min(touch - p.s);
+                hold_until = hold_until.max(now + self.cfg.stationary_hold);
+                preempted = true;
+                before_car = true;
+            }
+        }
         // Where it would stand, it must not stand in a block a priority participant holds
         // before the car could be out of it again (after those it yields to have left): it
         // stops before that block instead, if it still can gently. (Moving up to the block
@@ -314,7 +330,9 @@ impl Scheduler {
                 kind: EventKind::Extended,
             });
         }
-        if preempted && (!clearing || before_pedestrian || before_committed || before_priority) {
+        if preempted
+            && (!clearing || before_pedestrian || before_committed || before_priority || before_car)
+        {
             // (Also when it clears a block it is in for a priority participant, if a
             // pedestrian is on the crosswalk block it would have to enter to clear it. A car
             // held for a pedestrian on the crosswalk ahead, whose block in the box a non-V2V

@@ -285,10 +285,25 @@ impl Scheduler {
                     && p.speed < STARTING_SPEED
             })
             .collect();
+        // Bodies of non-V2V cars standing or pulling away slowly, where they are now: a
+        // crossing car does not drive into one (see `cross`).
+        let slow: Vec<OrientedBox> = starting
+            .iter()
+            .map(|p| {
+                let (pos, dir) = p.seen_at.unwrap_or_else(|| {
+                    self.ix.paths_of(p.kind)[p.path.0 as usize]
+                        .line
+                        .pose_at(p.s)
+                });
+                self.cfg.non_v2v_footprint.at(pos, dir, 0.0)
+            })
+            .chain(stood.iter().copied())
+            .collect();
         let occupied = Occupied {
             walked: &walked,
             stood: &stood,
             starting: &starting,
+            slow: &slow,
         };
         let mut cars: Vec<(f64, &Participant)> = participants
             .iter()
@@ -400,6 +415,8 @@ struct Occupied<'a> {
     walked: &'a [BlockId],
     /// The footprints of the non-V2V cars standing still.
     stood: &'a [OrientedBox],
+    /// Non-V2V cars standing or pulling away slowly.
+    slow: &'a [OrientedBox],
     /// The non-V2V cars pulling away slowly.
     starting: &'a [&'a Participant],
 }

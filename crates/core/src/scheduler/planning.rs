@@ -35,7 +35,7 @@ impl Scheduler {
                 }
                 cmd(l.v_max, false, Reason::Cruise)
             }
-            Phase::Crossing => self.cross(now, p, occupied.walked, t, events, phase),
+            Phase::Crossing => self.cross(now, p, occupied.walked, occupied.slow, t, events, phase),
             Phase::Planning => {
                 let t_arrive =
                     now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
