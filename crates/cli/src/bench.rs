@@ -10,7 +10,13 @@ use std::time::Instant;
 
 pub fn run(args: BenchArgs) -> Result<std::process::ExitCode> {
     if let Some(sc) = &args.cosim {
-        return crate::benchcosim::run(sc, args.duration, &args.backends, !args.no_etcd);
+        return crate::benchcosim::run(
+            sc,
+            args.duration,
+            &args.backends,
+            !args.no_etcd,
+            args.rounds,
+        );
     }
     if args.perception {
         crate::benchperception::run()?;

@@ -23,6 +23,7 @@ pub fn run(
     duration: Option<f64>,
     only: &[BackendArg],
     with_etcd: bool,
+    rounds: u32,
 ) -> Result<std::process::ExitCode> {
     let sim = |store: StoreKind, backend: BackendArg| SimArgs {
         store: StoreArgs {
@@ -68,64 +69,90 @@ pub fn run(
     } else {
         &[StoreKind::Memory]
     };
-    let mut rows: Vec<(String, BackendArg, f64, f64, f64)> = Vec::new();
-    // Fast runs: best of three (the first also warms up libsumo's import and the page
-    // cache); etcd runs take a minute each: one.
+    // The rows: SUMO alone and SUMO reading everything per backend, then leaseway per
+    // backend and store. The fast ones run in `rounds` interleaved rounds (the first also
+    // warms up libsumo's import and the page cache), each row keeping its best; the etcd
+    // runs take tens of seconds each: once, after them.
+    #[derive(Clone, Copy)]
+    enum Job {
+        Alone { b: BackendArg, read: bool },
+        Cosim { b: BackendArg, store: StoreKind },
+    }
+    let mut jobs: Vec<Job> = Vec::new();
     for &b in &backends {
         for read in [false, true] {
-            let mut start = starter(b)?;
-            let mut best = (0.0, f64::INFINITY);
-            for k in 0..3 {
-                let (t, w) = sumo_alone(
+            jobs.push(Job::Alone { b, read });
+        }
+    }
+    for &store in stores {
+        for &b in &backends {
+            jobs.push(Job::Cosim { b, store });
+        }
+    }
+    let run_job = |job: Job, k: u32| -> Result<(f64, f64)> {
+        match job {
+            Job::Alone { b, read } => {
+                let mut start = starter(b)?;
+                sumo_alone(
                     &sc,
                     &out.join(format!("alone-{}-{read}-{k}", b.name())),
                     &mut *start,
                     read,
                 )
-                .context("SUMO alone")?;
-                if w < best.1 {
-                    best = (t, w);
-                }
+                .context("SUMO alone")
             }
-            let name = if read {
-                format!("SUMO + reading all ({})", b.name())
-            } else {
-                format!("SUMO alone ({})", b.name())
-            };
-            rows.push((name, b, best.0, best.1, peak_rss_mib()));
+            Job::Cosim { b, store } => {
+                let a = sim(store, b);
+                let st = open_store(&a.store)?;
+                let mut start = starter(b)?;
+                let opt = RunOptions {
+                    kv: st.kv.clone(),
+                    prefix: format!("/leaseway-bench/{store:?}-{b:?}-{k}"),
+                    out: &out.join(format!("{store:?}-{b:?}-{k}")),
+                    policy: None,
+                    backend: b.name(),
+                    print: false,
+                };
+                let r = run_scenario(&sc, &opt, &mut *start)?;
+                Ok((r.primary.sim_seconds, r.primary.wall_seconds))
+            }
+        }
+    };
+    let fast = |j: &Job| {
+        !matches!(
+            j,
+            Job::Cosim {
+                store: StoreKind::Etcd,
+                ..
+            }
+        )
+    };
+    // Per job: best (sim s, wall s), peak RSS after it.
+    let mut best: Vec<(f64, f64, f64)> = vec![(0.0, f64::INFINITY, 0.0); jobs.len()];
+    for k in 0..rounds {
+        for (i, &job) in jobs.iter().enumerate() {
+            if !fast(&job) && k > 0 {
+                continue;
+            }
+            let (t, w) = run_job(job, k)?;
+            if w < best[i].1 {
+                best[i] = (t, w, best[i].2);
+            }
+            best[i].2 = peak_rss_mib();
         }
     }
-    for (store, b) in backends
+    let rows: Vec<(String, BackendArg, f64, f64, f64)> = jobs
         .iter()
-        .flat_map(|&b| stores.iter().map(move |&s| (s, b)))
-    {
-        let reps = if store == StoreKind::Memory { 3 } else { 1 };
-        let mut best = (0.0, f64::INFINITY);
-        for k in 0..reps {
-            let a = sim(store, b);
-            let st = open_store(&a.store)?;
-            let mut start = starter(b)?;
-            let opt = RunOptions {
-                kv: st.kv.clone(),
-                prefix: format!("/leaseway-bench/{store:?}-{b:?}-{k}"),
-                out: &out.join(format!("{store:?}-{b:?}-{k}")),
-                policy: None,
-                backend: b.name(),
-                print: false,
+        .zip(&best)
+        .map(|(job, &(t, w, rss))| {
+            let (name, b) = match *job {
+                Job::Alone { b, read: false } => (format!("SUMO alone ({})", b.name()), b),
+                Job::Alone { b, read: true } => (format!("SUMO + reading all ({})", b.name()), b),
+                Job::Cosim { b, store } => (format!("leaseway, {store:?} store ({})", b.name()), b),
             };
-            let r = run_scenario(&sc, &opt, &mut *start)?;
-            if r.primary.wall_seconds < best.1 {
-                best = (r.primary.sim_seconds, r.primary.wall_seconds);
-            }
-        }
-        rows.push((
-            format!("leaseway, {store:?} store ({})", b.name()),
-            b,
-            best.0,
-            best.1,
-            peak_rss_mib(),
-        ));
-    }
+            (name, b, t, w, rss)
+        })
+        .collect();
     let alone = rows[0].3;
     // SUMO alone through the same backend: what coupling costs on top of that backend.
     let alone_on = |b: BackendArg| {
@@ -153,6 +180,14 @@ pub fn run(
             rss
         );
     }
+    println!(
+        "(each row the best of {rounds} interleaved rounds{})",
+        if with_etcd {
+            "; the etcd runs: one"
+        } else {
+            ""
+        }
+    );
     println!("(\"vs SUMO alone\": against the first row, SUMO alone through {}; \"same backend\": against SUMO alone through the row's own backend)", backends[0].name());
     println!("(peak RSS is this process's high-water mark so far: libsumo runs in-process, a TraCI SUMO is a separate process)");
     Ok(std::process::ExitCode::SUCCESS)

@@ -418,6 +418,11 @@ pub struct BenchArgs {
     /// (default 20).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// With --cosim: rounds of the fast runs (SUMO alone, and leaseway on the memory
+    /// store), each round running every one of them once, interleaved so that a slow
+    /// spell of the machine hits baseline and co-simulation alike; each row is its best.
+    #[arg(long, default_value_t = 3, requires = "cosim", value_parser = clap::value_parser!(u32).range(1..=50))]
+    pub rounds: u32,
     /// QCar physics benchmark instead: this many simulated QCars at 500 Hz, against one.
     #[arg(long, conflicts_with = "cosim")]
     pub qcars: Option<usize>,

@@ -1899,10 +1899,17 @@ fn a_crossing_car_stops_before_a_non_v2v_car_standing_across_its_path() {
     assert_eq!(cmd.reason, Reason::Preempted, "{cmd:?}");
     // Braking normally to a stop before the driver's body, not through it.
     let touch = SweptPaths::new(&ix, &cfg.v2v_footprint)
-        .first_touch(c.path.0 as usize, c.s, &[cfg.non_v2v_footprint.at(pos, dir, 0.0)])
+        .first_touch(
+            c.path.0 as usize,
+            c.s,
+            &[cfg.non_v2v_footprint.at(pos, dir, 0.0)],
+        )
         .expect("the driver is on the car's swept path");
     let room = touch - c.s - cfg.stop_buffer;
     let (b, tp) = (cfg.limits.brake, cfg.control_period.secs());
     let v_stop = -b * tp + ((b * tp).powi(2) + 2.0 * b * room.max(0.0)).sqrt();
-    assert!(!cmd.emergency && cmd.speed <= v_stop + 1e-9, "{cmd:?}, stops at {v_stop}");
+    assert!(
+        !cmd.emergency && cmd.speed <= v_stop + 1e-9,
+        "{cmd:?}, stops at {v_stop}"
+    );
 }
