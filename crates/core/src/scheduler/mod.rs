@@ -264,17 +264,19 @@ impl Scheduler {
             .collect();
         // Where non-V2V cars stand now: a connected car does not leave its line onto a path
         // one of them blocks (see `drive`).
+        // A non-V2V car's body where perception sees it (else where its path puts it).
+        let body = |p: &Participant| {
+            let (pos, dir) = p.seen_at.unwrap_or_else(|| {
+                self.ix.paths_of(p.kind)[p.path.0 as usize]
+                    .line
+                    .pose_at(p.s)
+            });
+            self.cfg.non_v2v_footprint.at(pos, dir, 0.0)
+        };
         let stood: Vec<OrientedBox> = participants
             .iter()
             .filter(|p| p.kind == ParticipantKind::NonV2v && p.speed <= self.cfg.stationary_speed)
-            .map(|p| {
-                let (pos, dir) = p.seen_at.unwrap_or_else(|| {
-                    self.ix.paths_of(p.kind)[p.path.0 as usize]
-                        .line
-                        .pose_at(p.s)
-                });
-                self.cfg.non_v2v_footprint.at(pos, dir, 0.0)
-            })
+            .map(body)
             .collect();
         // Non-V2V cars pulling away slowly (from their line, or from a stop in the box).
         let starting: Vec<&Participant> = participants
@@ -289,14 +291,7 @@ impl Scheduler {
         // crossing car does not drive into one (see `cross`).
         let slow: Vec<OrientedBox> = starting
             .iter()
-            .map(|p| {
-                let (pos, dir) = p.seen_at.unwrap_or_else(|| {
-                    self.ix.paths_of(p.kind)[p.path.0 as usize]
-                        .line
-                        .pose_at(p.s)
-                });
-                self.cfg.non_v2v_footprint.at(pos, dir, 0.0)
-            })
+            .map(|p| body(p))
             .chain(stood.iter().copied())
             .collect();
         let occupied = Occupied {
