@@ -1913,3 +1913,44 @@ fn a_crossing_car_stops_before_a_non_v2v_car_standing_across_its_path() {
         "{cmd:?}, stops at {v_stop}"
     );
 }
+
+#[test]
+fn an_obstacles_cover_is_its_own_beside_a_non_v2v_cars_window() {
+    // A lost physical car's stand-in (an obstacle) on a block where a non-V2V car's window
+    // opens a moment later. Merged into that car's lease, the obstacle's cover went when
+    // the car was observed again and re-registered, and the block the lost car stood in
+    // was nobody's (HIL agent-restart run). It takes the free part in its own name.
+    let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
+    let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let sp = sched.spans(ParticipantKind::Obstacle, path).to_vec();
+    let b = sp[sp.len() / 2];
+    let o = Participant {
+        id: "lost:car~s0-straight".into(),
+        kind: ParticipantKind::Obstacle,
+        path,
+        s: b.s_enter + 0.1,
+        speed: 0.0,
+        seen_at: None,
+    };
+    let now = Time(10_000);
+    let h = ParticipantId("h".into());
+    let mut t = LeaseTable::new(ix.blocks.len());
+    t.block_mut(b.block).insert(Lease::new(
+        h.clone(),
+        ParticipantKind::NonV2v,
+        Window::new(Time(10_500), Time(15_000)),
+    ));
+    let d = sched.decide(now, &[o.clone()], &t);
+    let mine = d.table.block(b.block).of(&o.id).map(|l| l.window);
+    assert_eq!(
+        mine,
+        Some(Window::new(now, Time(10_500))),
+        "{:?}",
+        d.table.block(b.block)
+    );
+    // The non-V2V car re-registered (removed, then its window again): the cover stays.
+    let mut t2 = d.table.clone();
+    t2.remove_owner(&h);
+    assert!(t2.block(b.block).of(&o.id).is_some());
+}

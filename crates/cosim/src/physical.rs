@@ -449,7 +449,19 @@ impl PhysicalBridge {
                     }
                 }
                 if std::mem::take(&mut car.back) {
-                    self.hand_overs.push((me.clone(), inside.clone()));
+                    // The blocks it is in, and those ahead of it on its path: its stand-in
+                    // held them from where the car was last seen, and the car may be further
+                    // on than that by now. (Handed only the blocks it was in, a car that came
+                    // back a hair before a block its stand-in held lost that block and was
+                    // in it a step later, before its agent had claimed it: HIL
+                    // agent-restart run.) The stand-in's windows there are short (its
+                    // standing hold): the car's agent extends or gives them up.
+                    let near: Vec<BlockId> = sp
+                        .iter()
+                        .filter(|b| sn < b.s_exit)
+                        .map(|b| b.block)
+                        .collect();
+                    self.hand_overs.push((me.clone(), near));
                 }
                 if !inside.is_empty() {
                     car.report.steps_in_box += 1;

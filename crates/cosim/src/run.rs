@@ -506,6 +506,21 @@ pub fn run_variant(
                     b.handed_over(&id);
                 }
             }
+            // A lost car's stand-in holds what lies ahead of it from where it stopped, from
+            // when the car's own windows end: registered here every step it is lost, as an
+            // agent that sees it would. (Left to the connected cars' agents, nobody held the
+            // block a physical car stood in once its dead agent's window there ran out, when
+            // no connected car was deciding nearby: HIL agent-restart run.)
+            if !lost.is_empty() {
+                let now = Time::from_secs(t);
+                let parts: Vec<Participant> =
+                    lost.iter().flat_map(|o| participants(&ix, o)).collect();
+                table = store
+                    .update_watched(&mut table_watch, 20, &mut ops, |tb| {
+                        *tb = sched.decide(now, &parts, tb).table;
+                    })
+                    .map_err(store_err)?;
+            }
             step_table = Some(table);
             for o in lost {
                 let j = seen.len();

@@ -225,6 +225,14 @@ impl Scheduler {
             }
             preempted = true;
             before_pedestrian = true;
+            // Until the walker's window there ends (at least a standing hold): the blocks it
+            // will stand in are held that long now, not only renewed step by step. (Held
+            // only while its agent renewed them, a physical car stopped for a walker on its
+            // exit crosswalk stood 1 s in a block without a lease when its agent died:
+            // HIL agent-restart run.)
+            hold_until = hold_until
+                .max(self.priority_end(now, b.block, t))
+                .max(now + self.cfg.stationary_hold);
         }
         // A non-V2V car standing, or pulling away slowly, where this car's footprint would
         // touch it further on: it stops before it if it still can, whatever the table says

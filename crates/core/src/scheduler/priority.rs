@@ -149,15 +149,42 @@ impl Scheduler {
                 t.remove_owner(o);
             }
             let bl = t.block_mut(b.block);
-            if bl.leases.iter().any(|l| l.window.overlaps(&w)) {
-                // Only priority windows remain here: two uncontrolled participants can
-                // genuinely conflict, so cover their union instead of overlapping.
+            if !bl.leases.iter().any(|l| l.window.overlaps(&w)) {
+                bl.insert(Lease::new(p.id.clone(), p.kind, w));
+            } else if p.kind == ParticipantKind::Obstacle {
+                // Only priority windows remain in the way. An obstacle (a lost physical
+                // car's stand-in too) takes the parts of its window the others leave
+                // free, in its own name. (Merged into a non-V2V car's lease, its cover
+                // went when that car was observed again and re-registered: the block a
+                // lost physical car stood in was nobody's, HIL agent-restart run.)
+                let mut taken: Vec<Window> = bl
+                    .leases
+                    .iter()
+                    .filter(|l| l.window.overlaps(&w))
+                    .map(|l| l.window)
+                    .collect();
+                taken.sort_by_key(|x| x.start);
+                let mut from = w.start;
+                for x in taken
+                    .iter()
+                    .chain(std::iter::once(&Window::new(w.end, w.end)))
+                {
+                    if x.start > from {
+                        let piece = Window::new(from, x.start.min(w.end));
+                        bl.insert(Lease::new(p.id.clone(), p.kind, piece));
+                    }
+                    from = from.max(x.end);
+                    if from >= w.end {
+                        break;
+                    }
+                }
+            } else {
+                // Two uncontrolled participants can genuinely conflict: cover their union
+                // instead of overlapping.
                 for l in bl.leases_mut().iter_mut().filter(|l| l.window.overlaps(&w)) {
                     l.window = Window::new(l.window.start.min(w.start), l.window.end.max(w.end));
                 }
                 fold_overlaps(bl);
-            } else {
-                bl.insert(Lease::new(p.id.clone(), p.kind, w));
             }
             for (o, old) in displaced {
                 self.displace(now, &o, old, t, events);
