@@ -283,10 +283,10 @@ impl LeaseTable {
     }
 
     /// Gives `to` the leases that stand-ins held for it (owners whose id starts with
-    /// `prefix`) on `blocks` (the ones the car is in), as one committed connected lease
-    /// per block, joined with `to`'s own where the windows touch; the stand-ins' other
-    /// leases are dropped (blocks ahead: the car claims them itself, yielding to whoever
-    /// has them). Where the windows do not touch, the one holding `now` (else the first
+    /// `prefix`) on `blocks` (the ones the car is in and those ahead of it on its path), as
+    /// one committed connected lease per block, joined with `to`'s own where the windows
+    /// touch; the stand-ins' other leases are dropped (the car claims those blocks itself,
+    /// yielding to whoever has them). Where the windows do not touch, the one holding `now` (else the first
     /// still to come) is kept. Returns whether anything changed.
     ///
     /// A physical car whose link came back: its stand-in (a stopped obstacle, with

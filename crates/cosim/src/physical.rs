@@ -288,7 +288,7 @@ impl PhysicalBridge {
     }
 
     /// The cars whose states came back since the last call, each with the blocks it is
-    /// in: the caller gives it its stand-in's leases there in the store
+    /// in or has ahead on its path: the caller gives it its stand-in's leases there in the store
     /// ([`LeaseTable::hand_over`]) before anyone decides on the table again. Without that
     /// the car's restarted agent found its blocks held by its own stand-in, with priority.
     pub fn take_hand_overs(&mut self) -> Vec<(ParticipantId, Vec<BlockId>)> {
