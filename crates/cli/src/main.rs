@@ -1,5 +1,9 @@
 //! The `leaseway` binary: maps `run()` to an exit code.
 
+// (See Cargo.toml: glibc's allocator was a sixth of a co-simulation step's own time.)
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod bench;
 mod benchcosim;
 mod benchperception;

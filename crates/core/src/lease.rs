@@ -8,9 +8,26 @@ use std::sync::Arc;
 
 /// Who holds a lease: a connected car's name, or the canonical name of a perceived
 /// non-V2V participant.
-#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+///
+/// Equal when the names are; the co-simulation hands each participant one shared name
+/// for its whole run, so that the table's leases and the participant share it and the
+/// lookups of a car's own leases (many per decision) compare a pointer, not the bytes.
+#[derive(Clone, Debug, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(transparent)]
 pub struct ParticipantId(pub Arc<str>);
+
+impl PartialEq for ParticipantId {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0) || *self.0 == *other.0
+    }
+}
+
+// By the name, as equality is.
+impl std::hash::Hash for ParticipantId {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        self.0.hash(state)
+    }
+}
 
 impl fmt::Display for ParticipantId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -232,11 +249,21 @@ impl LeaseTable {
             .any(|bl| bl.of(owner).is_some_and(|l| l.window.start <= now))
     }
 
-    /// Removes all of `owner`'s leases; true if there were any.
+    /// Removes all of `owner`'s leases (an obstacle may hold several pieces of one
+    /// block); true if there were any.
     pub fn remove_owner(&mut self, owner: &ParticipantId) -> bool {
+        self.remove_owners(|o| o == owner)
+    }
+
+    /// Removes the leases of every owner `gone` says, in one pass over the table (a
+    /// block's list is copied only if it loses one); true if there were any.
+    pub fn remove_owners(&mut self, gone: impl Fn(&ParticipantId) -> bool) -> bool {
         let mut any = false;
         for b in &mut self.blocks {
-            any |= b.remove(owner).is_some();
+            if b.leases.iter().any(|l| gone(&l.owner)) {
+                b.leases_mut().retain(|l| !gone(&l.owner));
+                any = true;
+            }
         }
         any
     }
@@ -345,5 +372,49 @@ impl LeaseTable {
             .filter(|&i| !self.blocks[i].same_leases(&other.blocks[i]))
             .map(|i| BlockId(i as u16))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn id(s: &str) -> ParticipantId {
+        ParticipantId::from(s)
+    }
+
+    #[test]
+    fn removing_an_owner_takes_every_piece_it_holds_on_a_block() {
+        // An obstacle's window split around another priority window: two pieces on block 0.
+        let mut t = LeaseTable::new(2);
+        for (o, s, e) in [("obstacle0", 0, 10), ("walker", 10, 20), ("obstacle0", 20, 30)] {
+            t.block_mut(BlockId(0)).insert(Lease::new(
+                id(o),
+                ParticipantKind::Obstacle,
+                Window::new(Time(s), Time(e)),
+            ));
+        }
+        t.block_mut(BlockId(1)).insert(Lease::new(
+            id("obstacle0"),
+            ParticipantKind::Obstacle,
+            Window::new(Time(0), Time(30)),
+        ));
+        let before = t.clone();
+        assert!(t.remove_owner(&id("obstacle0")));
+        assert_eq!(t.owners(), vec![(id("walker"), ParticipantKind::Obstacle)]);
+        assert!(!t.remove_owner(&id("obstacle0")), "nothing left to remove");
+        // The copy it was cloned from keeps its lists (copy on write).
+        assert_eq!(before.block(BlockId(0)).leases.len(), 3);
+        assert_eq!(before.block(BlockId(1)).leases.len(), 1);
+    }
+
+    #[test]
+    fn ids_are_equal_by_name_whether_or_not_they_share_it() {
+        let a = id("car_7");
+        assert_eq!(a, a.clone());
+        assert_eq!(a, ParticipantId::from(String::from("car_7")));
+        assert_ne!(a, id("car_8"));
+        let set: std::collections::HashSet<ParticipantId> = [a.clone(), id("car_7")].into();
+        assert_eq!(set.len(), 1);
     }
 }

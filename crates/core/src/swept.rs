@@ -11,9 +11,9 @@ use crate::path::Footprint;
 /// crossroads' blocks.
 #[derive(Clone, Debug)]
 pub struct SweptPaths {
-    /// Per path: arc length of the reference point and the footprint there (grown by the
-    /// spec's clearance), ordered by arc length.
-    samples: Vec<Vec<(f64, OrientedBox)>>,
+    /// Per path: arc length of the reference point, the footprint there (grown by the
+    /// spec's clearance) and its bounding radius, ordered by arc length.
+    samples: Vec<Vec<(f64, OrientedBox, f64)>>,
 }
 
 impl SweptPaths {
@@ -31,9 +31,10 @@ impl SweptPaths {
                     .map(|i| i as f64 * step)
                     .map(|s| {
                         let (pos, dir) = p.line.pose_at(s);
-                        (s, fp.at(pos, dir, grow))
+                        let b = fp.at(pos, dir, grow);
+                        (s, b, radius(&b))
                     })
-                    .filter(|(_, b)| all.is_none_or(|a| b.bounds().touches(&a)))
+                    .filter(|(_, b, _)| all.is_none_or(|a| b.bounds().touches(&a)))
                     .collect()
             })
             .collect();
@@ -48,20 +49,32 @@ impl SweptPaths {
             return None;
         }
         let sp = &self.samples[path];
-        let start = sp.partition_point(|(s, _)| *s < from);
+        let start = sp.partition_point(|(s, _, _)| *s < from);
         let start = start.saturating_sub(1);
+        let radii: Vec<f64> = boxes.iter().map(radius).collect();
         sp[start..]
             .iter()
-            .find(|(_, fb)| boxes.iter().any(|b| near(fb, b) && fb.overlaps(b)))
-            .map(|(s, _)| *s)
+            .find(|(_, fb, ra)| {
+                boxes
+                    .iter()
+                    .zip(&radii)
+                    .any(|(b, rb)| near(fb, *ra, b, *rb) && fb.overlaps(b))
+            })
+            .map(|(s, _, _)| *s)
     }
 }
 
-/// Bounding-circle test: false when the boxes cannot overlap.
-fn near(a: &OrientedBox, b: &OrientedBox) -> bool {
-    let ra = a.half_len.hypot(a.half_width);
-    let rb = b.half_len.hypot(b.half_width);
-    (a.center - b.center).norm() <= ra + rb
+/// The radius of a box's bounding circle.
+fn radius(b: &OrientedBox) -> f64 {
+    b.half_len.hypot(b.half_width)
+}
+
+/// Bounding-circle test: false when the boxes cannot overlap. (Squared, and a hair
+/// generous so that rounding never calls a touching pair apart: the exact test follows.)
+fn near(a: &OrientedBox, ra: f64, b: &OrientedBox, rb: f64) -> bool {
+    let d = a.center - b.center;
+    let r = ra + rb;
+    d.dot(d) <= r * r * (1.0 + 1e-9)
 }
 
 #[cfg(test)]

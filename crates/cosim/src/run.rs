@@ -248,6 +248,7 @@ pub fn run_variant(
                 tracked.insert(
                     veh.id.clone(),
                     Tracked {
+                        pid: ParticipantId::from(veh.id.as_str()),
                         kind: VehicleKind::V2v,
                         owner: Owner::Physical,
                         movement: net.movement(&route),
@@ -278,6 +279,7 @@ pub fn run_variant(
                 Owner::Sumo
             };
             let mut tr = Tracked {
+                pid: ParticipantId::from(veh.id.as_str()),
                 kind,
                 owner,
                 movement,
@@ -614,7 +616,7 @@ pub fn run_variant(
                 _ => ix.paths[path.0 as usize].line.project(pos).0,
             };
             let truth = Participant {
-                id: ParticipantId::from(veh.id.clone()),
+                id: tr.pid.clone(),
                 kind: ParticipantKind::V2v,
                 path,
                 s,

@@ -2,7 +2,7 @@
 //! collision check that runs beside SUMO's own.
 
 use crate::scenario::{ObstacleSpec, VehicleKind};
-use leaseway_core::{Approach, OrientedBox, PathId, Time, Turn, Vec2};
+use leaseway_core::{Approach, OrientedBox, ParticipantId, PathId, Time, Turn, Vec2};
 use leaseway_sumo::frames::{dir_from_sumo_angle, Frames};
 use leaseway_sumo::{PersonObs, VehicleObs};
 use std::collections::BTreeSet;
@@ -24,6 +24,9 @@ pub enum Owner {
 /// One vehicle the co-simulation has seen.
 #[derive(Clone, Debug)]
 pub struct Tracked {
+    /// Its id as the scheduler knows it, made once: its leases and its every decision
+    /// share the one name (see `ParticipantId`'s equality).
+    pub pid: ParticipantId,
     /// Its kind (from its vType).
     pub kind: VehicleKind,
     /// Who moves it.

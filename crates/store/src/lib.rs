@@ -3,6 +3,7 @@
 #![deny(missing_docs)]
 
 mod etcd;
+mod json;
 mod kv;
 mod memory;
 mod table;

@@ -337,14 +337,7 @@ impl LeaseStore {
     pub fn block_doc(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
         let name = &self.ix.blocks[b.0 as usize].name;
         let key = self.block_key(b).to_string();
-        let doc = BlockDoc {
-            block: name.clone(),
-            leases: table.block(b).leases.clone(),
-        };
-        (
-            key,
-            serde_json::to_vec(&doc).expect("lease documents always serialize"),
-        )
+        (key, crate::json::block_doc(name, &table.block(b).leases))
     }
 
     /// Block `b`'s document as `table` has it: the one this process committed when the
@@ -562,7 +555,7 @@ impl LeaseStore {
     /// Publishes a car's state.
     pub fn put_state(&self, st: &VehicleState, ops: &mut OpCounts) -> Result<(), StoreError> {
         let key = self.layout.state_key(&st.name);
-        let v = serde_json::to_vec(st).expect("states always serialize");
+        let v = crate::json::vehicle_state(st);
         ops.bytes_written += (key.len() + v.len()) as u64;
         ops.puts += 1;
         self.kv.put(&key, &v).map(|_| ())
@@ -580,12 +573,12 @@ impl LeaseStore {
         let mut puts = Vec::with_capacity(1 + objects.len());
         puts.push((
             self.layout.state_key(&st.name),
-            serde_json::to_vec(st).expect("states always serialize"),
+            crate::json::vehicle_state(st),
         ));
         for (id, o) in objects {
             puts.push((
                 self.layout.surrounding_key(&st.name, id),
-                serde_json::to_vec(o).expect("objects always serialize"),
+                crate::json::surrounding(o),
             ));
         }
         let ids: Vec<&str> = objects.iter().map(|(id, _)| *id).collect();
@@ -691,12 +684,12 @@ impl LeaseStore {
         for (st, objects) in cars {
             puts.push((
                 self.layout.state_key(&st.name),
-                serde_json::to_vec(st).expect("states always serialize"),
+                crate::json::vehicle_state(st),
             ));
             for (id, o) in objects {
                 puts.push((
                     self.layout.surrounding_key(&st.name, id),
-                    serde_json::to_vec(o).expect("objects always serialize"),
+                    crate::json::surrounding(o),
                 ));
             }
             let ids: Vec<&str> = objects.iter().map(|(id, _)| id.as_str()).collect();

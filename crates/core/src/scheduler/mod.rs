@@ -224,9 +224,7 @@ impl Scheduler {
             .filter(|p| p.kind.has_priority())
             .collect();
         prio.sort_by(|a, b| a.id.cmp(&b.id));
-        for p in &prio {
-            t.remove_owner(&p.id);
-        }
+        t.remove_owners(|o| prio.iter().any(|p| &p.id == o));
         // Blocks a crossing connected car in this decision still has ahead of it: it is
         // physically committed to them. (A car over its line by less than the line
         // tolerance is there physically too: committed to the blocks it is in or cannot

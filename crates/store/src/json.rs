@@ -1,0 +1,239 @@
+//! The documents written every step (a car's state, what it perceives, a block's lease
+//! list), encoded by hand: byte for byte what serde_json writes for them (tested against
+//! it below), at a fraction of the cost. Through serde's derive, every field name went
+//! through string escaping and the lease's flattened window through a map: most of the
+//! co-simulation's publishing time with the in-memory store.
+//!
+//! Reading them back stays with serde (`BlockDoc`, `VehicleState`, ... derive it).
+
+use crate::table::{SurroundingObject, VehicleState};
+use leaseway_core::{Lease, ParticipantKind, Phase};
+
+/// The name serde gives a kind (`rename_all = "kebab-case"`), as a JSON string.
+fn kind_name(k: ParticipantKind) -> &'static [u8] {
+    match k {
+        ParticipantKind::V2v => b"\"v2v\"",
+        ParticipantKind::NonV2v => b"\"non-v2v\"",
+        ParticipantKind::Pedestrian => b"\"pedestrian\"",
+        ParticipantKind::Obstacle => b"\"obstacle\"",
+    }
+}
+
+/// The name serde gives a phase (`rename_all = "kebab-case"`), as a JSON string.
+fn phase_name(p: Phase) -> &'static [u8] {
+    match p {
+        Phase::Planning => b"\"planning\"",
+        Phase::Crossing => b"\"crossing\"",
+        Phase::PostCrossing => b"\"post-crossing\"",
+    }
+}
+
+/// A JSON string, escaped as serde_json escapes: `"`, `\` and the control characters
+/// (the usual ones by letter, the others as `\u00xx`).
+fn string(out: &mut Vec<u8>, s: &str) {
+    const HEX: &[u8; 16] = b"0123456789abcdef";
+    out.push(b'"');
+    let bytes = s.as_bytes();
+    // Ids and names have nothing to escape: one check, one copy.
+    if !bytes.iter().any(|&b| b < 0x20 || b == b'"' || b == b'\\') {
+        out.extend_from_slice(bytes);
+        out.push(b'"');
+        return;
+    }
+    let mut from = 0;
+    for (i, &b) in bytes.iter().enumerate() {
+        let esc = match b {
+            b'"' => b'"',
+            b'\\' => b'\\',
+            0x08 => b'b',
+            0x09 => b't',
+            0x0A => b'n',
+            0x0C => b'f',
+            0x0D => b'r',
+            0x00..=0x1F => b'u',
+            _ => continue,
+        };
+        out.extend_from_slice(&bytes[from..i]);
+        out.push(b'\\');
+        out.push(esc);
+        if esc == b'u' {
+            out.extend_from_slice(&[b'0', b'0', HEX[(b >> 4) as usize], HEX[(b & 0xF) as usize]]);
+        }
+        from = i + 1;
+    }
+    out.extend_from_slice(&bytes[from..]);
+    out.push(b'"');
+}
+
+/// A number as serde_json writes an `f64` (shortest round-trip form; `null` when not finite).
+fn float(out: &mut Vec<u8>, x: f64) {
+    if x.is_finite() {
+        out.extend_from_slice(zmij::Buffer::new().format_finite(x).as_bytes());
+    } else {
+        out.extend_from_slice(b"null");
+    }
+}
+
+fn int(out: &mut Vec<u8>, x: i64) {
+    out.extend_from_slice(itoa::Buffer::new().format(x).as_bytes());
+}
+
+fn pair(out: &mut Vec<u8>, v: [f64; 2]) {
+    out.push(b'[');
+    float(out, v[0]);
+    out.push(b',');
+    float(out, v[1]);
+    out.push(b']');
+}
+
+/// A car's state document.
+pub(crate) fn vehicle_state(st: &VehicleState) -> Vec<u8> {
+    let mut out = Vec::with_capacity(160 + st.name.len() + st.path.len());
+    out.extend_from_slice(b"{\"name\":");
+    string(&mut out, &st.name);
+    out.extend_from_slice(b",\"kind\":");
+    out.extend_from_slice(kind_name(st.kind));
+    out.extend_from_slice(b",\"location\":");
+    pair(&mut out, st.location);
+    out.extend_from_slice(b",\"speed\":");
+    pair(&mut out, st.speed);
+    out.extend_from_slice(b",\"heading\":");
+    float(&mut out, st.heading);
+    out.extend_from_slice(b",\"path\":");
+    string(&mut out, &st.path);
+    out.extend_from_slice(b",\"s\":");
+    float(&mut out, st.s);
+    out.extend_from_slice(b",\"stage\":");
+    out.extend_from_slice(phase_name(st.stage));
+    out.extend_from_slice(b",\"time\":");
+    int(&mut out, st.time.0);
+    out.push(b'}');
+    out
+}
+
+/// A surrounding object's document.
+pub(crate) fn surrounding(o: &SurroundingObject) -> Vec<u8> {
+    let mut out = Vec::with_capacity(112);
+    out.extend_from_slice(b"{\"kind\":");
+    out.extend_from_slice(kind_name(o.kind));
+    out.extend_from_slice(b",\"location\":");
+    pair(&mut out, o.location);
+    out.extend_from_slice(b",\"speed\":");
+    pair(&mut out, o.speed);
+    out.extend_from_slice(b",\"time\":");
+    int(&mut out, o.time.0);
+    out.push(b'}');
+    out
+}
+
+/// A block's document (`BlockDoc`: its name and lease list).
+pub(crate) fn block_doc(block: &str, leases: &[Lease]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(32 + block.len() + 72 * leases.len());
+    out.extend_from_slice(b"{\"block\":");
+    string(&mut out, block);
+    out.extend_from_slice(b",\"leases\":[");
+    for (i, l) in leases.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        out.extend_from_slice(b"{\"owner\":");
+        string(&mut out, l.owner.as_str());
+        out.extend_from_slice(b",\"kind\":");
+        out.extend_from_slice(kind_name(l.kind));
+        out.extend_from_slice(b",\"start\":");
+        int(&mut out, l.window.start.0);
+        out.extend_from_slice(b",\"end\":");
+        int(&mut out, l.window.end.0);
+        if l.committed {
+            out.extend_from_slice(b",\"committed\":true");
+        }
+        out.push(b'}');
+    }
+    out.extend_from_slice(b"]}");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::table::BlockDoc;
+    use leaseway_core::{ParticipantId, Time, Window};
+    use rand::{Rng, SeedableRng};
+    use std::sync::Arc;
+
+    const KINDS: [ParticipantKind; 4] = [
+        ParticipantKind::V2v,
+        ParticipantKind::NonV2v,
+        ParticipantKind::Pedestrian,
+        ParticipantKind::Obstacle,
+    ];
+    const PHASES: [Phase; 3] = [Phase::Planning, Phase::Crossing, Phase::PostCrossing];
+
+    fn text(rng: &mut impl Rng) -> String {
+        // Plain ids mostly, and every character class the escaping distinguishes.
+        let pool = ['a', 'Z', '0', '_', '#', '~', '"', '\\', '\n', '\t', '\u{1}', '\u{1f}', '\u{7f}', 'é', '€', '🚗', '\u{8}', '\u{c}', '\r', '/'];
+        (0..rng.gen_range(0..12))
+            .map(|_| pool[rng.gen_range(0..pool.len())])
+            .collect()
+    }
+
+    fn number(rng: &mut impl Rng) -> f64 {
+        match rng.gen_range(0..8) {
+            0 => f64::NAN,
+            1 => f64::INFINITY * if rng.gen() { 1.0 } else { -1.0 },
+            2 => -0.0,
+            3 => rng.gen_range(-1e-7..1e-7),
+            4 => rng.gen_range(-1e17..1e17),
+            5 => rng.gen_range(-100.0..100.0_f64).round(),
+            _ => rng.gen_range(-200.0..200.0),
+        }
+    }
+
+    #[test]
+    fn the_documents_are_the_bytes_serde_json_writes() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for i in 0..3000 {
+            let st = VehicleState {
+                name: text(&mut rng),
+                kind: KINDS[i % 4],
+                location: [number(&mut rng), number(&mut rng)],
+                speed: [number(&mut rng), number(&mut rng)],
+                heading: number(&mut rng),
+                path: text(&mut rng),
+                s: number(&mut rng),
+                stage: PHASES[i % 3],
+                time: Time(rng.gen_range(-1_000_000_000_000..1_000_000_000_000)),
+            };
+            assert_eq!(
+                String::from_utf8(vehicle_state(&st)).unwrap(),
+                serde_json::to_string(&st).unwrap()
+            );
+            let o = SurroundingObject {
+                kind: KINDS[(i / 4) % 4],
+                location: st.location,
+                speed: st.speed,
+                time: Time(i64::MIN + i as i64),
+            };
+            assert_eq!(
+                String::from_utf8(surrounding(&o)).unwrap(),
+                serde_json::to_string(&o).unwrap()
+            );
+            let leases: Vec<Lease> = (0..i % 4)
+                .map(|k| Lease {
+                    owner: ParticipantId::from(text(&mut rng)),
+                    kind: KINDS[k],
+                    window: Window::new(Time(k as i64 * 100 - 50), Time(rng.gen())),
+                    committed: rng.gen(),
+                })
+                .collect();
+            let doc = BlockDoc {
+                block: text(&mut rng),
+                leases: Arc::new(leases),
+            };
+            assert_eq!(
+                String::from_utf8(block_doc(&doc.block, &doc.leases)).unwrap(),
+                serde_json::to_string(&doc).unwrap()
+            );
+        }
+    }
+}
