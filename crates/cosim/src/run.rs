@@ -23,7 +23,7 @@ use leaseway_sumo::{
     PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs, LANE_CHANGE_STRATEGIC_ONLY,
     SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
 };
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -184,7 +184,10 @@ pub fn run_variant(
         (sc.realtime || bridge.is_some()).then(|| crate::physical::Pacer::new(sc.step_s));
     let nv_head = cfg.non_v2v_footprint.head;
 
-    let mut tracked: BTreeMap<String, Tracked> = BTreeMap::new();
+    // Looked up several times per vehicle per step (a hash: the ordered map's string
+    // comparisons were a tenth of the step's own time). Only ever iterated for
+    // order-independent totals.
+    let mut tracked: rustc_hash::FxHashMap<String, Tracked> = Default::default();
     let mut ops = OpCounts::default();
     let mut leases = LeaseCounts::default();
     let mut overlap_set: BTreeSet<(u16, String, String)> = BTreeSet::new();
@@ -311,7 +314,7 @@ pub fn run_variant(
         // stuck behind a connected car would hold the blocks that car waits for).
         // (The nearest distance to the centre on each approach lane, once per step: some
         // other car in the lane is nearer exactly when that minimum is below one's own.)
-        let mut lane_nearest: HashMap<(&str, i32), f64> = HashMap::new();
+        let mut lane_nearest: rustc_hash::FxHashMap<(&str, i32), f64> = Default::default();
         for o in vehicles
             .iter()
             .filter(|o| net.incoming.contains_key(&o.road))

@@ -2,7 +2,8 @@
 
 use crate::kv::{Guard, KeyValue, Kv, WatchEvent};
 use crate::StoreError;
-use std::collections::{BTreeSet, HashMap};
+use rustc_hash::FxHashMap;
+use std::collections::BTreeSet;
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Mutex;
 
@@ -11,8 +12,9 @@ struct Inner {
     revision: i64,
     /// Value and mod revision by key: a hash map, because most writes replace a key's
     /// value (a car's state every step) and long keys with a shared prefix made every
-    /// ordered lookup a dozen long comparisons.
-    data: HashMap<String, (Vec<u8>, i64)>,
+    /// ordered lookup a dozen long comparisons. (Fx: SipHash of the long keys cost more
+    /// than the rest of the lookup.)
+    data: FxHashMap<String, (Vec<u8>, i64)>,
     /// The same keys in order, for prefix reads (changed only when a key comes or goes).
     order: BTreeSet<String>,
     watchers: Vec<(String, Sender<WatchEvent>)>,

@@ -203,8 +203,7 @@ pub struct LeaseStore {
     /// The surrounding object ids this handle last published per car (read from the store
     /// the first time: an agent restarted finds its predecessor's), so the next publish
     /// deletes those no longer seen.
-    published:
-        std::sync::Mutex<std::collections::BTreeMap<String, std::collections::BTreeSet<String>>>,
+    published: std::sync::Mutex<rustc_hash::FxHashMap<String, std::collections::BTreeSet<String>>>,
     /// Each block as last decoded or committed here, by mod revision: a block that did
     /// not change is not decoded again, nor one this process wrote itself (whose
     /// document is kept too, for the watch to note without serializing it again).
@@ -212,7 +211,7 @@ pub struct LeaseStore {
     /// Each block's key, and the block of each name (both asked for every block of
     /// every table read and commit).
     block_keys: Vec<String>,
-    block_ids: std::collections::HashMap<String, BlockId>,
+    block_ids: rustc_hash::FxHashMap<String, BlockId>,
 }
 
 /// One block of [`LeaseStore`]'s cache.

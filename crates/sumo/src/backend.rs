@@ -6,7 +6,7 @@ use thiserror::Error;
 /// change while it drives, and read every step they cost a third of the reading. Both
 /// backends keep one.
 #[derive(Clone, Debug, Default)]
-pub struct FixedInfo(std::collections::HashMap<String, (String, f64, f64)>);
+pub struct FixedInfo(rustc_hash::FxHashMap<String, (String, f64, f64)>);
 
 impl FixedInfo {
     /// What is known of `id`.
@@ -20,7 +20,7 @@ impl FixedInfo {
     /// Forgets the vehicles that are not in `now` (now and then: it costs a pass).
     pub fn forget_gone(&mut self, now: &[VehicleObs]) {
         if self.0.len() > 2 * now.len() + 64 {
-            let here: std::collections::HashSet<&str> = now.iter().map(|v| v.id.as_str()).collect();
+            let here: rustc_hash::FxHashSet<&str> = now.iter().map(|v| v.id.as_str()).collect();
             self.0.retain(|k, _| here.contains(k.as_str()));
         }
     }
