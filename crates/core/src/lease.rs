@@ -297,7 +297,12 @@ impl LeaseTable {
     /// safety invariant is that this is empty.
     pub fn overlaps(&self) -> Vec<(BlockId, Lease, Lease)> {
         let mut out = Vec::new();
-        for (i, b) in self.blocks.iter().enumerate() {
+        // (A list in which each window ends before the next starts has no overlapping
+        // pair; only the others are searched pair by pair.)
+        let ordered = |b: &&BlockLeases| {
+            b.is_consistent() && b.leases.iter().all(|l| l.window.start <= l.window.end)
+        };
+        for (i, b) in self.blocks.iter().enumerate().filter(|(_, b)| !ordered(b)) {
             for (x, l1) in b.leases.iter().enumerate() {
                 for l2 in &b.leases[x + 1..] {
                     if l1.window.overlaps(&l2.window) {
@@ -406,6 +411,34 @@ mod tests {
         // The copy it was cloned from keeps its lists (copy on write).
         assert_eq!(before.block(BlockId(0)).leases.len(), 3);
         assert_eq!(before.block(BlockId(1)).leases.len(), 1);
+    }
+
+    #[test]
+    fn overlapping_pairs_are_found_in_any_list_that_is_not_in_order() {
+        let w = |s, e| Window::new(Time(s), Time(e));
+        let mut t = LeaseTable::new(3);
+        let kind = ParticipantKind::V2v;
+        // In order, touching: none.
+        *t.block_mut(BlockId(0)).leases_mut() =
+            vec![Lease::new(id("a"), kind, w(0, 10)), Lease::new(id("b"), kind, w(10, 20))];
+        // Neighbours overlapping.
+        *t.block_mut(BlockId(1)).leases_mut() =
+            vec![Lease::new(id("a"), kind, w(0, 10)), Lease::new(id("b"), kind, w(5, 15))];
+        // Out of order: the first and the last overlap, neighbours do not.
+        *t.block_mut(BlockId(2)).leases_mut() = vec![
+            Lease::new(id("a"), kind, w(0, 10)),
+            Lease::new(id("b"), kind, w(20, 30)),
+            Lease::new(id("c"), kind, w(5, 6)),
+        ];
+        let found: Vec<(u16, String, String)> = t
+            .overlaps()
+            .into_iter()
+            .map(|(b, x, y)| (b.0, x.owner.to_string(), y.owner.to_string()))
+            .collect();
+        assert_eq!(
+            found,
+            vec![(1, "a".into(), "b".into()), (2, "a".into(), "c".into())]
+        );
     }
 
     #[test]

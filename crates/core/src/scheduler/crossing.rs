@@ -440,7 +440,7 @@ impl Scheduler {
         // buffer at its line (its window opening as it got there) kept a lease that a
         // non-V2V car had just cut blocks out of, "could not stop", rolled into the box and
         // stood in that car's way (city-60 seed 21, 229 s).
-        if p.speed <= self.cfg.stationary_speed && p.s < zone(self.spans(p.kind, p.path)).0 {
+        if p.speed <= self.cfg.stationary_speed && p.s < self.zone(p.kind, p.path).0 {
             return 0.0;
         }
         p.speed * self.cfg.control_period.secs()
@@ -450,7 +450,7 @@ impl Scheduler {
 
     /// True when a connected car can no longer stop before its zone (or is in it).
     pub(super) fn cannot_stop(&self, p: &Participant) -> bool {
-        let (first, last) = zone(self.spans(p.kind, p.path));
+        let (first, last) = self.zone(p.kind, p.path);
         p.s < last && first - p.s < self.stopping_distance(p)
     }
 

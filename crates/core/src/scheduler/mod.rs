@@ -133,6 +133,9 @@ pub struct Scheduler {
     cfg: SchedulerConfig,
     /// By kind (see `kind_index`), then path.
     spans: [Vec<Vec<BlockSpan>>; 4],
+    /// The zone of each of those span lists (asked several times per participant per
+    /// decision).
+    zones: [Vec<(f64, f64)>; 4],
     swept: SweptPaths,
 }
 
@@ -152,7 +155,7 @@ impl Scheduler {
     pub fn new(ix: Intersection, cfg: SchedulerConfig) -> Result<Scheduler, crate::Error> {
         cfg.validate()?;
         let of = |fp: &Footprint| ix.paths.iter().map(|p| ix.spans(p.id, fp)).collect();
-        let spans = [
+        let spans: [Vec<Vec<BlockSpan>>; 4] = [
             of(&cfg.v2v_footprint),
             ix.paths
                 .iter()
@@ -162,10 +165,14 @@ impl Scheduler {
             of(&cfg.non_v2v_footprint),
         ];
         let swept = SweptPaths::new(&ix, &cfg.v2v_footprint);
+        let zones = spans
+            .each_ref()
+            .map(|by_path| by_path.iter().map(|sp| zone(sp)).collect::<Vec<_>>());
         Ok(Scheduler {
             ix,
             cfg,
             spans,
+            zones,
             swept,
         })
     }
@@ -188,13 +195,12 @@ impl Scheduler {
     /// Arc lengths along `path` at which a participant of kind `kind` enters its zone (the
     /// first of its blocks) and has left it.
     pub fn zone(&self, kind: ParticipantKind, path: PathId) -> (f64, f64) {
-        zone(self.spans(kind, path))
+        self.zones[kind_index(kind)][path.0 as usize]
     }
 
     /// The phase of a participant.
     pub fn phase(&self, p: &Participant) -> Phase {
-        let sp = self.spans(p.kind, p.path);
-        let (first, last) = zone(sp);
+        let (first, last) = self.zone(p.kind, p.path);
         // A connected car crept up to its line is not in its zone until it is past it by
         // the line tolerance (see `SchedulerConfig::line_tolerance`).
         let entered = if p.kind == ParticipantKind::V2v {
@@ -239,7 +245,7 @@ impl Scheduler {
                     .filter(|b| b.s_exit > p.s)
                     .map(|b| b.block)
                     .collect(),
-                Phase::Planning if p.s >= zone(self.spans(p.kind, p.path)).0 => {
+                Phase::Planning if p.s >= self.zone(p.kind, p.path).0 => {
                     self.committed_blocks(p)
                 }
                 _ => Vec::new(),
@@ -302,7 +308,7 @@ impl Scheduler {
             .iter()
             .filter(|p| !p.kind.has_priority())
             .map(|p| {
-                let (first, _) = zone(self.spans(p.kind, p.path));
+                let (first, _) = self.zone(p.kind, p.path);
                 let l = &self.cfg.limits;
                 (earliest_time(first - p.s, p.speed, l.accel, l.v_max), p)
             })

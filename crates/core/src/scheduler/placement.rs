@@ -10,7 +10,7 @@ impl Scheduler {
     /// stays inside. With `v_entry = 0` this is the standstill bound.
     pub(super) fn offsets(&self, path: PathId, margin: Dur, v_entry: f64) -> Vec<Offset> {
         let sp = self.spans(ParticipantKind::V2v, path);
-        let (first, _) = zone(sp);
+        let (first, _) = self.zone(ParticipantKind::V2v, path);
         let l = &self.cfg.limits;
         let a_slow = l.accel * self.cfg.crossing_accel_factor;
         // A turn's top speed caps the latest exit: a car arriving faster slows to it before
@@ -19,13 +19,13 @@ impl Scheduler {
         // junction lane, overstay its windows into a crossing car's.)
         let cap = self.v_cap(path);
         let late = self.slowing_delay(v_entry, cap);
+        // Earliest arrival at a block: full acceleration from the entry speed (plus what a
+        // car held at the line gains over its stop buffer). A car entering at speed is at
+        // v_max already; one starting from the line is seconds later at the far blocks,
+        // which is what makes a standing start not hold the whole box.
+        let v_in = (v_entry + (2.0 * l.accel * self.cfg.stop_buffer).sqrt()).min(l.v_max);
         sp.iter()
             .map(|b| {
-                // Earliest arrival at the block: full acceleration from the entry speed (plus
-                // what a car held at the line gains over its stop buffer). A car entering at
-                // speed is at v_max already; one starting from the line is seconds later at
-                // the far blocks, which is what makes a standing start not hold the whole box.
-                let v_in = (v_entry + (2.0 * l.accel * self.cfg.stop_buffer).sqrt()).min(l.v_max);
                 let fast = earliest_time(b.s_enter - first, v_in, l.accel, l.v_max);
                 let slow = late + earliest_time(b.s_exit - first, v_entry.min(cap), a_slow, cap);
                 Offset {

@@ -13,8 +13,7 @@ impl Scheduler {
         t: &mut LeaseTable,
         events: &mut Vec<Event>,
     ) -> Command {
-        let sp = self.spans(p.kind, p.path);
-        let (first, _) = zone(sp);
+        let (first, _) = self.zone(p.kind, p.path);
         let phase = self.phase(p);
         let l = self.cfg.limits;
         let cmd = |speed: f64, emergency: bool, reason: Reason| Command {

@@ -17,7 +17,7 @@ impl Scheduler {
         events: &mut Vec<Event>,
     ) {
         let sp = self.spans(p.kind, p.path);
-        let (first, _) = zone(sp);
+        let (first, _) = self.zone(p.kind, p.path);
         if first - p.s > self.cfg.apply_distance {
             return;
         }
