@@ -109,6 +109,32 @@ impl Rect {
     }
 }
 
+/// An oriented box prepared for [`OrientedBox::overlaps_rect`] against many rectangles.
+#[derive(Clone, Copy, Debug)]
+pub struct RectTest {
+    bounds: Rect,
+    axes: [Vec2; 2],
+    /// Its corners projected on its own axes.
+    own: [(f64, f64); 2],
+}
+
+impl RectTest {
+    /// Whether the box overlaps `r` (touching counts).
+    pub fn overlaps(&self, r: &Rect) -> bool {
+        // The x and y axes of the separating-axis test are the bounding-box test, done
+        // first on the corners' own coordinates (the same numbers a projection onto x or
+        // y gives): most block checks end here, without projecting the rectangle.
+        if !self.bounds.touches(r) {
+            return false;
+        }
+        let theirs = r.corners();
+        self.axes.iter().zip(&self.own).all(|(ax, &(a0, a1))| {
+            let (b0, b1) = project(&theirs, *ax);
+            a0 <= b1 && b0 <= a1
+        })
+    }
+}
+
 /// An oriented rectangle: a participant's footprint at one pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OrientedBox {
@@ -138,20 +164,19 @@ impl OrientedBox {
     /// Separating-axis test against an axis-aligned rectangle. Touching counts as
     /// overlap, so that the test errs on the safe side.
     pub fn overlaps_rect(&self, r: &Rect) -> bool {
-        let mine = self.corners();
-        // The x and y axes of the separating-axis test are the bounding-box test, done
-        // first on the corners' own coordinates (the same numbers a projection onto x or
-        // y gives): most block checks end here, without projecting the rectangle.
-        if !bounds(&mine).touches(r) {
-            return false;
-        }
-        let theirs = r.corners();
+        self.against_rects().overlaps(r)
+    }
+
+    /// The box ready to be tested against many rectangles (`overlaps_rect`'s answers,
+    /// with its own corners and projections worked out once).
+    pub fn against_rects(&self) -> RectTest {
+        let corners = self.corners();
         let axes = [self.axis, self.axis.perp()];
-        axes.iter().all(|ax| {
-            let (a0, a1) = project(&mine, *ax);
-            let (b0, b1) = project(&theirs, *ax);
-            a0 <= b1 && b0 <= a1
-        })
+        RectTest {
+            bounds: bounds(&corners),
+            axes,
+            own: axes.map(|ax| project(&corners, ax)),
+        }
     }
 
     /// The axis-aligned rectangle around it (from its corners, as the overlap tests).

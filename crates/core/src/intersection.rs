@@ -381,8 +381,9 @@ impl Intersection {
             if all.is_none_or(|a| !fpbox.bounds().touches(&a)) {
                 continue;
             }
+            let test = fpbox.against_rects();
             for b in &self.blocks {
-                if fpbox.overlaps_rect(&b.rect) {
+                if test.overlaps(&b.rect) {
                     let e = spans[b.id.0 as usize].get_or_insert((s, s));
                     e.1 = s;
                 }

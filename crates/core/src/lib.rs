@@ -17,7 +17,7 @@ mod swept;
 mod time;
 
 pub use config::{Policy, SchedulerConfig};
-pub use geometry::{OrientedBox, Rect, Vec2};
+pub use geometry::{OrientedBox, Rect, RectTest, Vec2};
 pub use intersection::{
     Approach, Block, BlockId, BlockLayout, BlockSpan, Intersection, IntersectionSpec, Path, PathId,
     Turn, TurnShape,
