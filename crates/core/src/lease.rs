@@ -392,7 +392,11 @@ mod tests {
     fn removing_an_owner_takes_every_piece_it_holds_on_a_block() {
         // An obstacle's window split around another priority window: two pieces on block 0.
         let mut t = LeaseTable::new(2);
-        for (o, s, e) in [("obstacle0", 0, 10), ("walker", 10, 20), ("obstacle0", 20, 30)] {
+        for (o, s, e) in [
+            ("obstacle0", 0, 10),
+            ("walker", 10, 20),
+            ("obstacle0", 20, 30),
+        ] {
             t.block_mut(BlockId(0)).insert(Lease::new(
                 id(o),
                 ParticipantKind::Obstacle,
@@ -419,11 +423,15 @@ mod tests {
         let mut t = LeaseTable::new(3);
         let kind = ParticipantKind::V2v;
         // In order, touching: none.
-        *t.block_mut(BlockId(0)).leases_mut() =
-            vec![Lease::new(id("a"), kind, w(0, 10)), Lease::new(id("b"), kind, w(10, 20))];
+        *t.block_mut(BlockId(0)).leases_mut() = vec![
+            Lease::new(id("a"), kind, w(0, 10)),
+            Lease::new(id("b"), kind, w(10, 20)),
+        ];
         // Neighbours overlapping.
-        *t.block_mut(BlockId(1)).leases_mut() =
-            vec![Lease::new(id("a"), kind, w(0, 10)), Lease::new(id("b"), kind, w(5, 15))];
+        *t.block_mut(BlockId(1)).leases_mut() = vec![
+            Lease::new(id("a"), kind, w(0, 10)),
+            Lease::new(id("b"), kind, w(5, 15)),
+        ];
         // Out of order: the first and the last overlap, neighbours do not.
         *t.block_mut(BlockId(2)).leases_mut() = vec![
             Lease::new(id("a"), kind, w(0, 10)),

@@ -171,7 +171,10 @@ mod tests {
 
     fn text(rng: &mut impl Rng) -> String {
         // Plain ids mostly, and every character class the escaping distinguishes.
-        let pool = ['a', 'Z', '0', '_', '#', '~', '"', '\\', '\n', '\t', '\u{1}', '\u{1f}', '\u{7f}', 'é', '€', '🚗', '\u{8}', '\u{c}', '\r', '/'];
+        let pool = [
+            'a', 'Z', '0', '_', '#', '~', '"', '\\', '\n', '\t', '\u{1}', '\u{1f}', '\u{7f}', 'é',
+            '€', '🚗', '\u{8}', '\u{c}', '\r', '/',
+        ];
         (0..rng.gen_range(0..12))
             .map(|_| pool[rng.gen_range(0..pool.len())])
             .collect()

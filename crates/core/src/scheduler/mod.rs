@@ -245,9 +245,7 @@ impl Scheduler {
                     .filter(|b| b.s_exit > p.s)
                     .map(|b| b.block)
                     .collect(),
-                Phase::Planning if p.s >= self.zone(p.kind, p.path).0 => {
-                    self.committed_blocks(p)
-                }
+                Phase::Planning if p.s >= self.zone(p.kind, p.path).0 => self.committed_blocks(p),
                 _ => Vec::new(),
             })
             .collect();
