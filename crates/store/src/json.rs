@@ -86,17 +86,23 @@ fn pair(out: &mut Vec<u8>, v: [f64; 2]) {
     out.push(b']');
 }
 
+/// The `"kind":..,"location":[..],"speed":[..]` fields both documents of a moving thing have.
+fn kind_location_speed(out: &mut Vec<u8>, kind: ParticipantKind, at: [f64; 2], v: [f64; 2]) {
+    out.extend_from_slice(b"\"kind\":");
+    out.extend_from_slice(kind_name(kind));
+    out.extend_from_slice(b",\"location\":");
+    pair(out, at);
+    out.extend_from_slice(b",\"speed\":");
+    pair(out, v);
+}
+
 /// A car's state document.
 pub(crate) fn vehicle_state(st: &VehicleState) -> Vec<u8> {
     let mut out = Vec::with_capacity(160 + st.name.len() + st.path.len());
     out.extend_from_slice(b"{\"name\":");
     string(&mut out, &st.name);
-    out.extend_from_slice(b",\"kind\":");
-    out.extend_from_slice(kind_name(st.kind));
-    out.extend_from_slice(b",\"location\":");
-    pair(&mut out, st.location);
-    out.extend_from_slice(b",\"speed\":");
-    pair(&mut out, st.speed);
+    out.push(b',');
+    kind_location_speed(&mut out, st.kind, st.location, st.speed);
     out.extend_from_slice(b",\"heading\":");
     float(&mut out, st.heading);
     out.extend_from_slice(b",\"path\":");
@@ -114,12 +120,8 @@ pub(crate) fn vehicle_state(st: &VehicleState) -> Vec<u8> {
 /// A surrounding object's document.
 pub(crate) fn surrounding(o: &SurroundingObject) -> Vec<u8> {
     let mut out = Vec::with_capacity(112);
-    out.extend_from_slice(b"{\"kind\":");
-    out.extend_from_slice(kind_name(o.kind));
-    out.extend_from_slice(b",\"location\":");
-    pair(&mut out, o.location);
-    out.extend_from_slice(b",\"speed\":");
-    pair(&mut out, o.speed);
+    out.push(b'{');
+    kind_location_speed(&mut out, o.kind, o.location, o.speed);
     out.extend_from_slice(b",\"time\":");
     int(&mut out, o.time.0);
     out.push(b'}');
