@@ -1,11 +1,14 @@
 // A C face for the few libsumo C++ calls leaseway makes, so that Rust can drive SUMO's own
-// C++ library (libsumocpp.so from the eclipse-sumo wheel) without Python in between.
+// C++ library (libsumocpp.so from the eclipse-sumo wheel) without Python in between, or
+// read and command the SUMO inside the Python libsumo module (built a second time, linked
+// against that module's `_libsumo.so`, which exports the same C++ functions).
 // Every function returns 0 on success, 1 when SUMO refused (TraCIException or any other
 // C++ exception), 2 when SUMO cannot go on (FatalTraCIError); lw_error() says why.
 // Strings handed out stay valid until the next call of the same function.
 #include <libsumo/Simulation.h>
 #include <libsumo/Vehicle.h>
 #include <libsumo/Person.h>
+#include <dlfcn.h>
 #include <string>
 #include <vector>
 
@@ -58,6 +61,19 @@ struct LwCollision {
 };
 
 const char* lw_error() { return last_error.c_str(); }
+
+// The file of the shared object that this shim's libsumo calls land in, so that the caller
+// can check it is the copy of SUMO it means (the Python module it imported, say).
+int lw_library(const char** path) {
+    Dl_info info;
+    if (dladdr(reinterpret_cast<void*>(&libsumo::Vehicle::getIDList), &info) == 0 ||
+        info.dli_fname == nullptr) {
+        last_error = "dladdr found no shared object for libsumo::Vehicle::getIDList";
+        return 1;
+    }
+    *path = info.dli_fname;
+    return 0;
+}
 
 int lw_start(int argc, const char* const* argv) {
     return guarded([&] {

@@ -1,227 +1,26 @@
 //! SUMO in-process through its own C++ library (`libsumocpp.so`, shipped in the eclipse-sumo
-//! wheel), no Python in between: a small C shim (`cpp/sumocpp_shim.cpp`, built by build.rs)
-//! turns the handful of libsumo calls leaseway makes into C functions. Reading every
-//! vehicle costs a few C++ getter calls each instead of building Python dicts.
-//!
-//! The shim is loaded with `RTLD_LOCAL`, so this SUMO and the Python libsumo's own copy can
-//! live in one process (the benchmark runs both) without binding to each other's symbols.
+//! wheel), no Python in between: every verb is the shim's (see `shim.rs`).
 
-use leaseway_sumo::{
-    CollisionObs, FixedInfo, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs,
-};
-use libloading::os::unix::{Library, RTLD_LOCAL, RTLD_NOW};
-use std::ffi::{c_char, c_double, c_int, CStr, CString};
+use crate::shim::{Over, ShimSumo};
+use leaseway_sumo::{CollisionObs, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs};
 use std::path::Path;
-use std::sync::OnceLock;
-
-#[repr(C)]
-struct LwVehicle {
-    id: *const c_char,
-    road: *const c_char,
-    x: c_double,
-    y: c_double,
-    angle: c_double,
-    speed: c_double,
-    lane: c_int,
-}
-
-#[repr(C)]
-struct LwPerson {
-    id: *const c_char,
-    road: *const c_char,
-    x: c_double,
-    y: c_double,
-    angle: c_double,
-    speed: c_double,
-}
-
-#[repr(C)]
-struct LwCollision {
-    collider: *const c_char,
-    victim: *const c_char,
-    kind: *const c_char,
-    lane: *const c_char,
-}
-
-/// The shim's functions (see cpp/sumocpp_shim.cpp for what each does).
-struct Shim {
-    _lib: Library,
-    error: unsafe extern "C" fn() -> *const c_char,
-    start: unsafe extern "C" fn(c_int, *const *const c_char) -> c_int,
-    step: unsafe extern "C" fn(*mut c_double) -> c_int,
-    close: unsafe extern "C" fn() -> c_int,
-    min_expected: unsafe extern "C" fn(*mut c_int) -> c_int,
-    vehicles: unsafe extern "C" fn(*mut *const LwVehicle, *mut usize) -> c_int,
-    vehicle_fixed: unsafe extern "C" fn(
-        *const c_char,
-        *mut *const c_char,
-        *mut c_double,
-        *mut c_double,
-    ) -> c_int,
-    persons: unsafe extern "C" fn(*mut *const LwPerson, *mut usize) -> c_int,
-    route: unsafe extern "C" fn(*const c_char, *mut *const *const c_char, *mut usize) -> c_int,
-    add_vehicle: unsafe extern "C" fn(
-        *const c_char,
-        *const c_char,
-        *const c_char,
-        *const c_char,
-        *const c_char,
-    ) -> c_int,
-    set_speed: unsafe extern "C" fn(*const c_char, c_double) -> c_int,
-    set_speed_mode: unsafe extern "C" fn(*const c_char, c_int) -> c_int,
-    set_lane_change_mode: unsafe extern "C" fn(*const c_char, c_int) -> c_int,
-    move_to_xy: unsafe extern "C" fn(
-        *const c_char,
-        *const c_char,
-        c_int,
-        c_double,
-        c_double,
-        c_double,
-        c_int,
-    ) -> c_int,
-    collisions: unsafe extern "C" fn(*mut *const LwCollision, *mut usize) -> c_int,
-}
-
-impl Shim {
-    fn load() -> Result<Shim, String> {
-        let path = env!("LEASEWAY_SUMOCPP_SHIM");
-        // SAFETY: the shim's initialisers are libsumo's and the C++ runtime's, run once.
-        let lib = unsafe { Library::open(Some(path), RTLD_NOW | RTLD_LOCAL) }
-            .map_err(|e| format!("{path}: {e} (rebuild leaseway after scripts/setup.sh)"))?;
-        macro_rules! sym {
-            ($name:literal) => {
-                // SAFETY: the types above are the shim's signatures.
-                *unsafe { lib.get(concat!($name, "\0").as_bytes()) }
-                    .map_err(|e| format!("{path}: {}: {e}", $name))?
-            };
-        }
-        Ok(Shim {
-            error: sym!("lw_error"),
-            start: sym!("lw_start"),
-            step: sym!("lw_step"),
-            close: sym!("lw_close"),
-            min_expected: sym!("lw_min_expected"),
-            vehicles: sym!("lw_vehicles"),
-            vehicle_fixed: sym!("lw_vehicle_fixed"),
-            persons: sym!("lw_persons"),
-            route: sym!("lw_route"),
-            add_vehicle: sym!("lw_add_vehicle"),
-            set_speed: sym!("lw_set_speed"),
-            set_speed_mode: sym!("lw_set_speed_mode"),
-            set_lane_change_mode: sym!("lw_set_lane_change_mode"),
-            move_to_xy: sym!("lw_move_to_xy"),
-            collisions: sym!("lw_collisions"),
-            _lib: lib,
-        })
-    }
-
-    /// Maps a shim return code to a result, naming the command.
-    fn check(&self, rc: c_int, command: impl FnOnce() -> String) -> Result<(), SumoError> {
-        match rc {
-            0 => Ok(()),
-            _ => {
-                // SAFETY: lw_error returns a NUL-terminated string the shim owns.
-                let message = unsafe { text((self.error)()) };
-                if rc == 2 {
-                    Err(SumoError::Closed(format!("{}: {message}", command())))
-                } else {
-                    Err(SumoError::Refused {
-                        command: command(),
-                        message,
-                    })
-                }
-            }
-        }
-    }
-}
-
-/// # Safety
-/// `p` is a NUL-terminated string (or null).
-unsafe fn text(p: *const c_char) -> String {
-    if p.is_null() {
-        String::new()
-    } else {
-        // SAFETY: as the caller promises.
-        unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
-    }
-}
-
-fn shim() -> Result<&'static Shim, SumoError> {
-    static SHIM: OnceLock<Result<Shim, String>> = OnceLock::new();
-    SHIM.get_or_init(Shim::load)
-        .as_ref()
-        .map_err(|e| SumoError::Start(e.clone()))
-}
-
-fn c(s: &str) -> Result<CString, SumoError> {
-    CString::new(s).map_err(|_| SumoError::Refused {
-        command: "argument".into(),
-        message: format!("{s:?} contains a NUL byte"),
-    })
-}
 
 /// A running SUMO inside this process through libsumo's C++ API. One per process (libsumo
 /// is a singleton).
 pub struct LibsumoCppBackend {
-    shim: &'static Shim,
+    sumo: ShimSumo,
     closed: bool,
-    fixed: FixedInfo,
 }
 
 impl LibsumoCppBackend {
     /// Starts SUMO in this process with the launch's options.
     pub fn start(launch: &SumoLaunch, sumo_home: &Path) -> Result<LibsumoCppBackend, SumoError> {
         launch.check_files()?;
-        let shim = shim()?;
-        // SAFETY: set before SUMO starts, which reads it; leaseway's threads do not write it.
-        unsafe { std::env::set_var("SUMO_HOME", sumo_home) };
-        let mut cmd = vec!["sumo".to_string()];
-        cmd.extend(launch.args());
-        let cmd: Vec<CString> = cmd.iter().map(|a| c(a)).collect::<Result<_, _>>()?;
-        let argv: Vec<*const c_char> = cmd.iter().map(|a| a.as_ptr()).collect();
-        // SAFETY: argv holds argc valid C strings that outlive the call.
-        let rc = unsafe { (shim.start)(argv.len() as c_int, argv.as_ptr()) };
-        shim.check(rc, || "libsumo start".into())
-            .map_err(|e| SumoError::Start(e.to_string()))?;
+        let sumo = ShimSumo::load(Over::Cpp)?;
+        sumo.start(launch, sumo_home)?;
         Ok(LibsumoCppBackend {
-            shim,
+            sumo,
             closed: false,
-            fixed: FixedInfo::default(),
-        })
-    }
-
-    fn fixed_of(&mut self, id: &str) -> Result<(String, f64, f64), SumoError> {
-        if let Some(f) = self.fixed.get(id) {
-            return Ok(f.clone());
-        }
-        let cid = c(id)?;
-        let (mut vtype, mut length, mut width) = (std::ptr::null(), 0.0, 0.0);
-        // SAFETY: out-pointers to locals; the vType string lives until the next call.
-        let rc =
-            unsafe { (self.shim.vehicle_fixed)(cid.as_ptr(), &mut vtype, &mut length, &mut width) };
-        self.shim.check(rc, || format!("vehicle.getTypeID({id})"))?;
-        // SAFETY: the shim returned a valid string.
-        let f = (unsafe { text(vtype) }, length, width);
-        self.fixed.insert(id, f.clone());
-        Ok(f)
-    }
-}
-
-impl Shim {
-    /// Calls one of the shim's readers (`read` gets the out-pointers for the records and
-    /// their count) and returns the records, valid until that reader is called again.
-    fn listed<'a, T>(
-        &self,
-        command: impl FnOnce() -> String,
-        read: impl FnOnce(*mut *const T, *mut usize) -> c_int,
-    ) -> Result<&'a [T], SumoError> {
-        let (mut p, mut n) = (std::ptr::null(), 0usize);
-        self.check(read(&mut p, &mut n), command)?;
-        Ok(if n == 0 {
-            &[]
-        } else {
-            // SAFETY: a reader that succeeded points `p` at `n` records it owns.
-            unsafe { std::slice::from_raw_parts(p, n) }
         })
     }
 }
@@ -230,83 +29,18 @@ impl SumoBackend for LibsumoCppBackend {
     fn name(&self) -> &'static str {
         "libsumo-cpp"
     }
-
     fn step(&mut self) -> Result<f64, SumoError> {
-        let mut t = 0.0;
-        // SAFETY: out-pointer to a local.
-        let rc = unsafe { (self.shim.step)(&mut t) };
-        self.shim.check(rc, || "simulation.step".into())?;
-        Ok(t)
+        self.sumo.step()
     }
-
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
-        // (Valid through the loop: the vType read in it uses another of the shim's buffers.)
-        let records: &[LwVehicle] = self.shim.listed(
-            || "vehicle read".into(),
-            // SAFETY: out-pointers the caller provides.
-            |p, n| unsafe { (self.shim.vehicles)(p, n) },
-        )?;
-        let mut out = Vec::with_capacity(records.len());
-        for v in records {
-            // SAFETY: the records' strings are the shim's, valid as above.
-            let id = unsafe { text(v.id) };
-            let (vtype, length, width) = self.fixed_of(&id)?;
-            out.push(VehicleObs {
-                // SAFETY: as above.
-                road: unsafe { text(v.road) },
-                id,
-                vtype,
-                x: v.x,
-                y: v.y,
-                angle: v.angle,
-                speed: v.speed,
-                lane: v.lane,
-                length,
-                width,
-            });
-        }
-        out.sort_by(|a, b| a.id.cmp(&b.id));
-        self.fixed.forget_gone(&out);
-        Ok(out)
+        self.sumo.vehicles()
     }
-
     fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
-        let records: &[LwPerson] = self.shim.listed(
-            || "person read".into(),
-            // SAFETY: out-pointers the caller provides.
-            |p, n| unsafe { (self.shim.persons)(p, n) },
-        )?;
-        let mut out: Vec<PersonObs> = records
-            .iter()
-            .map(|v| PersonObs {
-                // SAFETY: as above.
-                id: unsafe { text(v.id) },
-                // SAFETY: as above.
-                road: unsafe { text(v.road) },
-                x: v.x,
-                y: v.y,
-                angle: v.angle,
-                speed: v.speed,
-            })
-            .collect();
-        out.sort_by(|a, b| a.id.cmp(&b.id));
-        Ok(out)
+        self.sumo.persons()
     }
-
     fn route(&mut self, vehicle: &str) -> Result<Vec<String>, SumoError> {
-        let id = c(vehicle)?;
-        let edges: &[*const c_char] = self.shim.listed(
-            || format!("vehicle.getRoute({vehicle})"),
-            // SAFETY: a valid C string and out-pointers the caller provides.
-            |p, n| unsafe { (self.shim.route)(id.as_ptr(), p, n) },
-        )?;
-        Ok(edges
-            .iter()
-            // SAFETY: as above.
-            .map(|&e| unsafe { text(e) })
-            .collect())
+        self.sumo.route(vehicle)
     }
-
     fn add_vehicle(
         &mut self,
         id: &str,
@@ -315,50 +49,18 @@ impl SumoBackend for LibsumoCppBackend {
         depart_lane: &str,
         depart_speed: &str,
     ) -> Result<(), SumoError> {
-        let a = [
-            c(id)?,
-            c(route)?,
-            c(vtype)?,
-            c(depart_lane)?,
-            c(depart_speed)?,
-        ];
-        // SAFETY: valid C strings that outlive the call.
-        let rc = unsafe {
-            (self.shim.add_vehicle)(
-                a[0].as_ptr(),
-                a[1].as_ptr(),
-                a[2].as_ptr(),
-                a[3].as_ptr(),
-                a[4].as_ptr(),
-            )
-        };
-        self.shim.check(rc, || "vehicle.add".into())
+        self.sumo
+            .add_vehicle(id, route, vtype, depart_lane, depart_speed)
     }
-
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
-        let id = c(vehicle)?;
-        // SAFETY: a valid C string.
-        let rc = unsafe { (self.shim.set_speed)(id.as_ptr(), speed) };
-        self.shim
-            .check(rc, || format!("vehicle.setSpeed({vehicle})"))
+        self.sumo.set_speed(vehicle, speed)
     }
-
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
-        let id = c(vehicle)?;
-        // SAFETY: a valid C string.
-        let rc = unsafe { (self.shim.set_speed_mode)(id.as_ptr(), mode) };
-        self.shim
-            .check(rc, || format!("vehicle.setSpeedMode({vehicle})"))
+        self.sumo.set_speed_mode(vehicle, mode)
     }
-
     fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
-        let id = c(vehicle)?;
-        // SAFETY: a valid C string.
-        let rc = unsafe { (self.shim.set_lane_change_mode)(id.as_ptr(), mode) };
-        self.shim
-            .check(rc, || format!("vehicle.setLaneChangeMode({vehicle})"))
+        self.sumo.set_lane_change_mode(vehicle, mode)
     }
-
     fn move_to_xy(
         &mut self,
         vehicle: &str,
@@ -369,55 +71,20 @@ impl SumoBackend for LibsumoCppBackend {
         angle: f64,
         keep_route: i32,
     ) -> Result<(), SumoError> {
-        let (id, e) = (c(vehicle)?, c(edge)?);
-        // SAFETY: valid C strings.
-        let rc = unsafe {
-            (self.shim.move_to_xy)(id.as_ptr(), e.as_ptr(), lane, x, y, angle, keep_route)
-        };
-        self.shim
-            .check(rc, || format!("vehicle.moveToXY({vehicle})"))
+        self.sumo
+            .move_to_xy(vehicle, edge, lane, x, y, angle, keep_route)
     }
-
     fn collisions(&mut self) -> Result<Vec<CollisionObs>, SumoError> {
-        let records: &[LwCollision] = self.shim.listed(
-            || "simulation.getCollisions".into(),
-            // SAFETY: out-pointers the caller provides.
-            |p, n| unsafe { (self.shim.collisions)(p, n) },
-        )?;
-        let mut out: Vec<CollisionObs> = records
-            .iter()
-            .map(|r| {
-                // SAFETY: as above.
-                unsafe {
-                    CollisionObs {
-                        collider: text(r.collider),
-                        victim: text(r.victim),
-                        kind: text(r.kind),
-                        lane: text(r.lane),
-                    }
-                }
-            })
-            .collect();
-        out.sort();
-        Ok(out)
+        self.sumo.collisions()
     }
-
     fn min_expected(&mut self) -> Result<i32, SumoError> {
-        let mut n = 0;
-        // SAFETY: out-pointer to a local.
-        let rc = unsafe { (self.shim.min_expected)(&mut n) };
-        self.shim
-            .check(rc, || "simulation.getMinExpectedNumber".into())?;
-        Ok(n)
+        self.sumo.min_expected()
     }
-
     fn close(&mut self) -> Result<(), SumoError> {
         if std::mem::replace(&mut self.closed, true) {
             return Ok(());
         }
-        // SAFETY: no arguments.
-        let rc = unsafe { (self.shim.close)() };
-        self.shim.check(rc, || "simulation.close".into())
+        self.sumo.close()
     }
 }
 

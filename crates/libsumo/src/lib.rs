@@ -1,35 +1,32 @@
 //! SUMO in-process: the PyPI `libsumo` wheel (a CPython extension) driven through an
 //! embedded interpreter. Same verbs as the TraCI backend, 30-60x cheaper per call.
+//! Python starts, steps, commands and closes that SUMO; the state is read through the C++
+//! functions the same extension module exports (`shim.rs`, built over `_libsumo.so`), not
+//! through SWIG, whose Python dicts and subscriptions cost as much as SUMO's own step.
 //! Kept out of the workspace's default members: it needs the project virtualenv to build.
 //! [`LibsumoCppBackend`] drives SUMO's C++ library directly, without Python.
 #![deny(missing_docs)]
 
 mod cpp;
+mod shim;
 pub use cpp::LibsumoCppBackend;
 
 use leaseway_sumo::launch::find_venv;
-use leaseway_sumo::{
-    CollisionObs, FixedInfo, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs,
-};
+use leaseway_sumo::{CollisionObs, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyList;
 use pyo3::{intern, Py, PyAny};
-use std::path::Path;
-
-use leaseway_sumo::traci::var;
+use shim::{Over, ShimSumo};
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
 
 /// A running in-process SUMO. Only one per process (libsumo is a singleton).
 pub struct LibsumoBackend {
     simulation: Py<PyAny>,
     vehicle: Py<PyAny>,
-    person: Py<PyAny>,
     closed: bool,
-    /// Each vehicle's vType, length and width, read once.
-    fixed: FixedInfo,
-    /// Whether vehicles (persons) have been read: subscriptions start with the first read,
-    /// so that SUMO stepping alone, the benchmark's baseline, computes none.
-    reading_vehicles: bool,
-    reading_persons: bool,
+    /// The same SUMO, read through the module's C++ functions.
+    reader: ShimSumo,
 }
 
 fn py_err(what: &str) -> impl Fn(PyErr) -> SumoError + '_ {
@@ -50,18 +47,6 @@ impl LibsumoBackend {
     /// Starts SUMO in this process with the launch's options.
     pub fn start(launch: &SumoLaunch, sumo_home: &Path) -> Result<LibsumoBackend, SumoError> {
         launch.check_files()?;
-        let venv = find_venv()?;
-        let site = std::fs::read_dir(venv.join("lib"))
-            .map_err(|e| SumoError::Start(format!("{}: {e}", venv.join("lib").display())))?
-            .filter_map(|d| d.ok())
-            .map(|d| d.path().join("site-packages"))
-            .find(|p| p.join("libsumo").is_dir())
-            .ok_or_else(|| {
-                SumoError::Start(format!(
-                    "no libsumo in {}: run scripts/setup.sh",
-                    venv.display()
-                ))
-            })?;
         // SAFETY: set before any thread of ours reads the environment (SUMO reads it at start).
         unsafe { std::env::set_var("SUMO_HOME", sumo_home) };
         // libsumo's import pulls in numpy, whose OpenBLAS would otherwise start a spinning
@@ -71,16 +56,8 @@ impl LibsumoBackend {
             unsafe { std::env::set_var("OPENBLAS_NUM_THREADS", "1") };
         }
         Python::attach(|py| -> Result<LibsumoBackend, SumoError> {
-            let sys = py.import("sys").map_err(py_err("import sys"))?;
-            let path = sys.getattr("path").map_err(py_err("sys.path"))?;
-            let path = path
-                .cast::<PyList>()
-                .map_err(|e| SumoError::Start(format!("sys.path: {e}")))?;
-            path.insert(0, site.display().to_string())
-                .map_err(py_err("sys.path.insert"))?;
-            let m = py.import("libsumo").map_err(|e| {
-                SumoError::Start(format!("import libsumo from {}: {e}", site.display()))
-            })?;
+            let (m, module) = import_libsumo(py)?;
+            let reader = reader_of(&module)?;
             let mut cmd = vec!["sumo".to_string()];
             cmd.extend(launch.args());
             m.call_method1("start", (cmd,))
@@ -93,70 +70,67 @@ impl LibsumoBackend {
             Ok(LibsumoBackend {
                 simulation: get("simulation")?,
                 vehicle: get("vehicle")?,
-                person: get("person")?,
                 closed: false,
-                fixed: FixedInfo::default(),
-                reading_vehicles: false,
-                reading_persons: false,
+                reader,
             })
         })
     }
 }
 
-/// Subscribes `vars` of every object that `source.list()` names in `domain`.
-fn subscribe<'py>(
-    domain: &Bound<'py, PyAny>,
-    source: &Bound<'py, PyAny>,
-    list: &Bound<'py, pyo3::types::PyString>,
-    vars: &[u8],
-) -> Result<(), SumoError> {
-    let e = py_err("subscribe");
-    let py = domain.py();
-    let vars = PyList::new(py, vars).map_err(&e)?;
-    for id in source
-        .call_method0(list)
-        .map_err(&e)?
-        .try_iter()
-        .map_err(&e)?
-    {
-        domain
-            .call_method1(intern!(py, "subscribe"), (id.map_err(&e)?, &vars))
-            .map_err(&e)?;
-    }
-    Ok(())
+/// Imports the project virtualenv's libsumo into the embedded interpreter: the module, and
+/// the file of its extension (`_libsumo.so`).
+fn import_libsumo(py: Python<'_>) -> Result<(Bound<'_, PyModule>, PathBuf), SumoError> {
+    let venv = find_venv()?;
+    let site = std::fs::read_dir(venv.join("lib"))
+        .map_err(|e| SumoError::Start(format!("{}: {e}", venv.join("lib").display())))?
+        .filter_map(|d| d.ok())
+        .map(|d| d.path().join("site-packages"))
+        .find(|p| p.join("libsumo").is_dir())
+        .ok_or_else(|| {
+            SumoError::Start(format!(
+                "no libsumo in {}: run scripts/setup.sh",
+                venv.display()
+            ))
+        })?;
+    let sys = py.import("sys").map_err(py_err("import sys"))?;
+    let path = sys.getattr("path").map_err(py_err("sys.path"))?;
+    let path = path
+        .cast::<PyList>()
+        .map_err(|e| SumoError::Start(format!("sys.path: {e}")))?;
+    path.insert(0, site.display().to_string())
+        .map_err(py_err("sys.path.insert"))?;
+    let m = py
+        .import("libsumo")
+        .map_err(|e| SumoError::Start(format!("import libsumo from {}: {e}", site.display())))?;
+    let file: String = sys
+        .getattr("modules")
+        .and_then(|m| m.get_item("libsumo._libsumo"))
+        .and_then(|m| m.getattr("__file__"))
+        .and_then(|f| f.extract())
+        .map_err(|e| SumoError::Start(format!("libsumo._libsumo.__file__: {e}")))?;
+    Ok((m, PathBuf::from(file)))
 }
 
-/// Every object of a libsumo domain's subscription results, built by `make` from its id
-/// and a getter of its subscribed variables.
-fn subscribed<'py, T>(
-    domain: &Bound<'py, PyAny>,
-    mut make: impl FnMut(
-        String,
-        &dyn Fn(u8) -> Result<Bound<'py, PyAny>, SumoError>,
-    ) -> Result<T, SumoError>,
-) -> Result<Vec<T>, SumoError> {
-    let py = domain.py();
-    let e = py_err("getAllSubscriptionResults");
-    let all = domain
-        .call_method0(intern!(py, "getAllSubscriptionResults"))
-        .map_err(&e)?;
-    let all = all
-        .cast_into::<PyDict>()
-        .map_err(|x| SumoError::Protocol(format!("subscription results: {x}")))?;
-    let mut out = Vec::with_capacity(all.len());
-    for (k, v) in all.iter() {
-        let id: String = k.extract().map_err(&e)?;
-        let v = v
-            .cast_into::<PyDict>()
-            .map_err(|x| SumoError::Protocol(format!("subscription of {id}: {x}")))?;
-        let get = |var: u8| {
-            v.get_item(var)
-                .map_err(&e)?
-                .ok_or_else(|| SumoError::Protocol(format!("{id}: variable 0x{var:02x} missing")))
-        };
-        out.push(make(id.clone(), &get)?);
+/// The shim over the Python module's copy of SUMO (imported, so the loader binds the shim
+/// to it), checked to be bound to `module` itself: were the venv reinstalled after leaseway
+/// was built, the shim would load a second, unstarted copy from its build-time path.
+fn reader_of(module: &Path) -> Result<ShimSumo, SumoError> {
+    let reader = ShimSumo::load(Over::Python)?;
+    let bound = reader.library()?;
+    let id = |p: &Path| {
+        std::fs::metadata(p)
+            .map(|m| (m.dev(), m.ino()))
+            .map_err(|e| SumoError::Start(format!("{}: {e}", p.display())))
+    };
+    if id(&bound)? != id(module)? {
+        return Err(SumoError::Start(format!(
+            "leaseway's libsumo reader is bound to {}, not to the {} Python imported: \
+             rebuild leaseway (cargo build --release -p leaseway --features libsumo)",
+            bound.display(),
+            module.display()
+        )));
     }
-    Ok(out)
+    Ok(reader)
 }
 
 impl SumoBackend for LibsumoBackend {
@@ -169,23 +143,6 @@ impl SumoBackend for LibsumoBackend {
             let s = self.simulation.bind(py);
             s.call_method0(intern!(py, "step"))
                 .map_err(py_err("simulation.step"))?;
-            // Subscribe what departed, so `vehicles`/`persons` read everything in one call.
-            if self.reading_vehicles {
-                subscribe(
-                    self.vehicle.bind(py),
-                    s,
-                    intern!(py, "getDepartedIDList"),
-                    &var::VEHICLE_MOVING,
-                )?;
-            }
-            if self.reading_persons {
-                subscribe(
-                    self.person.bind(py),
-                    s,
-                    intern!(py, "getDepartedPersonIDList"),
-                    &var::PERSON,
-                )?;
-            }
             s.call_method0(intern!(py, "getTime"))
                 .and_then(|t| t.extract())
                 .map_err(py_err("simulation.getTime"))
@@ -193,88 +150,15 @@ impl SumoBackend for LibsumoBackend {
     }
 
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
-        // One call for every subscribed vehicle (subscribed on departure, in `step`).
-        Python::attach(|py| {
-            let e = py_err("vehicle subscription");
-            let vehicle = self.vehicle.bind(py);
-            if !std::mem::replace(&mut self.reading_vehicles, true) {
-                subscribe(
-                    vehicle,
-                    vehicle,
-                    intern!(py, "getIDList"),
-                    &var::VEHICLE_MOVING,
-                )?;
-            }
-            let fixed = &mut self.fixed;
-            let mut out = subscribed(vehicle, |id, get| {
-                let (x, y): (f64, f64) = get(var::POSITION)?.extract().map_err(&e)?;
-                let (vtype, length, width) = match fixed.get(&id) {
-                    Some(f) => f.clone(),
-                    None => {
-                        let ask = |m: &str| {
-                            vehicle
-                                .call_method1(m, (id.as_str(),))
-                                .map_err(py_err("vehicle.get*"))
-                        };
-                        let f: (String, f64, f64) = (
-                            ask("getTypeID")?.extract().map_err(&e)?,
-                            ask("getLength")?.extract().map_err(&e)?,
-                            ask("getWidth")?.extract().map_err(&e)?,
-                        );
-                        fixed.insert(&id, f.clone());
-                        f
-                    }
-                };
-                Ok(VehicleObs {
-                    vtype,
-                    x,
-                    y,
-                    angle: get(var::ANGLE)?.extract().map_err(&e)?,
-                    speed: get(var::SPEED)?.extract().map_err(&e)?,
-                    road: get(var::ROAD_ID)?.extract().map_err(&e)?,
-                    lane: get(var::LANE_INDEX)?.extract().map_err(&e)?,
-                    length,
-                    width,
-                    id,
-                })
-            })?;
-            out.sort_by(|a, b| a.id.cmp(&b.id));
-            self.fixed.forget_gone(&out);
-            Ok(out)
-        })
+        self.reader.vehicles()
     }
 
     fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
-        Python::attach(|py| {
-            let e = py_err("person subscription");
-            let person = self.person.bind(py);
-            if !std::mem::replace(&mut self.reading_persons, true) {
-                subscribe(person, person, intern!(py, "getIDList"), &var::PERSON)?;
-            }
-            let mut out = subscribed(person, |id, get| {
-                let (x, y): (f64, f64) = get(var::POSITION)?.extract().map_err(&e)?;
-                Ok(PersonObs {
-                    x,
-                    y,
-                    angle: get(var::ANGLE)?.extract().map_err(&e)?,
-                    speed: get(var::SPEED)?.extract().map_err(&e)?,
-                    road: get(var::ROAD_ID)?.extract().map_err(&e)?,
-                    id,
-                })
-            })?;
-            out.sort_by(|a, b| a.id.cmp(&b.id));
-            Ok(out)
-        })
+        self.reader.persons()
     }
 
     fn route(&mut self, vehicle: &str) -> Result<Vec<String>, SumoError> {
-        Python::attach(|py| {
-            self.vehicle
-                .bind(py)
-                .call_method1(intern!(py, "getRoute"), (vehicle,))
-                .and_then(|x| x.extract())
-                .map_err(py_err("vehicle.getRoute"))
-        })
+        self.reader.route(vehicle)
     }
 
     fn add_vehicle(
@@ -353,37 +237,11 @@ impl SumoBackend for LibsumoBackend {
     }
 
     fn collisions(&mut self) -> Result<Vec<CollisionObs>, SumoError> {
-        Python::attach(|py| {
-            let e = py_err("simulation.getCollisions");
-            let cs = self
-                .simulation
-                .bind(py)
-                .call_method0(intern!(py, "getCollisions"))
-                .map_err(&e)?;
-            let mut out = Vec::new();
-            for c in cs.try_iter().map_err(&e)? {
-                let c = c.map_err(&e)?;
-                let s = |n: &str| c.getattr(n).and_then(|x| x.extract::<String>()).map_err(&e);
-                out.push(CollisionObs {
-                    collider: s("collider")?,
-                    victim: s("victim")?,
-                    kind: s("type")?,
-                    lane: s("lane")?,
-                });
-            }
-            out.sort();
-            Ok(out)
-        })
+        self.reader.collisions()
     }
 
     fn min_expected(&mut self) -> Result<i32, SumoError> {
-        Python::attach(|py| {
-            self.simulation
-                .bind(py)
-                .call_method0(intern!(py, "getMinExpectedNumber"))
-                .and_then(|x| x.extract())
-                .map_err(py_err("simulation.getMinExpectedNumber"))
-        })
+        self.reader.min_expected()
     }
 
     fn close(&mut self) -> Result<(), SumoError> {
@@ -404,5 +262,32 @@ impl SumoBackend for LibsumoBackend {
 impl Drop for LibsumoBackend {
     fn drop(&mut self) {
         let _ = self.close();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_reader_is_refused_unless_bound_to_the_module_python_imported() {
+        let module = Python::attach(|py| import_libsumo(py).map(|(_, f)| f)).unwrap();
+        let bound = reader_of(&module)
+            .and_then(|r| r.library())
+            .expect("the shim over _libsumo.so loads, bound to the imported module");
+        assert!(
+            bound.ends_with("libsumo/_libsumo.so"),
+            "bound to {}",
+            bound.display()
+        );
+        let other = std::env::current_exe().unwrap();
+        match reader_of(&other) {
+            Err(SumoError::Start(m)) => {
+                assert!(m.contains("rebuild leaseway"), "{m}");
+                assert!(m.contains(&other.display().to_string()), "{m}");
+            }
+            Err(e) => panic!("wrong error: {e}"),
+            Ok(_) => panic!("a reader bound to another file was accepted"),
+        }
     }
 }
