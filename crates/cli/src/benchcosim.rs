@@ -127,30 +127,44 @@ pub fn run(
             }
         )
     };
-    // Per job: best (sim s, wall s), peak RSS after it.
+    // Per job: best (sim s, wall s), peak RSS after it, and every round's wall s (their
+    // median shows how far this machine wandered).
     let mut best: Vec<(f64, f64, f64)> = vec![(0.0, f64::INFINITY, 0.0); jobs.len()];
+    let mut walls: Vec<Vec<f64>> = vec![Vec::new(); jobs.len()];
     for k in 0..rounds {
         for (i, &job) in jobs.iter().enumerate() {
             if !fast(&job) && k > 0 {
                 continue;
             }
             let (t, w) = run_job(job, k)?;
+            walls[i].push(w);
             if w < best[i].1 {
                 best[i] = (t, w, best[i].2);
             }
             best[i].2 = peak_rss_mib();
         }
     }
-    let rows: Vec<(String, BackendArg, f64, f64, f64)> = jobs
+    let median = |w: &[f64]| {
+        let mut w = w.to_vec();
+        w.sort_by(f64::total_cmp);
+        let n = w.len();
+        if n % 2 == 1 {
+            w[n / 2]
+        } else {
+            (w[n / 2 - 1] + w[n / 2]) / 2.0
+        }
+    };
+    let rows: Vec<(String, BackendArg, f64, f64, f64, f64)> = jobs
         .iter()
         .zip(&best)
-        .map(|(job, &(t, w, rss))| {
+        .zip(&walls)
+        .map(|((job, &(t, w, rss)), ws)| {
             let (name, b) = match *job {
                 Job::Alone { b, read: false } => (format!("SUMO alone ({})", b.name()), b),
                 Job::Alone { b, read: true } => (format!("SUMO + reading all ({})", b.name()), b),
                 Job::Cosim { b, store } => (format!("leaseway, {store:?} store ({})", b.name()), b),
             };
-            (name, b, t, w, rss)
+            (name, b, t, w, median(ws), rss)
         })
         .collect();
     let alone = rows[0].3;
@@ -165,15 +179,23 @@ pub fn run(
         sc.name, sc.duration_s, sc.step_s
     );
     println!(
-        "{:<38} {:>7} {:>7} {:>12} {:>14} {:>14} {:>13}",
-        "run", "sim s", "wall s", "x real time", "vs SUMO alone", "same backend", "peak RSS MiB"
+        "{:<38} {:>7} {:>7} {:>9} {:>12} {:>14} {:>14} {:>13}",
+        "run",
+        "sim s",
+        "wall s",
+        "median s",
+        "x real time",
+        "vs SUMO alone",
+        "same backend",
+        "peak RSS MiB"
     );
-    for (name, b, t, w, rss) in &rows {
+    for (name, b, t, w, med, rss) in &rows {
         println!(
-            "{:<38} {:>7.1} {:>7.2} {:>12.1} {:>13.2}x {:>13.2}x {:>13.0}",
+            "{:<38} {:>7.1} {:>7.2} {:>9.2} {:>12.1} {:>13.2}x {:>13.2}x {:>13.0}",
             name,
             t,
             w,
+            med,
             t / w,
             w / alone,
             w / alone_on(*b),
@@ -181,7 +203,7 @@ pub fn run(
         );
     }
     println!(
-        "(each row the best of {rounds} interleaved rounds{})",
+        "(each row the best of {rounds} interleaved rounds, its ratios too; median s: the median round{})",
         if with_etcd {
             "; the etcd runs: one"
         } else {

@@ -449,11 +449,11 @@ pub struct StoreArgs {
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BackendArg {
-    /// SUMO in this process, the PyPI libsumo wheel through pyo3 (needs a build with
-    /// --features libsumo).
+    /// SUMO in this process, the PyPI libsumo wheel through pyo3, read through the C++
+    /// functions that wheel's module exports (needs a build with --features libsumo).
     Libsumo,
     /// SUMO in this process, SUMO's own C++ library (libsumocpp from the eclipse-sumo
-    /// wheel) without Python: the fastest (needs a build with --features libsumo).
+    /// wheel) without Python: as fast (needs a build with --features libsumo).
     LibsumoCpp,
     /// SUMO as a separate process over TCP.
     Traci,

@@ -35,8 +35,14 @@ fn the_cosim_bench_prints_each_row_against_sumo_alone() {
     let ratio: f64 = lw[lw.len() - 3].trim_end_matches('x').parse().unwrap();
     assert!(ratio > 0.0 && ratio.is_finite(), "{out}");
     // Simulated seconds: the 20 asked for, or less when the demand is done.
-    let sim: f64 = lw[lw.len() - 6].parse().unwrap();
+    let sim: f64 = lw[lw.len() - 7].parse().unwrap();
     assert!(sim > 0.0 && sim <= 20.0 + 1e-9, "{out}");
+    // Each row's wall s is its best round, so never above the median round.
+    let (best, median): (f64, f64) = (
+        lw[lw.len() - 6].parse().unwrap(),
+        lw[lw.len() - 5].parse().unwrap(),
+    );
+    assert!(best > 0.0 && best <= median, "{out}");
     row("SUMO + reading all (traci)");
     assert!(!out.contains("Etcd store"), "--no-etcd ran etcd:\n{out}");
     assert!(out.contains("best of 2 interleaved rounds"), "{out}");
