@@ -131,13 +131,18 @@ pub fn run(
     // median shows how far this machine wandered).
     let mut best: Vec<(f64, f64, f64)> = vec![(0.0, f64::INFINITY, 0.0); jobs.len()];
     let mut walls: Vec<Vec<f64>> = vec![Vec::new(); jobs.len()];
+    // After the first round (in the rows' order: it warms up), each round runs the rows in
+    // an order of its own, the same every bench, so that no row always follows the same one:
+    // a run right after a TraCI one was measured up to a third slower, whichever it was.
     for k in 0..rounds {
-        for (i, &job) in jobs.iter().enumerate() {
+        for i in round_order(jobs.len(), k) {
+            let job = jobs[i];
             if !fast(&job) && k > 0 {
                 continue;
             }
             let (t, w) = run_job(job, k)?;
             walls[i].push(w);
+
             if w < best[i].1 {
                 best[i] = (t, w, best[i].2);
             }
@@ -213,4 +218,43 @@ pub fn run(
     println!("(\"vs SUMO alone\": against the first row, SUMO alone through {}; \"same backend\": against SUMO alone through the row's own backend)", backends[0].name());
     println!("(peak RSS is this process's high-water mark so far: libsumo runs in-process, a TraCI SUMO is a separate process)");
     Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// The order of round `k`'s `n` rows: 0..n for the first, then a shuffle seeded by `k`.
+fn round_order(n: usize, k: u32) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..n).collect();
+    if k == 0 {
+        return order;
+    }
+    let mut x = 0x9e37_79b9_7f4a_7c15u64 ^ u64::from(k);
+    for i in (1..n).rev() {
+        // xorshift64*: enough to vary who follows whom.
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        let j = (x.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 33) as usize % (i + 1);
+        order.swap(i, j);
+    }
+    order
+}
+
+#[cfg(test)]
+mod tests {
+    use super::round_order;
+
+    #[test]
+    fn every_round_runs_every_row_once_and_the_rounds_vary_who_follows_whom() {
+        assert_eq!(round_order(9, 0), (0..9).collect::<Vec<_>>());
+        let mut pairs = std::collections::BTreeSet::new();
+        for k in 0..5 {
+            let o = round_order(9, k);
+            let mut sorted = o.clone();
+            sorted.sort();
+            assert_eq!(sorted, (0..9).collect::<Vec<_>>(), "round {k}: {o:?}");
+            assert_eq!(o, round_order(9, k), "round {k} is not reproducible");
+            pairs.extend(o.windows(2).map(|w| (w[0], w[1])));
+        }
+        // Five rounds of one fixed order would give only 8 distinct neighbours.
+        assert!(pairs.len() > 20, "{pairs:?}");
+    }
 }
