@@ -1,8 +1,9 @@
 //! SUMO in-process: the PyPI `libsumo` wheel (a CPython extension) driven through an
 //! embedded interpreter. Same verbs as the TraCI backend, 30-60x cheaper per call.
-//! Python starts, steps, commands and closes that SUMO; the state is read through the C++
-//! functions the same extension module exports (`shim.rs`, built over `_libsumo.so`), not
-//! through SWIG, whose Python dicts and subscriptions cost as much as SUMO's own step.
+//! Python starts, steps and closes that SUMO; every vehicle and person is read, and each
+//! command given, through the C++ functions the same extension module exports (`shim.rs`,
+//! built over `_libsumo.so`), not through SWIG, whose Python dicts and subscriptions cost as
+//! much as SUMO's own step.
 //! Kept out of the workspace's default members: it needs the project virtualenv to build.
 //! [`LibsumoCppBackend`] drives SUMO's C++ library directly, without Python.
 #![deny(missing_docs)]
@@ -23,10 +24,9 @@ use std::path::{Path, PathBuf};
 /// A running in-process SUMO. Only one per process (libsumo is a singleton).
 pub struct LibsumoBackend {
     simulation: Py<PyAny>,
-    vehicle: Py<PyAny>,
     closed: bool,
-    /// The same SUMO, read through the module's C++ functions.
-    reader: ShimSumo,
+    /// The same SUMO, read and commanded through the module's C++ functions.
+    sumo: ShimSumo,
 }
 
 fn py_err(what: &str) -> impl Fn(PyErr) -> SumoError + '_ {
@@ -57,7 +57,7 @@ impl LibsumoBackend {
         }
         Python::attach(|py| -> Result<LibsumoBackend, SumoError> {
             let (m, module) = import_libsumo(py)?;
-            let reader = reader_of(&module)?;
+            let sumo = shim_bound_to(&module)?;
             let mut cmd = vec!["sumo".to_string()];
             cmd.extend(launch.args());
             m.call_method1("start", (cmd,))
@@ -69,9 +69,8 @@ impl LibsumoBackend {
             };
             Ok(LibsumoBackend {
                 simulation: get("simulation")?,
-                vehicle: get("vehicle")?,
                 closed: false,
-                reader,
+                sumo,
             })
         })
     }
@@ -114,9 +113,9 @@ fn import_libsumo(py: Python<'_>) -> Result<(Bound<'_, PyModule>, PathBuf), Sumo
 /// The shim over the Python module's copy of SUMO (imported, so the loader binds the shim
 /// to it), checked to be bound to `module` itself: were the venv reinstalled after leaseway
 /// was built, the shim would load a second, unstarted copy from its build-time path.
-fn reader_of(module: &Path) -> Result<ShimSumo, SumoError> {
-    let reader = ShimSumo::load(Over::Python)?;
-    let bound = reader.library()?;
+fn shim_bound_to(module: &Path) -> Result<ShimSumo, SumoError> {
+    let shim = ShimSumo::load(Over::Python)?;
+    let bound = shim.library()?;
     let id = |p: &Path| {
         std::fs::metadata(p)
             .map(|m| (m.dev(), m.ino()))
@@ -124,13 +123,13 @@ fn reader_of(module: &Path) -> Result<ShimSumo, SumoError> {
     };
     if id(&bound)? != id(module)? {
         return Err(SumoError::Start(format!(
-            "leaseway's libsumo reader is bound to {}, not to the {} Python imported: \
+            "leaseway's libsumo shim is bound to {}, not to the {} Python imported: \
              rebuild leaseway (cargo build --release -p leaseway --features libsumo)",
             bound.display(),
             module.display()
         )));
     }
-    Ok(reader)
+    Ok(shim)
 }
 
 impl SumoBackend for LibsumoBackend {
@@ -150,15 +149,15 @@ impl SumoBackend for LibsumoBackend {
     }
 
     fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
-        self.reader.vehicles()
+        self.sumo.vehicles()
     }
 
     fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
-        self.reader.persons()
+        self.sumo.persons()
     }
 
     fn route(&mut self, vehicle: &str) -> Result<Vec<String>, SumoError> {
-        self.reader.route(vehicle)
+        self.sumo.route(vehicle)
     }
 
     fn add_vehicle(
@@ -169,49 +168,20 @@ impl SumoBackend for LibsumoBackend {
         depart_lane: &str,
         depart_speed: &str,
     ) -> Result<(), SumoError> {
-        Python::attach(|py| {
-            let kw = pyo3::types::PyDict::new(py);
-            let e = py_err("vehicle.add");
-            kw.set_item("typeID", vtype).map_err(&e)?;
-            kw.set_item("depart", "now").map_err(&e)?;
-            kw.set_item("departLane", depart_lane).map_err(&e)?;
-            kw.set_item("departSpeed", depart_speed).map_err(&e)?;
-            self.vehicle
-                .bind(py)
-                .call_method("add", (id, route), Some(&kw))
-                .map(|_| ())
-                .map_err(&e)
-        })
+        self.sumo
+            .add_vehicle(id, route, vtype, depart_lane, depart_speed)
     }
 
     fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
-        Python::attach(|py| {
-            self.vehicle
-                .bind(py)
-                .call_method1(intern!(py, "setSpeed"), (vehicle, speed))
-                .map(|_| ())
-                .map_err(py_err(&format!("vehicle.setSpeed({vehicle})")))
-        })
+        self.sumo.set_speed(vehicle, speed)
     }
 
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
-        Python::attach(|py| {
-            self.vehicle
-                .bind(py)
-                .call_method1(intern!(py, "setSpeedMode"), (vehicle, mode))
-                .map(|_| ())
-                .map_err(py_err(&format!("vehicle.setSpeedMode({vehicle})")))
-        })
+        self.sumo.set_speed_mode(vehicle, mode)
     }
 
     fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
-        Python::attach(|py| {
-            self.vehicle
-                .bind(py)
-                .call_method1(intern!(py, "setLaneChangeMode"), (vehicle, mode))
-                .map(|_| ())
-                .map_err(py_err(&format!("vehicle.setLaneChangeMode({vehicle})")))
-        })
+        self.sumo.set_lane_change_mode(vehicle, mode)
     }
 
     fn move_to_xy(
@@ -224,24 +194,16 @@ impl SumoBackend for LibsumoBackend {
         angle: f64,
         keep_route: i32,
     ) -> Result<(), SumoError> {
-        Python::attach(|py| {
-            self.vehicle
-                .bind(py)
-                .call_method1(
-                    intern!(py, "moveToXY"),
-                    (vehicle, edge, lane, x, y, angle, keep_route),
-                )
-                .map(|_| ())
-                .map_err(py_err(&format!("vehicle.moveToXY({vehicle})")))
-        })
+        self.sumo
+            .move_to_xy(vehicle, edge, lane, x, y, angle, keep_route)
     }
 
     fn collisions(&mut self) -> Result<Vec<CollisionObs>, SumoError> {
-        self.reader.collisions()
+        self.sumo.collisions()
     }
 
     fn min_expected(&mut self) -> Result<i32, SumoError> {
-        self.reader.min_expected()
+        self.sumo.min_expected()
     }
 
     fn close(&mut self) -> Result<(), SumoError> {
@@ -270,9 +232,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_reader_is_refused_unless_bound_to_the_module_python_imported() {
+    fn the_shim_is_refused_unless_bound_to_the_module_python_imported() {
         let module = Python::attach(|py| import_libsumo(py).map(|(_, f)| f)).unwrap();
-        let bound = reader_of(&module)
+        let bound = shim_bound_to(&module)
             .and_then(|r| r.library())
             .expect("the shim over _libsumo.so loads, bound to the imported module");
         assert!(
@@ -281,13 +243,13 @@ mod tests {
             bound.display()
         );
         let other = std::env::current_exe().unwrap();
-        match reader_of(&other) {
+        match shim_bound_to(&other) {
             Err(SumoError::Start(m)) => {
                 assert!(m.contains("rebuild leaseway"), "{m}");
                 assert!(m.contains(&other.display().to_string()), "{m}");
             }
             Err(e) => panic!("wrong error: {e}"),
-            Ok(_) => panic!("a reader bound to another file was accepted"),
+            Ok(_) => panic!("a shim bound to another file was accepted"),
         }
     }
 }
