@@ -1780,7 +1780,11 @@ fn a_turning_non_v2v_car_is_booked_on_the_lane_it_drives() {
             speed: 8.0,
             seen_at: None,
         };
-        let d = sched.decide(Time(0), &[h.clone()], &LeaseTable::new(ix.blocks.len()));
+        let d = sched.decide(
+            Time(0),
+            std::slice::from_ref(&h),
+            &LeaseTable::new(ix.blocks.len()),
+        );
         let booked: Vec<BlockId> = ix
             .blocks
             .iter()
@@ -1836,7 +1840,7 @@ fn a_preempted_car_does_not_stop_in_a_block_a_priority_participant_needs_next() 
         .insert(h(Window::new(now, Time(16_000))));
     t.block_mut(x.block)
         .insert(h(Window::new(Time(16_000), Time(21_000))));
-    let d = sched.decide(now, &[c.clone()], &t);
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
     let cmd = &d.commands[0];
     assert_eq!(cmd.reason, Reason::Preempted);
     // No faster than what stops it before the first box block.
@@ -1892,7 +1896,7 @@ fn a_crossing_car_stops_before_a_non_v2v_car_standing_across_its_path() {
         Window::new(Time(9_000), Time(20_000)),
     );
     // Nobody in the way: it drives on.
-    let free = sched.decide(now, &[c.clone()], &t);
+    let free = sched.decide(now, std::slice::from_ref(&c), &t);
     assert_eq!(free.commands[0].reason, Reason::FollowLease);
     let d = sched.decide(now, &[c.clone(), h.clone()], &t);
     let cmd = d.commands.iter().find(|x| x.id == c.id).unwrap();
@@ -1941,7 +1945,7 @@ fn an_obstacles_cover_is_its_own_beside_a_non_v2v_cars_window() {
         ParticipantKind::NonV2v,
         Window::new(Time(10_500), Time(15_000)),
     ));
-    let d = sched.decide(now, &[o.clone()], &t);
+    let d = sched.decide(now, std::slice::from_ref(&o), &t);
     let mine = d.table.block(b.block).of(&o.id).map(|l| l.window);
     assert_eq!(
         mine,
