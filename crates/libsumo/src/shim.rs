@@ -448,3 +448,59 @@ impl ShimSumo {
         self.shim.check(rc, || "simulation.close".into())
     }
 }
+
+/// The `SumoBackend` verbs that a backend holding a [`ShimSumo`] in `self.$field` passes
+/// straight to it (all but name, step and close, which differ by who started SUMO).
+macro_rules! shim_verbs {
+    ($field:ident) => {
+        fn vehicles(&mut self) -> Result<Vec<VehicleObs>, SumoError> {
+            self.$field.vehicles()
+        }
+        fn persons(&mut self) -> Result<Vec<PersonObs>, SumoError> {
+            self.$field.persons()
+        }
+        fn route(&mut self, vehicle: &str) -> Result<Vec<String>, SumoError> {
+            self.$field.route(vehicle)
+        }
+        fn add_vehicle(
+            &mut self,
+            id: &str,
+            route: &str,
+            vtype: &str,
+            depart_lane: &str,
+            depart_speed: &str,
+        ) -> Result<(), SumoError> {
+            self.$field
+                .add_vehicle(id, route, vtype, depart_lane, depart_speed)
+        }
+        fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
+            self.$field.set_speed(vehicle, speed)
+        }
+        fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
+            self.$field.set_speed_mode(vehicle, mode)
+        }
+        fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
+            self.$field.set_lane_change_mode(vehicle, mode)
+        }
+        fn move_to_xy(
+            &mut self,
+            vehicle: &str,
+            edge: &str,
+            lane: i32,
+            x: f64,
+            y: f64,
+            angle: f64,
+            keep_route: i32,
+        ) -> Result<(), SumoError> {
+            self.$field
+                .move_to_xy(vehicle, edge, lane, x, y, angle, keep_route)
+        }
+        fn collisions(&mut self) -> Result<Vec<CollisionObs>, SumoError> {
+            self.$field.collisions()
+        }
+        fn min_expected(&mut self) -> Result<i32, SumoError> {
+            self.$field.min_expected()
+        }
+    };
+}
+pub(crate) use shim_verbs;
