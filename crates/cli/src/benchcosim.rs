@@ -142,7 +142,6 @@ pub fn run(
             }
             let (t, w) = run_job(job, k)?;
             walls[i].push(w);
-
             if w < best[i].1 {
                 best[i] = (t, w, best[i].2);
             }

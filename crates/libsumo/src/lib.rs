@@ -96,8 +96,11 @@ fn import_libsumo(py: Python<'_>) -> Result<(Bound<'_, PyModule>, PathBuf), Sumo
     let path = path
         .cast::<PyList>()
         .map_err(|e| SumoError::Start(format!("sys.path: {e}")))?;
-    path.insert(0, site.display().to_string())
-        .map_err(py_err("sys.path.insert"))?;
+    let site_s = site.display().to_string();
+    // (Once: the bench starts SUMO many times in one process.)
+    if !path.contains(&site_s).map_err(py_err("sys.path"))? {
+        path.insert(0, &site_s).map_err(py_err("sys.path.insert"))?;
+    }
     let m = py
         .import("libsumo")
         .map_err(|e| SumoError::Start(format!("import libsumo from {}: {e}", site.display())))?;
