@@ -173,7 +173,7 @@ fn shim(over: Over) -> Result<&'static Shim, SumoError> {
         .map_err(|e| SumoError::Start(e.clone()))
 }
 
-pub(crate) fn c(s: &str) -> Result<CString, SumoError> {
+fn c(s: &str) -> Result<CString, SumoError> {
     CString::new(s).map_err(|_| SumoError::Refused {
         command: "argument".into(),
         message: format!("{s:?} contains a NUL byte"),
