@@ -127,10 +127,10 @@ pub fn run(
             }
         )
     };
-    // Per job: best (sim s, wall s), peak RSS after it, and every round's wall s (their
-    // median shows how far this machine wandered).
-    let mut best: Vec<(f64, f64, f64)> = vec![(0.0, f64::INFINITY, 0.0); jobs.len()];
-    let mut walls: Vec<Vec<f64>> = vec![Vec::new(); jobs.len()];
+    // Per job: every round's (sim s, wall s), and the peak RSS after its last. A row shows
+    // its best round, and the median round's wall s (how far this machine wandered).
+    let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new(); jobs.len()];
+    let mut rss: Vec<f64> = vec![0.0; jobs.len()];
     // After the first round (in the rows' order: it warms up), each round runs the rows in
     // an order of its own, the same every bench, so that no row always follows the same one:
     // a run right after a TraCI one was measured up to a third slower, whichever it was.
@@ -140,16 +140,17 @@ pub fn run(
             if !fast(&job) && k > 0 {
                 continue;
             }
-            let (t, w) = run_job(job, k)?;
-            walls[i].push(w);
-            if w < best[i].1 {
-                best[i] = (t, w, best[i].2);
-            }
-            best[i].2 = peak_rss_mib();
+            runs[i].push(run_job(job, k)?);
+            rss[i] = peak_rss_mib();
         }
     }
-    let median = |w: &[f64]| {
-        let mut w = w.to_vec();
+    let best = |r: &[(f64, f64)]| {
+        *r.iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("every row ran at least once")
+    };
+    let median = |r: &[(f64, f64)]| {
+        let mut w: Vec<f64> = r.iter().map(|x| x.1).collect();
         w.sort_by(f64::total_cmp);
         let n = w.len();
         if n % 2 == 1 {
@@ -160,15 +161,16 @@ pub fn run(
     };
     let rows: Vec<(String, BackendArg, f64, f64, f64, f64)> = jobs
         .iter()
-        .zip(&best)
-        .zip(&walls)
-        .map(|((job, &(t, w, rss)), ws)| {
+        .zip(&runs)
+        .zip(&rss)
+        .map(|((job, r), &rss)| {
+            let (t, w) = best(r);
             let (name, b) = match *job {
                 Job::Alone { b, read: false } => (format!("SUMO alone ({})", b.name()), b),
                 Job::Alone { b, read: true } => (format!("SUMO + reading all ({})", b.name()), b),
                 Job::Cosim { b, store } => (format!("leaseway, {store:?} store ({})", b.name()), b),
             };
-            (name, b, t, w, median(ws), rss)
+            (name, b, t, w, median(r), rss)
         })
         .collect();
     let alone = rows[0].3;
