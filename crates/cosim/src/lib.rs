@@ -5,7 +5,6 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod demand;
-pub mod matframe;
 pub mod pacing;
 pub mod perception;
 pub mod physical;

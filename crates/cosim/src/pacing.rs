@@ -10,7 +10,7 @@
 //! the stalls within its span (from the deadline before it to its end) is counted
 //! `late_from_machine`.
 
-use crate::report::percentile;
+use leaseway_agent::stats::percentile;
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};

@@ -10,8 +10,8 @@
 //! until it is heard from again; it is never removed.
 
 pub use crate::pacing::{Pacer, RealtimeReport};
-use crate::perception::Seen;
-use crate::report::percentile;
+use leaseway_agent::{stand_in_name, stand_in_prefix, Seen};
+use leaseway_agent::stats::percentile;
 use crate::scenario::Scenario;
 use leaseway_clock::{TimeBase, TimeServer};
 use leaseway_core::{
@@ -46,7 +46,7 @@ pub struct PhysicalSpec {
     pub lost_after_s: f64,
     /// Where its mat sits in this intersection (published for its agent; an agent given
     /// `--intersection` uses its file instead).
-    pub frame: Option<crate::matframe::MatFrame>,
+    pub frame: Option<leaseway_agent::matframe::MatFrame>,
 }
 
 fn straight() -> String {
@@ -175,18 +175,6 @@ pub fn is_behind(stand_in: (Vec2, Vec2), front: Vec2, dir: Vec2, net_per_ix: f64
     (-30.0..0.0).contains(&along) && lateral < 1.6 && dir.dot(sdir) > 0.64
 }
 
-/// The name of the obstacle that stands in the co-simulation for physical car `id`
-/// while its states are stale.
-pub fn stand_in_name(id: &str) -> String {
-    format!("lost:{id}")
-}
-
-/// What every lease owner standing in for car `id` starts with (the obstacle's name,
-/// then `~` and the path it holds: `lost:qcar10` is not `lost:qcar1`'s).
-pub fn stand_in_prefix(id: &str) -> String {
-    format!("{}~", stand_in_name(id))
-}
-
 impl PhysicalBridge {
     /// Starts the time server and publishes the clock and the intersection. `k` is the
     /// intersection metres per QCar metre (1 in the lab, 10 at city scale).
@@ -209,11 +197,11 @@ impl PhysicalBridge {
         // frame, if the scenario gives one, is there.
         for p in &sc.physical {
             if let Some(frame) = &p.frame {
-                let file = crate::matframe::IntersectionFile {
+                let file = leaseway_agent::matframe::IntersectionFile {
                     intersection: if sc.scale == crate::scenario::Scale::City {
-                        crate::matframe::IxScale::City
+                        leaseway_agent::matframe::IxScale::City
                     } else {
-                        crate::matframe::IxScale::Lab
+                        leaseway_agent::matframe::IxScale::Lab
                     },
                     policy: policy.as_str().to_string(),
                     grid: sc.grid,

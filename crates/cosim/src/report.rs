@@ -167,18 +167,6 @@ pub struct ExpectationResult {
     pub max: Option<f64>,
 }
 
-/// The `q` quantile of `values` (nearest rank; 0 for none). One definition for every
-/// p50/p99 the reports give.
-pub fn percentile(values: &[f64], q: f64) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        0.0
-    } else {
-        v[((v.len() - 1) as f64 * q).round() as usize]
-    }
-}
-
 /// Looks up a dotted path (`runs.lock.collisions`) in a JSON value.
 pub fn lookup(v: &serde_json::Value, path: &str) -> Option<f64> {
     let mut cur = v;

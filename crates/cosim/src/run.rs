@@ -3,7 +3,8 @@
 //! store, and commands its speed in SUMO. Lockstep, on simulation time.
 
 use crate::demand::{kind_of_vtype, routes_xml};
-use crate::perception::{corner_buildings, participants, visible, Seen};
+use crate::perception::{corner_buildings, visible};
+use leaseway_agent::{participants, Fix, LeaseAgent, Next, Perceived, Period, Seen, SpeedCommand};
 use crate::qcars::QcarFleet;
 use crate::report::{Comm, Latency, LeaseCounts, RunReport, Vehicles};
 use crate::scenario::{
@@ -255,7 +256,7 @@ pub fn run_variant(
                         kind: VehicleKind::V2v,
                         owner: Owner::Physical,
                         movement: net.movement(&route),
-                        path: None,
+                        agent: None,
                         entered: None,
                         exited: None,
                         released: false,
@@ -281,12 +282,19 @@ pub fn run_variant(
             } else {
                 Owner::Sumo
             };
+            let pid = ParticipantId::from(veh.id.as_str());
+            let agent = match movement {
+                Some((from, turn)) if kind == VehicleKind::V2v => {
+                    Some(LeaseAgent::new(pid.clone(), Some(from), turn))
+                }
+                _ => None,
+            };
             let mut tr = Tracked {
-                pid: ParticipantId::from(veh.id.as_str()),
+                pid,
                 kind,
                 owner,
                 movement,
-                path: None,
+                agent,
                 entered: None,
                 exited: None,
                 released: false,
@@ -500,7 +508,7 @@ pub fn run_variant(
                     .update_watched(&mut table_watch, 20, &mut ops, |tb| {
                         changed.clear();
                         for (id, blocks) in &back {
-                            let prefix = crate::physical::stand_in_prefix(&id.0);
+                            let prefix = leaseway_agent::stand_in_prefix(&id.0);
                             if tb.hand_over(&prefix, id, blocks, now) {
                                 changed.push(id.clone());
                             }
@@ -585,77 +593,46 @@ pub fn run_variant(
         // Each connected car's agent, in id order.
         for veh in &vehicles {
             let tr = tracked.get_mut(&veh.id).expect("tracked above");
-            if tr.kind != VehicleKind::V2v || tr.owner == Owner::Physical {
+            if tr.owner == Owner::Physical {
                 continue;
             }
-            let Some((from, turn)) = tr.movement else {
+            let Some(agent) = tr.agent.as_mut() else {
                 continue;
             };
             let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, v2v_head);
-            // The approach lane from the lateral offset (lane 0 is the kerb lane), read again
-            // every step until the car reaches its zone: SUMO may move it to the other lane
-            // on the approach, and a path kept from insertion had a car with leases on the
-            // kerb lane's blocks cross on the inner lane's (a collision). A changed path
-            // no longer matches the lease, which the agent then gives up and re-places.
-            // (A QCar drives the path it was spawned on.)
-            let kept = tr
-                .path
-                .map(|p| (p, ix.paths[p.0 as usize].line.project(pos).0));
-            let before_zone = kept.is_none_or(|(p, s)| s < sched.zone(ParticipantKind::V2v, p).0);
-            if tr.path.is_none() || (before_zone && tr.owner != Owner::Qcar) {
-                let local = pos.rotated(-from.rotation());
-                let lanes = ix.spec.lanes as f64;
-                let lane = ((lanes - local.x / ix.spec.lane_width - 0.5)
-                    .round()
-                    .clamp(0.0, lanes - 1.0)) as u16;
-                let p = ix
-                    .find_path(from, lane, turn)
-                    .or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn)));
-                tr.path = p.map(|p| p.id).or(tr.path);
-            }
-            let Some(path) = tr.path else { continue };
-            let s = match kept {
-                Some((p, s)) if p == path => s,
-                _ => ix.paths[path.0 as usize].line.project(pos).0,
-            };
-            let truth = Participant {
-                id: tr.pid.clone(),
-                kind: ParticipantKind::V2v,
-                path,
-                s,
+            let truth_fix = Fix {
+                pos,
+                dir,
                 speed: frames.speed_to_ix(veh.speed),
-                seen_at: None,
+                at: now,
+                s: None,
             };
+            let Some(truth) = agent.place(&sched, now, truth_fix, queued(veh)) else {
+                continue;
+            };
+            let (path, s) = (truth.path, truth.s_measured);
             if let Some(f) = fleet.as_mut() {
                 // It becomes a QCar where SUMO inserted it, once, before its zone.
                 if tr.owner != Owner::Qcar
                     && !tr.released
                     && tr.entered.is_none()
-                    && sched.phase(&truth) == Phase::Planning
+                    && truth.phase == Phase::Planning
                 {
                     f.spawn(
                         &veh.id,
                         &ix.paths[path.0 as usize].line,
                         pos,
                         dir,
-                        truth.speed,
+                        truth.fix.speed,
                         (cfg.limits.accel, f64::INFINITY),
                     );
                     tr.owner = Owner::Qcar;
+                    // A QCar drives the path it was spawned on.
+                    agent.keep_path();
                 }
             }
             let qcar = tr.owner == Owner::Qcar;
-            // A QCar's agent knows only its odometry; the metrics below use the truth.
-            let me = match fleet.as_ref().and_then(|f| f.estimate(&veh.id)) {
-                Some((s_est, v_est)) if qcar => Participant {
-                    s: s_est,
-                    speed: v_est,
-                    ..truth.clone()
-                },
-                _ => truth.clone(),
-            };
-            let phase = sched.phase(&me);
-            let true_phase = sched.phase(&truth);
+            let (true_phase, true_speed) = (truth.phase, truth.fix.speed);
             {
                 // Zone entry and exit times, interpolated between steps (a 0.1 s step would
                 // otherwise quantize a 6 s crossing by up to 3%).
@@ -682,14 +659,14 @@ pub fn run_variant(
                 // How hard it braked since the last step (consecutive steps only).
                 if let (Some((t0, _)), Some(v0)) = (tr.prev, tr.prev_speed) {
                     if (t - t0 - sc.step_s).abs() < 1e-6 {
-                        let decel = (v0 - truth.speed) / sc.step_s;
+                        let decel = (v0 - truth.fix.speed) / sc.step_s;
                         braking.max_decel = braking.max_decel.max(decel);
                         if decel > cfg.limits.emergency_brake * 1.01 {
                             braking.steps_over += 1;
                         }
                     }
                 }
-                tr.prev_speed = Some(truth.speed);
+                tr.prev_speed = Some(truth.fix.speed);
                 tr.prev = Some((t, s));
             }
             if qcar && !v.communication {
@@ -718,27 +695,24 @@ pub fn run_variant(
                 continue;
             }
             agent_seconds += sc.step_s;
-            let sp = sched.spans(ParticipantKind::V2v, path);
-            let zone_start = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
-            // Queued behind another car in its lane: it cannot enter before that car, so a
-            // lease of its own now would be out of order (FCFS by arrival would hand it a
-            // slot its leader blocks). It follows, never faster than it could stop at the
-            // line, and applies once it is first.
-            let behind = phase == Phase::Planning && queued(veh);
+            // A QCar's agent knows only its odometry; the metrics above use the truth.
+            let period = match fleet.as_ref().and_then(|f| f.estimate(&veh.id)) {
+                Some((s_est, v_est)) if qcar => {
+                    agent.with_own_estimate(&sched, &truth, s_est, v_est)
+                }
+                _ => truth,
+            };
             // Within its apply distance it keeps its lane: a lease is for one lane's blocks,
             // and SUMO moved cars waiting at the line to the free lane beside them (speed
             // gain), whose blocks they then crossed on their old lane's lease, into a car
             // holding them. Strategic changes (a lane its route needs) stay allowed.
-            if !tr.lane_kept && zone_start - s <= cfg.apply_distance {
+            if !tr.lane_kept && period.to_zone() <= cfg.apply_distance {
                 sim.set_lane_change_mode(&veh.id, LANE_CHANGE_STRATEGIC_ONLY)
                     .map_err(sumo_err(t))?;
                 tr.lane_kept = true;
             }
-            let far =
-                phase == Phase::Planning && (behind || zone_start - s > cfg.apply_distance * 1.25);
-            let mut ps = vec![me.clone()];
-            let mut mine: Vec<&Seen> = Vec::new();
-            if !far {
+            let mut mine: Vec<Perceived> = Vec::new();
+            if period.wants_surroundings() {
                 let mine_idx = observed_by
                     .as_ref()
                     .map(|b| b.get(&veh.id).cloned().unwrap_or_default());
@@ -752,78 +726,66 @@ pub fn run_variant(
                     .enumerate()
                     .filter(|(j, (o, _))| sees(*j, o))
                 {
-                    ps.extend(parts.get_or_init(|| participants(&ix, o)).iter().cloned());
-                    mine.push(o);
+                    mine.push(Perceived {
+                        object: o,
+                        participants: parts.get_or_init(|| participants(&ix, o)),
+                    });
                 }
             }
             let started = Instant::now();
-            let st = VehicleState {
-                name: veh.id.clone(),
-                kind: ParticipantKind::V2v,
-                location: [pos.x, pos.y],
-                speed: [dir.x * me.speed, dir.y * me.speed],
-                heading: dir.y.atan2(dir.x),
-                path: ix.paths[path.0 as usize].name.clone(),
-                s,
-                stage: phase,
-                time: now,
-            };
+            let ready = agent.ready(&sched, &period, &mine, &[]);
             let store_err = |source: StoreError| RunError::Store {
                 run: v.name.clone(),
                 t,
                 source,
             };
-            let objects: Vec<(&str, SurroundingObject)> = mine
-                .iter()
-                .map(|o| {
-                    (
-                        o.id.as_str(),
-                        SurroundingObject {
-                            kind: o.kind,
-                            location: [o.pos.x, o.pos.y],
-                            speed: [o.dir.x * o.speed, o.dir.y * o.speed],
-                            time: now,
-                        },
-                    )
-                })
-                .collect();
             if pacer.is_some() {
                 batch.push((
-                    st,
-                    objects
+                    ready.state,
+                    ready
+                        .surroundings
                         .iter()
                         .map(|(id, o)| (id.to_string(), o.clone()))
                         .collect(),
                 ));
             } else {
-                store.publish(&st, &objects, &mut ops).map_err(store_err)?;
+                store
+                    .publish(&ready.state, &ready.surroundings, &mut ops)
+                    .map_err(store_err)?;
             }
-            if far {
-                // Nothing to lease yet: SUMO drives it (car following at its top speed),
-                // capped so that it can stop at the line if it is still without a lease.
-                let cap = sched.stop_line_speed(zone_start - me.s);
-                if qcar {
-                    fleet.as_mut().expect("a QCar has a fleet").command(
-                        &veh.id,
-                        cap.min(cfg.limits.v_max),
-                        false,
-                    );
+            let ps = match ready.next {
+                Next::Lease(ps) => ps,
+                Next::Command(command) => {
+                    // Nothing to lease yet: SUMO drives it (car following at its top
+                    // speed), capped so that it can stop at the line if it is still
+                    // without a lease.
+                    let cap = match command {
+                        SpeedCommand::AtMost(cap) => cap,
+                        _ => 0.0,
+                    };
+                    if qcar {
+                        fleet.as_mut().expect("a QCar has a fleet").command(
+                            &veh.id,
+                            cap.min(cfg.limits.v_max),
+                            false,
+                        );
+                        latencies.push(started.elapsed().as_secs_f64() * 1e3);
+                        continue;
+                    }
+                    let want = if cap < cfg.limits.v_max {
+                        Some(cap)
+                    } else {
+                        None
+                    };
+                    if want != tr.last_speed {
+                        sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x)))
+                            .map_err(sumo_err(t))?;
+                        tr.last_speed = want;
+                    }
                     latencies.push(started.elapsed().as_secs_f64() * 1e3);
                     continue;
                 }
-                let want = if cap < cfg.limits.v_max {
-                    Some(cap)
-                } else {
-                    None
-                };
-                if want != tr.last_speed {
-                    sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x)))
-                        .map_err(sumo_err(t))?;
-                    tr.last_speed = want;
-                }
-                latencies.push(started.elapsed().as_secs_f64() * 1e3);
-                continue;
-            }
+            };
             let d = store
                 .step_cached(&mut table_cache, &sched, now, &ps, 20, &mut ops)
                 .map_err(store_err)?;
@@ -834,54 +796,18 @@ pub fn run_variant(
             for (b, x, y) in d.table.overlaps() {
                 overlap_set.insert((b.0, x.owner.0.to_string(), y.owner.0.to_string()));
             }
-            let cmd = d
-                .commands
-                .iter()
-                .find(|c| c.id == me.id)
-                .expect("a command for every connected participant");
-            if trace
-                // LEASEWAY_TRACE_TABLE=T[@ID]: the table after the first (or ID's) decision at T.
-                && std::env::var("LEASEWAY_TRACE_TABLE").is_ok_and(|x| {
-                    let (at, who) = x.split_once('@').unwrap_or((&x, ""));
-                    at.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05)
-                        && (who.is_empty() || who == &*me.id.0)
-                })
-                && !std::mem::replace(&mut table_dumped, true)
-            {
-                for (bi, b) in d.table.blocks.iter().enumerate() {
-                    let ls: Vec<String> = b
-                        .leases
-                        .iter()
-                        .map(|l| {
-                            format!(
-                                "{}{}[{:.2},{:.2}]",
-                                l.owner.0,
-                                if l.committed { "*" } else { "" },
-                                l.window.start.secs(),
-                                l.window.end.secs()
-                            )
-                        })
-                        .collect();
-                    eprintln!("table {} {}", ix.blocks[bi].name, ls.join(" "));
-                }
-            }
-            if trace && spans_traced.insert(me.id.0.to_string()) {
-                let sp: Vec<String> = sched
-                    .spans(me.kind, me.path)
-                    .iter()
-                    .map(|b| {
-                        format!(
-                            "{}({}):{:.1}-{:.1}",
-                            b.block.0, ix.blocks[b.block.0 as usize].name, b.s_enter, b.s_exit
-                        )
-                    })
-                    .collect();
-                eprintln!("spans {} {:?} {}", me.id, me.path, sp.join(" "));
-            }
             if trace {
-                eprintln!("trace t={t:.1} {} s={:.3} v={:.3} (true s={s:.3} v={:.3}) cmd={:.3} {:?} {:?} {:?} events {:?}", veh.id, me.s, me.speed, truth.speed, cmd.speed, cmd.reason, phase, d.table.windows_of(&me.id), d.events.iter().map(|e| format!("{}:{:?}", e.owner.0, e.kind)).collect::<Vec<_>>());
+                let traced = Traced {
+                    t,
+                    id: &veh.id,
+                    period: &period,
+                    true_s: s,
+                    true_speed,
+                };
+                trace_decision(&sched, &traced, &d, &mut table_dumped, &mut spans_traced);
             }
-            if phase == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
+            let command = agent.decided(&period, &d);
+            if command == SpeedCommand::Released {
                 // Lease cancelled after crossing: hand the car back to SUMO.
                 tr.released = true;
                 if qcar {
@@ -892,18 +818,19 @@ pub fn run_variant(
                 continue;
             }
             if qcar {
-                let speed = if cmd.reason == Reason::Cruise {
-                    cfg.limits.v_max
-                } else {
-                    cmd.speed
+                let (speed, emergency) = match command {
+                    SpeedCommand::Cruise => (cfg.limits.v_max, false),
+                    SpeedCommand::Emergency(v) => (v, true),
+                    SpeedCommand::Follow(v) | SpeedCommand::AtMost(v) => (v, false),
+                    SpeedCommand::Released => unreachable!("handled above"),
                 };
                 fleet
                     .as_mut()
                     .expect("a QCar has a fleet")
-                    .command(&veh.id, speed, cmd.emergency);
+                    .command(&veh.id, speed, emergency);
                 continue;
             }
-            let mode = if cmd.emergency {
+            let mode = if matches!(command, SpeedCommand::Emergency(_)) {
                 SPEED_MODE_EMERGENCY
             } else {
                 SPEED_MODE_IGNORE_JUNCTION
@@ -912,17 +839,16 @@ pub fn run_variant(
                 sim.set_speed_mode(&veh.id, mode).map_err(sumo_err(t))?;
                 tr.last_mode = mode;
             }
-            let want = if cmd.reason == Reason::Cruise {
-                None
-            } else if cmd.emergency && sc.emergency_stops == EmergencyStops::Physical {
+            let want = match command {
+                SpeedCommand::Cruise | SpeedCommand::Released => None,
                 // SUMO would stop it within the step (its deceleration limit is off for an
                 // emergency stop): brake it at the limit the scheduler counts on instead.
-                Some(
-                    cmd.speed
-                        .max(truth.speed - cfg.limits.emergency_brake * sc.step_s),
-                )
-            } else {
-                Some(cmd.speed)
+                SpeedCommand::Emergency(v) if sc.emergency_stops == EmergencyStops::Physical => {
+                    Some(v.max(true_speed - cfg.limits.emergency_brake * sc.step_s))
+                }
+                SpeedCommand::Emergency(v) | SpeedCommand::Follow(v) | SpeedCommand::AtMost(v) => {
+                    Some(v)
+                }
             };
             if want != tr.last_speed {
                 sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x)))
@@ -1175,4 +1101,80 @@ pub fn run_variant(
         },
         lease_saving_vs_lock: None,
     })
+}
+
+/// One agent's decision, for `LEASEWAY_TRACE`.
+struct Traced<'a> {
+    t: f64,
+    id: &'a str,
+    period: &'a Period,
+    true_s: f64,
+    true_speed: f64,
+}
+
+/// `LEASEWAY_TRACE`: an agent's decision on stderr; once per car its blocks along its
+/// path; with `LEASEWAY_TRACE_TABLE=T[@ID]`, the table after the first (or ID's)
+/// decision at T.
+fn trace_decision(
+    sched: &Scheduler,
+    x: &Traced,
+    d: &Decision,
+    table_dumped: &mut bool,
+    spans_traced: &mut BTreeSet<String>,
+) {
+    let (ix, me, t) = (sched.intersection(), &x.period.me, x.t);
+    if std::env::var("LEASEWAY_TRACE_TABLE").is_ok_and(|x| {
+        let (at, who) = x.split_once('@').unwrap_or((&x, ""));
+        at.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05)
+            && (who.is_empty() || who == &*me.id.0)
+    }) && !std::mem::replace(table_dumped, true)
+    {
+        for (bi, b) in d.table.blocks.iter().enumerate() {
+            let ls: Vec<String> = b
+                .leases
+                .iter()
+                .map(|l| {
+                    format!(
+                        "{}{}[{:.2},{:.2}]",
+                        l.owner.0,
+                        if l.committed { "*" } else { "" },
+                        l.window.start.secs(),
+                        l.window.end.secs()
+                    )
+                })
+                .collect();
+            eprintln!("table {} {}", ix.blocks[bi].name, ls.join(" "));
+        }
+    }
+    if spans_traced.insert(me.id.0.to_string()) {
+        let sp: Vec<String> = sched
+            .spans(me.kind, me.path)
+            .iter()
+            .map(|b| {
+                format!(
+                    "{}({}):{:.1}-{:.1}",
+                    b.block.0, ix.blocks[b.block.0 as usize].name, b.s_enter, b.s_exit
+                )
+            })
+            .collect();
+        eprintln!("spans {} {:?} {}", me.id, me.path, sp.join(" "));
+    }
+    if let Some(cmd) = d.commands.iter().find(|c| c.id == me.id) {
+        eprintln!(
+            "trace t={t:.1} {} s={:.3} v={:.3} (true s={:.3} v={:.3}) cmd={:.3} {:?} {:?} {:?} events {:?}",
+            x.id,
+            me.s,
+            me.speed,
+            x.true_s,
+            x.true_speed,
+            cmd.speed,
+            cmd.reason,
+            x.period.phase,
+            d.table.windows_of(&me.id),
+            d.events
+                .iter()
+                .map(|e| format!("{}:{:?}", e.owner.0, e.kind))
+                .collect::<Vec<_>>()
+        );
+    }
 }

@@ -2,6 +2,7 @@
 //! expectations a run must meet. Unknown keys are errors, reported with file, line and
 //! key; values are range-checked on load, not at step 10,000.
 
+use leaseway_agent::SchedulerOverrides;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -309,47 +310,6 @@ pub struct Scenario {
     pub file: PathBuf,
 }
 
-/// `[scheduler]`: the lease scheduler's settings a scenario may change; every one left out
-/// keeps the scale's default (`leaseway_core::SchedulerConfig::lab` / `::city`).
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SchedulerOverrides {
-    /// Padding each side of a connected car's window, ms (default 200, the paper's code).
-    pub v2v_margin_ms: Option<i64>,
-    /// Padding each side of a perceived non-V2V car's window, ms (default 500).
-    pub non_v2v_margin_ms: Option<i64>,
-    /// Padding each side of a perceived pedestrian's window, ms (default 1000).
-    pub pedestrian_margin_ms: Option<i64>,
-    /// How long a perceived participant standing still near the zone holds it, ms.
-    pub stationary_hold_ms: Option<i64>,
-    /// Longest window given to a perceived participant, ms.
-    pub max_priority_window_ms: Option<i64>,
-    /// Bring a lease forward only if it gains more than this, ms (default 100).
-    pub bring_forward_min_gain_ms: Option<i64>,
-}
-
-impl SchedulerOverrides {
-    /// `cfg` with these applied.
-    pub fn apply(&self, mut cfg: leaseway_core::SchedulerConfig) -> leaseway_core::SchedulerConfig {
-        use leaseway_core::Dur;
-        let set = |d: &mut Dur, v: Option<i64>| {
-            if let Some(v) = v {
-                *d = Dur::ms(v);
-            }
-        };
-        set(&mut cfg.v2v_margin, self.v2v_margin_ms);
-        set(&mut cfg.non_v2v_margin, self.non_v2v_margin_ms);
-        set(&mut cfg.pedestrian_margin, self.pedestrian_margin_ms);
-        set(&mut cfg.stationary_hold, self.stationary_hold_ms);
-        set(&mut cfg.max_priority_window, self.max_priority_window_ms);
-        set(
-            &mut cfg.bring_forward_min_gain,
-            self.bring_forward_min_gain_ms,
-        );
-        cfg
-    }
-}
-
 fn default_junction() -> Junction {
     Junction::Leaseway
 }
@@ -639,7 +599,7 @@ impl Scenario {
                 return Err(format!("{at}: id \"{}\" is used twice", p.id));
             }
             if let Some(f) = &p.frame {
-                let file = crate::matframe::IntersectionFile {
+                let file = leaseway_agent::matframe::IntersectionFile {
                     frame: f.clone(),
                     ..Default::default()
                 };

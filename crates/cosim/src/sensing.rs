@@ -11,11 +11,11 @@
 //! The default (`mode = "truth"`) hands agents SUMO's ground truth within range and line
 //! of sight, so the cost of imperfect perception is one scenario switch away.
 
-use crate::perception::Seen;
+use leaseway_agent::{seen_of, Seen};
 use crate::world::Shape;
 use leaseway_core::{
     fuse_observations, Intersection, Observation, OrientedBox, ParticipantId, ParticipantKind,
-    PerceivedObject, SchedulerConfig, Turn, Vec2,
+    PerceivedObject, SchedulerConfig, Vec2,
 };
 use leaseway_perception::fusion::FusionStats;
 use leaseway_perception::{
@@ -137,48 +137,6 @@ pub struct PerceptionReport {
     pub tracking: TrackingMetrics,
     /// Mean cost of sensing + fusion + tracking per car-frame, milliseconds (wall clock).
     pub ms_per_car_frame: f64,
-}
-
-/// A perceived object as the lease core's input wants it: a car's reference point (its
-/// centre moved by the footprint's head/tail asymmetry) and a heading (its velocity, or
-/// the lane's when it stands still: a standing track's velocity is noise, and a heading
-/// from it gave a parked car priority windows on a crossing path instead of its own).
-/// `k`: lengths x k (1 in the lab, 10 at city scale). Shared with the physical car's live
-/// perception (`leaseway agent --frames`).
-pub fn seen_of(f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig, k: f64) -> Seen {
-    let speed = f.vel.norm();
-    let moving = speed > 0.05 * k;
-    let mut dir = if moving {
-        f.vel * (1.0 / speed)
-    } else {
-        Vec2::new(1.0, 0.0)
-    };
-    if f.kind == ParticipantKind::NonV2v && !moving {
-        // Standing: the direction of the lane it stands in.
-        let best = ix
-            .non_v2v_paths
-            .iter()
-            .filter(|p| p.turn != Turn::Walk)
-            .map(|p| (p.line.project(f.pos), p))
-            .min_by(|a, b| a.0 .1.total_cmp(&b.0 .1));
-        if let Some(((s, _), p)) = best {
-            dir = p.line.pose_at(s).1;
-        }
-    }
-    let pos = if f.kind == ParticipantKind::NonV2v {
-        let fp = cfg.non_v2v_footprint;
-        f.pos - dir * (0.5 * (fp.head - fp.tail))
-    } else {
-        f.pos
-    };
-    Seen {
-        id: f.id.0.to_string(),
-        kind: f.kind,
-        pos,
-        dir,
-        speed,
-        obstacle: false,
-    }
 }
 
 /// Whether a car approaching the box has another car right ahead of it in its lane.

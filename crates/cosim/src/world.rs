@@ -2,7 +2,7 @@
 //! collision check that runs beside SUMO's own.
 
 use crate::scenario::{ObstacleSpec, VehicleKind};
-use leaseway_core::{Approach, OrientedBox, ParticipantId, PathId, Time, Turn, Vec2};
+use leaseway_core::{Approach, OrientedBox, ParticipantId, Time, Turn, Vec2};
 use leaseway_sumo::frames::{dir_from_sumo_angle, Frames};
 use leaseway_sumo::{PersonObs, VehicleObs};
 use std::collections::BTreeSet;
@@ -33,8 +33,8 @@ pub struct Tracked {
     pub owner: Owner,
     /// Its movement through the junction, from its route.
     pub movement: Option<(Approach, Turn)>,
-    /// The core path it follows (connected cars, once on the approach).
-    pub path: Option<PathId>,
+    /// Its lease agent (a connected car with a movement through the junction).
+    pub agent: Option<leaseway_agent::LeaseAgent>,
     /// When it entered its zone.
     pub entered: Option<Time>,
     /// When it left its zone.

@@ -17,8 +17,8 @@ use leaseway_core::{
     Approach, Intersection, Participant, ParticipantId, ParticipantKind, PathId, Phase, Reason,
     Scheduler, Time, Turn, Vec2,
 };
-use leaseway_cosim::perception::{participants, Seen};
-use leaseway_cosim::report::percentile;
+use leaseway_agent::{participants, Seen};
+use leaseway_agent::stats::percentile;
 use leaseway_store::{
     ClockDoc, Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, TrafficDoc,
     VehicleState,
@@ -502,7 +502,7 @@ impl Agent {
                     vel: frame.vec_to_ix(tr.vel),
                     observers: Vec::new(),
                 };
-                objects.push(leaseway_cosim::sensing::seen_of(
+                objects.push(leaseway_agent::seen_of(
                     &f,
                     &self.ix,
                     self.sched.config(),
@@ -708,7 +708,7 @@ impl Agent {
 
     /// Whether a stand-in for this car holds any lease in the table (as the watch has it).
     fn stand_in_holds(&mut self) -> bool {
-        let prefix = leaseway_cosim::physical::stand_in_prefix(&self.cfg.id);
+        let prefix = leaseway_agent::stand_in_prefix(&self.cfg.id);
         match self
             .store
             .table_watched(&mut self.table_watch, &mut self.ops)

@@ -1,0 +1,255 @@
+//! What a car's agent perceives, as the lease core wants it: non-V2V cars, pedestrians and
+//! obstacles as priority participants on every path they may take. A perceived car's
+//! intent is unknown, so it gets a lease on every path that fits its position and heading
+//! (each turn from its lane until it commits to one); a pedestrian at a corner gets the
+//! crosswalks it may step onto.
+
+use leaseway_core::{
+    Intersection, Participant, ParticipantId, ParticipantKind, PerceivedObject, SchedulerConfig,
+    Turn, Vec2,
+};
+
+/// A perceived object, intersection frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Seen {
+    /// Its id (SUMO id, or `obstacle{i}`).
+    pub id: String,
+    /// Non-V2V car, or pedestrian.
+    pub kind: ParticipantKind,
+    /// Reference point (front bumper for city cars; the QCar's reference point in the lab).
+    pub pos: Vec2,
+    /// Heading (unit).
+    pub dir: Vec2,
+    /// Speed, m/s.
+    pub speed: f64,
+    /// A static obstacle.
+    pub obstacle: bool,
+}
+
+/// The priority participants for one perceived object.
+pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
+    let lane_w = ix.spec.lane_width;
+    let mut out = Vec::new();
+    let mut push = |path: &leaseway_core::Path, s: f64, speed: f64| {
+        out.push(Participant {
+            id: ParticipantId::from(format!("{}~{}", o.id, path.name)),
+            kind: o.kind,
+            path: path.id,
+            s,
+            speed,
+            seen_at: Some((o.pos, o.dir)),
+        });
+    };
+    match (o.kind, o.obstacle) {
+        (_, true) => {
+            // Every vehicle path through it: it holds what lies ahead of it on each.
+            for p in ix.paths.iter().filter(|p| p.turn != Turn::Walk) {
+                match p.line.project_within(o.pos, 0.5 * lane_w) {
+                    Some((s, d)) if d < 0.5 * lane_w => push(p, s, 0.0),
+                    _ => {}
+                }
+            }
+        }
+        (ParticipantKind::Pedestrian, _) => {
+            for p in ix.paths.iter().filter(|p| p.turn == Turn::Walk) {
+                let (s, d) = p.line.project(o.pos);
+                let (start, tangent) = p.line.pose_at(0.0);
+                let on_it = d < 0.6 * ix.spec.crosswalk_width
+                    && tangent.dot(o.dir) > 0.3
+                    && s > 0.0
+                    && s < p.line.length();
+                // Near the corner where it starts, walking towards it or standing: may step
+                // onto it within seconds (two crosswalk widths is about 7 s of walking).
+                // Not one walking this crosswalk the other way, towards that corner: it is
+                // finishing its crossing, not about to cross back. (Taken to, a pedestrian
+                // on the east crosswalk held the far end of it from behind their back for
+                // 20 s; a car turning across it stood at the box's edge all that time, in
+                // a non-V2V driver's way, who waited for it: city-60 seed 6.)
+                let to_start = start - o.pos;
+                let walking_back = o.speed >= 0.2
+                    && d < 0.6 * ix.spec.crosswalk_width
+                    && s > 0.0
+                    && tangent.dot(o.dir) < -0.3;
+                let at_corner = !walking_back
+                    && to_start.norm() < 2.0 * ix.spec.crosswalk_width
+                    && (o.speed < 0.2
+                        || to_start.dot(o.dir) > 0.0
+                        || to_start.norm() < 0.75 * ix.spec.crosswalk_width);
+                if on_it || at_corner {
+                    push(p, s.max(0.0), o.speed);
+                }
+            }
+        }
+        _ => {
+            // (A non-V2V car on its paths as it drives them: see `non_v2v_turn_shape`.)
+            for p in ix.paths_of(o.kind).iter().filter(|p| p.turn != Turn::Walk) {
+                let Some((s, _)) = p.line.project_within(o.pos, 0.6 * lane_w) else {
+                    continue;
+                };
+                if s <= 0.0 || s >= p.line.length() {
+                    continue;
+                }
+                let (_, tangent) = p.line.pose_at(s);
+                if tangent.dot(o.dir) > 0.7 {
+                    push(p, s, o.speed);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A perceived object as the lease core's input wants it: a car's reference point (its
+/// centre moved by the footprint's head/tail asymmetry) and a heading (its velocity, or
+/// the lane's when it stands still: a standing track's velocity is noise, and a heading
+/// from it gave a parked car priority windows on a crossing path instead of its own).
+/// `k`: lengths x k (1 in the lab, 10 at city scale). Shared with the physical car's live
+/// perception (`leaseway agent --frames`).
+pub fn seen_of(f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig, k: f64) -> Seen {
+    let speed = f.vel.norm();
+    let moving = speed > 0.05 * k;
+    let mut dir = if moving {
+        f.vel * (1.0 / speed)
+    } else {
+        Vec2::new(1.0, 0.0)
+    };
+    if f.kind == ParticipantKind::NonV2v && !moving {
+        // Standing: the direction of the lane it stands in.
+        let best = ix
+            .non_v2v_paths
+            .iter()
+            .filter(|p| p.turn != Turn::Walk)
+            .map(|p| (p.line.project(f.pos), p))
+            .min_by(|a, b| a.0 .1.total_cmp(&b.0 .1));
+        if let Some(((s, _), p)) = best {
+            dir = p.line.pose_at(s).1;
+        }
+    }
+    let pos = if f.kind == ParticipantKind::NonV2v {
+        let fp = cfg.non_v2v_footprint;
+        f.pos - dir * (0.5 * (fp.head - fp.tail))
+    } else {
+        f.pos
+    };
+    Seen {
+        id: f.id.0.to_string(),
+        kind: f.kind,
+        pos,
+        dir,
+        speed,
+        obstacle: false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use leaseway_core::{BlockLayout, IntersectionSpec};
+
+    #[test]
+    fn an_approaching_car_may_take_any_turn_from_its_lane() {
+        let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Grid { n: 2 })).unwrap();
+        let o = Seen {
+            id: "h".into(),
+            kind: ParticipantKind::NonV2v,
+            pos: Vec2::new(0.2, -1.0),
+            dir: Vec2::new(0.0, 1.0),
+            speed: 0.3,
+            obstacle: false,
+        };
+        let mut names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["h~s0-left", "h~s0-right", "h~s0-straight"]);
+        // Past the box, heading north: the turns from the south no longer fit; what
+        // fits are the movements that end on this exit arm (their blocks lie behind it).
+        let o = Seen {
+            pos: Vec2::new(0.2, 1.0),
+            ..o
+        };
+        let mut names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["h~e0-right", "h~s0-straight", "h~w0-left"]);
+    }
+
+    #[test]
+    fn a_pedestrian_at_a_corner_may_step_onto_either_crosswalk() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
+        // The south-east corner (sidewalk corner at about (8.4, -8.4)), standing.
+        let o = Seen {
+            id: "p".into(),
+            kind: ParticipantKind::Pedestrian,
+            pos: Vec2::new(8.2, -8.6),
+            dir: Vec2::new(0.0, 1.0),
+            speed: 0.0,
+            obstacle: false,
+        };
+        let names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        assert!(!names.is_empty(), "{names:?}");
+        assert!(names.iter().all(|n| n.starts_with("p~walk-")), "{names:?}");
+    }
+
+    #[test]
+    fn a_pedestrian_finishing_a_crossing_is_not_taken_to_cross_back() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
+        // On the east crosswalk (x about 8.4), walking north, 6 m from its north-east end.
+        let o = Seen {
+            id: "p".into(),
+            kind: ParticipantKind::Pedestrian,
+            pos: Vec2::new(8.4, 1.9),
+            dir: Vec2::new(0.0, 1.0),
+            speed: 1.4,
+            obstacle: false,
+        };
+        let names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        // (The north crosswalk, which it may step onto from that corner, stays.)
+        assert!(names.iter().any(|n| n == "p~walk-e-ccw"), "{names:?}");
+        assert!(!names.iter().any(|n| n == "p~walk-e-cw"), "{names:?}");
+        // Standing there, it may turn round: both ways.
+        let standing = Seen { speed: 0.0, ..o };
+        let names: Vec<String> = participants(&ix, &standing)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        assert!(names.iter().any(|n| n == "p~walk-e-cw"), "{names:?}");
+    }
+
+    #[test]
+    fn a_non_v2v_car_turning_along_sumos_lane_is_on_its_path() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+        // Halfway through SUMO's left turn from the south's inner lane (the junction lane's
+        // quadratic Bezier from (1.6, -10.4) by (1.6, 1.6) to (-10.4, 1.6), at t = 0.5).
+        let o = Seen {
+            id: "h".into(),
+            kind: ParticipantKind::NonV2v,
+            pos: Vec2::new(-1.4, -1.4),
+            dir: Vec2::new(-1.0, 1.0) * std::f64::consts::FRAC_1_SQRT_2,
+            speed: 5.0,
+            obstacle: false,
+        };
+        let ps = participants(&ix, &o);
+        let left = ps
+            .iter()
+            .find(|p| p.id.as_str() == "h~s1-left")
+            .unwrap_or_else(|| panic!("not on its left turn: {ps:?}"));
+        let on = ix.non_v2v_paths[left.path.0 as usize]
+            .line
+            .pose_at(left.s)
+            .0;
+        assert!((on - o.pos).norm() < 0.05, "placed at {on:?}");
+        // The connected cars' quarter circle is nearly a metre off where it drives.
+        let (_, off) = ix.paths[left.path.0 as usize].line.project(o.pos);
+        assert!(off > 0.5, "{off}");
+    }
+}
