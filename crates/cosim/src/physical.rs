@@ -10,9 +10,9 @@
 //! until it is heard from again; it is never removed.
 
 pub use crate::pacing::{Pacer, RealtimeReport};
-use leaseway_agent::{stand_in_name, stand_in_prefix, Seen};
-use leaseway_agent::stats::percentile;
 use crate::scenario::Scenario;
+use leaseway_agent::stats::percentile;
+use leaseway_agent::{stand_in_name, stand_in_prefix, Seen};
 use leaseway_clock::{TimeBase, TimeServer};
 use leaseway_core::{
     BlockId, Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase, Scheduler,

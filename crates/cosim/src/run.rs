@@ -4,7 +4,6 @@
 
 use crate::demand::{kind_of_vtype, routes_xml};
 use crate::perception::{corner_buildings, visible};
-use leaseway_agent::{participants, Fix, LeaseAgent, Next, Perceived, Period, Seen, SpeedCommand};
 use crate::qcars::QcarFleet;
 use crate::report::{Comm, Latency, LeaseCounts, RunReport, Vehicles};
 use crate::scenario::{
@@ -14,6 +13,7 @@ use crate::sensing::{Observer, PerceptionMode, Sensing};
 use crate::world::{
     obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked,
 };
+use leaseway_agent::{participants, Fix, LeaseAgent, Next, Perceived, Period, Seen, SpeedCommand};
 use leaseway_core::*;
 use leaseway_store::{
     Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, VehicleState,

@@ -11,8 +11,8 @@
 //! The default (`mode = "truth"`) hands agents SUMO's ground truth within range and line
 //! of sight, so the cost of imperfect perception is one scenario switch away.
 
-use leaseway_agent::{seen_of, Seen};
 use crate::world::Shape;
+use leaseway_agent::{seen_of, Seen};
 use leaseway_core::{
     fuse_observations, Intersection, Observation, OrientedBox, ParticipantId, ParticipantKind,
     PerceivedObject, SchedulerConfig, Vec2,

@@ -12,17 +12,13 @@
 
 use crate::frame::IntersectionFile;
 use crate::link::{CarLink, CarReading, LinkError};
+use leaseway_agent::stats::percentile;
+use leaseway_agent::{participants, Fix, LeaseAgent, Next, Perceived, Period, Seen, SpeedCommand};
 use leaseway_clock::ClockClient;
 use leaseway_core::{
-    Approach, Intersection, Participant, ParticipantId, ParticipantKind, PathId, Phase, Reason,
-    Scheduler, Time, Turn, Vec2,
+    Intersection, Participant, ParticipantId, ParticipantKind, Phase, Scheduler, Time, Turn, Vec2,
 };
-use leaseway_agent::{participants, Seen};
-use leaseway_agent::stats::percentile;
-use leaseway_store::{
-    ClockDoc, Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, TrafficDoc,
-    VehicleState,
-};
+use leaseway_store::{ClockDoc, Kv, Layout, LeaseStore, OpCounts, StoreError, TrafficDoc};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -153,7 +149,12 @@ pub struct Agent {
     clock: Option<ClockClient>,
     clock_addr: Option<String>,
     last: Option<Good>,
-    path: Option<PathId>,
+    /// Its lease agent (the same a simulated car runs).
+    agent: LeaseAgent,
+    /// `LEASEWAY_TRACE`: each decision on stderr (read once, at the start).
+    trace: bool,
+    /// Its windows after the last lease step (for the trace).
+    windows: Vec<String>,
     ops: OpCounts,
     report: AgentReport,
     loop_ms: Vec<f64>,
@@ -188,35 +189,6 @@ pub struct Agent {
 /// lags by `lag`: it reacts a period plus the lag after it is told (at least 100 ms).
 fn control_period(period_s: f64, lag: leaseway_core::Dur) -> leaseway_core::Dur {
     leaseway_core::Dur::ms(((period_s * 1e3) as i64).max(100)) + lag
-}
-
-fn approach_of(dir: Vec2) -> Approach {
-    // Heading north means coming from the south, and so on.
-    if dir.y.abs() >= dir.x.abs() {
-        if dir.y > 0.0 {
-            Approach::South
-        } else {
-            Approach::North
-        }
-    } else if dir.x > 0.0 {
-        Approach::West
-    } else {
-        Approach::East
-    }
-}
-
-/// The path a car at `pos` heading `dir` takes for `turn`: its approach from the heading,
-/// its lane from the lateral offset (lane 0 is the kerb lane).
-pub fn path_for(ix: &Intersection, pos: Vec2, dir: Vec2, turn: Turn) -> Option<PathId> {
-    let from = approach_of(dir);
-    let local = pos.rotated(-from.rotation());
-    let lanes = ix.spec.lanes as f64;
-    let lane = ((lanes - local.x / ix.spec.lane_width - 0.5)
-        .round()
-        .clamp(0.0, lanes - 1.0)) as u16;
-    ix.find_path(from, lane, turn)
-        .or_else(|| (0..ix.spec.lanes).find_map(|l| ix.find_path(from, l, turn)))
-        .map(|p| p.id)
 }
 
 impl Agent {
@@ -261,6 +233,10 @@ impl Agent {
         let base_margin = sched.config().v2v_margin;
         let mut report = report;
         report.margin_ms = base_margin.0;
+        // A physical car, like a simulated QCar, steers itself along the path it is first
+        // placed on; its approach is read from its heading.
+        let mut agent = LeaseAgent::new(ParticipantId::from(cfg.id.clone()), None, cfg.turn);
+        agent.keep_path();
         Ok(Agent {
             cfg,
             link,
@@ -269,7 +245,9 @@ impl Agent {
             clock: None,
             clock_addr: None,
             last: None,
-            path: None,
+            agent,
+            trace: std::env::var_os("LEASEWAY_TRACE").is_some_and(|v| !v.is_empty() && v != "0"),
+            windows: Vec::new(),
             ops,
             report,
             loop_ms: Vec::new(),
@@ -514,10 +492,17 @@ impl Agent {
             }
         }
         let ix = self.ix.clone();
-        if self.path.is_none() {
-            self.path = path_for(&ix, pos, dir, self.cfg.turn);
-        }
-        let Some(path) = self.path else {
+        let fix = Fix {
+            pos,
+            dir,
+            speed,
+            at: Time::from_secs(t_meas),
+            s: None,
+        };
+        let Some(period) = self
+            .agent
+            .place(&self.sched, Time::from_secs(t), fix, false)
+        else {
             self.fault(
                 "off-map",
                 &format!(
@@ -533,60 +518,56 @@ impl Agent {
                 why: "not on an approach of the intersection".into(),
             });
         };
-        let s_meas = ix.paths[path.0 as usize].line.project(pos).0;
-        // Where it is now: the reading is `t - t_meas` old (dead reckoning).
-        let s = s_meas + speed * (t - g.t).max(0.0);
-        let me = Participant {
-            id: ParticipantId::from(self.cfg.id.clone()),
-            kind: ParticipantKind::V2v,
-            path,
-            s,
-            speed,
-            seen_at: None,
-        };
-        let phase = self.sched.phase(&me);
-        // The record says where the car was at `t_meas` (its location and `s`), so its
-        // stage is that position's too, not the dead-reckoned one the decision uses: with
-        // the link cut, dead reckoning runs on for `lost_after_s` and then stops, and a
-        // stage taken from it would flip while the location stands still.
-        let measured_stage = self.sched.phase(&Participant {
-            s: s_meas,
-            ..me.clone()
-        });
-        let st = VehicleState {
-            name: self.cfg.id.clone(),
-            kind: ParticipantKind::V2v,
-            location: [pos.x, pos.y],
-            speed: [dir.x * speed, dir.y * speed],
-            heading: h,
-            path: ix.paths[path.0 as usize].name.clone(),
-            s: s_meas,
-            stage: measured_stage,
-            time: Time::from_secs(t_meas),
-        };
-        let surround: Vec<(&str, SurroundingObject)> = objects
+        // Entry and exit are stamped with the measurement's time, so they use its stage.
+        if period.stage != Phase::Planning && self.report.entered_s.is_none() {
+            self.report.entered_s = Some(t_meas);
+        }
+        if period.stage == Phase::PostCrossing && self.report.exited_s.is_none() {
+            self.report.exited_s = Some(t_meas);
+        }
+        // Everyone it must give way to: its own detections, and the co-simulation's traffic.
+        let own_parts: Vec<Vec<Participant>> =
+            objects.iter().map(|o| participants(&ix, o)).collect();
+        let own: Vec<Perceived> = objects
             .iter()
-            .map(|o| {
-                (
-                    o.id.as_str(),
-                    SurroundingObject {
-                        kind: o.kind,
-                        location: [o.pos.x, o.pos.y],
-                        speed: [o.dir.x * o.speed, o.dir.y * o.speed],
-                        time: Time::from_secs(t_meas),
-                    },
-                )
+            .zip(&own_parts)
+            .map(|(object, participants)| Perceived {
+                object,
+                participants,
             })
             .collect();
-        if let Err(e) = self.store.publish(&st, &surround, &mut self.ops) {
+        let traffic = if period.wants_surroundings() {
+            self.traffic(t, pos).unwrap_or_else(|e| {
+                self.fault("store", &format!("reading traffic: {e}"));
+                Vec::new()
+            })
+        } else {
+            Vec::new()
+        };
+        let traffic_parts: Vec<Vec<Participant>> =
+            traffic.iter().map(|o| participants(&ix, o)).collect();
+        let relayed: Vec<Perceived> = traffic
+            .iter()
+            .zip(&traffic_parts)
+            .map(|(object, participants)| Perceived {
+                object,
+                participants,
+            })
+            .collect();
+        let ready = self.agent.ready(&self.sched, &period, &own, &relayed);
+        if let Err(e) = self
+            .store
+            .publish(&ready.state, &ready.surroundings, &mut self.ops)
+        {
             self.fault("store", &format!("publishing state: {e}"));
             self.stop_car();
             return Tick::Fault(LinkError::Unreachable(e.to_string()));
         }
-        if self.report.released {
+        let v_max = self.sched.config().limits.v_max;
+        if self.agent.released() {
             // Crossed: it drives on to the end of the mat (the car stops itself there).
             if fault.is_none() {
-                let _ = self.link.command(self.sched.config().limits.v_max / k);
+                let _ = self.link.command(v_max / k);
             }
             return Tick::Done;
         }
@@ -608,92 +589,32 @@ impl Agent {
             self.stop_car();
             return Tick::StandIn;
         }
-        // Everyone it must give way to: its own detections, and the co-simulation's traffic.
-        let mut ps = vec![me.clone()];
-        for o in &objects {
-            ps.extend(participants(&ix, o));
-        }
-        match self.traffic(t, pos) {
-            Ok(seen) => {
-                for o in &seen {
-                    ps.extend(participants(&ix, o));
+        let command = match ready.next {
+            Next::Command(c) => c,
+            Next::Lease(ps) => match self.lease_step(&period, &ps, t) {
+                Ok(c) => c,
+                Err(e) => {
+                    self.fault("store", &format!("lease step: {e}"));
+                    self.stop_car();
+                    return Tick::Fault(LinkError::Unreachable(e.to_string()));
                 }
-            }
-            Err(e) => self.fault("store", &format!("reading traffic: {e}")),
-        }
-        // Padding is set before it applies; an agent started with the car already past
-        // that (restarted mid-crossing) sets it once it has measured its lag: on the
-        // defaults (no lag) the restarted agent's car overshot a stop into a crosswalk
-        // it had no lease on (HIL agent-restart run).
-        if (phase == Phase::Planning && !self.has_lease) || !self.adapted {
-            self.adapt_margin();
-        }
-        let d = match self.store.step_watched(
-            &mut self.table_watch,
-            &self.sched,
-            Time::from_secs(t),
-            &ps,
-            20,
-            &mut self.ops,
-        ) {
-            Ok(d) => d,
-            Err(e) => {
-                self.fault("store", &format!("lease step: {e}"));
-                self.stop_car();
-                return Tick::Fault(LinkError::Unreachable(e.to_string()));
-            }
+            },
         };
-        self.has_lease = !d.table.windows_of(&me.id).is_empty();
-        for e in d.events.iter().filter(|e| e.owner == me.id) {
-            *self
-                .report
-                .lease_events
-                .entry(format!("{:?}", e.kind).to_lowercase())
-                .or_default() += 1;
-        }
-        // Entry and exit are stamped with the measurement's time, so they use its stage;
-        // so does the release (not on a dead-reckoned exit).
-        if measured_stage != Phase::Planning && self.report.entered_s.is_none() {
-            self.report.entered_s = Some(t_meas);
-        }
-        if measured_stage == Phase::PostCrossing && self.report.exited_s.is_none() {
-            self.report.exited_s = Some(t_meas);
-        }
-        if measured_stage == Phase::PostCrossing && d.table.windows_of(&me.id).is_empty() {
-            self.report.released = true;
-        }
+        self.report.released = self.agent.released();
         if let Some(f) = fault {
             return Tick::Fault(f);
         }
-        let cmd = d
-            .commands
-            .iter()
-            .find(|c| c.id == me.id)
-            .expect("a command for every connected participant");
-        let v_ix = if cmd.emergency {
-            0.0
-        } else if cmd.reason == Reason::Cruise {
-            self.sched.config().limits.v_max
-        } else {
-            cmd.speed
+        let v_ix = match command {
+            SpeedCommand::Emergency(_) => 0.0,
+            SpeedCommand::Cruise | SpeedCommand::Released => v_max,
+            SpeedCommand::Follow(v) => v,
+            SpeedCommand::AtMost(v) => v.min(v_max),
         };
         let v = v_ix / k;
-        if std::env::var_os("LEASEWAY_TRACE").is_some_and(|v| !v.is_empty() && v != "0") {
+        if self.trace {
             eprintln!(
-                "agent t={t:.1} {} s={s:.2} v={speed:.2} {phase:?} cmd={:.2} {:?} windows {:?}",
-                self.cfg.id,
-                cmd.speed,
-                cmd.reason,
-                d.table
-                    .windows_of(&me.id)
-                    .iter()
-                    .map(|(b, w)| format!(
-                        "{}[{:.1},{:.1}]",
-                        ix.blocks[b.0 as usize].name,
-                        w.start.secs(),
-                        w.end.secs()
-                    ))
-                    .collect::<Vec<_>>()
+                "agent t={t:.1} {} s={:.2} v={speed:.2} {:?} {command:?} windows {:?}",
+                self.cfg.id, period.me.s, period.phase, self.windows
             );
         }
         if let Err(e) = self.link.command(v) {
@@ -703,7 +624,58 @@ impl Agent {
         }
         self.loop_ms.push(started.elapsed().as_secs_f64() * 1e3);
         self.good_command();
-        Tick::Drove(v, phase)
+        Tick::Drove(v, period.phase)
+    }
+
+    /// The lease step through the store's guarded transaction, from the table as the
+    /// watch has it; its own lease events counted.
+    fn lease_step(
+        &mut self,
+        period: &Period,
+        ps: &[Participant],
+        t: f64,
+    ) -> Result<SpeedCommand, StoreError> {
+        // Padding is set before it applies; an agent started with the car already past
+        // that (restarted mid-crossing) sets it once it has measured its lag: on the
+        // defaults (no lag) the restarted agent's car overshot a stop into a crosswalk
+        // it had no lease on (HIL agent-restart run).
+        if (period.phase == Phase::Planning && !self.has_lease) || !self.adapted {
+            self.adapt_margin();
+        }
+        let d = self.store.step_watched(
+            &mut self.table_watch,
+            &self.sched,
+            Time::from_secs(t),
+            ps,
+            20,
+            &mut self.ops,
+        )?;
+        let me = self.agent.id().clone();
+        self.has_lease = !d.table.windows_of(&me).is_empty();
+        for e in d.events.iter().filter(|e| e.owner == me) {
+            *self
+                .report
+                .lease_events
+                .entry(format!("{:?}", e.kind).to_lowercase())
+                .or_default() += 1;
+        }
+        if self.trace {
+            let ix = &self.ix;
+            self.windows = d
+                .table
+                .windows_of(&me)
+                .iter()
+                .map(|(b, w)| {
+                    format!(
+                        "{}[{:.1},{:.1}]",
+                        ix.blocks[b.0 as usize].name,
+                        w.start.secs(),
+                        w.end.secs()
+                    )
+                })
+                .collect();
+        }
+        Ok(self.agent.decided(period, &d))
     }
 
     /// Whether a stand-in for this car holds any lease in the table (as the watch has it).
