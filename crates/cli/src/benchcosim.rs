@@ -111,7 +111,8 @@ pub fn run(
                     out: &out.join(format!("{store:?}-{b:?}-{k}")),
                     policy: None,
                     backend: b.name(),
-                    print: false,
+                    monitor: &leaseway_cosim::monitor::Silent,
+                    trace: Default::default(),
                 };
                 let r = run_scenario(&sc, &opt, &mut *start)?;
                 Ok((r.primary.sim_seconds, r.primary.wall_seconds))

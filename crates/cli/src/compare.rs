@@ -37,10 +37,12 @@ pub fn run(a: CompareArgs) -> Result<std::process::ExitCode> {
         out: &a.out,
         policy: None,
         backend: backend.name(),
-        print: true,
+        monitor: &crate::progress::Bars::new(),
+        trace: crate::progress::trace_from_env(),
     };
     let report = run_scenario(&sc, &opt, &mut *start)
         .with_context(|| format!("scenario {}", a.scenario.display()))?;
+    print!("{}", report.summary());
     let order = [
         "lease-grid",
         "lock",

@@ -14,6 +14,7 @@ mod detect;
 mod hil;
 mod leases;
 mod perceive;
+mod progress;
 mod runcmd;
 mod study;
 mod sweep;

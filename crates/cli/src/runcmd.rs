@@ -155,10 +155,12 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
         out: &a.out,
         policy,
         backend: backend.name(),
-        print: true,
+        monitor: &crate::progress::Bars::new(),
+        trace: crate::progress::trace_from_env(),
     };
     let report = run_scenario(&sc, &opt, &mut *start)
         .with_context(|| format!("scenario {}", a.scenario.display()))?;
+    print!("{}", report.summary());
     println!("\nreport: {}", a.out.join("report.json").display());
     let failed: Vec<_> = report
         .expectations

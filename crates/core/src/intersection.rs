@@ -2,20 +2,11 @@
 //! stretch of each path on which a footprint occupies each block.
 
 use crate::geometry::{Rect, Vec2};
-use crate::lease::ParticipantKind;
+use crate::ids::ParticipantKind;
+pub use crate::ids::{BlockId, PathId};
 use crate::path::{Footprint, Polyline};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
-
-/// Index of a block in its intersection.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(transparent)]
-pub struct BlockId(pub u16);
-
-/// Index of a path in its intersection.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(transparent)]
-pub struct PathId(pub u16);
 
 /// Where an approach comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]

@@ -6,6 +6,7 @@
 
 mod config;
 mod geometry;
+mod ids;
 mod intersection;
 mod kinematics;
 mod lease;

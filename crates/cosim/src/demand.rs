@@ -3,31 +3,11 @@
 //! Written by leaseway for every run, so the same scenario and seed give the same file.
 
 use crate::scenario::{Scale, Scenario, VehicleKind};
+pub use crate::spec::{side, turn};
 use leaseway_core::{Approach, Turn};
 use leaseway_sumo::netfile::{exit_side, NetInfo};
 use rand::{Rng, SeedableRng};
 use std::fmt::Write;
-
-/// `south`... -> the approach.
-pub fn side(s: &str) -> Result<Approach, String> {
-    match s {
-        "south" => Ok(Approach::South),
-        "east" => Ok(Approach::East),
-        "north" => Ok(Approach::North),
-        "west" => Ok(Approach::West),
-        _ => Err(format!("\"{s}\" is not one of south, east, north, west")),
-    }
-}
-
-/// `straight`... -> the turn.
-pub fn turn(s: &str) -> Result<Turn, String> {
-    match s {
-        "straight" => Ok(Turn::Straight),
-        "left" => Ok(Turn::Left),
-        "right" => Ok(Turn::Right),
-        _ => Err(format!("\"{s}\" is not one of straight, left, right")),
-    }
-}
 
 /// The vType id of a kind (the co-simulation tells kinds apart by it).
 pub fn vtype_of(k: VehicleKind) -> &'static str {

@@ -5,6 +5,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod demand;
+pub mod monitor;
 pub mod pacing;
 pub mod perception;
 pub mod physical;
@@ -13,11 +14,14 @@ pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod sensing;
+pub mod spec;
+mod tally;
 pub mod world;
 
 use leaseway_store::Kv;
-use report::{evaluate, print_table, ScenarioReport};
-use run::{run_variant, RunError, StartSumo};
+use monitor::{Monitor, TraceOptions};
+use report::{evaluate, ScenarioReport};
+use run::{CoSim, RunEdges, RunError, StartSumo};
 use scenario::{PolicyName, Scenario};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -35,37 +39,38 @@ pub struct RunOptions<'a> {
     pub policy: Option<PolicyName>,
     /// Name of the SUMO backend, for the report.
     pub backend: String,
-    /// Print the summary table.
-    pub print: bool,
+    /// Progress, notices and traces.
+    pub monitor: &'a dyn Monitor,
+    /// Which traces the monitor gets.
+    pub trace: TraceOptions,
 }
 
 /// Runs every variant of `sc`, evaluates the expectations, writes `report.json`
-/// (each run's SUMO outputs in `out/{run}/`), prints the table.
+/// (each run's SUMO outputs in `out/{run}/`).
 pub fn run_scenario(
     sc: &Scenario,
     opt: &RunOptions,
     start: &mut StartSumo,
 ) -> Result<ScenarioReport, RunError> {
     let variants = sc.variants(opt.policy);
-    let multi = indicatif::MultiProgress::new();
     let mut runs = BTreeMap::new();
     let mut order = Vec::new();
     for v in &variants {
-        let bar = multi.add(indicatif::ProgressBar::new(1));
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{msg:>18} [{bar:30}] {percent:>3}% of {len} steps, {elapsed} ({eta} left)",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
         let dir = if variants.len() == 1 {
             opt.out.to_path_buf()
         } else {
             opt.out.join(&v.name)
         };
         let prefix = format!("{}/{}", opt.prefix, v.name);
-        let mut r = run_variant(sc, v, opt.kv.clone(), &prefix, &dir, start, &bar)?;
-        bar.finish();
+        let edges = RunEdges {
+            kv: opt.kv.clone(),
+            prefix: &prefix,
+            out_dir: &dir,
+            start: &mut *start,
+            monitor: opt.monitor,
+            trace: &opt.trace,
+        };
+        let mut r = CoSim::start(sc, v, edges)?.run()?;
         r.backend = opt.backend.clone();
         order.push(v.name.clone());
         runs.insert(v.name.clone(), r);
@@ -106,6 +111,7 @@ pub fn run_scenario(
         lease_saving_vs_lock: savings,
         runs,
         expectations: Vec::new(),
+        order,
     };
     let json = serde_json::to_value(&report).expect("reports serialize");
     report.expectations = evaluate(&json, &sc.expect);
@@ -117,9 +123,6 @@ pub fn run_scenario(
         serde_json::to_string_pretty(&report).expect("reports serialize"),
     )
     .map_err(|e| RunError::Input(format!("writing {}: {e}", path.display())))?;
-    if opt.print {
-        print_table(&report, &order);
-    }
     Ok(report)
 }
 

@@ -11,6 +11,7 @@
 
 pub use crate::pacing::{Pacer, RealtimeReport};
 use crate::scenario::Scenario;
+pub use crate::spec::PhysicalSpec;
 use leaseway_agent::stats::percentile;
 use leaseway_agent::{stand_in_name, stand_in_prefix, Seen};
 use leaseway_clock::{TimeBase, TimeServer};
@@ -22,39 +23,9 @@ use leaseway_store::{
     ClockDoc, LeaseStore, OpCounts, StoreError, TrafficDoc, TrafficObject, VehicleState,
 };
 use leaseway_sumo::frames::Frames;
-use leaseway_sumo::{SumoBackend, SumoError, VehicleObs};
-use serde::{Deserialize, Serialize};
+use leaseway_sumo::{Speed, SumoBackend, SumoError, VehicleObs};
+use serde::Serialize;
 use std::collections::BTreeSet;
-
-/// A `[[physical]]` entry of a scenario: a car that drives on a real mat (or in the
-/// emulator) and joins this run through its agent.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct PhysicalSpec {
-    /// Its name in the lease table (`leaseway agent --id`).
-    pub id: String,
-    /// Its approach in SUMO: `south`, `east`, `north`, `west`.
-    pub from: String,
-    /// `straight`, `left` or `right`.
-    #[serde(default = "straight")]
-    pub turn: String,
-    /// Its SUMO lane (0 = kerb lane).
-    #[serde(default)]
-    pub lane: u16,
-    /// A state older than this means the link is lost, s.
-    #[serde(default = "lost_after")]
-    pub lost_after_s: f64,
-    /// Where its mat sits in this intersection (published for its agent; an agent given
-    /// `--intersection` uses its file instead).
-    pub frame: Option<leaseway_agent::matframe::MatFrame>,
-}
-
-fn straight() -> String {
-    "straight".into()
-}
-fn lost_after() -> f64 {
-    1.0
-}
 
 /// One physical car in `report.json`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -368,7 +339,7 @@ impl PhysicalBridge {
                     // held at: kept at 0, SUMO's drivers took the car crossing the box
                     // after its agent restarted for one standing there (HIL CI, a
                     // collision with a non-V2V car reported as "qcar1 standing").
-                    sim.set_speed(&car.spec.id, -1.0)?;
+                    sim.set_speed(&car.spec.id, Speed::HandBack)?;
                 }
                 _ => {}
             }
@@ -389,10 +360,10 @@ impl PhysicalBridge {
                 car.drift.push((mirror_ref - p).norm());
             }
             let (x, y, angle) = frames.ix_to_vehicle(pos, dir, self.head);
-            sim.move_to_xy(&car.spec.id, "", 0, x, y, angle, 1)?;
+            sim.move_to_xy(&car.spec.id, None, x, y, angle, 1)?;
             car.placed = Some(pos);
             if lost {
-                sim.set_speed(&car.spec.id, 0.0)?;
+                sim.set_speed(&car.spec.id, Speed::Set(0.0))?;
                 obstacles.push(Seen {
                     id: stand_in_name(&car.spec.id),
                     kind: ParticipantKind::Obstacle,
@@ -466,7 +437,7 @@ impl PhysicalBridge {
                 // stops at the end of its mat).
                 if s.stage == Phase::PostCrossing && table.windows_of(&me).is_empty() && !lost {
                     car.released = true;
-                    sim.set_speed(&car.spec.id, -1.0)?;
+                    sim.set_speed(&car.spec.id, Speed::HandBack)?;
                 }
             }
         }
@@ -494,7 +465,7 @@ impl PhysicalBridge {
                 if is_behind((o.pos, o.dir), front, dir, frames.scale) {
                     now.insert(v.id.clone());
                     if !self.held.contains(&v.id) {
-                        sim.set_speed(&v.id, 0.0)?;
+                        sim.set_speed(&v.id, Speed::Set(0.0))?;
                         let name = o.id.trim_start_matches("lost:");
                         if let Some(c) = self.cars.iter_mut().find(|c| c.spec.id == name) {
                             c.report.followers_held += 1;
@@ -508,7 +479,7 @@ impl PhysicalBridge {
         for id in self.held.difference(&now) {
             // (One that left SUMO meanwhile has nothing to let go of.)
             if present.contains(id.as_str()) {
-                sim.set_speed(id, -1.0)?;
+                sim.set_speed(id, Speed::HandBack)?;
             }
         }
         self.held = now;

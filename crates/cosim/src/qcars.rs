@@ -4,44 +4,12 @@
 //! into rapier, so that rapier sees every contact. Each car's agent sees only its
 //! odometry, never the ground truth.
 
+pub use crate::spec::QcarSpec;
 use crate::world::Shape;
 use leaseway_core::{Polyline, Rect, Vec2};
-use leaseway_qcar::{calibrate_trim, Lane, Pose, QcarParams, QcarWorld, SimQcar, SpeedGains};
-use serde::{Deserialize, Serialize};
+use leaseway_qcar::{calibrate_trim, Lane, Pose, QcarWorld, SimQcar};
+use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
-
-/// The `[qcar]` table of a scenario.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct QcarSpec {
-    /// Connected cars are simulated QCars (default at lab scale); false: SUMO drives them.
-    #[serde(default = "yes")]
-    pub simulate: bool,
-    /// Body, drive train and imperfections (defaults: the paper's table, no imperfections).
-    #[serde(default)]
-    pub params: QcarParams,
-    /// Speed controller gains and mode (`feed-forward` or `feed-forward-pi`).
-    #[serde(default)]
-    pub speed: SpeedGains,
-    /// Calibrate each car's steering trim before the run (as a lab would).
-    #[serde(default = "yes")]
-    pub trim: bool,
-}
-
-fn yes() -> bool {
-    true
-}
-
-impl Default for QcarSpec {
-    fn default() -> Self {
-        QcarSpec {
-            simulate: true,
-            params: QcarParams::default(),
-            speed: SpeedGains::default(),
-            trim: true,
-        }
-    }
-}
 
 /// One simulated QCar in `report.json`.
 #[derive(Clone, Debug, Serialize, PartialEq)]

@@ -4,6 +4,7 @@ use crate::scenario::{Expectation, Junction};
 use leaseway_core::EventKind;
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::fmt::Write;
 
 /// Vehicles by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -225,109 +226,126 @@ pub struct ScenarioReport {
     pub runs: BTreeMap<String, RunReport>,
     /// Expectations.
     pub expectations: Vec<ExpectationResult>,
+    /// The runs in the scenario's order (for the summary).
+    #[serde(skip)]
+    pub order: Vec<String>,
 }
 
-/// Prints the summary table.
-pub fn print_table(r: &ScenarioReport, order: &[String]) {
-    println!();
-    println!(
-        "scenario {} (seed {}, store {}, backend {})",
-        r.scenario, r.seed, r.store, r.backend
-    );
-    println!(
-        "{:<18} {:>7} {:>8} {:>6} {:>9} {:>9} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9}",
-        "run",
-        "sim s",
-        "arrived",
-        "coll.",
-        "delay s",
-        "veh/h",
-        "cross s",
-        "saving",
-        "overl.",
-        "applied",
-        "postp.",
-        "p99 ms"
-    );
-    for name in order {
-        let x = &r.runs[name];
-        let saving = r
-            .lease_saving_vs_lock
-            .get(name)
-            .map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s));
-        let cross = x
-            .crossing_time_s
-            .map_or("-".to_string(), |c| format!("{c:.2}"));
-        println!(
-            "{:<18} {:>7.1} {:>8} {:>6} {:>9.2} {:>9.0} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9.3}",
-            name,
-            x.sim_seconds,
-            x.arrived,
-            x.collisions,
-            x.mean_delay_s,
-            x.throughput_veh_per_h,
-            cross,
-            saving,
-            x.leases.overlaps,
-            x.leases.applied,
-            x.leases.postponed,
-            x.comm.latency_ms.p99
+impl ScenarioReport {
+    /// The summary table, the notes on each run and the expectations, as printed.
+    pub fn summary(&self) -> String {
+        let (r, order) = (self, &self.order);
+        let mut out = String::new();
+        let _ = writeln!(out);
+        let _ = writeln!(
+            out,
+            "scenario {} (seed {}, store {}, backend {})",
+            r.scenario, r.seed, r.store, r.backend
         );
-    }
-    for name in order {
-        let x = &r.runs[name];
-        let b = &x.braking;
-        if b.steps_over > 0 {
-            println!(
+        let _ = writeln!(
+            out,
+            "{:<18} {:>7} {:>8} {:>6} {:>9} {:>9} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9}",
+            "run",
+            "sim s",
+            "arrived",
+            "coll.",
+            "delay s",
+            "veh/h",
+            "cross s",
+            "saving",
+            "overl.",
+            "applied",
+            "postp.",
+            "p99 ms"
+        );
+        for name in order {
+            let x = &r.runs[name];
+            let saving = r
+                .lease_saving_vs_lock
+                .get(name)
+                .map_or("-".to_string(), |s| format!("{:.0}%", 100.0 * s));
+            let cross = x
+                .crossing_time_s
+                .map_or("-".to_string(), |c| format!("{c:.2}"));
+            let _ = writeln!(
+                out,
+                "{:<18} {:>7.1} {:>8} {:>6} {:>9.2} {:>9.0} {:>8} {:>8} {:>6} {:>8} {:>8} {:>9.3}",
+                name,
+                x.sim_seconds,
+                x.arrived,
+                x.collisions,
+                x.mean_delay_s,
+                x.throughput_veh_per_h,
+                cross,
+                saving,
+                x.leases.overlaps,
+                x.leases.applied,
+                x.leases.postponed,
+                x.comm.latency_ms.p99
+            );
+        }
+        for name in order {
+            let x = &r.runs[name];
+            let b = &x.braking;
+            if b.steps_over > 0 {
+                let _ = writeln!(
+        out,
                 "  {name}: connected cars braked up to {:.1} m/s^2, {} car-steps harder than the scheduler's emergency limit ({:.1} m/s^2; emergency_stops = \"instant\": SUMO applies an emergency stop at once)",
                 b.max_decel, b.steps_over, b.limit
             );
-        }
-        if !x.kerb_contacts.is_empty() {
-            println!(
+            }
+            if !x.kerb_contacts.is_empty() {
+                let _ = writeln!(
+        out,
                 "  {name}: {} kerb contacts, not counted as collisions (a turning car's body over the kerb edge where a walker stood on the pavement): {}",
                 x.kerb_contacts.len(),
                 x.kerb_contacts.join(", ")
             );
-        }
-        if let Some(rt) = &x.realtime {
-            println!(
+            }
+            if let Some(rt) = &x.realtime {
+                let _ = writeln!(
+        out,
                 "  {name}: real time, {} steps, {} late ({} from their own work, {} from the machine's stalls of the process; latest {:.1} ms past its deadline), step work p99 {:.1} ms, woke up to {:.1} ms late; the machine stalled a sleeping thread {} times (up to {:.0} ms)",
                 rt.steps, rt.late_steps, rt.late_from_work, rt.late_from_machine, rt.max_late_ms, rt.step_work_ms_p99, rt.max_wake_delay_ms, rt.machine_stalls, rt.machine_stall_max_ms
             );
-        }
-        if let Some(p) = &x.perception {
-            let m = &p.tracking;
-            let per = |n: u64| n as f64 / m.frames.max(1) as f64;
-            println!(
+            }
+            if let Some(p) = &x.perception {
+                let m = &p.tracking;
+                let per = |n: u64| n as f64 / m.frames.max(1) as f64;
+                let _ = writeln!(
+        out,
                 "  {name}: perception (sensors), {} car-frames: missed {:.1}% of {} objects, position RMSE {:.2} m, {} ID switches, false tracks {:.2} per car-frame ({:.3} phantoms: nothing there), {:.2} ms per car-frame",
                 m.frames, 100.0 * m.miss_rate(), m.truth, m.position_rmse_m, m.id_switches, per(m.false_tracks), per(m.phantom_tracks), p.ms_per_car_frame
             );
-        }
-        for p in &x.physical {
-            println!(
+            }
+            for p in &x.physical {
+                let _ = writeln!(
+        out,
                 "  {name}: physical {}: {} states, age p50 {:.0} ms p99 {:.0} ms, mirror drift p50 {:.2} m (max {:.2}), lost {:.1} s (stand-in's blocks handed back {}, SUMO cars held behind it {}), in a block without its lease {} of {} steps (clearing on a priority window {}), {:.0} B/s",
                 p.id, p.states, p.state_age_ms_p50, p.state_age_ms_p99, p.mirror_drift_m_p50, p.mirror_drift_m_max, p.lost_s, p.hand_overs, p.followers_held, p.outside_lease_steps, p.steps_in_box, p.clearing_steps, p.bytes_per_s
             );
+            }
         }
-    }
-    if !r.expectations.is_empty() {
-        println!();
-        for e in &r.expectations {
-            let v = e.value.map_or("missing".to_string(), |v| format!("{v:.3}"));
-            let bounds = match (e.min, e.max) {
-                (Some(a), Some(b)) => format!("in [{a}, {b}]"),
-                (Some(a), None) => format!(">= {a}"),
-                (None, Some(b)) => format!("<= {b}"),
-                (None, None) => String::new(),
-            };
-            println!(
-                "  [{}] {} ({} = {v}, want {bounds})",
-                if e.holds { "ok" } else { "FAIL" },
-                e.name,
-                e.metric
-            );
+        if !r.expectations.is_empty() {
+            let _ = writeln!(out);
+            for e in &r.expectations {
+                let v = e.value.map_or("missing".to_string(), |v| format!("{v:.3}"));
+                let bounds = match (e.min, e.max) {
+                    (Some(a), Some(b)) => format!("in [{a}, {b}]"),
+                    (Some(a), None) => format!(">= {a}"),
+                    (None, Some(b)) => format!("<= {b}"),
+                    (None, None) => String::new(),
+                };
+                let _ = writeln!(
+                    out,
+                    "  [{}] {} ({} = {v}, want {bounds})",
+                    if e.holds { "ok" } else { "FAIL" },
+                    e.name,
+                    e.metric
+                );
+            }
         }
+        out
     }
 }
 

@@ -1,31 +1,35 @@
-//! One run of a scenario variant: SUMO advances, each connected car's agent reads its
-//! own state and what it perceives, publishes them, maintains its lease through the
-//! store, and commands its speed in SUMO. Lockstep, on simulation time.
+//! One run of a scenario variant: SUMO advances, each connected car's lease agent reads
+//! its own state and what it perceives, publishes them, maintains its lease through the
+//! store, and commands its speed in SUMO. Lockstep, on simulation time. [`CoSim`] holds
+//! the run's state; each step is one method per phase (admit, perceive, bridge, agents,
+//! physics, check); the [`Tally`] it keeps becomes the report.
 
 use crate::demand::{kind_of_vtype, routes_xml};
+use crate::monitor::{Monitor, TraceOptions};
 use crate::perception::{corner_buildings, visible};
+use crate::physical::{BridgeError, Pacer, PhysicalBridge};
 use crate::qcars::QcarFleet;
-use crate::report::{Comm, Latency, LeaseCounts, RunReport, Vehicles};
+use crate::report::RunReport;
 use crate::scenario::{
     EmergencyStops, Junction, PolicyName, Scale, Scenario, Variant, VehicleKind,
 };
 use crate::sensing::{Observer, PerceptionMode, Sensing};
-use crate::world::{
-    obstacle_shape, overlapping_pairs, pair, person_shape, vehicle_shape, Owner, Tracked,
-};
+use crate::tally::Tally;
+use crate::world::{obstacle_shape, person_shape, vehicle_shape, Owner, Shape, Tracked};
 use leaseway_agent::{participants, Fix, LeaseAgent, Next, Perceived, Period, Seen, SpeedCommand};
 use leaseway_core::*;
 use leaseway_store::{
-    Kv, Layout, LeaseStore, OpCounts, StoreError, SurroundingObject, VehicleState,
+    Kv, Layout, LeaseStore, StoreError, SurroundingObject, TableWatch, VehicleState,
 };
-use leaseway_sumo::frames::dir_from_sumo_angle;
+use leaseway_sumo::frames::{dir_from_sumo_angle, Frames};
 use leaseway_sumo::netfile::NetInfo;
 use leaseway_sumo::{
-    PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs, LANE_CHANGE_STRATEGIC_ONLY,
+    PersonObs, Speed, SumoBackend, SumoError, SumoLaunch, VehicleObs, LANE_CHANGE_STRATEGIC_ONLY,
     SPEED_MODE_EMERGENCY, SPEED_MODE_IGNORE_JUNCTION,
 };
+use std::cell::OnceCell;
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -88,183 +92,295 @@ pub fn scheduler_for(sc: &Scenario, policy: PolicyName) -> Result<Scheduler, Run
         .map_err(|e| RunError::Input(format!("{}: [scheduler]: {e}", sc.file.display())))
 }
 
-/// Runs one variant into `out_dir`.
-pub fn run_variant(
-    sc: &Scenario,
-    v: &Variant,
-    kv: Arc<dyn Kv>,
-    prefix: &str,
-    out_dir: &Path,
-    start: &mut StartSumo,
-    bar: &indicatif::ProgressBar,
-) -> Result<RunReport, RunError> {
-    let wall = Instant::now();
-    let net_file = sc.network(v.junction);
-    let net = NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
-    std::fs::create_dir_all(out_dir)
-        .map_err(|e| RunError::Input(format!("creating {}: {e}", out_dir.display())))?;
-    let xml = routes_xml(sc, &net);
-    let routes = out_dir.join("routes.rou.xml");
-    std::fs::write(&routes, xml)
-        .map_err(|e| RunError::Input(format!("writing {}: {e}", routes.display())))?;
-    let launch = SumoLaunch {
-        net: net_file.clone(),
-        routes: vec![routes],
-        step_s: sc.step_s,
-        seed: sc.seed,
-        end_s: sc.duration_s,
-        out_dir: out_dir.to_path_buf(),
-    };
-    let sumo_err = |t: f64| {
-        move |source: SumoError| RunError::Sumo {
+/// What a run needs from its caller besides the scenario.
+pub struct RunEdges<'a> {
+    /// The store.
+    pub kv: Arc<dyn Kv>,
+    /// Key prefix of this run.
+    pub prefix: &'a str,
+    /// Where SUMO's outputs go.
+    pub out_dir: &'a Path,
+    /// Starts SUMO.
+    pub start: &'a mut StartSumo<'a>,
+    /// Progress, notices and traces.
+    pub monitor: &'a dyn Monitor,
+    /// Which traces to give the monitor.
+    pub trace: &'a TraceOptions,
+}
+
+/// The scenario's fixed geometry for one run: frames, ranges, buildings.
+struct Geometry {
+    net: NetInfo,
+    frames: Frames,
+    /// Perception range, intersection metres.
+    range: f64,
+    /// leaseway's collision check covers footprints within this of the centre.
+    check_radius: f64,
+    buildings: Vec<Rect>,
+    /// Intersection metres per QCar metre (1 in the lab, 10 at city scale).
+    k: f64,
+}
+
+/// A co-simulated run in progress.
+pub struct CoSim<'a> {
+    sc: &'a Scenario,
+    v: &'a Variant,
+    monitor: &'a dyn Monitor,
+    trace: &'a TraceOptions,
+    out_dir: PathBuf,
+    wall: Instant,
+    sim: Box<dyn SumoBackend>,
+    sched: Scheduler,
+    geo: Geometry,
+    store: LeaseStore,
+    /// The lease table as etcd's watch delivers it: each step starts from this copy
+    /// instead of reading the table (the agents' own commits are noted in it at once).
+    table_watch: Option<TableWatch>,
+    /// Connected cars at a leaseway junction with communication.
+    leaseway: bool,
+    /// Lab scale at a leaseway junction: the connected cars are simulated QCars.
+    fleet: Option<QcarFleet>,
+    /// Simulated sensors, for the connected cars of a leaseway junction.
+    sensing: Option<Sensing>,
+    /// Physical cars (hardware in the loop).
+    bridge: Option<PhysicalBridge>,
+    /// Pacing to the wall clock.
+    pacer: Option<Pacer>,
+    /// Looked up several times per vehicle per step (a hash: the ordered map's string
+    /// comparisons were a tenth of the step's own time). Only ever iterated for
+    /// order-independent totals.
+    tracked: rustc_hash::FxHashMap<String, Tracked>,
+    tally: Tally,
+    /// `trace.decisions`: each connected car's blocks along its path, once.
+    spans_traced: BTreeSet<String>,
+    t: f64,
+}
+
+/// What one step sees: SUMO's vehicles and persons, and what perception makes of them.
+struct StepData {
+    now: Time,
+    vehicles: Vec<VehicleObs>,
+    persons: Vec<PersonObs>,
+    /// Per vehicle: another car is nearer the box in its approach lane.
+    queued: Vec<bool>,
+    /// Every footprint this step (vehicles, then persons) and the obstacles present.
+    footprints: Vec<Shape>,
+    obstacles_now: Vec<Shape>,
+    /// What perception can see.
+    seen: Vec<Seen>,
+    /// With simulated sensors: which of `seen` each connected car perceives.
+    observed_by: Option<BTreeMap<String, BTreeSet<usize>>>,
+    /// The lease table as the bridge read it, for the agents to start from.
+    table: Option<LeaseTable>,
+    /// `trace.table_at`: the table was dumped this step.
+    table_dumped: bool,
+}
+
+/// When each phase of a step ended (`trace.steps_over_ms`).
+struct StepClock {
+    began: Instant,
+    sumo: Instant,
+    perceived: Instant,
+    bridged: Instant,
+    decided: Instant,
+}
+
+impl<'a> CoSim<'a> {
+    /// Writes the demand, starts SUMO and the store's view, and the bridge to physical cars.
+    pub fn start(
+        sc: &'a Scenario,
+        v: &'a Variant,
+        edges: RunEdges<'a>,
+    ) -> Result<CoSim<'a>, RunError> {
+        let wall = Instant::now();
+        let net_file = sc.network(v.junction);
+        let net = NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
+        let out_dir = edges.out_dir;
+        std::fs::create_dir_all(out_dir)
+            .map_err(|e| RunError::Input(format!("creating {}: {e}", out_dir.display())))?;
+        let routes = out_dir.join("routes.rou.xml");
+        std::fs::write(&routes, routes_xml(sc, &net))
+            .map_err(|e| RunError::Input(format!("writing {}: {e}", routes.display())))?;
+        let launch = SumoLaunch {
+            net: net_file.clone(),
+            routes: vec![routes],
+            step_s: sc.step_s,
+            seed: sc.seed,
+            end_s: sc.duration_s,
+            out_dir: out_dir.to_path_buf(),
+        };
+        let sim = (edges.start)(&launch).map_err(|source| RunError::Sumo {
             run: v.name.clone(),
-            t,
+            t: 0.0,
+            source,
+        })?;
+        let sched = scheduler_for(sc, v.policy)?;
+        let geo = Geometry::of(sc, sched.intersection(), net);
+        let store = LeaseStore::new(
+            edges.kv.clone(),
+            Layout {
+                prefix: edges.prefix.to_string(),
+            },
+            sched.intersection().clone(),
+        );
+        let leaseway = v.junction == Junction::Leaseway && v.communication;
+        let fleet = if v.junction == Junction::Leaseway {
+            sc.simulated_qcars()
+                .map(|q| QcarFleet::new(q, &geo.buildings, sc.seed))
+        } else {
+            None
+        };
+        let sensing = (sc.perception.mode == PerceptionMode::Sensors && leaseway)
+            .then(|| Sensing::new(&sc.perception, geo.k, geo.range, sc.seed));
+        let bridge = if sc.physical.is_empty() || !leaseway {
+            None
+        } else {
+            let b = PhysicalBridge::start(sc, v.policy, &store, sched.intersection(), geo.k)
+                .map_err(|e| RunError::Input(format!("starting the HIL bridge: {e}")))?;
+            edges.monitor.notice(&format!(
+                "{}: waiting for physical cars {} (leaseway agent --prefix {} --id ...); intersection clock at udp://{}",
+                v.name,
+                sc.physical.iter().map(|p| p.id.as_str()).collect::<Vec<_>>().join(", "),
+                edges.prefix,
+                b.clock_addr()
+            ));
+            Some(b)
+        };
+        let pacer = (sc.realtime || bridge.is_some()).then(|| Pacer::new(sc.step_s));
+        Ok(CoSim {
+            sc,
+            v,
+            monitor: edges.monitor,
+            trace: edges.trace,
+            out_dir: out_dir.to_path_buf(),
+            wall,
+            sim,
+            sched,
+            geo,
+            store,
+            table_watch: None,
+            leaseway,
+            fleet,
+            sensing,
+            bridge,
+            pacer,
+            tracked: Default::default(),
+            tally: Tally::default(),
+            spans_traced: BTreeSet::new(),
+            t: 0.0,
+        })
+    }
+
+    /// Every step to the scenario's end (or until SUMO has no vehicle left), then the report.
+    pub fn run(mut self) -> Result<RunReport, RunError> {
+        let steps = (self.sc.duration_s / self.sc.step_s).round() as u64;
+        self.monitor.run_started(&self.v.name, steps);
+        for step in 1..=steps {
+            let more = self.step()?;
+            // Every 16th step (a bar update cost 1% of a fast run).
+            if step % 16 == 0 {
+                self.monitor.progress(step);
+            }
+            if !more {
+                break;
+            }
+        }
+        self.monitor.run_finished();
+        self.finish()
+    }
+
+    fn sumo_err(&self) -> impl Fn(SumoError) -> RunError + '_ {
+        move |source| RunError::Sumo {
+            run: self.v.name.clone(),
+            t: self.t,
             source,
         }
-    };
-    let mut sim = start(&launch).map_err(sumo_err(0.0))?;
-    let sched = scheduler_for(sc, v.policy)?;
-    let ix = sched.intersection().clone();
-    let cfg = sched.config().clone();
-    let scale = if sc.scale == Scale::Lab { 10.0 } else { 1.0 };
-    let frames = net.frames(scale);
-    let range = sc
-        .perception_range_m
-        .unwrap_or(if sc.scale == Scale::Lab { 3.0 } else { 60.0 });
-    let check_radius = ix.spec.half()
-        + if ix.spec.crosswalks {
-            ix.spec.crosswalk_width
-        } else {
-            0.0
-        }
-        + 0.3 * ix.spec.arm_length;
-    let buildings = if sc.buildings {
-        corner_buildings(&ix, if sc.scale == Scale::Lab { 0.1 } else { 3.0 })
-    } else {
-        Vec::new()
-    };
-    let store = LeaseStore::new(
-        kv.clone(),
-        Layout {
-            prefix: prefix.to_string(),
-        },
-        ix.clone(),
-    );
-    // The lease table as etcd's watch delivers it: each step starts from this copy
-    // instead of reading the table (the agents' own commits are noted in it at once).
-    let mut table_watch: Option<leaseway_store::TableWatch> = None;
-    let leaseway = v.junction == Junction::Leaseway && v.communication;
-    // Lab scale at a leaseway junction: the connected cars are simulated QCars.
-    let mut fleet = if v.junction == Junction::Leaseway {
-        sc.simulated_qcars()
-            .map(|q| QcarFleet::new(q, &buildings, sc.seed))
-    } else {
-        None
-    };
-    let mut physics_pairs: BTreeMap<(String, String), f64> = BTreeMap::new();
-    // Simulated sensors, for the connected cars of a leaseway junction.
-    let k = if sc.scale == Scale::Lab { 1.0 } else { 10.0 };
-    let mut sensing = (sc.perception.mode == PerceptionMode::Sensors && leaseway)
-        .then(|| Sensing::new(&sc.perception, k, range, sc.seed));
-    let v2v_head = cfg.v2v_footprint.head;
-    // Physical cars (hardware in the loop): the bridge, and pacing to the wall clock.
-    let mut bridge = if sc.physical.is_empty() || !leaseway {
-        None
-    } else {
-        let b = crate::physical::PhysicalBridge::start(sc, v.policy, &store, &ix, k)
-            .map_err(|e| RunError::Input(format!("starting the HIL bridge: {e}")))?;
-        bar.println(format!(
-            "{}: waiting for physical cars {} (leaseway agent --prefix {prefix} --id ...); intersection clock at udp://{}",
-            v.name,
-            sc.physical.iter().map(|p| p.id.as_str()).collect::<Vec<_>>().join(", "),
-            b.clock_addr()
-        ));
-        Some(b)
-    };
-    let mut pacer =
-        (sc.realtime || bridge.is_some()).then(|| crate::physical::Pacer::new(sc.step_s));
-    let nv_head = cfg.non_v2v_footprint.head;
+    }
 
-    // Looked up several times per vehicle per step (a hash: the ordered map's string
-    // comparisons were a tenth of the step's own time). Only ever iterated for
-    // order-independent totals.
-    let mut tracked: rustc_hash::FxHashMap<String, Tracked> = Default::default();
-    let mut ops = OpCounts::default();
-    let mut leases = LeaseCounts::default();
-    let mut overlap_set: BTreeSet<(u16, String, String)> = BTreeSet::new();
-    // Colliding pairs and when each was first seen.
-    let (mut sumo_pairs, mut footprint_pairs): (
-        BTreeMap<(String, String), f64>,
-        BTreeMap<(String, String), f64>,
-    ) = (BTreeMap::new(), BTreeMap::new());
-    // Footprint contacts with walkers on the pavement (see `world::kerb_contact`): not
-    // collisions, reported beside them.
-    let mut kerb_pairs: BTreeMap<(String, String), f64> = BTreeMap::new();
-    let mut trails = crate::world::Trails::default();
-    // Connected cars' hardest braking, against the scheduler's emergency limit.
-    let mut braking = crate::report::Braking::default();
-    // Each colliding pair's standing still at first contact (a, b), from the speeds of
-    // this step and the one before.
-    let mut contact: BTreeMap<(String, String), (bool, bool)> = BTreeMap::new();
-    let mut obs_before: (Vec<VehicleObs>, Vec<PersonObs>) = (Vec::new(), Vec::new());
-    // LEASEWAY_TRACE: each connected car's blocks along its path, once.
-    let mut spans_traced: BTreeSet<String> = BTreeSet::new();
-    let mut latencies: Vec<f64> = Vec::new();
-    let mut agent_seconds = 0.0;
-    let mut peak_approaching = 0;
-    let mut pedestrians_seen = BTreeSet::new();
-    let steps = (sc.duration_s / sc.step_s).round() as u64;
-    bar.set_length(steps);
-    bar.set_position(0);
-    bar.set_message(v.name.clone());
-    let mut t = 0.0;
-    // LEASEWAY_TRACE=1: every agent's decision on stderr, for debugging a scenario.
-    let trace = std::env::var_os("LEASEWAY_TRACE").is_some_and(|v| !v.is_empty() && v != "0");
-    // LEASEWAY_TRACE_STEPS=MS: where the time went in every step whose work took longer.
-    let trace_steps: Option<f64> = std::env::var("LEASEWAY_TRACE_STEPS")
-        .ok()
-        .and_then(|x| x.parse().ok());
-    for step in 1..=steps {
-        if let Some(p) = pacer.as_mut() {
+    fn store_err(&self) -> impl Fn(StoreError) -> RunError + '_ {
+        move |source| RunError::Store {
+            run: self.v.name.clone(),
+            t: self.t,
+            source,
+        }
+    }
+
+    /// One step; false once SUMO expects no more vehicles.
+    fn step(&mut self) -> Result<bool, RunError> {
+        if let Some(p) = self.pacer.as_mut() {
             p.begin();
         }
-        let step_began = Instant::now();
-        t = sim.step().map_err(sumo_err(t))?;
-        let sumo_stepped = Instant::now();
-        let now = Time::from_secs(t);
-        let vehicles = sim.vehicles().map_err(sumo_err(t))?;
-        let persons = sim.persons().map_err(sumo_err(t))?;
-        for c in sim.collisions().map_err(sumo_err(t))? {
-            sumo_pairs.entry(pair(&c.collider, &c.victim)).or_insert(t);
+        let began = Instant::now();
+        self.t = self.sim.step().map_err(self.sumo_err())?;
+        let sumo = Instant::now();
+        let mut d = self.read()?;
+        self.admit(&d.vehicles)?;
+        self.perceive(&mut d);
+        let perceived = Instant::now();
+        self.bridge(&mut d)?;
+        let bridged = Instant::now();
+        self.agents(&mut d)?;
+        let decided = Instant::now();
+        self.physics(&d)?;
+        self.check(d);
+        if let Some(limit) = self.trace.steps_over_ms {
+            let clock = StepClock {
+                began,
+                sumo,
+                perceived,
+                bridged,
+                decided,
+            };
+            self.trace_step(&clock, limit);
+        }
+        if let Some(p) = self.pacer.as_mut() {
+            p.end();
+        }
+        Ok(!(self.t > 1.0 && self.sim.min_expected().map_err(self.sumo_err())? == 0))
+    }
+
+    /// This step's vehicles, persons and SUMO's collisions.
+    fn read(&mut self) -> Result<StepData, RunError> {
+        let t = self.t;
+        let vehicles = self.sim.vehicles().map_err(self.sumo_err())?;
+        let persons = self.sim.persons().map_err(self.sumo_err())?;
+        for c in self.sim.collisions().map_err(self.sumo_err())? {
+            self.tally.sumo_collision(&c.collider, &c.victim, t);
         }
         for p in &persons {
-            if !pedestrians_seen.contains(&p.id) {
-                pedestrians_seen.insert(p.id.clone());
-            }
+            self.tally.pedestrian(&p.id);
         }
-        // New vehicles: kind, movement, and who drives them.
-        for veh in &vehicles {
-            if tracked.contains_key(&veh.id) {
+        let queued = queued_in_lane(&vehicles, &self.geo);
+        Ok(StepData {
+            now: Time::from_secs(t),
+            vehicles,
+            persons,
+            queued,
+            footprints: Vec::new(),
+            obstacles_now: Vec::new(),
+            seen: Vec::new(),
+            observed_by: None,
+            table: None,
+            table_dumped: false,
+        })
+    }
+
+    /// New vehicles: kind, movement, and who drives them.
+    fn admit(&mut self, vehicles: &[VehicleObs]) -> Result<(), RunError> {
+        for veh in vehicles {
+            if self.tracked.contains_key(&veh.id) {
                 continue;
             }
+            let route = self.sim.route(&veh.id).map_err(self.sumo_err())?;
+            let movement = self.geo.net.movement(&route);
+            let pid = ParticipantId::from(veh.id.as_str());
             if veh.vtype == "physical" {
-                let route = sim.route(&veh.id).map_err(sumo_err(t))?;
-                tracked.insert(
+                let tr = Tracked::new(pid, VehicleKind::V2v, Owner::Physical, movement, None);
+                self.tracked.insert(
                     veh.id.clone(),
                     Tracked {
-                        pid: ParticipantId::from(veh.id.as_str()),
-                        kind: VehicleKind::V2v,
-                        owner: Owner::Physical,
-                        movement: net.movement(&route),
-                        agent: None,
-                        entered: None,
-                        exited: None,
-                        released: false,
-                        last_speed: None,
-                        last_mode: -1,
-                        prev: None,
-                        prev_speed: None,
                         lane_kept: true,
+                        ..tr
                     },
                 );
                 continue;
@@ -275,75 +391,47 @@ pub fn run_variant(
                     veh.id, veh.vtype
                 ))
             })?;
-            let route = sim.route(&veh.id).map_err(sumo_err(t))?;
-            let movement = net.movement(&route);
-            let owner = if kind == VehicleKind::V2v && leaseway {
+            let owner = if kind == VehicleKind::V2v && self.leaseway {
                 Owner::LeasewaySpeed
             } else {
                 Owner::Sumo
             };
-            let pid = ParticipantId::from(veh.id.as_str());
             let agent = match movement {
                 Some((from, turn)) if kind == VehicleKind::V2v => {
                     Some(LeaseAgent::new(pid.clone(), Some(from), turn))
                 }
                 _ => None,
             };
-            let mut tr = Tracked {
-                pid,
-                kind,
-                owner,
-                movement,
-                agent,
-                entered: None,
-                exited: None,
-                released: false,
-                last_speed: None,
-                last_mode: -1,
-                prev: None,
-                prev_speed: None,
-                lane_kept: false,
-            };
+            let mut tr = Tracked::new(pid, kind, owner, movement, agent);
             let ignores_rules = kind == VehicleKind::Blind
-                || (kind == VehicleKind::V2v && v.junction == Junction::Leaseway);
+                || (kind == VehicleKind::V2v && self.v.junction == Junction::Leaseway);
             if ignores_rules {
-                sim.set_speed_mode(&veh.id, SPEED_MODE_IGNORE_JUNCTION)
-                    .map_err(sumo_err(t))?;
-                tr.last_mode = SPEED_MODE_IGNORE_JUNCTION;
+                self.sim
+                    .set_speed_mode(&veh.id, SPEED_MODE_IGNORE_JUNCTION)
+                    .map_err(self.sumo_err())?;
+                tr.last_mode = Some(SPEED_MODE_IGNORE_JUNCTION);
             }
-            tracked.insert(veh.id.clone(), tr);
+            self.tracked.insert(veh.id.clone(), tr);
         }
-        // The lease table as read this step (by the bridge), for the agents to start from.
-        let mut step_table: Option<leaseway_core::LeaseTable> = None;
-        // What perception can see this step.
-        let mut seen: Vec<Seen> = Vec::new();
+        Ok(())
+    }
+
+    /// What perception can see: the ground truth, replaced by the simulated sensors'
+    /// tracks where they are on (obstacles stay: the sensors do not model them).
+    fn perceive(&mut self, d: &mut StepData) {
+        let (t, frames, sc) = (self.t, &self.geo.frames, self.sc);
+        let nv_head = self.sched.config().non_v2v_footprint.head;
         // A car queued behind another on its approach lane cannot reach the box first:
         // only the first in each lane is given a priority lease (else a non-V2V car
         // stuck behind a connected car would hold the blocks that car waits for).
-        // (The nearest distance to the centre on each approach lane, once per step: some
-        // other car in the lane is nearer exactly when that minimum is below one's own.)
-        let mut lane_nearest: rustc_hash::FxHashMap<(&str, i32), f64> = Default::default();
-        for o in vehicles
+        for (veh, _) in d
+            .vehicles
             .iter()
-            .filter(|o| net.incoming.contains_key(&o.road))
-        {
-            let d = frames.net_to_ix(o.x, o.y).norm();
-            lane_nearest
-                .entry((o.road.as_str(), o.lane))
-                .and_modify(|m| *m = m.min(d))
-                .or_insert(d);
-        }
-        let queued = |x: &leaseway_sumo::VehicleObs| {
-            lane_nearest
-                .get(&(x.road.as_str(), x.lane))
-                .is_some_and(|&m| m < frames.net_to_ix(x.x, x.y).norm())
-        };
-        for veh in vehicles
-            .iter()
-            .filter(|x| tracked[&x.id].kind != VehicleKind::V2v && !queued(x))
+            .zip(&d.queued)
+            .filter(|(x, q)| self.tracked[&x.id].kind != VehicleKind::V2v && !**q)
         {
             let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, nv_head);
-            seen.push(Seen {
+            d.seen.push(Seen {
                 id: veh.id.clone(),
                 kind: ParticipantKind::NonV2v,
                 pos,
@@ -352,8 +440,8 @@ pub fn run_variant(
                 obstacle: false,
             });
         }
-        for p in &persons {
-            seen.push(Seen {
+        for p in &d.persons {
+            d.seen.push(Seen {
                 id: p.id.clone(),
                 kind: ParticipantKind::Pedestrian,
                 pos: frames.net_to_ix(p.x, p.y),
@@ -364,7 +452,7 @@ pub fn run_variant(
         }
         for (i, o) in sc.obstacle.iter().enumerate() {
             if t >= o.appears_s && t < o.clears_s {
-                seen.push(Seen {
+                d.seen.push(Seen {
                     id: format!("obstacle{i}"),
                     kind: ParticipantKind::Obstacle,
                     pos: Vec2::new(o.x, o.y),
@@ -374,736 +462,734 @@ pub fn run_variant(
                 });
             }
         }
-        if trace {
-            for x in persons.iter() {
-                let at = frames.net_to_ix(x.x, x.y);
-                if at.norm() < check_radius {
-                    eprintln!(
-                        "person t={t:.1} {} {} v={:.2} at ({:.2}, {:.2})",
-                        x.id, x.road, x.speed, at.x, at.y
-                    );
-                }
-            }
-            for x in vehicles
-                .iter()
-                .filter(|x| tracked[&x.id].kind != VehicleKind::V2v)
-            {
-                eprintln!(
-                    "human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={}",
-                    x.id,
-                    x.road,
-                    x.lane,
-                    x.speed,
-                    frames.net_to_ix(x.x, x.y),
-                    queued(x)
-                );
-            }
+        if self.trace.decisions {
+            self.trace_others(d);
         }
-        // Every footprint this step (vehicles, then persons) and the obstacles present: the
-        // sensors' scene, the physics' mirror and the collision check all read these.
-        let mut footprints: Vec<crate::world::Shape> =
-            vehicles.iter().map(|x| vehicle_shape(x, &frames)).collect();
-        footprints.extend(persons.iter().map(|p| person_shape(p, &frames)));
-        trails.update(&mut footprints, check_radius);
-        let obstacles_now: Vec<crate::world::Shape> = sc
+        // The sensors' scene, the physics' mirror and the collision check all read these.
+        d.footprints = d
+            .vehicles
+            .iter()
+            .map(|x| vehicle_shape(x, frames))
+            .collect();
+        d.footprints
+            .extend(d.persons.iter().map(|p| person_shape(p, frames)));
+        self.tally
+            .trails
+            .update(&mut d.footprints, self.geo.check_radius);
+        d.obstacles_now = sc
             .obstacle
             .iter()
             .enumerate()
             .filter(|(_, o)| t >= o.appears_s && t < o.clears_s)
             .map(|(i, o)| obstacle_shape(i, o))
             .collect();
-        // Simulated sensors: what the connected cars near the crossroads perceive replaces
-        // the ground truth (obstacles stay: the sensors do not model them).
-        let mut observed_by: Option<BTreeMap<String, BTreeSet<usize>>> = None;
-        if let Some(sn) = sensing.as_mut() {
-            let (scene, index) = Sensing::scene(&footprints, &buildings, k);
-            // The cars that decide: near the box (as the agents' `far` below) and first in
-            // their lane (a queued car follows the one ahead; it needs no surroundings).
-            let reach = ix.spec.half()
-                + 1.25 * cfg.apply_distance
-                + 0.5 * (cfg.v2v_footprint.head + cfg.v2v_footprint.tail);
-            let observers: Vec<Observer> = vehicles
-                .iter()
-                .filter(|x| {
-                    tracked[&x.id].kind == VehicleKind::V2v
-                        && !tracked[&x.id].released
-                        && !queued(x)
-                })
-                .filter_map(|x| index.get(&x.id).map(|&i| (x, &scene.bodies[i].obb)))
-                .filter(|(_, b)| b.center.norm() <= reach)
-                .map(|(x, b)| Observer {
-                    id: &x.id,
-                    centre: b.center,
-                    heading: b.axis.y.atan2(b.axis.x),
-                })
-                .collect();
-            let connected: BTreeSet<&str> = vehicles
-                .iter()
-                .filter(|x| tracked[&x.id].kind == VehicleKind::V2v)
-                .map(|x| x.id.as_str())
-                .collect();
-            let targets: BTreeSet<&str> = vehicles
-                .iter()
-                .filter(|x| tracked[&x.id].kind != VehicleKind::V2v)
-                .map(|x| x.id.as_str())
-                .chain(persons.iter().map(|p| p.id.as_str()))
-                .collect();
-            let (mut objs, mut by) = sn.step(
-                t, &scene, &index, &observers, &connected, &targets, &ix, &cfg,
-            );
-            // Obstacles: from the truth, seen by whoever has them in line of sight.
-            let first_obstacle = objs.len();
-            objs.extend(seen.iter().filter(|o| o.obstacle).cloned());
-            for o in &observers {
-                for (j, ob) in objs.iter().enumerate().skip(first_obstacle) {
-                    if visible(o.centre, ob.pos, range, &buildings) {
-                        by.entry(o.id.to_string()).or_default().insert(j);
-                    }
+        if self.sensing.is_some() {
+            self.sense(d);
+        }
+    }
+
+    /// The simulated sensors of the connected cars near the crossroads.
+    fn sense(&mut self, d: &mut StepData) {
+        let (ix, cfg, geo) = (self.sched.intersection(), self.sched.config(), &self.geo);
+        let Some(sn) = self.sensing.as_mut() else {
+            return;
+        };
+        let (scene, index) = Sensing::scene(&d.footprints, &geo.buildings, geo.k);
+        // The cars that decide: near the box (as the agents' `far`) and first in their
+        // lane (a queued car follows the one ahead; it needs no surroundings).
+        let reach = ix.spec.half()
+            + 1.25 * cfg.apply_distance
+            + 0.5 * (cfg.v2v_footprint.head + cfg.v2v_footprint.tail);
+        let tracked = &self.tracked;
+        let observers: Vec<Observer> = d
+            .vehicles
+            .iter()
+            .zip(&d.queued)
+            .filter(|(x, q)| {
+                tracked[&x.id].kind == VehicleKind::V2v && !tracked[&x.id].released && !**q
+            })
+            .filter_map(|(x, _)| index.get(&x.id).map(|&i| (x, &scene.bodies[i].obb)))
+            .filter(|(_, b)| b.center.norm() <= reach)
+            .map(|(x, b)| Observer {
+                id: &x.id,
+                centre: b.center,
+                heading: b.axis.y.atan2(b.axis.x),
+            })
+            .collect();
+        let connected: BTreeSet<&str> = d
+            .vehicles
+            .iter()
+            .filter(|x| tracked[&x.id].kind == VehicleKind::V2v)
+            .map(|x| x.id.as_str())
+            .collect();
+        let targets: BTreeSet<&str> = d
+            .vehicles
+            .iter()
+            .filter(|x| tracked[&x.id].kind != VehicleKind::V2v)
+            .map(|x| x.id.as_str())
+            .chain(d.persons.iter().map(|p| p.id.as_str()))
+            .collect();
+        let (mut objs, mut by) = sn.step(
+            self.t, &scene, &index, &observers, &connected, &targets, ix, cfg,
+        );
+        // Obstacles: from the truth, seen by whoever has them in line of sight.
+        let first_obstacle = objs.len();
+        objs.extend(d.seen.iter().filter(|o| o.obstacle).cloned());
+        for o in &observers {
+            for (j, ob) in objs.iter().enumerate().skip(first_obstacle) {
+                if visible(o.centre, ob.pos, geo.range, &geo.buildings) {
+                    by.entry(o.id.to_string()).or_default().insert(j);
                 }
             }
-            seen = objs;
-            observed_by = Some(by);
         }
-        let perceived = Instant::now();
-        if let Some(b) = bridge.as_mut() {
-            // Physical cars into SUMO; a stale one becomes an obstacle every simulated
-            // agent sees; the traffic their agents must see into the store.
-            let store_err = |source: StoreError| RunError::Store {
-                run: v.name.clone(),
+        d.seen = objs;
+        d.observed_by = Some(by);
+    }
+
+    /// Physical cars into SUMO; a stale one becomes an obstacle every simulated agent
+    /// sees; the traffic their agents must see into the store.
+    fn bridge(&mut self, d: &mut StepData) -> Result<(), RunError> {
+        let Some(b) = self.bridge.as_mut() else {
+            return Ok(());
+        };
+        let (t, now) = (self.t, d.now);
+        let (run, ops) = (&self.v.name, &mut self.tally.ops);
+        let store_err = |source: StoreError| RunError::Store {
+            run: run.clone(),
+            t,
+            source,
+        };
+        let mut table = self
+            .store
+            .table_watched(&mut self.table_watch, ops)
+            .map_err(store_err)?;
+        let lost = b
+            .step(
                 t,
-                source,
-            };
-            let mut table = store
-                .table_watched(&mut table_watch, &mut ops)
-                .map_err(store_err)?;
-            let lost = b
-                .step(
+                &mut *self.sim,
+                &d.vehicles,
+                &self.store,
+                &self.sched,
+                &self.geo.frames,
+                Some(&table),
+            )
+            .map_err(|e| match e {
+                BridgeError::Sumo(source) => RunError::Sumo {
+                    run: run.clone(),
                     t,
-                    &mut *sim,
-                    &vehicles,
-                    &store,
-                    &sched,
-                    &frames,
-                    Some(&table),
-                )
-                .map_err(|e| match e {
-                    crate::physical::BridgeError::Sumo(source) => RunError::Sumo {
-                        run: v.name.clone(),
-                        t,
-                        source,
-                    },
-                    crate::physical::BridgeError::Store(source) => RunError::Store {
-                        run: v.name.clone(),
-                        t,
-                        source,
-                    },
-                    crate::physical::BridgeError::Clock(m) => RunError::Input(m),
-                })?;
-            let back = b.take_hand_overs();
-            if !back.is_empty() {
-                let now = Time::from_secs(t);
-                // (Applied again to a fresh read after a lost race: what counts is the last.)
-                let mut changed = Vec::new();
-                table = store
-                    .update_watched(&mut table_watch, 20, &mut ops, |tb| {
-                        changed.clear();
-                        for (id, blocks) in &back {
-                            let prefix = leaseway_agent::stand_in_prefix(&id.0);
-                            if tb.hand_over(&prefix, id, blocks, now) {
-                                changed.push(id.clone());
-                            }
+                    source,
+                },
+                BridgeError::Store(source) => store_err(source),
+                BridgeError::Clock(m) => RunError::Input(m),
+            })?;
+        let back = b.take_hand_overs();
+        if !back.is_empty() {
+            // (Applied again to a fresh read after a lost race: what counts is the last.)
+            let mut changed = Vec::new();
+            table = self
+                .store
+                .update_watched(&mut self.table_watch, 20, ops, |tb| {
+                    changed.clear();
+                    for (id, blocks) in &back {
+                        let prefix = leaseway_agent::stand_in_prefix(&id.0);
+                        if tb.hand_over(&prefix, id, blocks, now) {
+                            changed.push(id.clone());
                         }
-                    })
-                    .map_err(store_err)?;
-                for id in changed {
-                    b.handed_over(&id);
-                }
-            }
-            // A lost car's stand-in holds what lies ahead of it from where it stopped, from
-            // when the car's own windows end: registered here every step it is lost, as an
-            // agent that sees it would. (Left to the connected cars' agents, nobody held the
-            // block a physical car stood in once its dead agent's window there ran out, when
-            // no connected car was deciding nearby: HIL agent-restart run.)
-            if !lost.is_empty() {
-                let now = Time::from_secs(t);
-                let parts: Vec<Participant> =
-                    lost.iter().flat_map(|o| participants(&ix, o)).collect();
-                table = store
-                    .update_watched(&mut table_watch, 20, &mut ops, |tb| {
-                        *tb = sched.decide(now, &parts, tb).table;
-                    })
-                    .map_err(store_err)?;
-            }
-            step_table = Some(table);
-            for o in lost {
-                let j = seen.len();
-                seen.push(o);
-                if let Some(by) = observed_by.as_mut() {
-                    for x in vehicles.iter().filter(|x| {
-                        tracked
-                            .get(&x.id)
-                            .is_some_and(|tr| tr.kind == VehicleKind::V2v)
-                    }) {
-                        by.entry(x.id.clone()).or_default().insert(j);
                     }
+                })
+                .map_err(store_err)?;
+            for id in changed {
+                b.handed_over(&id);
+            }
+        }
+        // A lost car's stand-in holds what lies ahead of it from where it stopped, from
+        // when the car's own windows end: registered here every step it is lost, as an
+        // agent that sees it would. (Left to the connected cars' agents, nobody held the
+        // block a physical car stood in once its dead agent's window there ran out, when
+        // no connected car was deciding nearby: HIL agent-restart run.)
+        if !lost.is_empty() {
+            let ix = self.sched.intersection();
+            let parts: Vec<Participant> = lost.iter().flat_map(|o| participants(ix, o)).collect();
+            let sched = &self.sched;
+            table = self
+                .store
+                .update_watched(&mut self.table_watch, 20, ops, |tb| {
+                    *tb = sched.decide(now, &parts, tb).table;
+                })
+                .map_err(store_err)?;
+        }
+        d.table = Some(table);
+        for o in lost {
+            let j = d.seen.len();
+            d.seen.push(o);
+            if let Some(by) = d.observed_by.as_mut() {
+                for x in d.vehicles.iter().filter(|x| {
+                    self.tracked
+                        .get(&x.id)
+                        .is_some_and(|tr| tr.kind == VehicleKind::V2v)
+                }) {
+                    by.entry(x.id.clone()).or_default().insert(j);
                 }
             }
-            b.publish_traffic(t, &seen, &store).map_err(store_err)?;
         }
-        // Each object's candidate paths, once per step (not once per observer), and only
-        // for objects some deciding agent sees.
-        let bridged = Instant::now();
-        let seen_parts: Vec<std::cell::OnceCell<Vec<Participant>>> =
-            seen.iter().map(|_| std::cell::OnceCell::new()).collect();
-        let mut table_dumped = false;
-        // The agents take turns: each starts from the table as the previous one left it
-        // (a guarded commit still catches a physical car's agent writing in between).
-        let mut table_cache = match step_table.take() {
+        b.publish_traffic(t, &d.seen, &self.store)
+            .map_err(store_err)?;
+        Ok(())
+    }
+}
+
+/// What every connected car's agent shares in one step.
+struct AgentStep<'s> {
+    d: &'s StepData,
+    /// Each object's candidate paths, once per step (not once per observer), and only
+    /// for objects some deciding agent sees.
+    seen_parts: Vec<OnceCell<Vec<Participant>>>,
+    /// The agents take turns: each starts from the table as the previous one left it (a
+    /// guarded commit still catches a physical car's agent writing in between).
+    table: Option<LeaseTable>,
+    /// Paced to the wall clock, the simulated cars' states go out together at the end of
+    /// the step (same bytes, a few requests instead of one per car).
+    batch: Vec<(VehicleState, Vec<(String, SurroundingObject)>)>,
+    table_dumped: bool,
+}
+
+impl CoSim<'_> {
+    /// Each connected car's agent, in id order.
+    fn agents(&mut self, d: &mut StepData) -> Result<(), RunError> {
+        let table = match d.table.take() {
             Some(t) => Some(t),
-            None if vehicles.iter().any(|x| {
-                tracked
+            None if d.vehicles.iter().any(|x| {
+                self.tracked
                     .get(&x.id)
                     .is_some_and(|tr| tr.owner == Owner::LeasewaySpeed)
             }) =>
             {
                 Some(
-                    store
-                        .table_watched(&mut table_watch, &mut ops)
-                        .map_err(|source| RunError::Store {
-                            run: v.name.clone(),
-                            t,
-                            source,
-                        })?,
+                    self.store
+                        .table_watched(&mut self.table_watch, &mut self.tally.ops)
+                        .map_err(self.store_err())?,
                 )
             }
             None => None,
         };
-        // Paced to the wall clock, the simulated cars' states go out together at the end of
-        // the step (same bytes, a few requests instead of one per car).
-        let mut batch: Vec<(VehicleState, Vec<(String, SurroundingObject)>)> = Vec::new();
-        let approaching = vehicles
+        let (ix, cfg) = (self.sched.intersection(), self.sched.config());
+        let frames = &self.geo.frames;
+        let approaching = d
+            .vehicles
             .iter()
             .filter(|x| {
-                net.incoming.contains_key(&x.road)
+                self.geo.net.incoming.contains_key(&x.road)
                     && frames.net_to_ix(x.x, x.y).norm()
                         <= cfg.apply_distance + ix.spec.half() + 10.0 / frames.scale
             })
             .count();
-        peak_approaching = peak_approaching.max(approaching);
-        // Each connected car's agent, in id order.
-        for veh in &vehicles {
-            let tr = tracked.get_mut(&veh.id).expect("tracked above");
-            if tr.owner == Owner::Physical {
-                continue;
-            }
-            let Some(agent) = tr.agent.as_mut() else {
-                continue;
-            };
-            let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, v2v_head);
-            let truth_fix = Fix {
-                pos,
-                dir,
-                speed: frames.speed_to_ix(veh.speed),
-                at: now,
-                s: None,
-            };
-            let Some(truth) = agent.place(&sched, now, truth_fix, queued(veh)) else {
-                continue;
-            };
-            let (path, s) = (truth.path, truth.s_measured);
-            if let Some(f) = fleet.as_mut() {
-                // It becomes a QCar where SUMO inserted it, once, before its zone.
-                if tr.owner != Owner::Qcar
-                    && !tr.released
-                    && tr.entered.is_none()
-                    && truth.phase == Phase::Planning
-                {
-                    f.spawn(
-                        &veh.id,
-                        &ix.paths[path.0 as usize].line,
-                        pos,
-                        dir,
-                        truth.fix.speed,
-                        (cfg.limits.accel, f64::INFINITY),
-                    );
-                    tr.owner = Owner::Qcar;
-                    // A QCar drives the path it was spawned on.
-                    agent.keep_path();
-                }
-            }
-            let qcar = tr.owner == Owner::Qcar;
-            let (true_phase, true_speed) = (truth.phase, truth.fix.speed);
+        self.tally.peak_approaching = self.tally.peak_approaching.max(approaching);
+        let mut a = AgentStep {
+            d,
+            seen_parts: d.seen.iter().map(|_| OnceCell::new()).collect(),
+            table,
+            batch: Vec::new(),
+            table_dumped: d.table_dumped,
+        };
+        for (i, veh) in d.vehicles.iter().enumerate() {
+            self.agent_period(&mut a, veh, d.queued[i])?;
+        }
+        if let (Some(w), Some(tb)) = (self.table_watch.as_mut(), a.table.as_ref()) {
+            w.note_table(&self.store, tb);
+        }
+        if !a.batch.is_empty() {
+            self.store
+                .publish_many(&a.batch, &mut self.tally.ops)
+                .map_err(self.store_err())?;
+        }
+        Ok(())
+    }
+
+    /// One connected car's period: placed on its path (the truth, for the metrics), its
+    /// QCar spawned, then its agent's turn; its speed commanded.
+    fn agent_period(
+        &mut self,
+        a: &mut AgentStep,
+        veh: &VehicleObs,
+        queued: bool,
+    ) -> Result<(), RunError> {
+        let tr = self.tracked.get_mut(&veh.id).expect("tracked on admission");
+        if tr.owner == Owner::Physical {
+            return Ok(());
+        }
+        // (Out of its car's record while it decides: both change in its turn.)
+        let Some(mut agent) = tr.agent.take() else {
+            return Ok(());
+        };
+        let r = self.agent_turn(&mut agent, a, veh, queued);
+        self.tracked
+            .get_mut(&veh.id)
+            .expect("tracked on admission")
+            .agent = Some(agent);
+        r
+    }
+
+    fn agent_turn(
+        &mut self,
+        agent: &mut LeaseAgent,
+        a: &mut AgentStep,
+        veh: &VehicleObs,
+        queued: bool,
+    ) -> Result<(), RunError> {
+        let (t, now) = (self.t, a.d.now);
+        let tr = self.tracked.get_mut(&veh.id).expect("tracked on admission");
+        let sumo_err = sumo_err(&self.v.name, t);
+        let (ix, cfg) = (self.sched.intersection(), self.sched.config());
+        let frames = &self.geo.frames;
+        let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, cfg.v2v_footprint.head);
+        let truth_fix = Fix {
+            pos,
+            dir,
+            speed: frames.speed_to_ix(veh.speed),
+            at: now,
+            s: None,
+        };
+        let Some(truth) = agent.place(&self.sched, now, truth_fix, queued) else {
+            return Ok(());
+        };
+        if let Some(f) = self.fleet.as_mut() {
+            // It becomes a QCar where SUMO inserted it, once, before its zone.
+            if tr.owner != Owner::Qcar
+                && !tr.released
+                && tr.entered.is_none()
+                && truth.phase == Phase::Planning
             {
-                // Zone entry and exit times, interpolated between steps (a 0.1 s step would
-                // otherwise quantize a 6 s crossing by up to 3%).
-                let sp = sched.spans(ParticipantKind::V2v, path);
-                let first = sp.iter().map(|b| b.s_enter).fold(f64::INFINITY, f64::min);
-                let last = sp
-                    .iter()
-                    .map(|b| b.s_exit)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                let at = |line: f64| -> Time {
-                    match tr.prev {
-                        Some((t0, s0)) if s > s0 && s0 < line => Time::from_secs(
-                            t0 + (t - t0) * ((line - s0) / (s - s0)).clamp(0.0, 1.0),
-                        ),
-                        _ => now,
-                    }
-                };
-                if true_phase != Phase::Planning && tr.entered.is_none() {
-                    tr.entered = Some(at(first));
-                }
-                if true_phase == Phase::PostCrossing && tr.exited.is_none() {
-                    tr.exited = Some(at(last));
-                }
-                // How hard it braked since the last step (consecutive steps only).
-                if let (Some((t0, _)), Some(v0)) = (tr.prev, tr.prev_speed) {
-                    if (t - t0 - sc.step_s).abs() < 1e-6 {
-                        let decel = (v0 - truth.fix.speed) / sc.step_s;
-                        braking.max_decel = braking.max_decel.max(decel);
-                        if decel > cfg.limits.emergency_brake * 1.01 {
-                            braking.steps_over += 1;
-                        }
-                    }
-                }
-                tr.prev_speed = Some(truth.fix.speed);
-                tr.prev = Some((t, s));
+                f.spawn(
+                    &veh.id,
+                    &ix.paths[truth.path.0 as usize].line,
+                    pos,
+                    dir,
+                    truth.fix.speed,
+                    (cfg.limits.accel, f64::INFINITY),
+                );
+                tr.owner = Owner::Qcar;
+                // A QCar drives the path it was spawned on.
+                agent.keep_path();
             }
-            if qcar && !v.communication {
-                // No communication: it drives through at its speed, trusting nobody comes;
-                // handed back to SUMO once through.
-                let f = fleet.as_mut().expect("a QCar has a fleet");
-                f.command(&veh.id, cfg.limits.v_max, false);
-                if true_phase == Phase::PostCrossing {
-                    f.release(&veh.id);
-                    tr.owner = Owner::Sumo;
-                    tr.released = true;
-                    sim.set_speed(&veh.id, -1.0).map_err(sumo_err(t))?;
-                }
-                continue;
+        }
+        self.tally
+            .zone_and_braking(tr, &self.sched, &truth, t, self.sc.step_s);
+        let qcar = tr.owner == Owner::Qcar;
+        if !self.v.communication {
+            // No communication: it drives through at its speed, trusting nobody comes.
+            return drive_blind(&mut *self.sim, self.fleet.as_mut(), tr, &truth, cfg, frames)
+                .map_err(&sumo_err);
+        }
+        if tr.owner != Owner::LeasewaySpeed && !qcar || tr.released {
+            return Ok(());
+        }
+        self.tally.agent_seconds += self.sc.step_s;
+        // A QCar's agent knows only its odometry; the metrics above use the truth.
+        let period = match self.fleet.as_ref().and_then(|f| f.estimate(&veh.id)) {
+            Some((s_est, v_est)) if qcar => {
+                agent.with_own_estimate(&self.sched, &truth, s_est, v_est)
             }
-            if tr.owner != Owner::LeasewaySpeed && !qcar {
-                if !v.communication && tr.last_speed.is_none() {
-                    // No communication: it drives through at its speed, trusting nobody comes.
-                    sim.set_speed(&veh.id, frames.speed_to_net(cfg.limits.v_max))
-                        .map_err(sumo_err(t))?;
-                    tr.last_speed = Some(cfg.limits.v_max);
-                }
-                continue;
-            }
-            if tr.released {
-                continue;
-            }
-            agent_seconds += sc.step_s;
-            // A QCar's agent knows only its odometry; the metrics above use the truth.
-            let period = match fleet.as_ref().and_then(|f| f.estimate(&veh.id)) {
-                Some((s_est, v_est)) if qcar => {
-                    agent.with_own_estimate(&sched, &truth, s_est, v_est)
-                }
-                _ => truth,
-            };
-            // Within its apply distance it keeps its lane: a lease is for one lane's blocks,
-            // and SUMO moved cars waiting at the line to the free lane beside them (speed
-            // gain), whose blocks they then crossed on their old lane's lease, into a car
-            // holding them. Strategic changes (a lane its route needs) stay allowed.
-            if !tr.lane_kept && period.to_zone() <= cfg.apply_distance {
-                sim.set_lane_change_mode(&veh.id, LANE_CHANGE_STRATEGIC_ONLY)
-                    .map_err(sumo_err(t))?;
-                tr.lane_kept = true;
-            }
-            let mut mine: Vec<Perceived> = Vec::new();
-            if period.wants_surroundings() {
-                let mine_idx = observed_by
-                    .as_ref()
-                    .map(|b| b.get(&veh.id).cloned().unwrap_or_default());
-                let sees = |j: usize, o: &Seen| match &mine_idx {
-                    Some(set) => set.contains(&j),
-                    None => visible(pos, o.pos, range, &buildings),
-                };
-                for (_, (o, parts)) in seen
-                    .iter()
-                    .zip(&seen_parts)
-                    .enumerate()
-                    .filter(|(j, (o, _))| sees(*j, o))
-                {
-                    mine.push(Perceived {
-                        object: o,
-                        participants: parts.get_or_init(|| participants(&ix, o)),
-                    });
-                }
-            }
-            let started = Instant::now();
-            let ready = agent.ready(&sched, &period, &mine, &[]);
-            let store_err = |source: StoreError| RunError::Store {
-                run: v.name.clone(),
-                t,
-                source,
-            };
-            if pacer.is_some() {
-                batch.push((
-                    ready.state,
-                    ready
-                        .surroundings
-                        .iter()
-                        .map(|(id, o)| (id.to_string(), o.clone()))
-                        .collect(),
-                ));
-            } else {
-                store
-                    .publish(&ready.state, &ready.surroundings, &mut ops)
-                    .map_err(store_err)?;
-            }
-            let ps = match ready.next {
-                Next::Lease(ps) => ps,
-                Next::Command(command) => {
-                    // Nothing to lease yet: SUMO drives it (car following at its top
-                    // speed), capped so that it can stop at the line if it is still
-                    // without a lease.
-                    let cap = match command {
-                        SpeedCommand::AtMost(cap) => cap,
-                        _ => 0.0,
-                    };
-                    if qcar {
-                        fleet.as_mut().expect("a QCar has a fleet").command(
-                            &veh.id,
-                            cap.min(cfg.limits.v_max),
-                            false,
-                        );
-                        latencies.push(started.elapsed().as_secs_f64() * 1e3);
-                        continue;
-                    }
-                    let want = if cap < cfg.limits.v_max {
-                        Some(cap)
-                    } else {
-                        None
-                    };
-                    if want != tr.last_speed {
-                        sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x)))
-                            .map_err(sumo_err(t))?;
-                        tr.last_speed = want;
-                    }
-                    latencies.push(started.elapsed().as_secs_f64() * 1e3);
-                    continue;
-                }
-            };
-            let d = store
-                .step_cached(&mut table_cache, &sched, now, &ps, 20, &mut ops)
+            _ => truth.clone(),
+        };
+        // Within its apply distance it keeps its lane: a lease is for one lane's blocks,
+        // and SUMO moved cars waiting at the line to the free lane beside them (speed
+        // gain), whose blocks they then crossed on their old lane's lease, into a car
+        // holding them. Strategic changes (a lane its route needs) stay allowed.
+        if !tr.lane_kept && period.to_zone() <= cfg.apply_distance {
+            self.sim
+                .set_lane_change_mode(&veh.id, LANE_CHANGE_STRATEGIC_ONLY)
+                .map_err(&sumo_err)?;
+            tr.lane_kept = true;
+        }
+        let mine = if period.wants_surroundings() {
+            perceived_by(&self.geo, ix, a.d, &a.seen_parts, &veh.id, pos)
+        } else {
+            Vec::new()
+        };
+        let started = Instant::now();
+        let ready = agent.ready(&self.sched, &period, &mine, &[]);
+        let (run, ops) = (&self.v.name, &mut self.tally.ops);
+        let store_err = |source| RunError::Store {
+            run: run.clone(),
+            t,
+            source,
+        };
+        if self.pacer.is_some() {
+            let objects = ready
+                .surroundings
+                .iter()
+                .map(|(id, o)| (id.to_string(), o.clone()))
+                .collect();
+            a.batch.push((ready.state, objects));
+        } else {
+            self.store
+                .publish(&ready.state, &ready.surroundings, ops)
                 .map_err(store_err)?;
-            latencies.push(started.elapsed().as_secs_f64() * 1e3);
-            for e in &d.events {
-                leases.count(e.kind);
-            }
-            for (b, x, y) in d.table.overlaps() {
-                overlap_set.insert((b.0, x.owner.0.to_string(), y.owner.0.to_string()));
-            }
-            if trace {
-                let traced = Traced {
-                    t,
-                    id: &veh.id,
-                    period: &period,
-                    true_s: s,
-                    true_speed,
-                };
-                trace_decision(&sched, &traced, &d, &mut table_dumped, &mut spans_traced);
-            }
-            let command = agent.decided(&period, &d);
-            if command == SpeedCommand::Released {
-                // Lease cancelled after crossing: hand the car back to SUMO.
-                tr.released = true;
-                if qcar {
-                    fleet.as_mut().expect("a QCar has a fleet").release(&veh.id);
-                    tr.owner = Owner::Sumo;
-                }
-                sim.set_speed(&veh.id, -1.0).map_err(sumo_err(t))?;
-                continue;
-            }
-            if qcar {
-                let (speed, emergency) = match command {
-                    SpeedCommand::Cruise => (cfg.limits.v_max, false),
-                    SpeedCommand::Emergency(v) => (v, true),
-                    SpeedCommand::Follow(v) | SpeedCommand::AtMost(v) => (v, false),
-                    SpeedCommand::Released => unreachable!("handled above"),
-                };
-                fleet
-                    .as_mut()
-                    .expect("a QCar has a fleet")
-                    .command(&veh.id, speed, emergency);
-                continue;
-            }
-            let mode = if matches!(command, SpeedCommand::Emergency(_)) {
-                SPEED_MODE_EMERGENCY
-            } else {
-                SPEED_MODE_IGNORE_JUNCTION
-            };
-            if mode != tr.last_mode {
-                sim.set_speed_mode(&veh.id, mode).map_err(sumo_err(t))?;
-                tr.last_mode = mode;
-            }
-            let want = match command {
-                SpeedCommand::Cruise | SpeedCommand::Released => None,
-                // SUMO would stop it within the step (its deceleration limit is off for an
-                // emergency stop): brake it at the limit the scheduler counts on instead.
-                SpeedCommand::Emergency(v) if sc.emergency_stops == EmergencyStops::Physical => {
-                    Some(v.max(true_speed - cfg.limits.emergency_brake * sc.step_s))
-                }
-                SpeedCommand::Emergency(v) | SpeedCommand::Follow(v) | SpeedCommand::AtMost(v) => {
-                    Some(v)
-                }
-            };
-            if want != tr.last_speed {
-                sim.set_speed(&veh.id, want.map_or(-1.0, |x| frames.speed_to_net(x)))
-                    .map_err(sumo_err(t))?;
-                tr.last_speed = want;
-            }
         }
-        let decided = Instant::now();
-        if let (Some(w), Some(tb)) = (table_watch.as_mut(), table_cache.as_ref()) {
-            w.note_table(&store, tb);
+        let ps = match ready.next {
+            Next::Lease(ps) => ps,
+            Next::Command(command) => {
+                let r = actuate(
+                    &mut *self.sim,
+                    self.fleet.as_mut(),
+                    tr,
+                    &veh.id,
+                    command,
+                    cfg,
+                    frames,
+                    self.sc,
+                    truth.fix.speed,
+                );
+                self.tally.latency_ms(started);
+                return r.map_err(&sumo_err);
+            }
+        };
+        let d = self
+            .store
+            .step_cached(&mut a.table, &self.sched, now, &ps, 20, ops)
+            .map_err(store_err)?;
+        self.tally.latency_ms(started);
+        self.tally.decision(&d);
+        if self.trace.decisions {
+            let traced = Traced {
+                t,
+                id: &veh.id,
+                period: &period,
+                true_s: truth.s_measured,
+                true_speed: truth.fix.speed,
+            };
+            trace_decision(
+                self.monitor,
+                self.trace,
+                &self.sched,
+                &traced,
+                &d,
+                &mut a.table_dumped,
+                &mut self.spans_traced,
+            );
         }
-        if !batch.is_empty() {
-            store
-                .publish_many(&batch, &mut ops)
-                .map_err(|source| RunError::Store {
-                    run: v.name.clone(),
-                    t,
+        let command = agent.decided(&period, &d);
+        actuate(
+            &mut *self.sim,
+            self.fleet.as_mut(),
+            tr,
+            &veh.id,
+            command,
+            cfg,
+            frames,
+            self.sc,
+            truth.fix.speed,
+        )
+        .map_err(&sumo_err)
+    }
+
+    /// The simulated QCars one step in rapier, with what SUMO moves (and the obstacles
+    /// present) mirrored into it; each QCar's pose back into SUMO, keeping its route.
+    fn physics(&mut self, d: &StepData) -> Result<(), RunError> {
+        let Some(f) = self.fleet.as_mut() else {
+            return Ok(());
+        };
+        let others: Vec<_> = d
+            .footprints
+            .iter()
+            .filter(|s| !f.has(&s.id))
+            .chain(&d.obstacles_now)
+            .cloned()
+            .collect();
+        f.mirror(&others);
+        for (a, b, _) in f.step(self.sc.step_s) {
+            self.tally.physics_contact(&a, &b, self.t);
+        }
+        let head = self.sched.config().v2v_footprint.head;
+        for id in f.ids() {
+            let (pos, dir) = f.pose(&id).expect("a QCar in the fleet has a pose");
+            let (x, y, angle) = self.geo.frames.ix_to_vehicle(pos, dir, head);
+            self.sim
+                .move_to_xy(&id, None, x, y, angle, 1)
+                .map_err(|source| RunError::Sumo {
+                    run: self.v.name.clone(),
+                    t: self.t,
                     source,
                 })?;
         }
-        if let Some(f) = fleet.as_mut() {
-            // What SUMO moves (and the obstacles present) into rapier; physics one step;
-            // each QCar's pose back into SUMO, keeping its route.
-            let others: Vec<_> = footprints
-                .iter()
-                .filter(|s| !f.has(&s.id))
-                .chain(&obstacles_now)
-                .cloned()
-                .collect();
-            f.mirror(&others);
-            for (a, b, _) in f.step(sc.step_s) {
-                physics_pairs.entry(pair(&a, &b)).or_insert(t);
-            }
-            for id in f.ids() {
-                let (pos, dir) = f.pose(&id).expect("a QCar in the fleet has a pose");
-                let (x, y, angle) = frames.ix_to_vehicle(pos, dir, v2v_head);
-                sim.move_to_xy(&id, "", 0, x, y, angle, 1)
-                    .map_err(sumo_err(t))?;
-            }
-        }
-        // leaseway's own collision check: every footprint against every other, around the
-        // crossroads (at the network's dead ends SUMO's walking areas overlap the road).
-        let near = |s: &crate::world::Shape| s.obb.center.norm() <= check_radius;
-        let shapes: Vec<_> = footprints
+        Ok(())
+    }
+
+    /// leaseway's own collision check: every footprint against every other, around the
+    /// crossroads (at the network's dead ends SUMO's walking areas overlap the road);
+    /// then who stood still when each new pair first touched.
+    fn check(&mut self, d: StepData) {
+        let radius = self.geo.check_radius;
+        let shapes: Vec<_> = d
+            .footprints
             .iter()
-            .filter(|s| near(s))
-            .chain(&obstacles_now)
+            .filter(|s| s.obb.center.norm() <= radius)
+            .chain(&d.obstacles_now)
             .cloned()
             .collect();
-        let overlaps = overlapping_pairs(&shapes);
-        for p in overlaps.kerb {
-            kerb_pairs.entry(p).or_insert(t);
-        }
-        for p in overlaps.collisions {
-            if trace && !footprint_pairs.contains_key(&p) {
-                // Where the two footprints were when they first touched.
-                for s in shapes.iter().filter(|s| s.id == p.0 || s.id == p.1) {
-                    let o = &s.obb;
-                    eprintln!(
-                        "footprint t={t:.1} {} centre ({:.2}, {:.2}) axis ({:.3}, {:.3}) half {:.2} x {:.2}",
-                        s.id, o.center.x, o.center.y, o.axis.x, o.axis.y, o.half_len, o.half_width
-                    );
-                }
-            }
-            footprint_pairs.entry(p).or_insert(t);
-        }
-        // Who stood still when a pair first touched: this step's speeds and the last
-        // step's (looked up only for a new pair; unknown, e.g. an obstacle, is moving).
-        let speed_in = |obs: &(Vec<VehicleObs>, Vec<PersonObs>), id: &str| {
-            obs.0
-                .iter()
-                .find(|v| v.id == id)
-                .map(|v| v.speed)
-                .or_else(|| obs.1.iter().find(|p| p.id == id).map(|p| p.speed))
-        };
-        let now_obs = (vehicles, persons);
-        for k in sumo_pairs
-            .keys()
-            .chain(footprint_pairs.keys())
-            .chain(physics_pairs.keys())
-        {
-            if !contact.contains_key(k) {
-                let stood = |id: &str| {
-                    [speed_in(&now_obs, id), speed_in(&obs_before, id)]
-                        .iter()
-                        .all(|v| v.is_some_and(|v| v.abs() < 0.1))
-                };
-                contact.insert(k.clone(), (stood(&k.0), stood(&k.1)));
-            }
-        }
-        obs_before = now_obs;
-        if let Some(limit) = trace_steps {
-            let ms = |a: Instant, b: Instant| b.duration_since(a).as_secs_f64() * 1e3;
-            let end = Instant::now();
-            if ms(step_began, end) > limit {
-                eprintln!("step t={t:.1}: {:.3} ms: sumo {:.3}, reads+perception {:.3}, bridge {:.3}, agents {:.3}, publish+physics+checks {:.3}", ms(step_began, end), ms(step_began, sumo_stepped), ms(sumo_stepped, perceived), ms(perceived, bridged), ms(bridged, decided), ms(decided, end));
-            }
-        }
-        // Every 16th step (a bar update cost 1% of a fast run); the bar draws at 20 Hz anyway.
-        if step % 16 == 0 {
-            bar.set_position(step);
-        }
-        if let Some(p) = pacer.as_mut() {
-            p.end();
-        }
-        if t > 1.0 && sim.min_expected().map_err(sumo_err(t))? == 0 {
-            break;
+        let trace = self.trace.decisions.then_some(self.monitor);
+        self.tally.footprints(&shapes, self.t, trace);
+        self.tally.contacts(d.vehicles, d.persons);
+    }
+
+    /// Where the time of a step over `limit` ms went.
+    fn trace_step(&self, c: &StepClock, limit: f64) {
+        let ms = |a: Instant, b: Instant| b.duration_since(a).as_secs_f64() * 1e3;
+        let end = Instant::now();
+        if ms(c.began, end) > limit {
+            self.monitor.trace(&format!(
+                "step t={:.1}: {:.3} ms: sumo {:.3}, reads+perception {:.3}, bridge {:.3}, agents+publish {:.3}, physics+checks {:.3}",
+                self.t,
+                ms(c.began, end),
+                ms(c.began, c.sumo),
+                ms(c.sumo, c.perceived),
+                ms(c.perceived, c.bridged),
+                ms(c.bridged, c.decided),
+                ms(c.decided, end)
+            ));
         }
     }
-    let final_table = if bridge.is_some() {
-        store.read(&mut ops).ok()
-    } else {
-        None
-    };
-    let physical = bridge
-        .as_mut()
-        .map(|b| b.finish(t, &store, final_table.as_ref()))
-        .unwrap_or_default();
-    sim.close().map_err(sumo_err(t))?;
-    drop(sim);
-    let trips =
-        leaseway_sumo::tripinfo::read(&out_dir.join("tripinfo.xml")).map_err(RunError::Input)?;
-    let veh_trips: Vec<_> = trips.iter().filter(|x| !x.person).collect();
-    let mean_delay_s = if veh_trips.is_empty() {
-        0.0
-    } else {
-        veh_trips.iter().map(|x| x.time_loss).sum::<f64>() / veh_trips.len() as f64
-    };
-    let v2v: Vec<&Tracked> = tracked
-        .values()
-        .filter(|x| x.kind == VehicleKind::V2v)
-        .collect();
-    let first = v2v.iter().filter_map(|x| x.entered).min();
-    let last = v2v.iter().filter_map(|x| x.exited).max();
-    let crossing_time_s = match (first, last) {
-        (Some(a), Some(b)) if v2v.iter().all(|x| x.exited.is_some()) => Some((b - a).secs()),
-        _ => None,
-    };
-    let mut all_pairs = footprint_pairs.clone();
-    for (k, v) in sumo_pairs.iter().chain(&physics_pairs) {
-        let e = all_pairs.entry(k.clone()).or_insert(*v);
-        *e = e.min(*v);
-    }
-    let mut physical = physical;
-    for p in &mut physical {
-        p.collisions = all_pairs
-            .keys()
-            .filter(|(a, b)| *a == p.id || *b == p.id)
-            .count();
-    }
-    latencies.sort_by(f64::total_cmp);
-    let pct = |q: f64| {
-        if latencies.is_empty() {
-            0.0
-        } else {
-            latencies[((latencies.len() - 1) as f64 * q).round() as usize]
+
+    /// `trace.decisions`: the pedestrians near the box and the non-V2V cars.
+    fn trace_others(&self, d: &StepData) {
+        let (t, frames) = (self.t, &self.geo.frames);
+        for x in &d.persons {
+            let at = frames.net_to_ix(x.x, x.y);
+            if at.norm() < self.geo.check_radius {
+                self.monitor.trace(&format!(
+                    "person t={t:.1} {} {} v={:.2} at ({:.2}, {:.2})",
+                    x.id, x.road, x.speed, at.x, at.y
+                ));
+            }
         }
-    };
-    leases.overlaps = overlap_set.len();
-    let bytes = ops.bytes_read + ops.bytes_written;
-    Ok(RunReport {
-        name: v.name.clone(),
-        junction: v.junction,
-        policy: if v.junction == Junction::Leaseway {
-            Some(v.policy.as_str().to_string())
+        for (x, q) in d.vehicles.iter().zip(&d.queued) {
+            if self.tracked[&x.id].kind != VehicleKind::V2v {
+                self.monitor.trace(&format!(
+                    "human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={q}",
+                    x.id,
+                    x.road,
+                    x.lane,
+                    x.speed,
+                    frames.net_to_ix(x.x, x.y),
+                ));
+            }
+        }
+    }
+
+    /// The physical cars' reports, SUMO closed, its tripinfo read: the report.
+    fn finish(mut self) -> Result<RunReport, RunError> {
+        let final_table = if self.bridge.is_some() {
+            self.store.read(&mut self.tally.ops).ok()
         } else {
             None
-        },
-        communication: v.communication,
-        backend: String::new(),
-        sim_seconds: t,
-        wall_seconds: wall.elapsed().as_secs_f64(),
-        // Vehicles that entered the network during the run, by kind.
-        vehicles: Vehicles {
-            v2v: v2v.len(),
-            non_v2v: tracked.len() - v2v.len(),
-            total: tracked.len(),
-        },
-        pedestrians: pedestrians_seen.len(),
-        arrived: veh_trips.len(),
-        demand_served: veh_trips.len() as f64 / tracked.len().max(1) as f64,
-        peak_vehicles_approaching: peak_approaching,
-        collisions: all_pairs.len(),
-        collisions_sumo: sumo_pairs.len(),
-        collisions_footprint: footprint_pairs.len(),
-        collisions_physics: physics_pairs.len(),
-        collisions_into_standing: all_pairs
-            .keys()
-            .filter(|k| matches!(contact.get(*k), Some((true, false) | (false, true))))
-            .count(),
-        qcars: fleet.as_ref().map(|f| f.reports()).unwrap_or_default(),
-        perception: sensing.as_ref().map(|s| s.report()),
-        physical,
-        realtime: pacer.as_ref().map(|p| p.report()),
-        braking: crate::report::Braking {
-            limit: cfg.limits.emergency_brake,
-            ..braking
-        },
-        kerb_contacts: kerb_pairs
-            .iter()
-            .filter(|(k, _)| !sumo_pairs.contains_key(*k) && !footprint_pairs.contains_key(*k))
-            .map(|((a, b), at)| format!("{a} x {b} at {at:.1} s"))
-            .collect(),
-        colliding_pairs: all_pairs
-            .into_iter()
-            .map(|((a, b), at)| {
-                let k = (a.clone(), b.clone());
-                let by: Vec<&str> = [
-                    ("sumo", &sumo_pairs),
-                    ("footprint", &footprint_pairs),
-                    ("physics", &physics_pairs),
-                ]
-                .iter()
-                .filter(|(_, m)| m.contains_key(&k))
-                .map(|(n, _)| *n)
-                .collect();
-                let by = by.join("+");
-                let stood = match contact.get(&k) {
-                    Some((true, false)) => format!("; {a} standing"),
-                    Some((false, true)) => format!("; {b} standing"),
-                    Some((true, true)) => "; both standing".to_string(),
-                    _ => String::new(),
-                };
-                format!("{a} x {b} at {at:.1} s ({by}{stood})")
-            })
-            .collect(),
-        mean_delay_s,
-        throughput_veh_per_h: if t > 0.0 {
-            veh_trips.len() as f64 * 3600.0 / t
-        } else {
-            0.0
-        },
-        crossing_time_s,
-        first_entry_s: first.map(|x| x.secs()),
-        last_exit_s: last.map(|x| x.secs()),
-        leases,
-        comm: Comm {
-            bytes_per_vehicle_per_s: if agent_seconds > 0.0 {
-                bytes as f64 / agent_seconds
-            } else {
-                0.0
-            },
-            etcd_ops: ops.total(),
-            txns: ops.txns,
-            conflicts: ops.conflicts,
-            latency_ms: Latency {
-                p50: pct(0.5),
-                p99: pct(0.99),
-            },
-        },
-        lease_saving_vs_lock: None,
-    })
+        };
+        let physical = self
+            .bridge
+            .as_mut()
+            .map(|b| b.finish(self.t, &self.store, final_table.as_ref()))
+            .unwrap_or_default();
+        self.sim.close().map_err(self.sumo_err())?;
+        let trips = leaseway_sumo::tripinfo::read(&self.out_dir.join("tripinfo.xml"))
+            .map_err(RunError::Input)?;
+        let ends = crate::tally::RunEnds {
+            v: self.v,
+            t: self.t,
+            wall_seconds: self.wall.elapsed().as_secs_f64(),
+            emergency_brake: self.sched.config().limits.emergency_brake,
+            qcars: self.fleet.as_ref().map(|f| f.reports()).unwrap_or_default(),
+            perception: self.sensing.as_ref().map(|s| s.report()),
+            physical,
+            realtime: self.pacer.as_ref().map(|p| p.report()),
+        };
+        Ok(self.tally.report(&self.tracked, &trips, ends))
+    }
 }
 
-/// One agent's decision, for `LEASEWAY_TRACE`.
+impl Geometry {
+    fn of(sc: &Scenario, ix: &Intersection, net: NetInfo) -> Geometry {
+        let lab = sc.scale == Scale::Lab;
+        let frames = net.frames(if lab { 10.0 } else { 1.0 });
+        let crosswalks = if ix.spec.crosswalks {
+            ix.spec.crosswalk_width
+        } else {
+            0.0
+        };
+        Geometry {
+            net,
+            frames,
+            range: sc
+                .perception_range_m
+                .unwrap_or(if lab { 3.0 } else { 60.0 }),
+            check_radius: ix.spec.half() + crosswalks + 0.3 * ix.spec.arm_length,
+            buildings: if sc.buildings {
+                corner_buildings(ix, if lab { 0.1 } else { 3.0 })
+            } else {
+                Vec::new()
+            },
+            k: if lab { 1.0 } else { 10.0 },
+        }
+    }
+}
+
+/// A SUMO failure of run `run` at `t`.
+fn sumo_err(run: &str, t: f64) -> impl Fn(SumoError) -> RunError + '_ {
+    move |source| RunError::Sumo {
+        run: run.to_string(),
+        t,
+        source,
+    }
+}
+
+/// Per vehicle: whether another car is nearer the box in its approach lane. (The
+/// nearest distance to the centre on each approach lane: some other car in the lane is
+/// nearer exactly when that minimum is below one's own.)
+fn queued_in_lane(vehicles: &[VehicleObs], geo: &Geometry) -> Vec<bool> {
+    let mut nearest: rustc_hash::FxHashMap<(&str, i32), f64> = Default::default();
+    for o in vehicles
+        .iter()
+        .filter(|o| geo.net.incoming.contains_key(&o.road))
+    {
+        let d = geo.frames.net_to_ix(o.x, o.y).norm();
+        nearest
+            .entry((o.road.as_str(), o.lane))
+            .and_modify(|m| *m = m.min(d))
+            .or_insert(d);
+    }
+    vehicles
+        .iter()
+        .map(|x| {
+            nearest
+                .get(&(x.road.as_str(), x.lane))
+                .is_some_and(|&m| m < geo.frames.net_to_ix(x.x, x.y).norm())
+        })
+        .collect()
+}
+
+/// What car `id` at `pos` perceives this step: what its sensors report, or the truth in
+/// range and line of sight.
+fn perceived_by<'s>(
+    geo: &Geometry,
+    ix: &Intersection,
+    d: &'s StepData,
+    seen_parts: &'s [OnceCell<Vec<Participant>>],
+    id: &str,
+    pos: Vec2,
+) -> Vec<Perceived<'s>> {
+    let mine_idx = d
+        .observed_by
+        .as_ref()
+        .map(|b| b.get(id).cloned().unwrap_or_default());
+    let sees = |j: usize, o: &Seen| match &mine_idx {
+        Some(set) => set.contains(&j),
+        None => visible(pos, o.pos, geo.range, &geo.buildings),
+    };
+    d.seen
+        .iter()
+        .zip(seen_parts)
+        .enumerate()
+        .filter(|(j, (o, _))| sees(*j, o))
+        .map(|(_, (o, parts))| Perceived {
+            object: o,
+            participants: parts.get_or_init(|| participants(ix, o)),
+        })
+        .collect()
+}
+
+/// A connected car without communication drives through at its speed, trusting nobody
+/// comes; a QCar is handed back to SUMO once through.
+fn drive_blind(
+    sim: &mut dyn SumoBackend,
+    fleet: Option<&mut QcarFleet>,
+    tr: &mut Tracked,
+    truth: &Period,
+    cfg: &SchedulerConfig,
+    frames: &Frames,
+) -> Result<(), SumoError> {
+    let id = tr.pid.as_str().to_string();
+    match fleet {
+        Some(f) if tr.owner == Owner::Qcar => {
+            f.command(&id, cfg.limits.v_max, false);
+            if truth.phase == Phase::PostCrossing {
+                f.release(&id);
+                tr.owner = Owner::Sumo;
+                tr.released = true;
+                sim.set_speed(&id, Speed::HandBack)?;
+            }
+        }
+        _ if tr.last_speed.is_none() => {
+            sim.set_speed(&id, Speed::Set(frames.speed_to_net(cfg.limits.v_max)))?;
+            tr.last_speed = Some(cfg.limits.v_max);
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// A connected car's speed command into SUMO or its QCar.
+#[allow(clippy::too_many_arguments)]
+fn actuate(
+    sim: &mut dyn SumoBackend,
+    fleet: Option<&mut QcarFleet>,
+    tr: &mut Tracked,
+    id: &str,
+    command: SpeedCommand,
+    cfg: &SchedulerConfig,
+    frames: &Frames,
+    sc: &Scenario,
+    true_speed: f64,
+) -> Result<(), SumoError> {
+    let v_max = cfg.limits.v_max;
+    if command == SpeedCommand::Released {
+        // Lease cancelled after crossing: hand the car back to SUMO.
+        tr.released = true;
+        if let (Some(f), Owner::Qcar) = (fleet, tr.owner) {
+            f.release(id);
+            tr.owner = Owner::Sumo;
+        }
+        return sim.set_speed(id, Speed::HandBack);
+    }
+    if let (Some(f), Owner::Qcar) = (fleet, tr.owner) {
+        let (speed, emergency) = match command {
+            SpeedCommand::Cruise | SpeedCommand::Released => (v_max, false),
+            SpeedCommand::AtMost(v) => (v.min(v_max), false),
+            SpeedCommand::Emergency(v) => (v, true),
+            SpeedCommand::Follow(v) => (v, false),
+        };
+        f.command(id, speed, emergency);
+        return Ok(());
+    }
+    if !matches!(command, SpeedCommand::AtMost(_)) {
+        let mode = if matches!(command, SpeedCommand::Emergency(_)) {
+            SPEED_MODE_EMERGENCY
+        } else {
+            SPEED_MODE_IGNORE_JUNCTION
+        };
+        if Some(mode) != tr.last_mode {
+            sim.set_speed_mode(id, mode)?;
+            tr.last_mode = Some(mode);
+        }
+    }
+    let want = match command {
+        // Nothing to lease yet: SUMO drives it (car following at its top speed), capped
+        // so that it can stop at the line if it is still without a lease.
+        SpeedCommand::AtMost(cap) => (cap < v_max).then_some(cap),
+        SpeedCommand::Cruise | SpeedCommand::Released => None,
+        // SUMO would stop it within the step (its deceleration limit is off for an
+        // emergency stop): brake it at the limit the scheduler counts on instead.
+        SpeedCommand::Emergency(v) if sc.emergency_stops == EmergencyStops::Physical => {
+            Some(v.max(true_speed - cfg.limits.emergency_brake * sc.step_s))
+        }
+        SpeedCommand::Emergency(v) | SpeedCommand::Follow(v) => Some(v),
+    };
+    if want != tr.last_speed {
+        let speed = want.map_or(Speed::HandBack, |x| Speed::Set(frames.speed_to_net(x)));
+        sim.set_speed(id, speed)?;
+        tr.last_speed = want;
+    }
+    Ok(())
+}
+
+/// One agent's decision, for `trace.decisions`.
 struct Traced<'a> {
     t: f64,
     id: &'a str,
@@ -1112,10 +1198,11 @@ struct Traced<'a> {
     true_speed: f64,
 }
 
-/// `LEASEWAY_TRACE`: an agent's decision on stderr; once per car its blocks along its
-/// path; with `LEASEWAY_TRACE_TABLE=T[@ID]`, the table after the first (or ID's)
-/// decision at T.
+/// An agent's decision as a trace line; once per car its blocks along its path; with
+/// `trace.table_at`, the table after the first (or the named car's) decision at that time.
 fn trace_decision(
+    monitor: &dyn Monitor,
+    opts: &TraceOptions,
     sched: &Scheduler,
     x: &Traced,
     d: &Decision,
@@ -1123,12 +1210,10 @@ fn trace_decision(
     spans_traced: &mut BTreeSet<String>,
 ) {
     let (ix, me, t) = (sched.intersection(), &x.period.me, x.t);
-    if std::env::var("LEASEWAY_TRACE_TABLE").is_ok_and(|x| {
-        let (at, who) = x.split_once('@').unwrap_or((&x, ""));
-        at.parse::<f64>().is_ok_and(|at| (t - at).abs() < 0.05)
-            && (who.is_empty() || who == &*me.id.0)
-    }) && !std::mem::replace(table_dumped, true)
-    {
+    let dump = opts.table_at.as_ref().is_some_and(|(at, who)| {
+        (t - at).abs() < 0.05 && who.as_ref().is_none_or(|w| w == &*me.id.0)
+    });
+    if dump && !std::mem::replace(table_dumped, true) {
         for (bi, b) in d.table.blocks.iter().enumerate() {
             let ls: Vec<String> = b
                 .leases
@@ -1143,7 +1228,7 @@ fn trace_decision(
                     )
                 })
                 .collect();
-            eprintln!("table {} {}", ix.blocks[bi].name, ls.join(" "));
+            monitor.trace(&format!("table {} {}", ix.blocks[bi].name, ls.join(" ")));
         }
     }
     if spans_traced.insert(me.id.0.to_string()) {
@@ -1157,10 +1242,10 @@ fn trace_decision(
                 )
             })
             .collect();
-        eprintln!("spans {} {:?} {}", me.id, me.path, sp.join(" "));
+        monitor.trace(&format!("spans {} {:?} {}", me.id, me.path, sp.join(" ")));
     }
     if let Some(cmd) = d.commands.iter().find(|c| c.id == me.id) {
-        eprintln!(
+        monitor.trace(&format!(
             "trace t={t:.1} {} s={:.3} v={:.3} (true s={:.3} v={:.3}) cmd={:.3} {:?} {:?} {:?} events {:?}",
             x.id,
             me.s,
@@ -1175,6 +1260,6 @@ fn trace_decision(
                 .iter()
                 .map(|e| format!("{}:{:?}", e.owner.0, e.kind))
                 .collect::<Vec<_>>()
-        );
+        ));
     }
 }

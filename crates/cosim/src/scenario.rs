@@ -272,14 +272,14 @@ pub struct Scenario {
     #[serde(default)]
     pub obstacle: Vec<ObstacleSpec>,
     /// Simulated QCars (lab scale: the connected cars are QCars unless `simulate = false`).
-    pub qcar: Option<crate::qcars::QcarSpec>,
+    pub qcar: Option<crate::spec::QcarSpec>,
     /// Where agents' surroundings come from: ground truth (default) or simulated sensors.
     #[serde(default)]
-    pub perception: crate::sensing::PerceptionSpec,
+    pub perception: crate::spec::PerceptionSpec,
     /// Physical cars that join through `leaseway agent` (hardware in the loop); a run
     /// with any is paced to the wall clock.
     #[serde(default)]
-    pub physical: Vec<crate::physical::PhysicalSpec>,
+    pub physical: Vec<crate::spec::PhysicalSpec>,
     /// Pace every step to the wall clock (on whenever there are physical cars).
     #[serde(default)]
     pub realtime: bool,
@@ -436,11 +436,11 @@ impl Scenario {
     }
 
     /// The QCar set-up when the connected cars are simulated QCars (lab scale).
-    pub fn simulated_qcars(&self) -> Option<crate::qcars::QcarSpec> {
+    pub fn simulated_qcars(&self) -> Option<crate::spec::QcarSpec> {
         match (&self.qcar, self.scale) {
             (Some(q), _) if !q.simulate => None,
             (Some(q), Scale::Lab) => Some(q.clone()),
-            (None, Scale::Lab) => Some(crate::qcars::QcarSpec::default()),
+            (None, Scale::Lab) => Some(crate::spec::QcarSpec::default()),
             _ => None,
         }
     }
@@ -497,8 +497,8 @@ impl Scenario {
         }
         for (i, v) in self.demand.vehicle.iter().enumerate() {
             let at = format!("demand.vehicle[{i}] ({})", v.id);
-            crate::demand::side(&v.from).map_err(|e| format!("{at}: from: {e}"))?;
-            crate::demand::turn(&v.turn).map_err(|e| format!("{at}: turn: {e}"))?;
+            crate::spec::side(&v.from).map_err(|e| format!("{at}: from: {e}"))?;
+            crate::spec::turn(&v.turn).map_err(|e| format!("{at}: turn: {e}"))?;
             if v.depart_s < 0.0 || v.depart_pos_m < 0.0 {
                 return Err(format!(
                     "{at}: depart_s and depart_pos_m must not be negative"
@@ -579,8 +579,8 @@ impl Scenario {
         }
         for (i, p) in self.physical.iter().enumerate() {
             let at = format!("physical[{i}] ({})", p.id);
-            crate::demand::side(&p.from).map_err(|e| format!("{at}: from: {e}"))?;
-            crate::demand::turn(&p.turn).map_err(|e| format!("{at}: turn: {e}"))?;
+            crate::spec::side(&p.from).map_err(|e| format!("{at}: from: {e}"))?;
+            crate::spec::turn(&p.turn).map_err(|e| format!("{at}: turn: {e}"))?;
             if !(p.lost_after_s > 0.0 && p.lost_after_s.is_finite()) {
                 return Err(format!(
                     "{at}: lost_after_s must be a positive number of seconds"

@@ -11,6 +11,7 @@
 //! The default (`mode = "truth"`) hands agents SUMO's ground truth within range and line
 //! of sight, so the cost of imperfect perception is one scenario switch away.
 
+pub use crate::spec::{PerceptionMode, PerceptionSpec};
 use crate::world::Shape;
 use leaseway_agent::{seen_of, Seen};
 use leaseway_core::{
@@ -19,101 +20,13 @@ use leaseway_core::{
 };
 use leaseway_perception::fusion::FusionStats;
 use leaseway_perception::{
-    CameraRig, FusionConfig, LidarSpec, ObjectClass, Scene, SceneBody, Sensors, Tracker,
-    TrackerConfig, TrackingMetrics, TruthObject,
+    CameraRig, FusionConfig, ObjectClass, Scene, SceneBody, Sensors, Tracker, TrackerConfig,
+    TrackingMetrics, TruthObject,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;
-
-/// Where agents' surroundings come from.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PerceptionMode {
-    /// SUMO's ground truth within range and line of sight.
-    #[default]
-    Truth,
-    /// Simulated lidar + cameras, fusion, tracking.
-    Sensors,
-}
-
-/// The `[perception]` table of a scenario. Lengths are lab-scale (the QCar's sensors)
-/// and multiplied by 10 at city scale.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PerceptionSpec {
-    /// truth or sensors.
-    pub mode: PerceptionMode,
-    /// Perception frames per second (the paper: 10).
-    pub rate_hz: f64,
-    /// The lidar.
-    pub lidar: LidarSpec,
-    /// Chance a visible object is missed by the detector in a frame.
-    pub miss_rate: f64,
-    /// Expected false boxes per camera per frame.
-    pub false_positive_rate: f64,
-    /// Box edge noise, pixels.
-    pub pixel_noise: f64,
-    /// Error of each camera's true pixel line against the nominal one perception uses:
-    /// degrees of bias (an uncalibrated camera).
-    pub camera_bias_error_deg: f64,
-}
-
-impl Default for PerceptionSpec {
-    fn default() -> Self {
-        let rig = CameraRig::qcar(1.0);
-        PerceptionSpec {
-            mode: PerceptionMode::Truth,
-            rate_hz: 10.0,
-            lidar: LidarSpec::default(),
-            miss_rate: rig.miss_rate,
-            false_positive_rate: rig.false_positive_rate,
-            pixel_noise: rig.pixel_noise,
-            camera_bias_error_deg: 0.0,
-        }
-    }
-}
-
-impl PerceptionSpec {
-    /// Refuses values the sensors cannot have.
-    pub fn validate(&self, step_s: f64) -> Result<(), String> {
-        let unit = |name: &str, x: f64| {
-            if (0.0..=1.0).contains(&x) {
-                Ok(())
-            } else {
-                Err(format!("perception.{name} must be in [0, 1], got {x}"))
-            }
-        };
-        unit("miss_rate", self.miss_rate)?;
-        unit("lidar.dropout", self.lidar.dropout)?;
-        if !(self.false_positive_rate >= 0.0 && self.false_positive_rate.is_finite()) {
-            return Err(format!(
-                "perception.false_positive_rate must be >= 0, got {}",
-                self.false_positive_rate
-            ));
-        }
-        if !(self.rate_hz > 0.0 && self.rate_hz <= 1.0 / step_s + 1e-9) {
-            return Err(format!(
-                "perception.rate_hz must be in (0, 1/step_s = {}], got {}",
-                1.0 / step_s,
-                self.rate_hz
-            ));
-        }
-        if self.lidar.points < 8
-            || !(self.lidar.range_m > self.lidar.min_range_m && self.lidar.min_range_m >= 0.0)
-        {
-            return Err(format!("perception.lidar: need points >= 8 and range_m > min_range_m >= 0, got {} points, {}..{} m", self.lidar.points, self.lidar.min_range_m, self.lidar.range_m));
-        }
-        if !(self.pixel_noise >= 0.0
-            && self.lidar.noise_m >= 0.0
-            && self.camera_bias_error_deg.is_finite())
-        {
-            return Err("perception: noise values must be >= 0".into());
-        }
-        Ok(())
-    }
-}
 
 /// What perception did over a run (report.json `perception`).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]

@@ -43,14 +43,41 @@ pub struct Tracked {
     pub released: bool,
     /// The last speed sent to SUMO (None: SUMO's own).
     pub last_speed: Option<f64>,
-    /// The last speed mode sent.
-    pub last_mode: i32,
+    /// The last speed mode sent (None: SUMO's default, never set).
+    pub last_mode: Option<i32>,
     /// Time and arc length at the previous step (connected cars).
     pub prev: Option<(f64, f64)>,
     /// Speed at the previous step (connected cars), m/s in the intersection frame.
     pub prev_speed: Option<f64>,
     /// Its lane is kept from here on (a connected car near its zone: a lease is per lane).
     pub lane_kept: bool,
+}
+
+impl Tracked {
+    /// A vehicle seen for the first time.
+    pub fn new(
+        pid: ParticipantId,
+        kind: VehicleKind,
+        owner: Owner,
+        movement: Option<(Approach, Turn)>,
+        agent: Option<leaseway_agent::LeaseAgent>,
+    ) -> Tracked {
+        Tracked {
+            pid,
+            kind,
+            owner,
+            movement,
+            agent,
+            entered: None,
+            exited: None,
+            released: false,
+            last_speed: None,
+            last_mode: None,
+            prev: None,
+            prev_speed: None,
+            lane_kept: false,
+        }
+    }
 }
 
 /// An object's footprint for the overlap check, in the intersection frame.

@@ -2,7 +2,9 @@
 //! wheel), no Python in between: every verb is the shim's (see `shim.rs`).
 
 use crate::shim::{self, Over, ShimSumo};
-use leaseway_sumo::{CollisionObs, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs};
+use leaseway_sumo::{
+    CollisionObs, PersonObs, Speed, SumoBackend, SumoError, SumoLaunch, VehicleObs,
+};
 use std::path::Path;
 
 /// A running SUMO inside this process through libsumo's C++ API. One per process (libsumo

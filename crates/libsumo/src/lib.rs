@@ -13,7 +13,9 @@ mod shim;
 pub use cpp::LibsumoCppBackend;
 
 use leaseway_sumo::launch::find_venv;
-use leaseway_sumo::{CollisionObs, PersonObs, SumoBackend, SumoError, SumoLaunch, VehicleObs};
+use leaseway_sumo::{
+    CollisionObs, PersonObs, Speed, SumoBackend, SumoError, SumoLaunch, VehicleObs,
+};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 use pyo3::{intern, Py, PyAny};

@@ -13,7 +13,9 @@
 //! Each shim is loaded with `RTLD_LOCAL`, so the C++ SUMO and the Python libsumo's copy can
 //! live in one process (the benchmark runs both) without binding to each other's symbols.
 
-use leaseway_sumo::{CollisionObs, FixedInfo, PersonObs, SumoError, SumoLaunch, VehicleObs};
+use leaseway_sumo::{
+    lane_to_sumo, CollisionObs, FixedInfo, PersonObs, Speed, SumoError, SumoLaunch, VehicleObs,
+};
 use libloading::os::unix::{Library, RTLD_LOCAL, RTLD_NOW};
 use std::ffi::{c_char, c_double, c_int, CStr, CString};
 use std::path::{Path, PathBuf};
@@ -362,10 +364,10 @@ impl ShimSumo {
         self.shim.check(rc, || "vehicle.add".into())
     }
 
-    pub(crate) fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
+    pub(crate) fn set_speed(&mut self, vehicle: &str, speed: Speed) -> Result<(), SumoError> {
         let id = c(vehicle)?;
         // SAFETY: a valid C string.
-        let rc = unsafe { (self.shim.set_speed)(id.as_ptr(), speed) };
+        let rc = unsafe { (self.shim.set_speed)(id.as_ptr(), speed.to_sumo()) };
         self.shim
             .check(rc, || format!("vehicle.setSpeed({vehicle})"))
     }
@@ -393,13 +395,13 @@ impl ShimSumo {
     pub(crate) fn move_to_xy(
         &mut self,
         vehicle: &str,
-        edge: &str,
-        lane: i32,
+        lane: Option<(&str, i32)>,
         x: f64,
         y: f64,
         angle: f64,
         keep_route: i32,
     ) -> Result<(), SumoError> {
+        let (edge, lane) = lane_to_sumo(lane);
         let (id, e) = (c(vehicle)?, c(edge)?);
         // SAFETY: valid C strings.
         let rc = unsafe {
@@ -473,7 +475,7 @@ macro_rules! shim_verbs {
             self.$field
                 .add_vehicle(id, route, vtype, depart_lane, depart_speed)
         }
-        fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
+        fn set_speed(&mut self, vehicle: &str, speed: Speed) -> Result<(), SumoError> {
             self.$field.set_speed(vehicle, speed)
         }
         fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError> {
@@ -485,15 +487,14 @@ macro_rules! shim_verbs {
         fn move_to_xy(
             &mut self,
             vehicle: &str,
-            edge: &str,
-            lane: i32,
+            lane: Option<(&str, i32)>,
             x: f64,
             y: f64,
             angle: f64,
             keep_route: i32,
         ) -> Result<(), SumoError> {
             self.$field
-                .move_to_xy(vehicle, edge, lane, x, y, angle, keep_route)
+                .move_to_xy(vehicle, lane, x, y, angle, keep_route)
         }
         fn collisions(&mut self) -> Result<Vec<CollisionObs>, SumoError> {
             self.$field.collisions()

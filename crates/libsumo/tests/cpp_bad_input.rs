@@ -2,7 +2,7 @@
 //! an abort of the process; and after a refused start a good one still works.
 
 use leaseway_libsumo::LibsumoCppBackend;
-use leaseway_sumo::{find_sumo_home, SumoBackend, SumoError, SumoLaunch};
+use leaseway_sumo::{find_sumo_home, Speed, SumoBackend, SumoError, SumoLaunch};
 use std::path::PathBuf;
 
 fn launch(dir: &std::path::Path, net: PathBuf) -> SumoLaunch {
@@ -48,7 +48,7 @@ fn a_broken_network_is_an_error_and_sumo_can_start_again() {
     assert!((t - 0.1).abs() < 1e-9, "one step is 0.1 s, got {t}");
     assert_eq!(sumo.vehicles().unwrap().len(), 1, "v0 departed");
     // A command SUMO refuses is a Refused error naming the command.
-    match sumo.set_speed("no-such-car", 3.0) {
+    match sumo.set_speed("no-such-car", Speed::Set(3.0)) {
         Err(SumoError::Refused { command, .. }) => assert!(command.contains("no-such-car")),
         other => panic!("expected a refusal, got {other:?}"),
     }

@@ -4,7 +4,7 @@
 //! the C++ one each; that both live in one process, one after the other, is tested too).
 
 use leaseway_libsumo::{LibsumoBackend, LibsumoCppBackend};
-use leaseway_sumo::{find_sumo_home, SumoBackend, SumoLaunch, SPEED_MODE_IGNORE_JUNCTION};
+use leaseway_sumo::{find_sumo_home, Speed, SumoBackend, SumoLaunch, SPEED_MODE_IGNORE_JUNCTION};
 use std::path::PathBuf;
 
 fn launch(tag: &str) -> SumoLaunch {
@@ -46,7 +46,7 @@ fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
             if v.id.ends_with(".0") || v.id.ends_with(".3") {
                 sumo.set_speed_mode(&v.id, SPEED_MODE_IGNORE_JUNCTION)
                     .unwrap();
-                sumo.set_speed(&v.id, 6.0).unwrap();
+                sumo.set_speed(&v.id, Speed::Set(6.0)).unwrap();
             }
         }
         if k == 100 {
@@ -56,7 +56,7 @@ fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
         if k == 120 {
             log.push(format!("{:?}", sumo.route("extra").unwrap()));
             // An external vehicle placed by leaseway (as a physical car would be).
-            sumo.move_to_xy("extra", "S2C", 1, 4.8, -100.0, 0.0, 1)
+            sumo.move_to_xy("extra", Some(("S2C", 1)), 4.8, -100.0, 0.0, 1)
                 .unwrap();
         }
         if k == 121 {

@@ -5,9 +5,93 @@
 //! co-simulation's publishing time with the in-memory store.
 //!
 //! Reading them back stays with serde (`BlockDoc`, `VehicleState`, ... derive it).
+//! The documents themselves are defined here, beside their encoders.
 
-use crate::table::{SurroundingObject, VehicleState};
-use leaseway_core::{Lease, ParticipantKind, Phase};
+use leaseway_core::{Lease, ParticipantKind, Phase, Time};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// `{prefix}/clock`: where the intersection's time base is served, and whether the run
+/// that serves it is still going.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClockDoc {
+    /// UDP address of the time server (`leaseway-clock`).
+    pub addr: String,
+    /// False once the run has ended: agents stop.
+    pub running: bool,
+    /// The run's step, s.
+    pub step_s: f64,
+}
+
+/// `{prefix}/traffic`: the non-V2V cars and pedestrians a co-simulation has in and near
+/// the crossroads, for the agents of physical cars (they are in nobody's surroundings
+/// on the mat). Rewritten whole each step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrafficDoc {
+    /// Step time, ms on the intersection's time base.
+    pub time: Time,
+    /// The objects.
+    pub objects: Vec<TrafficObject>,
+}
+
+/// One object of [`TrafficDoc`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrafficObject {
+    /// SUMO's id (also the owner of its priority leases).
+    pub id: String,
+    /// `non-v2v`, `pedestrian` or `obstacle`.
+    pub kind: leaseway_core::ParticipantKind,
+    /// Reference point, intersection frame, metres.
+    pub location: [f64; 2],
+    /// Velocity, m/s.
+    pub speed: [f64; 2],
+}
+
+/// One block's document.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockDoc {
+    /// The block's name.
+    pub block: String,
+    /// Its leases, sorted by start.
+    pub leases: Arc<Vec<Lease>>,
+}
+
+/// A car's published state (the paper's `state`: metadata and dynamics).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VehicleState {
+    /// Name.
+    pub name: String,
+    /// `v2v`, `non-v2v` or `pedestrian`.
+    pub kind: leaseway_core::ParticipantKind,
+    /// Position in the intersection frame, metres.
+    pub location: [f64; 2],
+    /// Velocity, m/s.
+    pub speed: [f64; 2],
+    /// Heading, radians counter-clockwise from east.
+    pub heading: f64,
+    /// Path name.
+    pub path: String,
+    /// Arc length along the path.
+    pub s: f64,
+    /// `planning`, `crossing` or `post-crossing`.
+    pub stage: leaseway_core::Phase,
+    /// When this state was measured, ms on the intersection's time base.
+    pub time: Time,
+}
+
+/// One object a car perceives.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SurroundingObject {
+    /// `non-v2v` or `pedestrian`.
+    pub kind: leaseway_core::ParticipantKind,
+    /// Position, metres.
+    pub location: [f64; 2],
+    /// Velocity, m/s.
+    pub speed: [f64; 2],
+    /// Time of the last detection, ms on the intersection's time base.
+    pub time: Time,
+}
 
 /// The name serde gives a kind (`rename_all = "kebab-case"`), as a JSON string.
 fn kind_name(k: ParticipantKind) -> &'static [u8] {
@@ -158,7 +242,6 @@ pub(crate) fn block_doc(block: &str, leases: &[Lease]) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::table::BlockDoc;
     use leaseway_core::{ParticipantId, Time, Window};
     use rand::{Rng, SeedableRng};
     use std::sync::Arc;

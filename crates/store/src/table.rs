@@ -13,12 +13,15 @@
 //! mod revision of every block it read and rewrites: two cars racing for a block can
 //! never both win, and nobody's lease is overwritten (the original did get-modify-put).
 
+pub use crate::json::{
+    BlockDoc, ClockDoc, SurroundingObject, TrafficDoc, TrafficObject, VehicleState,
+};
 use crate::kv::{Guard, Kv, WatchEvent};
 use crate::StoreError;
 use leaseway_core::{
-    BlockId, BlockLeases, Decision, Intersection, Lease, LeaseTable, Participant, Scheduler, Time,
+    BlockId, BlockLeases, Decision, Intersection, LeaseTable, Participant, Scheduler, Time,
 };
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::sync::mpsc::Receiver;
 use std::sync::Arc;
 
@@ -67,88 +70,6 @@ impl Layout {
     pub fn traffic_key(&self) -> String {
         format!("{}/traffic", self.prefix)
     }
-}
-
-/// `{prefix}/clock`: where the intersection's time base is served, and whether the run
-/// that serves it is still going.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ClockDoc {
-    /// UDP address of the time server (`leaseway-clock`).
-    pub addr: String,
-    /// False once the run has ended: agents stop.
-    pub running: bool,
-    /// The run's step, s.
-    pub step_s: f64,
-}
-
-/// `{prefix}/traffic`: the non-V2V cars and pedestrians a co-simulation has in and near
-/// the crossroads, for the agents of physical cars (they are in nobody's surroundings
-/// on the mat). Rewritten whole each step.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrafficDoc {
-    /// Step time, ms on the intersection's time base.
-    pub time: Time,
-    /// The objects.
-    pub objects: Vec<TrafficObject>,
-}
-
-/// One object of [`TrafficDoc`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrafficObject {
-    /// SUMO's id (also the owner of its priority leases).
-    pub id: String,
-    /// `non-v2v`, `pedestrian` or `obstacle`.
-    pub kind: leaseway_core::ParticipantKind,
-    /// Reference point, intersection frame, metres.
-    pub location: [f64; 2],
-    /// Velocity, m/s.
-    pub speed: [f64; 2],
-}
-
-/// One block's document.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BlockDoc {
-    /// The block's name.
-    pub block: String,
-    /// Its leases, sorted by start.
-    pub leases: Arc<Vec<Lease>>,
-}
-
-/// A car's published state (the paper's `state`: metadata and dynamics).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct VehicleState {
-    /// Name.
-    pub name: String,
-    /// `v2v`, `non-v2v` or `pedestrian`.
-    pub kind: leaseway_core::ParticipantKind,
-    /// Position in the intersection frame, metres.
-    pub location: [f64; 2],
-    /// Velocity, m/s.
-    pub speed: [f64; 2],
-    /// Heading, radians counter-clockwise from east.
-    pub heading: f64,
-    /// Path name.
-    pub path: String,
-    /// Arc length along the path.
-    pub s: f64,
-    /// `planning`, `crossing` or `post-crossing`.
-    pub stage: leaseway_core::Phase,
-    /// When this state was measured, ms on the intersection's time base.
-    pub time: Time,
-}
-
-/// One object a car perceives.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SurroundingObject {
-    /// `non-v2v` or `pedestrian`.
-    pub kind: leaseway_core::ParticipantKind,
-    /// Position, metres.
-    pub location: [f64; 2],
-    /// Velocity, m/s.
-    pub speed: [f64; 2],
-    /// Time of the last detection, ms on the intersection's time base.
-    pub time: Time,
 }
 
 /// What a commit did.

@@ -125,19 +125,19 @@ pub trait SumoBackend {
         depart_lane: &str,
         depart_speed: &str,
     ) -> Result<(), SumoError>;
-    /// Commands a speed (m/s); negative hands control back to SUMO's model.
-    fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError>;
+    /// Commands a speed, or hands the speed back to SUMO's model.
+    fn set_speed(&mut self, vehicle: &str, speed: Speed) -> Result<(), SumoError>;
     /// SUMO's speed mode bit set (see SUMO's `setSpeedMode`).
     fn set_speed_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError>;
     /// SUMO's lane change mode bit set (see SUMO's `setLaneChangeMode`).
     fn set_lane_change_mode(&mut self, vehicle: &str, mode: i32) -> Result<(), SumoError>;
     /// Puts a vehicle at network `x, y` with SUMO heading `angle` (an external vehicle:
-    /// a physical car, or a rapier body). `keep_route` as in SUMO's `moveToXY`.
+    /// a physical car, or a rapier body), on `lane` (edge and index) when given, else
+    /// wherever SUMO finds it. `keep_route` as in SUMO's `moveToXY`.
     fn move_to_xy(
         &mut self,
         vehicle: &str,
-        edge: &str,
-        lane: i32,
+        lane: Option<(&str, i32)>,
         x: f64,
         y: f64,
         angle: f64,
@@ -149,6 +149,30 @@ pub trait SumoBackend {
     fn min_expected(&mut self) -> Result<i32, SumoError>;
     /// Ends the simulation (SUMO writes its output files).
     fn close(&mut self) -> Result<(), SumoError>;
+}
+
+/// A speed command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Speed {
+    /// This speed, m/s.
+    Set(f64),
+    /// SUMO's own car-following model decides again.
+    HandBack,
+}
+
+impl Speed {
+    /// As SUMO's `setSpeed` takes it (a negative speed hands back).
+    pub fn to_sumo(self) -> f64 {
+        match self {
+            Speed::Set(v) => v,
+            Speed::HandBack => -1.0,
+        }
+    }
+}
+
+/// `moveToXY`'s lane as SUMO takes it: an empty edge lets SUMO choose.
+pub fn lane_to_sumo(lane: Option<(&str, i32)>) -> (&str, i32) {
+    lane.unwrap_or(("", 0))
 }
 
 /// SUMO speed mode for a car that follows its leader and its own accel/decel limits but

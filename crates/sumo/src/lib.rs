@@ -14,7 +14,7 @@ pub mod traci;
 pub mod tripinfo;
 
 pub use backend::{
-    CollisionObs, FixedInfo, PersonObs, SumoBackend, SumoError, VehicleObs,
+    lane_to_sumo, CollisionObs, FixedInfo, PersonObs, Speed, SumoBackend, SumoError, VehicleObs,
     LANE_CHANGE_STRATEGIC_ONLY, SPEED_MODE_DEFAULT, SPEED_MODE_EMERGENCY,
     SPEED_MODE_IGNORE_JUNCTION,
 };

@@ -3,7 +3,7 @@
 //! Every getter of one step goes into one message, so reading 60 vehicles costs one
 //! loopback round trip, not 480.
 
-use crate::backend::{CollisionObs, PersonObs, SumoBackend, SumoError, VehicleObs};
+use crate::backend::{CollisionObs, PersonObs, Speed, SumoBackend, SumoError, VehicleObs};
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::process::Child;
@@ -593,13 +593,13 @@ impl SumoBackend for TraciBackend {
         self.flush().map(|_| ())
     }
 
-    fn set_speed(&mut self, vehicle: &str, speed: f64) -> Result<(), SumoError> {
+    fn set_speed(&mut self, vehicle: &str, speed: Speed) -> Result<(), SumoError> {
         // Sent with the next command that needs an answer (one round trip per step, not
         // one per car); an error is reported then, naming this command.
         self.queue_set(
             VAR_SPEED,
             vehicle,
-            &Value::Double(speed),
+            &Value::Double(speed.to_sumo()),
             format!("vehicle.setSpeed({vehicle})"),
         );
         Ok(())
@@ -628,13 +628,13 @@ impl SumoBackend for TraciBackend {
     fn move_to_xy(
         &mut self,
         vehicle: &str,
-        edge: &str,
-        lane: i32,
+        lane: Option<(&str, i32)>,
         x: f64,
         y: f64,
         angle: f64,
         keep_route: i32,
     ) -> Result<(), SumoError> {
+        let (edge, lane) = crate::backend::lane_to_sumo(lane);
         let v = Value::Compound(vec![
             Value::Str(edge.into()),
             Value::Int(lane),

@@ -4,7 +4,7 @@
 
 use leaseway_core::{Approach, BlockLayout, Intersection, IntersectionSpec, Turn};
 use leaseway_sumo::netfile::NetInfo;
-use leaseway_sumo::{find_sumo_home, SumoBackend, SumoLaunch};
+use leaseway_sumo::{find_sumo_home, Speed, SumoBackend, SumoLaunch};
 use std::path::PathBuf;
 
 fn repo() -> PathBuf {
@@ -55,7 +55,7 @@ fn traci_steps_reads_commands_and_sees_the_collision() {
     for id in ["a", "b"] {
         sumo.set_speed_mode(id, leaseway_sumo::SPEED_MODE_IGNORE_JUNCTION)
             .unwrap();
-        sumo.set_speed(id, 3.0).unwrap();
+        sumo.set_speed(id, Speed::Set(3.0)).unwrap();
     }
     let mut seen = Vec::new();
     for _ in 0..200 {
@@ -70,7 +70,7 @@ fn traci_steps_reads_commands_and_sees_the_collision() {
         "two cars driving through each other must collide"
     );
     // Setters travel with the next request; an error names the command that failed.
-    sumo.set_speed("nobody", 1.0).unwrap();
+    sumo.set_speed("nobody", Speed::Set(1.0)).unwrap();
     let err = sumo.step().unwrap_err().to_string();
     assert!(err.contains("setSpeed(nobody)"), "{err}");
     sumo.close().unwrap();
