@@ -16,6 +16,6 @@ pub mod stats;
 pub use agent::{
     approach_of, path_for, Fix, LeaseAgent, Next, Perceived, Period, Ready, SpeedCommand,
 };
-pub use matframe::{IntersectionFile, IxScale, MatFrame, SchedulerOverrides};
+pub use matframe::{FrameError, IntersectionFile, IxScale, MatFrame, SchedulerOverrides};
 pub use perceived::{participants, seen_of, Seen};
 pub use stand_in::{stand_in_name, stand_in_prefix};

@@ -168,32 +168,78 @@ impl Default for IntersectionFile {
     }
 }
 
+/// Why an intersection file cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum FrameError {
+    /// The file could not be read.
+    #[error("{}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// It is not valid TOML for an intersection file (the message names line and key).
+    #[error("{}: {source}", path.display())]
+    Syntax {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What the parser said.
+        source: toml::de::Error,
+    },
+    /// A value is out of range.
+    #[error("{0}")]
+    Invalid(String),
+    /// A value in a named file is out of range.
+    #[error("{}: {why}", path.display())]
+    InvalidIn {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        why: String,
+    },
+    /// The scheduler refuses the settings.
+    #[error("{0}")]
+    Scheduler(#[from] leaseway_core::Error),
+}
+
 impl IntersectionFile {
     /// Reads and checks a file; errors name the file and the field.
-    pub fn load(path: &Path) -> Result<IntersectionFile, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let f: IntersectionFile =
-            toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-        f.check().map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn load(path: &Path) -> Result<IntersectionFile, FrameError> {
+        let text = std::fs::read_to_string(path).map_err(|source| FrameError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let f: IntersectionFile = toml::from_str(&text).map_err(|source| FrameError::Syntax {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        f.check().map_err(|e| FrameError::InvalidIn {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        })?;
         Ok(f)
     }
 
     /// Checks the values (positive scale, known policy, finite numbers).
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), FrameError> {
         if !(self.frame.scale.is_finite() && self.frame.scale > 0.0) {
-            return Err(format!(
+            return Err(FrameError::Invalid(format!(
                 "frame.scale must be a positive number, got {}",
                 self.frame.scale
-            ));
+            )));
         }
         if !["lease", "lease-grid", "lock"].contains(&self.policy.as_str()) {
-            return Err(format!(
+            return Err(FrameError::Invalid(format!(
                 "policy must be lease, lease-grid or lock, got {:?}",
                 self.policy
-            ));
+            )));
         }
         if self.policy == "lease-grid" && !(1..=16).contains(&self.grid) {
-            return Err(format!("grid must be 1..16, got {}", self.grid));
+            return Err(FrameError::Invalid(format!(
+                "grid must be 1..16, got {}",
+                self.grid
+            )));
         }
         let finite = self
             .frame
@@ -203,7 +249,9 @@ impl IntersectionFile {
             .chain([&self.frame.rotation_deg])
             .all(|x| x.is_finite());
         if !finite {
-            return Err("frame.centre, frame.offset and frame.rotation_deg must be finite".into());
+            return Err(FrameError::Invalid(
+                "frame.centre, frame.offset and frame.rotation_deg must be finite".into(),
+            ));
         }
         Ok(())
     }
@@ -224,8 +272,8 @@ impl IntersectionFile {
     /// The scheduler this car's agent runs: the intersection's rules, with the QCar's
     /// body and limits at the frame's scale (times are the same at every scale);
     /// `v_max`: the car's cruising speed on the mat (default: the paper's 0.3 m/s).
-    pub fn scheduler(&self, v_max: Option<f64>) -> Result<Scheduler, String> {
-        let ix = Intersection::build(self.spec()).map_err(|e| e.to_string())?;
+    pub fn scheduler(&self, v_max: Option<f64>) -> Result<Scheduler, FrameError> {
+        let ix = Intersection::build(self.spec())?;
         let policy = if self.policy == "lock" {
             Policy::Lock
         } else {
@@ -255,7 +303,7 @@ impl IntersectionFile {
         // car in a block without a lease: a car over its line but within the tolerance is
         // still planning, and its lease there may be one still to come.)
         cfg.line_tolerance = 0.0;
-        Scheduler::new(ix, cfg).map_err(|e| e.to_string())
+        Ok(Scheduler::new(ix, cfg)?)
     }
 }
 
@@ -301,7 +349,7 @@ mod tests {
         let bad = |s: &str| {
             toml::from_str::<IntersectionFile>(s)
                 .map_err(|e| e.to_string())
-                .and_then(|f| f.check().map(|_| f))
+                .and_then(|f| f.check().map(|_| f).map_err(|e| e.to_string()))
         };
         assert!(bad("intersection = \"moon\"")
             .unwrap_err()

@@ -39,6 +39,9 @@ pub enum RunError {
     /// The network or scenario is unusable.
     #[error("{0}")]
     Input(String),
+    /// A SUMO file (the network, the trips SUMO wrote) is unreadable or unusable.
+    #[error(transparent)]
+    File(#[from] leaseway_sumo::FileError),
     /// SUMO failed (did not start, died, refused a command).
     #[error("run {run} at t = {t:.1} s: {source}")]
     Sumo {
@@ -194,7 +197,7 @@ impl<'a> CoSim<'a> {
     ) -> Result<CoSim<'a>, RunError> {
         let wall = Instant::now();
         let net_file = sc.network(v.junction);
-        let net = NetInfo::read(&net_file, "C").map_err(|e| RunError::Input(e.to_string()))?;
+        let net = NetInfo::read(&net_file, "C")?;
         let out_dir = edges.out_dir;
         std::fs::create_dir_all(out_dir)
             .map_err(|e| RunError::Input(format!("creating {}: {e}", out_dir.display())))?;
@@ -989,8 +992,7 @@ impl CoSim<'_> {
             .map(|b| b.finish(self.t, &self.store, final_table.as_ref()))
             .unwrap_or_default();
         self.sim.close().map_err(self.sumo_err())?;
-        let trips = leaseway_sumo::tripinfo::read(&self.out_dir.join("tripinfo.xml"))
-            .map_err(RunError::Input)?;
+        let trips = leaseway_sumo::tripinfo::read(&self.out_dir.join("tripinfo.xml"))?;
         let ends = crate::tally::RunEnds {
             v: self.v,
             t: self.t,

@@ -76,14 +76,12 @@ impl PolicyName {
         }
     }
     /// Parses `lock`, `lease`, `lease-grid`.
-    pub fn parse(s: &str) -> Result<PolicyName, String> {
+    pub fn parse(s: &str) -> Result<PolicyName, crate::spec::Invalid> {
         match s {
             "lock" => Ok(PolicyName::Lock),
             "lease" => Ok(PolicyName::Lease),
             "lease-grid" => Ok(PolicyName::LeaseGrid),
-            _ => Err(format!(
-                "unknown policy \"{s}\" (expected lock, lease or lease-grid)"
-            )),
+            _ => Err(format!("unknown policy \"{s}\" (expected lock, lease or lease-grid)").into()),
         }
     }
 }
@@ -363,14 +361,14 @@ impl Scenario {
         let mut s: Scenario =
             toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().to_string()))?;
         s.file = file.to_path_buf();
-        s.check().map_err(err)?;
+        s.check().map_err(|e| err(e.0))?;
         Ok(s)
     }
 
     /// The same demand in one run at junction `j` instead of the scenario's runs (SUMO's
     /// own junctions, to compare with leaseway's over many seeds: `leaseway sweep
     /// --junction`). Checked as a loaded scenario is.
-    pub fn at_junction(&mut self, j: Junction) -> Result<(), String> {
+    pub fn at_junction(&mut self, j: Junction) -> Result<(), crate::spec::Invalid> {
         self.junction = j;
         self.run.clear();
         self.check()
@@ -445,7 +443,7 @@ impl Scenario {
         }
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), crate::spec::Invalid> {
         let pos = |v: f64, f: &str| {
             if v > 0.0 && v.is_finite() {
                 Ok(())
@@ -456,16 +454,17 @@ impl Scenario {
         pos(self.duration_s, "duration_s")?;
         pos(self.step_s, "step_s")?;
         if self.step_s > 1.0 {
-            return Err(format!("step_s must be at most 1 s, got {}", self.step_s));
+            return Err(format!("step_s must be at most 1 s, got {}", self.step_s).into());
         }
         if ((self.step_s * 1000.0).round() - self.step_s * 1000.0).abs() > 1e-9 {
             return Err(format!(
                 "step_s must be a whole number of milliseconds, got {}",
                 self.step_s
-            ));
+            )
+            .into());
         }
         if self.grid == 0 || self.grid > 16 {
-            return Err(format!("grid must be 1..=16, got {}", self.grid));
+            return Err(format!("grid must be 1..=16, got {}", self.grid).into());
         }
         let base = match self.scale {
             Scale::Lab => leaseway_core::SchedulerConfig::lab(leaseway_core::Policy::Lease),
@@ -486,7 +485,8 @@ impl Scenario {
                     "run {}: network {} does not exist (run `bash sumo/generate.sh`?)",
                     v.name,
                     n.display()
-                ));
+                )
+                .into());
             }
         }
         let _ = net;
@@ -500,28 +500,27 @@ impl Scenario {
             crate::spec::side(&v.from).map_err(|e| format!("{at}: from: {e}"))?;
             crate::spec::turn(&v.turn).map_err(|e| format!("{at}: turn: {e}"))?;
             if v.depart_s < 0.0 || v.depart_pos_m < 0.0 {
-                return Err(format!(
-                    "{at}: depart_s and depart_pos_m must not be negative"
-                ));
+                return Err(format!("{at}: depart_s and depart_pos_m must not be negative").into());
             }
         }
         let mut ids: Vec<&str> = self.demand.vehicle.iter().map(|v| v.id.as_str()).collect();
         ids.sort();
         if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
-            return Err(format!("demand.vehicle: id \"{}\" is used twice", w[0]));
+            return Err(format!("demand.vehicle: id \"{}\" is used twice", w[0]).into());
         }
         if let Some(i) = self.demand.non_v2v_impatience {
             if !(0.0..=1.0).contains(&i) {
-                return Err(format!(
-                    "demand.non_v2v_impatience must be within 0..=1, got {i}"
-                ));
+                return Err(
+                    format!("demand.non_v2v_impatience must be within 0..=1, got {i}").into(),
+                );
             }
         }
         if let Some(a) = self.demand.non_v2v_advance {
             if !(a >= 0.0 && a.is_finite()) {
                 return Err(format!(
                     "demand.non_v2v_advance must be a distance >= 0 (metres), got {a}"
-                ));
+                )
+                .into());
             }
         }
         if let Some(f) = &self.demand.flows {
@@ -529,13 +528,15 @@ impl Scenario {
                 return Err(format!(
                     "demand.flows.penetration must be within 0..=1, got {}",
                     f.penetration
-                ));
+                )
+                .into());
             }
             if !(f.veh_per_h_per_approach >= 0.0 && f.veh_per_h_per_approach < 3600.0) {
                 return Err(format!(
                     "demand.flows.veh_per_h_per_approach must be within 0..3600, got {}",
                     f.veh_per_h_per_approach
-                ));
+                )
+                .into());
             }
             if f.turn_shares.iter().any(|x| *x < 0.0) || f.turn_shares.iter().sum::<f64>() <= 0.0 {
                 return Err(
@@ -574,7 +575,8 @@ impl Scenario {
                 return Err(format!(
                     "qcar.speed: gains must be finite and >= 0, got k_ff {} k_p {} k_i {}",
                     g.k_ff, g.k_p, g.k_i
-                ));
+                )
+                .into());
             }
         }
         for (i, p) in self.physical.iter().enumerate() {
@@ -582,21 +584,22 @@ impl Scenario {
             crate::spec::side(&p.from).map_err(|e| format!("{at}: from: {e}"))?;
             crate::spec::turn(&p.turn).map_err(|e| format!("{at}: turn: {e}"))?;
             if !(p.lost_after_s > 0.0 && p.lost_after_s.is_finite()) {
-                return Err(format!(
-                    "{at}: lost_after_s must be a positive number of seconds"
-                ));
+                return Err(
+                    format!("{at}: lost_after_s must be a positive number of seconds").into(),
+                );
             }
             let lanes = if self.scale == Scale::City { 2 } else { 1 };
             if p.lane >= lanes {
                 return Err(format!(
                     "{at}: lane {} does not exist (the approach has {lanes})",
                     p.lane
-                ));
+                )
+                .into());
             }
             if self.demand.vehicle.iter().any(|v| v.id == p.id)
                 || self.physical[..i].iter().any(|q| q.id == p.id)
             {
-                return Err(format!("{at}: id \"{}\" is used twice", p.id));
+                return Err(format!("{at}: id \"{}\" is used twice", p.id).into());
             }
             if let Some(f) = &p.frame {
                 let file = leaseway_agent::matframe::IntersectionFile {
@@ -606,7 +609,7 @@ impl Scenario {
                 file.check().map_err(|e| format!("{at}: {e}"))?;
             }
             if p.id.is_empty() || p.id.contains('/') {
-                return Err(format!("{at}: id must be non-empty and without '/'"));
+                return Err(format!("{at}: id must be non-empty and without '/'").into());
             }
         }
         if !self.physical.is_empty()
@@ -618,14 +621,14 @@ impl Scenario {
         }
         for (i, o) in self.obstacle.iter().enumerate() {
             if !(o.size > 0.0) || o.clears_s <= o.appears_s {
-                return Err(format!(
-                    "obstacle[{i}]: needs size > 0 and clears_s > appears_s"
-                ));
+                return Err(
+                    format!("obstacle[{i}]: needs size > 0 and clears_s > appears_s").into(),
+                );
             }
         }
         for (i, e) in self.expect.iter().enumerate() {
             if e.min.is_none() && e.max.is_none() {
-                return Err(format!("expect[{i}] ({}): give min, max or both", e.name));
+                return Err(format!("expect[{i}] ({}): give min, max or both", e.name).into());
             }
         }
         Ok(())

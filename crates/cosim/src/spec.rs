@@ -7,24 +7,41 @@ use leaseway_perception::{CameraRig, LidarSpec};
 use leaseway_qcar::{QcarParams, SpeedGains};
 use serde::Deserialize;
 
+/// A scenario value that is not what leaseway can run, and why (the key and the value).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct Invalid(pub String);
+
+impl From<String> for Invalid {
+    fn from(s: String) -> Self {
+        Invalid(s)
+    }
+}
+
+impl From<&str> for Invalid {
+    fn from(s: &str) -> Self {
+        Invalid(s.to_string())
+    }
+}
+
 /// `south`... -> the approach.
-pub fn side(s: &str) -> Result<Approach, String> {
+pub fn side(s: &str) -> Result<Approach, Invalid> {
     match s {
         "south" => Ok(Approach::South),
         "east" => Ok(Approach::East),
         "north" => Ok(Approach::North),
         "west" => Ok(Approach::West),
-        _ => Err(format!("\"{s}\" is not one of south, east, north, west")),
+        _ => Err(format!("\"{s}\" is not one of south, east, north, west").into()),
     }
 }
 
 /// `straight`... -> the turn.
-pub fn turn(s: &str) -> Result<Turn, String> {
+pub fn turn(s: &str) -> Result<Turn, Invalid> {
     match s {
         "straight" => Ok(Turn::Straight),
         "left" => Ok(Turn::Left),
         "right" => Ok(Turn::Right),
-        _ => Err(format!("\"{s}\" is not one of straight, left, right")),
+        _ => Err(format!("\"{s}\" is not one of straight, left, right").into()),
     }
 }
 
@@ -111,7 +128,7 @@ impl Default for PerceptionSpec {
 
 impl PerceptionSpec {
     /// Refuses values the sensors cannot have.
-    pub fn validate(&self, step_s: f64) -> Result<(), String> {
+    pub fn validate(&self, step_s: f64) -> Result<(), Invalid> {
         let unit = |name: &str, x: f64| {
             if (0.0..=1.0).contains(&x) {
                 Ok(())
@@ -125,19 +142,21 @@ impl PerceptionSpec {
             return Err(format!(
                 "perception.false_positive_rate must be >= 0, got {}",
                 self.false_positive_rate
-            ));
+            )
+            .into());
         }
         if !(self.rate_hz > 0.0 && self.rate_hz <= 1.0 / step_s + 1e-9) {
             return Err(format!(
                 "perception.rate_hz must be in (0, 1/step_s = {}], got {}",
                 1.0 / step_s,
                 self.rate_hz
-            ));
+            )
+            .into());
         }
         if self.lidar.points < 8
             || !(self.lidar.range_m > self.lidar.min_range_m && self.lidar.min_range_m >= 0.0)
         {
-            return Err(format!("perception.lidar: need points >= 8 and range_m > min_range_m >= 0, got {} points, {}..{} m", self.lidar.points, self.lidar.min_range_m, self.lidar.range_m));
+            return Err(format!("perception.lidar: need points >= 8 and range_m > min_range_m >= 0, got {} points, {}..{} m", self.lidar.points, self.lidar.min_range_m, self.lidar.range_m).into());
         }
         if !(self.pixel_noise >= 0.0
             && self.lidar.noise_m >= 0.0

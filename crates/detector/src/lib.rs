@@ -27,4 +27,4 @@ pub use model::{find_runtime, DetectError, Detector, DetectorConfig};
 pub use pipeline::{
     class_of, CarFrame, DetectorThread, FramePipeline, FrameResult, ThreadCounts, TrackOut,
 };
-pub use tile::{tile_frames, untile, TiledDetection};
+pub use tile::{tile_frames, untile, TileError, TiledDetection};

@@ -159,7 +159,7 @@ impl FramePipeline {
         }
         let mut raw = Vec::new();
         if self.tile && n <= 4 {
-            let tiled = tile_frames(frames).map_err(FrameError::Frames)?;
+            let tiled = tile_frames(frames).map_err(|e| FrameError::Frames(e.to_string()))?;
             let (w, h) = (frames[0].width() as f32, frames[0].height() as f32);
             for d in untile(self.detector.detect(&tiled)?, w, h, n) {
                 raw.push((d.camera, d.det));

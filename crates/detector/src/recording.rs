@@ -143,9 +143,12 @@ pub fn write_frame(
     objects: &[Placed],
     sprites: &Sprites,
     rng: &mut rand_chacha::ChaCha8Rng,
-) -> Result<(), String> {
+) -> Result<(), RecordingError> {
     let rig = CameraRig::qcar(1.0);
-    let io = |p: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
+    let io = |p: &Path, e: &dyn std::fmt::Display| RecordingError::Io {
+        path: p.to_path_buf(),
+        why: e.to_string(),
+    };
     let spec = LidarSpec {
         noise_m: 0.005,
         ..LidarSpec::default()
@@ -172,7 +175,7 @@ pub fn write_frame(
         },
         cameras,
     };
-    let json = serde_json::to_string(&line).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string(&line).map_err(|e| io(&dir.join("frames.jsonl"), &e))?;
     // One write per line: a reader following the file never sees half a line as whole.
     index
         .write_all(format!("{json}\n").as_bytes())
@@ -183,9 +186,12 @@ pub fn write_frame(
 /// person walking across in front of it from left to right 1 m ahead, a car parked 1.5 m
 /// to its left; `n` frames at 10 Hz. Returns where the person was in each frame (the
 /// truth to compare the tracks with).
-pub fn write_demo(dir: &Path, sprites: &Sprites, n: usize) -> Result<Vec<Vec2>, String> {
+pub fn write_demo(dir: &Path, sprites: &Sprites, n: usize) -> Result<Vec<Vec2>, RecordingError> {
     let rig = CameraRig::qcar(1.0);
-    let io = |p: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
+    let io = |p: &Path, e: &dyn std::fmt::Display| RecordingError::Io {
+        path: p.to_path_buf(),
+        why: e.to_string(),
+    };
     std::fs::create_dir_all(dir).map_err(|e| io(dir, &e))?;
     let path = dir.join("frames.jsonl");
     let mut index = std::fs::File::create(&path).map_err(|e| io(&path, &e))?;

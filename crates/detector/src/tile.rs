@@ -13,15 +13,33 @@ pub struct TiledDetection {
     pub det: Detection,
 }
 
+/// Why frames cannot be tiled.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TileError {
+    /// Nothing to tile.
+    #[error("no frame to tile")]
+    NoFrame,
+    /// More than four.
+    #[error("{0} frames: at most four can be tiled")]
+    TooMany(usize),
+    /// Frame `index` is `size`, frame 0 is `first`.
+    #[error("frame {index} is {}x{}, frame 0 is {}x{}", size.0, size.1, first.0, first.1)]
+    Sizes {
+        /// Which frame.
+        index: usize,
+        /// Its size.
+        size: (u32, u32),
+        /// Frame 0's size.
+        first: (u32, u32),
+    },
+}
+
 /// Tiles up to four frames of one size into a 2 x 2 image (row-major: 0 1 / 2 3).
 /// Frames of different sizes are refused.
-pub fn tile_frames(frames: &[RgbImage]) -> Result<RgbImage, String> {
-    let first = frames.first().ok_or("no frame to tile")?;
+pub fn tile_frames(frames: &[RgbImage]) -> Result<RgbImage, TileError> {
+    let first = frames.first().ok_or(TileError::NoFrame)?;
     if frames.len() > 4 {
-        return Err(format!(
-            "{} frames: at most four can be tiled",
-            frames.len()
-        ));
+        return Err(TileError::TooMany(frames.len()));
     }
     let (w, h) = first.dimensions();
     if let Some((i, f)) = frames
@@ -29,11 +47,11 @@ pub fn tile_frames(frames: &[RgbImage]) -> Result<RgbImage, String> {
         .enumerate()
         .find(|(_, f)| f.dimensions() != (w, h))
     {
-        return Err(format!(
-            "frame {i} is {}x{}, frame 0 is {w}x{h}",
-            f.width(),
-            f.height()
-        ));
+        return Err(TileError::Sizes {
+            index: i,
+            size: f.dimensions(),
+            first: (w, h),
+        });
     }
     let mut out = RgbImage::new(2 * w, 2 * h);
     for (i, f) in frames.iter().enumerate() {
@@ -106,6 +124,7 @@ mod tests {
         let b = RgbImage::new(640, 480);
         assert!(tile_frames(&[a.clone(), b])
             .unwrap_err()
+            .to_string()
             .contains("frame 1 is 640x480"));
         let t = tile_frames(&[a.clone(), a.clone(), a.clone(), a]).unwrap();
         assert_eq!(t.dimensions(), (1640, 820));

@@ -117,20 +117,57 @@ struct Good {
     t: f64,
 }
 
+/// Why an agent cannot start, or a published frame cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    /// The intersection file or its scheduler settings.
+    #[error(transparent)]
+    Frame(#[from] leaseway_agent::FrameError),
+    /// The scheduler refuses the settings.
+    #[error(transparent)]
+    Scheduler(#[from] leaseway_core::Error),
+    /// The store could not be read.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// A published frame that does not decode.
+    #[error("{key}: {source}")]
+    Published {
+        /// Its key.
+        key: String,
+        /// Why.
+        source: serde_json::Error,
+    },
+    /// A published frame out of range.
+    #[error("{key}: {why}")]
+    PublishedInvalid {
+        /// Its key.
+        key: String,
+        /// What is wrong.
+        why: leaseway_agent::FrameError,
+    },
+    /// The store holds another intersection than the agent's file describes.
+    #[error("{0}")]
+    OtherIntersection(String),
+}
+
 /// The frame a co-simulation publishes for car `id` from its scenario (`Ok(None)`: none).
 pub fn published_file(
     kv: Arc<dyn Kv>,
     prefix: &str,
     id: &str,
-) -> Result<Option<IntersectionFile>, String> {
+) -> Result<Option<IntersectionFile>, AgentError> {
     let key = format!("{prefix}/car/{id}/frame");
-    let (kvs, _) = kv.get_prefix(&key).map_err(|e| e.to_string())?;
+    let (kvs, _) = kv.get_prefix(&key)?;
     let Some(v) = kvs.into_iter().find(|x| x.key == key) else {
         return Ok(None);
     };
     let f: IntersectionFile =
-        serde_json::from_slice(&v.value).map_err(|e| format!("{key}: {e}"))?;
-    f.check().map_err(|e| format!("{key}: {e}"))?;
+        serde_json::from_slice(&v.value).map_err(|source| AgentError::Published {
+            key: key.clone(),
+            source,
+        })?;
+    f.check()
+        .map_err(|why| AgentError::PublishedInvalid { key, why })?;
     Ok(Some(f))
 }
 
@@ -194,7 +231,11 @@ fn control_period(period_s: f64, lag: leaseway_core::Dur) -> leaseway_core::Dur 
 impl Agent {
     /// An agent for the car behind `link`, on the store `kv`. Checks that the
     /// intersection the store holds (if a co-simulation published one) is the file's.
-    pub fn new(cfg: AgentConfig, link: Box<dyn CarLink>, kv: Arc<dyn Kv>) -> Result<Agent, String> {
+    pub fn new(
+        cfg: AgentConfig,
+        link: Box<dyn CarLink>,
+        kv: Arc<dyn Kv>,
+    ) -> Result<Agent, AgentError> {
         let sched = cfg.file.scheduler(cfg.v_max)?;
         // Until it has measured its lag (`adapt_margin`, after ten periods) it assumes the
         // worst its link allows: a command that holds until the car counts as lost. A
@@ -206,7 +247,7 @@ impl Agent {
                 cfg.period_s,
                 leaseway_core::Dur::ms((cfg.lost_after_s * 1e3) as i64),
             );
-            Scheduler::new(sched.intersection().clone(), c).map_err(|e| e.to_string())?
+            Scheduler::new(sched.intersection().clone(), c)?
         };
         let ix = sched.intersection().clone();
         let layout = Layout {
@@ -214,15 +255,14 @@ impl Agent {
         };
         let store = LeaseStore::new(kv, layout.clone(), ix.clone());
         let mut ops = OpCounts::default();
-        let published: Option<leaseway_core::IntersectionSpec> = store
-            .get_json(&layout.intersection_key(), &mut ops)
-            .map_err(|e| e.to_string())?;
+        let published: Option<leaseway_core::IntersectionSpec> =
+            store.get_json(&layout.intersection_key(), &mut ops)?;
         if let Some(p) = published {
             if p != ix.spec {
-                return Err(format!(
+                return Err(AgentError::OtherIntersection(format!(
                     "the store at {} holds intersection {:?} ({:?}, lanes {}, lane width {} m) but --intersection describes {:?} ({:?}, lanes {}, lane width {} m): pass the file the co-simulation uses",
                     cfg.prefix, p.name, p.layout, p.lanes, p.lane_width, ix.spec.name, ix.spec.layout, ix.spec.lanes, ix.spec.lane_width
-                ));
+                )));
             }
         }
         let report = AgentReport {

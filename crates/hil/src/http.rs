@@ -20,6 +20,27 @@ pub enum HttpError {
     Malformed(String),
 }
 
+impl HttpError {
+    /// What went wrong, without the kind.
+    pub fn detail(&self) -> &str {
+        match self {
+            HttpError::Io(m) | HttpError::Malformed(m) => m,
+        }
+    }
+}
+
+impl From<&str> for HttpError {
+    fn from(s: &str) -> Self {
+        HttpError::Malformed(s.to_string())
+    }
+}
+
+impl From<String> for HttpError {
+    fn from(s: String) -> Self {
+        HttpError::Malformed(s)
+    }
+}
+
 /// An answer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Response {
@@ -56,8 +77,9 @@ pub fn request(
     let mut raw = Vec::new();
     s.read_to_end(&mut raw).map_err(io)?;
     let sent = (head.len() + body.len()) as u64;
-    let (status, _, body) = parse(&raw, true)
-        .map_err(|why| HttpError::Malformed(format!("{method} http://{addr}{path}: {why}")))?;
+    let (status, _, body) = parse(&raw, true).map_err(|why| {
+        HttpError::Malformed(format!("{method} http://{addr}{path}: {}", why.detail()))
+    })?;
     Ok(Response {
         status,
         body,
@@ -66,7 +88,7 @@ pub fn request(
 }
 
 /// Splits a message into (status or 0, first line, body). `response`: parse a status line.
-fn parse(raw: &[u8], response: bool) -> Result<(u16, String, Vec<u8>), String> {
+fn parse(raw: &[u8], response: bool) -> Result<(u16, String, Vec<u8>), HttpError> {
     let end = raw
         .windows(4)
         .position(|w| w == b"\r\n\r\n")
@@ -89,7 +111,7 @@ fn parse(raw: &[u8], response: bool) -> Result<(u16, String, Vec<u8>), String> {
     let rest = &raw[end + 4..];
     let body = match len {
         Some(n) if rest.len() < n => {
-            return Err(format!("body cut short: {} of {n} bytes", rest.len()))
+            return Err(format!("body cut short: {} of {n} bytes", rest.len()).into())
         }
         Some(n) => rest[..n].to_vec(),
         None => rest.to_vec(),
@@ -100,7 +122,7 @@ fn parse(raw: &[u8], response: bool) -> Result<(u16, String, Vec<u8>), String> {
             (Some(v), Some(code)) if v.starts_with("HTTP/1.") => code
                 .parse()
                 .map_err(|_| format!("bad status line {first:?}"))?,
-            _ => return Err(format!("bad status line {first:?}")),
+            _ => return Err(format!("bad status line {first:?}").into()),
         }
     } else {
         0
@@ -198,7 +220,10 @@ fn serve_one(mut s: TcpStream, handler: &Handler) {
             };
             handler(&inc)
         }
-        Err(why) => (400, serde_json::json!({ "error": why }).to_string()),
+        Err(why) => (
+            400,
+            serde_json::json!({ "error": why.detail() }).to_string(),
+        ),
     };
     let reason = match status {
         200 => "OK",
@@ -268,6 +293,7 @@ mod tests {
         assert!(
             parse(b"HTTP/1.1 200 OK\r\nContent-Length: 10\r\n\r\nabc", true)
                 .unwrap_err()
+                .to_string()
                 .contains("cut short")
         );
         assert!(parse(b"SMTP 200\r\n\r\n", true).is_err());

@@ -32,6 +32,17 @@ pub struct CarObject {
     pub vel: [f64; 2],
 }
 
+/// A car's address that cannot be used (`--qcar-http`, `--qcar-udp`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct AddressError(pub String);
+
+impl From<String> for AddressError {
+    fn from(s: String) -> Self {
+        AddressError(s)
+    }
+}
+
 /// Why a reading or a command failed. Each is counted by kind in the agent's report.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LinkError {
@@ -116,13 +127,13 @@ pub struct HttpCar {
 
 impl HttpCar {
     /// A link to `url` (`http://host:port` or `host:port`).
-    pub fn new(url: &str, timeout: Duration) -> Result<HttpCar, String> {
+    pub fn new(url: &str, timeout: Duration) -> Result<HttpCar, AddressError> {
         let addr = url
             .strip_prefix("http://")
             .unwrap_or(url)
             .trim_end_matches('/');
         if addr.is_empty() || addr.contains('/') || !addr.contains(':') {
-            return Err(format!("--qcar-http wants http://HOST:PORT, got {url:?}"));
+            return Err(format!("--qcar-http wants http://HOST:PORT, got {url:?}").into());
         }
         Ok(HttpCar {
             addr: addr.to_string(),

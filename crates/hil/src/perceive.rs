@@ -50,12 +50,12 @@ impl LivePerception {
         root: &Path,
         model: Option<&Path>,
         tile: bool,
-    ) -> Result<LivePerception, String> {
+    ) -> Result<LivePerception, leaseway_detector::DetectError> {
         let mut cfg = DetectorConfig::project(root);
         if let Some(m) = model {
             cfg.model = m.to_path_buf();
         }
-        let det = Detector::load(&cfg).map_err(|e| e.to_string())?;
+        let det = Detector::load(&cfg)?;
         let rig = CameraRig::qcar(1.0);
         let fusion = FusionConfig::nominal(&rig, 1.0);
         let pipeline = FramePipeline::new(det, rig, fusion, TrackerConfig::scaled(1.0), tile);

@@ -16,6 +16,7 @@
 //! restarted agent starts a new one, and the car follows it (version 1 had no sessions,
 //! so a restarted agent's commands were refused until its numbers caught up).
 
+use crate::link::AddressError;
 use crate::link::{CarLink, CarReading, LinkError};
 use serde::{Deserialize, Serialize};
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
@@ -95,13 +96,30 @@ pub fn encode(m: &Message) -> Vec<u8> {
     .expect("messages serialize")
 }
 
+/// Why a message is refused: its version, its type, its order, or its bytes.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct Refusal(pub String);
+
+impl From<String> for Refusal {
+    fn from(s: String) -> Self {
+        Refusal(s)
+    }
+}
+
+impl From<&str> for Refusal {
+    fn from(s: &str) -> Self {
+        Refusal(s.to_string())
+    }
+}
+
 /// Decodes a datagram: checks the version first, so that a message of another version
 /// is reported as such rather than as garbage.
-pub fn decode(b: &[u8]) -> Result<Message, String> {
+pub fn decode(b: &[u8]) -> Result<Message, Refusal> {
     let v: serde_json::Value = serde_json::from_slice(b).map_err(|e| format!("not JSON: {e}"))?;
     match v.get("v").and_then(|x| x.as_u64()) {
         Some(x) if x == VERSION as u64 => {}
-        Some(x) => return Err(format!("protocol version {x}, this side speaks {VERSION}")),
+        Some(x) => return Err(format!("protocol version {x}, this side speaks {VERSION}").into()),
         None => return Err("no protocol version \"v\"".into()),
     }
     let e: Envelope = serde_json::from_value(v).map_err(|e| format!("bad message: {e}"))?;
@@ -140,14 +158,15 @@ impl Follow {
         seq: u64,
         now: f64,
         watchdog_s: f64,
-    ) -> Result<(), String> {
+    ) -> Result<(), Refusal> {
         let silent = self.last_at.is_none_or(|t| now - t >= watchdog_s);
         if session != self.session {
             if session < self.session && !silent {
                 return Err(format!(
                     "session {session} is older than the agent this car follows ({}); ignored",
                     self.session
-                ));
+                )
+                .into());
             }
             *self = Follow {
                 session,
@@ -159,7 +178,8 @@ impl Follow {
             return Err(format!(
                 "command {seq} out of order (newest {}); ignored",
                 self.last_seq
-            ));
+            )
+            .into());
         }
         self.last_seq = seq;
         self.last_at = Some(now);
@@ -218,7 +238,10 @@ impl CarEndpoint {
                         }
                     };
                     let reply = match decode(&buf[..n]) {
-                        Err(why) => Message::Error { echo: 0, why },
+                        Err(why) => Message::Error {
+                            echo: 0,
+                            why: why.0,
+                        },
                         Ok(Message::Command { seq: s, speed, .. }) if !speed.is_finite() => {
                             Message::Error {
                                 echo: s,
@@ -293,7 +316,7 @@ pub struct UdpCar {
 
 impl UdpCar {
     /// A link to the car agent at `addr` (`host:port`).
-    pub fn new(addr: &str, timeout: Duration) -> Result<UdpCar, String> {
+    pub fn new(addr: &str, timeout: Duration) -> Result<UdpCar, AddressError> {
         let target = addr
             .to_socket_addrs()
             .map_err(|e| format!("--qcar-udp {addr}: {e}"))?
@@ -372,7 +395,7 @@ impl UdpCar {
                 Err(e) => return Err(LinkError::Unreachable(format!("udp {}: {e}", self.addr))),
             };
             self.wire.1 += n as u64;
-            match decode(&buf[..n]).map_err(LinkError::Protocol)? {
+            match decode(&buf[..n]).map_err(|r| LinkError::Protocol(r.0))? {
                 Message::State {
                     session,
                     seq,
@@ -490,16 +513,20 @@ mod tests {
         let v1 = br#"{"v":1,"type":"poll","seq":1,"t_agent":0}"#;
         assert!(decode(v1)
             .unwrap_err()
+            .to_string()
             .contains("version 1, this side speaks 2"));
         assert!(decode(br#"{"type":"poll","seq":1,"t_agent":0}"#)
             .unwrap_err()
+            .to_string()
             .contains("no protocol version"));
         assert!(decode(br#"{"v":2,"type":"teleport"}"#)
             .unwrap_err()
+            .to_string()
             .contains("bad message"));
         assert!(
             decode(br#"{"v":2,"type":"poll","seq":1,"t_agent":0}"#)
                 .unwrap_err()
+                .to_string()
                 .contains("session"),
             "a poll without a session"
         );
@@ -513,6 +540,7 @@ mod tests {
         assert!(f
             .accept(100, 2, 0.15, 0.5)
             .unwrap_err()
+            .to_string()
             .contains("out of order"));
         // A restarted agent (newer session) starts again at 1: taken at once.
         assert!(f.accept(200, 1, 0.2, 0.5).is_ok());
@@ -520,6 +548,7 @@ mod tests {
         assert!(f
             .accept(100, 3, 0.3, 0.5)
             .unwrap_err()
+            .to_string()
             .contains("older than the agent"));
         // ...taken once the followed one has been silent for the watchdog time (an agent
         // machine whose clock went back between restarts still gets the car).

@@ -180,6 +180,11 @@ fn an_intersection_other_than_the_published_one_is_refused() {
         .err()
         .expect("refused");
     assert!(
+        matches!(e, leaseway_hil::agent::AgentError::OtherIntersection(_)),
+        "{e}"
+    );
+    let e = e.to_string();
+    assert!(
         e.contains("\"city\"") && e.contains("--intersection"),
         "{e}"
     );

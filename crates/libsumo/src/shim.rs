@@ -91,15 +91,18 @@ struct Shim {
 }
 
 impl Shim {
-    fn load(path: &str) -> Result<Shim, String> {
+    fn load(path: &str) -> Result<Shim, SumoError> {
         // SAFETY: the shim's initialisers are libsumo's and the C++ runtime's, run once.
-        let lib = unsafe { Library::open(Some(path), RTLD_NOW | RTLD_LOCAL) }
-            .map_err(|e| format!("{path}: {e} (rebuild leaseway after scripts/setup.sh)"))?;
+        let lib = unsafe { Library::open(Some(path), RTLD_NOW | RTLD_LOCAL) }.map_err(|e| {
+            SumoError::Start(format!(
+                "{path}: {e} (rebuild leaseway after scripts/setup.sh)"
+            ))
+        })?;
         macro_rules! sym {
             ($name:literal) => {
                 // SAFETY: the types above are the shim's signatures.
                 *unsafe { lib.get(concat!($name, "\0").as_bytes()) }
-                    .map_err(|e| format!("{path}: {}: {e}", $name))?
+                    .map_err(|e| SumoError::Start(format!("{path}: {}: {e}", $name)))?
             };
         }
         Ok(Shim {
@@ -164,15 +167,15 @@ pub(crate) enum Over {
 }
 
 fn shim(over: Over) -> Result<&'static Shim, SumoError> {
-    static CPP: OnceLock<Result<Shim, String>> = OnceLock::new();
-    static PYTHON: OnceLock<Result<Shim, String>> = OnceLock::new();
+    static CPP: OnceLock<Result<Shim, SumoError>> = OnceLock::new();
+    static PYTHON: OnceLock<Result<Shim, SumoError>> = OnceLock::new();
     let (cell, path) = match over {
         Over::Cpp => (&CPP, env!("LEASEWAY_SUMOCPP_SHIM")),
         Over::Python => (&PYTHON, env!("LEASEWAY_PYSUMO_SHIM")),
     };
     cell.get_or_init(|| Shim::load(path))
         .as_ref()
-        .map_err(|e| SumoError::Start(e.clone()))
+        .map_err(Clone::clone)
 }
 
 fn c(s: &str) -> Result<CString, SumoError> {

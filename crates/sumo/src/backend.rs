@@ -82,7 +82,7 @@ pub struct CollisionObs {
 }
 
 /// What can go wrong talking to SUMO.
-#[derive(Debug, Error)]
+#[derive(Debug, Clone, Error)]
 pub enum SumoError {
     /// SUMO could not be found or started.
     #[error("SUMO did not start: {0}")]

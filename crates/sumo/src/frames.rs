@@ -3,13 +3,11 @@
 //!   a vehicle's position is its front bumper; angles are degrees clockwise from north.
 //! - leaseway's intersection frame: the core's frame (`leaseway_core::Intersection`),
 //!   centre of the box at the origin, x east, y north, the participant's reference point.
-//! - the lab mat frame: the 4.5 m QCar mat, origin at its south-west corner, the box at
-//!   its centre. Lab networks are the mat at scale 10 (as Quanser's virtual QCar).
+//!
+//! Lab networks are the QCar mat at scale 10 (as Quanser's virtual QCar). A physical
+//! car's mat frame is `leaseway_agent::matframe`.
 
 use leaseway_core::Vec2;
-
-/// Side of the QCar mat, metres.
-pub const MAT_SIDE: f64 = 4.5;
 
 /// The transforms for one network.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -80,16 +78,6 @@ impl Frames {
     }
 }
 
-/// Intersection frame -> lab mat frame (box at the mat's centre).
-pub fn ix_to_mat(p: Vec2) -> Vec2 {
-    p + Vec2::new(0.5 * MAT_SIDE, 0.5 * MAT_SIDE)
-}
-
-/// Lab mat frame -> intersection frame.
-pub fn mat_to_ix(p: Vec2) -> Vec2 {
-    p - Vec2::new(0.5 * MAT_SIDE, 0.5 * MAT_SIDE)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,14 +124,5 @@ mod tests {
         let (x, y, a) = f.ix_to_vehicle(r, d, 0.23);
         assert!((x - 2.0).abs() < 1e-9 && (y + 4.0).abs() < 1e-9 && a.abs() < 1e-9);
         assert!((f.speed_to_ix(3.0) - 0.3).abs() < 1e-12);
-    }
-
-    #[test]
-    fn mat_frame_has_the_box_at_its_centre() {
-        assert!(close(ix_to_mat(Vec2::new(0.0, 0.0)), Vec2::new(2.25, 2.25)));
-        assert!(close(
-            mat_to_ix(ix_to_mat(Vec2::new(0.3, -1.0))),
-            Vec2::new(0.3, -1.0)
-        ));
     }
 }

@@ -7,6 +7,7 @@
 #![deny(missing_docs)]
 
 pub mod backend;
+mod error;
 pub mod frames;
 pub mod launch;
 pub mod netfile;
@@ -18,5 +19,6 @@ pub use backend::{
     LANE_CHANGE_STRATEGIC_ONLY, SPEED_MODE_DEFAULT, SPEED_MODE_EMERGENCY,
     SPEED_MODE_IGNORE_JUNCTION,
 };
+pub use error::{FileError, Invalid};
 pub use frames::Frames;
 pub use launch::{find_sumo_home, SumoLaunch};

@@ -24,35 +24,24 @@ pub struct NetInfo {
 }
 
 /// Why a network could not be used.
-#[derive(Debug, thiserror::Error)]
-#[error("{file}: {why}")]
-pub struct NetError {
-    /// The file.
-    pub file: String,
-    /// What is wrong.
-    pub why: String,
-}
+pub type NetError = crate::FileError;
 
 impl NetInfo {
     /// Reads `file`, taking `junction` as the crossroads.
     pub fn read(file: &Path, junction: &str) -> Result<NetInfo, NetError> {
-        let err = |why: String| NetError {
-            file: file.display().to_string(),
-            why,
-        };
-        let text = std::fs::read_to_string(file).map_err(|e| err(format!("cannot read: {e}")))?;
-        NetInfo::parse(&text, junction).map_err(err)
+        NetInfo::parse(&NetError::read(file)?, junction).map_err(NetError::invalid(file))
     }
 
     /// Parses network XML.
-    pub fn parse(text: &str, junction: &str) -> Result<NetInfo, String> {
+    pub fn parse(text: &str, junction: &str) -> Result<NetInfo, crate::Invalid> {
         let doc = roxmltree::Document::parse(text).map_err(|e| format!("not valid XML: {e}"))?;
         let root = doc.root_element();
         if root.tag_name().name() != "net" {
             return Err(format!(
                 "root element is <{}>, not <net>: not a SUMO network",
                 root.tag_name().name()
-            ));
+            )
+            .into());
         }
         let num = |n: &roxmltree::Node, a: &str| -> Result<f64, String> {
             let v = n.attribute(a).ok_or_else(|| {
@@ -138,7 +127,7 @@ impl NetInfo {
             }
         }
         if incoming.len() != 4 || outgoing.len() != 4 {
-            return Err(format!("junction {junction} has {} incoming and {} outgoing edges; leaseway needs a four-arm crossroads", incoming.len(), outgoing.len()));
+            return Err(format!("junction {junction} has {} incoming and {} outgoing edges; leaseway needs a four-arm crossroads", incoming.len(), outgoing.len()).into());
         }
         Ok(NetInfo {
             net_offset,

@@ -1,5 +1,6 @@
 //! SUMO's `tripinfo.xml`, read back for the report.
 
+use crate::{FileError, Invalid};
 use std::path::Path;
 
 /// One finished trip.
@@ -20,13 +21,12 @@ pub struct Trip {
 }
 
 /// Reads every finished trip (vehicles and persons).
-pub fn read(file: &Path) -> Result<Vec<Trip>, String> {
-    let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
-    parse(&text).map_err(|e| format!("{}: {e}", file.display()))
+pub fn read(file: &Path) -> Result<Vec<Trip>, FileError> {
+    parse(&FileError::read(file)?).map_err(FileError::invalid(file))
 }
 
 /// Parses tripinfo XML.
-pub fn parse(text: &str) -> Result<Vec<Trip>, String> {
+pub fn parse(text: &str) -> Result<Vec<Trip>, Invalid> {
     let doc = roxmltree::Document::parse(text).map_err(|e| e.to_string())?;
     let num = |n: &roxmltree::Node, a: &str| {
         n.attribute(a)

@@ -125,8 +125,9 @@ struct Offset {
     end: Dur,
 }
 
-/// The scheduler for one intersection. Holds only derived, immutable data (the
-/// occupancy spans of every path), so `decide` is a function of its arguments.
+/// The scheduler for one intersection. Holds only derived data (the occupancy spans of
+/// every path) and a memo of one pure computation, so `decide` is a function of its
+/// arguments.
 #[derive(Clone, Debug)]
 pub struct Scheduler {
     ix: Intersection,
@@ -137,6 +138,38 @@ pub struct Scheduler {
     /// decision).
     zones: [Vec<(f64, f64)>; 4],
     swept: SweptPaths,
+    /// The last arrival plan asked for, keyed by its exact arguments. One decision asks
+    /// for the same plan two or three times (placing or checking the lease, then
+    /// commanding the speed), each a bisection; the plan is a pure function of the
+    /// arguments, so a hit gives the same bits as computing it again.
+    arrival_memo: ArrivalMemo,
+}
+
+/// The last arrival plan a scheduler computed, by its arguments' bits. Shared by the
+/// threads that share the scheduler; one that finds it busy computes the plan itself.
+#[derive(Debug, Default)]
+struct ArrivalMemo(std::sync::Mutex<Option<([u64; 5], ArrivalPlan)>>);
+
+impl ArrivalMemo {
+    fn get(&self, key: [u64; 5]) -> Option<ArrivalPlan> {
+        match *self.0.try_lock().ok()? {
+            Some((k, plan)) if k == key => Some(plan),
+            _ => None,
+        }
+    }
+
+    fn set(&self, key: [u64; 5], plan: ArrivalPlan) {
+        if let Ok(mut m) = self.0.try_lock() {
+            *m = Some((key, plan));
+        }
+    }
+}
+
+// A copy of a scheduler starts with an empty memo.
+impl Clone for ArrivalMemo {
+    fn clone(&self) -> Self {
+        ArrivalMemo::default()
+    }
 }
 
 fn kind_index(k: ParticipantKind) -> usize {
@@ -174,6 +207,7 @@ impl Scheduler {
             spans,
             zones,
             swept,
+            arrival_memo: ArrivalMemo::default(),
         })
     }
 

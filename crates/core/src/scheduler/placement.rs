@@ -52,21 +52,12 @@ impl Scheduler {
     pub(super) fn arrival(&self, now: Time, d: f64, v0: f64, te: Time) -> ArrivalPlan {
         let l = &self.cfg.limits;
         let args = [d, (self.aim(te) - now).secs(), v0, l.accel, l.v_max];
-        // One decision asks for the same plan two or three times (placing or checking the
-        // lease, then commanding the speed), and each is a bisection: the last answer is
-        // kept, keyed by the exact arguments (a pure function, so the same bits either way).
-        thread_local! {
-            static LAST: std::cell::Cell<Option<([u64; 5], ArrivalPlan)>> =
-                const { std::cell::Cell::new(None) };
-        }
         let key = args.map(f64::to_bits);
-        if let Some((k, plan)) = LAST.get() {
-            if k == key {
-                return plan;
-            }
+        if let Some(plan) = self.arrival_memo.get(key) {
+            return plan;
         }
         let plan = plan_arrival(args[0], args[1], args[2], args[3], args[4]);
-        LAST.set(Some((key, plan)));
+        self.arrival_memo.set(key, plan);
         plan
     }
 
