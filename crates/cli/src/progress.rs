@@ -45,7 +45,12 @@ impl Monitor for Bars {
     }
 
     fn notice(&self, line: &str) {
-        let _ = self.multi.println(line);
+        // (Above the bars on a terminal; otherwise, e.g. into a log, as a plain line.)
+        if self.multi.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            let _ = self.multi.println(line);
+        }
     }
 
     fn trace(&self, line: &str) {

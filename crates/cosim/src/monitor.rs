@@ -31,13 +31,17 @@ pub struct TraceOptions {
     pub table_at: Option<(f64, Option<String>)>,
     /// Where the time went in every step whose work took longer than this, ms.
     pub steps_over_ms: Option<f64>,
+    /// Each simulated sensor frame: the truth, the tracks and the fused objects.
+    pub perception: bool,
 }
 
 impl TraceOptions {
-    /// From `LEASEWAY_TRACE=1`, `LEASEWAY_TRACE_TABLE=T[@ID]` and `LEASEWAY_TRACE_STEPS=MS`
-    /// as `var` reads them (the binary passes `std::env::var`).
+    /// From `LEASEWAY_TRACE=1`, `LEASEWAY_TRACE_TABLE=T[@ID]`, `LEASEWAY_TRACE_STEPS=MS` and
+    /// `LEASEWAY_TRACE_PERCEPTION=1` as `var` reads them (the binary passes `std::env::var`).
     pub fn from_vars(var: impl Fn(&str) -> Option<String>) -> TraceOptions {
-        let decisions = var("LEASEWAY_TRACE").is_some_and(|v| !v.is_empty() && v != "0");
+        let on = |k: &str| var(k).is_some_and(|v| !v.is_empty() && v != "0");
+        let decisions = on("LEASEWAY_TRACE");
+        let perception = on("LEASEWAY_TRACE_PERCEPTION");
         let table_at = var("LEASEWAY_TRACE_TABLE").and_then(|x| {
             let (at, who) = x.split_once('@').unwrap_or((&x, ""));
             let at = at.parse::<f64>().ok()?;
@@ -48,6 +52,7 @@ impl TraceOptions {
             decisions,
             table_at,
             steps_over_ms,
+            perception,
         }
     }
 }

@@ -124,6 +124,9 @@ pub struct PhysicalBridge {
     hand_overs: Vec<(ParticipantId, Vec<BlockId>)>,
     /// SUMO-driven cars held (speed 0) behind a lost physical car.
     held: BTreeSet<String>,
+    /// What the person running it should hear of since the last `take_notices` (a car
+    /// lost, outside its lease, a bad state).
+    notices: Vec<String>,
 }
 
 /// A stand-in (position, heading) and SUMO's view of one vehicle (its front, its heading,
@@ -220,6 +223,7 @@ impl PhysicalBridge {
             })
             .collect();
         Ok(PhysicalBridge {
+            notices: Vec::new(),
             cars,
             base,
             server,
@@ -242,6 +246,12 @@ impl PhysicalBridge {
     }
 
     /// The time server's address.
+    /// What happened since the last call that the person running it should hear of.
+    pub fn take_notices(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notices)
+    }
+
+    /// The intersection clock's address.
     pub fn clock_addr(&self) -> String {
         self.server.addr().to_string()
     }
@@ -293,10 +303,10 @@ impl PhysicalBridge {
                     Ok(s) => s,
                     // A state that does not decode is the agent's bug: keep the last good one.
                     Err(StoreError::Decode { key, why }) => {
-                        eprintln!(
+                        self.notices.push(format!(
                             "leaseway: physical car {}: {key}: {why}; using its last good state",
                             car.spec.id
-                        );
+                        ));
                         None
                     }
                     Err(e) => return Err(e.into()),
@@ -328,7 +338,7 @@ impl PhysicalBridge {
             match (lost, car.lost_since) {
                 (true, None) => {
                     car.report.lost_in_zone |= s.stage == Phase::Crossing;
-                    eprintln!("leaseway: physical car {}: no state for {age:.1} s (the last one: {:?} at s = {:.1} m); it stands in SUMO as a stopped obstacle", car.spec.id, s.stage, s.s);
+                    self.notices.push(format!("leaseway: physical car {}: no state for {age:.1} s (the last one: {:?} at s = {:.1} m); it stands in SUMO as a stopped obstacle", car.spec.id, s.stage, s.s));
                     car.lost_since = Some(t);
                 }
                 (false, Some(since)) => {
@@ -401,10 +411,10 @@ impl PhysicalBridge {
                     let name = &ix.blocks[b.0 as usize].name;
                     if let Some(p) = leases.iter().filter(covers).find(|l| l.kind.has_priority()) {
                         car.report.clearing_steps += 1;
-                        eprintln!("leaseway: physical car {} clears block {name} at t = {t:.1} s inside {}'s priority window", car.spec.id, p.owner.0);
+                        self.notices.push(format!("leaseway: physical car {} clears block {name} at t = {t:.1} s inside {}'s priority window", car.spec.id, p.owner.0));
                     } else {
                         car.report.outside_lease_steps += 1;
-                        eprintln!("leaseway: physical car {} in block {name} at t = {t:.1} s without a lease on it", car.spec.id);
+                        self.notices.push(format!("leaseway: physical car {} in block {name} at t = {t:.1} s without a lease on it", car.spec.id));
                     }
                 }
                 if std::mem::take(&mut car.back) {

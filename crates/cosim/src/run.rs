@@ -233,8 +233,15 @@ impl<'a> CoSim<'a> {
         } else {
             None
         };
-        let sensing = (sc.perception.mode == PerceptionMode::Sensors && leaseway)
-            .then(|| Sensing::new(&sc.perception, geo.k, geo.range, sc.seed));
+        let sensing = (sc.perception.mode == PerceptionMode::Sensors && leaseway).then(|| {
+            Sensing::new(
+                &sc.perception,
+                geo.k,
+                geo.range,
+                sc.seed,
+                edges.trace.perception,
+            )
+        });
         let bridge = if sc.physical.is_empty() || !leaseway {
             None
         } else {
@@ -544,6 +551,9 @@ impl<'a> CoSim<'a> {
                     by.entry(o.id.to_string()).or_default().insert(j);
                 }
             }
+        }
+        for line in sn.take_traces() {
+            self.monitor.trace(&line);
         }
         d.seen = objs;
         d.observed_by = Some(by);

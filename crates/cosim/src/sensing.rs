@@ -90,6 +90,8 @@ pub struct Sensing {
     report: PerceptionReport,
     cost_s: f64,
     trace: bool,
+    /// Trace lines since the last `take_traces`.
+    traced: Vec<String>,
 }
 
 /// A car observer this step: id, roof centre, heading.
@@ -105,7 +107,7 @@ pub struct Observer<'a> {
 impl Sensing {
     /// For a run; `k` = 1 at lab scale, 10 at city scale; `range` is the cameras' range
     /// (the same as ground-truth perception's, so the two modes compare).
-    pub fn new(spec: &PerceptionSpec, k: f64, range: f64, seed: u64) -> Sensing {
+    pub fn new(spec: &PerceptionSpec, k: f64, range: f64, seed: u64, trace: bool) -> Sensing {
         let mut rig = CameraRig::qcar(k);
         rig.range_m = range;
         rig.miss_rate = spec.miss_rate;
@@ -141,8 +143,8 @@ impl Sensing {
                 ..Default::default()
             },
             cost_s: 0.0,
-            trace: std::env::var_os("LEASEWAY_TRACE_PERCEPTION")
-                .is_some_and(|v| !v.is_empty() && v != "0"),
+            trace,
+            traced: Vec::new(),
         }
     }
 
@@ -233,10 +235,9 @@ impl Sensing {
                 continue; // an unusable scan: the frame is skipped (counted as no frame)
             };
             self.report.lidar_points_rejected += frame.scan.rejected;
-            let (z, objs) = (&frame.fan, &frame.objects);
-            let meas: Vec<(ObjectClass, Vec2)> = objs.iter().map(|x| (x.class, x.pos)).collect();
+            let meas: Vec<(ObjectClass, Vec2)> =
+                frame.objects.iter().map(|x| (x.class, x.pos)).collect();
             car.tracker.update(t, &meas);
-            let gate = self.gate;
             let peer_margin = 0.15 * self.k;
             car.tracks = car
                 .tracker
@@ -254,66 +255,101 @@ impl Sensing {
                 .map(|tr| (tr.id, tr.class, tr.pos(), tr.vel()))
                 .collect();
             self.report.car_frames += 1;
-            // Score against what this car could have seen: targets in camera range in line
-            // of sight. The others only tell a phantom from a track of something hidden.
-            let (mut truth, mut hidden) = (Vec::new(), Vec::new());
-            for (id, i) in targets
-                .iter()
-                .filter_map(|id| index.get(*id).map(|&i| (id, i)))
-            {
-                // In camera range and visible enough for a detection.
-                let b = &scene.bodies[i];
-                let seeable = (b.obb.center - o.centre).norm() - b.radius()
-                    <= self.sensors.rig.range_m
-                    && z.extent(b).is_some_and(|(lo, hi)| {
-                        z.visible(i, lo, hi).0 >= self.sensors.rig.min_visible
-                    });
-                let g = TruthObject {
-                    id: id.to_string(),
-                    class: b.class.expect("targets are objects"),
-                    pos: b.obb.center,
-                };
-                if seeable {
-                    truth.push(g)
-                } else {
-                    hidden.push(g)
-                }
-            }
             let tracks: Vec<(u64, ObjectClass, Vec2)> =
                 car.tracks.iter().map(|x| (x.0, x.1, x.2)).collect();
-            if self.trace {
-                let ts: Vec<String> = tracks
-                    .iter()
-                    .map(|x| format!("t{}:{:?}({:.2},{:.2})", x.0, x.1, x.2.x, x.2.y))
-                    .collect();
-                let gs: Vec<String> = truth
-                    .iter()
-                    .map(|x| format!("{}({:.2},{:.2})", x.id, x.pos.x, x.pos.y))
-                    .collect();
-                let ms: Vec<String> = objs
-                    .iter()
-                    .map(|x| {
-                        format!(
-                            "{:?}({:.2},{:.2})<{}>",
-                            x.class,
-                            x.pos.x,
-                            x.pos.y,
-                            x.truth.join("+")
-                        )
-                    })
-                    .collect();
-                eprintln!(
-                    "perceive t={t:.1} {} truth [{}] tracks [{}] fused [{}]",
-                    o.id,
-                    gs.join(" "),
-                    ts.join(" "),
-                    ms.join(" ")
-                );
-            }
-            self.report
-                .tracking
-                .add_frame(o.id, &truth, &hidden, &tracks, 2.0 * gate);
+            self.score_frame(t, o, scene, index, targets, &frame, &tracks);
         }
+        let (seen, by) = self.fuse(t, &peers, ix, cfg);
+        self.cost_s += started.elapsed().as_secs_f64();
+        (seen, by)
+    }
+
+    /// The trace lines since the last call (`trace` on).
+    pub fn take_traces(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.traced)
+    }
+
+    /// Scores one car's frame against what it could have seen: targets in camera range in
+    /// line of sight (the others only tell a phantom from a track of something hidden).
+    #[allow(clippy::too_many_arguments)]
+    fn score_frame(
+        &mut self,
+        t: f64,
+        o: &Observer,
+        scene: &Scene,
+        index: &BTreeMap<String, usize>,
+        targets: &BTreeSet<&str>,
+        frame: &leaseway_perception::Frame,
+        tracks: &[(u64, ObjectClass, Vec2)],
+    ) {
+        let (z, objs) = (&frame.fan, &frame.objects);
+        let gate = self.gate;
+        // Score against what this car could have seen: targets in camera range in line
+        // of sight. The others only tell a phantom from a track of something hidden.
+        let (mut truth, mut hidden) = (Vec::new(), Vec::new());
+        for (id, i) in targets
+            .iter()
+            .filter_map(|id| index.get(*id).map(|&i| (id, i)))
+        {
+            // In camera range and visible enough for a detection.
+            let b = &scene.bodies[i];
+            let seeable = (b.obb.center - o.centre).norm() - b.radius() <= self.sensors.rig.range_m
+                && z.extent(b)
+                    .is_some_and(|(lo, hi)| z.visible(i, lo, hi).0 >= self.sensors.rig.min_visible);
+            let g = TruthObject {
+                id: id.to_string(),
+                class: b.class.expect("targets are objects"),
+                pos: b.obb.center,
+            };
+            if seeable {
+                truth.push(g)
+            } else {
+                hidden.push(g)
+            }
+        }
+        if self.trace {
+            let ts: Vec<String> = tracks
+                .iter()
+                .map(|x| format!("t{}:{:?}({:.2},{:.2})", x.0, x.1, x.2.x, x.2.y))
+                .collect();
+            let gs: Vec<String> = truth
+                .iter()
+                .map(|x| format!("{}({:.2},{:.2})", x.id, x.pos.x, x.pos.y))
+                .collect();
+            let ms: Vec<String> = objs
+                .iter()
+                .map(|x| {
+                    format!(
+                        "{:?}({:.2},{:.2})<{}>",
+                        x.class,
+                        x.pos.x,
+                        x.pos.y,
+                        x.truth.join("+")
+                    )
+                })
+                .collect();
+            self.traced.push(format!(
+                "perceive t={t:.1} {} truth [{}] tracks [{}] fused [{}]",
+                o.id,
+                gs.join(" "),
+                ts.join(" "),
+                ms.join(" ")
+            ));
+        }
+        self.report
+            .tracking
+            .add_frame(o.id, &truth, &hidden, tracks, 2.0 * gate);
+    }
+
+    /// Every car's tracks fused into one object per real object, as the lease core wants
+    /// them (queued cars left out), and which cars saw each.
+    fn fuse(
+        &mut self,
+        t: f64,
+        peers: &[OrientedBox],
+        ix: &Intersection,
+        cfg: &SchedulerConfig,
+    ) -> (Vec<Seen>, BTreeMap<String, BTreeSet<usize>>) {
         // One object per real object across cars.
         let obs: Vec<Observation> = self
             .cars
@@ -368,7 +404,6 @@ impl Sensing {
             }
         }
         self.previous = fused;
-        self.cost_s += started.elapsed().as_secs_f64();
         (seen, by)
     }
 

@@ -424,52 +424,8 @@ impl Agent {
         };
         self.last_now = t;
         let started = Instant::now();
-        let read = self.link.read();
-        // Measured when the answer came back (less its age when the link knows it), or
-        // half-way through the request when it does not.
-        let t_back = t + started.elapsed().as_secs_f64();
-        let reading = read.and_then(|r| {
-            let t_meas = match r.age_s {
-                Some(a) => t_back - a,
-                None => 0.5 * (t + t_back),
-            };
-            self.check(&r, t_meas).map(|_| (r, t_meas))
-        });
-        // Decisions are taken at the time the reading is in.
-        let t = t_back;
-        self.last_t = t;
-        let fault = match reading {
-            Ok((r, tm)) => {
-                self.last = Some(Good { reading: r, t: tm });
-                self.last_fault = None;
-                None
-            }
-            Err(e) => {
-                self.fault(e.kind(), &e.to_string());
-                // A wrong answer stops the car at once. A missing one (a lost datagram, a
-                // timeout) leaves the last command in force, for at most `lost_after_s`
-                // (then it is stopped below) and the car's own watchdog.
-                if !matches!(e, LinkError::Unreachable(_)) {
-                    self.stop_car();
-                }
-                Some(e)
-            }
-        };
-        let lost = self
-            .last
-            .as_ref()
-            .is_none_or(|g| t - g.t > self.cfg.lost_after_s);
-        match (lost, self.lost_since) {
-            (true, None) => self.lost_since = Some(t),
-            (false, Some(s)) => {
-                self.report.lost_s += t - s;
-                self.lost_since = None;
-            }
-            _ => {}
-        }
-        if lost {
-            self.stop_car();
-        }
+        let (t, fault) = self.read_car(t, started);
+        let lost = self.note_lost(t);
         let Some(g) = &self.last else {
             return Tick::Fault(fault.unwrap_or(LinkError::Unreachable("no reading yet".into())));
         };
@@ -487,50 +443,6 @@ impl Agent {
             0.0
         };
         let t_meas = g.t;
-        let objects: Vec<Seen> = g
-            .reading
-            .objects
-            .iter()
-            .map(|o| {
-                let v = frame.vec_to_ix(o.vel);
-                let sp = v.norm();
-                Seen {
-                    id: format!("{}/{}", self.cfg.id, o.id),
-                    kind: ParticipantKind::NonV2v,
-                    pos: frame.to_ix(o.pos),
-                    dir: if sp > 1e-6 { v * (1.0 / sp) } else { dir },
-                    speed: sp,
-                    obstacle: false,
-                }
-            })
-            .collect();
-        let mut objects = objects;
-        if let Some(p) = self.perception.as_mut() {
-            let (tracks, problems) = p.poll();
-            for tr in tracks {
-                // As the co-simulation's sensors hand theirs on: a standing car faces
-                // its lane (its velocity is noise), a car's reference point is not its centre.
-                let f = leaseway_core::PerceivedObject {
-                    id: ParticipantId::from(format!("{}/cam{}", self.cfg.id, tr.id)),
-                    kind: match tr.class {
-                        leaseway_perception::ObjectClass::Person => ParticipantKind::Pedestrian,
-                        leaseway_perception::ObjectClass::Car => ParticipantKind::NonV2v,
-                    },
-                    pos: frame.to_ix(tr.pos),
-                    vel: frame.vec_to_ix(tr.vel),
-                    observers: Vec::new(),
-                };
-                objects.push(leaseway_agent::seen_of(
-                    &f,
-                    &self.ix,
-                    self.sched.config(),
-                    k,
-                ));
-            }
-            for m in problems {
-                eprintln!("leaseway agent {}: perception: {m}", self.cfg.id);
-            }
-        }
         let ix = self.ix.clone();
         let fix = Fix {
             pos,
@@ -566,6 +478,7 @@ impl Agent {
             self.report.exited_s = Some(t_meas);
         }
         // Everyone it must give way to: its own detections, and the co-simulation's traffic.
+        let objects = self.own_objects(dir);
         let own_parts: Vec<Vec<Participant>> =
             objects.iter().map(|o| participants(&ix, o)).collect();
         let own: Vec<Perceived> = objects
@@ -629,42 +542,7 @@ impl Agent {
             self.stop_car();
             return Tick::StandIn;
         }
-        let command = match ready.next {
-            Next::Command(c) => c,
-            Next::Lease(ps) => match self.lease_step(&period, &ps, t) {
-                Ok(c) => c,
-                Err(e) => {
-                    self.fault("store", &format!("lease step: {e}"));
-                    self.stop_car();
-                    return Tick::Fault(LinkError::Unreachable(e.to_string()));
-                }
-            },
-        };
-        self.report.released = self.agent.released();
-        if let Some(f) = fault {
-            return Tick::Fault(f);
-        }
-        let v_ix = match command {
-            SpeedCommand::Emergency(_) => 0.0,
-            SpeedCommand::Cruise | SpeedCommand::Released => v_max,
-            SpeedCommand::Follow(v) => v,
-            SpeedCommand::AtMost(v) => v.min(v_max),
-        };
-        let v = v_ix / k;
-        if self.trace {
-            eprintln!(
-                "agent t={t:.1} {} s={:.2} v={speed:.2} {:?} {command:?} windows {:?}",
-                self.cfg.id, period.me.s, period.phase, self.windows
-            );
-        }
-        if let Err(e) = self.link.command(v) {
-            self.fault(e.kind(), &format!("commanding {v:.2} m/s: {e}"));
-            self.stop_car();
-            return Tick::Fault(e);
-        }
-        self.loop_ms.push(started.elapsed().as_secs_f64() * 1e3);
-        self.good_command();
-        Tick::Drove(v, period.phase)
+        self.command(&period, ready.next, fault, t, started)
     }
 
     /// The lease step through the store's guarded transaction, from the table as the
@@ -716,6 +594,166 @@ impl Agent {
                 .collect();
         }
         Ok(self.agent.decided(period, &d))
+    }
+
+    /// The lease step when the agent asks for one, then the speed to the car.
+    fn command(
+        &mut self,
+        period: &Period,
+        next: Next,
+        fault: Option<LinkError>,
+        t: f64,
+        started: Instant,
+    ) -> Tick {
+        let (k, v_max) = (self.cfg.file.frame.scale, self.sched.config().limits.v_max);
+        let command = match next {
+            Next::Command(c) => c,
+            Next::Lease(ps) => match self.lease_step(period, &ps, t) {
+                Ok(c) => c,
+                Err(e) => {
+                    self.fault("store", &format!("lease step: {e}"));
+                    self.stop_car();
+                    return Tick::Fault(LinkError::Unreachable(e.to_string()));
+                }
+            },
+        };
+        self.report.released = self.agent.released();
+        if let Some(f) = fault {
+            return Tick::Fault(f);
+        }
+        let v_ix = match command {
+            SpeedCommand::Emergency(_) => 0.0,
+            SpeedCommand::Cruise | SpeedCommand::Released => v_max,
+            SpeedCommand::Follow(v) => v,
+            SpeedCommand::AtMost(v) => v.min(v_max),
+        };
+        let v = v_ix / k;
+        if self.trace {
+            eprintln!(
+                "agent t={t:.1} {} s={:.2} v={:.2} {:?} {command:?} windows {:?}",
+                self.cfg.id, period.me.s, period.me.speed, period.phase, self.windows
+            );
+        }
+        if let Err(e) = self.link.command(v) {
+            self.fault(e.kind(), &format!("commanding {v:.2} m/s: {e}"));
+            self.stop_car();
+            return Tick::Fault(e);
+        }
+        self.loop_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        self.good_command();
+        Tick::Drove(v, period.phase)
+    }
+
+    /// What the car itself perceives (its reading's objects, its live detector's tracks),
+    /// intersection frame; `dir`: its own heading, for an object standing still.
+    fn own_objects(&mut self, dir: Vec2) -> Vec<Seen> {
+        let frame = &self.cfg.file.frame;
+        let Some(g) = &self.last else {
+            return Vec::new();
+        };
+        let objects: Vec<Seen> = g
+            .reading
+            .objects
+            .iter()
+            .map(|o| {
+                let v = frame.vec_to_ix(o.vel);
+                let sp = v.norm();
+                Seen {
+                    id: format!("{}/{}", self.cfg.id, o.id),
+                    kind: ParticipantKind::NonV2v,
+                    pos: frame.to_ix(o.pos),
+                    dir: if sp > 1e-6 { v * (1.0 / sp) } else { dir },
+                    speed: sp,
+                    obstacle: false,
+                }
+            })
+            .collect();
+        let mut objects = objects;
+        if let Some(p) = self.perception.as_mut() {
+            let (tracks, problems) = p.poll();
+            for tr in tracks {
+                // As the co-simulation's sensors hand theirs on: a standing car faces
+                // its lane (its velocity is noise), a car's reference point is not its centre.
+                let f = leaseway_core::PerceivedObject {
+                    id: ParticipantId::from(format!("{}/cam{}", self.cfg.id, tr.id)),
+                    kind: match tr.class {
+                        leaseway_perception::ObjectClass::Person => ParticipantKind::Pedestrian,
+                        leaseway_perception::ObjectClass::Car => ParticipantKind::NonV2v,
+                    },
+                    pos: frame.to_ix(tr.pos),
+                    vel: frame.vec_to_ix(tr.vel),
+                    observers: Vec::new(),
+                };
+                objects.push(leaseway_agent::seen_of(
+                    &f,
+                    &self.ix,
+                    self.sched.config(),
+                    frame.scale,
+                ));
+            }
+            for m in problems {
+                eprintln!("leaseway agent {}: perception: {m}", self.cfg.id);
+            }
+        }
+        objects
+    }
+
+    /// Reads the car and checks the reading: the time it is in (the decision's time)
+    /// and what was wrong with it, if anything.
+    fn read_car(&mut self, t: f64, started: Instant) -> (f64, Option<LinkError>) {
+        let read = self.link.read();
+        // Measured when the answer came back (less its age when the link knows it), or
+        // half-way through the request when it does not.
+        let t_back = t + started.elapsed().as_secs_f64();
+        let reading = read.and_then(|r| {
+            let t_meas = match r.age_s {
+                Some(a) => t_back - a,
+                None => 0.5 * (t + t_back),
+            };
+            self.check(&r, t_meas).map(|_| (r, t_meas))
+        });
+        // Decisions are taken at the time the reading is in.
+        let t = t_back;
+        self.last_t = t;
+        let fault = match reading {
+            Ok((r, tm)) => {
+                self.last = Some(Good { reading: r, t: tm });
+                self.last_fault = None;
+                None
+            }
+            Err(e) => {
+                self.fault(e.kind(), &e.to_string());
+                // A wrong answer stops the car at once. A missing one (a lost datagram, a
+                // timeout) leaves the last command in force, for at most `lost_after_s`
+                // (then it is stopped below) and the car's own watchdog.
+                if !matches!(e, LinkError::Unreachable(_)) {
+                    self.stop_car();
+                }
+                Some(e)
+            }
+        };
+        (t, fault)
+    }
+
+    /// Whether the car is lost (no good reading for `lost_after_s`), counting the time
+    /// it was; a lost car is commanded to stop.
+    fn note_lost(&mut self, t: f64) -> bool {
+        let lost = self
+            .last
+            .as_ref()
+            .is_none_or(|g| t - g.t > self.cfg.lost_after_s);
+        match (lost, self.lost_since) {
+            (true, None) => self.lost_since = Some(t),
+            (false, Some(s)) => {
+                self.report.lost_s += t - s;
+                self.lost_since = None;
+            }
+            _ => {}
+        }
+        if lost {
+            self.stop_car();
+        }
+        lost
     }
 
     /// Whether a stand-in for this car holds any lease in the table (as the watch has it).

@@ -30,165 +30,18 @@ impl Scheduler {
         let moving = p.speed > self.cfg.stationary_speed && p.kind != ParticipantKind::Obstacle;
         let mut any = false;
         for b in sp.iter().filter(|b| b.s_exit > p.s) {
-            let w = if moving {
-                let t_in = now + Dur::from_secs_ceil((b.s_enter - p.s).max(0.0) / p.speed) - margin;
-                let v_out = if p.kind == ParticipantKind::Pedestrian {
-                    p.speed.max(self.cfg.pedestrian_exit_speed)
-                } else {
-                    p.speed
-                };
-                // A car is assumed to pick up speed gently (its window is re-estimated every
-                // step it is seen, so one that does not is still covered).
-                let t_exit = if p.kind == ParticipantKind::NonV2v {
-                    let cap = self.v_cap(p.path);
-                    let slowing = if b.s_enter > p.s {
-                        self.slowing_delay(p.speed, cap)
-                    } else {
-                        0.0
-                    };
-                    slowing
-                        + earliest_time(
-                            b.s_exit - p.s,
-                            p.speed.min(cap),
-                            self.cfg.non_v2v_exit_accel,
-                            cap,
-                        )
-                } else {
-                    (b.s_exit - p.s) / v_out
-                };
-                let t_out = now + Dur::from_secs_ceil(t_exit) + margin;
-                Window::new(t_in.max(now), t_out.min(cap))
-            } else {
-                Window::new(now, now + self.cfg.stationary_hold)
+            let w = self.priority_window(now, p, b, margin, cap, moving);
+            let Some(w) = self.standing_window(now, p, b, w, moving, committed, t) else {
+                continue;
             };
-            let w = if moving || p.kind == ParticipantKind::Obstacle {
-                w
-            } else {
-                // A participant standing still does not take the block from a connected car
-                // inside the zone with the block ahead of it, nor from one that holds it: it gets the block up to the next connected lease (none if
-                // one holds it now). Displacing would deadlock the two when the one standing
-                // waits for that car (a driver yielding to a car already in the junction);
-                // once it moves it is observed as moving and takes precedence again.
-                // (From the table, too: a committed lease of a car already crossing. A car
-                // held in the box stood 44 s for a non-V2V car that, stopped, waited for it:
-                // the rule applied only in the held car's own decision, which did not see it.)
-                let crossing_waits = t.block(b.block).leases.iter().any(|l| {
-                    l.kind == ParticipantKind::V2v && l.committed && t.has_begun(&l.owner, now)
-                });
-                if committed.contains(&b.block) || crossing_waits {
-                    continue;
-                }
-                // A car standing *in* the block holds it against cars that have not
-                // entered yet: it is there, whoever it waits for. (Capped at the next
-                // connected lease, a non-V2V car stopped in the box to turn left had its
-                // blocks given to a car at the line, which drove into it: seed 6.)
-                if p.kind == ParticipantKind::NonV2v && b.s_enter <= p.s && p.s < b.s_exit {
-                    w
-                } else {
-                    let next_v2v = t
-                        .block(b.block)
-                        .leases
-                        .iter()
-                        .filter(|l| l.kind == ParticipantKind::V2v && l.window.end > w.start)
-                        .map(|l| l.window.start)
-                        .min();
-                    match next_v2v {
-                        Some(s) if s <= w.start => continue,
-                        Some(s) => Window::new(w.start, w.end.min(s)),
-                        None => w,
-                    }
-                }
-            };
-            // A car committed to this block (in it, or unable to stop before it) keeps
-            // it: the priority window starts when that car's window ends. The table cannot
-            // take a block from a car that is physically crossing it (it said both held it,
-            // and the car crossed outside its lease).
-            // (Only once its window has begun: one that is still outside gives way, braking
-            // as hard as it must; keeping its lease against the perceived car, which does not
-            // know of it, made more collisions, not fewer.)
-            let committed_end = t
-                .block(b.block)
-                .leases
-                .iter()
-                .filter(|l| {
-                    l.kind == ParticipantKind::V2v
-                        && l.committed
-                        && l.window.start <= now
-                        && l.window.overlaps(&w)
-                })
-                .map(|l| l.window.end)
-                .max();
-            let w = match committed_end {
-                Some(e) if e >= w.end => continue,
-                Some(e) => Window::new(w.start.max(e), w.end),
-                None => w,
+            let Some(w) = after_committed(now, b, w, t) else {
+                continue;
             };
             if w.is_empty() {
                 continue;
             }
             any = true;
-            // Connected leases in the way give way: take them out, register this
-            // window, then put each back at its first free slot after it.
-            let displaced: Vec<(ParticipantId, Vec<(BlockId, Window)>)> = t
-                .block(b.block)
-                .leases
-                .iter()
-                .filter(|l| l.kind == ParticipantKind::V2v && l.window.overlaps(&w))
-                .map(|l| (l.owner.clone(), t.windows_of(&l.owner)))
-                .collect();
-            // A car whose lease has begun is crossing: it cannot be postponed. It loses only
-            // this block (and so is preempted on it); the rest of its lease stays where it
-            // is, so nobody is let into the blocks it is about to cross.
-            let (active, displaced): (Vec<_>, Vec<_>) = displaced
-                .into_iter()
-                .partition(|(_, ws)| ws.iter().any(|(_, w)| w.start <= now));
-            for (o, _) in &active {
-                t.block_mut(b.block).remove(o);
-            }
-            for (o, _) in &displaced {
-                t.remove_owner(o);
-            }
-            let bl = t.block_mut(b.block);
-            if !bl.leases.iter().any(|l| l.window.overlaps(&w)) {
-                bl.insert(Lease::new(p.id.clone(), p.kind, w));
-            } else if p.kind == ParticipantKind::Obstacle {
-                // Only priority windows remain in the way. An obstacle (a lost physical
-                // car's stand-in too) takes the parts of its window the others leave
-                // free, in its own name. (Merged into a non-V2V car's lease, its cover
-                // went when that car was observed again and re-registered: the block a
-                // lost physical car stood in was nobody's, HIL agent-restart run.)
-                let mut taken: Vec<Window> = bl
-                    .leases
-                    .iter()
-                    .filter(|l| l.window.overlaps(&w))
-                    .map(|l| l.window)
-                    .collect();
-                taken.sort_by_key(|x| x.start);
-                let mut from = w.start;
-                for x in taken
-                    .iter()
-                    .chain(std::iter::once(&Window::new(w.end, w.end)))
-                {
-                    if x.start > from {
-                        let piece = Window::new(from, x.start.min(w.end));
-                        bl.insert(Lease::new(p.id.clone(), p.kind, piece));
-                    }
-                    from = from.max(x.end);
-                    if from >= w.end {
-                        break;
-                    }
-                }
-            } else {
-                // Two uncontrolled participants can genuinely conflict: cover their union
-                // instead of overlapping.
-                for l in bl.leases_mut().iter_mut().filter(|l| l.window.overlaps(&w)) {
-                    l.window = Window::new(l.window.start.min(w.start), l.window.end.max(w.end));
-                }
-                fold_overlaps(bl);
-            }
-            for (o, old) in displaced {
-                self.displace(now, &o, old, t, events);
-            }
+            self.take_block(now, p, b, w, t, events);
         }
         if any {
             events.push(Event {
@@ -196,5 +49,206 @@ impl Scheduler {
                 kind: EventKind::Observed,
             });
         }
+    }
+
+    /// A perceived participant's window on block `b`: from its position and speed, or a
+    /// standing hold.
+    fn priority_window(
+        &self,
+        now: Time,
+        p: &Participant,
+        b: &BlockSpan,
+        margin: Dur,
+        cap: Time,
+        moving: bool,
+    ) -> Window {
+        if moving {
+            let t_in = now + Dur::from_secs_ceil((b.s_enter - p.s).max(0.0) / p.speed) - margin;
+            let v_out = if p.kind == ParticipantKind::Pedestrian {
+                p.speed.max(self.cfg.pedestrian_exit_speed)
+            } else {
+                p.speed
+            };
+            // A car is assumed to pick up speed gently (its window is re-estimated every
+            // step it is seen, so one that does not is still covered).
+            let t_exit = if p.kind == ParticipantKind::NonV2v {
+                let cap = self.v_cap(p.path);
+                let slowing = if b.s_enter > p.s {
+                    self.slowing_delay(p.speed, cap)
+                } else {
+                    0.0
+                };
+                slowing
+                    + earliest_time(
+                        b.s_exit - p.s,
+                        p.speed.min(cap),
+                        self.cfg.non_v2v_exit_accel,
+                        cap,
+                    )
+            } else {
+                (b.s_exit - p.s) / v_out
+            };
+            let t_out = now + Dur::from_secs_ceil(t_exit) + margin;
+            Window::new(t_in.max(now), t_out.min(cap))
+        } else {
+            Window::new(now, now + self.cfg.stationary_hold)
+        }
+    }
+
+    /// A participant standing still: the part of its window it takes from connected cars.
+    #[allow(clippy::too_many_arguments)]
+    fn standing_window(
+        &self,
+        now: Time,
+        p: &Participant,
+        b: &BlockSpan,
+        w: Window,
+        moving: bool,
+        committed: &[BlockId],
+        t: &LeaseTable,
+    ) -> Option<Window> {
+        if moving || p.kind == ParticipantKind::Obstacle {
+            return Some(w);
+        }
+        {
+            // A participant standing still does not take the block from a connected car
+            // inside the zone with the block ahead of it, nor from one that holds it: it gets the block up to the next connected lease (none if
+            // one holds it now). Displacing would deadlock the two when the one standing
+            // waits for that car (a driver yielding to a car already in the junction);
+            // once it moves it is observed as moving and takes precedence again.
+            // (From the table, too: a committed lease of a car already crossing. A car
+            // held in the box stood 44 s for a non-V2V car that, stopped, waited for it:
+            // the rule applied only in the held car's own decision, which did not see it.)
+            let crossing_waits = t.block(b.block).leases.iter().any(|l| {
+                l.kind == ParticipantKind::V2v && l.committed && t.has_begun(&l.owner, now)
+            });
+            if committed.contains(&b.block) || crossing_waits {
+                return None;
+            }
+            // A car standing *in* the block holds it against cars that have not
+            // entered yet: it is there, whoever it waits for. (Capped at the next
+            // connected lease, a non-V2V car stopped in the box to turn left had its
+            // blocks given to a car at the line, which drove into it: seed 6.)
+            if p.kind == ParticipantKind::NonV2v && b.s_enter <= p.s && p.s < b.s_exit {
+                Some(w)
+            } else {
+                let next_v2v = t
+                    .block(b.block)
+                    .leases
+                    .iter()
+                    .filter(|l| l.kind == ParticipantKind::V2v && l.window.end > w.start)
+                    .map(|l| l.window.start)
+                    .min();
+                match next_v2v {
+                    Some(s) if s <= w.start => return None,
+                    Some(s) => Some(Window::new(w.start, w.end.min(s))),
+                    None => Some(w),
+                }
+            }
+        }
+    }
+
+    /// Registers priority window `w` on block `b`, the connected leases in its way put
+    /// back after it.
+    fn take_block(
+        &self,
+        now: Time,
+        p: &Participant,
+        b: &BlockSpan,
+        w: Window,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) {
+        // Connected leases in the way give way: take them out, register this
+        // window, then put each back at its first free slot after it.
+        let displaced: Vec<(ParticipantId, Vec<(BlockId, Window)>)> = t
+            .block(b.block)
+            .leases
+            .iter()
+            .filter(|l| l.kind == ParticipantKind::V2v && l.window.overlaps(&w))
+            .map(|l| (l.owner.clone(), t.windows_of(&l.owner)))
+            .collect();
+        // A car whose lease has begun is crossing: it cannot be postponed. It loses only
+        // this block (and so is preempted on it); the rest of its lease stays where it
+        // is, so nobody is let into the blocks it is about to cross.
+        let (active, displaced): (Vec<_>, Vec<_>) = displaced
+            .into_iter()
+            .partition(|(_, ws)| ws.iter().any(|(_, w)| w.start <= now));
+        for (o, _) in &active {
+            t.block_mut(b.block).remove(o);
+        }
+        for (o, _) in &displaced {
+            t.remove_owner(o);
+        }
+        let bl = t.block_mut(b.block);
+        if !bl.leases.iter().any(|l| l.window.overlaps(&w)) {
+            bl.insert(Lease::new(p.id.clone(), p.kind, w));
+        } else if p.kind == ParticipantKind::Obstacle {
+            // Only priority windows remain in the way. An obstacle (a lost physical
+            // car's stand-in too) takes the parts of its window the others leave
+            // free, in its own name. (Merged into a non-V2V car's lease, its cover
+            // went when that car was observed again and re-registered: the block a
+            // lost physical car stood in was nobody's, HIL agent-restart run.)
+            let mut taken: Vec<Window> = bl
+                .leases
+                .iter()
+                .filter(|l| l.window.overlaps(&w))
+                .map(|l| l.window)
+                .collect();
+            taken.sort_by_key(|x| x.start);
+            let mut from = w.start;
+            for x in taken
+                .iter()
+                .chain(std::iter::once(&Window::new(w.end, w.end)))
+            {
+                if x.start > from {
+                    let piece = Window::new(from, x.start.min(w.end));
+                    bl.insert(Lease::new(p.id.clone(), p.kind, piece));
+                }
+                from = from.max(x.end);
+                if from >= w.end {
+                    break;
+                }
+            }
+        } else {
+            // Two uncontrolled participants can genuinely conflict: cover their union
+            // instead of overlapping.
+            for l in bl.leases_mut().iter_mut().filter(|l| l.window.overlaps(&w)) {
+                l.window = Window::new(l.window.start.min(w.start), l.window.end.max(w.end));
+            }
+            fold_overlaps(bl);
+        }
+        for (o, old) in displaced {
+            self.displace(now, &o, old, t, events);
+        }
+    }
+}
+
+/// `w` starting when a car committed to the block, whose window has begun, is out of it
+/// (`None`: not before `w` ends).
+fn after_committed(now: Time, b: &BlockSpan, w: Window, t: &LeaseTable) -> Option<Window> {
+    // A car committed to this block (in it, or unable to stop before it) keeps
+    // it: the priority window starts when that car's window ends. The table cannot
+    // take a block from a car that is physically crossing it (it said both held it,
+    // and the car crossed outside its lease).
+    // (Only once its window has begun: one that is still outside gives way, braking
+    // as hard as it must; keeping its lease against the perceived car, which does not
+    // know of it, made more collisions, not fewer.)
+    let committed_end = t
+        .block(b.block)
+        .leases
+        .iter()
+        .filter(|l| {
+            l.kind == ParticipantKind::V2v
+                && l.committed
+                && l.window.start <= now
+                && l.window.overlaps(&w)
+        })
+        .map(|l| l.window.end)
+        .max();
+    match committed_end {
+        Some(e) if e >= w.end => None,
+        Some(e) => Some(Window::new(w.start.max(e), w.end)),
+        None => Some(w),
     }
 }
