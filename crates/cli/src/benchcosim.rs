@@ -73,11 +73,6 @@ pub fn run(
     // backend and store. The fast ones run in `rounds` interleaved rounds (the first also
     // warms up libsumo's import and the page cache), each row keeping its best; the etcd
     // runs take tens of seconds each: once, after them.
-    #[derive(Clone, Copy)]
-    enum Job {
-        Alone { b: BackendArg, read: bool },
-        Cosim { b: BackendArg, store: StoreKind },
-    }
     let mut jobs: Vec<Job> = Vec::new();
     for &b in &backends {
         for read in [false, true] {
@@ -145,80 +140,8 @@ pub fn run(
             rss[i] = peak_rss_mib();
         }
     }
-    let best = |r: &[(f64, f64)]| {
-        *r.iter()
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .expect("every row ran at least once")
-    };
-    let median = |r: &[(f64, f64)]| {
-        let mut w: Vec<f64> = r.iter().map(|x| x.1).collect();
-        w.sort_by(f64::total_cmp);
-        let n = w.len();
-        if n % 2 == 1 {
-            w[n / 2]
-        } else {
-            (w[n / 2 - 1] + w[n / 2]) / 2.0
-        }
-    };
-    let rows: Vec<(String, BackendArg, f64, f64, f64, f64)> = jobs
-        .iter()
-        .zip(&runs)
-        .zip(&rss)
-        .map(|((job, r), &rss)| {
-            let (t, w) = best(r);
-            let (name, b) = match *job {
-                Job::Alone { b, read: false } => (format!("SUMO alone ({})", b.name()), b),
-                Job::Alone { b, read: true } => (format!("SUMO + reading all ({})", b.name()), b),
-                Job::Cosim { b, store } => (format!("leaseway, {store:?} store ({})", b.name()), b),
-            };
-            (name, b, t, w, median(r), rss)
-        })
-        .collect();
-    let alone = rows[0].3;
-    // SUMO alone through the same backend: what coupling costs on top of that backend.
-    let alone_on = |b: BackendArg| {
-        rows.iter()
-            .find(|r| r.1 == b && r.0.starts_with("SUMO alone"))
-            .map_or(f64::NAN, |r| r.3)
-    };
-    println!(
-        "\nco-simulation benchmark: {} ({} s simulated, step {} s)",
-        sc.name, sc.duration_s, sc.step_s
-    );
-    println!(
-        "{:<38} {:>7} {:>7} {:>9} {:>12} {:>14} {:>14} {:>13}",
-        "run",
-        "sim s",
-        "wall s",
-        "median s",
-        "x real time",
-        "vs SUMO alone",
-        "same backend",
-        "peak RSS MiB"
-    );
-    for (name, b, t, w, med, rss) in &rows {
-        println!(
-            "{:<38} {:>7.1} {:>7.2} {:>9.2} {:>12.1} {:>13.2}x {:>13.2}x {:>13.0}",
-            name,
-            t,
-            w,
-            med,
-            t / w,
-            w / alone,
-            w / alone_on(*b),
-            rss
-        );
-    }
-    println!(
-        "(each row the best of {rounds} interleaved rounds, its ratios too; median s: the median round{})",
-        if with_etcd {
-            "; the etcd runs: one"
-        } else {
-            ""
-        }
-    );
-    println!("(\"vs SUMO alone\": against the first row, SUMO alone through {}; \"same backend\": against SUMO alone through the row's own backend)", backends[0].name());
-    println!("(peak RSS is this process's high-water mark so far: libsumo runs in-process, a TraCI SUMO is a separate process)");
+    let rows = rows(&jobs, &runs, &rss);
+    print_rows(&sc, &rows, &backends, rounds, with_etcd);
     Ok(std::process::ExitCode::SUCCESS)
 }
 
@@ -259,4 +182,101 @@ mod tests {
         // Five rounds of one fixed order would give only 8 distinct neighbours.
         assert!(pairs.len() > 20, "{pairs:?}");
     }
+}
+
+/// One benchmark row: SUMO alone, or the coupled run, on one backend (and store).
+#[derive(Clone, Copy)]
+enum Job {
+    Alone { b: BackendArg, read: bool },
+    Cosim { b: BackendArg, store: StoreKind },
+}
+
+/// A row of the table: name, backend, simulated s, best wall s, median wall s, peak RSS.
+type Row = (String, BackendArg, f64, f64, f64, f64);
+
+/// Each job's best round, its median round and its peak RSS, as table rows.
+fn rows(jobs: &[Job], runs: &[Vec<(f64, f64)>], rss: &[f64]) -> Vec<Row> {
+    let best = |r: &[(f64, f64)]| {
+        *r.iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("every row ran at least once")
+    };
+    let median = |r: &[(f64, f64)]| {
+        let mut w: Vec<f64> = r.iter().map(|x| x.1).collect();
+        w.sort_by(f64::total_cmp);
+        let n = w.len();
+        if n % 2 == 1 {
+            w[n / 2]
+        } else {
+            (w[n / 2 - 1] + w[n / 2]) / 2.0
+        }
+    };
+    jobs.iter()
+        .zip(runs)
+        .zip(rss)
+        .map(|((job, r), &rss)| {
+            let (t, w) = best(r);
+            let (name, b) = match *job {
+                Job::Alone { b, read: false } => (format!("SUMO alone ({})", b.name()), b),
+                Job::Alone { b, read: true } => (format!("SUMO + reading all ({})", b.name()), b),
+                Job::Cosim { b, store } => (format!("leaseway, {store:?} store ({})", b.name()), b),
+            };
+            (name, b, t, w, median(r), rss)
+        })
+        .collect()
+}
+
+/// The benchmark's table and what its columns mean.
+fn print_rows(
+    sc: &leaseway_cosim::scenario::Scenario,
+    rows: &[Row],
+    backends: &[BackendArg],
+    rounds: u32,
+    with_etcd: bool,
+) {
+    let alone = rows[0].3;
+    // SUMO alone through the same backend: what coupling costs on top of that backend.
+    let alone_on = |b: BackendArg| {
+        rows.iter()
+            .find(|r| r.1 == b && r.0.starts_with("SUMO alone"))
+            .map_or(f64::NAN, |r| r.3)
+    };
+    println!(
+        "\nco-simulation benchmark: {} ({} s simulated, step {} s)",
+        sc.name, sc.duration_s, sc.step_s
+    );
+    println!(
+        "{:<38} {:>7} {:>7} {:>9} {:>12} {:>14} {:>14} {:>13}",
+        "run",
+        "sim s",
+        "wall s",
+        "median s",
+        "x real time",
+        "vs SUMO alone",
+        "same backend",
+        "peak RSS MiB"
+    );
+    for (name, b, t, w, med, rss) in rows {
+        println!(
+            "{:<38} {:>7.1} {:>7.2} {:>9.2} {:>12.1} {:>13.2}x {:>13.2}x {:>13.0}",
+            name,
+            t,
+            w,
+            med,
+            t / w,
+            w / alone,
+            w / alone_on(*b),
+            rss
+        );
+    }
+    println!(
+        "(each row the best of {rounds} interleaved rounds, its ratios too; median s: the median round{})",
+        if with_etcd {
+            "; the etcd runs: one"
+        } else {
+            ""
+        }
+    );
+    println!("(\"vs SUMO alone\": against the first row, SUMO alone through {}; \"same backend\": against SUMO alone through the row's own backend)", backends[0].name());
+    println!("(peak RSS is this process's high-water mark so far: libsumo runs in-process, a TraCI SUMO is a separate process)");
 }

@@ -31,66 +31,12 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         a.lost_after > 0.0 && a.stale > 0.0,
         "--lost-after and --stale must be positive"
     );
-    let timeout = Duration::from_millis(a.timeout_ms);
-    let link: Box<dyn CarLink> = match (&a.qcar_http, &a.qcar_udp) {
-        (Some(u), None) => {
-            let mut c = HttpCar::new(u, timeout).map_err(anyhow::Error::msg)?;
-            c.stale_s = a.stale;
-            Box::new(c)
-        }
-        (None, Some(u)) => Box::new(UdpCar::new(u, timeout).map_err(anyhow::Error::msg)?),
-        _ => bail!("give one of --qcar-http and --qcar-udp"),
-    };
+    let link = car_link(&a)?;
     let kv: Arc<dyn leaseway_store::Kv> = Arc::new(
         EtcdKv::connect(shared_runtime()?, &a.etcd)
             .with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?,
     );
-    let file = match &a.intersection {
-        Some(p) => IntersectionFile::load(p).map_err(anyhow::Error::msg)?,
-        None => {
-            // The scenario's frame for this car, once its run is up; the lab mat without one.
-            let start = Instant::now();
-            let mut said = false;
-            loop {
-                if let Some(f) =
-                    published_file(kv.clone(), &a.prefix, &a.id).map_err(anyhow::Error::msg)?
-                {
-                    eprintln!(
-                        "agent {}: the mat frame of the scenario ({:?}, scale {})",
-                        a.id, f.intersection, f.frame.scale
-                    );
-                    break f;
-                }
-                // The run writes frames before its clock: once the clock is there, a second
-                // look at the frame is final.
-                if run_published(kv.clone(), &a.prefix)
-                    || start.elapsed() > Duration::from_secs(a.wait)
-                {
-                    if let Some(f) =
-                        published_file(kv.clone(), &a.prefix, &a.id).map_err(anyhow::Error::msg)?
-                    {
-                        eprintln!(
-                            "agent {}: the mat frame of the scenario ({:?}, scale {})",
-                            a.id, f.intersection, f.frame.scale
-                        );
-                        break f;
-                    }
-                    eprintln!(
-                        "agent {}: no frame published for it under {}: the lab mat (hil/lab.toml)",
-                        a.id, a.prefix
-                    );
-                    break IntersectionFile::default();
-                }
-                if !std::mem::replace(&mut said, true) {
-                    eprintln!(
-                        "agent {}: waiting up to {} s for a run under {} to publish its frame",
-                        a.id, a.wait, a.prefix
-                    );
-                }
-                std::thread::sleep(Duration::from_millis(200));
-            }
-        }
-    };
+    let file = frame_file(&a, &kv)?;
     let turn = match a.turn.as_str() {
         "left" => Turn::Left,
         "right" => Turn::Right,
@@ -114,7 +60,7 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         range_m,
         v_max: a.v_max,
     };
-    let mut agent = Agent::new(cfg, link, kv).map_err(anyhow::Error::msg)?;
+    let mut agent = Agent::new(cfg, link, kv)?;
     if let Some(dir) = &a.frames {
         let root = std::env::current_dir()?;
         let live = leaseway_hil::perceive::LivePerception::start(
@@ -131,90 +77,9 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         );
         agent = agent.with_perception(live);
     }
-    let stop = interrupted();
-    let bar = indicatif::ProgressBar::new_spinner();
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
-    );
-    bar.println(format!(
-        "agent {} on {} joins {} at {}",
-        a.id,
-        agent.report().link,
-        a.prefix,
-        a.etcd.join(",")
-    ));
-    let period = Duration::from_millis(a.period_ms);
-    let start = Instant::now();
-    let mut k: u32 = 0;
-    loop {
-        if stop.load(Ordering::Relaxed)
-            || a.duration
-                .is_some_and(|d| start.elapsed().as_secs_f64() >= d)
-        {
-            break;
-        }
-        // Once a second: has the run that serves the clock ended?
-        if k.is_multiple_of(10) && agent.run_ended() {
-            bar.println("the intersection's run has ended");
-            break;
-        }
-        let tick = agent.tick();
-        let msg = match &tick {
-            Tick::NoClock => {
-                "waiting for the intersection's clock (is leaseway run going, with this --prefix?)"
-                    .to_string()
-            }
-            Tick::Waiting => "waiting for --depart-at".to_string(),
-            Tick::StandIn => {
-                "back: waiting for the run to hand over its stand-in's blocks".to_string()
-            }
-            Tick::Fault(e) => format!("car stopped: {e}"),
-            Tick::Drove(v, ph) => format!("{ph:?}: {v:.2} m/s"),
-            Tick::Done => "crossed, lease released".to_string(),
-        };
-        bar.set_message(msg);
-        bar.tick();
-        k += 1;
-        let due = start + period * k;
-        if let Some(w) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(w);
-        }
-    }
-    bar.finish_and_clear();
+    run_periods(&a, &mut agent);
     let r = agent.report();
-    println!("\nagent {} ({})", r.id, r.link);
-    println!(
-        "  periods {}, lost {:.1} s (then held {} periods for the hand-over), released after crossing: {}",
-        r.periods, r.lost_s, r.stand_in_periods, r.released
-    );
-    println!(
-        "  loop (car -> etcd -> lease -> command) p50 {:.1} ms, p99 {:.1} ms; clock error bound {}",
-        r.loop_ms_p50,
-        r.loop_ms_p99,
-        r.clock_error_ms
-            .map_or("-".into(), |x| format!("{x:.2} ms"))
-    );
-    println!(
-        "  bandwidth: etcd {:.0} B/s, car {:.0} B/s",
-        r.etcd_bytes_per_s, r.car_bytes_per_s
-    );
-    if let Some(p) = &r.perception {
-        println!(
-            "  perception: {} frames offered, {} perceived, {} dropped while the detector was busy, {} skipped (bad input), {} superseded before it polled; tracks in {} periods (at most {})",
-            p.detector.offered, p.detector.perceived, p.detector.dropped, p.detector.failed, p.superseded, p.periods_with_tracks, p.max_tracks
-        );
-    }
-    if !r.faults.is_empty() {
-        println!(
-            "  faults: {}",
-            r.faults
-                .iter()
-                .map(|(k, v)| format!("{k} {v}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-    }
+    print_summary(&r);
     if let Some(d) = a.report.parent() {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
@@ -321,4 +186,156 @@ pub fn netem(a: NetemArgs) -> Result<std::process::ExitCode> {
         p.counters.lost.load(Ordering::Relaxed)
     );
     Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// The link to the car the flags name.
+fn car_link(a: &AgentArgs) -> Result<Box<dyn CarLink>> {
+    let timeout = Duration::from_millis(a.timeout_ms);
+    Ok(match (&a.qcar_http, &a.qcar_udp) {
+        (Some(u), None) => {
+            let mut c = HttpCar::new(u, timeout)?;
+            c.stale_s = a.stale;
+            Box::new(c)
+        }
+        (None, Some(u)) => Box::new(UdpCar::new(u, timeout)?),
+        _ => bail!("give one of --qcar-http and --qcar-udp"),
+    })
+}
+
+/// The intersection and mat frame: `--intersection`, or the scenario's for this car once
+/// its run has published it, or the lab mat.
+fn frame_file(a: &AgentArgs, kv: &Arc<dyn leaseway_store::Kv>) -> Result<IntersectionFile> {
+    Ok(match &a.intersection {
+        Some(p) => IntersectionFile::load(p)?,
+        None => {
+            // The scenario's frame for this car, once its run is up; the lab mat without one.
+            let start = Instant::now();
+            let mut said = false;
+            loop {
+                if let Some(f) = published_file(kv.clone(), &a.prefix, &a.id)? {
+                    eprintln!(
+                        "agent {}: the mat frame of the scenario ({:?}, scale {})",
+                        a.id, f.intersection, f.frame.scale
+                    );
+                    break f;
+                }
+                // The run writes frames before its clock: once the clock is there, a second
+                // look at the frame is final.
+                if run_published(kv.clone(), &a.prefix)
+                    || start.elapsed() > Duration::from_secs(a.wait)
+                {
+                    if let Some(f) = published_file(kv.clone(), &a.prefix, &a.id)? {
+                        eprintln!(
+                            "agent {}: the mat frame of the scenario ({:?}, scale {})",
+                            a.id, f.intersection, f.frame.scale
+                        );
+                        break f;
+                    }
+                    eprintln!(
+                        "agent {}: no frame published for it under {}: the lab mat (hil/lab.toml)",
+                        a.id, a.prefix
+                    );
+                    break IntersectionFile::default();
+                }
+                if !std::mem::replace(&mut said, true) {
+                    eprintln!(
+                        "agent {}: waiting up to {} s for a run under {} to publish its frame",
+                        a.id, a.wait, a.prefix
+                    );
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        }
+    })
+}
+
+/// Every period until the run ends, `--duration` or Ctrl-C, saying what it waits for.
+fn run_periods(a: &AgentArgs, agent: &mut Agent) {
+    let stop = interrupted();
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    bar.println(format!(
+        "agent {} on {} joins {} at {}",
+        a.id,
+        agent.report().link,
+        a.prefix,
+        a.etcd.join(",")
+    ));
+    let period = Duration::from_millis(a.period_ms);
+    let start = Instant::now();
+    let mut k: u32 = 0;
+    loop {
+        if stop.load(Ordering::Relaxed)
+            || a.duration
+                .is_some_and(|d| start.elapsed().as_secs_f64() >= d)
+        {
+            break;
+        }
+        // Once a second: has the run that serves the clock ended?
+        if k.is_multiple_of(10) && agent.run_ended() {
+            bar.println("the intersection's run has ended");
+            break;
+        }
+        let tick = agent.tick();
+        let msg = match &tick {
+            Tick::NoClock => {
+                "waiting for the intersection's clock (is leaseway run going, with this --prefix?)"
+                    .to_string()
+            }
+            Tick::Waiting => "waiting for --depart-at".to_string(),
+            Tick::StandIn => {
+                "back: waiting for the run to hand over its stand-in's blocks".to_string()
+            }
+            Tick::Fault(e) => format!("car stopped: {e}"),
+            Tick::Drove(v, ph) => format!("{ph:?}: {v:.2} m/s"),
+            Tick::Done => "crossed, lease released".to_string(),
+        };
+        bar.set_message(msg);
+        bar.tick();
+        k += 1;
+        let due = start + period * k;
+        if let Some(w) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+    }
+    bar.finish_and_clear();
+}
+
+/// The agent's summary table.
+fn print_summary(r: &leaseway_hil::agent::AgentReport) {
+    println!("\nagent {} ({})", r.id, r.link);
+    println!(
+        "  periods {}, lost {:.1} s (then held {} periods for the hand-over), released after crossing: {}",
+        r.periods, r.lost_s, r.stand_in_periods, r.released
+    );
+    println!(
+        "  loop (car -> etcd -> lease -> command) p50 {:.1} ms, p99 {:.1} ms; clock error bound {}",
+        r.loop_ms_p50,
+        r.loop_ms_p99,
+        r.clock_error_ms
+            .map_or("-".into(), |x| format!("{x:.2} ms"))
+    );
+    println!(
+        "  bandwidth: etcd {:.0} B/s, car {:.0} B/s",
+        r.etcd_bytes_per_s, r.car_bytes_per_s
+    );
+    if let Some(p) = &r.perception {
+        println!(
+            "  perception: {} frames offered, {} perceived, {} dropped while the detector was busy, {} skipped (bad input), {} superseded before it polled; tracks in {} periods (at most {})",
+            p.detector.offered, p.detector.perceived, p.detector.dropped, p.detector.failed, p.superseded, p.periods_with_tracks, p.max_tracks
+        );
+    }
+    if !r.faults.is_empty() {
+        println!(
+            "  faults: {}",
+            r.faults
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
 }

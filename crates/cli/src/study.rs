@@ -165,28 +165,8 @@ fn run_policy(
     kv: Arc<dyn Kv>,
     layout: Layout,
 ) -> Result<PolicyReport> {
-    let block_layout = if pol == PolicyArg::LeaseGrid {
-        BlockLayout::Grid { n: args.grid }
-    } else {
-        BlockLayout::Single
-    };
-    let policy = if pol == PolicyArg::Lock {
-        Policy::Lock
-    } else {
-        Policy::Lease
-    };
-    let (spec, cfg) = match args.scale {
-        Scale::Lab => (
-            IntersectionSpec::lab(block_layout),
-            SchedulerConfig::lab(policy),
-        ),
-        Scale::City => (
-            IntersectionSpec::city(block_layout),
-            SchedulerConfig::city(policy),
-        ),
-    };
-    let ix = Intersection::build(spec)?;
-    let sched = Scheduler::new(ix.clone(), cfg.clone())?;
+    let (ix, sched) = scheduler_of(args, pol)?;
+    let cfg = sched.config().clone();
     let store = LeaseStore::new(kv, layout, ix.clone());
     let probe = ix
         .find_path(Approach::South, 0, Turn::Straight)
@@ -271,22 +251,7 @@ fn run_policy(
         }
         overlaps += store.read(&mut ops)?.overlaps().len();
         world.step(&ix, dt, &commands);
-        // The point-mass world has no car following, so queues on one approach
-        // overlap; count only contacts inside the box between different approaches
-        // (what the scheduler is responsible for). SUMO runs count every contact.
-        collisions += world
-            .collisions(&ix)
-            .iter()
-            .filter(|(a, b)| {
-                let body =
-                    |id: &ParticipantId| world.bodies.iter().find(|x| &x.p.id == id).expect("body");
-                let (a, b) = (body(a), body(b));
-                let from = |x: &Body| ix.paths[x.p.path.0 as usize].from;
-                from(a) != from(b)
-                    && sched.phase(&a.p) == Phase::Crossing
-                    && sched.phase(&b.p) == Phase::Crossing
-            })
-            .count();
+        collisions += box_contacts(&world, &ix, &sched);
         stops += world
             .bodies
             .iter()
@@ -363,4 +328,50 @@ fn print_table(rs: &[PolicyReport]) {
             r.etcd_ops.conflicts
         );
     }
+}
+
+/// The intersection and scheduler of a policy at the study's scale.
+fn scheduler_of(args: &StudyArgs, pol: PolicyArg) -> Result<(Intersection, Scheduler)> {
+    let block_layout = if pol == PolicyArg::LeaseGrid {
+        BlockLayout::Grid { n: args.grid }
+    } else {
+        BlockLayout::Single
+    };
+    let policy = if pol == PolicyArg::Lock {
+        Policy::Lock
+    } else {
+        Policy::Lease
+    };
+    let (spec, cfg) = match args.scale {
+        Scale::Lab => (
+            IntersectionSpec::lab(block_layout),
+            SchedulerConfig::lab(policy),
+        ),
+        Scale::City => (
+            IntersectionSpec::city(block_layout),
+            SchedulerConfig::city(policy),
+        ),
+    };
+    let ix = Intersection::build(spec)?;
+    let sched = Scheduler::new(ix.clone(), cfg)?;
+    Ok((ix, sched))
+}
+
+/// Contacts inside the box between cars from different approaches: the point-mass world
+/// has no car following, so queues on one approach overlap; only these are the
+/// scheduler's (SUMO runs count every contact).
+fn box_contacts(world: &PointMassWorld, ix: &Intersection, sched: &Scheduler) -> usize {
+    world
+        .collisions(ix)
+        .iter()
+        .filter(|(a, b)| {
+            let body =
+                |id: &ParticipantId| world.bodies.iter().find(|x| &x.p.id == id).expect("body");
+            let (a, b) = (body(a), body(b));
+            let from = |x: &Body| ix.paths[x.p.path.0 as usize].from;
+            from(a) != from(b)
+                && sched.phase(&a.p) == Phase::Crossing
+                && sched.phase(&b.p) == Phase::Crossing
+        })
+        .count()
 }

@@ -72,9 +72,6 @@ mod tests {
         assert!(o.decisions);
         assert_eq!(o.table_at, Some((12.5, Some("v2v.s3".to_string()))));
         assert_eq!(o.steps_over_ms, None);
-        assert_eq!(
-            TraceOptions::from_vars(|_| Some("0".into())).decisions,
-            false
-        );
+        assert!(!TraceOptions::from_vars(|_| Some("0".into())).decisions);
     }
 }

@@ -383,72 +383,14 @@ impl PhysicalBridge {
                     obstacle: true,
                 });
             }
-            // Inside a block only with a lease on it now.
-            if let (Some(table), Some(path)) = (table, ix.path_by_name(&s.path)) {
-                let sp = ix.spans(path.id, &self.footprint);
-                let me = ParticipantId::from(car.spec.id.clone());
-                let sn = path.line.project(pos).0;
-                let now = Time::from_secs(t);
-                // The blocks it is in.
-                let inside: Vec<BlockId> = sp
-                    .iter()
-                    .filter(|b| sn > b.s_enter && sn < b.s_exit)
-                    .map(|b| b.block)
-                    .collect();
-                // Its own lease, or (while its link is lost) the obstacle standing for it.
-                let stand_in = stand_in_prefix(&car.spec.id);
-                for b in &inside {
-                    let leases = &table.blocks[b.0 as usize].leases;
-                    let covers =
-                        |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
-                    if leases
-                        .iter()
-                        .filter(covers)
-                        .any(|l| l.owner == me || l.owner.0.starts_with(&stand_in))
-                    {
-                        continue;
-                    }
-                    let name = &ix.blocks[b.0 as usize].name;
-                    if let Some(p) = leases.iter().filter(covers).find(|l| l.kind.has_priority()) {
-                        car.report.clearing_steps += 1;
-                        self.notices.push(format!("leaseway: physical car {} clears block {name} at t = {t:.1} s inside {}'s priority window", car.spec.id, p.owner.0));
-                    } else {
-                        car.report.outside_lease_steps += 1;
-                        self.notices.push(format!("leaseway: physical car {} in block {name} at t = {t:.1} s without a lease on it", car.spec.id));
-                    }
-                }
-                if std::mem::take(&mut car.back) {
-                    // The blocks it is in, and those ahead of it on its path: its stand-in
-                    // held them from where the car was last seen, and the car may be further
-                    // on than that by now. (Handed only the blocks it was in, a car that came
-                    // back a hair before a block its stand-in held lost that block and was
-                    // in it a step later, before its agent had claimed it: HIL
-                    // agent-restart run.) The stand-in's windows there are short (its
-                    // standing hold): the car's agent extends or gives them up.
-                    let near: Vec<BlockId> = sp
-                        .iter()
-                        .filter(|b| sn < b.s_exit)
-                        .map(|b| b.block)
-                        .collect();
-                    self.hand_overs.push((me.clone(), near));
-                }
-                if !inside.is_empty() {
-                    car.report.steps_in_box += 1;
-                    car.report.entered_s.get_or_insert(t);
-                }
-                let last = sp
-                    .iter()
-                    .map(|b| b.s_exit)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                if car.report.entered_s.is_some() && sn >= last {
-                    car.report.exited_s.get_or_insert(t);
-                }
-                // Crossed and its lease released: SUMO drives the mirror on (the real car
-                // stops at the end of its mat).
-                if s.stage == Phase::PostCrossing && table.windows_of(&me).is_empty() && !lost {
-                    car.released = true;
-                    sim.set_speed(&car.spec.id, Speed::HandBack)?;
-                }
+            if let Some(table) = table {
+                let w = Watch {
+                    ix,
+                    footprint: &self.footprint,
+                    notices: &mut self.notices,
+                    hand_overs: &mut self.hand_overs,
+                };
+                w.blocks(car, &s, pos, t, lost, table, sim)?;
             }
         }
         self.hold_followers(sim, vehicles, frames, &obstacles)?;
@@ -559,6 +501,102 @@ impl PhysicalBridge {
                 r
             })
             .collect()
+    }
+}
+
+/// What the bridge checks a physical car's blocks with, and where it notes what it finds.
+struct Watch<'a> {
+    ix: &'a Intersection,
+    footprint: &'a Footprint,
+    notices: &'a mut Vec<String>,
+    hand_overs: &'a mut Vec<(ParticipantId, Vec<BlockId>)>,
+}
+
+impl Watch<'_> {
+    /// The car inside a block only with a lease on it now; its zone entry and exit; the
+    /// blocks handed back to it when it is back from lost; released once it is through.
+    #[allow(clippy::too_many_arguments)]
+    fn blocks(
+        self,
+        car: &mut Car,
+        s: &VehicleState,
+        pos: Vec2,
+        t: f64,
+        lost: bool,
+        table: &LeaseTable,
+        sim: &mut dyn SumoBackend,
+    ) -> Result<(), SumoError> {
+        let Some(path) = self.ix.path_by_name(&s.path) else {
+            return Ok(());
+        };
+        let ix = self.ix;
+        {
+            let sp = ix.spans(path.id, self.footprint);
+            let me = ParticipantId::from(car.spec.id.clone());
+            let sn = path.line.project(pos).0;
+            let now = Time::from_secs(t);
+            // The blocks it is in.
+            let inside: Vec<BlockId> = sp
+                .iter()
+                .filter(|b| sn > b.s_enter && sn < b.s_exit)
+                .map(|b| b.block)
+                .collect();
+            // Its own lease, or (while its link is lost) the obstacle standing for it.
+            let stand_in = stand_in_prefix(&car.spec.id);
+            for b in &inside {
+                let leases = &table.blocks[b.0 as usize].leases;
+                let covers =
+                    |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
+                if leases
+                    .iter()
+                    .filter(covers)
+                    .any(|l| l.owner == me || l.owner.0.starts_with(&stand_in))
+                {
+                    continue;
+                }
+                let name = &ix.blocks[b.0 as usize].name;
+                if let Some(p) = leases.iter().filter(covers).find(|l| l.kind.has_priority()) {
+                    car.report.clearing_steps += 1;
+                    self.notices.push(format!("leaseway: physical car {} clears block {name} at t = {t:.1} s inside {}'s priority window", car.spec.id, p.owner.0));
+                } else {
+                    car.report.outside_lease_steps += 1;
+                    self.notices.push(format!("leaseway: physical car {} in block {name} at t = {t:.1} s without a lease on it", car.spec.id));
+                }
+            }
+            if std::mem::take(&mut car.back) {
+                // The blocks it is in, and those ahead of it on its path: its stand-in
+                // held them from where the car was last seen, and the car may be further
+                // on than that by now. (Handed only the blocks it was in, a car that came
+                // back a hair before a block its stand-in held lost that block and was
+                // in it a step later, before its agent had claimed it: HIL
+                // agent-restart run.) The stand-in's windows there are short (its
+                // standing hold): the car's agent extends or gives them up.
+                let near: Vec<BlockId> = sp
+                    .iter()
+                    .filter(|b| sn < b.s_exit)
+                    .map(|b| b.block)
+                    .collect();
+                self.hand_overs.push((me.clone(), near));
+            }
+            if !inside.is_empty() {
+                car.report.steps_in_box += 1;
+                car.report.entered_s.get_or_insert(t);
+            }
+            let last = sp
+                .iter()
+                .map(|b| b.s_exit)
+                .fold(f64::NEG_INFINITY, f64::max);
+            if car.report.entered_s.is_some() && sn >= last {
+                car.report.exited_s.get_or_insert(t);
+            }
+            // Crossed and its lease released: SUMO drives the mirror on (the real car
+            // stops at the end of its mat).
+            if s.stage == Phase::PostCrossing && table.windows_of(&me).is_empty() && !lost {
+                car.released = true;
+                sim.set_speed(&car.spec.id, Speed::HandBack)?;
+            }
+        }
+        Ok(())
     }
 }
 

@@ -122,7 +122,7 @@ struct Good {
 pub enum AgentError {
     /// The intersection file or its scheduler settings.
     #[error(transparent)]
-    Frame(#[from] leaseway_agent::FrameError),
+    Frame(#[from] Box<leaseway_agent::FrameError>),
     /// The scheduler refuses the settings.
     #[error(transparent)]
     Scheduler(#[from] leaseway_core::Error),
@@ -143,7 +143,7 @@ pub enum AgentError {
         /// Its key.
         key: String,
         /// What is wrong.
-        why: leaseway_agent::FrameError,
+        why: Box<leaseway_agent::FrameError>,
     },
     /// The store holds another intersection than the agent's file describes.
     #[error("{0}")]
@@ -166,8 +166,10 @@ pub fn published_file(
             key: key.clone(),
             source,
         })?;
-    f.check()
-        .map_err(|why| AgentError::PublishedInvalid { key, why })?;
+    f.check().map_err(|why| AgentError::PublishedInvalid {
+        key,
+        why: Box::new(why),
+    })?;
     Ok(Some(f))
 }
 
@@ -236,7 +238,7 @@ impl Agent {
         link: Box<dyn CarLink>,
         kv: Arc<dyn Kv>,
     ) -> Result<Agent, AgentError> {
-        let sched = cfg.file.scheduler(cfg.v_max)?;
+        let sched = cfg.file.scheduler(cfg.v_max).map_err(Box::new)?;
         // Until it has measured its lag (`adapt_margin`, after ten periods) it assumes the
         // worst its link allows: a command that holds until the car counts as lost. A
         // restarted agent whose first second stalled left its car on a creeping command

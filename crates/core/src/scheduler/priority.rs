@@ -140,7 +140,7 @@ impl Scheduler {
                     .map(|l| l.window.start)
                     .min();
                 match next_v2v {
-                    Some(s) if s <= w.start => return None,
+                    Some(s) if s <= w.start => None,
                     Some(s) => Some(Window::new(w.start, w.end.min(s))),
                     None => Some(w),
                 }
