@@ -26,7 +26,9 @@ pub struct Seen {
     pub obstacle: bool,
 }
 
-/// The priority participants for one perceived object.
+/// The priority participants for one perceived object. A pedestrian walking a crosswalk
+/// towards its end is not taken to cross back: from a traced collision (city-60 seed 6),
+/// regression test `a_pedestrian_finishing_a_crossing_is_not_taken_to_cross_back`.
 pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
     let lane_w = ix.spec.lane_width;
     let mut out = Vec::new();

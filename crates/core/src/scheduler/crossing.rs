@@ -318,7 +318,10 @@ impl Scheduler {
     }
 
     /// After extending: a window got shorter than asked, or none, or one that opens after
-    /// the car can be there, is as good as refused.
+    /// the car can be there, is as good as refused; short by under half a margin is not
+    /// short. From traced collisions (city-60 seeds 10 and 12); regression tests
+    /// `a_crossing_car_whose_claim_on_a_block_ahead_is_refused_stops_before_it` and
+    /// `a_crossing_car_a_few_milliseconds_short_on_a_block_ahead_drives_on_not_brakes`.
     #[allow(clippy::too_many_arguments)]
     fn note_refusal(
         &self,
@@ -369,7 +372,9 @@ impl Scheduler {
         }
     }
 
-    /// Walkers on crosswalk blocks still ahead.
+    /// Walkers on crosswalk blocks still ahead. From a traced HIL run (a car stopped for a
+    /// walker stood in a block without a lease when its agent died); regression test
+    /// `a_pedestrian_on_a_crosswalk_block_ahead_stops_a_car_whose_lease_holds_it`.
     fn stop_for_walkers(
         &self,
         c: &Crosser,
@@ -404,7 +409,9 @@ impl Scheduler {
         }
     }
 
-    /// Non-V2V cars standing or pulling away slowly on its swept path.
+    /// Non-V2V cars standing or pulling away slowly on its swept path. From a traced
+    /// collision (city-60 seed 160); regression test
+    /// `a_crossing_car_stops_before_a_non_v2v_car_standing_across_its_path`.
     fn stop_for_slow_cars(&self, c: &Crosser, slow: &[OrientedBox], st: &mut Stops) {
         let (now, p, stop) = (c.now, c.p, c.stop);
         // A non-V2V car standing, or pulling away slowly, where this car's footprint would
@@ -423,7 +430,9 @@ impl Scheduler {
         }
     }
 
-    /// Where it would stand, clear of the blocks priority participants need.
+    /// Where it would stand, clear of the blocks priority participants need. From traced
+    /// collisions (city-60 seeds 79 and 111); regression test
+    /// `a_preempted_car_does_not_stop_in_a_block_a_priority_participant_needs_next`.
     fn stand_clear_of_priority(
         &self,
         c: &Crosser,
@@ -459,7 +468,10 @@ impl Scheduler {
         }
     }
 
-    /// The blocks it will stand in, held until those it yields to are gone.
+    /// The blocks it will stand in, held until those it yields to are gone. From traced
+    /// collisions and a standstill (city-60 seeds 19 and 27); regression tests
+    /// `a_car_braking_to_a_stop_in_the_box_holds_the_blocks_it_will_stand_in` and
+    /// `a_car_braking_to_a_stop_holds_only_the_blocks_up_to_where_it_will_stand`.
     fn hold_where_stopping(
         &self,
         c: &Crosser,

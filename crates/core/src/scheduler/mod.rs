@@ -373,7 +373,9 @@ impl Scheduler {
     /// alone: a car that could not stop on its approach and then did, at its line, can wait
     /// again. (Kept, a left-turner crept to its line for 5 s with its whole lease marked,
     /// and pulled away into the box: a car braking there was refused its hold on the blocks
-    /// it stopped in, and the turner drove into it: city-60 seed 59.)
+    /// it stopped in, and the turner drove into it: city-60 seed 59.) Regression tests:
+    /// `a_car_marks_its_lease_committed_once_it_cannot_stop`,
+    /// `a_car_that_stopped_at_its_line_after_all_clears_its_commitment`.
     fn mark_commitment(&self, p: &Participant, t: &mut LeaseTable) {
         let cannot_stop = self.cannot_stop(p);
         let spans = self.spans(p.kind, p.path);

@@ -111,7 +111,8 @@ impl Scheduler {
                         // stop line (if it still can), whatever its lease says. The standing
                         // car's window is a guess (it may stand on); booked just behind it, a
                         // car drove off the line and, once in the box, had the block ahead
-                        // of it, into the car still standing there: seed 2.
+                        // of it, into the car still standing there: seed 2. Regression test:
+                        // `a_car_does_not_leave_its_line_onto_a_path_a_standing_non_v2v_car_blocks`.
                         let in_the_way = || {
                             self.swept
                                 .first_touch(p.path.0 as usize, p.s, occupied.stood)
@@ -267,7 +268,8 @@ impl Scheduler {
     /// True when a non-V2V car pulling away could reach a block of `p`'s path, accelerating
     /// as a car can, before `p`'s window there ends: its window, estimated at its speed,
     /// opens seconds later. (A car at its line left as a non-V2V car pulled away from its
-    /// own at 2 m/s^2 and met it in the box: city-60 seed 113.)
+    /// own at 2 m/s^2 and met it in the box: city-60 seed 113.) Regression test:
+    /// `a_car_does_not_leave_its_line_ahead_of_a_non_v2v_car_pulling_away_across_its_path`.
     fn pulled_ahead(
         &self,
         now: Time,

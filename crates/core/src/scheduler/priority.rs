@@ -96,6 +96,9 @@ impl Scheduler {
     }
 
     /// A participant standing still: the part of its window it takes from connected cars.
+    /// From traced collisions and a standstill (city-60 seed 6, a car held 44 s);
+    /// regression tests `a_non_v2v_car_standing_in_a_block_holds_it_against_a_car_at_the_line`
+    /// and `a_stopped_participant_gives_way_to_a_car_crossing_even_in_another_cars_decision`.
     #[allow(clippy::too_many_arguments)]
     fn standing_window(
         &self,
@@ -149,7 +152,8 @@ impl Scheduler {
     }
 
     /// Registers priority window `w` on block `b`, the connected leases in its way put
-    /// back after it.
+    /// back after it; an obstacle takes the free parts in its own name (from a traced HIL
+    /// run; regression test `an_obstacles_cover_is_its_own_beside_a_non_v2v_cars_window`).
     fn take_block(
         &self,
         now: Time,
