@@ -297,7 +297,9 @@ def _write_image(path, bgr):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--port", type=int, default=11002, help="UDP port of the on-car protocol")
-    p.add_argument("--bind", default="0.0.0.0")
+    p.add_argument("--bind", default="127.0.0.1",
+                   help="address to listen on (default loopback; on the car, the address of "
+                        "the interface the lab PC reaches it on, e.g. its Wi-Fi address)")
     p.add_argument("--start", default="1.8,0", help="start pose X,Y on the mat, metres")
     p.add_argument("--heading", type=float, default=90.0, help="degrees, 0 = +x, 90 = +y")
     p.add_argument("--watchdog", type=float, default=0.5, help="hold still after this long without a command, s")

@@ -30,6 +30,8 @@ pub fn run(
             kind: store,
             etcd: vec![],
             prefix: "/leaseway-bench".into(),
+            fresh: true,
+            reuse: false,
         },
         backend: Some(backend),
         seed: None,
@@ -108,6 +110,7 @@ pub fn run(
                     backend: b.name(),
                     monitor: &leaseway_cosim::monitor::Silent,
                     trace: Default::default(),
+                    leftovers: leaseway_cosim::Leftovers::Clear,
                 };
                 let r = run_scenario(&sc, &opt, &mut *start)?;
                 Ok((r.primary.sim_seconds, r.primary.wall_seconds))

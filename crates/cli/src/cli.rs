@@ -445,6 +445,23 @@ pub struct StoreArgs {
     /// Key prefix in the store.
     #[arg(long, default_value = "/leaseway")]
     pub prefix: String,
+    /// The prefix holds an earlier run's table or states: delete them first.
+    #[arg(long, conflicts_with = "reuse")]
+    pub fresh: bool,
+    /// The prefix holds an earlier run's table or states: run on them as they are.
+    #[arg(long)]
+    pub reuse: bool,
+}
+
+impl StoreArgs {
+    /// What a run does with what it finds under its prefix.
+    pub fn leftovers(&self) -> leaseway_cosim::Leftovers {
+        match (self.fresh, self.reuse) {
+            (true, _) => leaseway_cosim::Leftovers::Clear,
+            (_, true) => leaseway_cosim::Leftovers::Keep,
+            _ => leaseway_cosim::Leftovers::Refuse,
+        }
+    }
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

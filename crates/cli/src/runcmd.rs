@@ -94,8 +94,9 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
     }
     if let Some(d) = a.duration {
         anyhow::ensure!(
-            d > 0.0 && d.is_finite(),
-            "--duration must be a positive number of seconds, got {d}"
+            d > 0.0 && d <= leaseway_cosim::scenario::MAX_DURATION_S,
+            "--duration must be a positive number of seconds, at most {} (a week), got {d}",
+            leaseway_cosim::scenario::MAX_DURATION_S
         );
         sc.duration_s = d;
     }
@@ -157,6 +158,7 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
         backend: backend.name(),
         monitor: &crate::progress::Bars::new(),
         trace: crate::progress::trace_from_env(),
+        leftovers: a.sim.store.leftovers(),
     };
     let report = run_scenario(&sc, &opt, &mut *start)
         .with_context(|| format!("scenario {}", a.scenario.display()))?;

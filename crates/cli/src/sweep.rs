@@ -181,6 +181,8 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
                 kind: StoreKind::Memory,
                 etcd: vec![],
                 prefix: "/leaseway".into(),
+                fresh: false,
+                reuse: false,
             },
             backend: a.backend,
             seed: None,

@@ -114,6 +114,35 @@ fn out_of_range_values_are_rejected_on_load() {
         ("[perception.lidar]\npoints = 2\n", "perception.lidar"),
         // Scheduler settings: a negative margin, a misspelt one.
         ("[scheduler]\nv2v_margin_ms = -5\n", "v2v_margin"),
+        // Numbers that are not numbers, or would make a run endless.
+        (
+            "[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1\nend_s = nan\n",
+            "demand.flows.end_s must be a number",
+        ),
+        (
+            "[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1\nend_s = 1e12\n",
+            "demand.flows.end_s must be a number within 0..=10",
+        ),
+        (
+            "[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1\nturn_shares = [nan, 1, 1]\n",
+            "demand.flows.turn_shares",
+        ),
+        (
+            "[[obstacle]]\nx = 0\ny = 0\nsize = 1e308\nappears_s = 1\nclears_s = 2\n",
+            "obstacle[0].size must be a number",
+        ),
+        (
+            "[[obstacle]]\nx = nan\ny = 0\nsize = 0.2\nappears_s = 1\nclears_s = 2\n",
+            "obstacle[0].x must be a number",
+        ),
+        (
+            "[[obstacle]]\nx = 0\ny = 0\nsize = 0.2\nappears_s = nan\nclears_s = 2\n",
+            "obstacle[0].appears_s must be a number",
+        ),
+        (
+            "[[demand.vehicle]]\nid = \"a\"\nkind = \"v2v\"\nfrom = \"south\"\ndepart_s = 0\ndepart_pos_m = nan\n",
+            "depart_pos_m must be a number",
+        ),
         (
             "[scheduler]\nmargin_ms = 300\n",
             "unknown field `margin_ms`",
@@ -124,6 +153,42 @@ fn out_of_range_values_are_rejected_on_load() {
         assert_eq!(o.status.code(), Some(2), "{extra}");
         assert!(text(&o).contains(needle), "{extra}: {}", text(&o));
     }
+}
+
+#[test]
+fn numbers_that_would_make_a_run_endless_are_rejected() {
+    let d = tmp("bad-endless");
+    let city = GOOD
+        .replace("scale = \"lab\"", "scale = \"city\"")
+        .replace("NET", repo().join("sumo/city").to_str().unwrap());
+    let f = write(
+        &d,
+        "walkers.toml",
+        &format!("{city}[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1\npedestrians_per_h_per_crossing = 1e9\n"),
+    );
+    let o = leaseway(&["run", &f, "--store", "memory"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o).contains("demand.flows.pedestrians_per_h_per_crossing must be a number"),
+        "{}",
+        text(&o)
+    );
+    let f = write(
+        &d,
+        "long.toml",
+        &good().replace("duration_s = 10", "duration_s = 1e308"),
+    );
+    let o = leaseway(&["run", &f, "--store", "memory"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o).contains("duration_s must be a number"),
+        "{}",
+        text(&o)
+    );
+    let f = good_file(&d);
+    let o = leaseway(&["run", &f, "--store", "memory", "--duration", "1e308"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("--duration"), "{}", text(&o));
 }
 
 #[test]
@@ -228,4 +293,44 @@ fn emulator_takes_its_start_pose_as_x_comma_y_and_refuses_a_bad_one() {
     let o = args("1,2,3");
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("--start wants X,Y"), "{}", text(&o));
+}
+
+#[test]
+fn a_prefix_holding_an_earlier_runs_table_is_refused_unless_told() {
+    let etcd = leaseway_store::EtcdServer::start().expect("etcd (scripts/setup.sh)");
+    let d = tmp("leftovers");
+    // Two cars that apply for leases: the run leaves its table and states behind.
+    let f = scenario("paper-1-efficiency");
+    let f = f.to_str().unwrap();
+    let out = d.join("out");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            f,
+            "--etcd",
+            &etcd.client_url,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        leaseway(&args)
+    };
+    let first = run(&[]);
+    assert_eq!(first.status.code(), Some(0), "{}", text(&first));
+    let first_report = comparable(report(&out));
+    let again = run(&[]);
+    assert_eq!(again.status.code(), Some(2), "{}", text(&again));
+    assert!(
+        text(&again).contains("earlier run") && text(&again).contains("--fresh"),
+        "{}",
+        text(&again)
+    );
+    // Cleared first, the same run reports what the first one did.
+    let fresh = run(&["--fresh"]);
+    assert_eq!(fresh.status.code(), Some(0), "{}", text(&fresh));
+    assert_eq!(comparable(report(&out)), first_report);
+    // Told to reuse them, it runs (on the leases it finds).
+    let reuse = run(&["--reuse"]);
+    assert!(!text(&reuse).contains("earlier run"), "{}", text(&reuse));
+    assert!(out.join("report.json").is_file());
 }

@@ -43,6 +43,47 @@ pub struct RunOptions<'a> {
     pub monitor: &'a dyn Monitor,
     /// Which traces the monitor gets.
     pub trace: TraceOptions,
+    /// What to do with an earlier run's keys under a run's prefix.
+    pub leftovers: Leftovers,
+}
+
+/// What a run does with the keys an earlier run left under its prefix (a store leaseway
+/// did not start: `--etcd`). Another run's leases would be this run's too.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Leftovers {
+    /// Stop with an error that says so (the default).
+    Refuse,
+    /// Delete them first.
+    Clear,
+    /// Run on them as they are.
+    Keep,
+}
+
+/// Applies `what` to the keys under `prefix`.
+fn leftovers(kv: &dyn Kv, prefix: &str, what: Leftovers) -> Result<(), RunError> {
+    if what == Leftovers::Keep {
+        return Ok(());
+    }
+    let store_err = |source| RunError::Store {
+        run: prefix.to_string(),
+        t: 0.0,
+        source,
+    };
+    let (kvs, _) = kv.get_prefix(&format!("{prefix}/")).map_err(store_err)?;
+    if kvs.is_empty() {
+        return Ok(());
+    }
+    if what == Leftovers::Refuse {
+        return Err(RunError::Input(format!(
+            "the store holds {} keys of an earlier run under {prefix}/ (its leases would be this run's): pass --fresh to delete them, --reuse to run on them, or another --prefix",
+            kvs.len()
+        )));
+    }
+    let keys: Vec<String> = kvs.into_iter().map(|k| k.key).collect();
+    for chunk in keys.chunks(leaseway_store::MAX_TXN_OPS) {
+        kv.txn_with_deletes(&[], &[], chunk).map_err(store_err)?;
+    }
+    Ok(())
 }
 
 /// Runs every variant of `sc`, evaluates the expectations, writes `report.json`
@@ -62,6 +103,7 @@ pub fn run_scenario(
             opt.out.join(&v.name)
         };
         let prefix = format!("{}/{}", opt.prefix, v.name);
+        leftovers(&*opt.kv, &prefix, opt.leftovers)?;
         let edges = RunEdges {
             kv: opt.kv.clone(),
             prefix: &prefix,

@@ -286,7 +286,17 @@ impl<'a> CoSim<'a> {
         let steps = (self.sc.duration_s / self.sc.step_s).round() as u64;
         self.monitor.run_started(&self.v.name, steps);
         for step in 1..=steps {
-            let more = self.step()?;
+            let more = match self.step() {
+                Ok(more) => more,
+                Err(e) => {
+                    // The physical cars' agents see the run end at once (and stop their
+                    // cars), not at their own --duration.
+                    if let Some(b) = self.bridge.as_mut() {
+                        b.finish(self.t, &self.store, None);
+                    }
+                    return Err(e);
+                }
+            };
             // Every 16th step (a bar update cost 1% of a fast run).
             if step % 16 == 0 {
                 self.monitor.progress(step);

@@ -350,6 +350,9 @@ pub struct Variant {
     pub communication: bool,
 }
 
+/// The longest run a scenario may ask for, s (a week).
+pub const MAX_DURATION_S: f64 = 7.0 * 24.0 * 3600.0;
+
 impl Scenario {
     /// Loads and checks a scenario file.
     pub fn load(file: &Path) -> Result<Scenario, ScenarioError> {
@@ -444,6 +447,16 @@ impl Scenario {
     }
 
     fn check(&self) -> Result<(), crate::spec::Invalid> {
+        let within = |v: f64, lo: f64, hi: f64, key: &str| -> Result<(), String> {
+            // (`!(..)` so that NaN fails too; infinity passes only an infinite bound.)
+            if !(v >= lo && v <= hi) || (v.is_infinite() && hi.is_finite()) {
+                Err(format!(
+                    "{key} must be a number within {lo}..={hi}, got {v}"
+                ))
+            } else {
+                Ok(())
+            }
+        };
         let pos = |v: f64, f: &str| {
             if v > 0.0 && v.is_finite() {
                 Ok(())
@@ -452,6 +465,8 @@ impl Scenario {
             }
         };
         pos(self.duration_s, "duration_s")?;
+        // (SUMO takes times to the millisecond in a 64-bit count; a week is plenty.)
+        within(self.duration_s, 0.0, MAX_DURATION_S, "duration_s")?;
         pos(self.step_s, "step_s")?;
         if self.step_s > 1.0 {
             return Err(format!("step_s must be at most 1 s, got {}", self.step_s).into());
@@ -499,8 +514,15 @@ impl Scenario {
             let at = format!("demand.vehicle[{i}] ({})", v.id);
             crate::spec::side(&v.from).map_err(|e| format!("{at}: from: {e}"))?;
             crate::spec::turn(&v.turn).map_err(|e| format!("{at}: turn: {e}"))?;
-            if v.depart_s < 0.0 || v.depart_pos_m < 0.0 {
-                return Err(format!("{at}: depart_s and depart_pos_m must not be negative").into());
+            within(v.depart_s, 0.0, MAX_DURATION_S, &format!("{at}: depart_s"))?;
+            within(
+                v.depart_pos_m,
+                0.0,
+                10_000.0,
+                &format!("{at}: depart_pos_m"),
+            )?;
+            if let Some(sp) = v.depart_speed {
+                within(sp, 0.0, 100.0, &format!("{at}: depart_speed"))?;
             }
         }
         let mut ids: Vec<&str> = self.demand.vehicle.iter().map(|v| v.id.as_str()).collect();
@@ -538,7 +560,9 @@ impl Scenario {
                 )
                 .into());
             }
-            if f.turn_shares.iter().any(|x| *x < 0.0) || f.turn_shares.iter().sum::<f64>() <= 0.0 {
+            if !f.turn_shares.iter().all(|x| x.is_finite() && *x >= 0.0)
+                || f.turn_shares.iter().sum::<f64>() <= 0.0
+            {
                 return Err(
                     "demand.flows.turn_shares must be three non-negative numbers, not all zero"
                         .into(),
@@ -547,10 +571,16 @@ impl Scenario {
             if f.non_v2v_behaviour == VehicleKind::V2v {
                 return Err("demand.flows.non_v2v_behaviour must be non-v2v or blind".into());
             }
-            if f.pedestrians_per_h_per_crossing < 0.0 {
-                return Err(
-                    "demand.flows.pedestrians_per_h_per_crossing must not be negative".into(),
-                );
+            // (A crossing takes a few thousand walkers an hour at most; more only makes the
+            // demand file endless.)
+            within(
+                f.pedestrians_per_h_per_crossing,
+                0.0,
+                10_000.0,
+                "demand.flows.pedestrians_per_h_per_crossing",
+            )?;
+            if let Some(e) = f.end_s {
+                within(e, 0.0, self.duration_s, "demand.flows.end_s")?;
             }
             if f.pedestrians_per_h_per_crossing > 0.0 && self.scale == Scale::Lab {
                 return Err(
@@ -620,6 +650,12 @@ impl Scenario {
             return Err("physical cars join one run at a leaseway junction with communication: give a single run".into());
         }
         for (i, o) in self.obstacle.iter().enumerate() {
+            let at = |k: &str| format!("obstacle[{i}].{k}");
+            within(o.x, -1_000.0, 1_000.0, &at("x"))?;
+            within(o.y, -1_000.0, 1_000.0, &at("y"))?;
+            within(o.size, 0.0, 100.0, &at("size"))?;
+            within(o.appears_s, 0.0, MAX_DURATION_S, &at("appears_s"))?;
+            within(o.clears_s, 0.0, f64::INFINITY, &at("clears_s"))?;
             if !(o.size > 0.0) || o.clears_s <= o.appears_s {
                 return Err(
                     format!("obstacle[{i}]: needs size > 0 and clears_s > appears_s").into(),

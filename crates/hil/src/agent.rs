@@ -407,7 +407,17 @@ impl Agent {
     fn stop_car(&mut self) {
         let _ = self.link.command(0.0);
     }
+}
 
+// However the agent ends (its duration, the run's end, Ctrl-C, an error), its car is
+// commanded to stop: the last command would otherwise hold until the car's watchdog.
+impl Drop for Agent {
+    fn drop(&mut self) {
+        self.stop_car();
+    }
+}
+
+impl Agent {
     /// One period.
     pub fn tick(&mut self) -> Tick {
         self.report.periods += 1;

@@ -52,7 +52,42 @@ pub struct Response {
     pub wire: (u64, u64),
 }
 
-/// `METHOD path` to `host:port`, with a body (POST) or not, within `timeout`.
+/// The largest answer read, bytes (the lab's answers are a few hundred).
+pub const MAX_ANSWER: usize = 1 << 20;
+
+/// Reads to the end of the stream, by `deadline`, at most `limit` bytes.
+fn read_bounded(
+    s: &mut TcpStream,
+    deadline: std::time::Instant,
+    limit: usize,
+) -> Result<Vec<u8>, String> {
+    let mut raw = Vec::new();
+    let mut buf = [0u8; 4096];
+    loop {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        if left.is_zero() {
+            return Err(format!(
+                "no whole answer within the timeout ({} bytes so far)",
+                raw.len()
+            ));
+        }
+        s.set_read_timeout(Some(left)).map_err(|e| e.to_string())?;
+        match s.read(&mut buf) {
+            Ok(0) => return Ok(raw),
+            Ok(n) => {
+                if raw.len() + n > limit {
+                    return Err(format!("answer longer than {limit} bytes"));
+                }
+                raw.extend_from_slice(&buf[..n]);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+}
+
+/// `METHOD path` to `host:port`, with a body (POST) or not, the whole exchange within
+/// `timeout`; an answer over [`MAX_ANSWER`] bytes is refused.
 pub fn request(
     addr: &str,
     method: &str,
@@ -60,6 +95,9 @@ pub fn request(
     body: Option<&[u8]>,
     timeout: Duration,
 ) -> Result<Response, HttpError> {
+    // One deadline for the whole request: a car that answers a byte at a time must not
+    // hold the control period (each read's own timeout would restart with every byte).
+    let started = std::time::Instant::now();
     let io = |e: std::io::Error| HttpError::Io(format!("{method} http://{addr}{path}: {e}"));
     let target: SocketAddr = addr
         .to_socket_addrs()
@@ -74,8 +112,8 @@ pub fn request(
     let head = format!("{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n", body.len());
     s.write_all(head.as_bytes()).map_err(io)?;
     s.write_all(body).map_err(io)?;
-    let mut raw = Vec::new();
-    s.read_to_end(&mut raw).map_err(io)?;
+    let raw = read_bounded(&mut s, started + timeout, MAX_ANSWER)
+        .map_err(|e| HttpError::Io(format!("{method} http://{addr}{path}: {e}")))?;
     let sent = (head.len() + body.len()) as u64;
     let (status, _, body) = parse(&raw, true).map_err(|why| {
         HttpError::Malformed(format!("{method} http://{addr}{path}: {}", why.detail()))
@@ -238,6 +276,49 @@ fn serve_one(mut s: TcpStream, handler: &Handler) {
 
 #[cfg(test)]
 mod tests {
+    use std::io::Write as _;
+
+    /// A peer that answers `chunks` one by one, `pause` apart, on its first connection.
+    fn peer(chunks: Vec<Vec<u8>>, pause: Duration) -> String {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = l.local_addr().unwrap().to_string();
+        std::thread::spawn(move || {
+            let (mut c, _) = l.accept().unwrap();
+            let mut req = [0u8; 1024];
+            let _ = c.read(&mut req);
+            for ch in chunks {
+                if c.write_all(&ch).is_err() {
+                    return;
+                }
+                std::thread::sleep(pause);
+            }
+        });
+        addr
+    }
+
+    #[test]
+    fn an_answer_trickled_byte_by_byte_runs_out_of_time() {
+        let answer = b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\n{}".to_vec();
+        let addr = peer(
+            answer.iter().map(|b| vec![*b]).collect(),
+            Duration::from_millis(100),
+        );
+        let t = std::time::Instant::now();
+        let e = request(&addr, "GET", "/x", None, Duration::from_millis(300)).unwrap_err();
+        // (The peer takes 4 s to finish; one deadline for the request ends it at 0.3 s.)
+        assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+        assert!(e.to_string().contains("within the timeout"), "{e}");
+    }
+
+    #[test]
+    fn a_huge_answer_is_refused_not_read_whole() {
+        let mut chunks = vec![b"HTTP/1.1 200 OK\r\nContent-Length: 3000000000\r\n\r\n".to_vec()];
+        chunks.extend(std::iter::repeat_n(vec![b'0'; 64 * 1024], 64));
+        let addr = peer(chunks, Duration::ZERO);
+        let e = request(&addr, "GET", "/x", None, Duration::from_secs(5)).unwrap_err();
+        assert!(e.to_string().contains("longer than"), "{e}");
+    }
+
     use super::*;
 
     #[test]

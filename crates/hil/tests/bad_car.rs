@@ -338,3 +338,13 @@ fn the_agents_time_does_not_step_back_for_the_clocks_noise_but_follows_a_new_run
     let t = state_time(&mut ops);
     assert!(t.secs() < last.secs() - 30.0, "{t:?} still near {last:?}");
 }
+
+#[test]
+fn an_agent_that_ends_commands_its_car_to_stop() {
+    let (_etcd, kv) = etcd_kv();
+    let (server, car) = fake_car();
+    let agent = agent_for(&server, &kv);
+    car.lock().unwrap().speeds.clear();
+    drop(agent);
+    assert_eq!(car.lock().unwrap().speeds, [0.0]);
+}

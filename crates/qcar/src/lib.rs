@@ -1,7 +1,7 @@
 //! A simulated Quanser QCar: a rapier2d rigid body with the paper's drive train, tire
 //! friction limits and imperfections; the paper's speed controller (feed-forward, or
 //! feed-forward plus PI) and pure-pursuit steering with a drift trim; encoder odometry
-//! along the known path. Facts: `shared/reference/qcar.md`, the paper's section 4.1.
+//! along the known path. Facts: Quanser's QCar documentation and the paper's section 4.1.
 // `!(x > 0.0)` is how the checks here reject NaN as well as non-positive values.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 

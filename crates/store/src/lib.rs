@@ -14,7 +14,7 @@ pub use kv::{Guard, KeyValue, Kv, WatchEvent};
 pub use memory::MemoryKv;
 pub use table::{
     BlockDoc, ClockDoc, CommitOutcome, Layout, LeaseStore, OpCounts, SurroundingObject, TrafficDoc,
-    TrafficObject, VehicleState,
+    TrafficObject, VehicleState, MAX_TXN_OPS,
 };
 pub use watch::{Mirror, TableWatch};
 

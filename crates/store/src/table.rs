@@ -72,6 +72,9 @@ impl Layout {
     }
 }
 
+/// The most operations etcd takes in one transaction (its `--max-txn-ops` default).
+pub const MAX_TXN_OPS: usize = 128;
+
 /// What a commit did.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CommitOutcome {
@@ -507,15 +510,29 @@ impl LeaseStore {
             .iter()
             .map(|(k, v)| (k.len() + v.len()) as u64)
             .sum::<u64>();
-        ops.puts += 1;
-        match self.kv.txn_owned(&[], puts, &gone) {
-            Ok(_) => Ok(()),
-            Err(e) => {
-                // Not known to be gone: try them again next time.
-                self.forget(&st.name);
-                Err(e)
-            }
+        let sent = if puts.len() + gone.len() <= MAX_TXN_OPS {
+            ops.puts += 1;
+            self.kv.txn_owned(&[], puts, &gone).map(|_| ())
+        } else {
+            // More than etcd takes in one transaction (`--max-txn-ops`, 128): the state
+            // and its surroundings in several, the deletes after them.
+            (|| {
+                for chunk in puts.chunks(MAX_TXN_OPS) {
+                    ops.puts += 1;
+                    self.kv.txn(&[], chunk)?;
+                }
+                for chunk in gone.chunks(MAX_TXN_OPS) {
+                    ops.puts += 1;
+                    self.kv.txn_with_deletes(&[], &[], chunk)?;
+                }
+                Ok(())
+            })()
+        };
+        if sent.is_err() {
+            // Not known to be gone: try them again next time.
+            self.forget(&st.name);
         }
+        sent
     }
 
     /// The surrounding keys of `car` published before and not in `now`; records `now`.
@@ -620,12 +637,12 @@ impl LeaseStore {
             .map(|(k, v)| (k.len() + v.len()) as u64)
             .sum::<u64>();
         let sent = (|| {
-            for chunk in puts.chunks(128) {
+            for chunk in puts.chunks(MAX_TXN_OPS) {
                 ops.puts += 1;
                 self.kv.txn(&[], chunk)?;
             }
             // (Deletes after the puts, 128 to a transaction as etcd allows.)
-            for chunk in gone.chunks(128) {
+            for chunk in gone.chunks(MAX_TXN_OPS) {
                 ops.puts += 1;
                 self.kv.txn_with_deletes(&[], &[], chunk)?;
             }

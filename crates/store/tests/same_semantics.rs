@@ -637,3 +637,38 @@ fn a_watched_table_kept_decoded_still_follows_other_writers_and_bad_values() {
         );
     }
 }
+
+#[test]
+fn a_car_that_sees_more_objects_than_one_transaction_takes_publishes_them_all() {
+    let (ix, _) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        let st = VehicleState {
+            name: "many".into(),
+            kind: ParticipantKind::V2v,
+            location: [0.2, -1.0],
+            speed: [0.0, 0.3],
+            heading: 1.57,
+            path: "s0-straight".into(),
+            s: 1.2,
+            stage: Phase::Planning,
+            time: Time(500),
+        };
+        let seen = SurroundingObject {
+            kind: ParticipantKind::Pedestrian,
+            location: [1.0, 1.0],
+            speed: [0.0, 0.0],
+            time: Time(500),
+        };
+        let ids: Vec<String> = (0..300).map(|i| format!("p{i:03}")).collect();
+        let objects: Vec<(&str, SurroundingObject)> =
+            ids.iter().map(|id| (id.as_str(), seen.clone())).collect();
+        store.publish(&st, &objects, &mut ops).unwrap();
+        let count = |b: &common::Backend| b.kv.get_prefix("/leaseway/car/many/").unwrap().0.len();
+        assert_eq!(count(&b), 301, "{}: the state and 300 objects", b.name);
+        // And all of them gone again, when it no longer sees them.
+        store.publish(&st, &[], &mut ops).unwrap();
+        assert_eq!(count(&b), 1, "{}: the state alone", b.name);
+    }
+}
