@@ -193,3 +193,42 @@ fn compare_writes_a_table_and_a_plot_for_every_junction() {
         .iter()
         .all(|r| r["collisions"] == 0));
 }
+
+#[test]
+fn a_run_draws_its_leases_and_delays_and_puts_them_on_one_page() {
+    let out = tmp("pictures");
+    let o = leaseway(&[
+        "run",
+        scenario("paper-1-efficiency").to_str().unwrap(),
+        "--store",
+        "memory",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let r = report(&out);
+    for run in ["lock", "lease", "lease-grid"] {
+        for pic in ["timeline.svg", "delays.svg"] {
+            let svg = std::fs::read_to_string(out.join(run).join(pic)).unwrap();
+            let doc = roxmltree::Document::parse(&svg)
+                .unwrap_or_else(|e| panic!("{run}/{pic} is not well-formed: {e}"));
+            assert_eq!(doc.root_element().tag_name().name(), "svg");
+        }
+        let tl = std::fs::read_to_string(out.join(run).join("timeline.svg")).unwrap();
+        // Both cars held blocks and drove over them, each inside its own lease.
+        assert!(
+            tl.contains(">qcar-s ") && tl.contains(">qcar-w "),
+            "{run}: {tl:.300}"
+        );
+        assert!(!tl.contains("without its lease"), "{run}");
+        let arrived = r["runs"][run]["arrived"].as_u64().unwrap();
+        let delays = std::fs::read_to_string(out.join(run).join("delays.svg")).unwrap();
+        assert!(delays.contains(&format!("{arrived} vehicles")), "{run}");
+    }
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    // The summary table's numbers, and each run's pictures, are on the page.
+    let cross = r["runs"]["lease-grid"]["crossing_time_s"].as_f64().unwrap();
+    assert!(page.contains(&format!("{cross:.2}")), "{page:.500}");
+    assert!(page.contains("30%"));
+    assert_eq!(page.matches("<svg").count(), 6);
+}

@@ -16,6 +16,7 @@ pub mod scenario;
 pub mod sensing;
 pub mod spec;
 mod tally;
+pub mod timeline;
 pub mod world;
 
 use leaseway_store::Kv;
@@ -96,12 +97,15 @@ pub fn run_scenario(
     let variants = sc.variants(opt.policy);
     let mut runs = BTreeMap::new();
     let mut order = Vec::new();
-    for v in &variants {
-        let dir = if variants.len() == 1 {
+    let dir_of = |v: &scenario::Variant| {
+        if variants.len() == 1 {
             opt.out.to_path_buf()
         } else {
             opt.out.join(&v.name)
-        };
+        }
+    };
+    for v in &variants {
+        let dir = dir_of(v);
         let prefix = format!("{}/{}", opt.prefix, v.name);
         leftovers(&*opt.kv, &prefix, opt.leftovers)?;
         let edges = RunEdges {
@@ -165,6 +169,26 @@ pub fn run_scenario(
         serde_json::to_string_pretty(&report).expect("reports serialize"),
     )
     .map_err(|e| RunError::Input(format!("writing {}: {e}", path.display())))?;
+    let read = |p: std::path::PathBuf| {
+        std::fs::read_to_string(&p)
+            .map_err(|e| RunError::Input(format!("reading {}: {e}", p.display())))
+    };
+    let mut pictures = Vec::new();
+    for v in &variants {
+        pictures.push(timeline::RunPictures {
+            run: v.name.clone(),
+            timeline: read(dir_of(v).join("timeline.svg"))?,
+            delays: read(dir_of(v).join("delays.svg"))?,
+        });
+    }
+    let html = timeline::report_html(
+        &format!("leaseway: {} (seed {})", sc.name, sc.seed),
+        &report.summary(),
+        &pictures,
+    );
+    let page = opt.out.join("report.html");
+    std::fs::write(&page, html)
+        .map_err(|e| RunError::Input(format!("writing {}: {e}", page.display())))?;
     Ok(report)
 }
 

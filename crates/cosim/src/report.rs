@@ -34,6 +34,11 @@ pub struct LeaseCounts {
     pub observed: usize,
     /// Distinct pairs of leases on one block that overlapped in time in a committed table.
     pub overlaps: usize,
+    /// Connected car-steps with the car's body on a block and no lease of its own in force
+    /// there in the table as the step left it (`timeline.svg` marks them red).
+    pub outside_lease_steps: usize,
+    /// Of those, the steps on a block a priority participant held then (clearing it).
+    pub clearing_steps: usize,
 }
 
 impl LeaseCounts {

@@ -257,6 +257,8 @@ impl<'a> CoSim<'a> {
             Some(b)
         };
         let pacer = (sc.realtime || bridge.is_some()).then(|| Pacer::new(sc.step_s));
+        let blocks = sched.intersection().blocks.iter().map(|b| b.name.clone());
+        let tally = Tally::new(crate::timeline::Timeline::new(blocks.collect(), sc.step_s));
         Ok(CoSim {
             sc,
             v,
@@ -275,7 +277,7 @@ impl<'a> CoSim<'a> {
             bridge,
             pacer,
             tracked: Default::default(),
-            tally: Tally::default(),
+            tally,
             spans_traced: BTreeSet::new(),
             t: 0.0,
         })
@@ -720,6 +722,9 @@ impl CoSim<'_> {
         if let (Some(w), Some(tb)) = (self.table_watch.as_mut(), a.table.as_ref()) {
             w.note_table(&self.store, tb);
         }
+        if let Some(tb) = a.table.as_ref() {
+            self.tally.timeline.leases(self.t, tb);
+        }
         if !a.batch.is_empty() {
             self.store
                 .publish_many(&a.batch, &mut self.tally.ops)
@@ -797,6 +802,7 @@ impl CoSim<'_> {
         }
         self.tally
             .zone_and_braking(tr, &self.sched, &truth, t, self.sc.step_s);
+        self.tally.occupancy(&self.sched, &truth, t);
         let qcar = tr.owner == Owner::Qcar;
         if !self.v.communication {
             // No communication: it drives through at its speed, trusting nobody comes.
@@ -1013,6 +1019,7 @@ impl CoSim<'_> {
             .unwrap_or_default();
         self.sim.close().map_err(self.sumo_err())?;
         let trips = leaseway_sumo::tripinfo::read(&self.out_dir.join("tripinfo.xml"))?;
+        self.write_pictures(&trips)?;
         let ends = crate::tally::RunEnds {
             v: self.v,
             t: self.t,
@@ -1024,6 +1031,25 @@ impl CoSim<'_> {
             realtime: self.pacer.as_ref().map(|p| p.report()),
         };
         Ok(self.tally.report(&self.tracked, &trips, ends))
+    }
+}
+
+impl CoSim<'_> {
+    /// `timeline.svg` (the leases and the cars' bodies on the blocks) and `delays.svg`
+    /// (the vehicles' delays) beside SUMO's outputs.
+    fn write_pictures(&self, trips: &[leaseway_sumo::tripinfo::Trip]) -> Result<(), RunError> {
+        let write = |name: &str, text: String| {
+            let path = self.out_dir.join(name);
+            std::fs::write(&path, text)
+                .map_err(|e| RunError::Input(format!("writing {}: {e}", path.display())))
+        };
+        write("timeline.svg", self.tally.timeline.svg())?;
+        let delays: Vec<f64> = trips
+            .iter()
+            .filter(|x| !x.person)
+            .map(|x| x.time_loss)
+            .collect();
+        write("delays.svg", crate::timeline::delay_histogram(&delays))
     }
 }
 

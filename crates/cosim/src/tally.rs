@@ -47,6 +47,8 @@ pub(crate) struct Tally {
     pub(crate) agent_seconds: f64,
     pub(crate) peak_approaching: usize,
     pedestrians: BTreeSet<String>,
+    /// Who held which block when, and where the connected cars were.
+    pub(crate) timeline: crate::timeline::Timeline,
 }
 
 /// What the report needs besides the tally.
@@ -63,6 +65,14 @@ pub(crate) struct RunEnds<'a> {
 }
 
 impl Tally {
+    /// Counting from nothing, with `timeline` to draw the run on.
+    pub(crate) fn new(timeline: crate::timeline::Timeline) -> Tally {
+        Tally {
+            timeline,
+            ..Tally::default()
+        }
+    }
+
     pub(crate) fn sumo_collision(&mut self, a: &str, b: &str, t: f64) {
         self.sumo_pairs.entry(pair(a, b)).or_insert(t);
     }
@@ -75,6 +85,20 @@ impl Tally {
         if !self.pedestrians.contains(id) {
             self.pedestrians.insert(id.to_string());
         }
+    }
+
+    /// The blocks a connected car's body covers now (from the truth).
+    pub(crate) fn occupancy(&mut self, sched: &Scheduler, truth: &Period, t: f64) {
+        if truth.phase != Phase::Crossing {
+            return;
+        }
+        let s = truth.s_measured;
+        let on = sched
+            .spans(ParticipantKind::V2v, truth.path)
+            .iter()
+            .filter(|b| b.s_enter < s && s < b.s_exit)
+            .map(|b| b.block.0);
+        self.timeline.occupies(t, &truth.me.id, on);
     }
 
     pub(crate) fn latency_ms(&mut self, started: Instant) {
@@ -252,6 +276,8 @@ impl Tally {
                 .count();
         }
         self.leases.overlaps = self.overlaps.len();
+        self.leases.outside_lease_steps = self.timeline.outside_lease_steps();
+        self.leases.clearing_steps = self.timeline.clearing_steps();
         let bytes = self.ops.bytes_read + self.ops.bytes_written;
         RunReport {
             name: v.name.clone(),
