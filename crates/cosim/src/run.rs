@@ -855,49 +855,39 @@ impl CoSim<'_> {
                 .publish(&ready.state, &ready.surroundings, ops)
                 .map_err(store_err)?;
         }
-        let ps = match ready.next {
-            Next::Lease(ps) => ps,
+        let command = match ready.next {
             Next::Command(command) => {
-                let r = actuate(
-                    &mut *self.sim,
-                    self.fleet.as_mut(),
-                    tr,
-                    &veh.id,
-                    command,
-                    cfg,
-                    frames,
-                    self.sc,
-                    truth.fix.speed,
-                );
                 self.tally.latency_ms(started);
-                return r.map_err(&sumo_err);
+                command
+            }
+            Next::Lease(ps) => {
+                let d = self
+                    .store
+                    .step_cached(&mut a.table, &self.sched, now, &ps, 20, ops)
+                    .map_err(store_err)?;
+                self.tally.latency_ms(started);
+                self.tally.decision(&d);
+                if self.trace.decisions {
+                    let traced = Traced {
+                        t,
+                        id: &veh.id,
+                        period: &period,
+                        true_s: truth.s_measured,
+                        true_speed: truth.fix.speed,
+                    };
+                    trace_decision(
+                        self.monitor,
+                        self.trace,
+                        &self.sched,
+                        &traced,
+                        &d,
+                        &mut a.table_dumped,
+                        &mut self.spans_traced,
+                    );
+                }
+                agent.decided(&period, &d)
             }
         };
-        let d = self
-            .store
-            .step_cached(&mut a.table, &self.sched, now, &ps, 20, ops)
-            .map_err(store_err)?;
-        self.tally.latency_ms(started);
-        self.tally.decision(&d);
-        if self.trace.decisions {
-            let traced = Traced {
-                t,
-                id: &veh.id,
-                period: &period,
-                true_s: truth.s_measured,
-                true_speed: truth.fix.speed,
-            };
-            trace_decision(
-                self.monitor,
-                self.trace,
-                &self.sched,
-                &traced,
-                &d,
-                &mut a.table_dumped,
-                &mut self.spans_traced,
-            );
-        }
-        let command = agent.decided(&period, &d);
         actuate(
             &mut *self.sim,
             self.fleet.as_mut(),

@@ -514,19 +514,7 @@ impl LeaseStore {
             ops.puts += 1;
             self.kv.txn_owned(&[], puts, &gone).map(|_| ())
         } else {
-            // More than etcd takes in one transaction (`--max-txn-ops`, 128): the state
-            // and its surroundings in several, the deletes after them.
-            (|| {
-                for chunk in puts.chunks(MAX_TXN_OPS) {
-                    ops.puts += 1;
-                    self.kv.txn(&[], chunk)?;
-                }
-                for chunk in gone.chunks(MAX_TXN_OPS) {
-                    ops.puts += 1;
-                    self.kv.txn_with_deletes(&[], &[], chunk)?;
-                }
-                Ok(())
-            })()
+            self.send_chunked(&puts, &gone, ops)
         };
         if sent.is_err() {
             // Not known to be gone: try them again next time.
@@ -636,24 +624,32 @@ impl LeaseStore {
             .iter()
             .map(|(k, v)| (k.len() + v.len()) as u64)
             .sum::<u64>();
-        let sent = (|| {
-            for chunk in puts.chunks(MAX_TXN_OPS) {
-                ops.puts += 1;
-                self.kv.txn(&[], chunk)?;
-            }
-            // (Deletes after the puts, 128 to a transaction as etcd allows.)
-            for chunk in gone.chunks(MAX_TXN_OPS) {
-                ops.puts += 1;
-                self.kv.txn_with_deletes(&[], &[], chunk)?;
-            }
-            Ok(())
-        })();
+        let sent = self.send_chunked(&puts, &gone, ops);
         if sent.is_err() {
             for (st, _) in cars {
                 self.forget(&st.name);
             }
         }
         sent
+    }
+
+    /// Unguarded puts, then deletes, as many transactions as etcd's limit of
+    /// [`MAX_TXN_OPS`] operations each needs.
+    fn send_chunked(
+        &self,
+        puts: &[(String, Vec<u8>)],
+        gone: &[String],
+        ops: &mut OpCounts,
+    ) -> Result<(), StoreError> {
+        for chunk in puts.chunks(MAX_TXN_OPS) {
+            ops.puts += 1;
+            self.kv.txn(&[], chunk)?;
+        }
+        for chunk in gone.chunks(MAX_TXN_OPS) {
+            ops.puts += 1;
+            self.kv.txn_with_deletes(&[], &[], chunk)?;
+        }
+        Ok(())
     }
 
     /// Watches the lease table for changes after revision `after`.
