@@ -121,7 +121,7 @@ fn out_of_range_values_are_rejected_on_load() {
         ),
         (
             "[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1\nend_s = 1e12\n",
-            "demand.flows.end_s must be a number within 0..=10",
+            "demand.flows.end_s must be a number within 0..=604800",
         ),
         (
             "[demand.flows]\nveh_per_h_per_approach = 100\npenetration = 1\nturn_shares = [nan, 1, 1]\n",

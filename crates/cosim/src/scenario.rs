@@ -579,8 +579,9 @@ impl Scenario {
                 10_000.0,
                 "demand.flows.pedestrians_per_h_per_crossing",
             )?;
+            // (Beyond the run's end is allowed: a shortened run keeps its demand file.)
             if let Some(e) = f.end_s {
-                within(e, 0.0, self.duration_s, "demand.flows.end_s")?;
+                within(e, 0.0, MAX_DURATION_S, "demand.flows.end_s")?;
             }
             if f.pedestrians_per_h_per_crossing > 0.0 && self.scale == Scale::Lab {
                 return Err(

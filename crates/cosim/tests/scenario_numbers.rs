@@ -42,7 +42,7 @@ proptest! {
             Ok(s) => {
                 prop_assert!(s.duration_s.is_finite() && s.duration_s > 0.0 && s.duration_s <= MAX_DURATION_S);
                 let fl = s.demand.flows.as_ref().unwrap();
-                prop_assert!(fl.end_s.is_none_or(|e| e.is_finite() && e <= s.duration_s));
+                prop_assert!(fl.end_s.is_none_or(|e| e.is_finite() && e <= MAX_DURATION_S));
                 prop_assert!(fl.pedestrians_per_h_per_crossing.is_finite());
                 prop_assert!(fl.turn_shares.iter().all(|x| x.is_finite()));
                 let o = &s.obstacle[0];
