@@ -7,12 +7,16 @@ NETCONVERT="${NETCONVERT:-../.venv/bin/netconvert}"
 for scale in lab city; do
   extra=(); radius=0
   if [ "$scale" = city ]; then extra=(--connection-files city/crossroads.con.xml --walkingareas); radius=4; fi
-  for variant in leaseway priority traffic_light allway_stop; do
-    type=$variant; [ "$variant" = leaseway ] && type=priority
+  # actuated: the same traffic light with netconvert's actuated program (gaps in the
+  # detectors it places on each approach end a green early).
+  for variant in leaseway priority traffic_light actuated allway_stop; do
+    type=$variant; tls=static
+    [ "$variant" = leaseway ] && type=priority
+    [ "$variant" = actuated ] && { type=traffic_light; tls=actuated; }
     sed "s/JUNCTION_TYPE/$type/" "$scale/crossroads.nod.xml" > "/tmp/leaseway-$scale-$variant.nod.xml"
     "$NETCONVERT" --node-files "/tmp/leaseway-$scale-$variant.nod.xml" --edge-files "$scale/crossroads.edg.xml" \
       --output-file "$scale/$variant.net.xml" --no-turnarounds --offset.disable-normalization true \
-      --default.junctions.radius "$radius" --tls.default-type static --no-warnings true \
+      --default.junctions.radius "$radius" --tls.default-type "$tls" --no-warnings true \
       "${extra[@]}" >/dev/null
     rm -f "/tmp/leaseway-$scale-$variant.nod.xml"
     echo "wrote sumo/$scale/$variant.net.xml"

@@ -39,6 +39,8 @@ pub fn run(
         perception: None,
         emergency_stops: None,
         junction: None,
+        demand: None,
+        penetration: None,
     };
     let base = sim(StoreKind::Memory, BackendArg::Libsumo);
     let mut sc = load(path, &base)?;

@@ -26,7 +26,9 @@ pub enum Command {
     Compare(CompareArgs),
     /// Run connected cars through the crossroads under lock, lease and grid lease,
     /// with the lease table in etcd (started here unless --etcd is given) or in
-    /// memory; prints a summary table and writes report.json.
+    /// memory; prints a summary table and writes report.json. `study demand SCENARIO`:
+    /// the demand study (delay, service, stops and fuel against demand, per junction and
+    /// connected share, over seeds).
     Study(StudyArgs),
     /// Run a scenario over many seeds (--seeds 1-48), each a `leaseway run` of its own,
     /// several at once (memory store unless --store etcd), and sum them up: seeds passing
@@ -259,8 +261,11 @@ pub enum JunctionArg {
     Leaseway,
     /// SUMO's priority junction (right before left on these equal roads).
     Priority,
-    /// SUMO's fixed-time traffic light.
+    /// SUMO's fixed-time traffic light (netconvert's static program).
     TrafficLight,
+    /// SUMO's actuated traffic light (netconvert's actuated program: a green ends early
+    /// when its detectors see a gap), as a traffic engineer would deploy.
+    Actuated,
     /// SUMO's all-way stop.
     AllwayStop,
 }
@@ -272,6 +277,7 @@ impl JunctionArg {
             JunctionArg::Leaseway => "leaseway",
             JunctionArg::Priority => "priority",
             JunctionArg::TrafficLight => "traffic-light",
+            JunctionArg::Actuated => "actuated",
             JunctionArg::AllwayStop => "allway-stop",
         }
     }
@@ -283,6 +289,7 @@ impl JunctionArg {
             JunctionArg::Leaseway => Junction::Leaseway,
             JunctionArg::Priority => Junction::Priority,
             JunctionArg::TrafficLight => Junction::TrafficLight,
+            JunctionArg::Actuated => Junction::Actuated,
             JunctionArg::AllwayStop => Junction::AllwayStop,
         }
     }
@@ -342,7 +349,10 @@ pub enum PolicyArg {
 }
 
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct StudyArgs {
+    #[command(subcommand)]
+    pub what: Option<StudyKind>,
     /// Number of connected cars. 2 is the paper's first experiment: two cars from
     /// orthogonal approaches arriving at the same time. More: random arrivals.
     #[arg(long, default_value_t = 2)]
@@ -373,6 +383,51 @@ pub struct StudyArgs {
     /// Pace each step to the wall clock (to watch `leaseway leases --watch`).
     #[arg(long)]
     pub realtime: bool,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum StudyKind {
+    /// A scenario's demand raised step by step (--demand, vehicles per hour per approach)
+    /// at several connected shares (--penetration), each cell at every junction
+    /// (--junction) over several seeds, each a `leaseway run` of its own, several at
+    /// once. Writes demand.md (the tables), demand.json (every run and cell) and
+    /// demand.svg (delay and share served against demand, a line per junction, a panel
+    /// per connected share, the spread over seeds as bars) to --out. Delay and service
+    /// count every vehicle the demand generated, arrived or not. Exits 1 when leaseway
+    /// had a colliding pair with a connected car, a lease overlap or a standstill in any
+    /// cell, 2 when a run could not run.
+    Demand(DemandStudyArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct DemandStudyArgs {
+    /// The scenario whose demand is varied (it needs `[demand.flows]`), e.g.
+    /// scenarios/city-60.toml.
+    pub scenario: PathBuf,
+    /// Demands, vehicles per hour per approach (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [200.0, 400.0, 600.0, 800.0, 1000.0])]
+    pub demand: Vec<f64>,
+    /// Connected shares of the vehicles, 0..=1 (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [1.0, 0.8, 0.5])]
+    pub penetration: Vec<f64>,
+    /// Seeds per cell: a range (`1-4`), a list, or both.
+    #[arg(long, default_value = "1-4")]
+    pub seeds: String,
+    /// Junctions compared (comma-separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [JunctionArg::Leaseway, JunctionArg::TrafficLight, JunctionArg::Actuated, JunctionArg::AllwayStop, JunctionArg::Priority])]
+    pub junction: Vec<JunctionArg>,
+    /// Runs at once (default: one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Overrides the scenario's duration, simulated seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// How to drive SUMO (default: libsumo when built in, else traci).
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendArg>,
+    /// Output directory (each run in p<share>/d<demand>/<junction>/s<seed>/).
+    #[arg(long, default_value = "out/demand")]
+    pub out: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -524,6 +579,14 @@ pub struct SimArgs {
     /// same checks over the same seeds.
     #[arg(long, value_enum)]
     pub junction: Option<JunctionArg>,
+    /// Overrides the demand: vehicles per hour per approach of the scenario's random
+    /// flows (`demand.flows.veh_per_h_per_approach`).
+    #[arg(long, value_name = "VEH_PER_H")]
+    pub demand: Option<f64>,
+    /// Overrides the connected share of the flows' vehicles, 0..=1
+    /// (`demand.flows.penetration`).
+    #[arg(long)]
+    pub penetration: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -570,9 +633,16 @@ pub struct SweepArgs {
     #[arg(long, value_enum)]
     pub emergency_stops: Option<EmergencyStopsArg>,
     /// Every seed at this junction instead of the scenario's runs (priority,
-    /// traffic-light, allway-stop: SUMO's own, judged by the same checks; leaseway).
+    /// traffic-light, actuated, allway-stop: SUMO's own, judged by the same checks;
+    /// leaseway).
     #[arg(long, value_enum)]
     pub junction: Option<JunctionArg>,
+    /// Overrides the flows' vehicles per hour per approach.
+    #[arg(long, value_name = "VEH_PER_H")]
+    pub demand: Option<f64>,
+    /// Overrides the flows' connected share, 0..=1.
+    #[arg(long)]
+    pub penetration: Option<f64>,
 }
 
 #[derive(Args, Debug)]

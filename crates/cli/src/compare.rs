@@ -24,6 +24,7 @@ pub fn run(a: CompareArgs) -> Result<std::process::ExitCode> {
         ),
         run("lock", Junction::Leaseway, Some(PolicyName::Lock)),
         run("traffic-light", Junction::TrafficLight, None),
+        run("actuated", Junction::Actuated, None),
         run("allway-stop", Junction::AllwayStop, None),
         run("priority", Junction::Priority, None),
     ];
@@ -48,6 +49,7 @@ pub fn run(a: CompareArgs) -> Result<std::process::ExitCode> {
         "lease-grid",
         "lock",
         "traffic-light",
+        "actuated",
         "allway-stop",
         "priority",
     ];
@@ -56,12 +58,21 @@ pub fn run(a: CompareArgs) -> Result<std::process::ExitCode> {
         "# {}: leaseway vs SUMO junctions (seed {}, {} s)\n\n",
         sc.name, sc.seed, sc.duration_s
     );
-    md.push_str("| junction | mean delay s | throughput veh/h | arrived | collisions |\n|---|---:|---:|---:|---:|\n");
+    md.push_str("| junction | mean delay s (arrived) | delay s (every generated vehicle) | served | throughput veh/h | stops per vehicle | fuel g/km | collisions |\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
     for r in &rows {
+        let d = &r.demand;
         let _ = writeln!(
             md,
-            "| {} | {:.2} | {:.0} | {} | {} |",
-            r.name, r.mean_delay_s, r.throughput_veh_per_h, r.arrived, r.collisions
+            "| {} | {:.2} | {:.2} | {} of {} | {:.0} | {:.2} | {} | {} |",
+            r.name,
+            r.mean_delay_s,
+            d.mean_delay_all_s,
+            r.arrived,
+            d.generated,
+            r.throughput_veh_per_h,
+            d.stops_per_vehicle,
+            d.fuel_g_per_km.map_or("-".into(), |f| format!("{f:.1}")),
+            r.collisions
         );
     }
     std::fs::write(a.out.join("compare.md"), &md).context("writing compare.md")?;
@@ -81,7 +92,9 @@ fn svg(title: &str, rows: &[&RunReport]) -> String {
     let (w, h, pad) = (960.0, 380.0, 50.0);
     let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n");
     let _ = writeln!(s, "<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">{title}: leaseway vs SUMO junctions</text>", w / 2.0);
-    let colours = ["#1f77b4", "#6baed6", "#ff7f0e", "#2ca02c", "#9467bd"];
+    let colours = [
+        "#1f77b4", "#6baed6", "#ff7f0e", "#d62728", "#2ca02c", "#9467bd",
+    ];
     let panels: [(&str, Box<dyn Fn(&RunReport) -> f64>); 2] = [
         ("mean delay (s)", Box::new(|r| r.mean_delay_s)),
         ("throughput (veh/h)", Box::new(|r| r.throughput_veh_per_h)),

@@ -10,12 +10,14 @@ mod benchperception;
 mod benchqcar;
 mod cli;
 mod compare;
+mod demand;
 mod detect;
 mod hil;
 mod leases;
 mod perceive;
 mod progress;
 mod runcmd;
+mod runs;
 mod study;
 mod sweep;
 

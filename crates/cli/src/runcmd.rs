@@ -114,6 +114,8 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
         sc.at_junction(j.junction())
             .map_err(|why| anyhow::anyhow!("--junction {}: {why}", j.name()))?;
     }
+    sc.with_flows(a.demand, a.penetration)
+        .map_err(|why| anyhow::anyhow!("--demand/--penetration: {why}"))?;
     if let Some(p) = a.perception {
         sc.perception.mode = match p {
             crate::cli::PerceptionArg::Truth => leaseway_cosim::sensing::PerceptionMode::Truth,

@@ -99,6 +99,9 @@ fn arrivals(args: &StudyArgs, ix: &Intersection, first_s: f64) -> Vec<Arrival> {
 }
 
 pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
+    if let Some(crate::cli::StudyKind::Demand(a)) = args.what {
+        return crate::demand::run(a);
+    }
     if args.cars == 0 {
         bail!("--cars must be at least 1");
     }

@@ -6,9 +6,8 @@
 use crate::cli::{StoreKind, SweepArgs};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use std::collections::{BTreeMap, VecDeque};
-use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::collections::BTreeMap;
+use std::path::Path;
 
 /// Seeds from `1-48`, `1,5,9` or both (`1-8,12`), in order, each once.
 pub fn parse_seeds(spec: &str) -> Result<Vec<u64>> {
@@ -53,7 +52,7 @@ fn kind(id: &str) -> &'static str {
 }
 
 /// A colliding pair's kind, e.g. "connected x non-V2V" (kinds in a fixed order).
-fn pair_kind(line: &str) -> String {
+pub fn pair_kind(line: &str) -> String {
     let mut ids = line.split_whitespace();
     let (a, b) = (ids.next().unwrap_or(""), ids.nth(1).unwrap_or(""));
     let order = ["connected", "non-V2V", "pedestrian", "other"];
@@ -65,29 +64,51 @@ fn pair_kind(line: &str) -> String {
 /// One seed's outcome.
 #[derive(Debug, Serialize)]
 pub struct SeedRow {
-    seed: u64,
+    pub seed: u64,
     /// `run`'s exit status: 0 every expectation held, 1 one failed, 2 an error.
-    exit: i32,
+    pub exit: i32,
     /// Why it could not run (exit 2), from its log.
-    error: Option<String>,
-    vehicles: u64,
-    arrived: u64,
-    mean_delay_s: f64,
-    colliding_pairs: Vec<String>,
-    kerb_contacts: usize,
-    braking_steps_over: u64,
-    max_decel: f64,
-    failed: Vec<String>,
+    pub error: Option<String>,
+    /// Vehicles the demand generated up to the end of the run.
+    pub vehicles: u64,
+    /// Of those, never inserted by SUMO.
+    pub undeparted: u64,
+    pub arrived: u64,
+    pub mean_delay_s: f64,
+    /// Over every generated vehicle, arrived or not.
+    pub mean_delay_all_s: f64,
+    /// The longest time with vehicles about and none arriving.
+    pub longest_without_arrival_s: f64,
+    /// Stops per arrived vehicle.
+    pub stops_per_vehicle: f64,
+    /// Fuel per vehicle-km, g/km.
+    pub fuel_g_per_km: Option<f64>,
+    /// Arrived vehicles per hour.
+    pub throughput_veh_per_h: f64,
+    /// Lease overlaps (0 at SUMO's junctions).
+    pub overlaps: u64,
+    pub colliding_pairs: Vec<String>,
+    pub kerb_contacts: usize,
+    pub braking_steps_over: u64,
+    pub max_decel: f64,
+    pub failed: Vec<String>,
 }
 
-fn row(seed: u64, exit: i32, dir: &Path) -> SeedRow {
+pub fn row(seed: u64, exit: i32, dir: &Path) -> SeedRow {
     let mut r = SeedRow {
         seed,
         exit,
         error: None,
         vehicles: 0,
+        undeparted: 0,
         arrived: 0,
         mean_delay_s: f64::NAN,
+        mean_delay_all_s: f64::NAN,
+        longest_without_arrival_s: f64::NAN,
+        stops_per_vehicle: f64::NAN,
+        fuel_g_per_km: None,
+        throughput_veh_per_h: f64::NAN,
+        overlaps: 0,
         colliding_pairs: Vec::new(),
         kerb_contacts: 0,
         braking_steps_over: 0,
@@ -109,9 +130,20 @@ fn row(seed: u64, exit: i32, dir: &Path) -> SeedRow {
         return r;
     };
     let u = |v: &serde_json::Value| v.as_u64().unwrap_or(0);
-    r.vehicles = u(&j["vehicles"]["total"]);
+    r.vehicles = u(&j["demand"]["generated"]);
+    r.undeparted = u(&j["demand"]["undeparted"]);
     r.arrived = u(&j["arrived"]);
     r.mean_delay_s = j["mean_delay_s"].as_f64().unwrap_or(f64::NAN);
+    r.mean_delay_all_s = j["demand"]["mean_delay_all_s"].as_f64().unwrap_or(f64::NAN);
+    r.longest_without_arrival_s = j["demand"]["longest_without_arrival_s"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    r.stops_per_vehicle = j["demand"]["stops_per_vehicle"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    r.fuel_g_per_km = j["demand"]["fuel_g_per_km"].as_f64();
+    r.throughput_veh_per_h = j["throughput_veh_per_h"].as_f64().unwrap_or(f64::NAN);
+    r.overlaps = u(&j["leases"]["overlaps"]);
     let strings = |v: &serde_json::Value| -> Vec<String> {
         v.as_array()
             .map(|a| {
@@ -164,6 +196,12 @@ fn run_args(a: &SweepArgs, seed: u64, dir: &Path) -> Vec<String> {
     if let Some(j) = a.junction {
         v.extend(["--junction".into(), j.name().to_string()]);
     }
+    if let Some(d) = a.demand {
+        v.extend(["--demand".into(), d.to_string()]);
+    }
+    if let Some(p) = a.penetration {
+        v.extend(["--penetration".into(), p.to_string()]);
+    }
     v
 }
 
@@ -190,55 +228,30 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
             perception: None,
             emergency_stops: a.emergency_stops,
             junction: a.junction,
+            demand: a.demand,
+            penetration: a.penetration,
         },
     )?;
-    let exe = std::env::current_exe().context("finding the leaseway binary")?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, seeds.len());
-    let bar = indicatif::ProgressBar::new(seeds.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "sweep [{bar:30}] {pos}/{len} seeds, {elapsed} ({eta} left) {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let queue = Mutex::new(seeds.iter().copied().collect::<VecDeque<u64>>());
-    let rows = Mutex::new(BTreeMap::new());
-    std::thread::scope(|s| {
-        for _ in 0..jobs {
-            s.spawn(|| loop {
-                let Some(seed) = queue.lock().unwrap_or_else(|p| p.into_inner()).pop_front() else {
-                    return;
-                };
-                let dir: PathBuf = a.out.join(format!("s{seed}"));
-                let _ = std::fs::create_dir_all(&dir);
-                let exit = std::fs::File::create(dir.join("run.log"))
-                    .and_then(|log| {
-                        let err = log.try_clone()?;
-                        std::process::Command::new(&exe)
-                            .args(run_args(&a, seed, &dir))
-                            .stdout(log)
-                            .stderr(err)
-                            .status()
-                    })
-                    .map_or(2, |st| st.code().unwrap_or(2));
-                let r = row(seed, exit, &dir);
-                bar.set_message(format!("seed {seed}: exit {exit}"));
-                bar.inc(1);
-                rows.lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .insert(seed, r);
-            });
-        }
-    });
+    let jobs: Vec<crate::runs::Job> = seeds
+        .iter()
+        .map(|&seed| {
+            let dir = a.out.join(format!("s{seed}"));
+            crate::runs::Job {
+                args: run_args(&a, seed, &dir),
+                dir,
+                label: format!("seed {seed}"),
+            }
+        })
+        .collect();
+    let bar = crate::runs::bar(jobs.len(), "sweep");
+    let exits = crate::runs::run_all(&jobs, crate::runs::threads(a.jobs), &bar)?;
     bar.finish_and_clear();
-    let rows: Vec<SeedRow> = rows
-        .into_inner()
-        .unwrap_or_else(|p| p.into_inner())
-        .into_values()
+    let rows: Vec<SeedRow> = seeds
+        .iter()
+        .zip(&jobs)
+        .zip(exits)
+        .map(|((&seed, job), exit)| row(seed, exit, &job.dir))
         .collect();
     let summary = Summary::of(&rows);
     summary.print(&a, &rows);
@@ -263,16 +276,33 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
     }))
 }
 
+/// The median of sorted values (NaN when there are none).
+pub fn median(sorted: &[f64]) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => sorted[n / 2],
+        n => 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]),
+    }
+}
+
 /// Over all seeds.
 #[derive(Debug, Serialize)]
 pub struct Summary {
     seeds: usize,
     passing: usize,
     errors: usize,
+    /// Vehicles generated, summed over the seeds.
     vehicles: u64,
+    /// Of those, never inserted.
+    undeparted: u64,
     arrived: u64,
+    /// Arrived over generated.
     served: f64,
     mean_delay_s_median: f64,
+    /// Over every generated vehicle, the median over seeds.
+    mean_delay_all_s_median: f64,
+    /// The longest standstill of any seed (time with vehicles about and none arriving).
+    longest_without_arrival_s: f64,
     mean_delay_s_min: f64,
     mean_delay_s_max: f64,
     colliding_pairs: usize,
@@ -288,19 +318,13 @@ pub struct Summary {
 impl Summary {
     fn of(rows: &[SeedRow]) -> Summary {
         let ran: Vec<&SeedRow> = rows.iter().filter(|r| r.error.is_none()).collect();
-        let mut delays: Vec<f64> = ran
-            .iter()
-            .map(|r| r.mean_delay_s)
-            .filter(|d| d.is_finite())
-            .collect();
-        delays.sort_by(f64::total_cmp);
-        let median = if delays.is_empty() {
-            f64::NAN
-        } else if delays.len() % 2 == 1 {
-            delays[delays.len() / 2]
-        } else {
-            0.5 * (delays[delays.len() / 2 - 1] + delays[delays.len() / 2])
+        let finite = |f: fn(&SeedRow) -> f64| -> Vec<f64> {
+            let mut v: Vec<f64> = ran.iter().map(|r| f(r)).filter(|d| d.is_finite()).collect();
+            v.sort_by(f64::total_cmp);
+            v
         };
+        let delays = finite(|r| r.mean_delay_s);
+        let median = median(&delays);
         let mut pairs_by_kind = BTreeMap::new();
         let mut failed_expectations = BTreeMap::new();
         for r in &ran {
@@ -318,9 +342,15 @@ impl Summary {
             passing: rows.iter().filter(|r| r.exit == 0).count(),
             errors: rows.len() - ran.len(),
             vehicles,
+            undeparted: ran.iter().map(|r| r.undeparted).sum(),
             arrived,
             served: arrived as f64 / (vehicles as f64).max(1.0),
             mean_delay_s_median: median,
+            mean_delay_all_s_median: crate::sweep::median(&finite(|r| r.mean_delay_all_s)),
+            longest_without_arrival_s: finite(|r| r.longest_without_arrival_s)
+                .last()
+                .copied()
+                .unwrap_or(f64::NAN),
             mean_delay_s_min: delays.first().copied().unwrap_or(f64::NAN),
             mean_delay_s_max: delays.last().copied().unwrap_or(f64::NAN),
             colliding_pairs: ran.iter().map(|r| r.colliding_pairs.len()).sum(),
@@ -364,11 +394,20 @@ impl Summary {
         line(
             "vehicles served",
             format!(
-                "{} of {} ({:.1}%)",
+                "{} of {} generated ({:.1}%), {} never inserted",
                 self.arrived,
                 self.vehicles,
-                100.0 * self.served
+                100.0 * self.served,
+                self.undeparted
             ),
+        );
+        line(
+            "delay over every generated vehicle",
+            format!("{:.1} s (median over seeds)", self.mean_delay_all_s_median),
+        );
+        line(
+            "longest time with none arriving",
+            format!("{:.1} s (the worst seed)", self.longest_without_arrival_s),
         );
         line(
             "mean delay, median over seeds",

@@ -173,6 +173,7 @@ fn compare_writes_a_table_and_a_plot_for_every_junction() {
         "lease-grid",
         "lock",
         "traffic-light",
+        "actuated",
         "allway-stop",
         "priority",
     ] {
@@ -183,10 +184,10 @@ fn compare_writes_a_table_and_a_plot_for_every_junction() {
     }
     let svg = std::fs::read_to_string(out.join("compare.svg")).unwrap();
     // Background plus one bar per junction in each of the two panels.
-    assert_eq!(svg.matches("<rect").count(), 1 + 2 * 5, "{svg}");
+    assert_eq!(svg.matches("<rect").count(), 1 + 2 * 6, "{svg}");
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
-    assert_eq!(rows.as_array().unwrap().len(), 5);
+    assert_eq!(rows.as_array().unwrap().len(), 6);
     assert!(rows
         .as_array()
         .unwrap()

@@ -14,6 +14,7 @@ pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod sensing;
+pub mod served;
 pub mod spec;
 mod tally;
 pub mod timeline;

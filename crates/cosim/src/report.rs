@@ -17,6 +17,33 @@ pub struct Vehicles {
     pub total: usize,
 }
 
+/// The demand as SUMO met it (from tripinfo.xml, which holds a trip for every vehicle
+/// generated up to the end of the run).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct DemandReport {
+    /// Vehicles the demand generated up to the end of the run.
+    pub generated: usize,
+    /// Of those, inserted into the network by SUMO.
+    pub inserted: usize,
+    /// Of those, arrived.
+    pub arrived: usize,
+    /// Inserted, still driving at the end.
+    pub unfinished: usize,
+    /// Never inserted (no room at their entry).
+    pub undeparted: usize,
+    /// Mean over every generated vehicle of the time lost on the road and waited for
+    /// insertion (SUMO's `timeLoss + departDelay`, up to the end for those not arrived), s.
+    pub mean_delay_all_s: f64,
+    /// Stops per arrived vehicle (SUMO's `waitingCount`).
+    pub stops_per_vehicle: f64,
+    /// Fuel per vehicle-km over the arrived vehicles, g/km (SUMO's emissions device, its
+    /// default HBEFA passenger-car class; `None` without the device).
+    pub fuel_g_per_km: Option<f64>,
+    /// The longest time with vehicles in the network or waiting to enter it and none
+    /// arriving, s: a standstill shows as a value near the run's length.
+    pub longest_without_arrival_s: f64,
+}
+
 /// Lease events over a run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct LeaseCounts {
@@ -102,8 +129,12 @@ pub struct RunReport {
     pub pedestrians: usize,
     /// Vehicles that arrived.
     pub arrived: usize,
-    /// Arrived vehicles over the vehicles that entered the network.
+    /// Arrived vehicles over the vehicles the demand generated up to the end of the run
+    /// (`demand.generated`; those SUMO could not insert count as not served).
     pub demand_served: f64,
+    /// The demand as SUMO met it: generated, inserted, arrived; delay over every
+    /// generated vehicle; stops and fuel.
+    pub demand: DemandReport,
     /// Most vehicles at once on the approaches within the scheduler's apply distance.
     pub peak_vehicles_approaching: usize,
     /// Distinct colliding pairs, SUMO's and leaseway's checks together.
@@ -127,7 +158,8 @@ pub struct RunReport {
     /// chord rectangle over the kerb edge; SUMO reported none of them): not collisions.
     /// Who, and when first.
     pub kerb_contacts: Vec<String>,
-    /// Mean SUMO time loss of arrived vehicles, s.
+    /// Mean SUMO time loss of arrived vehicles, s (SUMO's own mean; `demand.mean_delay_all_s`
+    /// counts every generated vehicle).
     pub mean_delay_s: f64,
     /// Arrived vehicles per hour.
     pub throughput_veh_per_h: f64,

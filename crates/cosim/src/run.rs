@@ -1036,7 +1036,7 @@ impl CoSim<'_> {
         write("timeline.svg", self.tally.timeline.svg())?;
         let delays: Vec<f64> = trips
             .iter()
-            .filter(|x| !x.person)
+            .filter(|x| !x.person && x.end == leaseway_sumo::tripinfo::TripEnd::Arrived)
             .map(|x| x.time_loss)
             .collect();
         write("delays.svg", crate::timeline::delay_histogram(&delays))

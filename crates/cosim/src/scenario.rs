@@ -26,6 +26,9 @@ pub enum Junction {
     Priority,
     /// SUMO fixed-time traffic light.
     TrafficLight,
+    /// SUMO actuated traffic light (netconvert's actuated program: a green ends early
+    /// when its detectors see a gap).
+    Actuated,
     /// SUMO all-way stop.
     AllwayStop,
 }
@@ -49,6 +52,7 @@ impl Junction {
             Junction::Leaseway => "leaseway",
             Junction::Priority => "priority",
             Junction::TrafficLight => "traffic_light",
+            Junction::Actuated => "actuated",
             Junction::AllwayStop => "allway_stop",
         }
     }
@@ -374,6 +378,32 @@ impl Scenario {
     pub fn at_junction(&mut self, j: Junction) -> Result<(), crate::spec::Invalid> {
         self.junction = j;
         self.run.clear();
+        self.check()
+    }
+
+    /// The same scenario at another demand (`--demand`, `--penetration`): its random
+    /// flows' vehicles per hour per approach, the connected share of them. Refused for a
+    /// scenario without `[demand.flows]`; checked as a loaded scenario is.
+    pub fn with_flows(
+        &mut self,
+        veh_per_h_per_approach: Option<f64>,
+        penetration: Option<f64>,
+    ) -> Result<(), crate::spec::Invalid> {
+        if veh_per_h_per_approach.is_none() && penetration.is_none() {
+            return Ok(());
+        }
+        let Some(f) = self.demand.flows.as_mut() else {
+            return Err(crate::spec::Invalid(format!(
+                "scenario {} has no [demand.flows] to change",
+                self.name
+            )));
+        };
+        if let Some(v) = veh_per_h_per_approach {
+            f.veh_per_h_per_approach = v;
+        }
+        if let Some(p) = penetration {
+            f.penetration = p;
+        }
         self.check()
     }
 

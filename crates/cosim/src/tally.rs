@@ -251,7 +251,11 @@ impl Tally {
         ends: RunEnds,
     ) -> RunReport {
         let (v, t) = (ends.v, ends.t);
-        let veh_trips: Vec<_> = trips.iter().filter(|x| !x.person).collect();
+        let veh_trips: Vec<_> = trips
+            .iter()
+            .filter(|x| !x.person && x.end == leaseway_sumo::tripinfo::TripEnd::Arrived)
+            .collect();
+        let demand = crate::served::demand_report(trips, t);
         let mean_delay_s = if veh_trips.is_empty() {
             0.0
         } else {
@@ -295,7 +299,8 @@ impl Tally {
             },
             pedestrians: self.pedestrians.len(),
             arrived: veh_trips.len(),
-            demand_served: veh_trips.len() as f64 / tracked.len().max(1) as f64,
+            demand_served: veh_trips.len() as f64 / demand.generated.max(1) as f64,
+            demand,
             peak_vehicles_approaching: self.peak_approaching,
             collisions: all_pairs.len(),
             collisions_sumo: self.sumo_pairs.len(),

@@ -50,6 +50,16 @@ impl SumoLaunch {
             format!("{}", self.end_s),
             "--tripinfo-output".into(),
             p(&self.out_dir.join("tripinfo.xml")),
+            // Every vehicle the demand generated gets a trip, arrived or not: a junction
+            // that leaves part of its demand queued is not credited with the delay of the
+            // vehicles it let through only.
+            "--tripinfo-output.write-unfinished".into(),
+            "true".into(),
+            "--tripinfo-output.write-undeparted".into(),
+            "true".into(),
+            // Fuel per trip (SUMO's default HBEFA class for passenger cars).
+            "--device.emissions.probability".into(),
+            "1".into(),
             "--collision-output".into(),
             p(&self.out_dir.join("collisions.xml")),
             // Count collisions, keep the vehicles (a removed vehicle would hide a second one).

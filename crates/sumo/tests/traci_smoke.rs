@@ -85,7 +85,13 @@ fn committed_networks_match_the_core_geometry() {
         ("lab", IntersectionSpec::lab(BlockLayout::Single), 10.0),
         ("city", IntersectionSpec::city(BlockLayout::Single), 1.0),
     ] {
-        for variant in ["leaseway", "priority", "traffic_light", "allway_stop"] {
+        for variant in [
+            "leaseway",
+            "priority",
+            "traffic_light",
+            "actuated",
+            "allway_stop",
+        ] {
             let f = repo().join(format!("sumo/{scale}/{variant}.net.xml"));
             let net = NetInfo::read(&f, "C").unwrap();
             let want = if variant == "leaseway" {
