@@ -53,7 +53,14 @@ fn a_sweep_runs_every_seed_and_sums_them_up() {
     for seed in [1, 2, 4] {
         let r = report(&out.join(format!("s{seed}")));
         assert_eq!(r["seed"], seed, "the seed reached the run");
-        vehicles += r["vehicles"]["total"].as_u64().unwrap();
+        // Every vehicle the demand generated counts, inserted or not.
+        let d = &r["demand"];
+        assert!(d["generated"].as_u64().unwrap() >= r["vehicles"]["total"].as_u64().unwrap());
+        assert_eq!(
+            d["generated"],
+            d["inserted"].as_u64().unwrap() + d["undeparted"].as_u64().unwrap()
+        );
+        vehicles += d["generated"].as_u64().unwrap();
     }
     assert!(vehicles > 0);
     assert_eq!(s["vehicles"], vehicles, "{s}");

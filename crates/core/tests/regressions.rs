@@ -1958,3 +1958,69 @@ fn an_obstacles_cover_is_its_own_beside_a_non_v2v_cars_window() {
     t2.remove_owner(&h);
     assert!(t2.block(b.block).of(&o.id).is_some());
 }
+
+#[test]
+fn a_car_standing_in_its_zone_for_a_connected_car_gives_up_the_blocks_beyond() {
+    // Found in city-60 at 800 vehicles/h per approach, 80% connected, seed 2: a car
+    // standing at the box's edge, waiting for the block a connected car stood in, kept
+    // (renewed every step) the block that car needed next; neither moved again. Waiting,
+    // it keeps the blocks it stands in and gives up those from the one it waits for on.
+    let (ix, sched) = city();
+    let c0 = Participant {
+        path: (0..2)
+            .find_map(|lane| ix.find_path(Approach::West, lane, Turn::Left))
+            .expect("a left turn from the west")
+            .id,
+        ..car("c", &ix, Approach::West, Turn::Straight, 0.0, 0.0)
+    };
+    let sp = sched.spans(ParticipantKind::V2v, c0.path).to_vec();
+    let mut by_entry = sp.clone();
+    by_entry.sort_by(|a, b| a.s_enter.total_cmp(&b.s_enter));
+    // It stands 0.5 m before the second block of its path, inside the first.
+    let x = by_entry[1];
+    let c = Participant {
+        s: x.s_enter - 0.5,
+        ..c0
+    };
+    assert!(by_entry[0].s_enter <= c.s, "{by_entry:?}");
+    let now = Time(500_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    hold_committed(
+        &mut t,
+        &c.id,
+        sp.iter().filter(|b| b.block != x.block),
+        Window::new(now - Dur::ms(5_000), now + Dur::ms(60_000)),
+    );
+    // A connected car stands in `x`, committed, for a long time yet.
+    t.block_mut(x.block).insert(Lease {
+        committed: true,
+        ..lease("k", now.0 - 5_000, now.0 + 300_000)
+    });
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
+    assert_eq!(d.commands[0].speed, 0.0, "{:?}", d.commands[0]);
+    for b in &sp {
+        let mine = d.table.block(b.block).of(&c.id);
+        if b.s_enter <= c.s {
+            assert!(
+                mine.is_some(),
+                "it still holds the block it stands in: {b:?}"
+            );
+        } else {
+            assert!(
+                mine.is_none(),
+                "it gave up a block beyond its wait: {b:?} {mine:?}"
+            );
+        }
+    }
+    assert!(d
+        .events
+        .iter()
+        .any(|e| e.owner == c.id && e.kind == EventKind::Cancelled));
+    assert!(d.table.overlaps().is_empty());
+}

@@ -4,6 +4,7 @@
 // `!(x > 0.0)` is how the checks here reject NaN as well as non-positive values.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod budget;
 pub mod demand;
 pub mod monitor;
 pub mod pacing;

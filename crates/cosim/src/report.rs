@@ -135,6 +135,9 @@ pub struct RunReport {
     /// The demand as SUMO met it: generated, inserted, arrived; delay over every
     /// generated vehicle; stops and fuel.
     pub demand: DemandReport,
+    /// Where the connected cars' delay went, s per connected car: each step's time lost
+    /// against free flow, put to what governed the car's speed then.
+    pub delay_budget: crate::budget::DelayBudgetReport,
     /// Most vehicles at once on the approaches within the scheduler's apply distance.
     pub peak_vehicles_approaching: usize,
     /// Distinct colliding pairs, SUMO's and leaseway's checks together.

@@ -4,6 +4,7 @@
 //! the run's state; each step is one method per phase (admit, perceive, bridge, agents,
 //! physics, check); the [`Tally`] it keeps becomes the report.
 
+use crate::budget::DelayCause;
 use crate::demand::{kind_of_vtype, routes_xml};
 use crate::monitor::{Monitor, TraceOptions};
 use crate::perception::{corner_buildings, visible};
@@ -802,6 +803,14 @@ impl CoSim<'_> {
         }
         self.tally
             .zone_and_braking(tr, &self.sched, &truth, t, self.sc.step_s);
+        let cause = if tr.released {
+            DelayCause::After
+        } else {
+            tr.cause
+        };
+        self.tally
+            .budget
+            .add(cause, truth.fix.speed, cfg.limits.v_max, self.sc.step_s);
         self.tally.occupancy(&self.sched, &truth, t);
         let qcar = tr.owner == Owner::Qcar;
         if !self.v.communication {
@@ -858,6 +867,11 @@ impl CoSim<'_> {
         let command = match ready.next {
             Next::Command(command) => {
                 self.tally.latency_ms(started);
+                tr.cause = match command {
+                    SpeedCommand::Released => DelayCause::After,
+                    _ if queued => DelayCause::Queued,
+                    _ => DelayCause::Approach,
+                };
                 command
             }
             Next::Lease(ps) => {
@@ -884,6 +898,9 @@ impl CoSim<'_> {
                         &mut a.table_dumped,
                         &mut self.spans_traced,
                     );
+                }
+                if let Some(c) = d.commands.iter().find(|c| c.id == tr.pid) {
+                    tr.cause = DelayCause::of_command(c.reason, c.phase);
                 }
                 agent.decided(&period, &d)
             }

@@ -49,6 +49,8 @@ pub(crate) struct Tally {
     pedestrians: BTreeSet<String>,
     /// Who held which block when, and where the connected cars were.
     pub(crate) timeline: crate::timeline::Timeline,
+    /// The connected cars' time lost, by cause.
+    pub(crate) budget: crate::budget::DelayBudget,
 }
 
 /// What the report needs besides the tally.
@@ -301,6 +303,7 @@ impl Tally {
             arrived: veh_trips.len(),
             demand_served: veh_trips.len() as f64 / demand.generated.max(1) as f64,
             demand,
+            delay_budget: self.budget.report(v2v.len()),
             peak_vehicles_approaching: self.peak_approaching,
             collisions: all_pairs.len(),
             collisions_sumo: self.sumo_pairs.len(),

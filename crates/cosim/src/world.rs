@@ -51,6 +51,8 @@ pub struct Tracked {
     pub prev_speed: Option<f64>,
     /// Its lane is kept from here on (a connected car near its zone: a lease is per lane).
     pub lane_kept: bool,
+    /// What governs its speed since its agent's last command (connected cars).
+    pub cause: crate::budget::DelayCause,
 }
 
 impl Tracked {
@@ -75,6 +77,7 @@ impl Tracked {
             last_mode: None,
             prev: None,
             prev_speed: None,
+            cause: crate::budget::DelayCause::Approach,
             lane_kept: false,
         }
     }

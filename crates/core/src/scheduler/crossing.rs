@@ -98,6 +98,7 @@ impl Scheduler {
                 (p.speed * tp + stop).min(room.max(0.0))
             };
         self.hold_where_stopping(&c, sp, stop_s, t, events, &mut st);
+        self.give_up_beyond_the_wait(&c, sp, &st, t, events);
         if st.extended {
             events.push(Event {
                 owner: p.id.clone(),
@@ -527,6 +528,43 @@ impl Scheduler {
                     st.extended |= self.extend(now, p, b.block, want, held, t, events);
                 }
             }
+        }
+    }
+
+    /// A car standing in its zone that waits for a connected car's lease on a block ahead
+    /// gives up the blocks from that one on that it has not entered: it cannot use them
+    /// before the other car is through, and that car may need them to get through. It
+    /// claims them again from the moment it can go (a car in its zone without a window
+    /// on a block claims it from now). (Kept, two cars held each other: one standing at
+    /// the box's edge kept the block the other needed next, renewed every step, while
+    /// waiting for the block the other stood in; neither moved for the rest of the run:
+    /// city-60 at 800 vehicles/h per approach, 80% connected, seed 2. The same wait had
+    /// come about with the stop buffer's blocks: city-60 seed 27.)
+    fn give_up_beyond_the_wait(
+        &self,
+        c: &Crosser,
+        sp: &[BlockSpan],
+        st: &Stops,
+        t: &mut LeaseTable,
+        events: &mut Vec<Event>,
+    ) {
+        let p = c.p;
+        if !(c.standing && st.preempted && st.before_committed && !st.clearing) {
+            return;
+        }
+        let wait_at = p.s + st.stop_room;
+        let mut gave_up = false;
+        for b in sp
+            .iter()
+            .filter(|b| b.s_enter > p.s && b.s_enter >= wait_at)
+        {
+            gave_up |= t.block_mut(b.block).remove(&p.id).is_some();
+        }
+        if gave_up {
+            events.push(Event {
+                owner: p.id.clone(),
+                kind: EventKind::Cancelled,
+            });
         }
     }
 

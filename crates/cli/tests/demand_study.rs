@@ -1,0 +1,88 @@
+//! `leaseway study demand`: a scenario's flows at several demands and connected shares,
+//! every junction compared over seeds, each cell a real `leaseway run` (real SUMO, memory
+//! store); tables, a plot and every run's outputs.
+
+mod common;
+use common::*;
+
+fn json(f: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(
+        &std::fs::read_to_string(f).unwrap_or_else(|e| panic!("{}: {e}", f.display())),
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_demand_study_runs_every_cell_and_leaseway_keeps_serving_at_800_per_hour() {
+    // 800 vehicles/h per approach, 80% connected, seed 2: the grid lease once stood still
+    // from 517 s to the end of the run (two connected cars in the box, each holding what
+    // the other needed next). The study exits 1 on a standstill, a lease overlap or a
+    // colliding pair with a connected car in leaseway's cells.
+    let out = tmp("demand-study");
+    let o = leaseway(&[
+        "study",
+        "demand",
+        scenario("city-60").to_str().unwrap(),
+        "--demand",
+        "200,800",
+        "--penetration",
+        "0.8",
+        "--seeds",
+        "2",
+        "--junction",
+        "leaseway,actuated",
+        "--jobs",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let j = json(&out.join("demand.json"));
+    let cells = j["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 4, "{j}");
+    for c in cells {
+        let served = c["served"].as_f64().unwrap();
+        assert!(served > 0.5 && served <= 1.0, "{c}");
+        assert!(c["generated"].as_u64().unwrap() >= c["arrived"].as_u64().unwrap());
+        assert!(c["delay_all_s"]["mean"].as_f64().unwrap() >= 0.0, "{c}");
+        assert!(
+            c["longest_without_arrival_s"].as_f64().unwrap() < 120.0,
+            "{c}"
+        );
+        assert!(c["fuel_g_per_km"].as_f64().unwrap() > 0.0, "{c}");
+    }
+    // Each cell's figures are its runs' own.
+    let r = report(&out.join("p0.8/d800/leaseway/s2"));
+    let leaseway800 = cells
+        .iter()
+        .find(|c| c["junction"] == "leaseway" && c["demand_veh_per_h_per_approach"] == 800.0)
+        .unwrap();
+    assert_eq!(leaseway800["generated"], r["demand"]["generated"], "{r}");
+    assert_eq!(leaseway800["arrived"], r["arrived"]);
+    assert_eq!(r["leases"]["overlaps"], 0);
+    // A higher demand generates more vehicles.
+    let r200 = report(&out.join("p0.8/d200/leaseway/s2"));
+    assert!(r200["demand"]["generated"].as_u64() < r["demand"]["generated"].as_u64());
+    let md = std::fs::read_to_string(out.join("demand.md")).unwrap();
+    assert!(md.contains("## 80% connected"), "{md}");
+    assert!(md.lines().any(|l| l.starts_with("| 800 |")), "{md}");
+    let svg = std::fs::read_to_string(out.join("demand.svg")).unwrap();
+    // A line per junction in each of the two panels.
+    assert_eq!(svg.matches("<polyline").count(), 2 * 2, "{svg}");
+}
+
+#[test]
+fn a_demand_study_of_a_scenario_without_flows_is_refused_up_front() {
+    let out = tmp("demand-study-bad");
+    let o = leaseway(&[
+        "study",
+        "demand",
+        scenario("paper-2-safety").to_str().unwrap(),
+        "--seeds",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("no [demand.flows]"), "{}", text(&o));
+}
