@@ -87,6 +87,8 @@ pub struct SeedRow {
     pub throughput_veh_per_h: f64,
     /// Lease overlaps (0 at SUMO's junctions).
     pub overlaps: u64,
+    /// Where the connected cars' delay went (report.json `delay_budget`).
+    pub delay_budget: serde_json::Value,
     pub colliding_pairs: Vec<String>,
     pub kerb_contacts: usize,
     pub braking_steps_over: u64,
@@ -109,6 +111,7 @@ pub fn row(seed: u64, exit: i32, dir: &Path) -> SeedRow {
         fuel_g_per_km: None,
         throughput_veh_per_h: f64::NAN,
         overlaps: 0,
+        delay_budget: serde_json::Value::Null,
         colliding_pairs: Vec::new(),
         kerb_contacts: 0,
         braking_steps_over: 0,
@@ -144,6 +147,7 @@ pub fn row(seed: u64, exit: i32, dir: &Path) -> SeedRow {
     r.fuel_g_per_km = j["demand"]["fuel_g_per_km"].as_f64();
     r.throughput_veh_per_h = j["throughput_veh_per_h"].as_f64().unwrap_or(f64::NAN);
     r.overlaps = u(&j["leases"]["overlaps"]);
+    r.delay_budget = j["delay_budget"].clone();
     let strings = |v: &serde_json::Value| -> Vec<String> {
         v.as_array()
             .map(|a| {

@@ -51,6 +51,8 @@ pub struct Cell {
     pub overlaps: u64,
     /// The longest time any seed had vehicles about and none arriving, s.
     pub longest_without_arrival_s: f64,
+    /// Where the connected cars' delay went, s per car, mean over seeds (leaseway).
+    pub delay_budget: std::collections::BTreeMap<String, f64>,
 }
 
 /// A mean with its least and greatest value over seeds.
@@ -77,6 +79,19 @@ impl Spread {
             max: xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         }
     }
+}
+
+/// The seeds' delay budgets, cause by cause (`*_s` fields), averaged.
+fn budget(ran: &[&SeedRow]) -> std::collections::BTreeMap<String, f64> {
+    let mut sum = std::collections::BTreeMap::new();
+    for r in ran {
+        for (k, v) in r.delay_budget.as_object().into_iter().flatten() {
+            if let (true, Some(x)) = (k.ends_with("_s"), v.as_f64()) {
+                *sum.entry(k.clone()).or_insert(0.0) += x / ran.len() as f64;
+            }
+        }
+    }
+    sum
 }
 
 impl Cell {
@@ -114,6 +129,7 @@ impl Cell {
                 .map(|r| r.longest_without_arrival_s)
                 .filter(|x| x.is_finite())
                 .fold(0.0, f64::max),
+            delay_budget: budget(&ran),
         }
     }
 

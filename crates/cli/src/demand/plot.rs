@@ -40,6 +40,46 @@ fn table(md: &mut String, cells: &[Cell], p: f64, head: &str, f: &dyn Fn(&Cell) 
     md.push('\n');
 }
 
+/// Where leaseway's connected cars lost their time, per demand, at share `p`.
+fn budget_table(md: &mut String, cells: &[Cell], p: f64) {
+    let mine: Vec<&Cell> = cells
+        .iter()
+        .filter(|c| c.penetration == p && c.junction == "leaseway" && !c.delay_budget.is_empty())
+        .collect();
+    let Some(first) = mine.first() else {
+        return;
+    };
+    let causes: Vec<&String> = first
+        .delay_budget
+        .keys()
+        .filter(|k| *k != "total_s")
+        .collect();
+    let _ = writeln!(
+        md,
+        "| leaseway's connected cars, s per car: veh/h per approach | {} | total_s |",
+        causes
+            .iter()
+            .map(|k| k.as_str())
+            .collect::<Vec<_>>()
+            .join(" | ")
+    );
+    let _ = writeln!(md, "|---:|{}---:|", "---:|".repeat(causes.len()));
+    for c in mine {
+        let row: Vec<String> = causes
+            .iter()
+            .chain(std::iter::once(&&"total_s".to_string()))
+            .map(|k| format!("{:.1}", c.delay_budget.get(*k).copied().unwrap_or(f64::NAN)))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} |",
+            c.demand_veh_per_h_per_approach,
+            row.join(" | ")
+        );
+    }
+    md.push('\n');
+}
+
 /// The study's tables.
 pub fn markdown(scenario: &Path, seeds: &str, n: usize, cells: &[Cell]) -> String {
     let mut md = format!(
@@ -90,6 +130,7 @@ pub fn markdown(scenario: &Path, seeds: &str, n: usize, cells: &[Cell]) -> Strin
                 c.fuel_g_per_km.map_or("-".into(), |f| format!("{f:.1}"))
             )
         });
+        budget_table(&mut md, cells, p);
         table(
             &mut md,
             cells,
