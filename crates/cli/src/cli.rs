@@ -394,8 +394,9 @@ pub enum StudyKind {
     /// demand.svg (delay and share served against demand, a line per junction, a panel
     /// per connected share, the spread over seeds as bars) to --out. Delay and service
     /// count every vehicle the demand generated, arrived or not. Exits 1 when leaseway
-    /// had a colliding pair with a connected car, a lease overlap or a standstill in any
-    /// cell, 2 when a run could not run.
+    /// had a colliding pair with a connected car, a lease overlap or a standstill (120 s
+    /// without an arrival, or a connected car standing 60 s in its zone) in any cell, 2
+    /// when a run could not run.
     Demand(DemandStudyArgs),
 }
 

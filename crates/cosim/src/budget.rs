@@ -43,6 +43,8 @@ impl DelayCause {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct DelayBudget {
     lost: [f64; 7],
+    /// The longest any connected car has stood still in its zone without a break, s.
+    longest_standing_in_zone_s: f64,
 }
 
 impl DelayBudget {
@@ -51,6 +53,11 @@ impl DelayBudget {
         if v_max > 0.0 {
             self.lost[cause as usize] += dt * (1.0 - (speed / v_max).clamp(0.0, 1.0));
         }
+    }
+
+    /// A connected car has stood still in its zone for `stood_s` so far.
+    pub fn standing_in_zone(&mut self, stood_s: f64) {
+        self.longest_standing_in_zone_s = self.longest_standing_in_zone_s.max(stood_s);
     }
 
     /// The means per connected car.
@@ -66,6 +73,7 @@ impl DelayBudget {
             crossing_s: per(DelayCause::Crossing),
             after_s: per(DelayCause::After),
             total_s: self.lost.iter().sum::<f64>() / cars.max(1) as f64,
+            longest_standing_in_zone_s: self.longest_standing_in_zone_s,
         }
     }
 }
@@ -91,6 +99,9 @@ pub struct DelayBudgetReport {
     pub after_s: f64,
     /// All of it.
     pub total_s: f64,
+    /// The longest any connected car stood still in its zone without a break, s (cars
+    /// holding each other in the box stand to the end of the run).
+    pub longest_standing_in_zone_s: f64,
 }
 
 #[cfg(test)]

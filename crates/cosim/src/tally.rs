@@ -162,6 +162,12 @@ impl Tally {
         }
         tr.prev_speed = Some(truth.fix.speed);
         tr.prev = Some((t, s));
+        let standing =
+            truth.phase == Phase::Crossing && truth.fix.speed <= sched.config().stationary_speed;
+        tr.standing_in_zone_since = standing.then(|| tr.standing_in_zone_since.unwrap_or(t));
+        if let Some(since) = tr.standing_in_zone_since {
+            self.budget.standing_in_zone(t - since);
+        }
     }
 
     /// leaseway's footprint check over `shapes`; with `trace`, where two footprints were

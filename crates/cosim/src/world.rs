@@ -53,6 +53,8 @@ pub struct Tracked {
     pub lane_kept: bool,
     /// What governs its speed since its agent's last command (connected cars).
     pub cause: crate::budget::DelayCause,
+    /// Since when it has stood still in its zone (connected cars).
+    pub standing_in_zone_since: Option<f64>,
 }
 
 impl Tracked {
@@ -78,6 +80,7 @@ impl Tracked {
             prev: None,
             prev_speed: None,
             cause: crate::budget::DelayCause::Approach,
+            standing_in_zone_since: None,
             lane_kept: false,
         }
     }

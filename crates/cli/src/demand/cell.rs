@@ -7,6 +7,8 @@ use std::path::PathBuf;
 
 /// A standstill: this long with vehicles about and none arriving, s.
 pub const STANDSTILL_S: f64 = 120.0;
+/// Cars holding each other: a connected car standing in its zone this long, s.
+pub const STUCK_IN_ZONE_S: f64 = 60.0;
 
 /// One cell of the study: a connected share, a demand, a junction.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,6 +53,8 @@ pub struct Cell {
     pub overlaps: u64,
     /// The longest time any seed had vehicles about and none arriving, s.
     pub longest_without_arrival_s: f64,
+    /// The longest any seed's connected car stood still in its zone, s.
+    pub longest_standing_in_zone_s: f64,
     /// Where the connected cars' delay went, s per car, mean over seeds (leaseway).
     pub delay_budget: std::collections::BTreeMap<String, f64>,
 }
@@ -86,7 +90,8 @@ fn budget(ran: &[&SeedRow]) -> std::collections::BTreeMap<String, f64> {
     let mut sum = std::collections::BTreeMap::new();
     for r in ran {
         for (k, v) in r.delay_budget.as_object().into_iter().flatten() {
-            if let (true, Some(x)) = (k.ends_with("_s"), v.as_f64()) {
+            let per_car = k.ends_with("_s") && !k.starts_with("longest");
+            if let (true, Some(x)) = (per_car, v.as_f64()) {
                 *sum.entry(k.clone()).or_insert(0.0) += x / ran.len() as f64;
             }
         }
@@ -129,6 +134,10 @@ impl Cell {
                 .map(|r| r.longest_without_arrival_s)
                 .filter(|x| x.is_finite())
                 .fold(0.0, f64::max),
+            longest_standing_in_zone_s: ran
+                .iter()
+                .filter_map(|r| r.delay_budget["longest_standing_in_zone_s"].as_f64())
+                .fold(0.0, f64::max),
             delay_budget: budget(&ran),
         }
     }
@@ -149,6 +158,12 @@ impl Cell {
             why.push(format!(
                 "a standstill of {:.0} s",
                 self.longest_without_arrival_s
+            ));
+        }
+        if self.longest_standing_in_zone_s > STUCK_IN_ZONE_S {
+            why.push(format!(
+                "a connected car standing {:.0} s in its zone",
+                self.longest_standing_in_zone_s
             ));
         }
         (!why.is_empty()).then(|| why.join(", "))

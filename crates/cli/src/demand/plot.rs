@@ -147,6 +147,13 @@ pub fn markdown(scenario: &Path, seeds: &str, n: usize, cells: &[Cell]) -> Strin
                 if c.longest_without_arrival_s > super::cell::STANDSTILL_S {
                     let _ = write!(s, "; standstill {:.0} s", c.longest_without_arrival_s);
                 }
+                if c.longest_standing_in_zone_s > super::cell::STUCK_IN_ZONE_S {
+                    let _ = write!(
+                        s,
+                        "; a car stood {:.0} s in its zone",
+                        c.longest_standing_in_zone_s
+                    );
+                }
                 s
             },
         );
