@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-12T14:25:40.316521+00:00 by Eclipse SUMO netconvert 1.28.0
+<!-- generated on 2026-12-18T12:27:55.200689+00:00 by Eclipse SUMO netconvert 1.28.0
 <netconvertConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/netconvertConfiguration.xsd">
 
     <input>
@@ -21,6 +21,7 @@
     </building_defaults>
 
     <tls_building>
+        <tls.allred.time value="2"/>
         <tls.default-type value="static"/>
     </tls_building>
 
