@@ -205,6 +205,30 @@ fn a_failed_expectation_exits_1_and_names_it_and_keeps_outputs() {
     assert!(d.join("report.json").is_file() && d.join("tripinfo.xml").is_file());
 }
 
+/// How many sockets process `pid` has open.
+fn sockets_of(pid: &str) -> usize {
+    std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .map(|d| {
+            d.flatten()
+                .filter(|e| {
+                    std::fs::read_link(e.path())
+                        .is_ok_and(|l| l.to_string_lossy().starts_with("socket:"))
+                })
+                .count()
+        })
+        .unwrap_or(0)
+}
+
+/// Polls `cond` every 20 ms for up to two minutes.
+fn wait_for(cond: impl Fn() -> bool) -> bool {
+    (0..6000).any(|_| {
+        cond() || {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+            false
+        }
+    })
+}
+
 #[test]
 fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
     let d = tmp("sumo-dies");
@@ -235,7 +259,12 @@ fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
             .unwrap();
         let pids = String::from_utf8_lossy(&out.stdout).to_string();
         if let Some(sumo) = pids.split_whitespace().find(|p| *p != pid.to_string()) {
-            std::thread::sleep(std::time::Duration::from_millis(500));
+            // Once SUMO has accepted leaseway's TraCI connection (a second socket beside
+            // the one it listens on), the run is under way.
+            assert!(
+                wait_for(|| sockets_of(sumo) >= 2),
+                "SUMO never accepted the TraCI connection"
+            );
             std::process::Command::new("kill")
                 .args(["-9", sumo])
                 .status()

@@ -2024,3 +2024,62 @@ fn a_car_standing_in_its_zone_for_a_connected_car_gives_up_the_blocks_beyond() {
         .any(|e| e.owner == c.id && e.kind == EventKind::Cancelled));
     assert!(d.table.overlaps().is_empty());
 }
+
+#[test]
+fn a_car_held_before_a_block_waits_for_the_lease_in_force_not_a_later_committed_one() {
+    // Found in city-60 at 1,000 vehicles/h per approach, seed 1: a car held in the box
+    // waited until the end of every committed lease on the block ahead, however late; its
+    // hold on the blocks it stood in then postponed that committed car's lease behind it,
+    // which moved its wait later again, 7 s a step (a car held 70 s for one that had
+    // passed). It waits for the lease in force, and for a committed one only when the gap
+    // before it is too short to get through.
+    let (ix, sched) = city();
+    let c0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 0.0);
+    let sp = sched.spans(ParticipantKind::V2v, c0.path).to_vec();
+    let mut by_entry = sp.clone();
+    by_entry.sort_by(|a, b| a.s_enter.total_cmp(&b.s_enter));
+    let x = by_entry[1];
+    let c = Participant {
+        s: x.s_enter - 0.5,
+        ..c0
+    };
+    let now = Time(500_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    hold_committed(
+        &mut t,
+        &c.id,
+        sp.iter().filter(|b| b.block != x.block),
+        Window::new(now - Dur::ms(5_000), now + Dur::ms(2_000)),
+    );
+    // `k` crosses `x` now; `w`, committed, is booked there 20 s from now.
+    t.block_mut(x.block).insert(Lease {
+        committed: true,
+        ..lease("k", now.0 - 1_000, now.0 + 1_000)
+    });
+    t.block_mut(x.block).insert(Lease {
+        committed: true,
+        ..lease("w", now.0 + 20_000, now.0 + 22_000)
+    });
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::Preempted,
+        "{:?}",
+        d.commands[0]
+    );
+    let inside = by_entry[0];
+    let held = d.table.block(inside.block).of(&c.id).unwrap().window;
+    assert!(
+        held.end < now + Dur::ms(20_000),
+        "it holds the block it stands in until k is gone, not until w is: {held:?}"
+    );
+    // w's lease is where it was.
+    let w = d
+        .table
+        .block(x.block)
+        .of(&ParticipantId("w".into()))
+        .unwrap()
+        .window;
+    assert_eq!(w, Window::new(now + Dur::ms(20_000), now + Dur::ms(22_000)));
+    assert!(d.table.overlaps().is_empty());
+}

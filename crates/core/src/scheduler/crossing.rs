@@ -335,7 +335,7 @@ impl Scheduler {
         t: &LeaseTable,
         st: &mut Stops,
     ) {
-        let (now, p, stop) = (c.now, c.p, c.stop);
+        let (p, stop) = (c.p, c.stop);
         let inside_now = b.s_enter <= p.s;
         let tolerance = Dur(self.cfg.v2v_margin.0 / 2);
         let short =
@@ -358,19 +358,39 @@ impl Scheduler {
                 // postponed there with its own hold pushed the hold further, and it
                 // them: seed 1 of city-60 had a hold grow 9 s a step, and a car wait
                 // 250 s at the line.)
-                let held_until = t
-                    .block(b.block)
-                    .leases
-                    .iter()
-                    .filter(|x| x.window.end > now && (x.window.start <= now || x.committed))
-                    .map(|x| x.window.end)
-                    .max()
-                    .unwrap_or(now);
-                st.hold_until = st.hold_until.max(held_until);
+                st.hold_until = st.hold_until.max(self.refused_until(c, b, t));
             } else if got.is_none() {
                 st.clearing = true;
             }
         }
+    }
+
+    /// Until when the leases that refuse a crossing car a block keep it out: the others'
+    /// leases there in force now, then each committed one that follows before the car,
+    /// starting from a standstill, could be through the block in the gap. (Counting every
+    /// committed lease on the block, however late, made a runaway: the car's hold on the
+    /// blocks it stood in postponed a committed car's lease behind it, which moved the
+    /// hold later, which postponed that lease again, 7 s a step: city-60 at 1,000
+    /// vehicles/h per approach, seed 1, a car held 70 s for a car that had passed.)
+    fn refused_until(&self, c: &Crosser, b: &BlockSpan, t: &LeaseTable) -> Time {
+        let need =
+            self.time_to_cover(c.p.path, b.s_exit - c.p.s, 0.0) + Dur(2 * self.cfg.v2v_margin.0);
+        let mut until = c.now;
+        // (Leases on a block are sorted by start.)
+        for x in t
+            .block(b.block)
+            .leases
+            .iter()
+            .filter(|x| x.owner != c.p.id && x.window.end > c.now)
+        {
+            if x.window.start >= until + need {
+                break;
+            }
+            if x.window.start <= c.now || x.committed {
+                until = until.max(x.window.end);
+            }
+        }
+        until
     }
 
     /// Walkers on crosswalk blocks still ahead. From a traced HIL run (a car stopped for a
