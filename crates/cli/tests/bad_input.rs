@@ -205,18 +205,32 @@ fn a_failed_expectation_exits_1_and_names_it_and_keeps_outputs() {
     assert!(d.join("report.json").is_file() && d.join("tripinfo.xml").is_file());
 }
 
-/// How many sockets process `pid` has open.
-fn sockets_of(pid: &str) -> usize {
-    std::fs::read_dir(format!("/proc/{pid}/fd"))
+/// True once process `pid` has an established TCP connection (SUMO closes the socket it
+/// listened on when it accepts TraCI's).
+fn connected(pid: &str) -> bool {
+    let inodes: Vec<String> = std::fs::read_dir(format!("/proc/{pid}/fd"))
         .map(|d| {
             d.flatten()
-                .filter(|e| {
-                    std::fs::read_link(e.path())
-                        .is_ok_and(|l| l.to_string_lossy().starts_with("socket:"))
+                .filter_map(|e| std::fs::read_link(e.path()).ok())
+                .filter_map(|l| {
+                    let l = l.to_string_lossy().to_string();
+                    l.strip_prefix("socket:[")
+                        .and_then(|x| x.strip_suffix(']'))
+                        .map(String::from)
                 })
-                .count()
+                .collect()
         })
-        .unwrap_or(0)
+        .unwrap_or_default();
+    ["/proc/net/tcp", "/proc/net/tcp6"].iter().any(|f| {
+        std::fs::read_to_string(f)
+            .unwrap_or_default()
+            .lines()
+            .any(|l| {
+                let c: Vec<&str> = l.split_whitespace().collect();
+                // (State 01 is ESTABLISHED; the inode is the tenth column.)
+                c.len() > 9 && c[3] == "01" && inodes.iter().any(|i| i == c[9])
+            })
+    })
 }
 
 /// Polls `cond` every 20 ms for up to two minutes.
@@ -259,10 +273,9 @@ fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
             .unwrap();
         let pids = String::from_utf8_lossy(&out.stdout).to_string();
         if let Some(sumo) = pids.split_whitespace().find(|p| *p != pid.to_string()) {
-            // Once SUMO has accepted leaseway's TraCI connection (a second socket beside
-            // the one it listens on), the run is under way.
+            // Once SUMO has accepted leaseway's TraCI connection, the run is under way.
             assert!(
-                wait_for(|| sockets_of(sumo) >= 2),
+                wait_for(|| connected(sumo)),
                 "SUMO never accepted the TraCI connection"
             );
             std::process::Command::new("kill")
