@@ -94,15 +94,33 @@ fn committed_networks_match_the_core_geometry() {
         ] {
             let f = repo().join(format!("sumo/{scale}/{variant}.net.xml"));
             let net = NetInfo::read(&f, "C").unwrap();
-            let want = if variant == "leaseway" {
-                "priority"
-            } else {
-                variant
+            let want = match variant {
+                "leaseway" => "priority",
+                "actuated" => "traffic_light",
+                v => v,
             };
             assert_eq!(net.junction_type, want, "{}", f.display());
             assert_eq!(net.incoming_from(Approach::South), "S2C");
             assert_eq!(net.outgoing_to(Approach::West), "C2W");
             let text = std::fs::read_to_string(&f).unwrap();
+            if want == "traffic_light" {
+                // The program netconvert generates, with an all-red clearance after each yellow.
+                let kind = if variant == "actuated" {
+                    "actuated"
+                } else {
+                    "static"
+                };
+                assert!(
+                    text.contains(&format!("type=\"{kind}\"")),
+                    "{}",
+                    f.display()
+                );
+                assert!(
+                    text.contains("duration=\"2\"  state=\"rrrrrrrrrrrr"),
+                    "no all-red phase in {}",
+                    f.display()
+                );
+            }
             // The kerb lane of the south approach ends at the stop line where the core's path enters.
             let ix = Intersection::build(spec.clone()).unwrap();
             let p = ix.find_path(Approach::South, 0, Turn::Straight).unwrap();
