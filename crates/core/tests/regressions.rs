@@ -1959,6 +1959,35 @@ fn an_obstacles_cover_is_its_own_beside_a_non_v2v_cars_window() {
     assert!(t2.block(b.block).of(&o.id).is_some());
 }
 
+/// Car `c0` standing 0.5 m before the second block of its path (`x`), inside the first,
+/// holding every block but `x` committed from 5 s before `now` until `until`: its spans,
+/// `x` and the table.
+fn standing_before_its_second_block(
+    ix: &Intersection,
+    sched: &Scheduler,
+    c0: Participant,
+    now: Time,
+    until: Time,
+) -> (Participant, Vec<BlockSpan>, BlockSpan, LeaseTable) {
+    let sp = sched.spans(ParticipantKind::V2v, c0.path).to_vec();
+    let mut by_entry = sp.clone();
+    by_entry.sort_by(|a, b| a.s_enter.total_cmp(&b.s_enter));
+    let x = by_entry[1];
+    let c = Participant {
+        s: x.s_enter - 0.5,
+        ..c0
+    };
+    assert!(by_entry[0].s_enter <= c.s, "{by_entry:?}");
+    let mut t = LeaseTable::new(ix.blocks.len());
+    hold_committed(
+        &mut t,
+        &c.id,
+        sp.iter().filter(|b| b.block != x.block),
+        Window::new(now - Dur::ms(5_000), until),
+    );
+    (c, sp, x, t)
+}
+
 #[test]
 fn a_car_standing_in_its_zone_for_a_connected_car_gives_up_the_blocks_beyond() {
     // Found in city-60 at 800 vehicles/h per approach, 80% connected, seed 2: a car
@@ -1973,24 +2002,9 @@ fn a_car_standing_in_its_zone_for_a_connected_car_gives_up_the_blocks_beyond() {
             .id,
         ..car("c", &ix, Approach::West, Turn::Straight, 0.0, 0.0)
     };
-    let sp = sched.spans(ParticipantKind::V2v, c0.path).to_vec();
-    let mut by_entry = sp.clone();
-    by_entry.sort_by(|a, b| a.s_enter.total_cmp(&b.s_enter));
-    // It stands 0.5 m before the second block of its path, inside the first.
-    let x = by_entry[1];
-    let c = Participant {
-        s: x.s_enter - 0.5,
-        ..c0
-    };
-    assert!(by_entry[0].s_enter <= c.s, "{by_entry:?}");
     let now = Time(500_000);
-    let mut t = LeaseTable::new(ix.blocks.len());
-    hold_committed(
-        &mut t,
-        &c.id,
-        sp.iter().filter(|b| b.block != x.block),
-        Window::new(now - Dur::ms(5_000), now + Dur::ms(60_000)),
-    );
+    let (c, sp, x, mut t) =
+        standing_before_its_second_block(&ix, &sched, c0, now, now + Dur::ms(60_000));
     // A connected car stands in `x`, committed, for a long time yet.
     t.block_mut(x.block).insert(Lease {
         committed: true,
@@ -2035,22 +2049,9 @@ fn a_car_held_before_a_block_waits_for_the_lease_in_force_not_a_later_committed_
     // before it is too short to get through.
     let (ix, sched) = city();
     let c0 = car("c", &ix, Approach::South, Turn::Straight, 0.0, 0.0);
-    let sp = sched.spans(ParticipantKind::V2v, c0.path).to_vec();
-    let mut by_entry = sp.clone();
-    by_entry.sort_by(|a, b| a.s_enter.total_cmp(&b.s_enter));
-    let x = by_entry[1];
-    let c = Participant {
-        s: x.s_enter - 0.5,
-        ..c0
-    };
     let now = Time(500_000);
-    let mut t = LeaseTable::new(ix.blocks.len());
-    hold_committed(
-        &mut t,
-        &c.id,
-        sp.iter().filter(|b| b.block != x.block),
-        Window::new(now - Dur::ms(5_000), now + Dur::ms(2_000)),
-    );
+    let (c, sp, x, mut t) =
+        standing_before_its_second_block(&ix, &sched, c0, now, now + Dur::ms(2_000));
     // `k` crosses `x` now; `w`, committed, is booked there 20 s from now.
     t.block_mut(x.block).insert(Lease {
         committed: true,
@@ -2067,7 +2068,10 @@ fn a_car_held_before_a_block_waits_for_the_lease_in_force_not_a_later_committed_
         "{:?}",
         d.commands[0]
     );
-    let inside = by_entry[0];
+    let inside = sp
+        .iter()
+        .find(|b| b.s_enter <= c.s && c.s < b.s_exit)
+        .unwrap();
     let held = d.table.block(inside.block).of(&c.id).unwrap().window;
     assert!(
         held.end < now + Dur::ms(20_000),
