@@ -27,6 +27,16 @@ pub enum DelayCause {
 }
 
 impl DelayCause {
+    /// From an agent's command that took no lease step: `queued`, it follows the car ahead
+    /// in its lane.
+    pub fn of_speed_command(command: &leaseway_agent::SpeedCommand, queued: bool) -> DelayCause {
+        match command {
+            leaseway_agent::SpeedCommand::Released => DelayCause::After,
+            _ if queued => DelayCause::Queued,
+            _ => DelayCause::Approach,
+        }
+    }
+
     /// From the scheduler's command for the car.
     pub fn of_command(reason: Reason, phase: Phase) -> DelayCause {
         match (reason, phase) {

@@ -867,11 +867,7 @@ impl CoSim<'_> {
         let command = match ready.next {
             Next::Command(command) => {
                 self.tally.latency_ms(started);
-                tr.cause = match command {
-                    SpeedCommand::Released => DelayCause::After,
-                    _ if queued => DelayCause::Queued,
-                    _ => DelayCause::Approach,
-                };
+                tr.cause = DelayCause::of_speed_command(&command, queued);
                 command
             }
             Next::Lease(ps) => {
