@@ -376,3 +376,79 @@ fn a_prefix_holding_an_earlier_runs_table_is_refused_unless_told() {
     assert!(!text(&reuse).contains("earlier run"), "{}", text(&reuse));
     assert!(out.join("report.json").is_file());
 }
+
+#[test]
+fn junk_and_forged_values_written_mid_run_are_quarantined_and_the_run_finishes() {
+    use leaseway_store::Kv;
+    let etcd = leaseway_store::EtcdServer::start().expect("etcd (scripts/setup.sh)");
+    let kv = leaseway_store::EtcdKv::connect(
+        leaseway_store::shared_runtime().unwrap(),
+        std::slice::from_ref(&etcd.client_url),
+    )
+    .unwrap();
+    let d = tmp("junk-mid-run");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
+        .args([
+            "run",
+            scenario("city-60").to_str().unwrap(),
+            "--duration",
+            "60",
+            "--etcd",
+            &etcd.client_url,
+            "--out",
+            d.to_str().unwrap(),
+        ])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the run has written its first lease, anyone with access to etcd writes junk
+    // over that block and a lease "for ever" over another.
+    let prefix = "/leaseway/city-60/lease-grid/lease/";
+    let first = (0..6000).find_map(|_| {
+        let (kvs, _) = kv.get_prefix(prefix).unwrap();
+        kvs.into_iter().next().or_else(|| {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+            None
+        })
+    });
+    let first = first.expect("the run never wrote a lease");
+    kv.put(&first.key, b"{\"block\": 3").unwrap();
+    let (ix_prefix, _) = first.key.rsplit_once('/').unwrap();
+    let forged_key = format!("{ix_prefix}/g0_0");
+    let other = if forged_key == first.key {
+        format!("{ix_prefix}/g1_1")
+    } else {
+        forged_key
+    };
+    let name = other.rsplit('/').next().unwrap();
+    let forged = format!(
+        r#"{{"block":"{name}","leases":[{{"owner":"intruder","kind":"v2v","start":0,"end":1000000000000,"committed":true}}]}}"#
+    );
+    kv.put(&other, forged.as_bytes()).unwrap();
+    let o = child.wait_with_output().unwrap();
+    let t = text(&o);
+    assert!(!t.contains("panicked"), "{t}");
+    assert!(
+        matches!(o.status.code(), Some(0) | Some(1)),
+        "the run ended on the bad values: {t}"
+    );
+    let r = report(&d);
+    let faults = r["store_faults"].as_array().unwrap();
+    for key in [&first.key, &other] {
+        let f = faults
+            .iter()
+            .find(|f| f["key"] == key.as_str())
+            .unwrap_or_else(|| panic!("no fault for {key}: {faults:?}"));
+        assert!(f["repaired_at"].is_i64(), "{f}");
+    }
+    assert!(t.contains("could not be trusted"), "{t}");
+    assert_eq!(r["collisions"], 0, "{t}");
+    assert_eq!(r["leases"]["overlaps"], 0, "{t}");
+    // The intruder's lease is gone from the table the run left.
+    let (kvs, _) = kv.get_prefix(prefix).unwrap();
+    assert!(kvs
+        .iter()
+        .all(|k| !String::from_utf8_lossy(&k.value).contains("intruder")));
+}

@@ -189,6 +189,10 @@ pub struct RunReport {
     /// Real-time pacing (runs with physical cars, or `realtime = true`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub realtime: Option<crate::physical::RealtimeReport>,
+    /// Values under the lease prefix that could not be trusted (they did not decode, or
+    /// broke the table's invariants): each block held for nobody until the run's guarded
+    /// write replaced it with the leases as last read there.
+    pub store_faults: Vec<leaseway_store::StoreFault>,
 }
 
 /// An evaluated expectation.
@@ -341,6 +345,23 @@ impl ScenarioReport {
                 x.kerb_contacts.len(),
                 x.kerb_contacts.join(", ")
             );
+            }
+            if !x.store_faults.is_empty() {
+                let repaired = x
+                    .store_faults
+                    .iter()
+                    .filter(|f| f.repaired_at.is_some())
+                    .count();
+                let _ = writeln!(
+                    out,
+                    "  {name}: {} value(s) under the lease prefix could not be trusted (store_faults), {repaired} repaired: {}",
+                    x.store_faults.len(),
+                    x.store_faults
+                        .iter()
+                        .map(|f| format!("{} ({})", f.key, f.why))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                );
             }
             if let Some(rt) = &x.realtime {
                 let _ = writeln!(

@@ -339,6 +339,7 @@ impl<'a> CoSim<'a> {
         let mut d = self.read()?;
         self.admit(&d.vehicles)?;
         self.perceive(&mut d);
+        self.repair_table(&mut d)?;
         let perceived = Instant::now();
         self.bridge(&mut d)?;
         let bridged = Instant::now();
@@ -386,6 +387,19 @@ impl<'a> CoSim<'a> {
             table: None,
             table_dumped: false,
         })
+    }
+
+    /// The run keeps the table: a block quarantined since the last step (a value that
+    /// could not be trusted) gets the leases last read there back, guarded.
+    fn repair_table(&mut self, d: &mut StepData) -> Result<(), RunError> {
+        if let Some(t) = self
+            .store
+            .repair(&mut self.table_watch, &mut self.tally.ops)
+            .map_err(self.store_err())?
+        {
+            d.table = Some(t);
+        }
+        Ok(())
     }
 
     /// New vehicles: kind, movement, and who drives them.
@@ -1032,6 +1046,7 @@ impl CoSim<'_> {
             perception: self.sensing.as_ref().map(|s| s.report()),
             physical,
             realtime: self.pacer.as_ref().map(|p| p.report()),
+            store_faults: self.store.faults(),
         };
         Ok(self.tally.report(&self.tracked, &trips, ends))
     }

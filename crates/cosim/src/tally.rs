@@ -64,6 +64,7 @@ pub(crate) struct RunEnds<'a> {
     pub(crate) perception: Option<PerceptionReport>,
     pub(crate) physical: Vec<PhysicalReport>,
     pub(crate) realtime: Option<crate::pacing::RealtimeReport>,
+    pub(crate) store_faults: Vec<leaseway_store::StoreFault>,
 }
 
 impl Tally {
@@ -323,6 +324,7 @@ impl Tally {
             perception: ends.perception,
             physical,
             realtime: ends.realtime,
+            store_faults: ends.store_faults,
             braking: Braking {
                 limit: ends.emergency_brake,
                 ..self.braking

@@ -6,12 +6,14 @@ mod etcd;
 mod json;
 mod kv;
 mod memory;
+pub mod quarantine;
 mod table;
 mod watch;
 
 pub use etcd::{shared_runtime, EtcdKv, EtcdServer};
 pub use kv::{Guard, KeyValue, Kv, WatchEvent};
 pub use memory::MemoryKv;
+pub use quarantine::{Screen, StoreFault};
 pub use table::{
     BlockDoc, ClockDoc, CommitOutcome, Layout, LeaseStore, OpCounts, SurroundingObject, TrafficDoc,
     TrafficObject, VehicleState, MAX_TXN_OPS,

@@ -17,6 +17,7 @@ pub use crate::json::{
     BlockDoc, ClockDoc, SurroundingObject, TrafficDoc, TrafficObject, VehicleState,
 };
 use crate::kv::{Guard, Kv, WatchEvent};
+use crate::quarantine::{written, Quarantined, Screen, StoreFault};
 use crate::StoreError;
 use leaseway_core::{
     BlockId, BlockLeases, Decision, Intersection, LeaseTable, Participant, Scheduler, Time,
@@ -136,6 +137,60 @@ pub struct LeaseStore {
     /// every table read and commit).
     block_keys: Vec<String>,
     block_ids: rustc_hash::FxHashMap<String, BlockId>,
+    /// What a block's leases must satisfy.
+    screen: Screen,
+    /// Each block held in quarantine (see [`crate::quarantine`]), and every value found
+    /// bad so far.
+    quarantine: std::sync::Mutex<Quarantine>,
+}
+
+/// [`LeaseStore`]'s quarantined blocks and the faults it has seen.
+#[derive(Default)]
+struct Quarantine {
+    blocks: Vec<Option<Quarantined>>,
+    faults: Vec<StoreFault>,
+}
+
+impl Quarantine {
+    /// Records a bad value (once per key and revision), with a warning in the log.
+    fn record(&mut self, key: &str, revision: i64, why: String) {
+        if self
+            .faults
+            .iter()
+            .any(|f| f.key == key && f.revision == revision)
+        {
+            return;
+        }
+        tracing::warn!(
+            key,
+            revision,
+            why = %why,
+            "a value under the lease prefix cannot be trusted: its block is held for nobody until a guarded write replaces it"
+        );
+        self.faults.push(StoreFault {
+            key: key.to_string(),
+            revision,
+            why,
+            repaired_at: None,
+        });
+    }
+
+    /// Block `b` (key `key`) was written at `revision`: a quarantine of an older value ends.
+    fn lift(&mut self, b: BlockId, key: &str, revision: i64) {
+        if self.blocks[b.0 as usize]
+            .as_ref()
+            .is_some_and(|q| q.revision < revision)
+        {
+            self.blocks[b.0 as usize] = None;
+            for f in self
+                .faults
+                .iter_mut()
+                .filter(|f| f.key == key && f.repaired_at.is_none() && f.revision < revision)
+            {
+                f.repaired_at = Some(revision);
+            }
+        }
+    }
 }
 
 /// One block of [`LeaseStore`]'s cache.
@@ -160,12 +215,23 @@ impl LeaseStore {
         LeaseStore {
             kv,
             layout,
-            ix,
             decoded,
             published: Default::default(),
+            quarantine: std::sync::Mutex::new(Quarantine {
+                blocks: vec![None; ix.blocks.len()],
+                faults: Vec::new(),
+            }),
             block_keys,
             block_ids,
+            screen: Screen::default(),
+            ix,
         }
+    }
+
+    /// The same, with `screen` instead of the default one.
+    pub fn with_screen(mut self, screen: Screen) -> LeaseStore {
+        self.screen = screen;
+        self
     }
 
     /// The key of block `b`.
@@ -188,9 +254,10 @@ impl LeaseStore {
         &self.ix
     }
 
-    /// Reads the whole table with each block's version. A value that does not decode
-    /// (written by another tool, or by a different intersection layout) is an error
-    /// naming the key: the caller must not act on a table it cannot read.
+    /// Reads the whole table with each block's version. A value that cannot be trusted
+    /// (it does not decode, or its leases break the table's invariants) quarantines its
+    /// block (see [`crate::quarantine`]) and is recorded in [`LeaseStore::faults`]; a key
+    /// that names no block of this intersection is recorded and left out.
     pub fn read(&self, ops: &mut OpCounts) -> Result<LeaseTable, StoreError> {
         let (kvs, _rev) = self
             .kv
@@ -199,68 +266,132 @@ impl LeaseStore {
         for kv in &kvs {
             ops.bytes_read += (kv.key.len() + kv.value.len()) as u64;
         }
-        self.decode_table(
+        Ok(self.decode_table(
             kvs.iter()
                 .map(|kv| (kv.key.as_str(), kv.value.as_slice(), kv.mod_revision)),
-        )
+        ))
     }
 
     /// The table from its block keys (key, value, mod revision), as a read or a
-    /// [`crate::TableWatch`] has them.
+    /// [`crate::TableWatch`] has them; values that cannot be trusted as for a read.
     pub fn decode_table<'a>(
         &self,
         kvs: impl Iterator<Item = (&'a str, &'a [u8], i64)>,
-    ) -> Result<LeaseTable, StoreError> {
+    ) -> LeaseTable {
         let mut t = LeaseTable::new(self.ix.blocks.len());
         for (key, value, mod_revision) in kvs {
-            let decode = |why: String| StoreError::Decode {
-                key: key.to_string(),
-                why,
-            };
             let name = key.rsplit('/').next().unwrap_or_default();
-            let block = self
-                .block_ids
-                .get(name)
-                .map(|&b| &self.ix.blocks[b.0 as usize]);
-            let block = block.ok_or_else(|| {
-                decode(format!(
-                    "no block `{name}` in intersection `{}`",
-                    self.ix.spec.name
-                ))
-            })?;
-            let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
-            if let Some(c) = &cache[block.id.0 as usize] {
-                if c.revision == mod_revision {
-                    *t.block_mut(block.id) = c.block.clone();
-                    continue;
+            match self.block_ids.get(name) {
+                Some(&b) => *t.block_mut(b) = self.decode_block(b, key, value, mod_revision),
+                None => {
+                    let why = format!("no block `{name}` in intersection `{}`", self.ix.spec.name);
+                    self.quarantine().record(key, mod_revision, why);
                 }
             }
-            let doc: BlockDoc = serde_json::from_slice(value).map_err(|e| decode(e.to_string()))?;
-            if doc.block != name {
-                return Err(decode(format!("document names block `{}`", doc.block)));
-            }
-            let bl = BlockLeases {
-                leases: doc.leases,
-                version: mod_revision,
-            };
-            if !bl.is_consistent() {
-                return Err(decode("leases overlap or are out of order".into()));
-            }
-            cache[block.id.0 as usize] = Some(Cached {
-                revision: mod_revision,
-                block: bl.clone(),
-                doc: None,
-            });
-            *t.block_mut(block.id) = bl;
         }
-        Ok(t)
+        t
+    }
+
+    /// Block `b` from its value at `revision`: as cached when that is unchanged, else
+    /// decoded and screened; quarantined when it cannot be trusted.
+    fn decode_block(&self, b: BlockId, key: &str, value: &[u8], revision: i64) -> BlockLeases {
+        let i = b.0 as usize;
+        let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(c) = cache[i].as_ref().filter(|c| c.revision == revision) {
+            return c.block.clone();
+        }
+        let mut quarantine = self.quarantine();
+        if let Some(q) = quarantine.blocks[i]
+            .as_ref()
+            .filter(|q| q.revision == revision)
+        {
+            return q.held();
+        }
+        match self.trusted(&self.ix.blocks[i].name, value) {
+            Ok(leases) => {
+                let block = BlockLeases {
+                    leases,
+                    version: revision,
+                };
+                cache[i] = Some(Cached {
+                    revision,
+                    block: block.clone(),
+                    doc: None,
+                });
+                quarantine.lift(b, key, revision);
+                block
+            }
+            Err(why) => {
+                let q = Quarantined {
+                    revision,
+                    last_read: cache[i]
+                        .as_ref()
+                        .map_or_else(Default::default, |c| c.block.leases.clone()),
+                };
+                let held = q.held();
+                quarantine.blocks[i] = Some(q);
+                quarantine.record(key, revision, why);
+                held
+            }
+        }
+    }
+
+    /// Block `name`'s leases from its document, if they can be taken as they are.
+    fn trusted(&self, name: &str, value: &[u8]) -> Result<Arc<Vec<leaseway_core::Lease>>, String> {
+        let doc: BlockDoc = serde_json::from_slice(value).map_err(|e| e.to_string())?;
+        if doc.block != name {
+            return Err(format!("document names block `{}`", doc.block));
+        }
+        self.screen.check(&doc.leases)?;
+        Ok(doc.leases)
+    }
+
+    fn quarantine(&self) -> std::sync::MutexGuard<'_, Quarantine> {
+        self.quarantine.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Every value found untrustworthy so far, in the order found, with the write that
+    /// replaced it where one has.
+    pub fn faults(&self) -> Vec<StoreFault> {
+        self.quarantine().faults.clone()
+    }
+
+    /// Replaces every quarantined block's value by the leases this process last read
+    /// there, in one transaction guarded by the bad values' revisions (see
+    /// [`crate::quarantine`]). The table as committed; `None` when no block is
+    /// quarantined. For the process that keeps the table (the co-simulation), once a step.
+    pub fn repair(
+        &self,
+        watch: &mut Option<crate::TableWatch>,
+        ops: &mut OpCounts,
+    ) -> Result<Option<LeaseTable>, StoreError> {
+        if self.quarantine().blocks.iter().all(Option::is_none) {
+            return Ok(None);
+        }
+        let table = self.update_watched(watch, 20, ops, |tb| {
+            for bl in &mut tb.blocks {
+                bl.leases = written(&bl.leases);
+            }
+        })?;
+        // A block that is no longer in quarantine in the table (rewritten, or gone) is not
+        // held for any more.
+        let mut quarantine = self.quarantine();
+        for (q, bl) in quarantine.blocks.iter_mut().zip(&table.blocks) {
+            if q.as_ref().is_some_and(|q| q.revision != bl.version) {
+                *q = None;
+            }
+        }
+        Ok(Some(table))
     }
 
     /// Block `b` of `table` as stored: its key and JSON document.
     pub fn block_doc(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
         let name = &self.ix.blocks[b.0 as usize].name;
         let key = self.block_key(b).to_string();
-        (key, crate::json::block_doc(name, &table.block(b).leases))
+        (
+            key,
+            crate::json::block_doc(name, &written(&table.block(b).leases)),
+        )
     }
 
     /// Block `b`'s document as `table` has it: the one this process committed when the
@@ -311,9 +442,11 @@ impl LeaseStore {
                 // What this process wrote need not be decoded when it reads it back (the
                 // key's mod revision is the transaction's).
                 let mut cache = self.decoded.lock().unwrap_or_else(|p| p.into_inner());
-                for (b, (_, doc)) in changed.into_iter().zip(puts) {
+                let mut quarantine = self.quarantine();
+                for (b, (key, doc)) in changed.into_iter().zip(puts) {
+                    quarantine.lift(b, &key, rev);
                     let block = BlockLeases {
-                        leases: new.block(b).leases.clone(),
+                        leases: written(&new.block(b).leases),
                         version: rev,
                     };
                     if block.is_consistent() {
@@ -387,7 +520,7 @@ impl LeaseStore {
                     let mut t = read;
                     for b in t.changed_blocks(&d.table) {
                         *t.block_mut(b) = BlockLeases {
-                            leases: d.table.block(b).leases.clone(),
+                            leases: written(&d.table.block(b).leases),
                             version: rev,
                         };
                     }
@@ -440,7 +573,9 @@ impl LeaseStore {
         let (read, mut new, rev) = self.commit_watched(watch, attempts, ops, changed, |t| t)?;
         if let Some(rev) = rev {
             for b in read.changed_blocks(&new) {
-                new.block_mut(b).version = rev;
+                let bl = new.block_mut(b);
+                bl.leases = written(&bl.leases);
+                bl.version = rev;
             }
         }
         Ok(new)

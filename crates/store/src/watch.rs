@@ -178,8 +178,8 @@ impl TableWatch {
         })
     }
 
-    /// The table as the watch has delivered it so far, each block with its version. A
-    /// value that does not decode is an error naming the key, as for a read.
+    /// The table as the watch has delivered it so far, each block with its version
+    /// (values that cannot be trusted quarantined, as for a read).
     pub fn table(
         &mut self,
         store: &LeaseStore,
@@ -191,7 +191,7 @@ impl TableWatch {
         if let Some(t) = &self.decoded {
             return Ok(t.clone());
         }
-        let t = store.decode_table(self.mirror.iter())?;
+        let t = store.decode_table(self.mirror.iter());
         self.decoded = Some(t.clone());
         Ok(t)
     }

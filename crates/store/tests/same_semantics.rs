@@ -2,6 +2,7 @@
 
 mod common;
 use leaseway_core::*;
+use leaseway_store::quarantine::QUARANTINE_OWNER;
 use leaseway_store::*;
 
 fn lab() -> (Intersection, Scheduler) {
@@ -103,7 +104,113 @@ fn stale_read_loses_the_race_and_writes_nothing() {
 }
 
 #[test]
-fn undecodable_value_is_reported_with_its_key_and_nothing_is_lost() {
+fn an_undecodable_value_quarantines_its_block_and_nothing_is_lost() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        let a = car(&ix, "a", Approach::South);
+        let d = store
+            .step(&sched, Time(0), &[a.clone()], 3, &mut ops)
+            .unwrap();
+        let held = d.table.windows_of(&"a".into());
+        let (block, _) = held[0];
+        let bad_key = store.block_key(block).to_string();
+        b.kv.put(&bad_key, b"leases: [yaml from another tool]")
+            .unwrap();
+        // The table still reads; the block keeps a's lease and is held for nobody else.
+        let t = store.read(&mut ops).unwrap();
+        assert_eq!(t.windows_of(&"a".into()), held, "{}", b.name);
+        let faults = store.faults();
+        assert_eq!(faults.len(), 1, "{}: {faults:?}", b.name);
+        assert_eq!(faults[0].key, bad_key);
+        assert!(faults[0].repaired_at.is_none());
+        let west = car(&ix, "b", Approach::West);
+        let d = store
+            .step(&sched, Time(0), &[west.clone()], 3, &mut ops)
+            .unwrap();
+        assert!(
+            d.table
+                .windows_of(&"b".into())
+                .iter()
+                .all(|(x, _)| *x != block),
+            "{}: b was given the quarantined block",
+            b.name
+        );
+        // The repair writes the leases as they were, guarded; the block is free again.
+        let mut watch = None;
+        let repaired = store
+            .repair(&mut watch, &mut ops)
+            .unwrap()
+            .expect("a repair");
+        assert!(repaired
+            .windows_of(&"a".into())
+            .iter()
+            .any(|(x, _)| *x == block));
+        let (kvs, _) = b.kv.get_prefix(&bad_key).unwrap();
+        let doc = String::from_utf8_lossy(&kvs[0].value).to_string();
+        assert!(
+            doc.contains("\"owner\":\"a\"") && !doc.contains(QUARANTINE_OWNER),
+            "{doc}"
+        );
+        assert!(store.faults()[0].repaired_at.is_some(), "{}", b.name);
+        assert!(store.repair(&mut watch, &mut ops).unwrap().is_none());
+        // A key naming no block is recorded and left out.
+        b.kv.put(
+            &Layout::default().block_key("lab", "zz"),
+            br#"{"block":"zz","leases":[]}"#,
+        )
+        .unwrap();
+        store.read(&mut ops).unwrap();
+        assert!(store
+            .faults()
+            .iter()
+            .any(|f| f.why.contains("no block `zz`")));
+    }
+}
+
+#[test]
+fn a_forged_lease_for_ever_on_every_block_is_quarantined_and_repaired() {
+    let (ix, sched) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let mut ops = OpCounts::default();
+        let a = car(&ix, "a", Approach::South);
+        let d = store
+            .step(&sched, Time(0), &[a.clone()], 3, &mut ops)
+            .unwrap();
+        let held = d.table.windows_of(&"a".into());
+        let forged = |name: &str| {
+            format!(
+                r#"{{"block":"{name}","leases":[{{"owner":"x","kind":"v2v","start":0,"end":1000000000000,"committed":true}}]}}"#
+            )
+        };
+        for bl in &ix.blocks {
+            b.kv.put(store.block_key(bl.id), forged(&bl.name).as_bytes())
+                .unwrap();
+        }
+        let t = store.read(&mut ops).unwrap();
+        assert_eq!(store.faults().len(), ix.blocks.len(), "{}", b.name);
+        assert!(store.faults()[0].why.contains("longer than any lease"));
+        assert_eq!(t.windows_of(&"a".into()), held, "{}", b.name);
+        let mut watch = None;
+        let t = store
+            .repair(&mut watch, &mut ops)
+            .unwrap()
+            .expect("a repair");
+        assert_eq!(t.windows_of(&"a".into()), held);
+        assert!(t.windows_of(&"x".into()).is_empty(), "{}", b.name);
+        assert!(store.faults().iter().all(|f| f.repaired_at.is_some()));
+        // Read back from the store by another process: as repaired.
+        let other = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
+        let back = other.read(&mut ops).unwrap();
+        assert_eq!(back.windows_of(&"a".into()), held);
+        assert!(other.faults().is_empty(), "{}", b.name);
+    }
+}
+
+#[test]
+fn a_repair_loses_to_a_write_made_after_the_bad_value() {
     let (ix, sched) = lab();
     for b in common::backends() {
         let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone());
@@ -117,32 +224,18 @@ fn undecodable_value_is_reported_with_its_key_and_nothing_is_lost() {
                 &mut ops,
             )
             .unwrap();
-        let bad_key = Layout::default().block_key("lab", "g1_0");
-        b.kv.put(&bad_key, b"leases: [yaml from another tool]")
-            .unwrap();
-        let err = store.read(&mut ops).unwrap_err().to_string();
-        assert!(err.contains(&bad_key), "{}: {err}", b.name);
-        // The good blocks are still there, untouched.
-        let (kvs, _) =
-            b.kv.get_prefix(&Layout::default().lease_prefix("lab"))
-                .unwrap();
-        let good: Vec<_> = kvs.iter().filter(|k| k.key != bad_key).collect();
-        assert!(
-            good.iter()
-                .any(|k| String::from_utf8_lossy(&k.value).contains("\"owner\":\"a\"")),
-            "{}",
-            b.name
-        );
-        // An unknown block name is reported too.
-        b.kv.put(&bad_key, br#"{"block":"g1_0","leases":[]}"#)
-            .unwrap();
-        b.kv.put(
-            &Layout::default().block_key("lab", "zz"),
-            br#"{"block":"zz","leases":[]}"#,
-        )
-        .unwrap();
-        let err = store.read(&mut ops).unwrap_err().to_string();
-        assert!(err.contains("no block `zz`"), "{}: {err}", b.name);
+        let key = store.block_key(BlockId(0)).to_string();
+        b.kv.put(&key, b"junk").unwrap();
+        store.read(&mut ops).unwrap();
+        // Someone else writes a good value before the repair: it is kept.
+        let name = &ix.blocks[0].name;
+        let good = format!(r#"{{"block":"{name}","leases":[]}}"#);
+        b.kv.put(&key, good.as_bytes()).unwrap();
+        let mut watch = None;
+        store.repair(&mut watch, &mut ops).unwrap();
+        let (kvs, _) = b.kv.get_prefix(&key).unwrap();
+        assert_eq!(kvs[0].value, good.as_bytes(), "{}", b.name);
+        assert!(store.repair(&mut watch, &mut ops).unwrap().is_none());
     }
 }
 
@@ -556,7 +649,7 @@ fn a_lagging_watch_loses_its_race_and_overwrites_nothing() {
 }
 
 #[test]
-fn a_bad_value_arriving_by_watch_is_reported_with_its_key() {
+fn a_bad_value_arriving_by_watch_quarantines_its_block() {
     let (ix, _) = lab();
     for b in common::backends() {
         let layout = Layout {
@@ -567,19 +660,19 @@ fn a_bad_value_arriving_by_watch_is_reported_with_its_key() {
         let mut w = TableWatch::start(&store, &mut ops).unwrap();
         let key = layout.block_key("lab", "g0_0");
         b.kv.put(&key, b"not a lease document").unwrap();
-        let mut err = String::new();
+        let block = ix.blocks.iter().find(|x| x.name == "g0_0").unwrap().id;
         assert!(
-            eventually(|| match w.table(&store, &mut ops) {
-                Err(e) => {
-                    err = e.to_string();
-                    true
-                }
-                Ok(_) => false,
-            }),
+            eventually(|| w
+                .table(&store, &mut ops)
+                .unwrap()
+                .block(block)
+                .leases
+                .iter()
+                .any(quarantine::is_filler)),
             "{}",
             b.name
         );
-        assert!(err.contains(&key), "{}: {err}", b.name);
+        assert!(store.faults().iter().any(|f| f.key == key), "{}", b.name);
     }
 }
 
@@ -629,9 +722,10 @@ fn a_watched_table_kept_decoded_still_follows_other_writers_and_bad_values() {
         let key = layout.block_key("lab", "g0_0");
         b.kv.put(&key, b"not a lease document").unwrap();
         assert!(
-            eventually(|| w
-                .table(&mine, &mut ops)
-                .is_err_and(|e| e.to_string().contains(&key))),
+            eventually(|| {
+                w.table(&mine, &mut ops).unwrap();
+                mine.faults().iter().any(|f| f.key == key)
+            }),
             "{}: a bad value is reported, not hidden by the kept copy",
             b.name
         );
