@@ -111,7 +111,7 @@ fn an_undecodable_value_quarantines_its_block_and_nothing_is_lost() {
         let mut ops = OpCounts::default();
         let a = car(&ix, "a", Approach::South);
         let d = store
-            .step(&sched, Time(0), &[a.clone()], 3, &mut ops)
+            .step(&sched, Time(0), std::slice::from_ref(&a), 3, &mut ops)
             .unwrap();
         let held = d.table.windows_of(&"a".into());
         let (block, _) = held[0];
@@ -127,7 +127,7 @@ fn an_undecodable_value_quarantines_its_block_and_nothing_is_lost() {
         assert!(faults[0].repaired_at.is_none());
         let west = car(&ix, "b", Approach::West);
         let d = store
-            .step(&sched, Time(0), &[west.clone()], 3, &mut ops)
+            .step(&sched, Time(0), std::slice::from_ref(&west), 3, &mut ops)
             .unwrap();
         assert!(
             d.table
@@ -177,7 +177,7 @@ fn a_forged_lease_for_ever_on_every_block_is_quarantined_and_repaired() {
         let mut ops = OpCounts::default();
         let a = car(&ix, "a", Approach::South);
         let d = store
-            .step(&sched, Time(0), &[a.clone()], 3, &mut ops)
+            .step(&sched, Time(0), std::slice::from_ref(&a), 3, &mut ops)
             .unwrap();
         let held = d.table.windows_of(&"a".into());
         let forged = |name: &str| {
