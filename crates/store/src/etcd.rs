@@ -201,6 +201,37 @@ pub struct EtcdServer {
     pub client_url: String,
 }
 
+/// Removes the data directories under `base` that etcds of dead processes left (a run
+/// killed by SIGKILL or a timeout cannot remove its own; on tmpfs they stay in memory
+/// until reboot). A directory is its process's while that process lives: one of a pid
+/// now taken by another process is left, which errs on the side of keeping it.
+fn sweep_dead_data_dirs(base: &std::path::Path) {
+    let Ok(entries) = std::fs::read_dir(base) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(pid) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix("leaseway-etcd-"))
+            .and_then(|rest| rest.split('-').next())
+            .and_then(|pid| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !std::path::Path::new(&format!("/proc/{pid}")).exists() {
+            match std::fs::remove_dir_all(e.path()) {
+                Ok(()) => {
+                    tracing::info!(dir = %e.path().display(), "removed a dead run's etcd data directory")
+                }
+                Err(err) => {
+                    tracing::warn!(dir = %e.path().display(), error = %err, "cannot remove a dead run's etcd data directory")
+                }
+            }
+        }
+    }
+}
+
 /// Two distinct free loopback ports (both probed before either is released).
 fn free_ports() -> Result<(u16, u16), StoreError> {
     let bind = || {
@@ -242,6 +273,7 @@ impl EtcdServer {
         } else {
             std::env::temp_dir()
         };
+        sweep_dead_data_dirs(&base);
         static SEQ: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let data_dir = base.join(format!("leaseway-etcd-{}-{n}", std::process::id()));
