@@ -2,14 +2,18 @@
 """leaseway's agent on a physical QCar (runs on the car's Jetson, next to Quanser's `pal`).
 
 It closes the car's own loops locally and talks to `leaseway agent --qcar-udp CAR:11002`
-over leaseway's on-car protocol, version 2 (hil/PROTOCOL.md):
+over leaseway's on-car protocol, version 3 (hil/PROTOCOL.md), every datagram sealed with
+HMAC-SHA256 under the car's own key (`leaseway car-key FILE` makes one; the PC's agent has
+the same file):
 
 - 100 Hz: read the drive (`QCar.read_write_std`: `motorTach` speed, `motorEncoder`
   counts), integrate odometry along the known heading from the start pose, run the
   paper's speed controller (duty = k_ff v + k_p e + k_i sum e dt, clipped to the PWM
   limit), steer straight with a trim;
-- answer every `poll` and `command` datagram with the car's `state`; follow one agent's
-  session (a restarted agent, with a newer session, takes over at once);
+- answer every sealed `poll` and `command` datagram with the car's `state`; drop, unanswered,
+  any datagram without the key's seal; follow one agent's session (a restarted agent, with
+  a newer session, takes over at once; an older session never drives the car again, nor a
+  command for an earlier run of this agent);
 - watchdog ON THE CAR: with no valid command for --watchdog seconds (the PC, the
   network or leaseway died) the target is 0 and the throttle is cut: the car holds
   still until a fresh command arrives;
@@ -18,10 +22,12 @@ over leaseway's on-car protocol, version 2 (hil/PROTOCOL.md):
 - optional (--record DIR): the four CSI frames, the lidar scan and the pose at 10 Hz on a
   thread of its own, for `leaseway perceive DIR` (the real detector on the car's frames).
 
-Usage on the car: python3 qcar_agent.py --start 1.8,0 --heading 90 [--port 11002]
+Usage on the car: python3 qcar_agent.py --key-file car.key --start 1.8,0 --heading 90 [--port 11002]
 """
 
 import argparse
+import hashlib
+import hmac
 import json
 import math
 import os
@@ -30,9 +36,37 @@ import sys
 import threading
 import time
 
-VERSION = 2
+VERSION = 3
+MIN_KEY_BYTES = 32
 # QCar 1 drive: 720 counts/rev x4 quadrature, pinion/spur (13*19)/(70*37), 0.066 m tires.
 METRES_PER_COUNT = math.pi * 0.066 * (13 * 19) / (70 * 37) / (720 * 4)
+
+
+def load_key(path):
+    """The car's key from its file (hex, as `leaseway car-key` writes it)."""
+    with open(path) as f:
+        text = f.read().strip()
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise SystemExit(f"qcar_agent: car key {path}: not hex (make one with `leaseway car-key FILE`)")
+    if len(key) < MIN_KEY_BYTES:
+        raise SystemExit(f"qcar_agent: car key {path}: {len(key)} bytes, at least {MIN_KEY_BYTES} needed")
+    return key
+
+
+def seal(key, body):
+    """A datagram: the message, a newline, the hex HMAC-SHA256 of the message."""
+    return body + b"\n" + hmac.new(key, body, hashlib.sha256).hexdigest().encode()
+
+
+def unseal(key, data):
+    """The message of a datagram sealed with `key`, or None."""
+    body, nl, tag = data.rpartition(b"\n")
+    if not nl:
+        return None
+    good = hmac.new(key, body, hashlib.sha256).hexdigest().encode()
+    return body if hmac.compare_digest(good, tag) else None
 
 
 class SpeedController:
@@ -62,9 +96,10 @@ class SpeedController:
 class CarAgent:
     """One car: its drive, its odometry, its link. `step()` is one 100 Hz period."""
 
-    def __init__(self, qcar, sock, start, heading_deg, watchdog_s=0.5, steering_trim=0.0,
+    def __init__(self, qcar, sock, key, start, heading_deg, watchdog_s=0.5, steering_trim=0.0,
                  lidar=None, stop_distance=0.3, clock=time.monotonic, log=None):
         self.qcar, self.sock, self.clock = qcar, sock, clock
+        self.key = key
         self.start = start
         h = math.radians(heading_deg)
         self.heading = h
@@ -90,6 +125,8 @@ class CarAgent:
         self.watchdog_tripped = True
         self.obstacle_ahead = False
         self.refused = 0
+        # Datagrams without the key's seal: dropped unanswered.
+        self.unsealed = 0
 
     def pose(self):
         """(x, y, heading) on the mat from odometry."""
@@ -104,9 +141,16 @@ class CarAgent:
                 "pos": pos, "vel": vel, "heading": self.heading, "echo": echo, "held_s": held_s}
 
     def handle(self, data, now):
-        """Answers one datagram; returns the reply (a dict)."""
+        """Answers one datagram; returns the reply (a dict), or None for one not sealed
+        with the car's key (dropped, counted, unanswered)."""
+        body = unseal(self.key, data)
+        if body is None:
+            self.unsealed += 1
+            if self.unsealed in (1, 10, 100, 1000) or self.unsealed % 10000 == 0:
+                self.log(f"qcar_agent: dropped {self.unsealed} datagram(s) without this car's seal")
+            return None
         try:
-            msg = json.loads(data)
+            msg = json.loads(body)
         except ValueError as e:
             self.refused += 1
             return {"v": VERSION, "type": "error", "echo": 0, "why": f"not JSON: {e}"}
@@ -128,10 +172,14 @@ class CarAgent:
             if not isinstance(session, int) or isinstance(session, bool):
                 self.refused += 1
                 return {"v": VERSION, "type": "error", "echo": seq, "why": "no session"}
+            if msg.get("car") != self.session:
+                # A command for an earlier run of this agent (a recording replayed).
+                self.refused += 1
+                return {"v": VERSION, "type": "error", "echo": seq,
+                        "why": f"for car session {msg.get('car')}, this car's is {self.session}"}
             if session != self.follow_session:
-                alive = self.last_command_at is not None and now - self.last_command_at < self.watchdog_s
-                if session < self.follow_session and alive:
-                    # Two agents on one car: the newer one drives.
+                if session < self.follow_session:
+                    # Two agents on one car, or a dead one's commands replayed: the newest drives.
                     self.refused += 1
                     return {"v": VERSION, "type": "error", "echo": seq,
                             "why": f"session {session} is older than the agent this car follows ({self.follow_session}); ignored"}
@@ -164,7 +212,8 @@ class CarAgent:
             except (BlockingIOError, socket.timeout):
                 break
             reply = self.handle(data, now)
-            self.sock.sendto(json.dumps(reply).encode(), addr)
+            if reply is not None:
+                self.sock.sendto(seal(self.key, json.dumps(reply).encode()), addr)
         # The watchdog: nothing heard for too long, hold still.
         if self.last_command_at is None or now - self.last_command_at > self.watchdog_s:
             if not self.watchdog_tripped:
@@ -296,6 +345,9 @@ def _write_image(path, bgr):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--key-file", required=True,
+                   help="the car's key (hex; `leaseway car-key FILE` makes one, and the PC's "
+                        "`leaseway agent --car-key` has the same file)")
     p.add_argument("--port", type=int, default=11002, help="UDP port of the on-car protocol")
     p.add_argument("--bind", default="127.0.0.1",
                    help="address to listen on (default loopback; on the car, the address of "
@@ -316,13 +368,14 @@ def main(argv=None):
     if a.lidar:
         from pal.products.qcar import QCarLidar
         lidar = QCarLidar(numMeasurements=384)
+    key = load_key(a.key_file)
     x, y = (float(v) for v in a.start.split(","))
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((a.bind, a.port))
     sock.setblocking(False)
     qcar = QCar(readMode=0, frequency=500, pwmLimit=0.3)
-    agent = CarAgent(qcar, sock, (x, y), a.heading, a.watchdog, a.steering_trim, lidar, a.stop_distance)
-    print(f"qcar_agent: protocol v{VERSION} on udp {a.bind}:{a.port}, start ({x}, {y}) heading {a.heading} deg, "
+    agent = CarAgent(qcar, sock, key, (x, y), a.heading, a.watchdog, a.steering_trim, lidar, a.stop_distance)
+    print(f"qcar_agent: protocol v{VERSION} (sealed) on udp {a.bind}:{a.port}, start ({x}, {y}) heading {a.heading} deg, "
           f"watchdog {a.watchdog} s", file=sys.stderr)
     recorder, stop = None, threading.Event()
     if a.record:

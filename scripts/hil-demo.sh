@@ -66,7 +66,9 @@ for entry in "${CARS[@]}"; do
   POSE=$(pose_of "$FROM") || exit 2
   read -r START HEADING <<<"$POSE"
   HP=$(port); UP=$(port)
-  "$BIN" qcar-emulator --http "127.0.0.1:$HP" --udp "127.0.0.1:$UP" --start "$START" --heading "$HEADING" \
+  # The car's own key: every datagram of the on-car protocol is sealed with it.
+  KEY="$OUT/car-$ID.key"; rm -f "$KEY"; "$BIN" car-key "$KEY" >/dev/null
+  "$BIN" qcar-emulator --http "127.0.0.1:$HP" --udp "127.0.0.1:$UP" --car-key "$KEY" --start "$START" --heading "$HEADING" \
     --lane-length 4.5 --seed "$N" >"$OUT/emulator$sfx.log" 2>&1 &
   pids+=($!); EMULATORS+=("$!:$OUT/emulator$sfx.log")
   CAR_HTTP="127.0.0.1:$HP"; CAR_UDP="127.0.0.1:$UP"
@@ -79,7 +81,7 @@ for entry in "${CARS[@]}"; do
     pids+=($!); [ "$ID" != "$FIRST" ] || FIRST_PROXIES+=($!)
     CAR_HTTP="127.0.0.1:$NP"; CAR_UDP="127.0.0.1:$NU"
   fi
-  if [ "$LINK" = udp ]; then CAR_ARGS[$ID]="--qcar-udp $CAR_UDP"; else CAR_ARGS[$ID]="--qcar-http http://$CAR_HTTP"; fi
+  if [ "$LINK" = udp ]; then CAR_ARGS[$ID]="--qcar-udp $CAR_UDP --car-key $KEY"; else CAR_ARGS[$ID]="--qcar-http http://$CAR_HTTP"; fi
   CAR_ARGS[$ID]+=" --turn $TURN"
   AGENT_PID[$ID]=""
 done

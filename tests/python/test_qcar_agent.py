@@ -15,6 +15,9 @@ qa = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(qa)
 
 
+KEY = bytes(range(32))
+
+
 class Clock:
     def __init__(self):
         self.t = 100.0
@@ -31,16 +34,24 @@ def setup(lidar=None):
     sock.bind(("127.0.0.1", 0))
     sock.setblocking(False)
     logs = []
-    agent = qa.CarAgent(car, sock, (1.8, 0.0), 90.0, watchdog_s=0.5, lidar=lidar, clock=clock, log=logs.append)
+    agent = qa.CarAgent(car, sock, KEY, (1.8, 0.0), 90.0, watchdog_s=0.5, lidar=lidar, clock=clock, log=logs.append)
     pc = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     pc.settimeout(1.0)
     return clock, car, agent, sock.getsockname(), pc, logs
 
 
-def exchange(agent, pc, addr, msg):
-    pc.sendto(json.dumps(msg).encode() if isinstance(msg, dict) else msg, addr)
+def exchange(agent, pc, addr, msg, key=KEY):
+    """Sends `msg` sealed with `key` (a command for the car's session unless it names
+    one), steps the agent once, returns its reply, checking the reply's seal."""
+    if isinstance(msg, dict):
+        if msg.get("type") == "command":
+            msg = {"car": agent.session, **msg}
+        msg = json.dumps(msg).encode()
+    pc.sendto(qa.seal(key, msg), addr)
     agent.step()
-    return json.loads(pc.recv(4096))
+    reply = qa.unseal(KEY, pc.recv(4096))
+    assert reply is not None, "the car's reply is not sealed with its key"
+    return json.loads(reply)
 
 
 def run(clock, agent, seconds):
@@ -54,10 +65,10 @@ def test_it_holds_the_commanded_speed_with_the_papers_controller():
     seq = 0
     for _ in range(30):  # 3 s, a command every 100 ms (the leaseway agent's period)
         seq += 1
-        r = exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": seq, "t_agent": 0.0, "speed": 0.3})
+        r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 1, "seq": seq, "t_agent": 0.0, "speed": 0.3})
         assert r["type"] == "state" and r["echo"] == seq
         run(clock, agent, 0.1)
-    r = exchange(agent, pc, addr, {"v": 2, "type": "poll", "session": 1, "seq": seq + 1, "t_agent": 0.0})
+    r = exchange(agent, pc, addr, {"v": 3, "type": "poll", "session": 1, "seq": seq + 1, "t_agent": 0.0})
     assert abs(r["vel"][1] - 0.3) < 0.03, r
     assert abs(r["vel"][0]) < 1e-9
     # Odometry along the heading from the start pose: about 0.8 m north in 3 s.
@@ -68,7 +79,7 @@ def test_it_holds_the_commanded_speed_with_the_papers_controller():
 
 def test_the_watchdog_on_the_car_holds_it_still_without_commands():
     clock, car, agent, addr, pc, logs = setup()
-    exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": 1, "t_agent": 0.0, "speed": 0.5})
+    exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 1, "seq": 1, "t_agent": 0.0, "speed": 0.5})
     run(clock, agent, 0.4)
     assert car.commands[-1][0] > 0.0 and not agent.watchdog_tripped
     run(clock, agent, 0.2)  # 0.6 s since the command: past the 0.5 s watchdog
@@ -79,60 +90,107 @@ def test_the_watchdog_on_the_car_holds_it_still_without_commands():
     assert all(c[0] == 0.0 for c in car.commands[-200:]), "throttle while the watchdog holds"
     assert car.speed == 0.0
     # Polls are not heartbeats: the car stays put.
-    r = exchange(agent, pc, addr, {"v": 2, "type": "poll", "session": 1, "seq": 2, "t_agent": 0.0})
+    r = exchange(agent, pc, addr, {"v": 3, "type": "poll", "session": 1, "seq": 2, "t_agent": 0.0})
     run(clock, agent, 0.5)
     assert car.commands[-1][0] == 0.0 and r["vel"] == [0.0, 0.0]
     # A fresh command releases it.
-    exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": 3, "t_agent": 0.0, "speed": 0.3})
+    exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 1, "seq": 3, "t_agent": 0.0, "speed": 0.3})
     run(clock, agent, 0.1)
     assert not agent.watchdog_tripped and car.commands[-1][0] > 0.0
 
 
 def test_wrong_versions_old_commands_and_garbage_are_refused_and_change_nothing():
     clock, car, agent, addr, pc, logs = setup()
-    r = exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": 5, "t_agent": 0.0, "speed": 0.2})
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 1, "seq": 5, "t_agent": 0.0, "speed": 0.2})
     assert r["type"] == "state"
-    r = exchange(agent, pc, addr, {"v": 1, "type": "command", "seq": 6, "t_agent": 0.0, "speed": 1.5})
-    assert r["type"] == "error" and "version 1" in r["why"]
-    r = exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": 4, "t_agent": 0.0, "speed": 1.5})
+    r = exchange(agent, pc, addr, {"v": 2, "type": "command", "seq": 6, "t_agent": 0.0, "speed": 1.5})
+    assert r["type"] == "error" and "version 2" in r["why"]
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 1, "seq": 4, "t_agent": 0.0, "speed": 1.5})
     assert r["type"] == "error" and "out of order" in r["why"]
     r = exchange(agent, pc, addr, b"{not json")
     assert r["type"] == "error" and "not JSON" in r["why"]
-    r = exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": 7, "t_agent": 0.0, "speed": "fast"})
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 1, "seq": 7, "t_agent": 0.0, "speed": "fast"})
     assert r["type"] == "error"
-    r = exchange(agent, pc, addr, {"v": 2, "type": "teleport", "seq": 8})
+    r = exchange(agent, pc, addr, {"v": 3, "type": "teleport", "seq": 8})
     assert r["type"] == "error"
     assert agent.target == 0.2 and agent.refused == 5
-    assert any("version 1" in m for m in logs)
+    assert any("version 2" in m for m in logs)
 
 
 def test_a_restarted_agent_takes_over_at_once_and_an_older_one_is_refused():
     clock, car, agent, addr, pc, logs = setup()
     for seq in range(1, 51):
-        r = exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 10, "seq": seq, "t_agent": 0.0, "speed": 0.1})
+        r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 10, "seq": seq, "t_agent": 0.0, "speed": 0.1})
         assert r["type"] == "state" and r["session"] == agent.session
     # The PC's agent restarts: a newer session, numbering from 1 again.
-    r = exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 20, "seq": 1, "t_agent": 0.0, "speed": 0.3})
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 20, "seq": 1, "t_agent": 0.0, "speed": 0.3})
     assert r["type"] == "state" and agent.target == 0.3
     assert any("takes over" in m for m in logs)
     # The old one, still alive somewhere: refused while the new one commands...
-    r = exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 10, "seq": 51, "t_agent": 0.0, "speed": 0.0})
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 10, "seq": 51, "t_agent": 0.0, "speed": 0.0})
     assert r["type"] == "error" and "older than the agent" in r["why"] and agent.target == 0.3
+    # ...and stays refused once the new one falls silent (a replay of the old one's).
+    run(clock, agent, 2.0)
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 10, "seq": 52, "t_agent": 0.0, "speed": 2.0})
+    assert r["type"] == "error" and "older than the agent" in r["why"] and agent.target == 0.0
     # ...and a command without a session is refused.
-    r = exchange(agent, pc, addr, {"v": 2, "type": "command", "seq": 2, "t_agent": 0.0, "speed": 0.0})
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "seq": 2, "t_agent": 0.0, "speed": 0.0})
     assert r["type"] == "error" and "no session" in r["why"]
+
+
+def test_a_datagram_without_the_cars_seal_is_dropped_unanswered_and_never_drives_it():
+    clock, car, agent, addr, pc, logs = setup()
+    exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 10, "seq": 1, "t_agent": 0.0, "speed": 0.0})
+    # The attack on version 2: the largest session, at 2 m/s; unsealed, sealed with another
+    # key, and with a seal that does not match the message.
+    take_over = json.dumps({"v": 3, "type": "command", "session": 2**64 - 1, "seq": 1, "t_agent": 0.0,
+                            "car": agent.session, "speed": 2.0}).encode()
+    forged = qa.seal(KEY, take_over).replace(b'"speed": 2.0', b'"speed": 2.5')
+    pc.settimeout(0.2)
+    for d in [take_over, qa.seal(bytes(32), take_over), forged]:
+        pc.sendto(d, addr)
+        agent.step()
+        try:
+            pc.recv(4096)
+            assert False, "an unsealed datagram was answered"
+        except socket.timeout:
+            pass
+    assert agent.unsealed == 3 and agent.target == 0.0
+    assert any("without this car's seal" in m for m in logs), logs
+    # A command for an earlier run of this car's agent (a recording replayed): refused.
+    pc.settimeout(1.0)
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 10, "seq": 2, "t_agent": 0.0,
+                                   "car": agent.session - 1, "speed": 2.0})
+    assert r["type"] == "error" and "car session" in r["why"] and agent.target == 0.0
+    # The real agent still drives it.
+    r = exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 10, "seq": 3, "t_agent": 0.0, "speed": 0.3})
+    assert r["type"] == "state" and agent.target == 0.3
+
+
+def test_a_key_file_must_hold_enough_hex(tmp_path):
+    good = tmp_path / "good.key"
+    good.write_text(bytes(range(32)).hex() + "\n")
+    assert qa.load_key(str(good)) == bytes(range(32))
+    for text, why in [("abcd", "at least 32"), ("zz" * 32, "not hex")]:
+        bad = tmp_path / "bad.key"
+        bad.write_text(text)
+        try:
+            qa.load_key(str(bad))
+            assert False, text
+        except SystemExit as e:
+            assert why in str(e), e
 
 
 def test_the_lidar_stops_it_for_something_close_ahead():
     lidar = QCarLidar()
     clock, car, agent, addr, pc, _ = setup(lidar)
     for seq in range(1, 11):
-        exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": seq, "t_agent": 0.0, "speed": 0.3})
+        exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 1, "seq": seq, "t_agent": 0.0, "speed": 0.3})
         run(clock, agent, 0.1)
     assert car.speed > 0.2
     lidar.distances[2] = 0.2  # 2 degrees off the nose, 0.2 m
     for seq in range(11, 31):
-        exchange(agent, pc, addr, {"v": 2, "type": "command", "session": 1, "seq": seq, "t_agent": 0.0, "speed": 0.3})
+        exchange(agent, pc, addr, {"v": 3, "type": "command", "session": 1, "seq": seq, "t_agent": 0.0, "speed": 0.3})
         run(clock, agent, 0.1)
     assert agent.obstacle_ahead and car.speed < 0.01
 

@@ -74,6 +74,20 @@ pub enum Command {
     /// A loopback proxy that delays and drops traffic (TCP or UDP), like `tc netem`
     /// without root: put it between `leaseway agent` and its car.
     Netem(NetemArgs),
+    /// Make a new key for one car's on-car protocol link: a file (readable by its owner
+    /// only) to give `leaseway agent --car-key` on the PC and `hil/qcar_agent.py --key-file`
+    /// on the car (or `leaseway qcar-emulator --car-key`). Every datagram between them is
+    /// sealed with it (HMAC-SHA256); nothing else can drive the car.
+    CarKey(CarKeyArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct CarKeyArgs {
+    /// Where to write the key.
+    pub file: PathBuf,
+    /// Replace a key already there (the car's agent must get the new one too).
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Args, Debug)]
@@ -82,9 +96,14 @@ pub struct AgentArgs {
     /// The car's HTTP service (the lab's QCar service), e.g. http://192.168.2.11:11001.
     #[arg(long, value_name = "URL")]
     pub qcar_http: Option<String>,
-    /// The car's leaseway agent (hil/qcar_agent.py, protocol v2), HOST:PORT.
-    #[arg(long, value_name = "HOST:PORT")]
+    /// The car's leaseway agent (hil/qcar_agent.py, protocol v3), HOST:PORT; needs
+    /// --car-key.
+    #[arg(long, value_name = "HOST:PORT", requires = "car_key")]
     pub qcar_udp: Option<String>,
+    /// With --qcar-udp: the car's key file (`leaseway car-key FILE` makes one; the car's
+    /// agent has the same file). Never printed.
+    #[arg(long, value_name = "FILE", env = "LEASEWAY_CAR_KEY")]
+    pub car_key: Option<PathBuf>,
     /// etcd endpoints.
     #[arg(long, value_delimiter = ',', default_value = "http://127.0.0.1:2379")]
     pub etcd: Vec<String>,
@@ -150,9 +169,13 @@ pub struct EmulatorArgs {
     /// Serve the lab's HTTP interface here.
     #[arg(long, default_value = "127.0.0.1:11001")]
     pub http: String,
-    /// Serve leaseway's on-car protocol here.
+    /// Serve leaseway's on-car protocol here (with --car-key).
     #[arg(long, default_value = "127.0.0.1:11002")]
     pub udp: String,
+    /// The key of the on-car protocol (made there if the file does not exist); without
+    /// it only the HTTP interface is served.
+    #[arg(long, value_name = "FILE", env = "LEASEWAY_CAR_KEY")]
+    pub car_key: Option<PathBuf>,
     /// Start pose on the mat, X,Y metres (the reference point), e.g. --start 0,1.4.
     #[arg(long, value_name = "X,Y", value_delimiter = ',', allow_negative_numbers = true, default_values_t = [1.8, 0.0])]
     pub start: Vec<f64>,

@@ -1,9 +1,10 @@
-//! `leaseway agent`, `leaseway qcar-emulator`, `leaseway netem`.
+//! `leaseway agent`, `leaseway qcar-emulator`, `leaseway netem`, `leaseway car-key`.
 
-use crate::cli::{AgentArgs, EmulatorArgs, NetemArgs};
+use crate::cli::{AgentArgs, CarKeyArgs, EmulatorArgs, NetemArgs};
 use anyhow::{bail, Context, Result};
 use leaseway_core::Turn;
 use leaseway_hil::agent::{published_file, run_published, Agent, AgentConfig, Tick};
+use leaseway_hil::auth::CarKey;
 use leaseway_hil::emulator::{Emulator, EmulatorConfig};
 use leaseway_hil::frame::{IntersectionFile, IxScale};
 use leaseway_hil::link::{CarLink, HttpCar};
@@ -107,10 +108,24 @@ pub fn emulator(a: EmulatorArgs) -> Result<std::process::ExitCode> {
     let h = e
         .serve_http(&a.http)
         .with_context(|| format!("serving HTTP on {}", a.http))?;
-    let u = e
-        .serve_udp(&a.udp)
-        .with_context(|| format!("serving UDP on {}", a.udp))?;
-    println!("qcar-emulator: HTTP on http://{h}, on-car protocol v{} on udp://{u}; start {:?} heading {} deg", leaseway_hil::protocol::VERSION, a.start, a.heading);
+    let udp = match &a.car_key {
+        Some(file) => {
+            let key = key_made_if_absent(file)?;
+            let u = e
+                .serve_udp(&a.udp, key)
+                .with_context(|| format!("serving UDP on {}", a.udp))?;
+            format!(
+                "on-car protocol v{} on udp://{u} (sealed with {})",
+                leaseway_hil::protocol::VERSION,
+                file.display()
+            )
+        }
+        None => "no on-car protocol (no --car-key)".to_string(),
+    };
+    println!(
+        "qcar-emulator: HTTP on http://{h}, {udp}; start {:?} heading {} deg",
+        a.start, a.heading
+    );
     let stop = interrupted();
     let start = Instant::now();
     let mut last = Instant::now();
@@ -140,6 +155,48 @@ pub fn emulator(a: EmulatorArgs) -> Result<std::process::ExitCode> {
         }
     }
     Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// `leaseway car-key FILE`.
+pub fn car_key(a: CarKeyArgs) -> Result<std::process::ExitCode> {
+    anyhow::ensure!(
+        a.force || !a.file.exists(),
+        "{} exists (--force replaces it; the car's agent must then get the new key)",
+        a.file.display()
+    );
+    write_key(&a.file, &CarKey::generate()?)?;
+    println!(
+        "wrote a new car key to {} (give it to `leaseway agent --car-key` and, on the car, `hil/qcar_agent.py --key-file`)",
+        a.file.display()
+    );
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// A key file readable by its owner only.
+fn write_key(file: &std::path::Path, key: &CarKey) -> Result<()> {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    if let Some(d) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(file)
+        .with_context(|| format!("writing {}", file.display()))?;
+    writeln!(f, "{}", key.to_hex()).with_context(|| format!("writing {}", file.display()))?;
+    Ok(())
+}
+
+/// The key in `file`, made there first if there is none.
+fn key_made_if_absent(file: &std::path::Path) -> Result<CarKey> {
+    if !file.exists() {
+        write_key(file, &CarKey::generate()?)?;
+        eprintln!("qcar-emulator: made a new car key in {}", file.display());
+    }
+    Ok(CarKey::from_file(file)?)
 }
 
 pub fn netem(a: NetemArgs) -> Result<std::process::ExitCode> {
@@ -197,7 +254,12 @@ fn car_link(a: &AgentArgs) -> Result<Box<dyn CarLink>> {
             c.stale_s = a.stale;
             Box::new(c)
         }
-        (None, Some(u)) => Box::new(UdpCar::new(u, timeout)?),
+        (None, Some(u)) => {
+            let file = a.car_key.as_deref().context(
+                "--qcar-udp needs --car-key FILE (make one with `leaseway car-key FILE`)",
+            )?;
+            Box::new(UdpCar::new(u, timeout, CarKey::from_file(file)?)?)
+        }
         _ => bail!("give one of --qcar-http and --qcar-udp"),
     })
 }

@@ -53,5 +53,6 @@ fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
         cli::Command::Agent(a) => hil::agent(a),
         cli::Command::QcarEmulator(a) => hil::emulator(a),
         cli::Command::Netem(a) => hil::netem(a),
+        cli::Command::CarKey(a) => hil::car_key(a),
     }
 }

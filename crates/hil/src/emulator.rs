@@ -221,10 +221,13 @@ impl Emulator {
     }
 
     /// Serves leaseway's on-car protocol on `bind` (what `hil/qcar_agent.py` serves on a
-    /// real car); returns its address.
-    pub fn serve_udp(&mut self, bind: &str) -> std::io::Result<std::net::SocketAddr> {
+    /// real car), taking datagrams sealed with `key` only; returns its address.
+    pub fn serve_udp(
+        &mut self,
+        bind: &str,
+        key: crate::auth::CarKey,
+    ) -> std::io::Result<std::net::SocketAddr> {
         let st = self.state.clone();
-        let watchdog_s = st.lock().unwrap_or_else(|e| e.into_inner()).cfg.watchdog_s;
         let read = {
             let st = st.clone();
             move || {
@@ -241,9 +244,7 @@ impl Emulator {
                 .unwrap_or_else(|e| e.into_inner())
                 .set_speed(speed)
         };
-        let watchdog = std::time::Duration::from_secs_f64(watchdog_s.max(0.0));
-        let e =
-            crate::protocol::CarEndpoint::start(bind, watchdog, Box::new(read), Box::new(command))?;
+        let e = crate::protocol::CarEndpoint::start(bind, key, Box::new(read), Box::new(command))?;
         let a = e.addr();
         self.udp = Some(e);
         Ok(a)

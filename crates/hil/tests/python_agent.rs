@@ -1,8 +1,9 @@
 //! The Rust side of the on-car protocol (`leaseway agent --qcar-udp`) against the Python
 //! agent that runs on a car (hil/qcar_agent.py), here over a fake `pal` (the drive model
-//! of tests/python/fakepal): both ends of protocol v2 agree, the car's own watchdog
+//! of tests/python/fakepal): both ends of protocol v3 agree (sealed with one key), the car's own watchdog
 //! stops it when the commands stop, and a restarted agent drives it again at once.
 
+use leaseway_hil::auth::CarKey;
 use leaseway_hil::link::CarLink;
 use leaseway_hil::protocol::UdpCar;
 use std::path::PathBuf;
@@ -22,7 +23,7 @@ impl Drop for Kill {
 }
 
 #[test]
-fn the_python_car_agent_speaks_protocol_v2() {
+fn the_python_car_agent_speaks_protocol_v3() {
     let venv = root().join(".venv/bin/python");
     let python = if venv.exists() {
         venv
@@ -34,8 +35,13 @@ fn the_python_car_agent_speaks_protocol_v2() {
         .local_addr()
         .unwrap()
         .port();
+    let key = CarKey::generate().unwrap();
+    let key_file = std::env::temp_dir().join(format!("leaseway-car-key-{}", std::process::id()));
+    std::fs::write(&key_file, key.to_hex()).unwrap();
     let child = Command::new(&python)
         .arg(root().join("hil/qcar_agent.py"))
+        .arg("--key-file")
+        .arg(&key_file)
         .args([
             "--bind",
             "127.0.0.1",
@@ -48,7 +54,12 @@ fn the_python_car_agent_speaks_protocol_v2() {
         .spawn()
         .unwrap_or_else(|e| panic!("python ({}) must be installed: {e}", python.display()));
     let _guard = Kill(child);
-    let mut car = UdpCar::new(&format!("127.0.0.1:{port}"), Duration::from_millis(300)).unwrap();
+    let mut car = UdpCar::new(
+        &format!("127.0.0.1:{port}"),
+        Duration::from_millis(300),
+        key.clone(),
+    )
+    .unwrap();
     // It takes a moment to start.
     let mut up = false;
     for _ in 0..50 {
@@ -75,7 +86,12 @@ fn the_python_car_agent_speaks_protocol_v2() {
     assert!(r.vel[1].abs() < 0.01, "its watchdog stopped it: {r:?}");
     // The PC's agent restarts (a new link, a new session, numbering from 1): the car
     // follows it at once.
-    let mut again = UdpCar::new(&format!("127.0.0.1:{port}"), Duration::from_millis(300)).unwrap();
+    let mut again = UdpCar::new(
+        &format!("127.0.0.1:{port}"),
+        Duration::from_millis(300),
+        key.clone(),
+    )
+    .unwrap();
     for _ in 0..20 {
         again.command(0.3).unwrap();
         std::thread::sleep(Duration::from_millis(100));
@@ -85,4 +101,13 @@ fn the_python_car_agent_speaks_protocol_v2() {
         (r.vel[1] - 0.3).abs() < 0.05,
         "the restarted agent drives it: {r:?}"
     );
+    // An agent with another key gets no answer at all.
+    let mut stranger = UdpCar::new(
+        &format!("127.0.0.1:{port}"),
+        Duration::from_millis(300),
+        CarKey::generate().unwrap(),
+    )
+    .unwrap();
+    assert!(stranger.read().is_err());
+    let _ = std::fs::remove_file(&key_file);
 }
