@@ -21,6 +21,10 @@ LINK=${LINK:-http}
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)
 [ -x "$BIN" ] || { echo "hil-demo: $BIN missing: build with cargo build --release -p leaseway --features libsumo" >&2; exit 2; }
+# The project's etcd 3.5 (scripts/etcd35.sh) unless LEASEWAY_ETCD names another.
+ETCD_35="$PWD/.cache/etcd-3.5/usr/bin"
+if [ -n "${LEASEWAY_ETCD:-}" ]; then PATH="$(dirname "$(command -v "$LEASEWAY_ETCD")"):$PATH"
+elif [ -x "$ETCD_35/etcd" ]; then PATH="$ETCD_35:$PATH"; fi
 command -v etcd >/dev/null || { echo "hil-demo: etcd missing: run scripts/setup.sh" >&2; exit 2; }
 port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
 pids=()

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Idempotent set-up of everything leaseway needs on a fresh Debian machine:
-# etcd (Debian etcd-server/etcd-client 3.4.x), protoc (for the etcd-client crate), g++
+# etcd (Debian etcd-server/etcd-client 3.4.x, and 3.5 from Debian trixie's packages in
+# .cache/etcd-3.5, which leaseway starts: scripts/etcd35.sh), protoc (for the etcd-client crate), g++
 # (for the libsumo-cpp backend's shim),
 # the X/GL libraries SUMO's wheels load even headless, and the project virtualenv
 # (.venv) with SUMO 1.28 and onnxruntime pinned from PyPI, and the detector model
@@ -25,6 +26,8 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   apt-get install -y -qq "${need_apt[@]}" >/dev/null
 fi
 
+bash "$root/scripts/etcd35.sh"
+
 venv="$root/.venv"
 py="${LEASEWAY_PYTHON:-python3}"
 if [ ! -x "$venv/bin/python" ]; then
@@ -48,4 +51,4 @@ then
   "$venv/bin/pip" install -q --disable-pip-version-check "${pins[@]}"
 fi
 "$root/scripts/model.sh"
-log "ok: etcd $(etcd --version 2>/dev/null | head -1 | awk '{print $3}'), SUMO $("$venv/bin/python" -c 'import importlib.metadata as m; print(m.version("eclipse-sumo"))')"
+log "ok: etcd $("$root/.cache/etcd-3.5/usr/bin/etcd" --version 2>/dev/null | head -1 | awk '{print $3}') (and $(etcd --version 2>/dev/null | head -1 | awk '{print $3}') on PATH), SUMO $("$venv/bin/python" -c 'import importlib.metadata as m; print(m.version("eclipse-sumo"))')"

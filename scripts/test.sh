@@ -6,6 +6,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
 command -v etcd >/dev/null || { echo "etcd not installed: scripts/setup.sh failed" >&2; exit 1; }
+[ -x .cache/etcd-3.5/usr/bin/etcd ] || { echo "etcd 3.5 not in .cache: scripts/etcd35.sh failed" >&2; exit 1; }
 [ -x .venv/bin/sumo ] || { echo "SUMO not in .venv: scripts/setup.sh failed" >&2; exit 1; }
 [ -s models/yolov3-tiny.onnx ] || { echo "detector model missing: scripts/model.sh failed" >&2; exit 1; }
 # The Darknet -> ONNX conversion against OpenCV's importer; the on-car agent on a fake pal.

@@ -201,6 +201,43 @@ pub struct EtcdServer {
     pub client_url: String,
 }
 
+/// The etcd leaseway starts: `$LEASEWAY_ETCD` (e.g. `etcd` for the one on PATH), else the
+/// project's etcd 3.5 (`scripts/etcd35.sh`, from Debian trixie's packages), else `etcd` on
+/// PATH.
+pub fn etcd_binary() -> String {
+    if let Ok(b) = std::env::var("LEASEWAY_ETCD") {
+        return b;
+    }
+    let project = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../.cache/etcd-3.5/usr/bin/etcd"
+    );
+    if std::path::Path::new(project).is_file() {
+        return project.to_string();
+    }
+    "etcd".into()
+}
+
+/// What keeps leaseway's own etcd bounded in memory over a long run (its data directory is
+/// on tmpfs): history compacted to the last 30 s (a table is rewritten many times a
+/// second; nothing reads an older revision: watches start at a fresh read), a snapshot
+/// every 10,000 entries with two snapshots and two WAL files kept, and the quota set
+/// (etcd's default, said here) so a run that still outgrows it fails loudly.
+pub const BOUNDED: &[&str] = &[
+    "--auto-compaction-mode",
+    "periodic",
+    "--auto-compaction-retention",
+    "30s",
+    "--snapshot-count",
+    "10000",
+    "--max-snapshots",
+    "2",
+    "--max-wals",
+    "2",
+    "--quota-backend-bytes",
+    "2147483648",
+];
+
 /// Removes the data directories under `base` that etcds of dead processes left (a run
 /// killed by SIGKILL or a timeout cannot remove its own; on tmpfs they stay in memory
 /// until reboot). A directory is its process's while that process lives: one of a pid
@@ -267,7 +304,7 @@ impl EtcdServer {
     }
 
     fn start_once() -> Result<EtcdServer, StoreError> {
-        let bin = std::env::var("LEASEWAY_ETCD").unwrap_or_else(|_| "etcd".into());
+        let bin = etcd_binary();
         let base = if std::path::Path::new("/dev/shm").is_dir() {
             PathBuf::from("/dev/shm")
         } else {
@@ -301,6 +338,7 @@ impl EtcdServer {
                 "--log-level",
                 "error",
             ])
+            .args(BOUNDED)
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()

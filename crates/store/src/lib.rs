@@ -10,7 +10,7 @@ pub mod quarantine;
 mod table;
 mod watch;
 
-pub use etcd::{shared_runtime, EtcdKv, EtcdServer};
+pub use etcd::{etcd_binary, shared_runtime, EtcdKv, EtcdServer};
 pub use kv::{Guard, KeyValue, Kv, WatchEvent};
 pub use memory::MemoryKv;
 pub use quarantine::{Screen, StoreFault};

@@ -31,3 +31,19 @@ fn a_new_etcd_sweeps_away_the_data_directories_of_dead_runs() {
     std::fs::remove_dir_all(&alive).unwrap();
     drop(server);
 }
+
+#[test]
+fn leaseway_starts_the_projects_etcd_3_5_unless_told_otherwise() {
+    let bin = leaseway_store::etcd_binary();
+    let out = std::process::Command::new(&bin)
+        .arg("--version")
+        .output()
+        .unwrap_or_else(|e| panic!("{bin}: {e} (scripts/setup.sh)"));
+    let version = String::from_utf8_lossy(&out.stdout).to_string();
+    if std::env::var_os("LEASEWAY_ETCD").is_none() {
+        assert!(
+            version.starts_with("etcd Version: 3.5."),
+            "{bin}: {version} (scripts/etcd35.sh installs 3.5)"
+        );
+    }
+}
