@@ -29,6 +29,7 @@ pub fn run(
         store: StoreArgs {
             kind: store,
             etcd: vec![],
+            etcd_members: 1,
             prefix: "/leaseway-bench".into(),
             fresh: true,
             reuse: false,

@@ -518,9 +518,13 @@ pub struct StoreArgs {
     /// Where the lease table lives.
     #[arg(long = "store", value_name = "STORE", value_enum, default_value_t = StoreKind::Etcd)]
     pub kind: StoreKind,
-    /// Join this etcd cluster (comma-separated client URLs) instead of starting one.
+    /// Join this etcd cluster (comma-separated client URLs, one per member) instead of
+    /// starting one.
     #[arg(long, value_delimiter = ',')]
     pub etcd: Vec<String>,
+    /// Without --etcd: how many etcd members to start (3 rides out one member's loss).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=7), conflicts_with = "etcd")]
+    pub etcd_members: u8,
     /// Key prefix in the store.
     #[arg(long, default_value = "/leaseway")]
     pub prefix: String,

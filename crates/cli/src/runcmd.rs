@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use leaseway_cosim::run::StartSumo;
 use leaseway_cosim::scenario::{PolicyName, Scenario};
 use leaseway_cosim::{run_scenario, RunOptions};
-use leaseway_store::{shared_runtime, EtcdKv, EtcdServer, Kv, MemoryKv};
+use leaseway_store::{shared_runtime, EtcdCluster, EtcdKv, EtcdServer, Kv, MemoryKv};
 use leaseway_sumo::{find_sumo_home, SumoBackend, SumoLaunch};
 use std::sync::Arc;
 
@@ -14,6 +14,7 @@ use std::sync::Arc;
 pub struct Store {
     pub kv: Arc<dyn Kv>,
     _server: Option<EtcdServer>,
+    _cluster: Option<EtcdCluster>,
 }
 
 pub fn open_store(a: &StoreArgs) -> Result<Store> {
@@ -21,21 +22,35 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
         StoreKind::Memory => Store {
             kv: Arc::new(MemoryKv::new()),
             _server: None,
+            _cluster: None,
         },
         StoreKind::Etcd => {
-            let (server, urls) = if a.etcd.is_empty() {
+            let (mut server, mut cluster) = (None, None);
+            let urls = if !a.etcd.is_empty() {
+                a.etcd.clone()
+            } else if a.etcd_members > 1 {
+                let c = EtcdCluster::start(a.etcd_members.into()).with_context(|| {
+                    format!(
+                        "starting {} etcd members (run scripts/setup.sh)",
+                        a.etcd_members
+                    )
+                })?;
+                let u = c.client_urls();
+                cluster = Some(c);
+                u
+            } else {
                 let s = EtcdServer::start()
                     .context("starting etcd (is etcd-server installed? run scripts/setup.sh)")?;
                 let u = vec![s.client_url.clone()];
-                (Some(s), u)
-            } else {
-                (None, a.etcd.clone())
+                server = Some(s);
+                u
             };
             let kv = EtcdKv::connect(shared_runtime()?, &urls)
                 .with_context(|| format!("connecting to etcd at {}", urls.join(",")))?;
             Store {
                 kv: Arc::new(kv),
                 _server: server,
+                _cluster: cluster,
             }
         }
     })

@@ -222,6 +222,7 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
             store: crate::cli::StoreArgs {
                 kind: StoreKind::Memory,
                 etcd: vec![],
+                etcd_members: 1,
                 prefix: "/leaseway".into(),
                 fresh: false,
                 reuse: false,

@@ -193,6 +193,10 @@ pub struct RunReport {
     /// broke the table's invariants): each block held for nobody until the run's guarded
     /// write replaced it with the leases as last read there.
     pub store_faults: Vec<leaseway_store::StoreFault>,
+    /// What the run's store requests met (etcd members down, paused, restarting, a leader
+    /// election): tries made again, moves to another member, time waited. The simulation
+    /// waits with them: no car moves while the table is unreachable.
+    pub store_outages: leaseway_store::Outages,
 }
 
 /// An evaluated expectation.
@@ -345,6 +349,14 @@ impl ScenarioReport {
                 x.kerb_contacts.len(),
                 x.kerb_contacts.join(", ")
             );
+            }
+            let o = &x.store_outages;
+            if o.retries > 0 {
+                let _ = writeln!(
+                    out,
+                    "  {name}: the store was unreachable for {:.1} s in all (longest {:.1} s): {} requests tried again, {} moves to another etcd member (store_outages)",
+                    o.waited_s, o.longest_s, o.retries, o.failovers
+                );
             }
             if !x.store_faults.is_empty() {
                 let repaired = x

@@ -137,6 +137,9 @@ pub struct CoSim<'a> {
     sched: Scheduler,
     geo: Geometry,
     store: LeaseStore,
+    /// What the store's requests had met when this run began (runs of one scenario share
+    /// a store).
+    outages_before: leaseway_store::Outages,
     /// The lease table as etcd's watch delivers it: each step starts from this copy
     /// instead of reading the table (the agents' own commits are noted in it at once).
     table_watch: Option<TableWatch>,
@@ -270,6 +273,7 @@ impl<'a> CoSim<'a> {
             sim,
             sched,
             geo,
+            outages_before: edges.kv.outages(),
             store,
             table_watch: None,
             leaseway,
@@ -1047,6 +1051,7 @@ impl CoSim<'_> {
             physical,
             realtime: self.pacer.as_ref().map(|p| p.report()),
             store_faults: self.store.faults(),
+            store_outages: outages_since(self.outages_before, self.store.kv().outages()),
         };
         Ok(self.tally.report(&self.tracked, &trips, ends))
     }
@@ -1098,6 +1103,24 @@ impl Geometry {
 }
 
 /// A SUMO failure of run `run` at `t`.
+/// What a store's requests met between two readings of its counters.
+fn outages_since(
+    before: leaseway_store::Outages,
+    now: leaseway_store::Outages,
+) -> leaseway_store::Outages {
+    leaseway_store::Outages {
+        retries: now.retries - before.retries,
+        failovers: now.failovers - before.failovers,
+        waited_s: now.waited_s - before.waited_s,
+        // (The longest wait of the store so far: a run's own is not told apart.)
+        longest_s: if now.retries > before.retries {
+            now.longest_s
+        } else {
+            0.0
+        },
+    }
+}
+
 fn sumo_err(run: &str, t: f64) -> impl Fn(SumoError) -> RunError + '_ {
     move |source| RunError::Sumo {
         run: run.to_string(),

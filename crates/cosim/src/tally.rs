@@ -65,6 +65,7 @@ pub(crate) struct RunEnds<'a> {
     pub(crate) physical: Vec<PhysicalReport>,
     pub(crate) realtime: Option<crate::pacing::RealtimeReport>,
     pub(crate) store_faults: Vec<leaseway_store::StoreFault>,
+    pub(crate) store_outages: leaseway_store::Outages,
 }
 
 impl Tally {
@@ -325,6 +326,7 @@ impl Tally {
             physical,
             realtime: ends.realtime,
             store_faults: ends.store_faults,
+            store_outages: ends.store_outages,
             braking: Braking {
                 limit: ends.emergency_brake,
                 ..self.braking

@@ -1,6 +1,6 @@
 //! The etcd store (crate `etcd-client`), and starting / stopping an etcd of our own.
 
-use crate::kv::{Guard, KeyValue, Kv, WatchEvent};
+use crate::kv::{Guard, KeyValue, Kv, Outages, WatchEvent};
 use crate::StoreError;
 use etcd_client::{Client, Compare, CompareOp, EventType, GetOptions, Txn, TxnOp, WatchOptions};
 use std::path::PathBuf;
@@ -10,16 +10,33 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::runtime::Runtime;
 
-/// How often and how patiently a failed request is retried.
-const ATTEMPTS: u32 = 4;
+/// How long a request keeps trying (every member, with backoff) before the store counts
+/// as unavailable: longer than a leader election and a member's restart, so a run rides
+/// them out; a step waits meanwhile (simulated time does not advance).
+pub const RETRY_BUDGET: Duration = Duration::from_secs(20);
 const FIRST_BACKOFF: Duration = Duration::from_millis(50);
+const MAX_BACKOFF: Duration = Duration::from_millis(1000);
+/// One request to one member: a paused member is given up on after this.
+const REQUEST_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// A connection to an etcd cluster, with a blocking interface over a shared runtime
-/// (the scheduler and the co-simulation loop are synchronous).
+/// (the scheduler and the co-simulation loop are synchronous). One client per member:
+/// requests go to the member that answered last; a member that fails is left for the
+/// next (a member that is down, paused or restarting is not asked again and again, and a
+/// member down at the start is connected to once it is back).
 pub struct EtcdKv {
     rt: Arc<Runtime>,
-    client: Client,
+    members: Vec<Member>,
+    /// The member requests go to.
+    current: std::sync::atomic::AtomicUsize,
     endpoints: Vec<String>,
+    outages: std::sync::Mutex<Outages>,
+}
+
+/// One member's endpoint and its client, once connected.
+struct Member {
+    endpoint: String,
+    client: tokio::sync::Mutex<Option<Client>>,
 }
 
 /// A runtime to share between many connections (one per simulated car).
@@ -35,50 +52,140 @@ pub fn shared_runtime() -> Result<Arc<Runtime>, StoreError> {
         })
 }
 
+fn options() -> etcd_client::ConnectOptions {
+    etcd_client::ConnectOptions::new()
+        .with_connect_timeout(REQUEST_TIMEOUT)
+        .with_timeout(REQUEST_TIMEOUT)
+}
+
 impl EtcdKv {
-    /// Connects to `endpoints` (e.g. `http://127.0.0.1:2379`).
+    /// Connects to `endpoints` (e.g. `http://127.0.0.1:2379`, one per member): at least
+    /// one must answer now; the others are connected to when first needed.
     pub fn connect(rt: Arc<Runtime>, endpoints: &[String]) -> Result<EtcdKv, StoreError> {
-        let opts = etcd_client::ConnectOptions::new()
-            .with_connect_timeout(Duration::from_secs(2))
-            .with_timeout(Duration::from_secs(5));
-        let client = rt
-            .block_on(Client::connect(endpoints, Some(opts)))
-            .map_err(|e| StoreError::Unavailable {
+        let members: Vec<Member> = endpoints
+            .iter()
+            .map(|e| Member {
+                endpoint: e.clone(),
+                client: tokio::sync::Mutex::new(None),
+            })
+            .collect();
+        let mut why = Vec::new();
+        let mut first = None;
+        for (i, m) in members.iter().enumerate() {
+            match rt.block_on(Client::connect([m.endpoint.as_str()], Some(options()))) {
+                Ok(c) => {
+                    *m.client.blocking_lock() = Some(c);
+                    first.get_or_insert(i);
+                }
+                Err(e) => why.push(format!("{}: {e}", m.endpoint)),
+            }
+        }
+        let Some(first) = first else {
+            return Err(StoreError::Unavailable {
                 endpoint: endpoints.join(","),
-                why: e.to_string(),
-            })?;
+                why: why.join("; "),
+            });
+        };
+        for w in &why {
+            tracing::warn!(member = %w, "an etcd member is not reachable; its peers serve meanwhile");
+        }
         Ok(EtcdKv {
             rt,
-            client,
+            members,
+            current: std::sync::atomic::AtomicUsize::new(first),
             endpoints: endpoints.to_vec(),
+            outages: Default::default(),
         })
     }
 
-    /// Runs `f` with retries and exponential backoff on transport errors.
+    /// Member `i`'s client, connecting to it if need be.
+    async fn client(&self, i: usize) -> Result<Client, etcd_client::Error> {
+        let mut held = self.members[i].client.lock().await;
+        if let Some(c) = held.as_ref() {
+            return Ok(c.clone());
+        }
+        let c = Client::connect([self.members[i].endpoint.as_str()], Some(options())).await?;
+        *held = Some(c.clone());
+        Ok(c)
+    }
+
+    /// Runs `f` against the current member; on an error, against the next one, with
+    /// backoff, until it succeeds or [`RETRY_BUDGET`] has passed. Reads are idempotent; a
+    /// guarded transaction tried again after it was in fact applied fails its guards, and
+    /// the caller's re-read finds its own write; an unguarded put applied twice writes the
+    /// same value.
     fn retry<T, F, Fut>(&self, what: &str, f: F) -> Result<T, StoreError>
     where
         F: Fn(Client) -> Fut,
         Fut: std::future::Future<Output = Result<T, etcd_client::Error>>,
     {
+        use std::sync::atomic::Ordering;
+        let began = Instant::now();
         let mut wait = FIRST_BACKOFF;
-        let mut last = String::new();
-        for attempt in 1..=ATTEMPTS {
-            match self.rt.block_on(f(self.client.clone())) {
-                Ok(v) => return Ok(v),
-                Err(e) => {
-                    last = e.to_string();
-                    tracing::warn!(endpoint = %self.endpoints.join(","), attempt, op = what, error = %last, "etcd request failed; retrying");
-                    if attempt < ATTEMPTS {
-                        std::thread::sleep(wait);
-                        wait *= 2;
-                    }
+        let mut failures = 0u64;
+        loop {
+            let i = self.current.load(Ordering::Relaxed);
+            let r = self.rt.block_on(async {
+                let c = self.client(i).await?;
+                match tokio::time::timeout(REQUEST_TIMEOUT, f(c)).await {
+                    Ok(r) => r,
+                    Err(_) => Err(etcd_client::Error::IoError(std::io::Error::new(
+                        std::io::ErrorKind::TimedOut,
+                        format!("no answer within {} ms", REQUEST_TIMEOUT.as_millis()),
+                    ))),
                 }
+            });
+            let e = match r {
+                Ok(v) => {
+                    if failures > 0 {
+                        self.note_outage(failures, began.elapsed());
+                    }
+                    return Ok(v);
+                }
+                Err(e) => e,
+            };
+            failures += 1;
+            let m = &self.members[i].endpoint;
+            if failures == 1 || failures.is_power_of_two() {
+                tracing::warn!(member = %m, op = what, failures, error = %e, "etcd request failed; trying the next member");
+            }
+            if began.elapsed() >= RETRY_BUDGET {
+                self.note_outage(failures, began.elapsed());
+                return Err(StoreError::Unavailable {
+                    endpoint: self.endpoints.join(","),
+                    why: format!(
+                        "{what}: no member answered within {} s ({failures} tries; last, {m}: {e})",
+                        RETRY_BUDGET.as_secs()
+                    ),
+                });
+            }
+            let next = (i + 1) % self.members.len();
+            if next != i
+                && self
+                    .current
+                    .compare_exchange(i, next, Ordering::Relaxed, Ordering::Relaxed)
+                    .is_ok()
+            {
+                self.outages
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .failovers += 1;
+            }
+            // A member whose request failed is connected to afresh when next asked.
+            *self.members[i].client.blocking_lock() = None;
+            // Each member once at full speed, then with backoff.
+            if failures as usize >= self.members.len() {
+                std::thread::sleep(wait);
+                wait = (wait * 2).min(MAX_BACKOFF);
             }
         }
-        Err(StoreError::Unavailable {
-            endpoint: self.endpoints.join(","),
-            why: format!("{what}: {last}"),
-        })
+    }
+
+    fn note_outage(&self, failures: u64, waited: Duration) {
+        let mut o = self.outages.lock().unwrap_or_else(|p| p.into_inner());
+        o.retries += failures;
+        o.waited_s += waited.as_secs_f64();
+        o.longest_s = o.longest_s.max(waited.as_secs_f64());
     }
 }
 
@@ -190,6 +297,10 @@ impl Kv for EtcdKv {
     fn describe(&self) -> String {
         format!("etcd at {}", self.endpoints.join(","))
     }
+
+    fn outages(&self) -> Outages {
+        *self.outages.lock().unwrap_or_else(|p| p.into_inner())
+    }
 }
 
 /// An etcd of our own: a single member on free loopback ports with a temporary data
@@ -242,7 +353,7 @@ pub const BOUNDED: &[&str] = &[
 /// killed by SIGKILL or a timeout cannot remove its own; on tmpfs they stay in memory
 /// until reboot). A directory is its process's while that process lives: one of a pid
 /// now taken by another process is left, which errs on the side of keeping it.
-fn sweep_dead_data_dirs(base: &std::path::Path) {
+pub(crate) fn sweep_dead_data_dirs(base: &std::path::Path) {
     let Ok(entries) = std::fs::read_dir(base) else {
         return;
     };
@@ -269,8 +380,22 @@ fn sweep_dead_data_dirs(base: &std::path::Path) {
     }
 }
 
+/// A data directory of this process's for a new etcd member (on tmpfs where there is
+/// one), the dead predecessors' swept away first.
+pub(crate) fn new_data_dir() -> PathBuf {
+    let base = if std::path::Path::new("/dev/shm").is_dir() {
+        PathBuf::from("/dev/shm")
+    } else {
+        std::env::temp_dir()
+    };
+    sweep_dead_data_dirs(&base);
+    static SEQ: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    base.join(format!("leaseway-etcd-{}-{n}", std::process::id()))
+}
+
 /// Two distinct free loopback ports (both probed before either is released).
-fn free_ports() -> Result<(u16, u16), StoreError> {
+pub(crate) fn free_ports() -> Result<(u16, u16), StoreError> {
     let bind = || {
         let l = std::net::TcpListener::bind("127.0.0.1:0")?;
         let port = l.local_addr()?.port();
@@ -305,15 +430,7 @@ impl EtcdServer {
 
     fn start_once() -> Result<EtcdServer, StoreError> {
         let bin = etcd_binary();
-        let base = if std::path::Path::new("/dev/shm").is_dir() {
-            PathBuf::from("/dev/shm")
-        } else {
-            std::env::temp_dir()
-        };
-        sweep_dead_data_dirs(&base);
-        static SEQ: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-        let n = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let data_dir = base.join(format!("leaseway-etcd-{}-{n}", std::process::id()));
+        let data_dir = new_data_dir();
         let (cp, pp) = free_ports()?;
         let client_url = format!("http://127.0.0.1:{cp}");
         let peer_url = format!("http://127.0.0.1:{pp}");

@@ -69,4 +69,23 @@ pub trait Kv: Send + Sync {
     fn watch_prefix(&self, prefix: &str, after: i64) -> Result<Receiver<WatchEvent>, StoreError>;
     /// Where it lives, for messages.
     fn describe(&self) -> String;
+    /// What its requests met so far (a store in this process meets nothing).
+    fn outages(&self) -> Outages {
+        Outages::default()
+    }
+}
+
+/// What a store's requests met: failed tries, moves to another member, time waited. For
+/// the run's report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Outages {
+    /// Tries that failed and were made again (on the next member, with backoff).
+    pub retries: u64,
+    /// Times requests moved to another member.
+    pub failovers: u64,
+    /// Time requests spent waiting for the store, from their first failure to their
+    /// answer (or to giving up), s.
+    pub waited_s: f64,
+    /// The longest such wait, s.
+    pub longest_s: f64,
 }

@@ -2,6 +2,7 @@
 //! transactions, watches) or in memory, with the same semantics.
 #![deny(missing_docs)]
 
+mod cluster;
 mod etcd;
 mod json;
 mod kv;
@@ -10,8 +11,9 @@ pub mod quarantine;
 mod table;
 mod watch;
 
+pub use cluster::EtcdCluster;
 pub use etcd::{etcd_binary, shared_runtime, EtcdKv, EtcdServer};
-pub use kv::{Guard, KeyValue, Kv, WatchEvent};
+pub use kv::{Guard, KeyValue, Kv, Outages, WatchEvent};
 pub use memory::MemoryKv;
 pub use quarantine::{Screen, StoreFault};
 pub use table::{
