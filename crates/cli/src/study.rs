@@ -254,6 +254,18 @@ fn run_policy(
         }
         overlaps += store.read(&mut ops)?.overlaps().len();
         world.step(&ix, dt, &commands);
+        // A car that reached its path's end within the step has left its zone too (a
+        // city car at speed passes the short stretch after the box within one step and was
+        // never seen past its zone: the study waited for it to its time limit).
+        for b in world.bodies.iter() {
+            let Some(done) = b.finished else { continue };
+            let i: usize = b.p.id.0[3..].parse().expect("car index");
+            if exited[i].is_none() {
+                entered[i].get_or_insert(done);
+                exited[i] = Some(done);
+                bar.inc(1);
+            }
+        }
         collisions += box_contacts(&world, &ix, &sched);
         stops += world
             .bodies
