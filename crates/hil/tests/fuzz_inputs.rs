@@ -30,6 +30,19 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    /// A datagram from anyone: opened only under the key it was sealed with, never a panic.
+    #[test]
+    fn any_datagram_opens_only_under_its_key(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+        let key = leaseway_hil::auth::CarKey::new(vec![5; 32]).unwrap();
+        prop_assert!(key.open(&bytes).is_err());
+        let sealed = key.seal(&bytes);
+        prop_assert_eq!(key.open(&sealed).unwrap(), &bytes[..]);
+    }
+}
+
 #[test]
 fn a_round_trip_of_a_known_message() {
     let m = decode(&encode(&Message::Error {
