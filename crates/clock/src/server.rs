@@ -1,6 +1,10 @@
-//! The UDP time server and client.
+//! The UDP time server and client. Every request and reply is sealed with the run's clock
+//! key ([`leaseway_seal`]): a reply without the seal is not the intersection's time (a
+//! forged one would shift a physical car's every lease), and the server answers nobody
+//! who does not hold the key.
 
 use crate::estimate::{OffsetEstimator, Sample};
+use leaseway_seal::Key;
 use serde::{Deserialize, Serialize};
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -9,7 +13,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Version of the exchange's wire format.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Why a clock exchange failed.
 #[derive(Debug, thiserror::Error)]
@@ -83,8 +87,9 @@ pub struct TimeServer {
 }
 
 impl TimeServer {
-    /// Binds `bind` (port 0: any free port) and serves `base`.
-    pub fn start(bind: &str, base: TimeBase) -> Result<TimeServer, ClockError> {
+    /// Binds `bind` (port 0: any free port) and serves `base` to whoever seals its
+    /// requests with `key`.
+    pub fn start(bind: &str, base: TimeBase, key: Key) -> Result<TimeServer, ClockError> {
         let io = |why: std::io::Error| ClockError::Io {
             addr: bind.to_string(),
             why: why.to_string(),
@@ -104,9 +109,12 @@ impl TimeServer {
                         continue;
                     };
                     let t1 = base.now();
-                    // Anything that is not a version-1 request is ignored: a client of
-                    // another version times out and says so.
-                    let Ok(req) = serde_json::from_slice::<Request>(&buf[..n]) else {
+                    // Anything that is not a sealed request of this version is ignored:
+                    // a client of another version, or without the key, times out.
+                    let Ok(body) = key.open(&buf[..n]) else {
+                        continue;
+                    };
+                    let Ok(req) = serde_json::from_slice::<Request>(body) else {
                         continue;
                     };
                     if req.v != PROTOCOL_VERSION {
@@ -119,7 +127,7 @@ impl TimeServer {
                         t2: base.now(),
                     };
                     let _ = sock.send_to(
-                        &serde_json::to_vec(&reply).expect("replies serialize"),
+                        &key.seal(&serde_json::to_vec(&reply).expect("replies serialize")),
                         from,
                     );
                 }
@@ -154,11 +162,15 @@ pub struct ClockClient {
     epoch: Instant,
     est: OffsetEstimator,
     timeout: Duration,
+    key: Key,
+    /// Replies dropped for want of the key's seal.
+    pub unsealed: u64,
 }
 
 impl ClockClient {
-    /// A client of the server at `addr`, waiting at most `timeout` for each reply.
-    pub fn new(addr: &str, timeout: Duration) -> Result<ClockClient, ClockError> {
+    /// A client of the server at `addr` whose key is `key`, waiting at most `timeout` for
+    /// each reply.
+    pub fn new(addr: &str, timeout: Duration, key: Key) -> Result<ClockClient, ClockError> {
         let io = |why: std::io::Error| ClockError::Io {
             addr: addr.to_string(),
             why: why.to_string(),
@@ -184,6 +196,8 @@ impl ClockClient {
             epoch: Instant::now(),
             est: OffsetEstimator::new(8),
             timeout,
+            key,
+            unsealed: 0,
         })
     }
 
@@ -198,15 +212,12 @@ impl ClockClient {
             why: why.to_string(),
         };
         let t0 = self.local();
-        self.sock
-            .send(
-                &serde_json::to_vec(&Request {
-                    v: PROTOCOL_VERSION,
-                    t0,
-                })
-                .expect("requests serialize"),
-            )
-            .map_err(io)?;
+        let request = serde_json::to_vec(&Request {
+            v: PROTOCOL_VERSION,
+            t0,
+        })
+        .expect("requests serialize");
+        self.sock.send(&self.key.seal(&request)).map_err(io)?;
         let deadline = Instant::now() + self.timeout;
         let mut buf = [0u8; 512];
         loop {
@@ -221,8 +232,12 @@ impl ClockClient {
             match self.sock.recv(&mut buf) {
                 Ok(n) => {
                     let t3 = self.local();
+                    let Ok(body) = self.key.open(&buf[..n]) else {
+                        self.unsealed += 1;
+                        continue;
+                    };
                     // A late reply to an earlier request is not this exchange.
-                    match serde_json::from_slice::<Reply>(&buf[..n]) {
+                    match serde_json::from_slice::<Reply>(body) {
                         Ok(r) if r.v == PROTOCOL_VERSION && r.t0 == t0 => {
                             let s = Sample {
                                 t0,
@@ -267,9 +282,13 @@ mod tests {
     #[test]
     fn a_client_learns_the_servers_time_base() {
         let base = TimeBase::new(1000.0, 1.0);
-        let server = TimeServer::start("127.0.0.1:0", base.clone()).unwrap();
-        let mut c =
-            ClockClient::new(&server.addr().to_string(), Duration::from_millis(500)).unwrap();
+        let server = TimeServer::start("127.0.0.1:0", base.clone(), key()).unwrap();
+        let mut c = ClockClient::new(
+            &server.addr().to_string(),
+            Duration::from_millis(500),
+            key(),
+        )
+        .unwrap();
         assert!(c.now().is_none(), "no estimate before an exchange");
         for _ in 0..4 {
             c.sync().unwrap();
@@ -300,9 +319,55 @@ mod tests {
         let mut c = ClockClient::new(
             &silent.local_addr().unwrap().to_string(),
             Duration::from_millis(50),
+            key(),
         )
         .unwrap();
         assert!(matches!(c.sync(), Err(ClockError::Timeout { .. })));
         assert!(c.now().is_none());
+    }
+
+    #[test]
+    fn without_the_key_there_is_no_time_and_a_forged_reply_is_not_taken() {
+        let base = TimeBase::new(1000.0, 1.0);
+        let server = TimeServer::start("127.0.0.1:0", base.clone(), key()).unwrap();
+        let other = Key::new(vec![9; 32]).unwrap();
+        let mut stranger = ClockClient::new(
+            &server.addr().to_string(),
+            Duration::from_millis(100),
+            other,
+        )
+        .unwrap();
+        assert!(matches!(stranger.sync(), Err(ClockError::Timeout { .. })));
+        // A forger answers a real client's request first, unsealed, 500 s off.
+        let forger = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut c = ClockClient::new(
+            &forger.local_addr().unwrap().to_string(),
+            Duration::from_millis(200),
+            key(),
+        )
+        .unwrap();
+        let mut buf = [0u8; 512];
+        let t = std::thread::spawn(move || {
+            let (n, from) = forger.recv_from(&mut buf).unwrap();
+            let body = key().open(&buf[..n]).unwrap().to_vec();
+            let req: Request = serde_json::from_slice(&body).unwrap();
+            let lie = Reply {
+                v: PROTOCOL_VERSION,
+                t0: req.t0,
+                t1: 1500.0,
+                t2: 1500.0,
+            };
+            forger
+                .send_to(&serde_json::to_vec(&lie).unwrap(), from)
+                .unwrap();
+        });
+        assert!(matches!(c.sync(), Err(ClockError::Timeout { .. })));
+        t.join().unwrap();
+        assert_eq!(c.unsealed, 1);
+        assert!(c.now().is_none());
+    }
+
+    fn key() -> Key {
+        Key::new(vec![3; 32]).unwrap()
     }
 }

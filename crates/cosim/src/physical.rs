@@ -114,6 +114,8 @@ pub struct PhysicalBridge {
     cars: Vec<Car>,
     base: TimeBase,
     server: TimeServer,
+    /// The run's clock key, published in `{prefix}/clock`.
+    clock_key: leaseway_seal::Key,
     step_s: f64,
     head: f64,
     footprint: Footprint,
@@ -164,7 +166,9 @@ impl PhysicalBridge {
             .clock_bind
             .clone()
             .unwrap_or_else(|| "127.0.0.1:0".into());
-        let server = TimeServer::start(&bind, base.clone())
+        let key = leaseway_seal::Key::generate()
+            .map_err(|e| BridgeError::Clock(format!("a clock key: {e}")))?;
+        let server = TimeServer::start(&bind, base.clone(), key.clone())
             .map_err(|e| BridgeError::Clock(e.to_string()))?;
         let mut ops = OpCounts::default();
         // Frames first, the clock last: an agent that sees the clock takes it that its
@@ -196,6 +200,7 @@ impl PhysicalBridge {
                 addr: server.addr().to_string(),
                 running: true,
                 step_s: sc.step_s,
+                key: key.clone(),
             },
             &mut ops,
         )?;
@@ -227,6 +232,7 @@ impl PhysicalBridge {
             cars,
             base,
             server,
+            clock_key: key,
             step_s: sc.step_s,
             head: q.head * k,
             footprint: Footprint {
@@ -478,6 +484,7 @@ impl PhysicalBridge {
                 addr: self.clock_addr(),
                 running: false,
                 step_s: self.step_s,
+                key: self.clock_key.clone(),
             },
             &mut self.ops,
         );

@@ -354,7 +354,8 @@ impl Agent {
             };
         if let Some(d) = &doc {
             if self.clock_addr.as_deref() != Some(d.addr.as_str()) {
-                self.clock = ClockClient::new(&d.addr, Duration::from_millis(100)).ok();
+                self.clock =
+                    ClockClient::new(&d.addr, Duration::from_millis(100), d.key.clone()).ok();
                 self.clock_addr = Some(d.addr.clone());
             }
         }

@@ -21,6 +21,10 @@ pub struct ClockDoc {
     pub running: bool,
     /// The run's step, s.
     pub step_s: f64,
+    /// The run's own clock key (fresh each run): requests and replies are sealed with it,
+    /// so only those who may read the store get the intersection's time, and nobody can
+    /// forge it. (Its `Debug` shows no bytes.)
+    pub key: leaseway_seal::Key,
 }
 
 /// `{prefix}/traffic`: the non-V2V cars and pedestrians a co-simulation has in and near

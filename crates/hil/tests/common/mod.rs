@@ -117,7 +117,8 @@ pub fn etcd_kv() -> (EtcdServer, Arc<dyn Kv>) {
 pub fn hil_store() -> HilStore {
     let (etcd, kv) = etcd_kv();
     let base = TimeBase::new(0.0, 10.0);
-    let clock = TimeServer::start("127.0.0.1:0", base.clone()).unwrap();
+    let key = leaseway_seal::Key::generate().unwrap();
+    let clock = TimeServer::start("127.0.0.1:0", base.clone(), key.clone()).unwrap();
     let layout = Layout {
         prefix: "/test-hil".into(),
     };
@@ -134,6 +135,7 @@ pub fn hil_store() -> HilStore {
                 addr: clock.addr().to_string(),
                 running: true,
                 step_s: 0.1,
+                key,
             },
             &mut OpCounts::default(),
         )
