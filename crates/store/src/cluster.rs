@@ -1,10 +1,10 @@
 //! A cluster of etcd members of our own on loopback (`leaseway run --etcd-members 3`, and
 //! the fault tests), each of which can be killed, paused, resumed and restarted.
 
-use crate::etcd::{etcd_binary, free_ports, new_data_dir, BOUNDED};
+use crate::etcd::{free_ports, new_data_dir, spawn_member, EtcdMember};
 use crate::StoreError;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 /// One member: how to start it again, and its process while it runs.
@@ -59,31 +59,15 @@ impl EtcdCluster {
     }
 
     fn spawn(&mut self, i: usize) -> Result<(), StoreError> {
-        let bin = etcd_binary();
-        let m = &mut self.members[i];
-        let child = Command::new(&bin)
-            .args(["--name", &m.name, "--data-dir"])
-            .arg(&m.data_dir)
-            .args(["--listen-client-urls", &m.client_url])
-            .args(["--advertise-client-urls", &m.client_url])
-            .args(["--listen-peer-urls", &m.peer_url])
-            .args(["--initial-advertise-peer-urls", &m.peer_url])
-            .args(["--initial-cluster", &self.initial_cluster])
-            .args([
-                "--initial-cluster-token",
-                "leaseway",
-                "--log-level",
-                "error",
-            ])
-            .args(BOUNDED)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .map_err(|e| StoreError::Unavailable {
-                endpoint: bin.clone(),
-                why: format!("cannot start etcd ({e}); run scripts/setup.sh"),
-            })?;
-        m.child = Some(child);
+        let m = &self.members[i];
+        let child = spawn_member(&EtcdMember {
+            name: &m.name,
+            data_dir: &m.data_dir,
+            client_url: &m.client_url,
+            peer_url: &m.peer_url,
+            initial_cluster: &self.initial_cluster,
+        })?;
+        self.members[i].child = Some(child);
         Ok(())
     }
 

@@ -380,6 +380,43 @@ pub(crate) fn sweep_dead_data_dirs(base: &std::path::Path) {
     }
 }
 
+/// How to start one etcd member.
+pub(crate) struct EtcdMember<'a> {
+    pub name: &'a str,
+    pub data_dir: &'a std::path::Path,
+    pub client_url: &'a str,
+    pub peer_url: &'a str,
+    /// Every member's `name=peer_url`.
+    pub initial_cluster: &'a str,
+}
+
+/// Starts member `m` ([`etcd_binary`], [`BOUNDED`], loopback URLs, quiet).
+pub(crate) fn spawn_member(m: &EtcdMember) -> Result<Child, StoreError> {
+    let bin = etcd_binary();
+    Command::new(&bin)
+        .args(["--name", m.name, "--data-dir"])
+        .arg(m.data_dir)
+        .args(["--listen-client-urls", m.client_url])
+        .args(["--advertise-client-urls", m.client_url])
+        .args(["--listen-peer-urls", m.peer_url])
+        .args(["--initial-advertise-peer-urls", m.peer_url])
+        .args(["--initial-cluster", m.initial_cluster])
+        .args([
+            "--initial-cluster-token",
+            "leaseway",
+            "--log-level",
+            "error",
+        ])
+        .args(BOUNDED)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .map_err(|e| StoreError::Unavailable {
+            endpoint: bin.clone(),
+            why: format!("cannot start etcd ({e}); run scripts/setup.sh"),
+        })
+}
+
 /// A data directory of this process's for a new etcd member (on tmpfs where there is
 /// one), the dead predecessors' swept away first.
 pub(crate) fn new_data_dir() -> PathBuf {
@@ -429,42 +466,17 @@ impl EtcdServer {
     }
 
     fn start_once() -> Result<EtcdServer, StoreError> {
-        let bin = etcd_binary();
         let data_dir = new_data_dir();
         let (cp, pp) = free_ports()?;
         let client_url = format!("http://127.0.0.1:{cp}");
         let peer_url = format!("http://127.0.0.1:{pp}");
-        let child = Command::new(&bin)
-            .args(["--name", "leaseway", "--data-dir"])
-            .arg(&data_dir)
-            .args([
-                "--listen-client-urls",
-                &client_url,
-                "--advertise-client-urls",
-                &client_url,
-            ])
-            .args([
-                "--listen-peer-urls",
-                &peer_url,
-                "--initial-advertise-peer-urls",
-                &peer_url,
-            ])
-            .args([
-                "--initial-cluster",
-                &format!("leaseway={peer_url}"),
-                "--log-level",
-                "error",
-            ])
-            .args(BOUNDED)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .map_err(|e| StoreError::Unavailable {
-                endpoint: bin.clone(),
-                why: format!(
-                    "cannot start etcd ({e}); run scripts/setup.sh to install Debian's etcd-server"
-                ),
-            })?;
+        let child = spawn_member(&EtcdMember {
+            name: "leaseway",
+            data_dir: &data_dir,
+            client_url: &client_url,
+            peer_url: &peer_url,
+            initial_cluster: &format!("leaseway={peer_url}"),
+        })?;
         let mut server = EtcdServer {
             child,
             data_dir,
