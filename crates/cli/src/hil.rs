@@ -35,7 +35,10 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
     let link = car_link(&a)?;
     let kv: Arc<dyn leaseway_store::Kv> = Arc::new(
         EtcdKv::connect(shared_runtime()?, &a.etcd)
-            .with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?,
+            .with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?
+            // Three periods at most per request (moving to another member within them):
+            // while the table is unreachable the car is commanded to stop, period by period.
+            .with_retry_budget(Duration::from_millis(3 * a.period_ms)),
     );
     let file = frame_file(&a, &kv)?;
     let turn = match a.turn.as_str() {

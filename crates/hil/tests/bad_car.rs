@@ -348,3 +348,45 @@ fn an_agent_that_ends_commands_its_car_to_stop() {
     drop(agent);
     assert_eq!(car.lock().unwrap().speeds, [0.0]);
 }
+
+#[test]
+fn while_the_table_is_unreachable_the_car_is_commanded_to_stop_every_period() {
+    let HilStore {
+        mut _etcd,
+        _clock,
+        base: _,
+        kv: _,
+        layout: _,
+        store: _,
+    } = hil_store();
+    // The agent's own client, as `leaseway agent` makes it: three periods per request.
+    let kv: std::sync::Arc<dyn leaseway_store::Kv> = std::sync::Arc::new(
+        leaseway_store::EtcdKv::connect(
+            leaseway_store::shared_runtime().unwrap(),
+            std::slice::from_ref(&_etcd.client_url),
+        )
+        .unwrap()
+        .with_retry_budget(Duration::from_millis(300)),
+    );
+    let (server, car) = fake_car_at(0.6, 0.3);
+    let mut agent = agent_for(&server, &kv);
+    for _ in 0..3 {
+        assert!(matches!(agent.tick(), Tick::Drove(..)), "a good car drives");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // etcd goes away: every period still ends within its budget, and stops the car.
+    _etcd.stop();
+    car.lock().unwrap().speeds.clear();
+    for _ in 0..5 {
+        let began = std::time::Instant::now();
+        agent.tick();
+        assert!(
+            began.elapsed() < Duration::from_secs(2),
+            "a period took {:?} with etcd gone",
+            began.elapsed()
+        );
+    }
+    let speeds = car.lock().unwrap().speeds.clone();
+    assert!(!speeds.is_empty(), "no command while etcd was gone");
+    assert!(speeds.iter().all(|v| *v == 0.0), "{speeds:?}");
+}

@@ -31,6 +31,8 @@ pub struct EtcdKv {
     current: std::sync::atomic::AtomicUsize,
     endpoints: Vec<String>,
     outages: std::sync::Mutex<Outages>,
+    /// How long one request keeps trying ([`RETRY_BUDGET`] unless told).
+    budget: Duration,
 }
 
 /// One member's endpoint and its client, once connected.
@@ -95,7 +97,15 @@ impl EtcdKv {
             current: std::sync::atomic::AtomicUsize::new(first),
             endpoints: endpoints.to_vec(),
             outages: Default::default(),
+            budget: RETRY_BUDGET,
         })
+    }
+
+    /// The same, each request giving up after `budget` (a physical car's agent, which
+    /// must command its car every period, stops the car instead of waiting out an election).
+    pub fn with_retry_budget(mut self, budget: Duration) -> EtcdKv {
+        self.budget = budget;
+        self
     }
 
     /// Member `i`'s client, connecting to it if need be.
@@ -126,12 +136,16 @@ impl EtcdKv {
         loop {
             let i = self.current.load(Ordering::Relaxed);
             let r = self.rt.block_on(async {
-                let c = self.client(i).await?;
-                match tokio::time::timeout(REQUEST_TIMEOUT, f(c)).await {
+                let limit = REQUEST_TIMEOUT.min(self.budget);
+                let tried = async {
+                    let c = self.client(i).await?;
+                    f(c).await
+                };
+                match tokio::time::timeout(limit, tried).await {
                     Ok(r) => r,
                     Err(_) => Err(etcd_client::Error::IoError(std::io::Error::new(
                         std::io::ErrorKind::TimedOut,
-                        format!("no answer within {} ms", REQUEST_TIMEOUT.as_millis()),
+                        format!("no answer within {} ms", limit.as_millis()),
                     ))),
                 }
             });
@@ -149,13 +163,13 @@ impl EtcdKv {
             if failures == 1 || failures.is_power_of_two() {
                 tracing::warn!(member = %m, op = what, failures, error = %e, "etcd request failed; trying the next member");
             }
-            if began.elapsed() >= RETRY_BUDGET {
+            if began.elapsed() >= self.budget {
                 self.note_outage(failures, began.elapsed());
                 return Err(StoreError::Unavailable {
                     endpoint: self.endpoints.join(","),
                     why: format!(
-                        "{what}: no member answered within {} s ({failures} tries; last, {m}: {e})",
-                        RETRY_BUDGET.as_secs()
+                        "{what}: no member answered within {:.1} s ({failures} tries; last, {m}: {e})",
+                        self.budget.as_secs_f64()
                     ),
                 });
             }
