@@ -33,13 +33,11 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         "--lost-after and --stale must be positive"
     );
     let link = car_link(&a)?;
-    let kv: Arc<dyn leaseway_store::Kv> = Arc::new(
+    let etcd = Arc::new(
         EtcdKv::connect(shared_runtime()?, &a.etcd)
-            .with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?
-            // Three periods at most per request (moving to another member within them):
-            // while the table is unreachable the car is commanded to stop, period by period.
-            .with_retry_budget(Duration::from_millis(3 * a.period_ms)),
+            .with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?,
     );
+    let kv: Arc<dyn leaseway_store::Kv> = etcd.clone();
     let file = frame_file(&a, &kv)?;
     let turn = match a.turn.as_str() {
         "left" => Turn::Left,
@@ -81,6 +79,9 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
         );
         agent = agent.with_perception(live);
     }
+    // Once driving, three periods at most per request (moving to another member within
+    // them): while the table is unreachable the car is commanded to stop, period by period.
+    etcd.set_retry_budget(Duration::from_millis(3 * a.period_ms));
     run_periods(&a, &mut agent);
     let r = agent.report();
     print_summary(&r);
@@ -332,6 +333,7 @@ fn run_periods(a: &AgentArgs, agent: &mut Agent) {
     let period = Duration::from_millis(a.period_ms);
     let start = Instant::now();
     let mut k: u32 = 0;
+    let mut waiting = Waiting::default();
     loop {
         if stop.load(Ordering::Relaxed)
             || a.duration
@@ -346,10 +348,10 @@ fn run_periods(a: &AgentArgs, agent: &mut Agent) {
         }
         let tick = agent.tick();
         let msg = match &tick {
-            Tick::NoClock => {
-                "waiting for the intersection's clock (is leaseway run going, with this --prefix?)"
-                    .to_string()
-            }
+            Tick::NoClock => format!(
+                "waiting for the intersection's clock under {}/clock (no run serves it: start `leaseway run` with this car, with this --prefix)",
+                a.prefix
+            ),
             Tick::Waiting => "waiting for --depart-at".to_string(),
             Tick::StandIn => {
                 "back: waiting for the run to hand over its stand-in's blocks".to_string()
@@ -358,6 +360,10 @@ fn run_periods(a: &AgentArgs, agent: &mut Agent) {
             Tick::Drove(v, ph) => format!("{ph:?}: {v:.2} m/s"),
             Tick::Done => "crossed, lease released".to_string(),
         };
+        if let Some(said) = waiting.say(&tick, &msg) {
+            // Said in the log too (the spinner is not drawn without a terminal).
+            bar.suspend(|| eprintln!("agent {}: {said}", a.id));
+        }
         bar.set_message(msg);
         bar.tick();
         k += 1;
@@ -367,6 +373,45 @@ fn run_periods(a: &AgentArgs, agent: &mut Agent) {
         }
     }
     bar.finish_and_clear();
+}
+
+/// What the agent is waiting for, said at once and every 5 s while it lasts.
+#[derive(Default)]
+struct Waiting {
+    what: Option<(String, Instant)>,
+    last_said: Option<Instant>,
+}
+
+impl Waiting {
+    /// The line to say now, if any.
+    fn say(&mut self, tick: &Tick, msg: &str) -> Option<String> {
+        if !matches!(tick, Tick::NoClock | Tick::Waiting | Tick::StandIn) {
+            self.what = None;
+            return None;
+        }
+        let now = Instant::now();
+        let since = match &self.what {
+            Some((m, since)) if m == msg => *since,
+            _ => {
+                self.what = Some((msg.to_string(), now));
+                self.last_said = None;
+                now
+            }
+        };
+        if self
+            .last_said
+            .is_some_and(|t| now - t < Duration::from_secs(5))
+        {
+            return None;
+        }
+        self.last_said = Some(now);
+        let for_s = (now - since).as_secs();
+        Some(if for_s == 0 {
+            msg.to_string()
+        } else {
+            format!("{msg} ({for_s} s)")
+        })
+    }
 }
 
 /// The agent's summary table.

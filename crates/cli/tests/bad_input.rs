@@ -452,3 +452,44 @@ fn junk_and_forged_values_written_mid_run_are_quarantined_and_the_run_finishes()
         .iter()
         .all(|k| !String::from_utf8_lossy(&k.value).contains("intruder")));
 }
+
+#[test]
+fn an_agent_without_a_run_says_what_it_waits_for() {
+    let etcd = leaseway_store::EtcdServer::start().expect("etcd (scripts/setup.sh)");
+    let emulator = std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
+        .args(["qcar-emulator", "--http", "127.0.0.1:0", "--duration", "30"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Its HTTP address, from its first line.
+    let mut out = std::io::BufReader::new(emulator.stdout.unwrap());
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut out, &mut line).unwrap();
+    let http = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap_or_else(|| panic!("{line}"))
+        .trim_end_matches(',')
+        .to_string();
+    let o = leaseway(&[
+        "agent",
+        "--qcar-http",
+        &http,
+        "--etcd",
+        &etcd.client_url,
+        "--intersection",
+        "hil/lab.toml",
+        "--duration",
+        "1",
+        "--report",
+        tmp("agent-alone").join("agent.json").to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("waiting for the intersection's clock under /leaseway/clock")
+            && t.contains("no run serves it"),
+        "{t}"
+    );
+}

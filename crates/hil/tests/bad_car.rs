@@ -360,16 +360,17 @@ fn while_the_table_is_unreachable_the_car_is_commanded_to_stop_every_period() {
         store: _,
     } = hil_store();
     // The agent's own client, as `leaseway agent` makes it: three periods per request.
-    let kv: std::sync::Arc<dyn leaseway_store::Kv> = std::sync::Arc::new(
+    let etcd = std::sync::Arc::new(
         leaseway_store::EtcdKv::connect(
             leaseway_store::shared_runtime().unwrap(),
             std::slice::from_ref(&_etcd.client_url),
         )
-        .unwrap()
-        .with_retry_budget(Duration::from_millis(300)),
+        .unwrap(),
     );
+    let kv: std::sync::Arc<dyn leaseway_store::Kv> = etcd.clone();
     let (server, car) = fake_car_at(0.6, 0.3);
     let mut agent = agent_for(&server, &kv);
+    etcd.set_retry_budget(Duration::from_millis(300));
     for _ in 0..3 {
         assert!(matches!(agent.tick(), Tick::Drove(..)), "a good car drives");
         std::thread::sleep(Duration::from_millis(50));

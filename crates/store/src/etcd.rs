@@ -31,8 +31,8 @@ pub struct EtcdKv {
     current: std::sync::atomic::AtomicUsize,
     endpoints: Vec<String>,
     outages: std::sync::Mutex<Outages>,
-    /// How long one request keeps trying ([`RETRY_BUDGET`] unless told).
-    budget: Duration,
+    /// How long one request keeps trying, ms ([`RETRY_BUDGET`] unless told).
+    budget_ms: std::sync::atomic::AtomicU64,
 }
 
 /// One member's endpoint and its client, once connected.
@@ -97,15 +97,22 @@ impl EtcdKv {
             current: std::sync::atomic::AtomicUsize::new(first),
             endpoints: endpoints.to_vec(),
             outages: Default::default(),
-            budget: RETRY_BUDGET,
+            budget_ms: std::sync::atomic::AtomicU64::new(RETRY_BUDGET.as_millis() as u64),
         })
     }
 
-    /// The same, each request giving up after `budget` (a physical car's agent, which
-    /// must command its car every period, stops the car instead of waiting out an election).
-    pub fn with_retry_budget(mut self, budget: Duration) -> EtcdKv {
-        self.budget = budget;
-        self
+    /// From now on each request gives up after `budget` (a physical car's agent, which
+    /// must command its car every period, stops the car instead of waiting out an
+    /// election; its set-up waits as long as a run's).
+    pub fn set_retry_budget(&self, budget: Duration) {
+        self.budget_ms.store(
+            budget.as_millis() as u64,
+            std::sync::atomic::Ordering::Relaxed,
+        );
+    }
+
+    fn budget(&self) -> Duration {
+        Duration::from_millis(self.budget_ms.load(std::sync::atomic::Ordering::Relaxed))
     }
 
     /// Member `i`'s client, connecting to it if need be.
@@ -131,12 +138,13 @@ impl EtcdKv {
     {
         use std::sync::atomic::Ordering;
         let began = Instant::now();
+        let budget = self.budget();
         let mut wait = FIRST_BACKOFF;
         let mut failures = 0u64;
         loop {
             let i = self.current.load(Ordering::Relaxed);
             let r = self.rt.block_on(async {
-                let limit = REQUEST_TIMEOUT.min(self.budget);
+                let limit = REQUEST_TIMEOUT.min(budget);
                 let tried = async {
                     let c = self.client(i).await?;
                     f(c).await
@@ -163,13 +171,13 @@ impl EtcdKv {
             if failures == 1 || failures.is_power_of_two() {
                 tracing::warn!(member = %m, op = what, failures, error = %e, "etcd request failed; trying the next member");
             }
-            if began.elapsed() >= self.budget {
+            if began.elapsed() >= budget {
                 self.note_outage(failures, began.elapsed());
                 return Err(StoreError::Unavailable {
                     endpoint: self.endpoints.join(","),
                     why: format!(
                         "{what}: no member answered within {:.1} s ({failures} tries; last, {m}: {e})",
-                        self.budget.as_secs_f64()
+                        budget.as_secs_f64()
                     ),
                 });
             }
