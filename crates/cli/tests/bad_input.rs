@@ -456,14 +456,14 @@ fn junk_and_forged_values_written_mid_run_are_quarantined_and_the_run_finishes()
 #[test]
 fn an_agent_without_a_run_says_what_it_waits_for() {
     let etcd = leaseway_store::EtcdServer::start().expect("etcd (scripts/setup.sh)");
-    let emulator = std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
+    let mut emulator = std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
         .args(["qcar-emulator", "--http", "127.0.0.1:0", "--duration", "30"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
     // Its HTTP address, from its first line.
-    let mut out = std::io::BufReader::new(emulator.stdout.unwrap());
+    let mut out = std::io::BufReader::new(emulator.stdout.take().unwrap());
     let mut line = String::new();
     std::io::BufRead::read_line(&mut out, &mut line).unwrap();
     let http = line
@@ -485,6 +485,8 @@ fn an_agent_without_a_run_says_what_it_waits_for() {
         "--report",
         tmp("agent-alone").join("agent.json").to_str().unwrap(),
     ]);
+    let _ = emulator.kill();
+    let _ = emulator.wait();
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(
