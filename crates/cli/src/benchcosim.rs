@@ -30,6 +30,7 @@ pub fn run(
             kind: store,
             etcd: vec![],
             etcd_members: 1,
+            auth: Default::default(),
             prefix: "/leaseway-bench".into(),
             fresh: true,
             reuse: false,

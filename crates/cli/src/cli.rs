@@ -81,6 +81,40 @@ pub enum Command {
     CarKey(CarKeyArgs),
 }
 
+/// An etcd user, for an etcd with authentication on.
+#[derive(Args, Debug, Clone, Default)]
+pub struct EtcdAuthArgs {
+    /// The etcd user to act as.
+    #[arg(
+        long,
+        value_name = "USER",
+        env = "LEASEWAY_ETCD_USER",
+        requires = "etcd_password_file"
+    )]
+    pub etcd_user: Option<String>,
+    /// A file whose first line is that user's password (never given on the command line,
+    /// never printed).
+    #[arg(
+        long,
+        value_name = "FILE",
+        env = "LEASEWAY_ETCD_PASSWORD_FILE",
+        requires = "etcd_user"
+    )]
+    pub etcd_password_file: Option<PathBuf>,
+}
+
+impl EtcdAuthArgs {
+    /// The credentials to connect with, if a user is given.
+    pub fn credentials(&self) -> anyhow::Result<Option<leaseway_store::Credentials>> {
+        match (&self.etcd_user, &self.etcd_password_file) {
+            (Some(u), Some(f)) => leaseway_store::Credentials::from_file(u, f)
+                .map(Some)
+                .map_err(|e| anyhow::anyhow!("--etcd-password-file {e}")),
+            _ => Ok(None),
+        }
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct CarKeyArgs {
     /// Where to write the key.
@@ -107,6 +141,8 @@ pub struct AgentArgs {
     /// etcd endpoints.
     #[arg(long, value_delimiter = ',', default_value = "http://127.0.0.1:2379")]
     pub etcd: Vec<String>,
+    #[command(flatten)]
+    pub auth: EtcdAuthArgs,
     /// Key prefix of the intersection (leaseway run prints it: /leaseway/SCENARIO/RUN).
     #[arg(long, default_value = "/leaseway")]
     pub prefix: String,
@@ -522,6 +558,8 @@ pub struct StoreArgs {
     /// starting one.
     #[arg(long, value_delimiter = ',')]
     pub etcd: Vec<String>,
+    #[command(flatten)]
+    pub auth: EtcdAuthArgs,
     /// Without --etcd: how many etcd members to start (3 rides out one member's loss).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=7), conflicts_with = "etcd")]
     pub etcd_members: u8,

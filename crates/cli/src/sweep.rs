@@ -223,6 +223,7 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
                 kind: StoreKind::Memory,
                 etcd: vec![],
                 etcd_members: 1,
+                auth: Default::default(),
                 prefix: "/leaseway".into(),
                 fresh: false,
                 reuse: false,

@@ -495,3 +495,58 @@ fn an_agent_without_a_run_says_what_it_waits_for() {
         "{t}"
     );
 }
+
+#[test]
+fn an_etcd_with_authentication_on_is_joined_as_its_user_and_refuses_anyone_else() {
+    let etcd = leaseway_store::EtcdServer::start().expect("etcd (scripts/setup.sh)");
+    // etcdctl beside the etcd leaseway starts.
+    let bin = std::path::PathBuf::from(leaseway_store::etcd_binary());
+    let ctl = bin
+        .parent()
+        .map(|d| d.join("etcdctl"))
+        .filter(|p| p.is_file())
+        .unwrap_or_else(|| "etcdctl".into());
+    let etcdctl = |args: &[&str]| {
+        let o = std::process::Command::new(&ctl)
+            .args(["--endpoints", &etcd.client_url])
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "etcdctl {args:?}: {}", text(&o));
+    };
+    etcdctl(&["user", "add", "root:s3cret"]);
+    etcdctl(&["user", "grant-role", "root", "root"]);
+    etcdctl(&["auth", "enable"]);
+    let d = tmp("etcd-auth");
+    let password = d.join("password");
+    std::fs::write(&password, "s3cret\n").unwrap();
+    let f = scenario("paper-1-efficiency");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            f.to_str().unwrap(),
+            "--etcd",
+            &etcd.client_url,
+            "--fresh",
+            "--out",
+            d.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        leaseway(&args)
+    };
+    let anonymous = run(&[]);
+    assert_eq!(anonymous.status.code(), Some(2), "{}", text(&anonymous));
+    assert!(
+        text(&anonymous).contains("refused") && text(&anonymous).contains("--etcd-user"),
+        "{}",
+        text(&anonymous)
+    );
+    let o = run(&[
+        "--etcd-user",
+        "root",
+        "--etcd-password-file",
+        password.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(!text(&o).contains("s3cret"), "the password was printed");
+}

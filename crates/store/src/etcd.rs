@@ -30,6 +30,7 @@ pub struct EtcdKv {
     /// The member requests go to.
     current: std::sync::atomic::AtomicUsize,
     endpoints: Vec<String>,
+    creds: Option<Credentials>,
     outages: std::sync::Mutex<Outages>,
     /// How long one request keeps trying, ms ([`RETRY_BUDGET`] unless told).
     budget_ms: std::sync::atomic::AtomicU64,
@@ -54,16 +55,67 @@ pub fn shared_runtime() -> Result<Arc<Runtime>, StoreError> {
         })
 }
 
-fn options() -> etcd_client::ConnectOptions {
-    etcd_client::ConnectOptions::new()
+/// An etcd user and its password (for an etcd with authentication on). Its `Debug`
+/// shows the user only.
+#[derive(Clone)]
+pub struct Credentials {
+    /// The user.
+    pub user: String,
+    /// Its password.
+    pub password: String,
+}
+
+impl std::fmt::Debug for Credentials {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Credentials({}, password hidden)", self.user)
+    }
+}
+
+impl Credentials {
+    /// `user` with the password in the first line of `file` (a file, not an argument:
+    /// command lines are visible to every user of the machine).
+    pub fn from_file(user: &str, file: &std::path::Path) -> Result<Credentials, String> {
+        let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
+        let password = text.lines().next().unwrap_or_default().to_string();
+        if password.is_empty() {
+            return Err(format!("{}: no password in its first line", file.display()));
+        }
+        Ok(Credentials {
+            user: user.to_string(),
+            password,
+        })
+    }
+}
+
+fn options(creds: Option<&Credentials>) -> etcd_client::ConnectOptions {
+    let o = etcd_client::ConnectOptions::new()
         .with_connect_timeout(REQUEST_TIMEOUT)
-        .with_timeout(REQUEST_TIMEOUT)
+        .with_timeout(REQUEST_TIMEOUT);
+    match creds {
+        Some(c) => o.with_user(c.user.clone(), c.password.clone()),
+        None => o,
+    }
+}
+
+/// gRPC codes that no retry changes: the request itself is refused.
+fn refused(e: &etcd_client::Error) -> bool {
+    // InvalidArgument ("user name is empty"), PermissionDenied, Unauthenticated.
+    matches!(e, etcd_client::Error::GRpcStatus(s) if matches!(s.code() as i32, 3 | 7 | 16))
 }
 
 impl EtcdKv {
     /// Connects to `endpoints` (e.g. `http://127.0.0.1:2379`, one per member): at least
     /// one must answer now; the others are connected to when first needed.
     pub fn connect(rt: Arc<Runtime>, endpoints: &[String]) -> Result<EtcdKv, StoreError> {
+        EtcdKv::connect_as(rt, endpoints, None)
+    }
+
+    /// As [`EtcdKv::connect`], as `creds`' user.
+    pub fn connect_as(
+        rt: Arc<Runtime>,
+        endpoints: &[String],
+        creds: Option<Credentials>,
+    ) -> Result<EtcdKv, StoreError> {
         let members: Vec<Member> = endpoints
             .iter()
             .map(|e| Member {
@@ -74,10 +126,19 @@ impl EtcdKv {
         let mut why = Vec::new();
         let mut first = None;
         for (i, m) in members.iter().enumerate() {
-            match rt.block_on(Client::connect([m.endpoint.as_str()], Some(options()))) {
+            match rt.block_on(Client::connect(
+                [m.endpoint.as_str()],
+                Some(options(creds.as_ref())),
+            )) {
                 Ok(c) => {
                     *m.client.blocking_lock() = Some(c);
                     first.get_or_insert(i);
+                }
+                Err(e) if refused(&e) => {
+                    return Err(StoreError::Refused {
+                        endpoint: m.endpoint.clone(),
+                        why: e.to_string(),
+                    })
                 }
                 Err(e) => why.push(format!("{}: {e}", m.endpoint)),
             }
@@ -96,6 +157,7 @@ impl EtcdKv {
             members,
             current: std::sync::atomic::AtomicUsize::new(first),
             endpoints: endpoints.to_vec(),
+            creds,
             outages: Default::default(),
             budget_ms: std::sync::atomic::AtomicU64::new(RETRY_BUDGET.as_millis() as u64),
         })
@@ -121,7 +183,11 @@ impl EtcdKv {
         if let Some(c) = held.as_ref() {
             return Ok(c.clone());
         }
-        let c = Client::connect([self.members[i].endpoint.as_str()], Some(options())).await?;
+        let c = Client::connect(
+            [self.members[i].endpoint.as_str()],
+            Some(options(self.creds.as_ref())),
+        )
+        .await?;
         *held = Some(c.clone());
         Ok(c)
     }
@@ -163,6 +229,12 @@ impl EtcdKv {
                         self.note_outage(failures, began.elapsed());
                     }
                     return Ok(v);
+                }
+                Err(e) if refused(&e) => {
+                    return Err(StoreError::Refused {
+                        endpoint: self.members[i].endpoint.clone(),
+                        why: format!("{what}: {e}"),
+                    })
                 }
                 Err(e) => e,
             };

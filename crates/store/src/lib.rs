@@ -12,7 +12,7 @@ mod table;
 mod watch;
 
 pub use cluster::EtcdCluster;
-pub use etcd::{etcd_binary, shared_runtime, EtcdKv, EtcdServer};
+pub use etcd::{etcd_binary, shared_runtime, Credentials, EtcdKv, EtcdServer};
 pub use kv::{Guard, KeyValue, Kv, Outages, WatchEvent};
 pub use memory::MemoryKv;
 pub use quarantine::{Screen, StoreFault};
@@ -38,6 +38,14 @@ pub enum StoreError {
     Decode {
         /// The key.
         key: String,
+        /// Why.
+        why: String,
+    },
+    /// etcd refused the request itself (authentication, permission): no retry helps.
+    #[error("etcd at {endpoint} refused: {why} (an etcd with authentication on wants --etcd-user and --etcd-password-file)")]
+    Refused {
+        /// Where.
+        endpoint: String,
         /// Why.
         why: String,
     },
