@@ -503,10 +503,17 @@ impl Agent {
             })
             .collect();
         let traffic = if period.wants_surroundings() {
-            self.traffic(t, pos).unwrap_or_else(|e| {
-                self.fault("store", &format!("reading traffic: {e}"));
-                Vec::new()
-            })
+            match self.traffic(t, pos) {
+                Ok(tr) => tr,
+                // Without the co-simulation's traffic it would decide blind to the
+                // non-V2V cars and pedestrians: it stops instead (and, the store being
+                // down, spends no more of the period on it).
+                Err(e) => {
+                    self.fault("store", &format!("reading traffic: {e}"));
+                    self.stop_car();
+                    return Tick::Fault(LinkError::Unreachable(e.to_string()));
+                }
+            }
         } else {
             Vec::new()
         };
