@@ -427,6 +427,16 @@ fn junk_and_forged_values_written_mid_run_are_quarantined_and_the_run_finishes()
         r#"{{"block":"{name}","leases":[{{"owner":"intruder","kind":"v2v","start":0,"end":1000000000000,"committed":true}}]}}"#
     );
     kv.put(&other, forged.as_bytes()).unwrap();
+    // And a lease that passes every check but names no car of the run.
+    let third = [format!("{ix_prefix}/g2_2"), format!("{ix_prefix}/g3_3")]
+        .into_iter()
+        .find(|k| *k != first.key && *k != other)
+        .unwrap();
+    let name3 = third.rsplit('/').next().unwrap();
+    let plausible = format!(
+        r#"{{"block":"{name3}","leases":[{{"owner":"stranger","kind":"v2v","start":0,"end":3000000,"committed":true}}]}}"#
+    );
+    kv.put(&third, plausible.as_bytes()).unwrap();
     let o = child.wait_with_output().unwrap();
     let t = text(&o);
     assert!(!t.contains("panicked"), "{t}");
@@ -443,14 +453,27 @@ fn junk_and_forged_values_written_mid_run_are_quarantined_and_the_run_finishes()
             .unwrap_or_else(|| panic!("no fault for {key}: {faults:?}"));
         assert!(f["repaired_at"].is_i64(), "{f}");
     }
+    let evicted = faults
+        .iter()
+        .find(|f| f["key"] == third.as_str())
+        .unwrap_or_else(|| panic!("no fault for {third}: {faults:?}"));
+    assert!(
+        evicted["why"]
+            .as_str()
+            .unwrap()
+            .contains("stranger, no car of this run"),
+        "{evicted}"
+    );
+    assert!(evicted["repaired_at"].is_i64(), "{evicted}");
     assert!(t.contains("could not be trusted"), "{t}");
     assert_eq!(r["collisions"], 0, "{t}");
     assert_eq!(r["leases"]["overlaps"], 0, "{t}");
     // The intruder's lease is gone from the table the run left.
     let (kvs, _) = kv.get_prefix(prefix).unwrap();
-    assert!(kvs
-        .iter()
-        .all(|k| !String::from_utf8_lossy(&k.value).contains("intruder")));
+    assert!(kvs.iter().all(|k| {
+        let v = String::from_utf8_lossy(&k.value);
+        !v.contains("intruder") && !v.contains("stranger")
+    }));
 }
 
 #[test]

@@ -395,10 +395,26 @@ impl<'a> CoSim<'a> {
 
     /// The run keeps the table: a block quarantined since the last step (a value that
     /// could not be trusted) gets the leases last read there back, guarded.
+    /// And a connected car's lease that names no car of this run (only a forger writes
+    /// one) is removed.
     fn repair_table(&mut self, d: &mut StepData) -> Result<(), RunError> {
         if let Some(t) = self
             .store
             .repair(&mut self.table_watch, &mut self.tally.ops)
+            .map_err(self.store_err())?
+        {
+            d.table = Some(t);
+        }
+        if !self.leaseway {
+            return Ok(());
+        }
+        let (tracked, physical) = (&self.tracked, &self.sc.physical);
+        let known = |o: &ParticipantId| {
+            tracked.contains_key(o.as_str()) || physical.iter().any(|p| p.id == o.as_str())
+        };
+        if let Some(t) = self
+            .store
+            .evict_strangers(&mut self.table_watch, &mut self.tally.ops, known)
             .map_err(self.store_err())?
         {
             d.table = Some(t);

@@ -350,6 +350,66 @@ impl LeaseStore {
         self.quarantine.lock().unwrap_or_else(|p| p.into_inner())
     }
 
+    /// Removes every lease of a connected car that `known` does not name (a lease only a
+    /// forger could have written: the process that keeps the table knows every car of its
+    /// run), in one guarded transaction; each block it changed recorded as a fault,
+    /// repaired at that write. The table as committed, or `None` when there was none.
+    pub fn evict_strangers(
+        &self,
+        watch: &mut Option<crate::TableWatch>,
+        ops: &mut OpCounts,
+        known: impl Fn(&leaseway_core::ParticipantId) -> bool,
+    ) -> Result<Option<LeaseTable>, StoreError> {
+        let stranger = |l: &leaseway_core::Lease| {
+            l.kind == leaseway_core::ParticipantKind::V2v
+                && !crate::quarantine::is_filler(l)
+                && !known(&l.owner)
+        };
+        let table = self.table_watched(watch, ops)?;
+        let found: Vec<(BlockId, i64, String)> = table
+            .blocks
+            .iter()
+            .enumerate()
+            .filter_map(|(i, bl)| {
+                let names: Vec<&str> = bl
+                    .leases
+                    .iter()
+                    .filter(|l| stranger(l))
+                    .map(|l| l.owner.as_str())
+                    .collect();
+                (!names.is_empty()).then(|| (BlockId(i as u16), bl.version, names.join(", ")))
+            })
+            .collect();
+        if found.is_empty() {
+            return Ok(None);
+        }
+        let new = self.update_watched(watch, 20, ops, |tb| {
+            for bl in &mut tb.blocks {
+                if bl.leases.iter().any(|l| stranger(l)) {
+                    bl.leases_mut().retain(|l| !stranger(l));
+                }
+            }
+        })?;
+        let mut quarantine = self.quarantine();
+        for (b, revision, names) in found {
+            let key = self.block_key(b).to_string();
+            quarantine.record(
+                &key,
+                revision,
+                format!("leases of {names}, no car of this run: removed"),
+            );
+            let at = new.block(b).version;
+            if let Some(f) = quarantine
+                .faults
+                .iter_mut()
+                .find(|f| f.key == key && f.revision == revision)
+            {
+                f.repaired_at = Some(at);
+            }
+        }
+        Ok(Some(new))
+    }
+
     /// Every value found untrustworthy so far, in the order found, with the write that
     /// replaced it where one has.
     pub fn faults(&self) -> Vec<StoreFault> {
