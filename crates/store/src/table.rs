@@ -385,7 +385,7 @@ impl LeaseStore {
         }
         let new = self.update_watched(watch, 20, ops, |tb| {
             for bl in &mut tb.blocks {
-                if bl.leases.iter().any(|l| stranger(l)) {
+                if bl.leases.iter().any(&stranger) {
                     bl.leases_mut().retain(|l| !stranger(l));
                 }
             }
