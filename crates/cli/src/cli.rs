@@ -101,17 +101,44 @@ pub struct EtcdAuthArgs {
         requires = "etcd_user"
     )]
     pub etcd_password_file: Option<PathBuf>,
+    /// TLS to etcd (`https://` endpoints): the CA that signed etcd's certificate (PEM;
+    /// `scripts/etcd-certs.sh DIR` makes a CA, a server and a client certificate).
+    #[arg(long, value_name = "FILE", env = "LEASEWAY_ETCD_CACERT")]
+    pub etcd_cacert: Option<PathBuf>,
+    /// With --etcd-cacert: this client's certificate, for an etcd with `--client-cert-auth`.
+    #[arg(long, value_name = "FILE", env = "LEASEWAY_ETCD_CERT", requires_all = ["etcd_key", "etcd_cacert"])]
+    pub etcd_cert: Option<PathBuf>,
+    /// Its key (PEM).
+    #[arg(
+        long,
+        value_name = "FILE",
+        env = "LEASEWAY_ETCD_KEY",
+        requires = "etcd_cert"
+    )]
+    pub etcd_key: Option<PathBuf>,
 }
 
 impl EtcdAuthArgs {
-    /// The credentials to connect with, if a user is given.
-    pub fn credentials(&self) -> anyhow::Result<Option<leaseway_store::Credentials>> {
-        match (&self.etcd_user, &self.etcd_password_file) {
-            (Some(u), Some(f)) => leaseway_store::Credentials::from_file(u, f)
-                .map(Some)
-                .map_err(|e| anyhow::anyhow!("--etcd-password-file {e}")),
-            _ => Ok(None),
-        }
+    /// The user and TLS to connect with.
+    pub fn access(&self) -> anyhow::Result<leaseway_store::Access> {
+        let user = match (&self.etcd_user, &self.etcd_password_file) {
+            (Some(u), Some(f)) => Some(
+                leaseway_store::Credentials::from_file(u, f)
+                    .map_err(|e| anyhow::anyhow!("--etcd-password-file {e}"))?,
+            ),
+            _ => None,
+        };
+        let tls = match &self.etcd_cacert {
+            Some(ca) => Some(
+                leaseway_store::Tls::from_files(
+                    ca,
+                    self.etcd_cert.as_deref().zip(self.etcd_key.as_deref()),
+                )
+                .map_err(|e| anyhow::anyhow!("etcd TLS: {e}"))?,
+            ),
+            None => None,
+        };
+        Ok(leaseway_store::Access { user, tls })
     }
 }
 

@@ -34,7 +34,7 @@ pub fn agent(a: AgentArgs) -> Result<std::process::ExitCode> {
     );
     let link = car_link(&a)?;
     let etcd = Arc::new(
-        EtcdKv::connect_as(shared_runtime()?, &a.etcd, a.auth.credentials()?)
+        EtcdKv::connect_as(shared_runtime()?, &a.etcd, a.auth.access()?)
             .with_context(|| format!("connecting to etcd at {}", a.etcd.join(",")))?,
     );
     let kv: Arc<dyn leaseway_store::Kv> = etcd.clone();

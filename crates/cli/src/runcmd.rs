@@ -45,7 +45,7 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
                 server = Some(s);
                 u
             };
-            let kv = EtcdKv::connect_as(shared_runtime()?, &urls, a.auth.credentials()?)
+            let kv = EtcdKv::connect_as(shared_runtime()?, &urls, a.auth.access()?)
                 .with_context(|| format!("connecting to etcd at {}", urls.join(",")))?;
             Store {
                 kv: Arc::new(kv),

@@ -573,3 +573,91 @@ fn an_etcd_with_authentication_on_is_joined_as_its_user_and_refuses_anyone_else(
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     assert!(!text(&o).contains("s3cret"), "the password was printed");
 }
+
+#[test]
+fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
+    let d = tmp("etcd-tls");
+    let certs = d.join("certs");
+    let made = std::process::Command::new("bash")
+        .arg(repo().join("scripts/etcd-certs.sh"))
+        .arg(&certs)
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", text(&made));
+    let port = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    };
+    let (cp, pp) = (port(), port());
+    let url = format!("https://127.0.0.1:{cp}");
+    let peer = format!("http://127.0.0.1:{pp}");
+    let c = |f: &str| certs.join(f).to_str().unwrap().to_string();
+    let mut etcd = std::process::Command::new(leaseway_store::etcd_binary())
+        .args([
+            "--name",
+            "tls",
+            "--data-dir",
+            d.join("data").to_str().unwrap(),
+        ])
+        .args([
+            "--listen-client-urls",
+            &url,
+            "--advertise-client-urls",
+            &url,
+        ])
+        .args([
+            "--listen-peer-urls",
+            &peer,
+            "--initial-advertise-peer-urls",
+            &peer,
+        ])
+        .args(["--initial-cluster", &format!("tls={peer}")])
+        .args([
+            "--cert-file",
+            &c("server.pem"),
+            "--key-file",
+            &c("server.key"),
+        ])
+        .args(["--trusted-ca-file", &c("ca.pem"), "--client-cert-auth"])
+        .args(["--log-level", "error"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    assert!(
+        wait_for(|| std::net::TcpStream::connect(("127.0.0.1", cp)).is_ok()),
+        "etcd over TLS did not start"
+    );
+    let f = scenario("paper-1-efficiency");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            f.to_str().unwrap(),
+            "--etcd",
+            &url,
+            "--fresh",
+            "--out",
+            d.to_str().unwrap(),
+            "--etcd-cacert",
+        ];
+        let ca = c("ca.pem");
+        args.push(&ca);
+        args.extend_from_slice(extra);
+        leaseway(&args)
+    };
+    let without = run(&[]);
+    let (cert, key) = (c("client.pem"), c("client.key"));
+    let with = run(&["--etcd-cert", &cert, "--etcd-key", &key]);
+    let _ = etcd.kill();
+    let _ = etcd.wait();
+    assert_eq!(without.status.code(), Some(2), "{}", text(&without));
+    assert!(
+        text(&without).contains("refused") && text(&without).contains("--etcd-cert"),
+        "{}",
+        text(&without)
+    );
+    assert_eq!(with.status.code(), Some(0), "{}", text(&with));
+}

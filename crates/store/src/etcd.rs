@@ -30,7 +30,7 @@ pub struct EtcdKv {
     /// The member requests go to.
     current: std::sync::atomic::AtomicUsize,
     endpoints: Vec<String>,
-    creds: Option<Credentials>,
+    access: Access,
     outages: std::sync::Mutex<Outages>,
     /// How long one request keeps trying, ms ([`RETRY_BUDGET`] unless told).
     budget_ms: std::sync::atomic::AtomicU64,
@@ -87,34 +87,95 @@ impl Credentials {
     }
 }
 
-fn options(creds: Option<&Credentials>) -> etcd_client::ConnectOptions {
-    let o = etcd_client::ConnectOptions::new()
-        .with_connect_timeout(REQUEST_TIMEOUT)
-        .with_timeout(REQUEST_TIMEOUT);
-    match creds {
-        Some(c) => o.with_user(c.user.clone(), c.password.clone()),
-        None => o,
+/// TLS to etcd: the CA that signed its certificate, and this client's certificate and
+/// key where etcd asks for one (`--client-cert-auth`). PEM files.
+#[derive(Clone)]
+pub struct Tls {
+    ca: Vec<u8>,
+    identity: Option<(Vec<u8>, Vec<u8>)>,
+}
+
+impl std::fmt::Debug for Tls {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Tls(client certificate: {})", self.identity.is_some())
     }
 }
 
-/// gRPC codes that no retry changes: the request itself is refused.
+impl Tls {
+    /// From PEM files: the CA, and the client's certificate and key (both or neither).
+    pub fn from_files(
+        ca: &std::path::Path,
+        identity: Option<(&std::path::Path, &std::path::Path)>,
+    ) -> Result<Tls, String> {
+        let read =
+            |p: &std::path::Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
+        Ok(Tls {
+            ca: read(ca)?,
+            identity: match identity {
+                Some((cert, key)) => Some((read(cert)?, read(key)?)),
+                None => None,
+            },
+        })
+    }
+}
+
+/// How to reach an etcd that asks for more than a connection: a user, TLS, or both.
+#[derive(Clone, Debug, Default)]
+pub struct Access {
+    /// The user to act as.
+    pub user: Option<Credentials>,
+    /// TLS (endpoints then are `https://`).
+    pub tls: Option<Tls>,
+}
+
+fn options(access: &Access) -> etcd_client::ConnectOptions {
+    let mut o = etcd_client::ConnectOptions::new()
+        .with_connect_timeout(REQUEST_TIMEOUT)
+        .with_timeout(REQUEST_TIMEOUT);
+    if let Some(c) = &access.user {
+        o = o.with_user(c.user.clone(), c.password.clone());
+    }
+    if let Some(t) = &access.tls {
+        let mut tls = etcd_client::TlsOptions::new()
+            .ca_certificate(etcd_client::Certificate::from_pem(&t.ca));
+        if let Some((cert, key)) = &t.identity {
+            tls = tls.identity(etcd_client::Identity::from_pem(cert, key));
+        }
+        o = o.with_tls(tls);
+    }
+    o
+}
+
+/// Errors no retry changes: the request itself is refused.
 fn refused(e: &etcd_client::Error) -> bool {
     // InvalidArgument ("user name is empty"), PermissionDenied, Unauthenticated.
-    matches!(e, etcd_client::Error::GRpcStatus(s) if matches!(s.code() as i32, 3 | 7 | 16))
+    let code =
+        matches!(e, etcd_client::Error::GRpcStatus(s) if matches!(s.code() as i32, 3 | 7 | 16));
+    // A TLS handshake etcd or we refused (no client certificate, an unknown CA): rustls
+    // says so only in the transport error's text.
+    let text = e.to_string();
+    code || [
+        "CertificateRequired",
+        "UnknownCA",
+        "BadCertificate",
+        "invalid peer certificate",
+    ]
+    .iter()
+    .any(|w| text.contains(w))
 }
 
 impl EtcdKv {
     /// Connects to `endpoints` (e.g. `http://127.0.0.1:2379`, one per member): at least
     /// one must answer now; the others are connected to when first needed.
     pub fn connect(rt: Arc<Runtime>, endpoints: &[String]) -> Result<EtcdKv, StoreError> {
-        EtcdKv::connect_as(rt, endpoints, None)
+        EtcdKv::connect_as(rt, endpoints, Access::default())
     }
 
-    /// As [`EtcdKv::connect`], as `creds`' user.
+    /// As [`EtcdKv::connect`], with `access`' user and TLS.
     pub fn connect_as(
         rt: Arc<Runtime>,
         endpoints: &[String],
-        creds: Option<Credentials>,
+        access: Access,
     ) -> Result<EtcdKv, StoreError> {
         let members: Vec<Member> = endpoints
             .iter()
@@ -128,7 +189,7 @@ impl EtcdKv {
         for (i, m) in members.iter().enumerate() {
             match rt.block_on(Client::connect(
                 [m.endpoint.as_str()],
-                Some(options(creds.as_ref())),
+                Some(options(&access)),
             )) {
                 Ok(c) => {
                     *m.client.blocking_lock() = Some(c);
@@ -157,7 +218,7 @@ impl EtcdKv {
             members,
             current: std::sync::atomic::AtomicUsize::new(first),
             endpoints: endpoints.to_vec(),
-            creds,
+            access,
             outages: Default::default(),
             budget_ms: std::sync::atomic::AtomicU64::new(RETRY_BUDGET.as_millis() as u64),
         })
@@ -185,7 +246,7 @@ impl EtcdKv {
         }
         let c = Client::connect(
             [self.members[i].endpoint.as_str()],
-            Some(options(self.creds.as_ref())),
+            Some(options(&self.access)),
         )
         .await?;
         *held = Some(c.clone());

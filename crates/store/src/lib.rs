@@ -12,7 +12,7 @@ mod table;
 mod watch;
 
 pub use cluster::EtcdCluster;
-pub use etcd::{etcd_binary, shared_runtime, Credentials, EtcdKv, EtcdServer};
+pub use etcd::{etcd_binary, shared_runtime, Access, Credentials, EtcdKv, EtcdServer, Tls};
 pub use kv::{Guard, KeyValue, Kv, Outages, WatchEvent};
 pub use memory::MemoryKv;
 pub use quarantine::{Screen, StoreFault};
@@ -42,7 +42,7 @@ pub enum StoreError {
         why: String,
     },
     /// etcd refused the request itself (authentication, permission): no retry helps.
-    #[error("etcd at {endpoint} refused: {why} (an etcd with authentication on wants --etcd-user and --etcd-password-file)")]
+    #[error("etcd at {endpoint} refused: {why} (an etcd with authentication on wants --etcd-user and --etcd-password-file; one over TLS --etcd-cacert, and with client certificates --etcd-cert and --etcd-key)")]
     Refused {
         /// Where.
         endpoint: String,
