@@ -246,22 +246,16 @@ fn wait_for(cond: impl Fn() -> bool) -> bool {
 #[test]
 fn sumo_dying_mid_run_is_reported_and_etcd_is_stopped() {
     let d = tmp("sumo-dies");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
-        .args([
-            "run",
-            scenario("city-60").to_str().unwrap(),
-            "--backend",
-            "traci",
-            "--duration",
-            "300",
-            "--out",
-            d.to_str().unwrap(),
-        ])
-        .current_dir(repo())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_leaseway(&[
+        "run",
+        scenario("city-60").to_str().unwrap(),
+        "--backend",
+        "traci",
+        "--duration",
+        "300",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
     let pid = child.id();
     // Wait for its SUMO (started with our output directory in its arguments), then kill it.
     let needle = d.join("tripinfo.xml").display().to_string();
@@ -387,33 +381,20 @@ fn junk_and_forged_values_written_mid_run_are_quarantined_and_the_run_finishes()
     )
     .unwrap();
     let d = tmp("junk-mid-run");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
-        .args([
-            "run",
-            scenario("city-60").to_str().unwrap(),
-            "--duration",
-            "60",
-            "--etcd",
-            &etcd.client_url,
-            "--out",
-            d.to_str().unwrap(),
-        ])
-        .current_dir(repo())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_leaseway(&[
+        "run",
+        scenario("city-60").to_str().unwrap(),
+        "--duration",
+        "60",
+        "--etcd",
+        &etcd.client_url,
+        "--out",
+        d.to_str().unwrap(),
+    ]);
     // Once the run has written its first lease, anyone with access to etcd writes junk
     // over that block and a lease "for ever" over another.
     let prefix = "/leaseway/city-60/lease-grid/lease/";
-    let first = (0..6000).find_map(|_| {
-        let (kvs, _) = kv.get_prefix(prefix).unwrap();
-        kvs.into_iter().next().or_else(|| {
-            std::thread::sleep(std::time::Duration::from_millis(20));
-            None
-        })
-    });
-    let first = first.expect("the run never wrote a lease");
+    let first = first_lease(std::slice::from_ref(&etcd.client_url));
     kv.put(&first.key, b"{\"block\": 3").unwrap();
     let (ix_prefix, _) = first.key.rsplit_once('/').unwrap();
     let forged_key = format!("{ix_prefix}/g0_0");

@@ -29,6 +29,36 @@ pub fn leaseway(args: &[&str]) -> Output {
         .expect("leaseway runs")
 }
 
+/// The real `leaseway` binary started with `args`, its output piped, not waited for.
+pub fn spawn_leaseway(args: &[&str]) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_leaseway"))
+        .args(args)
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("leaseway starts")
+}
+
+/// Waits (up to two minutes) until city-60's grid-lease run has committed a lease to the
+/// etcd at `urls` (it is under way); that lease's key and value.
+pub fn first_lease(urls: &[String]) -> leaseway_store::KeyValue {
+    use leaseway_store::Kv;
+    let kv =
+        leaseway_store::EtcdKv::connect(leaseway_store::shared_runtime().unwrap(), urls).unwrap();
+    (0..6000)
+        .find_map(|_| {
+            let (kvs, _) = kv
+                .get_prefix("/leaseway/city-60/lease-grid/lease/")
+                .unwrap();
+            kvs.into_iter().next().or_else(|| {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+                None
+            })
+        })
+        .expect("the run never committed a lease")
+}
+
 pub fn report(dir: &std::path::Path) -> serde_json::Value {
     let f = dir.join("report.json");
     serde_json::from_str(

@@ -6,44 +6,23 @@
 mod common;
 use common::*;
 use leaseway_store::{EtcdCluster, EtcdKv, Kv};
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::Duration;
 
 /// `leaseway run city-60` for 60 s against `urls` (the first is the member its requests
 /// go to first), output in `d`.
 fn run(urls: &[String], d: &std::path::Path) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_leaseway"))
-        .args([
-            "run",
-            scenario("city-60").to_str().unwrap(),
-            "--duration",
-            "60",
-            "--etcd",
-            &urls.join(","),
-            "--fresh",
-            "--out",
-            d.to_str().unwrap(),
-        ])
-        .current_dir(repo())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
-/// Waits (up to two minutes) until the run has committed a lease: it is under way.
-fn wait_for_first_lease(urls: &[String]) {
-    let kv = EtcdKv::connect(leaseway_store::shared_runtime().unwrap(), urls).unwrap();
-    let under_way = (0..6000).any(|_| {
-        let (kvs, _) = kv
-            .get_prefix("/leaseway/city-60/lease-grid/lease/")
-            .unwrap();
-        !kvs.is_empty() || {
-            std::thread::sleep(Duration::from_millis(20));
-            false
-        }
-    });
-    assert!(under_way, "the run never committed a lease");
+    spawn_leaseway(&[
+        "run",
+        scenario("city-60").to_str().unwrap(),
+        "--duration",
+        "60",
+        "--etcd",
+        &urls.join(","),
+        "--fresh",
+        "--out",
+        d.to_str().unwrap(),
+    ])
 }
 
 /// The run ended with its report, safely; the report.
@@ -95,7 +74,7 @@ fn the_leader_killed_mid_run() {
     let urls = first(&c.client_urls(), leader);
     let d = tmp("leader-killed");
     let child = run(&urls, &d);
-    wait_for_first_lease(&urls);
+    first_lease(&urls);
     c.kill(leader);
     let r = finished_safely(child, &d);
     the_store_failed_over(&r);
@@ -109,7 +88,7 @@ fn a_follower_killed_mid_run() {
     let urls = first(&c.client_urls(), follower);
     let d = tmp("follower-killed");
     let child = run(&urls, &d);
-    wait_for_first_lease(&urls);
+    first_lease(&urls);
     c.kill(follower);
     let r = finished_safely(child, &d);
     the_store_failed_over(&r);
@@ -121,7 +100,7 @@ fn a_member_paused_mid_run() {
     let urls = c.client_urls();
     let d = tmp("member-paused");
     let child = run(&urls, &d);
-    wait_for_first_lease(&urls);
+    first_lease(&urls);
     c.pause(0);
     // Paused until the run has moved its requests to another member and gone on.
     let kv = EtcdKv::connect(leaseway_store::shared_runtime().unwrap(), &urls[1..]).unwrap();
@@ -157,7 +136,7 @@ fn a_single_etcd_restarted_mid_run() {
     let urls = c.client_urls();
     let d = tmp("single-restart");
     let child = run(&urls, &d);
-    wait_for_first_lease(&urls);
+    first_lease(&urls);
     c.kill(0);
     c.restart(0).unwrap();
     let r = finished_safely(child, &d);
