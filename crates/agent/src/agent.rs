@@ -55,6 +55,8 @@ impl SpeedCommand {
             SpeedCommand::Emergency(cmd.speed)
         } else if cmd.reason == Reason::Cruise {
             SpeedCommand::Cruise
+        } else if cmd.reason == Reason::Queued {
+            SpeedCommand::AtMost(cmd.speed)
         } else {
             SpeedCommand::Follow(cmd.speed)
         }
@@ -179,13 +181,13 @@ impl LeaseAgent {
     }
 
     /// Places the car on its path at `now`: `None` when no path of its movement fits
-    /// where it is. `queued`: another car is ahead of it in its approach lane.
+    /// where it is. `ahead`: the car directly ahead of it in its approach lane, if any.
     pub fn place(
         &mut self,
         sched: &Scheduler,
         now: Time,
         fix: Fix,
-        queued: bool,
+        ahead: Option<&ParticipantId>,
     ) -> Option<Period> {
         let ix = sched.intersection();
         let approach = *self.approach.get_or_insert_with(|| approach_of(fix.dir));
@@ -205,7 +207,7 @@ impl LeaseAgent {
             _ => project(ix, path, fix.pos),
         };
         Some(period_at(
-            sched, &self.id, now, fix, path, s_measured, queued,
+            sched, &self.id, now, fix, path, s_measured, ahead,
         ))
     }
 
@@ -230,7 +232,7 @@ impl LeaseAgent {
             fix,
             period.path,
             period.s_measured,
-            period.queued,
+            period.me.follows.as_ref(),
         )
     }
 
@@ -310,7 +312,7 @@ fn period_at(
     fix: Fix,
     path: PathId,
     s_measured: f64,
-    queued: bool,
+    ahead: Option<&ParticipantId>,
 ) -> Period {
     let s_own = fix.s.unwrap_or(s_measured);
     // Where it is now: a reading `now - at` old is dead-reckoned forward.
@@ -326,6 +328,7 @@ fn period_at(
         s: s_now,
         speed: fix.speed,
         seen_at: None,
+        follows: ahead.cloned(),
     };
     let phase = sched.phase(&me);
     // The published record says where the car was at `at`, so its stage is that
@@ -340,11 +343,14 @@ fn period_at(
         .iter()
         .map(|b| b.s_enter)
         .fold(f64::INFINITY, f64::min);
-    // Queued behind another car in its lane it cannot enter before that car, so a
-    // lease of its own now would be out of order (FCFS by arrival would hand it a
-    // slot its leader blocks): it follows, and applies once it is first.
+    // Queued behind another car in its lane it cannot enter before that car. Where the
+    // scheduler forms platoons it applies for an entry behind that car's; elsewhere a
+    // lease of its own now would be out of order (FCFS by arrival would hand it a slot
+    // its leader blocks): it follows, and applies once it is first.
+    let queued = ahead.is_some();
     let far = phase == Phase::Planning
-        && (queued || zone_start - s_measured > sched.config().apply_distance * 1.25);
+        && ((queued && !sched.platoons())
+            || zone_start - s_measured > sched.config().apply_distance * 1.25);
     Period {
         now,
         fix,

@@ -122,6 +122,10 @@ pub struct SchedulerOverrides {
     pub max_priority_window_ms: Option<i64>,
     /// Bring a lease forward only if it gains more than this, ms (default 100).
     pub bring_forward_min_gain_ms: Option<i64>,
+    /// Platoons: a car queued behind a connected car applies for an entry at least this
+    /// long after that car's, ms; 0 turns them off (a queued car applies once first in
+    /// its lane). Default: off.
+    pub platoon_headway_ms: Option<i64>,
 }
 
 impl SchedulerOverrides {
@@ -142,6 +146,9 @@ impl SchedulerOverrides {
             &mut cfg.bring_forward_min_gain,
             self.bring_forward_min_gain_ms,
         );
+        if let Some(ms) = self.platoon_headway_ms {
+            cfg.platoon_headway = (ms > 0).then_some(Dur::ms(ms));
+        }
         cfg
     }
 }

@@ -40,6 +40,7 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
             s,
             speed,
             seen_at: Some((o.pos, o.dir)),
+            follows: None,
         });
     };
     match (o.kind, o.obstacle) {

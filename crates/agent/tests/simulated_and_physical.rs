@@ -55,7 +55,7 @@ fn run(make: impl Fn(&str, Approach) -> LeaseAgent) -> Vec<Out> {
                 at: Time::from_secs(now.secs() - 0.05),
                 s: None,
             };
-            let period = agent.place(&sched, now, fix, false).expect("on its path");
+            let period = agent.place(&sched, now, fix, None).expect("on its path");
             let perceived: [Perceived; 0] = [];
             let ready = agent.ready(&sched, &period, &perceived, &[]);
             let command = match &ready.next {

@@ -45,6 +45,7 @@ fn decision_bench() -> Result<()> {
             s: 30.0 + (i as f64 * 1.7) % 110.0,
             speed: 10.0,
             seen_at: None,
+            follows: None,
         })
         .collect();
     let mut table = LeaseTable::new(ix.blocks.len());

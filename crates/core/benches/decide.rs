@@ -40,6 +40,7 @@ fn setup() -> (Scheduler, Vec<Participant>, LeaseTable) {
             s,
             speed,
             seen_at: None,
+            follows: None,
         });
     }
     // Warm the table: a few steps so that leases exist.

@@ -77,6 +77,13 @@ pub struct SchedulerConfig {
     /// Acceleration assumed for when a non-V2V car will be off a block, m/s^2 (0: it
     /// keeps its speed). Re-estimated every step it is seen.
     pub non_v2v_exit_accel: f64,
+    /// A car queued behind a connected car in its lane applies too, for an entry at least
+    /// this long after that car's (a car-following headway): the queue leaves as a
+    /// platoon at speed instead of one standing start at a time. `None` (the default): a
+    /// queued car applies only once it is first in its lane. SUMO's drivers (tau 1 s, a
+    /// 2.5 m gap, 5 m cars) follow at 1.5 s at the city's speed limit.
+    #[serde(default)]
+    pub platoon_headway: Option<Dur>,
 }
 
 impl SchedulerConfig {
@@ -111,6 +118,7 @@ impl SchedulerConfig {
             },
             pedestrian_exit_speed: 0.1,
             non_v2v_exit_accel: 0.0,
+            platoon_headway: None,
         }
     }
 

@@ -63,6 +63,7 @@ impl PointMassWorld {
             s,
             speed,
             seen_at: None,
+            follows: None,
         };
         self.bodies.push(Body {
             p,

@@ -34,6 +34,7 @@ fn car(id: &str, ix: &Intersection, from: Approach, turn: Turn, s: f64, v: f64) 
         s,
         speed: v,
         seen_at: None,
+        follows: None,
     }
 }
 
@@ -178,6 +179,7 @@ fn multi_block_leases_work() {
         s: 100.0,
         speed: 10.0,
         seen_at: None,
+        follows: None,
     };
     let d = sched.decide(Time(0), &[p], &LeaseTable::new(ix.blocks.len()));
     let w = d.table.windows_of(&"c".into());
@@ -216,6 +218,7 @@ fn two_observers_of_one_car_make_one_lease() {
         s,
         speed: 0.3,
         seen_at: None,
+        follows: None,
     };
     let d = sched.decide(Time(0), &[p.clone(), p], &LeaseTable::new(1));
     assert_eq!(d.table.block(BlockId(0)).leases.len(), 1);
@@ -258,6 +261,7 @@ fn non_v2v_preempts_connected_lease_never_the_reverse() {
         s: 1.0,
         speed: 0.3,
         seen_at: None,
+        follows: None,
     };
     let d2 = sched.decide(
         Time(100),
@@ -306,6 +310,7 @@ fn a_car_committed_to_a_block_keeps_it_when_a_priority_participant_appears() {
         s: first - 0.1,
         speed: 0.3,
         seen_at: None,
+        follows: None,
     };
     let d = sched.decide(Time(500), &[y, h], &t);
     assert_eq!(
@@ -483,6 +488,7 @@ fn a_car_displaced_inside_its_braking_distance_brakes_hard_if_that_stops_it() {
         s: first - d,
         speed: 13.89,
         seen_at: None,
+        follows: None,
     };
     let displaced = |d: f64| {
         let p = at(d);
@@ -567,6 +573,7 @@ fn a_stopped_participant_gives_way_to_a_car_crossing_even_in_another_cars_decisi
         s: sched.zone(ParticipantKind::NonV2v, path).0 - 0.05,
         speed: 0.0,
         seen_at: None,
+        follows: None,
     };
     let b = car("b", &ix, Approach::West, Turn::Straight, 0.1, 0.3);
     let d = sched.decide(now, &[b, h], &t);
@@ -612,6 +619,7 @@ fn a_car_held_in_the_box_books_the_block_it_waits_for() {
         s: g11_enter - 0.1,
         speed: 0.0,
         seen_at: None,
+        follows: None,
     };
     let d = sched.decide(now, &[a], &t);
     assert_eq!(d.commands[0].reason, Reason::Preempted);
@@ -662,6 +670,7 @@ fn a_pedestrian_on_a_crosswalk_block_ahead_stops_a_car_whose_lease_holds_it() {
             },
             speed: 1.2,
             seen_at: None,
+            follows: None,
         }
     };
     let d = sched.decide(now, &[c.clone(), walker(true)], &t);
@@ -752,6 +761,7 @@ fn a_non_v2v_car_standing_in_a_block_holds_it_against_a_car_at_the_line() {
         s: sched.zone(ParticipantKind::V2v, c_path).0 - 1.0,
         speed: 0.0,
         seen_at: None,
+        follows: None,
     };
     let mut t = LeaseTable::new(ix.blocks.len());
     for b in &c_spans {
@@ -768,6 +778,7 @@ fn a_non_v2v_car_standing_in_a_block_holds_it_against_a_car_at_the_line() {
         s,
         speed: 0.0,
         seen_at: None,
+        follows: None,
     };
     // Standing in the shared block: it holds it from now, and the car's lease there, if
     // it keeps one, starts after.
@@ -1195,6 +1206,7 @@ fn on_the_mat_a_car_over_its_line_by_a_hair_is_crossing() {
         s: first + 0.0005,
         speed: 0.0,
         seen_at: None,
+        follows: None,
     };
     assert_eq!(sched.phase(&c), Phase::Crossing);
     let before = Participant {
@@ -1558,6 +1570,7 @@ fn a_car_does_not_leave_its_line_onto_a_path_a_standing_non_v2v_car_blocks() {
             s: line.project(at).0,
             speed: 0.0,
             seen_at: Some((at, Vec2::new(1.0, 0.0))),
+            follows: None,
         }
     };
     let command = |others: &[Participant]| command_beside(&sched, now, &c, &t, others);
@@ -1599,6 +1612,7 @@ fn a_car_does_not_leave_its_line_ahead_of_a_non_v2v_car_pulling_away_across_its_
             s: sched.zone(ParticipantKind::NonV2v, path).0 - 1.0,
             speed: v,
             seen_at: None,
+            follows: None,
         }
     };
     let command = |others: &[Participant]| command_beside(&sched, now, &c, &t, others);
@@ -1654,6 +1668,7 @@ fn a_car_pulling_off_its_line_gives_way_to_a_car_stopping_in_the_box() {
         s: sched.zone(ParticipantKind::V2v, mpath).0 + cfg.line_tolerance + 0.1,
         speed,
         seen_at: None,
+        follows: None,
     };
     let m_y = msp.iter().find(|b| b.block == y.block).unwrap();
     let table = || {
@@ -1779,6 +1794,7 @@ fn a_turning_non_v2v_car_is_booked_on_the_lane_it_drives() {
             s: 100.0,
             speed: 8.0,
             seen_at: None,
+            follows: None,
         };
         let d = sched.decide(
             Time(0),
@@ -1886,6 +1902,7 @@ fn a_crossing_car_stops_before_a_non_v2v_car_standing_across_its_path() {
         s: across + 2.0,
         speed: 0.0,
         seen_at: Some((pos, dir)),
+        follows: None,
     };
     let now = Time(10_000);
     let mut t = LeaseTable::new(ix.blocks.len());
@@ -1936,6 +1953,7 @@ fn an_obstacles_cover_is_its_own_beside_a_non_v2v_cars_window() {
         s: b.s_enter + 0.1,
         speed: 0.0,
         seen_at: None,
+        follows: None,
     };
     let now = Time(10_000);
     let h = ParticipantId("h".into());

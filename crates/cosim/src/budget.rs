@@ -41,6 +41,7 @@ impl DelayCause {
     pub fn of_command(reason: Reason, phase: Phase) -> DelayCause {
         match (reason, phase) {
             (Reason::WaitAtEdge, _) => DelayCause::NoLease,
+            (Reason::Queued, _) => DelayCause::Queued,
             (Reason::Preempted, _) => DelayCause::Preempted,
             (_, Phase::PostCrossing) => DelayCause::After,
             (_, Phase::Crossing) => DelayCause::Crossing,

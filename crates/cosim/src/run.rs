@@ -168,8 +168,8 @@ struct StepData {
     now: Time,
     vehicles: Vec<VehicleObs>,
     persons: Vec<PersonObs>,
-    /// Per vehicle: another car is nearer the box in its approach lane.
-    queued: Vec<bool>,
+    /// Per vehicle: the car directly ahead of it in its approach lane (nearer the box).
+    ahead: Vec<Option<ParticipantId>>,
     /// Every footprint this step (vehicles, then persons) and the obstacles present.
     footprints: Vec<Shape>,
     obstacles_now: Vec<Shape>,
@@ -378,12 +378,12 @@ impl<'a> CoSim<'a> {
         for p in &persons {
             self.tally.pedestrian(&p.id);
         }
-        let queued = queued_in_lane(&vehicles, &self.geo);
+        let ahead = ahead_in_lane(&vehicles, &self.geo);
         Ok(StepData {
             now: Time::from_secs(t),
             vehicles,
             persons,
-            queued,
+            ahead,
             footprints: Vec::new(),
             obstacles_now: Vec::new(),
             seen: Vec::new(),
@@ -484,8 +484,8 @@ impl<'a> CoSim<'a> {
         for (veh, _) in d
             .vehicles
             .iter()
-            .zip(&d.queued)
-            .filter(|(x, q)| self.tracked[&x.id].kind != VehicleKind::V2v && !**q)
+            .zip(&d.ahead)
+            .filter(|(x, q)| self.tracked[&x.id].kind != VehicleKind::V2v && q.is_none())
         {
             let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, nv_head);
             d.seen.push(Seen {
@@ -561,9 +561,9 @@ impl<'a> CoSim<'a> {
         let observers: Vec<Observer> = d
             .vehicles
             .iter()
-            .zip(&d.queued)
+            .zip(&d.ahead)
             .filter(|(x, q)| {
-                tracked[&x.id].kind == VehicleKind::V2v && !tracked[&x.id].released && !**q
+                tracked[&x.id].kind == VehicleKind::V2v && !tracked[&x.id].released && q.is_none()
             })
             .filter_map(|(x, _)| index.get(&x.id).map(|&i| (x, &scene.bodies[i].obb)))
             .filter(|(_, b)| b.center.norm() <= reach)
@@ -752,7 +752,7 @@ impl CoSim<'_> {
             table_dumped: d.table_dumped,
         };
         for (i, veh) in d.vehicles.iter().enumerate() {
-            self.agent_period(&mut a, veh, d.queued[i])?;
+            self.agent_period(&mut a, veh, d.ahead[i].as_ref())?;
         }
         if let (Some(w), Some(tb)) = (self.table_watch.as_mut(), a.table.as_ref()) {
             w.note_table(&self.store, tb);
@@ -774,7 +774,7 @@ impl CoSim<'_> {
         &mut self,
         a: &mut AgentStep,
         veh: &VehicleObs,
-        queued: bool,
+        ahead: Option<&ParticipantId>,
     ) -> Result<(), RunError> {
         let tr = self.tracked.get_mut(&veh.id).expect("tracked on admission");
         if tr.owner == Owner::Physical {
@@ -784,7 +784,7 @@ impl CoSim<'_> {
         let Some(mut agent) = tr.agent.take() else {
             return Ok(());
         };
-        let r = self.agent_turn(&mut agent, a, veh, queued);
+        let r = self.agent_turn(&mut agent, a, veh, ahead);
         self.tracked
             .get_mut(&veh.id)
             .expect("tracked on admission")
@@ -797,7 +797,7 @@ impl CoSim<'_> {
         agent: &mut LeaseAgent,
         a: &mut AgentStep,
         veh: &VehicleObs,
-        queued: bool,
+        ahead: Option<&ParticipantId>,
     ) -> Result<(), RunError> {
         let (t, now) = (self.t, a.d.now);
         let tr = self.tracked.get_mut(&veh.id).expect("tracked on admission");
@@ -812,7 +812,7 @@ impl CoSim<'_> {
             at: now,
             s: None,
         };
-        let Some(truth) = agent.place(&self.sched, now, truth_fix, queued) else {
+        let Some(truth) = agent.place(&self.sched, now, truth_fix, ahead) else {
             return Ok(());
         };
         if let Some(f) = self.fleet.as_mut() {
@@ -901,7 +901,7 @@ impl CoSim<'_> {
         let command = match ready.next {
             Next::Command(command) => {
                 self.tally.latency_ms(started);
-                tr.cause = DelayCause::of_speed_command(&command, queued);
+                tr.cause = DelayCause::of_speed_command(&command, ahead.is_some());
                 command
             }
             Next::Lease(ps) => {
@@ -1028,7 +1028,8 @@ impl CoSim<'_> {
                 ));
             }
         }
-        for (x, q) in d.vehicles.iter().zip(&d.queued) {
+        for (x, ahead) in d.vehicles.iter().zip(&d.ahead) {
+            let q = ahead.is_some();
             if self.tracked[&x.id].kind != VehicleKind::V2v {
                 self.monitor.trace(&format!(
                     "human t={t:.1} {} {} lane {} v={:.2} at {:?} queued={q}",
@@ -1145,29 +1146,27 @@ fn sumo_err(run: &str, t: f64) -> impl Fn(SumoError) -> RunError + '_ {
     }
 }
 
-/// Per vehicle: whether another car is nearer the box in its approach lane. (The
-/// nearest distance to the centre on each approach lane: some other car in the lane is
-/// nearer exactly when that minimum is below one's own.)
-fn queued_in_lane(vehicles: &[VehicleObs], geo: &Geometry) -> Vec<bool> {
-    let mut nearest: rustc_hash::FxHashMap<(&str, i32), f64> = Default::default();
-    for o in vehicles
-        .iter()
-        .filter(|o| geo.net.incoming.contains_key(&o.road))
-    {
-        let d = geo.frames.net_to_ix(o.x, o.y).norm();
-        nearest
-            .entry((o.road.as_str(), o.lane))
-            .and_modify(|m| *m = m.min(d))
-            .or_insert(d);
+/// Per vehicle on an approach lane: the car directly ahead of it there, the next nearer
+/// the centre (ties by order of input, so the result is deterministic).
+fn ahead_in_lane(vehicles: &[VehicleObs], geo: &Geometry) -> Vec<Option<ParticipantId>> {
+    let mut lanes: rustc_hash::FxHashMap<(&str, i32), Vec<(f64, usize)>> = Default::default();
+    for (i, o) in vehicles.iter().enumerate() {
+        if geo.net.incoming.contains_key(&o.road) {
+            let d = geo.frames.net_to_ix(o.x, o.y).norm();
+            lanes
+                .entry((o.road.as_str(), o.lane))
+                .or_default()
+                .push((d, i));
+        }
     }
-    vehicles
-        .iter()
-        .map(|x| {
-            nearest
-                .get(&(x.road.as_str(), x.lane))
-                .is_some_and(|&m| m < geo.frames.net_to_ix(x.x, x.y).norm())
-        })
-        .collect()
+    let mut ahead = vec![None; vehicles.len()];
+    for queue in lanes.values_mut() {
+        queue.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for pair in queue.windows(2) {
+            ahead[pair[1].1] = Some(ParticipantId::from(vehicles[pair[0].1].id.as_str()));
+        }
+    }
+    ahead
 }
 
 /// What car `id` at `pos` perceives this step: what its sensors report, or the truth in

@@ -726,6 +726,17 @@ mod tests {
     use leaseway_core::SchedulerConfig;
 
     #[test]
+    fn platoons_are_off_by_default_and_a_headway_turns_them_on() {
+        let base = SchedulerConfig::city(leaseway_core::Policy::Lease);
+        assert_eq!(base.platoon_headway, None);
+        let on: SchedulerOverrides = toml::from_str("platoon_headway_ms = 1600\n").unwrap();
+        let cfg = on.apply(base.clone());
+        assert_eq!(cfg.platoon_headway, Some(leaseway_core::Dur::ms(1600)));
+        let off: SchedulerOverrides = toml::from_str("platoon_headway_ms = 0\n").unwrap();
+        assert_eq!(off.apply(cfg).platoon_headway, None);
+    }
+
+    #[test]
     fn emergency_stops_default_to_physical_and_a_bad_value_is_named() {
         let base = "name = \"x\"\nscale = \"city\"\nduration_s = 10\n";
         let s: Scenario = toml::from_str(base).unwrap();

@@ -464,10 +464,7 @@ impl Agent {
             at: Time::from_secs(t_meas),
             s: None,
         };
-        let Some(period) = self
-            .agent
-            .place(&self.sched, Time::from_secs(t), fix, false)
-        else {
+        let Some(period) = self.agent.place(&self.sched, Time::from_secs(t), fix, None) else {
             self.fault(
                 "off-map",
                 &format!(

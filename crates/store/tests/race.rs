@@ -48,6 +48,7 @@ fn sixty_concurrent_clients_never_overlap_or_lose_a_lease() {
                 s: rng.gen_range(40.0..140.0),
                 speed: rng.gen_range(5.0..13.0),
                 seen_at: None,
+                follows: None,
             };
             let mut ops = OpCounts::default();
             let mut held = false;

@@ -19,6 +19,7 @@ fn car(ix: &Intersection, id: &str, from: Approach) -> Participant {
         s: 0.5,
         speed: 0.3,
         seen_at: None,
+        follows: None,
     }
 }
 

@@ -36,6 +36,11 @@ pub struct Participant {
     /// turning off SUMO's lane shape stands up to a metre off its path here).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seen_at: Option<(Vec2, Vec2)>,
+    /// The connected car directly ahead of it in its approach lane, for a connected car
+    /// queued behind one: it cannot enter before that car, so its lease is placed behind
+    /// that car's (see `SchedulerConfig::platoon_headway`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub follows: Option<ParticipantId>,
 }
 
 /// Where a connected car is relative to its zone (the blocks on its path).
@@ -62,6 +67,9 @@ pub enum Reason {
     WaitAtEdge,
     /// Inside the zone without a valid window (preempted by a priority participant).
     Preempted,
+    /// Queued behind a car in its lane that holds no lease (yet): follow it, no faster
+    /// than stops it at the line.
+    Queued,
 }
 
 /// A speed command for a connected car.

@@ -36,9 +36,29 @@ impl Scheduler {
             }
             Phase::Crossing => self.cross(now, p, occupied.walked, occupied.slow, t, events, phase),
             Phase::Planning => {
-                let t_arrive =
+                let own_arrival =
                     now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
                 let held = t.windows_of(&p.id);
+                let t_arrive = match self.queue(p, t) {
+                    Queue::First => own_arrival,
+                    Queue::Behind(leader) => own_arrival.max(leader),
+                    Queue::Blocked if held.is_empty() || self.cfg.policy == Policy::Lease => {
+                        // Its lease, ahead of a leader that has none, could only hold up
+                        // that leader (unless it is too close to stop: it keeps it).
+                        if !held.is_empty() && !self.cannot_stop(p) {
+                            t.remove_owner(&p.id);
+                            events.push(Event {
+                                owner: p.id.clone(),
+                                kind: EventKind::Cancelled,
+                            });
+                        }
+                        if held.is_empty() || !self.cannot_stop(p) {
+                            return cmd(self.edge_speed(d), false, Reason::Queued);
+                        }
+                        own_arrival
+                    }
+                    Queue::Blocked => own_arrival,
+                };
                 let entry = held
                     .iter()
                     .map(|(_, w)| w.start)
@@ -128,6 +148,27 @@ impl Scheduler {
                 }
             }
         }
+    }
+
+    /// Where `p` stands in its lane's queue: first, or behind a connected car whose lease
+    /// it may follow (its entry at the earliest a headway after that car's), or behind
+    /// one it may not (no lease there, or no platoons under this policy).
+    fn queue(&self, p: &Participant, t: &LeaseTable) -> Queue {
+        let Some(leader) = &p.follows else {
+            return Queue::First;
+        };
+        let (Policy::Lease, Some(headway)) = (self.cfg.policy, self.cfg.platoon_headway) else {
+            return Queue::Blocked;
+        };
+        match t.windows_of(leader).iter().map(|(_, w)| w.start).min() {
+            Some(start) => Queue::Behind(start + self.cfg.v2v_margin + headway),
+            None => Queue::Blocked,
+        }
+    }
+
+    /// Whether a car queued behind a connected car applies for a lease at all.
+    pub fn platoons(&self) -> bool {
+        self.cfg.policy == Policy::Lease && self.cfg.platoon_headway.is_some()
     }
 
     /// The fastest speed at which a car `d` metres before its first block can still
@@ -322,4 +363,15 @@ impl Scheduler {
         }
         true
     }
+}
+
+/// A car's place in its approach lane's queue (see `Scheduler::queue`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Queue {
+    /// First in its lane.
+    First,
+    /// Behind a connected car that holds a lease: it may enter from this time on.
+    Behind(Time),
+    /// Behind a car whose lease it may not follow: no lease of its own yet.
+    Blocked,
 }
