@@ -3,14 +3,10 @@
 
 use leaseway_core::*;
 
-/// The city crossroads with platoons at SUMO's car-following headway.
+/// The city crossroads (platoons on by default).
 fn city() -> (Intersection, Scheduler) {
     let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
-    let cfg = SchedulerConfig {
-        platoon_headway: Some(Dur::ms(1600)),
-        ..SchedulerConfig::city(Policy::Lease)
-    };
-    let sched = Scheduler::new(ix.clone(), cfg).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
     (ix, sched)
 }
 
@@ -77,7 +73,11 @@ fn a_car_queued_behind_a_car_with_no_lease_waits_for_it() {
     let (ix, sched) = city();
     let now = Time(60_000);
     let follower = car(&sched, "next", Turn::Straight, 40.0, Some("lead"));
-    let d = sched.decide(now, std::slice::from_ref(&follower), &LeaseTable::new(ix.blocks.len()));
+    let d = sched.decide(
+        now,
+        std::slice::from_ref(&follower),
+        &LeaseTable::new(ix.blocks.len()),
+    );
     assert!(d.table.windows_of(&follower.id).is_empty());
     assert_eq!(d.commands[0].reason, Reason::Queued);
     assert!(d.commands[0].speed <= sched.stop_line_speed(40.0));
@@ -98,7 +98,10 @@ fn a_car_queued_behind_a_car_with_no_lease_waits_for_it() {
 fn without_platoons_a_queued_car_applies_only_once_first() {
     let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
     for cfg in [
-        SchedulerConfig::city(Policy::Lease),
+        SchedulerConfig {
+            platoon_headway: None,
+            ..SchedulerConfig::city(Policy::Lease)
+        },
         SchedulerConfig {
             platoon_headway: Some(Dur::ms(1600)),
             ..SchedulerConfig::city(Policy::Lock)

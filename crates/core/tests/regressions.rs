@@ -468,7 +468,16 @@ fn a_crossing_car_claims_a_block_ahead_whose_window_opens_after_it_gets_there() 
         .of(&c.id)
         .map(|l| l.window)
         .expect("still holds its last block");
-    assert!(w.start <= now, "the last block is claimed from now: {w:?}");
+    // Claimed from the earliest the car can be there (not from now: a block ahead it can
+    // reach only later may still be the car ahead's, leaving it).
+    let l = sched.config().limits;
+    let to_last = sp.last().unwrap().s_enter - c.s;
+    let reach = now + Dur((earliest_time(to_last, c.speed, l.accel, l.v_max) * 1000.0) as i64);
+    assert!(
+        w.start <= reach - sched.config().v2v_margin + Dur(1),
+        "the last block is claimed from when the car can be there ({reach:?}): {w:?}"
+    );
+    assert!(w.start > now, "not from now: {w:?}");
     assert_eq!(d.commands[0].reason, Reason::FollowLease);
     assert!(d.table.overlaps().is_empty());
 }
@@ -2103,5 +2112,189 @@ fn a_car_held_before_a_block_waits_for_the_lease_in_force_not_a_later_committed_
         .unwrap()
         .window;
     assert_eq!(w, Window::new(now + Dur::ms(20_000), now + Dur::ms(22_000)));
+    assert!(d.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_moving_non_v2v_cars_window_waits_for_a_car_crossing_the_box_at_speed() {
+    // Found in city-60 with platoons (seeds 121 and 184): a non-V2V driver pulling away got
+    // a padded window a fraction of a second into that of a car crossing at speed on a
+    // block ahead of it; the crossing car braked hard for it and stood in the box, in the
+    // way of a committed car booked behind it. (The window there had not begun; the car's
+    // lease had, on the blocks behind.)
+    let (ix, sched, g01, g11, now) = lab_grid();
+    let mut t = LeaseTable::new(ix.blocks.len());
+    // `a` is crossing from the south: in g0_1 now, g1_1 from 0.4 s on.
+    t.block_mut(g01).insert(Lease {
+        committed: true,
+        ..lease("a", 9_500, 10_600)
+    });
+    t.block_mut(g11).insert(Lease {
+        committed: true,
+        ..lease("a", 10_400, 11_500)
+    });
+    // A non-V2V car from the east, moving, 0.2 m before its zone (g1_1 is its first block).
+    let path = ix.find_path(Approach::East, 0, Turn::Straight).unwrap().id;
+    let h = Participant {
+        id: "h".into(),
+        kind: ParticipantKind::NonV2v,
+        path,
+        s: sched.zone(ParticipantKind::NonV2v, path).0 - 0.2,
+        speed: 0.3,
+        seen_at: None,
+        follows: None,
+    };
+    let d = sched.decide(now, std::slice::from_ref(&h), &t);
+    assert_eq!(
+        d.table.block(g11).of(&"a".into()).map(|l| l.window),
+        Some(Window::new(Time(10_400), Time(11_500))),
+        "a keeps its window: {:?}",
+        d.table.block(g11)
+    );
+    let h_on = d
+        .table
+        .block(g11)
+        .leases
+        .iter()
+        .find(|l| l.kind == ParticipantKind::NonV2v)
+        .map(|l| l.window)
+        .expect("h is booked on g1_1");
+    assert!(h_on.start >= Time(11_500), "after a: {h_on:?}");
+    assert!(d.table.overlaps().is_empty());
+    // Before `a` has begun anywhere it is still outside: it gives way, as before.
+    let mut early = LeaseTable::new(ix.blocks.len());
+    for (b, s, e) in [(g01, 10_500, 11_600), (g11, 11_400, 12_500)] {
+        early.block_mut(b).insert(Lease {
+            committed: true,
+            ..lease("a", s, e)
+        });
+    }
+    let d = sched.decide(now, &[h], &early);
+    assert!(
+        d.table
+            .block(g11)
+            .of(&"a".into())
+            .is_none_or(|l| l.window.start > Time(11_400)),
+        "a gives way: {:?}",
+        d.table.block(g11)
+    );
+}
+
+#[test]
+fn a_car_following_another_through_the_box_is_not_refused_the_block_that_one_is_leaving() {
+    // Found in city-60 with platoons (seed 121): a car a headway behind another, entering
+    // the box, asked to extend its window on a block ahead from now, while the car ahead
+    // still held it for 20 ms; refused, it braked hard in the box.
+    let (ix, sched) = city();
+    let (c, sp) = just_in_zone(&ix, &sched, 11.0);
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    let ahead = sp[3];
+    for b in &sp {
+        // Its own windows: long enough everywhere but on `ahead`, which it will overstay.
+        let (s, e) = if b.block == ahead.block {
+            (1_000, 1_900)
+        } else {
+            (-500, 6_000)
+        };
+        t.block_mut(b.block).insert(Lease {
+            committed: true,
+            ..Lease::new(
+                c.id.clone(),
+                ParticipantKind::V2v,
+                Window::new(now + Dur(s), now + Dur(e)),
+            )
+        });
+    }
+    // The car ahead is still on `ahead` for 20 ms.
+    t.block_mut(ahead.block).insert(Lease {
+        committed: true,
+        ..lease("lead", 97_000, 100_020)
+    });
+    let d = sched.decide(now, std::slice::from_ref(&c), &t);
+    assert_eq!(
+        d.commands[0].reason,
+        Reason::FollowLease,
+        "{:?}",
+        d.commands[0]
+    );
+    let w = d.table.block(ahead.block).of(&c.id).unwrap().window;
+    assert!(w.end > now + Dur(1_900), "extended: {w:?}");
+    assert!(d.table.overlaps().is_empty());
+}
+
+#[test]
+fn a_car_stopping_right_at_a_blocks_exit_holds_that_block() {
+    // Found in city-60 with platoons (seed 94): a car braking for a walker who stepped onto
+    // its exit crosswalk was to stop right where it left the block before the crosswalk,
+    // so it did not hold it; it stopped 6 cm short, in the block, and the committed car
+    // booked there next drove through.
+    let (ix, sched) = city();
+    let path = ix.find_path(Approach::South, 0, Turn::Straight).unwrap().id;
+    let sp = sched.spans(ParticipantKind::V2v, path).to_vec();
+    let cfg = sched.config();
+    // Its exit crosswalk, and the block whose exit is a stop buffer before it.
+    let crosswalk = *sp
+        .iter()
+        .max_by(|a, b| a.s_enter.total_cmp(&b.s_enter))
+        .unwrap();
+    let stop_s = crosswalk.s_enter - cfg.stop_buffer;
+    let before = *sp
+        .iter()
+        .min_by(|a, b| {
+            (a.s_exit - stop_s)
+                .abs()
+                .total_cmp(&(b.s_exit - stop_s).abs())
+        })
+        .unwrap();
+    assert!((before.s_exit - stop_s).abs() < 0.01, "{before:?} {stop_s}");
+    // Gently braking to a stop there.
+    let v = 3.0;
+    let s = stop_s - v * v / (2.0 * cfg.limits.brake) - 0.5;
+    let c = car("c", &ix, Approach::South, Turn::Straight, s, v);
+    let now = Time(100_000);
+    let mut t = LeaseTable::new(ix.blocks.len());
+    for b in sp.iter().filter(|b| b.s_exit > s) {
+        t.block_mut(b.block).insert(Lease {
+            committed: true,
+            ..lease("c", 99_000, 101_000)
+        });
+    }
+    // A committed car from the west, booked on `before` right after, not crossing yet.
+    t.block_mut(before.block).insert(Lease {
+        committed: true,
+        ..lease("w", 101_000, 102_000)
+    });
+    // A walker on the crosswalk.
+    let walk = ix
+        .paths
+        .iter()
+        .find(|p| {
+            p.turn == Turn::Walk
+                && sched
+                    .spans(ParticipantKind::Pedestrian, p.id)
+                    .iter()
+                    .any(|b| b.block == crosswalk.block)
+        })
+        .unwrap();
+    let wsp = sched.spans(ParticipantKind::Pedestrian, walk.id);
+    let on = wsp.iter().find(|b| b.block == crosswalk.block).unwrap();
+    let walker = Participant {
+        id: "ped".into(),
+        kind: ParticipantKind::Pedestrian,
+        path: walk.id,
+        s: 0.5 * (on.s_enter + on.s_exit),
+        speed: 1.0,
+        seen_at: None,
+        follows: None,
+    };
+    let d = sched.decide(now, &[c.clone(), walker], &t);
+    let cmd = d.commands.iter().find(|x| x.id == c.id).unwrap();
+    assert_eq!(cmd.reason, Reason::Preempted, "{cmd:?}");
+    let held = d.table.block(before.block).of(&c.id).unwrap().window;
+    assert!(
+        held.end > Time(101_000),
+        "holds the block it stops at: {held:?}"
+    );
     assert!(d.table.overlaps().is_empty());
 }

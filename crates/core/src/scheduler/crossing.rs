@@ -187,8 +187,18 @@ impl Scheduler {
             // granted): claim it from now.
             None => Window::new(now, now),
         };
+        // A block it is in is claimed from now; one ahead from the earliest it can be
+        // there. (Claimed from now, a car following another through the box at a
+        // headway asked for the block the other was still leaving, was refused its
+        // extension for those milliseconds, and braked hard in the box: city-60 with
+        // platoons, seed 121.)
+        let from = if inside_now {
+            now
+        } else {
+            (reach - self.cfg.v2v_margin).max(now)
+        };
         let want = Window::new(
-            w.start.min(now),
+            w.start.min(from),
             (w.end.max(now) + self.cfg.extend_by).max(if standing {
                 out_by + self.cfg.extend_by
             } else {
@@ -526,9 +536,13 @@ impl Scheduler {
                 // braking for a pedestrian on its exit crosswalk stopped on two blocks whose
                 // hold a car waiting at its line, committed, had refused; that car drove off
                 // into it: city-60 seed 19, once stops were braked at the car's limit.)
+                // (A car brakes to within a few centimetres of where it aims: one that was
+                // to stop right at a block's exit, 6 cm short, stood in it while the car
+                // booked there next, committed, drove through: city-60 with platoons,
+                // seed 94.)
                 let held = if standing && b.s_enter <= p.s {
                     Held::In
-                } else if b.s_exit > stop_s {
+                } else if b.s_exit > stop_s - 0.5 * self.cfg.stop_buffer {
                     Held::Stopping
                 } else {
                     Held::No
