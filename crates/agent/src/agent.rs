@@ -34,9 +34,9 @@ pub struct Fix {
 /// The speed the agent commands.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SpeedCommand {
-    /// No lease step this period (far from its zone, or queued behind another car in its
-    /// lane): drive as traffic allows, no faster than this (m/s), so that it can still
-    /// stop at the line without a lease.
+    /// No lease (far from its zone, or queued behind a car whose lease it may not follow):
+    /// drive as traffic allows, no faster than this (m/s), so that it can still stop at
+    /// the line without a lease.
     AtMost(f64),
     /// Its lease lets it go at its top speed.
     Cruise,

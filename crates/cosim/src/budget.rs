@@ -10,8 +10,9 @@ use serde::Serialize;
 pub enum DelayCause {
     /// Before its apply distance, driven by SUMO's car following.
     Approach,
-    /// Within its apply distance but queued behind another car in its lane (it applies
-    /// for a lease only once first in its lane).
+    /// Within its apply distance, queued behind another car in its lane and without a
+    /// lease: the car ahead holds none it may follow (a non-V2V driver), or platoons are
+    /// off and it applies only once first in its lane.
     Queued,
     /// First in its lane without a usable lease: stopping or standing at its line.
     NoLease,
