@@ -34,7 +34,7 @@ impl Scheduler {
             let Some(w) = self.standing_window(now, p, b, w, moving, committed, t) else {
                 continue;
             };
-            let Some(w) = after_committed(now, p, b, w, t) else {
+            let Some(w) = after_committed(now, b, w, t) else {
                 continue;
             };
             if w.is_empty() {
@@ -230,13 +230,7 @@ impl Scheduler {
 
 /// `w` starting when a car committed to the block, whose window has begun, is out of it
 /// (`None`: not before `w` ends).
-fn after_committed(
-    now: Time,
-    p: &Participant,
-    b: &BlockSpan,
-    w: Window,
-    t: &LeaseTable,
-) -> Option<Window> {
+fn after_committed(now: Time, b: &BlockSpan, w: Window, t: &LeaseTable) -> Option<Window> {
     // A car committed to this block (in it, or unable to stop before it) keeps
     // it: the priority window starts when that car's window ends. The table cannot
     // take a block from a car that is physically crossing it (it said both held it,
@@ -244,13 +238,6 @@ fn after_committed(
     // (Only once its window has begun: one that is still outside gives way, braking
     // as hard as it must; keeping its lease against the perceived car, which does not
     // know of it, made more collisions, not fewer.)
-    // A non-V2V car's window is a prediction, padded: it waits, too, for a car already
-    // crossing the box at speed (committed to every block it has left: see
-    // `mark_commitment`), which braking hard there for the prediction would leave standing
-    // in blocks the cars booked behind it cross next. (Braked for a driver pulling away,
-    // whose padded window overlapped its own by a fraction of a second, a car stood in the
-    // box in the way of a committed car: city-60 with platoons, seeds 121 and 184.)
-    let crossing = |l: &Lease| p.kind == ParticipantKind::NonV2v && t.has_begun(&l.owner, now);
     let committed_end = t
         .block(b.block)
         .leases
@@ -258,7 +245,7 @@ fn after_committed(
         .filter(|l| {
             l.kind == ParticipantKind::V2v
                 && l.committed
-                && (l.window.start <= now || crossing(l))
+                && l.window.start <= now
                 && l.window.overlaps(&w)
         })
         .map(|l| l.window.end)
