@@ -124,7 +124,7 @@ pub struct SchedulerOverrides {
     pub bring_forward_min_gain_ms: Option<i64>,
     /// Platoons: a car queued behind a connected car applies for an entry at least this
     /// long after that car's, ms; 0 turns them off (a queued car applies once first in
-    /// its lane). Default: 1600 in the city, off in the lab.
+    /// its lane). Default: off.
     pub platoon_headway_ms: Option<i64>,
 }
 

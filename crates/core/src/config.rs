@@ -79,10 +79,11 @@ pub struct SchedulerConfig {
     pub non_v2v_exit_accel: f64,
     /// A car queued behind a connected car in its lane applies too, for an entry at least
     /// this long after that car's (a car-following headway): the queue leaves as a
-    /// platoon at speed instead of one standing start at a time. `None`: a queued car
-    /// applies only once it is first in its lane (the lab's default: QCars on the mat
-    /// queue rarely). The city's 1.6 s: SUMO's drivers (tau 1 s, a 2.5 m gap, 5 m cars)
-    /// follow at 1.5 s at its speed limit.
+    /// platoon at speed instead of one standing start at a time. `None` (the default): a
+    /// queued car applies only once it is first in its lane. (On by default, at 1.6 s,
+    /// city-60's seeds 1-960 had 23 colliding pairs with a connected car against 16: its
+    /// non-V2V drivers break the platoons, and more cars cross the box at speed.) SUMO's
+    /// drivers (tau 1 s, a 2.5 m gap, 5 m cars) follow at 1.5 s at the city's limit.
     #[serde(default)]
     pub platoon_headway: Option<Dur>,
 }
@@ -141,7 +142,6 @@ impl SchedulerConfig {
             pedestrian_footprint: Footprint::PEDESTRIAN,
             pedestrian_exit_speed: 1.0,
             non_v2v_exit_accel: 1.0,
-            platoon_headway: Some(Dur::ms(1600)),
             ..SchedulerConfig::lab(policy)
         }
     }

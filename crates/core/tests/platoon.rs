@@ -3,10 +3,14 @@
 
 use leaseway_core::*;
 
-/// The city crossroads (platoons on by default).
+/// The city crossroads with platoons at SUMO's car-following headway.
 fn city() -> (Intersection, Scheduler) {
     let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
-    let sched = Scheduler::new(ix.clone(), SchedulerConfig::city(Policy::Lease)).unwrap();
+    let cfg = SchedulerConfig {
+        platoon_headway: Some(Dur::ms(1600)),
+        ..SchedulerConfig::city(Policy::Lease)
+    };
+    let sched = Scheduler::new(ix.clone(), cfg).unwrap();
     (ix, sched)
 }
 
@@ -98,10 +102,7 @@ fn a_car_queued_behind_a_car_with_no_lease_waits_for_it() {
 fn without_platoons_a_queued_car_applies_only_once_first() {
     let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
     for cfg in [
-        SchedulerConfig {
-            platoon_headway: None,
-            ..SchedulerConfig::city(Policy::Lease)
-        },
+        SchedulerConfig::city(Policy::Lease),
         SchedulerConfig {
             platoon_headway: Some(Dur::ms(1600)),
             ..SchedulerConfig::city(Policy::Lock)

@@ -726,18 +726,16 @@ mod tests {
     use leaseway_core::SchedulerConfig;
 
     #[test]
-    fn platoons_are_on_in_the_city_off_in_the_lab_and_a_headway_sets_them() {
+    fn platoons_are_off_by_default_and_a_headway_turns_them_on() {
         let city = SchedulerConfig::city(leaseway_core::Policy::Lease);
-        assert_eq!(city.platoon_headway, Some(leaseway_core::Dur::ms(1600)));
+        assert_eq!(city.platoon_headway, None);
         let lab = SchedulerConfig::lab(leaseway_core::Policy::Lease);
         assert_eq!(lab.platoon_headway, None);
-        let on: SchedulerOverrides = toml::from_str("platoon_headway_ms = 2000\n").unwrap();
-        assert_eq!(
-            on.apply(lab).platoon_headway,
-            Some(leaseway_core::Dur::ms(2000))
-        );
+        let on: SchedulerOverrides = toml::from_str("platoon_headway_ms = 1600\n").unwrap();
+        let cfg = on.apply(city);
+        assert_eq!(cfg.platoon_headway, Some(leaseway_core::Dur::ms(1600)));
         let off: SchedulerOverrides = toml::from_str("platoon_headway_ms = 0\n").unwrap();
-        assert_eq!(off.apply(city).platoon_headway, None);
+        assert_eq!(off.apply(cfg).platoon_headway, None);
     }
 
     #[test]
