@@ -92,8 +92,6 @@ pub struct Period {
     pub stage: Phase,
     /// Where its zone begins along the path, m.
     pub zone_start: f64,
-    /// Another car is ahead of it in its approach lane.
-    pub queued: bool,
     /// No lease step this period: far from its zone, or queued behind another car.
     pub far: bool,
 }
@@ -103,6 +101,11 @@ impl Period {
     /// step to take does not decide over it).
     pub fn wants_surroundings(&self) -> bool {
         !self.far
+    }
+
+    /// Whether another car is ahead of it in its approach lane.
+    pub fn queued(&self) -> bool {
+        self.me.follows.is_some()
     }
 
     /// How far it still is from its zone, by its measured place, m.
@@ -347,9 +350,8 @@ fn period_at(
     // scheduler forms platoons it applies for an entry behind that car's; elsewhere a
     // lease of its own now would be out of order (FCFS by arrival would hand it a slot
     // its leader blocks): it follows, and applies once it is first.
-    let queued = ahead.is_some();
     let far = phase == Phase::Planning
-        && ((queued && !sched.platoons())
+        && ((ahead.is_some() && !sched.platoons())
             || zone_start - s_measured > sched.config().apply_distance * 1.25);
     Period {
         now,
@@ -360,7 +362,6 @@ fn period_at(
         phase,
         stage,
         zone_start,
-        queued,
         far,
     }
 }

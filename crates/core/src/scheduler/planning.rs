@@ -42,28 +42,24 @@ impl Scheduler {
                 let t_arrive = match self.queue(p, t) {
                     Queue::First => own_arrival,
                     Queue::Behind(leader) => own_arrival.max(leader),
-                    Queue::Blocked if held.is_empty() || self.cfg.policy == Policy::Lease => {
-                        // Its lease, ahead of a leader that has none, could only hold up
-                        // that leader (unless it is too close to stop: it keeps it).
-                        if !held.is_empty() && !self.cannot_stop(p) {
-                            t.remove_owner(&p.id);
+                    // A lease it holds, ahead of a leader that has none, could only hold up
+                    // that leader: given up, unless it is too close to stop (or holds the
+                    // lock, which it keeps until it has left).
+                    Queue::Blocked
+                        if held.is_empty()
+                            || (self.cfg.policy == Policy::Lease && !self.cannot_stop(p)) =>
+                    {
+                        if t.remove_owner(&p.id) {
                             events.push(Event {
                                 owner: p.id.clone(),
                                 kind: EventKind::Cancelled,
                             });
                         }
-                        if held.is_empty() || !self.cannot_stop(p) {
-                            return cmd(self.edge_speed(d), false, Reason::Queued);
-                        }
-                        own_arrival
+                        return cmd(self.edge_speed(d), false, Reason::Queued);
                     }
                     Queue::Blocked => own_arrival,
                 };
-                let entry = held
-                    .iter()
-                    .map(|(_, w)| w.start)
-                    .min()
-                    .map(|s| s + self.cfg.v2v_margin);
+                let entry = self.planned_entry(&held);
                 let entry = match (self.cfg.policy, entry) {
                     (Policy::Lock, Some(_)) => return cmd(l.v_max, false, Reason::FollowLease),
                     (Policy::Lock, None) => {
@@ -160,10 +156,17 @@ impl Scheduler {
         let (Policy::Lease, Some(headway)) = (self.cfg.policy, self.cfg.platoon_headway) else {
             return Queue::Blocked;
         };
-        match t.windows_of(leader).iter().map(|(_, w)| w.start).min() {
-            Some(start) => Queue::Behind(start + self.cfg.v2v_margin + headway),
+        match self.planned_entry(&t.windows_of(leader)) {
+            Some(entry) => Queue::Behind(entry + headway),
             None => Queue::Blocked,
         }
+    }
+
+    /// The zone entry a connected car's windows were placed for: the first one's start,
+    /// less the margin that pads it (`None` without windows).
+    fn planned_entry(&self, windows: &[(BlockId, Window)]) -> Option<Time> {
+        let start = windows.iter().map(|(_, w)| w.start).min()?;
+        Some(start + self.cfg.v2v_margin)
     }
 
     /// Whether a car queued behind a connected car applies for a lease at all.
