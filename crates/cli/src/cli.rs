@@ -66,6 +66,15 @@ pub enum Command {
     /// badly is commanded to stop and keeps its lease. Ends when the run ends
     /// (or --duration, or Ctrl-C); prints a summary and writes --report.
     Agent(AgentArgs),
+    /// Serve an intersection of physical cars alone, with no co-simulation (the paper's
+    /// lab: QCars on the mat negotiating through etcd): the intersection's clock, each
+    /// car's frame and policy, the obstacles and blind non-V2V cars it is told of; and
+    /// referee the run: each step it reads the cars' states and the lease table, checks
+    /// that no car is on a block without its lease, that no leases overlap and that
+    /// nothing touches. Ends when every car has crossed (or --duration); prints a summary
+    /// table, writes report.json to --out, exits 1 on a problem. Start it first, then a
+    /// `leaseway agent --id NAME` per car with the same --etcd and --prefix.
+    Intersection(IntersectionArgs),
     /// A QCar in rapier2d (the paper's speed controller, odometry) behind both car
     /// interfaces, in real time: the lab's HTTP service and leaseway's on-car protocol.
     /// Stands in for a physical car in tests and demos; stops the car when it hears no
@@ -225,6 +234,72 @@ pub struct AgentArgs {
     /// With --frames: the ONNX model (default: models/yolov3-tiny.onnx).
     #[arg(long)]
     pub model: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct IntersectionArgs {
+    /// The intersection, its policy and the mat frame (TOML: hil/lab.toml, hil/city.toml),
+    /// published for each car's agent.
+    #[arg(long, value_name = "FILE", default_value = "hil/lab.toml")]
+    pub intersection: PathBuf,
+    /// Instead of the file's policy.
+    #[arg(long, value_parser = ["lease", "lease-grid", "lock"])]
+    pub policy: Option<String>,
+    /// The cars' names (each agent's --id); the run ends when all have crossed.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub cars: Vec<String>,
+    /// etcd endpoints.
+    #[arg(long, value_delimiter = ',', default_value = "http://127.0.0.1:2379")]
+    pub etcd: Vec<String>,
+    #[command(flatten)]
+    pub auth: EtcdAuthArgs,
+    /// Key prefix (the agents' --prefix).
+    #[arg(long, default_value = "/leaseway")]
+    pub prefix: String,
+    /// The prefix holds an earlier run's table or states: delete them first.
+    #[arg(long, conflicts_with = "reuse")]
+    pub fresh: bool,
+    /// The prefix holds an earlier run's table or states: run on them as they are.
+    #[arg(long)]
+    pub reuse: bool,
+    /// Step (clock, traffic, referee), ms.
+    #[arg(long, default_value_t = 100)]
+    pub step_ms: u64,
+    /// Where the intersection's clock listens (UDP; port 0: any free port).
+    #[arg(long, default_value = "127.0.0.1:0")]
+    pub clock_bind: String,
+    /// An obstacle in the box: X,Y (intersection frame, metres from the box's centre),
+    /// the second it appears and, optionally, the second it clears. Repeatable.
+    #[arg(long, value_name = "X,Y,APPEARS[,CLEARS]", allow_hyphen_values = true)]
+    pub obstacle: Vec<String>,
+    /// A blind non-V2V car with no agent, driven by the intersection at --blind-speed
+    /// from the start of its path: FROM[:TURN]@DEPART_S, e.g. west@2 or east:left@5.
+    /// Repeatable.
+    #[arg(long, value_name = "FROM[:TURN]@DEPART_S")]
+    pub blind: Vec<String>,
+    /// The blind cars' speed, intersection m/s.
+    #[arg(long, default_value_t = 0.3)]
+    pub blind_speed: f64,
+    /// A car whose newest state is older than this counts as lost, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub lost_after: f64,
+    /// End after this many seconds even if not every car has crossed (then exit 1).
+    #[arg(long, default_value_t = 120.0)]
+    pub duration: f64,
+    /// Where report.json goes.
+    #[arg(long, default_value = "out/intersection")]
+    pub out: PathBuf,
+}
+
+impl IntersectionArgs {
+    /// What the run does with what it finds under its prefix.
+    pub fn leftovers(&self) -> leaseway_store::Leftovers {
+        match (self.fresh, self.reuse) {
+            (true, _) => leaseway_store::Leftovers::Clear,
+            (_, true) => leaseway_store::Leftovers::Keep,
+            _ => leaseway_store::Leftovers::Refuse,
+        }
+    }
 }
 
 #[derive(Args, Debug)]

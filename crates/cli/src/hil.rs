@@ -349,7 +349,7 @@ fn run_periods(a: &AgentArgs, agent: &mut Agent) {
         let tick = agent.tick();
         let msg = match &tick {
             Tick::NoClock => format!(
-                "waiting for the intersection's clock under {}/clock (no run serves it: start `leaseway run` with this car, with this --prefix)",
+                "waiting for the intersection's clock under {}/clock (nothing serves it: start `leaseway run` with this car, or `leaseway intersection --cars ID`, with this --prefix)",
                 a.prefix
             ),
             Tick::Waiting => "waiting for --depart-at".to_string(),

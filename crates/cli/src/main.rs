@@ -13,6 +13,7 @@ mod compare;
 mod demand;
 mod detect;
 mod hil;
+mod lab;
 mod leases;
 mod perceive;
 mod progress;
@@ -51,6 +52,7 @@ fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
         cli::Command::Detect(a) => detect::run(a),
         cli::Command::Perceive(a) => perceive::run(a),
         cli::Command::Agent(a) => hil::agent(a),
+        cli::Command::Intersection(a) => lab::intersection(a),
         cli::Command::QcarEmulator(a) => hil::emulator(a),
         cli::Command::Netem(a) => hil::netem(a),
         cli::Command::CarKey(a) => hil::car_key(a),

@@ -495,7 +495,7 @@ fn an_agent_without_a_run_says_what_it_waits_for() {
     assert!(o.status.success(), "{t}");
     assert!(
         t.contains("waiting for the intersection's clock under /leaseway/clock")
-            && t.contains("no run serves it"),
+            && t.contains("nothing serves it"),
         "{t}"
     );
 }

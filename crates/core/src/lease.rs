@@ -138,6 +138,18 @@ impl BlockLeases {
     }
 }
 
+/// What covers a participant's body in one block at one time ([`LeaseTable::cover`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Cover {
+    /// A lease of its own is in force there.
+    Own,
+    /// A priority participant's window is (a pedestrian or non-V2V car stepped in while
+    /// the car could no longer stop, and it clears the block).
+    Clearing(ParticipantId),
+    /// Nothing: it is there without a lease.
+    Outside,
+}
+
 /// The lease table of one intersection: a lease list per block.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LeaseTable {
@@ -222,6 +234,26 @@ impl LeaseTable {
             }
         }
         n
+    }
+
+    /// What covers a participant standing in block `b` at `now`: a lease in force there
+    /// that `mine` owns (its own, or a stand-in's for it), else a priority participant's
+    /// window it is clearing, else nothing. The check every referee of a run makes of a
+    /// car's body against the table.
+    pub fn cover(&self, b: BlockId, now: Time, mine: impl Fn(&ParticipantId) -> bool) -> Cover {
+        let live = || {
+            self.block(b)
+                .leases
+                .iter()
+                .filter(|l| l.window.start <= now && now <= l.window.end)
+        };
+        if live().any(|l| mine(&l.owner)) {
+            return Cover::Own;
+        }
+        match live().find(|l| l.kind.has_priority()) {
+            Some(p) => Cover::Clearing(p.owner.clone()),
+            None => Cover::Outside,
+        }
     }
 
     /// Pairs of overlapping leases on any block, found by comparing every pair: the

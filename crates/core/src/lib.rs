@@ -26,7 +26,7 @@ pub use intersection::{
 pub use kinematics::{
     earliest_time, plan_arrival, speed_for_arrival, stop_speed, time_at_speed, ArrivalPlan, Limits,
 };
-pub use lease::{BlockLeases, Lease, LeaseTable, ParticipantId, ParticipantKind, Version};
+pub use lease::{BlockLeases, Cover, Lease, LeaseTable, ParticipantId, ParticipantKind, Version};
 pub use path::{Footprint, Polyline};
 pub use perceived::{fuse_observations, Observation, PerceivedObject};
 pub use pointmass::{Body, PointMassWorld};

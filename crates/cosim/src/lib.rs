@@ -50,43 +50,18 @@ pub struct RunOptions<'a> {
     pub leftovers: Leftovers,
 }
 
-/// What a run does with the keys an earlier run left under its prefix (a store leaseway
-/// did not start: `--etcd`). Another run's leases would be this run's too.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Leftovers {
-    /// Stop with an error that says so (the default).
-    Refuse,
-    /// Delete them first.
-    Clear,
-    /// Run on them as they are.
-    Keep,
-}
+pub use leaseway_store::Leftovers;
 
 /// Applies `what` to the keys under `prefix`.
 fn leftovers(kv: &dyn Kv, prefix: &str, what: Leftovers) -> Result<(), RunError> {
-    if what == Leftovers::Keep {
-        return Ok(());
-    }
-    let store_err = |source| RunError::Store {
-        run: prefix.to_string(),
-        t: 0.0,
-        source,
-    };
-    let (kvs, _) = kv.get_prefix(&format!("{prefix}/")).map_err(store_err)?;
-    if kvs.is_empty() {
-        return Ok(());
-    }
-    if what == Leftovers::Refuse {
-        return Err(RunError::Input(format!(
-            "the store holds {} keys of an earlier run under {prefix}/ (its leases would be this run's): pass --fresh to delete them, --reuse to run on them, or another --prefix",
-            kvs.len()
-        )));
-    }
-    let keys: Vec<String> = kvs.into_iter().map(|k| k.key).collect();
-    for chunk in keys.chunks(leaseway_store::MAX_TXN_OPS) {
-        kv.txn_with_deletes(&[], &[], chunk).map_err(store_err)?;
-    }
-    Ok(())
+    leaseway_store::leftovers(kv, prefix, what).map_err(|e| match e {
+        leaseway_store::LeftoversError::Store(source) => RunError::Store {
+            run: prefix.to_string(),
+            t: 0.0,
+            source,
+        },
+        found => RunError::Input(found.to_string()),
+    })
 }
 
 /// Runs every variant of `sc`, evaluates the expectations, writes `report.json`

@@ -16,8 +16,8 @@ use leaseway_agent::stats::percentile;
 use leaseway_agent::{stand_in_name, stand_in_prefix, Seen};
 use leaseway_clock::{TimeBase, TimeServer};
 use leaseway_core::{
-    BlockId, Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase, Scheduler,
-    Time, Vec2,
+    BlockId, Cover, Footprint, Intersection, LeaseTable, ParticipantId, ParticipantKind, Phase,
+    Scheduler, Time, Vec2,
 };
 use leaseway_store::{
     ClockDoc, LeaseStore, OpCounts, StoreError, TrafficDoc, TrafficObject, VehicleState,
@@ -551,23 +551,18 @@ impl Watch<'_> {
             // Its own lease, or (while its link is lost) the obstacle standing for it.
             let stand_in = stand_in_prefix(&car.spec.id);
             for b in &inside {
-                let leases = &table.blocks[b.0 as usize].leases;
-                let covers =
-                    |l: &&leaseway_core::Lease| l.window.start <= now && now <= l.window.end;
-                if leases
-                    .iter()
-                    .filter(covers)
-                    .any(|l| l.owner == me || l.owner.0.starts_with(&stand_in))
-                {
-                    continue;
-                }
                 let name = &ix.blocks[b.0 as usize].name;
-                if let Some(p) = leases.iter().filter(covers).find(|l| l.kind.has_priority()) {
-                    car.report.clearing_steps += 1;
-                    self.notices.push(format!("leaseway: physical car {} clears block {name} at t = {t:.1} s inside {}'s priority window", car.spec.id, p.owner.0));
-                } else {
-                    car.report.outside_lease_steps += 1;
-                    self.notices.push(format!("leaseway: physical car {} in block {name} at t = {t:.1} s without a lease on it", car.spec.id));
+                let mine = |o: &ParticipantId| *o == me || o.0.starts_with(&stand_in);
+                match table.cover(*b, now, mine) {
+                    Cover::Own => {}
+                    Cover::Clearing(p) => {
+                        car.report.clearing_steps += 1;
+                        self.notices.push(format!("leaseway: physical car {} clears block {name} at t = {t:.1} s inside {}'s priority window", car.spec.id, p.0));
+                    }
+                    Cover::Outside => {
+                        car.report.outside_lease_steps += 1;
+                        self.notices.push(format!("leaseway: physical car {} in block {name} at t = {t:.1} s without a lease on it", car.spec.id));
+                    }
                 }
             }
             if std::mem::take(&mut car.back) {

@@ -6,6 +6,7 @@ mod cluster;
 mod etcd;
 mod json;
 mod kv;
+mod leftovers;
 mod memory;
 pub mod quarantine;
 mod table;
@@ -14,6 +15,7 @@ mod watch;
 pub use cluster::EtcdCluster;
 pub use etcd::{etcd_binary, shared_runtime, Access, Credentials, EtcdKv, EtcdServer, Tls};
 pub use kv::{Guard, KeyValue, Kv, Outages, WatchEvent};
+pub use leftovers::{leftovers, Leftovers, LeftoversError};
 pub use memory::MemoryKv;
 pub use quarantine::{Screen, StoreFault};
 pub use table::{
