@@ -137,7 +137,7 @@ if [ "$WHAT" = all ] || [ "$WHAT" = non-v2v ]; then
   # qcar-e (setting off at 6 s) would be there. qcar-s sees it (range 3 m) and leases for
   # it; qcar-e sees nothing itself (--range 0.3): what it yields to reaches it through
   # etcd. The control run: nobody sees the blind car, and it must hit qcar-e.
-  BLIND="--policy lease --blind ${BLIND_FROM:-north}@4"
+  BLIND="--policy lease --blind north@4"
   run_one non-v2v lease "$BLIND" "qcar-s south straight 5" "qcar-e east straight 4.3 --range 0.3" || failed=1
   r="$OUT/non-v2v/lease/report.json"
   if [ -s "$r" ] && [ "$(field "$r" '"blind-1" in r["leased_for"]')" = True ]; then row non-v2v lease "the blind car got a priority lease"

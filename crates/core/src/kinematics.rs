@@ -40,8 +40,12 @@ pub fn earliest_time(d: f64, v0: f64, a: f64, v_max: f64) -> f64 {
     if d == 0.0 {
         return 0.0;
     }
-    if v0 >= v_max {
-        return d / v0;
+    // At top speed, or not picking up speed at all (a rate of 0: a non-V2V car assumed
+    // to hold its speed), it covers the distance at its speed. (With a = 0 below, a
+    // speed a hair under the top one gave 0 / 0: a perceived car's exit time was NaN and
+    // its priority window empty, so it got no lease at all on the lab mat.)
+    if v0 >= v_max || a <= 0.0 {
+        return if v0 > 0.0 { d / v0 } else { f64::INFINITY };
     }
     let t_acc = (v_max - v0) / a;
     let d_acc = 0.5 * (v0 + v_max) * t_acc;

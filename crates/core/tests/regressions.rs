@@ -2233,3 +2233,43 @@ fn a_car_stopping_right_at_a_blocks_exit_holds_that_block() {
     );
     assert!(d.table.overlaps().is_empty());
 }
+
+/// On the lab mat (non-V2V cars assumed to hold their speed through the box), a perceived
+/// car moving a hair under the cap, as a speed from a velocity vector comes out
+/// (0.29999999999999993 m/s against 0.3), got a NaN exit time and no priority lease at all:
+/// a blind car relayed to a physical car's agent was leased only once it was in the box.
+#[test]
+fn a_non_v2v_car_a_hair_under_its_cap_still_gets_its_priority_window() {
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    assert_eq!(
+        sched.config().non_v2v_exit_accel,
+        0.0,
+        "the lab's assumption"
+    );
+    let path = ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id;
+    for speed in [0.3, 0.299_999_999_999_999_93, 0.25] {
+        let blind = Participant {
+            id: "blind".into(),
+            kind: ParticipantKind::NonV2v,
+            path,
+            s: 0.3,
+            speed,
+            seen_at: None,
+            follows: None,
+        };
+        let d = sched.decide(Time(5_000), &[blind], &LeaseTable::new(ix.blocks.len()));
+        let w = d.table.windows_of(&"blind".into());
+        assert_eq!(w.len(), 1, "speed {speed}: {w:?}");
+        // In 1.305 m at its speed, less the margin; out 2.56 m on, plus the margin.
+        let (start, end) = (w[0].1.start.secs(), w[0].1.end.secs());
+        assert!(
+            (start - (5.0 + 1.305 / speed - 0.5)).abs() < 0.01,
+            "speed {speed}: {start}"
+        );
+        assert!(
+            (end - (5.0 + 2.56 / speed + 0.5)).abs() < 0.01,
+            "speed {speed}: {end}"
+        );
+    }
+}
