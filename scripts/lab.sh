@@ -12,7 +12,7 @@
 #               reaches the other car through etcd; and the control run, where nobody
 #               sees it and it hits the other car
 #   obstacle    an obstacle in the box from 3 s to 12 s: nobody enters before it clears
-# Usage: scripts/lab.sh [efficiency|safety|non-v2v|obstacle|all]  (default all)
+# Usage: scripts/lab.sh [EXPERIMENT...]  (efficiency, safety, non-v2v, obstacle; default all)
 # Variables: OUT (default out/lab), LINK=http|udp (the agents' link to the cars),
 # LEASEWAY (the binary). Each run's files: OUT/EXPERIMENT/RUN/{report.json, intersection.log,
 # agent-ID.json, agent-ID.log, emulator-ID.log}; OUT/lab.md sums them up. Exits 1 when a
@@ -23,7 +23,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 OUT=${OUT:-out/lab}
 BIN=${LEASEWAY:-./target/release/leaseway}
 LINK=${LINK:-http}
-WHAT=${1:-all}
+WHAT=" ${*:-all} "
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)
 [ -x "$BIN" ] || { echo "lab: $BIN missing: build with cargo build --release -p leaseway" >&2; exit 2; }
@@ -75,6 +75,8 @@ run_one() {
     "$BIN" qcar-emulator --http "127.0.0.1:$hp" --udp "127.0.0.1:$up" --car-key "$key" --start "$start" \
       --heading "$heading" --lane-length 4.5 --seed "$n" >"$dir/emulator-$id.log" 2>&1 &
     pids+=($!)
+    # The agent starts once the car answers (it would count the refused first reads as faults).
+    for _ in $(seq 100); do python3 -c 'import socket,sys; socket.create_connection(("127.0.0.1", int(sys.argv[1])), 0.2)' "$hp" 2>/dev/null && break; sleep 0.1; done
     local link="--qcar-http http://127.0.0.1:$hp"
     [ "$LINK" != udp ] || link="--qcar-udp 127.0.0.1:$up --car-key $key"
     # shellcheck disable=SC2086
@@ -91,6 +93,7 @@ run_one() {
 }
 
 field() { python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); v=eval(sys.argv[2], {}, {"r": r}); print("-" if v is None else (f"{v:.2f}" if isinstance(v, float) else v))' "$@"; }
+want() { [[ "$WHAT" == *" all "* || "$WHAT" == *" $1 "* ]]; }
 failed=0
 note() { echo "$*" >>"$OUT/lab.md"; }
 : >"$OUT/lab.md"
@@ -111,7 +114,7 @@ row() { # EXP RUN [CHECK [ok: the run's own problems are expected]]
 # the order the grid lease can use (the south car's first block is the west car's last).
 SOUTH="qcar-s south straight 1"; WEST="qcar-w west straight 1.3"
 
-if [ "$WHAT" = all ] || [ "$WHAT" = efficiency ]; then
+if want efficiency; then
   for p in lock lease lease-grid; do
     run_one efficiency "$p" "--policy $p" "$SOUTH" "$WEST" || failed=1
   done
@@ -122,17 +125,20 @@ if [ "$WHAT" = all ] || [ "$WHAT" = efficiency ]; then
     t=$(field "$OUT/efficiency/$p/report.json" 'r["crossing_time_s"]' 2>/dev/null || echo -)
     SAVING=$(python3 -c "import sys; l,t=sys.argv[1:]; print('-' if '-' in (l,t) else f'{1-float(t)/float(l):.0%}')" "$lock" "$t")
     [ "$p" != lock ] || SAVING=-
-    row efficiency "$p"; SAVING=
+    if [ "$p" = lease-grid ] && ! python3 -c "import sys; sys.exit(0 if sys.argv[1].endswith('%') and int(sys.argv[1][:-1]) >= 20 else 1)" "$SAVING"; then
+      row efficiency "$p" "FAILED: the grid lease saves $SAVING against the lock (the paper: 30%; wanted at least 20%)" ok; failed=1
+    else row efficiency "$p"; fi
+    SAVING=
   done
 fi
-if [ "$WHAT" = all ] || [ "$WHAT" = safety ]; then
+if want safety; then
   # Both set off at the same instant: whoever's guarded transaction lands first goes first.
   for p in lease lease-grid; do
     run_one safety "$p" "--policy $p" "$SOUTH" "qcar-w west straight 1" || failed=1
     row safety "$p"
   done
 fi
-if [ "$WHAT" = all ] || [ "$WHAT" = non-v2v ]; then
+if want non-v2v; then
   # A blind car from the north crosses qcar-e's lane in the box about 9.4-13.5 s, when
   # qcar-e (setting off at 6 s) would be there. qcar-s sees it (range 3 m) and leases for
   # it; qcar-e sees nothing itself (--range 0.3): what it yields to reaches it through
@@ -148,7 +154,7 @@ if [ "$WHAT" = all ] || [ "$WHAT" = non-v2v ]; then
     row non-v2v unseen "control: unseen, the blind car hits a car (as it must)" ok
   else row non-v2v unseen "FAILED: the control run's blind car hit nobody" ok; failed=1; fi
 fi
-if [ "$WHAT" = all ] || [ "$WHAT" = obstacle ]; then
+if want obstacle; then
   run_one obstacle lease "--policy lease --obstacle 0.2,-0.2,3,12" "$SOUTH" "$WEST" || failed=1
   r="$OUT/obstacle/lease/report.json"
   first=$( [ -s "$r" ] && field "$r" 'min((c["entered_s"] for c in r["cars"] if c["entered_s"] is not None), default=None)' || echo -)

@@ -37,3 +37,12 @@ LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENAR
 # finish the crossing inside the lease.
 LEASEWAY="$BIN" OUT=target/ci-hil-agent-restart CUT_AGENT=crossing RESTART_AGENT=3 LINK=udp SCENARIO=scenarios/city-60-hil-agent-restart.toml scripts/hil-demo.sh
 echo "hil runs: 4 passed, 0 failed"
+# The paper's four experiments on physical cars alone (no co-simulation): `leaseway
+# intersection` and an agent per emulated QCar; over the lab's HTTP interface every run,
+# over the on-car protocol the two-car race and the blind car. Each exits 1 on a contact,
+# an overlap, a car on a block without its lease, a car not crossing, the grid lease
+# saving under 20% against the lock, the blind car unleased (or, unseen, hitting nobody),
+# or a car entering before the obstacle clears.
+LEASEWAY="$BIN" OUT=target/ci-lab-http scripts/lab.sh all
+LEASEWAY="$BIN" OUT=target/ci-lab-udp LINK=udp scripts/lab.sh safety non-v2v
+echo "lab runs: 13 passed, 0 failed"
