@@ -93,6 +93,7 @@ fn one_physical_car_alone_crosses_inside_its_lease_and_its_agent_ends_with_the_r
     // The run's end reaches the agent through the clock document: it stops its car and ends.
     assert_eq!(wait_exit(&mut agent, Duration::from_secs(30)), Some(0));
     let _ = emulator.kill();
+    let _ = emulator.wait();
     let r = report(&out);
     let car = &r["cars"][0];
     assert_eq!(car["id"], "qcar-s");
