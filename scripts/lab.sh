@@ -12,7 +12,14 @@
 #               reaches the other car through etcd; and the control run, where nobody
 #               sees it and it hits the other car
 #   obstacle    an obstacle in the box from 3 s to 12 s: nobody enters before it clears
-# Usage: scripts/lab.sh [EXPERIMENT...]  (efficiency, safety, non-v2v, obstacle; default all)
+#   link-loss   one car's link cut for 3 s while it crosses: its agent keeps its lease,
+#               the other car waits, and it finishes once the link is back
+#   agent-restart  one car's agent killed while it crosses, a new one 5 s later: a stopped
+#               obstacle stands in for the car once its lease runs out, the other car
+#               waits, and the new agent takes the car and its blocks over
+# Usage: scripts/lab.sh [EXPERIMENT...]  (efficiency, safety, non-v2v, obstacle, link-loss,
+# agent-restart;
+# default all)
 # Variables: OUT (default out/lab), LINK=http|udp (the agents' link to the cars),
 # LEASEWAY (the binary). Each run's files: OUT/EXPERIMENT/RUN/{report.json, intersection.log,
 # agent-ID.json, agent-ID.log, emulator-ID.log}; OUT/lab.md sums them up. Exits 1 when a
@@ -79,10 +86,41 @@ run_one() {
     for _ in $(seq 100); do python3 -c 'import socket,sys; socket.create_connection(("127.0.0.1", int(sys.argv[1])), 0.2)' "$hp" 2>/dev/null && break; sleep 0.1; done
     local link="--qcar-http http://127.0.0.1:$hp"
     [ "$LINK" != udp ] || link="--qcar-udp 127.0.0.1:$up --car-key $key"
-    # shellcheck disable=SC2086
-    "$BIN" agent $link --etcd "http://127.0.0.1:$EP" --prefix "$prefix" --id "$id" --turn "$turn" \
-      --depart-at "$depart" --duration 90 --report "$dir/agent-$id.json" $extra >"$dir/agent-$id.log" 2>&1 &
-    agents+=($!); pids+=($!)
+    if [ "${CUT_CAR:-}" = "$id" ]; then
+      # Through a proxy that is cut for CUT_S seconds once the car's state says it is
+      # crossing, then started again on the same port.
+      local np proxy_args
+      np=$(port)
+      proxy_args="--listen 127.0.0.1:$np --to 127.0.0.1:$hp --delay-ms 0 --loss 0"
+      link="--qcar-http http://127.0.0.1:$np"
+      if [ "$LINK" = udp ]; then proxy_args="--udp --listen 127.0.0.1:$np --to 127.0.0.1:$up --delay-ms 0 --loss 0"; link="--qcar-udp 127.0.0.1:$np --car-key $key"; fi
+      # shellcheck disable=SC2086
+      "$BIN" netem $proxy_args >"$dir/netem-$id.log" 2>&1 &
+      local proxy=$!; pids+=($proxy)
+      ( until etcdctl --endpoints "127.0.0.1:$EP" get "$prefix/car/$id/state" --print-value-only 2>/dev/null | grep -q '"stage":"crossing"'; do
+          kill -0 "$ix" 2>/dev/null || exit 0; sleep 0.1; done
+        echo "lab: $id is crossing: cutting its link for $CUT_S s" >&2; kill "$proxy"
+        sleep "$CUT_S"; echo "lab: $id's link is back" >&2
+        # shellcheck disable=SC2086
+        exec "$BIN" netem $proxy_args >>"$dir/netem-$id.log" 2>&1 ) 2>>"$dir/intersection.log" &
+      pids+=($!)
+    fi
+    # shellcheck disable=SC2206
+    local cmd=("$BIN" agent $link --etcd "http://127.0.0.1:$EP" --prefix "$prefix" --id "$id" --turn "$turn"
+      --depart-at "$depart" --duration 90 $extra)
+    "${cmd[@]}" --report "$dir/agent-$id.json" >"$dir/agent-$id.log" 2>&1 &
+    local agent=$!
+    agents+=($agent); pids+=($agent)
+    if [ "${KILL_AGENT:-}" = "$id" ]; then
+      # Its agent killed (no goodbye) once the car's state says it is crossing; a new one
+      # KILL_S seconds later.
+      ( until etcdctl --endpoints "127.0.0.1:$EP" get "$prefix/car/$id/state" --print-value-only 2>/dev/null | grep -q '"stage":"crossing"'; do
+          kill -0 "$ix" 2>/dev/null || exit 0; sleep 0.1; done
+        echo "lab: $id is crossing: killing its agent" >&2; kill -9 "$agent"
+        sleep "$KILL_S"; echo "lab: a new agent for $id" >&2
+        exec "${cmd[@]}" --report "$dir/agent-$id-restarted.json" >"$dir/agent-$id-restarted.log" 2>&1 ) 2>>"$dir/intersection.log" &
+      agents+=($!); pids+=($!)
+    fi
   done
   local rc=0
   wait "$ix" || rc=$?
@@ -161,6 +199,23 @@ if want obstacle; then
   if [ "$first" != - ] && python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) >= 12 else 1)" "$first"; then
     row obstacle lease "first entry at $first s, after the obstacle cleared (12 s)"
   else row obstacle lease "FAILED: first entry at $first s, before the obstacle cleared (12 s)"; failed=1; fi
+fi
+if want link-loss; then
+  # qcar-s's link is cut for 3 s while it crosses: its car stops (the emulator's
+  # watchdog), its agent keeps its lease for it, qcar-w waits, and it finishes once the
+  # link is back.
+  CUT_CAR=qcar-s CUT_S=3 run_one link-loss lease "--policy lease" "$SOUTH" "$WEST" || failed=1
+  r="$OUT/link-loss/lease/report.json"
+  if [ -s "$r" ] && [ "$(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["lost_s"] > 1')" = True ]; then
+    row link-loss lease "qcar-s lost $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["lost_s"]') s, handed back $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["hand_overs"]')x"
+  else row link-loss lease "FAILED: qcar-s was never lost" ok; failed=1; fi
+fi
+if want agent-restart; then
+  KILL_AGENT=qcar-s KILL_S=5 run_one agent-restart lease "--policy lease" "$SOUTH" "$WEST" || failed=1
+  r="$OUT/agent-restart/lease/report.json"
+  if [ -s "$r" ] && [ "$(field "$r" '(lambda c: c["lost_s"] > 2 and c["hand_overs"] >= 1)(next(c for c in r["cars"] if c["id"] == "qcar-s"))')" = True ]; then
+    row agent-restart lease "qcar-s lost $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["lost_s"]') s, its stand-in's blocks handed back $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["hand_overs"]')x"
+  else row agent-restart lease "FAILED: qcar-s was never lost, or its stand-in's blocks never handed back" ok; failed=1; fi
 fi
 echo
 cat "$OUT/lab.md"

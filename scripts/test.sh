@@ -42,7 +42,8 @@ echo "hil runs: 4 passed, 0 failed"
 # over the on-car protocol the two-car race and the blind car. Each exits 1 on a contact,
 # an overlap, a car on a block without its lease, a car not crossing, the grid lease
 # saving under 20% against the lock, the blind car unleased (or, unseen, hitting nobody),
-# or a car entering before the obstacle clears.
+# a car entering before the obstacle clears, or a car whose agent died not being stood in
+# for and handed its blocks back.
 LEASEWAY="$BIN" OUT=target/ci-lab-http scripts/lab.sh all
 LEASEWAY="$BIN" OUT=target/ci-lab-udp LINK=udp scripts/lab.sh safety non-v2v
-echo "lab runs: 13 passed, 0 failed"
+echo "lab runs: 15 passed, 0 failed"

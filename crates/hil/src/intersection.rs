@@ -8,8 +8,9 @@
 
 use crate::frame::IntersectionFile;
 use crate::referee::{BlindCar, Obstacle, Referee, Verdict};
+use leaseway_agent::{participants, stand_in_prefix};
 use leaseway_clock::{TimeBase, TimeServer};
-use leaseway_core::Time;
+use leaseway_core::{Participant, Scheduler, Time};
 use leaseway_store::{
     ClockDoc, Kv, Layout, LeaseStore, Leftovers, LeftoversError, Mirror, OpCounts, StoreError,
     TableWatch, TrafficDoc, VehicleState,
@@ -92,6 +93,7 @@ pub struct IntersectionService {
     server: TimeServer,
     clock_key: leaseway_seal::Key,
     referee: Referee,
+    sched: Scheduler,
     states: Vec<Option<Mirror>>,
     table: Option<TableWatch>,
     ops: OpCounts,
@@ -141,6 +143,7 @@ impl IntersectionService {
         );
         let mut svc = IntersectionService {
             states: cfg.cars.iter().map(|_| None).collect(),
+            sched,
             cfg,
             store,
             base,
@@ -193,6 +196,39 @@ impl IntersectionService {
         }
         let table = self.store.table_watched(&mut self.table, &mut self.ops)?;
         self.referee.observe(t, &states, &table);
+        self.stand_in(Time::from_secs(t))
+    }
+
+    /// A lost car's stand-in: its blocks handed back when it is heard from again, and a
+    /// stopped obstacle's leases where it was last seen while it is lost (as the
+    /// co-simulation's bridge does).
+    fn stand_in(&mut self, now: Time) -> Result<(), StoreError> {
+        let back = self.referee.take_hand_overs();
+        if !back.is_empty() {
+            let mut changed = Vec::new();
+            self.store
+                .update_watched(&mut self.table, 20, &mut self.ops, |tb| {
+                    changed.clear();
+                    for (id, blocks) in &back {
+                        if tb.hand_over(&stand_in_prefix(&id.0), id, blocks, now) {
+                            changed.push(id.clone());
+                        }
+                    }
+                })?;
+            for id in changed {
+                self.referee.handed_over(&id);
+            }
+        }
+        let lost = self.referee.stand_ins();
+        if !lost.is_empty() {
+            let ix = self.sched.intersection();
+            let parts: Vec<Participant> = lost.iter().flat_map(|o| participants(ix, o)).collect();
+            let sched = &self.sched;
+            self.store
+                .update_watched(&mut self.table, 20, &mut self.ops, |tb| {
+                    *tb = sched.decide(now, &parts, tb).table;
+                })?;
+        }
         Ok(())
     }
 

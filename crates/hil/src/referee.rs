@@ -2,6 +2,7 @@
 //! the physical cars (their states and the lease table, each step) and what it makes of
 //! it. Pure: the states, the table and the time come in; tallies and notices go out.
 
+use leaseway_agent::{stand_in_name, stand_in_prefix, Seen};
 use leaseway_core::{
     Approach, BlockId, Cover, Footprint, Intersection, LeaseTable, OrientedBox, ParticipantId,
     ParticipantKind, Phase, Time, Turn, Vec2,
@@ -61,8 +62,11 @@ pub struct CarReport {
     pub outside_lease_steps: u64,
     /// Steps it was on a block on a priority participant's window (clearing it).
     pub clearing_steps: u64,
-    /// Seconds its newest state was older than the intersection's `lost_after`.
+    /// Seconds its newest state was older than the intersection's `lost_after` (a
+    /// stopped obstacle stood in for it meanwhile).
     pub lost_s: f64,
+    /// Times it came back while its stand-in held blocks, which were handed back to it.
+    pub hand_overs: u64,
     /// It crossed and gave its leases up.
     pub crossed: bool,
 }
@@ -99,6 +103,8 @@ struct Watched {
     report: CarReport,
     last: Option<VehicleState>,
     lost_since: Option<f64>,
+    /// Heard from again this step, after it was lost: its stand-in's blocks go back to it.
+    back: bool,
 }
 
 /// Watches the cars and the table, step by step.
@@ -113,6 +119,8 @@ pub struct Referee {
     contacts: BTreeSet<(String, String)>,
     contact_list: Vec<Contact>,
     leased_for: BTreeSet<String>,
+    /// Cars back from lost this step, with the blocks they are in or have ahead.
+    hand_overs: Vec<(ParticipantId, Vec<BlockId>)>,
     /// (block, owner) pairs in the table at the last step: a lease taken or given up is
     /// said once.
     held: BTreeSet<(u16, String)>,
@@ -147,6 +155,7 @@ impl Referee {
                     },
                     last: None,
                     lost_since: None,
+                    back: false,
                 })
                 .collect(),
             obstacles,
@@ -156,6 +165,7 @@ impl Referee {
             contact_list: Vec::new(),
             leased_for: BTreeSet::new(),
             held: BTreeSet::new(),
+            hand_overs: Vec::new(),
             notices: Vec::new(),
         }
     }
@@ -242,6 +252,7 @@ impl Referee {
             (false, Some(since)) => {
                 c.report.lost_s += t - since;
                 c.lost_since = None;
+                c.back = true;
                 self.notices.push(format!(
                     "intersection: car {}: heard from again",
                     c.report.id
@@ -262,6 +273,7 @@ impl Referee {
         let spans = self.ix.spans(path.id, &self.footprint);
         let sn = path.line.project(Vec2::new(s.location[0], s.location[1])).0;
         let me = ParticipantId::from(self.cars[i].report.id.clone());
+        let stand_in = stand_in_prefix(&me.0);
         let inside: Vec<BlockId> = spans
             .iter()
             .filter(|b| sn > b.s_enter && sn < b.s_exit)
@@ -270,7 +282,7 @@ impl Referee {
         let c = &mut self.cars[i];
         for b in &inside {
             let name = &self.ix.blocks[b.0 as usize].name;
-            match table.cover(*b, now, |o| *o == me) {
+            match table.cover(*b, now, |o| *o == me || o.0.starts_with(&stand_in)) {
                 Cover::Own => {}
                 Cover::Clearing(p) => {
                     c.report.clearing_steps += 1;
@@ -284,6 +296,16 @@ impl Referee {
                     ));
                 }
             }
+        }
+        if std::mem::take(&mut c.back) {
+            // The blocks it is in and those ahead of it: its stand-in held them from where
+            // it was last seen, and it may be further on by now.
+            let near = spans
+                .iter()
+                .filter(|b| sn < b.s_exit)
+                .map(|b| b.block)
+                .collect();
+            self.hand_overs.push((me.clone(), near));
         }
         if !inside.is_empty() {
             c.report.steps_in_box += 1;
@@ -389,6 +411,38 @@ impl Referee {
                     });
                 }
             }
+        }
+    }
+
+    /// A stopped obstacle standing for each lost car where it was last seen: the service
+    /// leases for it every step the car is lost, as an agent that saw it would, so that
+    /// nobody enters the blocks it stands on once its own windows run out.
+    pub fn stand_ins(&self) -> Vec<Seen> {
+        self.cars
+            .iter()
+            .filter(|c| c.lost_since.is_some())
+            .filter_map(|c| c.last.as_ref().map(|s| (c, s)))
+            .map(|(c, s)| Seen {
+                id: stand_in_name(&c.report.id),
+                kind: ParticipantKind::Obstacle,
+                pos: Vec2::new(s.location[0], s.location[1]),
+                dir: Vec2::from_heading(s.heading),
+                speed: 0.0,
+                obstacle: true,
+            })
+            .collect()
+    }
+
+    /// The cars heard from again since the last call, each with the blocks its stand-in
+    /// is to hand back ([`LeaseTable::hand_over`]).
+    pub fn take_hand_overs(&mut self) -> Vec<(ParticipantId, Vec<BlockId>)> {
+        std::mem::take(&mut self.hand_overs)
+    }
+
+    /// Counts a hand-over that changed the table for car `id`.
+    pub fn handed_over(&mut self, id: &ParticipantId) {
+        if let Some(c) = self.cars.iter_mut().find(|c| *c.report.id == *id.0) {
+            c.report.hand_overs += 1;
         }
     }
 
@@ -538,6 +592,14 @@ mod tests {
         assert_eq!(v.cars[0].entered_s, Some(1.0));
         assert!(v.problems.iter().any(|p| p.contains("without its lease")));
         assert!(v.problems.iter().any(|p| p.contains("did not cross")));
+        // A stand-in's lease (while its link was lost) counts as its own.
+        let mut table = LeaseTable::new(ix.blocks.len());
+        table
+            .block_mut(BlockId(0))
+            .insert(lease("lost:a~s0-straight", 0.0, 5.0));
+        let st = state(&ix, "a", inside, 1.2, Phase::Crossing);
+        r.observe(1.2, &[Some(st)], &table);
+        assert_eq!(r.verdict(1.2).cars[0].outside_lease_steps, 1);
     }
 
     #[test]
@@ -608,7 +670,7 @@ mod tests {
     }
 
     #[test]
-    fn a_car_silent_for_longer_than_lost_after_is_lost_until_heard_from() {
+    fn a_car_silent_for_longer_than_lost_after_has_a_stand_in_until_heard_from() {
         let ix = lab();
         let table = LeaseTable::new(ix.blocks.len());
         let mut r = referee(&["a"]);
@@ -620,12 +682,22 @@ mod tests {
         );
         r.observe(2.0, &[None], &table);
         assert_eq!(r.stages()[0].1, "lost");
+        let stand_ins = r.stand_ins();
+        assert_eq!(stand_ins.len(), 1);
+        assert_eq!(stand_ins[0].id, "lost:a");
+        assert!(stand_ins[0].obstacle && stand_ins[0].pos == p);
+        assert!(r.take_hand_overs().is_empty());
         r.observe(
             3.0,
             &[Some(state(&ix, "a", p, 3.0, Phase::Planning))],
             &table,
         );
         assert_eq!(r.stages()[0].1, "planning");
+        assert!(r.stand_ins().is_empty());
+        let back = r.take_hand_overs();
+        assert_eq!(back.len(), 1, "its stand-in's blocks go back to it");
+        assert_eq!(back[0].0 .0.as_ref(), "a");
+        assert_eq!(back[0].1, [BlockId(0)]);
         assert!((r.verdict(3.0).cars[0].lost_s - 1.0).abs() < 1e-9);
     }
 
