@@ -229,7 +229,10 @@ impl<'a> CoSim<'a> {
                 prefix: edges.prefix.to_string(),
             },
             sched.intersection().clone(),
-        );
+        )
+        // Nobody reads the simulated cars' states and surroundings back at their rate:
+        // sent as a beacon (dead-reckoned, a heartbeat a second).
+        .with_beacon(leaseway_store::Beacon::at_scale(geo.k));
         let leaseway = v.junction == Junction::Leaseway && v.communication;
         let fleet = if v.junction == Junction::Leaseway {
             sc.simulated_qcars()

@@ -2,6 +2,7 @@
 //! transactions, watches) or in memory, with the same semantics.
 #![deny(missing_docs)]
 
+pub mod beacon;
 mod cluster;
 mod etcd;
 mod json;
@@ -12,6 +13,7 @@ pub mod quarantine;
 mod table;
 mod watch;
 
+pub use beacon::Beacon;
 pub use cluster::EtcdCluster;
 pub use etcd::{etcd_binary, shared_runtime, Access, Credentials, EtcdKv, EtcdServer, Tls};
 pub use kv::{Guard, KeyValue, Kv, Outages, WatchEvent};

@@ -13,6 +13,7 @@
 //! mod revision of every block it read and rewrites: two cars racing for a block can
 //! never both win, and nobody's lease is overwritten (the original did get-modify-put).
 
+use crate::beacon::{Beacon, Sent};
 pub use crate::json::{
     BlockDoc, ClockDoc, SurroundingObject, TrafficDoc, TrafficObject, VehicleState,
 };
@@ -139,6 +140,10 @@ pub struct LeaseStore {
     block_ids: rustc_hash::FxHashMap<String, BlockId>,
     /// What a block's leases must satisfy.
     screen: Screen,
+    /// States and surrounding objects sent only when due (`with_beacon`), and what was
+    /// last sent under each key.
+    beacon: Option<Beacon>,
+    sent: std::sync::Mutex<rustc_hash::FxHashMap<String, Sent>>,
     /// Each block held in quarantine (see [`crate::quarantine`]), and every value found
     /// bad so far.
     quarantine: std::sync::Mutex<Quarantine>,
@@ -224,8 +229,45 @@ impl LeaseStore {
             block_keys,
             block_ids,
             screen: Screen::default(),
+            beacon: None,
+            sent: Default::default(),
             ix,
         }
+    }
+
+    /// The same, publishing states and surrounding objects only when `beacon` says they
+    /// are due (dead-reckoned; see [`crate::beacon`]). Without it every publish sends all.
+    pub fn with_beacon(mut self, beacon: Beacon) -> LeaseStore {
+        self.beacon = Some(beacon);
+        self
+    }
+
+    /// Of `puts` (key, document, what it says), those the beacon says are due, each
+    /// recorded as sent; all of them without a beacon.
+    fn due(&self, puts: Vec<(String, Vec<u8>, Sent)>) -> Vec<(String, Vec<u8>)> {
+        let Some(beacon) = &self.beacon else {
+            return puts.into_iter().map(|(k, v, _)| (k, v)).collect();
+        };
+        let mut sent = self.sent.lock().unwrap_or_else(|p| p.into_inner());
+        puts.into_iter()
+            .filter_map(|(k, v, now)| {
+                if !beacon.due(sent.get(&k), &now) {
+                    return None;
+                }
+                sent.insert(k.clone(), now);
+                Some((k, v))
+            })
+            .collect()
+    }
+
+    /// Forgets what was sent of `car`'s (a failed publish): all of it goes next time.
+    fn unsent(&self, car: &str) {
+        let state = self.layout.state_key(car);
+        let objects = self.layout.surrounding_key(car, "");
+        self.sent
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .retain(|k, _| *k != state && !k.starts_with(&objects));
     }
 
     /// The same, with `screen` instead of the default one.
@@ -688,19 +730,12 @@ impl LeaseStore {
         objects: &[(&str, SurroundingObject)],
         ops: &mut OpCounts,
     ) -> Result<(), StoreError> {
-        let mut puts = Vec::with_capacity(1 + objects.len());
-        puts.push((
-            self.layout.state_key(&st.name),
-            crate::json::vehicle_state(st),
-        ));
-        for (id, o) in objects {
-            puts.push((
-                self.layout.surrounding_key(&st.name, id),
-                crate::json::surrounding(o),
-            ));
-        }
+        let puts = self.due(self.car_puts(st, objects.iter().map(|(id, o)| (*id, o))));
         let ids: Vec<&str> = objects.iter().map(|(id, _)| *id).collect();
         let gone = self.gone(&st.name, &ids, ops)?;
+        if puts.is_empty() && gone.is_empty() {
+            return Ok(());
+        }
         ops.bytes_written += puts
             .iter()
             .map(|(k, v)| (k.len() + v.len()) as u64)
@@ -712,10 +747,43 @@ impl LeaseStore {
             self.send_chunked(&puts, &gone, ops)
         };
         if sent.is_err() {
-            // Not known to be gone: try them again next time.
+            // Not known to be gone, nor known to be there: try them again next time.
             self.forget(&st.name);
+            self.unsent(&st.name);
         }
         sent
+    }
+
+    /// A car's state and surrounding objects as puts, each with what it says.
+    fn car_puts<'a>(
+        &self,
+        st: &VehicleState,
+        objects: impl Iterator<Item = (&'a str, &'a SurroundingObject)>,
+    ) -> Vec<(String, Vec<u8>, Sent)> {
+        let v = |a: [f64; 2]| leaseway_core::Vec2::new(a[0], a[1]);
+        let mut puts = vec![(
+            self.layout.state_key(&st.name),
+            crate::json::vehicle_state(st),
+            Sent {
+                pos: v(st.location),
+                vel: v(st.speed),
+                time: st.time,
+                what: format!("{:?} {:?} {}", st.kind, st.stage, st.path),
+            },
+        )];
+        for (id, o) in objects {
+            puts.push((
+                self.layout.surrounding_key(&st.name, id),
+                crate::json::surrounding(o),
+                Sent {
+                    pos: v(o.location),
+                    vel: v(o.speed),
+                    time: o.time,
+                    what: format!("{:?}", o.kind),
+                },
+            ));
+        }
+        puts
     }
 
     /// The surrounding keys of `car` published before and not in `now`; records `now`.
@@ -743,11 +811,16 @@ impl LeaseStore {
                     .collect()
             }
         };
-        let gone = before
+        let gone: Vec<String> = before
             .difference(&now)
             .map(|id| self.layout.surrounding_key(car, id))
             .collect();
         published.insert(car.to_string(), now);
+        // Deleted: sent in full if it is seen again.
+        let mut sent = self.sent.lock().unwrap_or_else(|p| p.into_inner());
+        for k in &gone {
+            sent.remove(k);
+        }
         Ok(gone)
     }
 
@@ -802,16 +875,9 @@ impl LeaseStore {
         let mut puts = Vec::new();
         let mut gone = Vec::new();
         for (st, objects) in cars {
-            puts.push((
-                self.layout.state_key(&st.name),
-                crate::json::vehicle_state(st),
-            ));
-            for (id, o) in objects {
-                puts.push((
-                    self.layout.surrounding_key(&st.name, id),
-                    crate::json::surrounding(o),
-                ));
-            }
+            puts.extend(
+                self.due(self.car_puts(st, objects.iter().map(|(id, o)| (id.as_str(), o)))),
+            );
             let ids: Vec<&str> = objects.iter().map(|(id, _)| id.as_str()).collect();
             gone.extend(self.gone(&st.name, &ids, ops)?);
         }
@@ -823,6 +889,7 @@ impl LeaseStore {
         if sent.is_err() {
             for (st, _) in cars {
                 self.forget(&st.name);
+                self.unsent(&st.name);
             }
         }
         sent

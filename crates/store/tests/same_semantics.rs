@@ -767,3 +767,92 @@ fn a_car_that_sees_more_objects_than_one_transaction_takes_publishes_them_all() 
         assert_eq!(count(&b), 1, "{}: the state alone", b.name);
     }
 }
+
+#[test]
+fn a_beacon_sends_a_state_or_object_again_only_when_dead_reckoning_would_be_off() {
+    let (ix, _) = lab();
+    for b in common::backends() {
+        let store = LeaseStore::new(b.kv.clone(), Layout::default(), ix.clone())
+            .with_beacon(leaseway_store::Beacon::at_scale(1.0));
+        let mut ops = OpCounts::default();
+        let at = |y: f64, ms: i64| VehicleState {
+            name: "a".into(),
+            kind: ParticipantKind::V2v,
+            location: [0.2, y],
+            speed: [0.0, 0.3],
+            heading: 1.57,
+            path: "s0-straight".into(),
+            s: y + 2.25,
+            stage: Phase::Planning,
+            time: Time(ms),
+        };
+        let walker = |ms: i64| SurroundingObject {
+            kind: ParticipantKind::Pedestrian,
+            location: [1.0, 1.0],
+            speed: [0.0, 0.0],
+            time: Time(ms),
+        };
+        let stored = |key: &str| -> serde_json::Value {
+            let (kvs, _) = b.kv.get_prefix(key).unwrap();
+            serde_json::from_slice(&kvs[0].value).unwrap()
+        };
+        store
+            .publish(&at(-1.0, 0), &[("p1", walker(0))], &mut ops)
+            .unwrap();
+        let puts = ops.puts;
+        // 0.3 m/s for 100 ms is where it was reckoned to be: nothing goes.
+        store
+            .publish(&at(-0.97, 100), &[("p1", walker(100))], &mut ops)
+            .unwrap();
+        assert_eq!(ops.puts, puts, "{}: nothing due", b.name);
+        assert_eq!(stored("/leaseway/car/a/state")["time"], 0, "{}", b.name);
+        // It stopped: 3 cm off the reckoning after 200 ms.
+        store
+            .publish(&at(-0.97, 200), &[("p1", walker(200))], &mut ops)
+            .unwrap();
+        assert_eq!(stored("/leaseway/car/a/state")["time"], 200, "{}", b.name);
+        assert_eq!(
+            stored("/leaseway/car/a/surrounding/p1")["time"],
+            0,
+            "{}",
+            b.name
+        );
+        // A second on, the standing walker is sent again (its heartbeat); gone, deleted.
+        store
+            .publish(&at(-0.97, 1000), &[("p1", walker(1000))], &mut ops)
+            .unwrap();
+        assert_eq!(
+            stored("/leaseway/car/a/surrounding/p1")["time"],
+            1000,
+            "{}",
+            b.name
+        );
+        store.publish(&at(-0.97, 1100), &[], &mut ops).unwrap();
+        let (kvs, _) = b.kv.get_prefix("/leaseway/car/a/surrounding/").unwrap();
+        assert!(kvs.is_empty(), "{}", b.name);
+        // Seen again, it is sent at once.
+        store
+            .publish(&at(-0.97, 1200), &[("p1", walker(1200))], &mut ops)
+            .unwrap();
+        assert_eq!(
+            stored("/leaseway/car/a/surrounding/p1")["time"],
+            1200,
+            "{}",
+            b.name
+        );
+        // A new stage goes at once.
+        let crossing = VehicleState {
+            stage: Phase::Crossing,
+            ..at(-0.97, 1300)
+        };
+        store
+            .publish(&crossing, &[("p1", walker(1300))], &mut ops)
+            .unwrap();
+        assert_eq!(
+            stored("/leaseway/car/a/state")["stage"],
+            "crossing",
+            "{}",
+            b.name
+        );
+    }
+}
