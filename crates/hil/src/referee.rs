@@ -107,6 +107,19 @@ struct Watched {
     back: bool,
 }
 
+/// Where a car is at `t` by its state: dead-reckoned from its measurement, as the
+/// co-simulation's bridge does (the agent decides on the car where it will be, not where
+/// it was measured: checked at the measured place, a car that had just given up its lease
+/// on leaving a block was still "in" it for a step). A lost car was told to stop: it is
+/// where it was last seen.
+fn reckoned(s: &VehicleState, t: f64, lost: bool) -> Vec2 {
+    let at = Vec2::new(s.location[0], s.location[1]);
+    if lost {
+        return at;
+    }
+    at + Vec2::new(s.speed[0], s.speed[1]) * (t - s.time.secs()).max(0.0)
+}
+
 /// Watches the cars and the table, step by step.
 pub struct Referee {
     ix: Intersection,
@@ -271,7 +284,8 @@ impl Referee {
             return;
         };
         let spans = self.ix.spans(path.id, &self.footprint);
-        let sn = path.line.project(Vec2::new(s.location[0], s.location[1])).0;
+        let lost = self.cars[i].lost_since.is_some();
+        let sn = path.line.project(reckoned(&s, t, lost)).0;
         let me = ParticipantId::from(self.cars[i].report.id.clone());
         let stand_in = stand_in_prefix(&me.0);
         let inside: Vec<BlockId> = spans
@@ -374,9 +388,7 @@ impl Referee {
         for c in &self.cars {
             let Some(s) = &c.last else { continue };
             let dir = Vec2::from_heading(s.heading);
-            let age = (t - s.time.secs()).max(0.0);
-            let pos =
-                Vec2::new(s.location[0], s.location[1]) + Vec2::new(s.speed[0], s.speed[1]) * age;
+            let pos = reckoned(s, t, c.lost_since.is_some());
             bodies.push((c.report.id.clone(), self.footprint.at(pos, dir, 0.0)));
         }
         for o in self.traffic(t) {
@@ -637,6 +649,22 @@ mod tests {
         assert_eq!(v.cars[0].crossing_s, Some(2.5));
         assert_eq!(v.crossing_time_s, Some(2.5));
         assert!(v.problems.is_empty(), "{:?}", v.problems);
+    }
+
+    #[test]
+    fn a_car_is_checked_where_it_is_by_dead_reckoning_not_where_it_was_measured() {
+        let ix = lab();
+        let empty = LeaseTable::new(ix.blocks.len());
+        let mut r = referee(&["a"]);
+        // Measured just before leaving the box at 0.3 m/s; its agent, deciding on where
+        // the car will be, has already given its lease up. Half a second on it is out.
+        let st = state(&ix, "a", Vec2::new(0.2, 0.55), 1.0, Phase::Crossing);
+        r.observe(1.5, &[Some(st)], &empty);
+        assert_eq!(r.verdict(1.5).cars[0].outside_lease_steps, 0);
+        // Measured there at the step's time, it is in the box without a lease.
+        let st = state(&ix, "a", Vec2::new(0.2, 0.55), 1.6, Phase::Crossing);
+        r.observe(1.6, &[Some(st)], &empty);
+        assert_eq!(r.verdict(1.6).cars[0].outside_lease_steps, 1);
     }
 
     #[test]
