@@ -559,6 +559,45 @@ pub enum StudyKind {
     /// without an arrival, or a connected car standing 60 s in its zone) in any cell, 2
     /// when a run could not run.
     Demand(DemandStudyArgs),
+    /// Bandwidth and lease throughput against the number of cars: the point-mass study
+    /// (each car's agent reading the table and committing its own lease changes) at each
+    /// --cars count under one policy. Per count: bytes per vehicle per second written and
+    /// read (counted at the client), lease transactions per second and per car, races,
+    /// the lease step's wall time p50/p99, the share of a 6 Mbit/s channel the cars would
+    /// use, contacts and overlaps; beside the paper's 4 KB per car per 100 ms and a
+    /// J2735 basic safety message stream. Writes scale.md, scale.json and scale.svg to
+    /// --out. Exits 1 on a lease overlap or a count that could not run.
+    Scale(ScaleStudyArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct ScaleStudyArgs {
+    /// Car counts (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [12, 30, 60, 120, 240])]
+    pub cars: Vec<usize>,
+    /// Lab mat or city crossroads.
+    #[arg(long, value_enum, default_value_t = Scale::Lab)]
+    pub scale: Scale,
+    /// The policy.
+    #[arg(long, value_enum, default_value_t = PolicyArg::LeaseGrid)]
+    pub policy: PolicyArg,
+    /// Grid side for lease-grid.
+    #[arg(long, default_value_t = 2)]
+    pub grid: u16,
+    #[command(flatten)]
+    pub store: StoreArgs,
+    /// Seed for random arrivals.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Simulation step (the cars' lease period), milliseconds.
+    #[arg(long, default_value_t = 100)]
+    pub step_ms: i64,
+    /// Give up on a count after this much simulated time, seconds.
+    #[arg(long, default_value_t = 3000.0)]
+    pub max_seconds: f64,
+    /// Output directory.
+    #[arg(long, default_value = "out/scale")]
+    pub out: PathBuf,
 }
 
 #[derive(Args, Debug)]

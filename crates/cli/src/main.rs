@@ -19,6 +19,7 @@ mod perceive;
 mod progress;
 mod runcmd;
 mod runs;
+mod scale;
 mod study;
 mod sweep;
 

@@ -10,17 +10,26 @@ use serde::Serialize;
 use std::sync::Arc;
 
 #[derive(Serialize)]
-struct PolicyReport {
-    policy: &'static str,
-    blocks: usize,
+pub(crate) struct PolicyReport {
+    pub(crate) policy: &'static str,
+    pub(crate) blocks: usize,
+    /// Simulated time until every car had crossed, s.
+    pub(crate) sim_seconds: f64,
+    /// Seconds each car was on its way (spawned, not yet crossed), summed: what
+    /// per-vehicle rates divide by.
+    pub(crate) car_seconds: f64,
+    /// Wall time of one car's lease step through the store (read, decide, commit), ms.
+    pub(crate) step_ms_p50: f64,
+    /// Same, 99th percentile.
+    pub(crate) step_ms_p99: f64,
     /// From the first car reaching the intersection to the last one leaving it.
     crossing_time_s: f64,
     mean_delay_s: f64,
     stops: usize,
-    collisions: usize,
-    overlaps: usize,
+    pub(crate) collisions: usize,
+    pub(crate) overlaps: usize,
     leases: Counts,
-    etcd_ops: OpCounts,
+    pub(crate) etcd_ops: OpCounts,
     lease_saving_vs_lock: Option<f64>,
 }
 
@@ -44,6 +53,31 @@ struct Report {
     policies: Vec<PolicyReport>,
 }
 
+/// What one study run is: its cars, their scale and arrivals, its step and limit.
+pub(crate) struct Setup {
+    pub(crate) cars: usize,
+    pub(crate) scale: Scale,
+    pub(crate) grid: u16,
+    pub(crate) seed: u64,
+    pub(crate) step_ms: i64,
+    pub(crate) max_seconds: f64,
+    pub(crate) realtime: bool,
+}
+
+impl Setup {
+    fn of(a: &StudyArgs) -> Setup {
+        Setup {
+            cars: a.cars,
+            scale: a.scale,
+            grid: a.grid,
+            seed: a.seed,
+            step_ms: a.step_ms,
+            max_seconds: a.max_seconds,
+            realtime: a.realtime,
+        }
+    }
+}
+
 struct Arrival {
     from: Approach,
     lane: u16,
@@ -52,7 +86,7 @@ struct Arrival {
     at: Time,
 }
 
-fn arrivals(args: &StudyArgs, ix: &Intersection, first_s: f64) -> Vec<Arrival> {
+fn arrivals(args: &Setup, ix: &Intersection, first_s: f64) -> Vec<Arrival> {
     if args.cars == 2 {
         // The paper's first experiment: orthogonal approaches, same arrival.
         let s = first_s - if args.scale == Scale::Lab { 1.25 } else { 60.0 };
@@ -99,8 +133,10 @@ fn arrivals(args: &StudyArgs, ix: &Intersection, first_s: f64) -> Vec<Arrival> {
 }
 
 pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
-    if let Some(crate::cli::StudyKind::Demand(a)) = args.what {
-        return crate::demand::run(a);
+    match args.what {
+        Some(crate::cli::StudyKind::Demand(a)) => return crate::demand::run(a),
+        Some(crate::cli::StudyKind::Scale(a)) => return crate::scale::run(a),
+        None => {}
     }
     if args.cars == 0 {
         bail!("--cars must be at least 1");
@@ -116,7 +152,7 @@ pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
         let layout = Layout {
             prefix: format!("{}/study-{k}", args.store.prefix),
         };
-        reports.push(run_policy(&args, pol, kv.clone(), layout)?);
+        reports.push(run_policy(&Setup::of(&args), pol, kv.clone(), layout)?);
     }
     let lock = reports
         .iter()
@@ -162,8 +198,8 @@ pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
     })
 }
 
-fn run_policy(
-    args: &StudyArgs,
+pub(crate) fn run_policy(
+    args: &Setup,
     pol: PolicyArg,
     kv: Arc<dyn Kv>,
     layout: Layout,
@@ -196,6 +232,7 @@ fn run_policy(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut ideal = vec![0.0; arr.len()];
+    let (mut car_seconds, mut step_ms) = (0.0, Vec::new());
     while exited.iter().any(|e: &Option<Time>| e.is_none()) {
         if world.now > limit {
             bar.abandon();
@@ -237,9 +274,14 @@ fn run_policy(
                 }
             }
             // Each car's agent: read the table, decide for itself, commit (retrying a lost race).
+            let started = std::time::Instant::now();
             let d = store
                 .step(&sched, world.now, std::slice::from_ref(&b.p), 20, &mut ops)
                 .with_context(|| format!("{} at {}", b.p.id, world.now))?;
+            step_ms.push(started.elapsed().as_secs_f64() * 1e3);
+            if exited[i].is_none() {
+                car_seconds += dt.secs();
+            }
             for e in &d.events {
                 match e.kind {
                     EventKind::Applied => counts.applied += 1,
@@ -252,7 +294,8 @@ fn run_policy(
             }
             commands.extend(d.commands);
         }
-        overlaps += store.read(&mut ops)?.overlaps().len();
+        // The study's own check, not a car's read: not counted in the cars' traffic.
+        overlaps += store.read(&mut OpCounts::default())?.overlaps().len();
         world.step(&ix, dt, &commands);
         // A car that reached its path's end within the step has left its zone too (a
         // city car at speed passes the short stretch after the box within one step and was
@@ -290,6 +333,13 @@ fn run_policy(
         .filter_map(|(i, b)| b.finished.map(|f| (f - b.spawned).secs() - ideal[i]))
         .collect();
     let mean_delay_s = delays.iter().sum::<f64>() / delays.len().max(1) as f64;
+    step_ms.sort_by(f64::total_cmp);
+    let pct = |q: f64| {
+        step_ms
+            .get(((step_ms.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
     Ok(PolicyReport {
         policy: match pol {
             PolicyArg::Lock => "lock",
@@ -297,6 +347,10 @@ fn run_policy(
             PolicyArg::LeaseGrid => "lease-grid",
         },
         blocks: ix.blocks.len(),
+        sim_seconds: last.secs(),
+        car_seconds,
+        step_ms_p50: pct(0.5),
+        step_ms_p99: pct(0.99),
         crossing_time_s: (last - first).secs(),
         mean_delay_s,
         stops,
@@ -346,7 +400,7 @@ fn print_table(rs: &[PolicyReport]) {
 }
 
 /// The intersection and scheduler of a policy at the study's scale.
-fn scheduler_of(args: &StudyArgs, pol: PolicyArg) -> Result<(Intersection, Scheduler)> {
+fn scheduler_of(args: &Setup, pol: PolicyArg) -> Result<(Intersection, Scheduler)> {
     let block_layout = if pol == PolicyArg::LeaseGrid {
         BlockLayout::Grid { n: args.grid }
     } else {

@@ -30,3 +30,51 @@ fn the_city_study_runs_with_more_than_two_cars() {
         assert!(p["crossing_time_s"].as_f64().unwrap() > 0.0, "{p}");
     }
 }
+
+/// The scaling mode over a real etcd (started by leaseway): a row per car count, rates
+/// per vehicle that a reader can check against the totals, and the plot.
+#[test]
+fn the_scaling_study_reports_bandwidth_and_throughput_per_car_count() {
+    let d = tmp("study-scale");
+    let o = leaseway(&[
+        "study",
+        "scale",
+        "--cars",
+        "4,12",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("scale.json")).unwrap()).unwrap();
+    assert!(r["store"].as_str().unwrap().contains("etcd"), "{r}");
+    let rows = r["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 2, "{r}");
+    for (row, cars) in rows.iter().zip([4, 12]) {
+        assert_eq!(row["cars"], cars);
+        let study = &row["study"];
+        let car_s = study["car_seconds"].as_f64().unwrap();
+        assert!(car_s > 0.0, "{row}");
+        let written = study["etcd_ops"]["bytes_written"].as_f64().unwrap();
+        let per = row["written_b_per_vehicle_s"].as_f64().unwrap();
+        assert!((per - written / car_s).abs() < 1e-6 * per.max(1.0), "{row}");
+        assert!(row["read_b_per_vehicle_s"].as_f64().unwrap() > 0.0, "{row}");
+        assert_eq!(study["leases"]["applied"], cars, "every car applied: {row}");
+        assert!(row["step_ms_p99"].as_f64().unwrap() >= row["step_ms_p50"].as_f64().unwrap());
+        assert_eq!(row["overlaps"], 0, "{row}");
+    }
+    // Each car reads the whole table each step: more cars, more read per car.
+    assert!(
+        rows[1]["read_b_per_vehicle_s"].as_f64().unwrap()
+            > rows[0]["read_b_per_vehicle_s"].as_f64().unwrap(),
+        "{r}"
+    );
+    let md = std::fs::read_to_string(d.join("scale.md")).unwrap();
+    assert!(md.contains("| 12 |") && md.contains("J2735"), "{md}");
+    let svg = std::fs::read_to_string(d.join("scale.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.matches("<polyline").count() == 4,
+        "{svg}"
+    );
+}

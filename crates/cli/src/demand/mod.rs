@@ -3,7 +3,7 @@
 //! every run's outputs. Delay and service count every generated vehicle.
 
 mod cell;
-mod plot;
+pub(crate) mod plot;
 
 use crate::cli::DemandStudyArgs;
 use crate::sweep::{parse_seeds, row, SeedRow};

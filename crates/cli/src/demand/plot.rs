@@ -4,7 +4,7 @@ use super::cell::Cell;
 use std::fmt::Write;
 use std::path::Path;
 
-const COLOURS: [&str; 6] = [
+pub(crate) const COLOURS: [&str; 6] = [
     "#1f77b4", "#ff7f0e", "#d62728", "#2ca02c", "#9467bd", "#8c564b",
 ];
 
@@ -162,17 +162,18 @@ pub fn markdown(scenario: &Path, seeds: &str, n: usize, cells: &[Cell]) -> Strin
 }
 
 /// A panel's frame in the SVG: where it sits and what it spans.
-struct Panel {
-    x: f64,
-    y: f64,
-    w: f64,
-    h: f64,
-    x_range: (f64, f64),
-    y_max: f64,
+/// One plot panel: where it is on the page, and the ranges it maps.
+pub(crate) struct Panel {
+    pub(crate) x: f64,
+    pub(crate) y: f64,
+    pub(crate) w: f64,
+    pub(crate) h: f64,
+    pub(crate) x_range: (f64, f64),
+    pub(crate) y_max: f64,
 }
 
 impl Panel {
-    fn at(&self, x: f64, y: f64) -> (f64, f64) {
+    pub(crate) fn at(&self, x: f64, y: f64) -> (f64, f64) {
         let (a, b) = self.x_range;
         let fx = if b > a { (x - a) / (b - a) } else { 0.5 };
         (
@@ -181,7 +182,13 @@ impl Panel {
         )
     }
 
-    fn axes(&self, s: &mut String, title: &str, demands: &[f64], ticks: &[(f64, String)]) {
+    pub(crate) fn axes(
+        &self,
+        s: &mut String,
+        title: &str,
+        demands: &[f64],
+        ticks: &[(f64, String)],
+    ) {
         let (x, y, w, h) = (self.x, self.y, self.w, self.h);
         let _ = writeln!(s, "<rect x=\"{x}\" y=\"{y}\" width=\"{w}\" height=\"{h}\" fill=\"none\" stroke=\"#999\"/>");
         let _ = writeln!(
@@ -215,7 +222,12 @@ impl Panel {
     }
 
     /// One junction's line, with a bar over the seeds' range where `range` gives one.
-    fn line(&self, s: &mut String, pts: &[(f64, f64, Option<(f64, f64)>)], colour: &str) {
+    pub(crate) fn line(
+        &self,
+        s: &mut String,
+        pts: &[(f64, f64, Option<(f64, f64)>)],
+        colour: &str,
+    ) {
         let path: Vec<String> = pts
             .iter()
             .filter(|p| p.1.is_finite())

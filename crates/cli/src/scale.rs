@@ -1,0 +1,279 @@
+//! `leaseway study scale`: bandwidth and lease throughput against the number of cars, the
+//! point-mass study at each count.
+
+use crate::cli::{PolicyArg, Scale, ScaleStudyArgs};
+use crate::demand::plot::{Panel, COLOURS};
+use crate::study::{run_policy, PolicyReport, Setup};
+use anyhow::{bail, Context, Result};
+use leaseway_store::Layout;
+use serde::Serialize;
+use std::fmt::Write;
+
+/// The paper's budget: 4 KB per car per 100 ms.
+const PAPER_B_PER_S: f64 = 40_000.0;
+/// An SAE J2735 basic safety message, about 300 bytes, at 10 Hz.
+const BSM_B_PER_S: f64 = 3_000.0;
+/// One DSRC channel, shared by everyone in range.
+const CHANNEL_BIT_PER_S: f64 = 6e6;
+
+/// One car count.
+#[derive(Serialize)]
+struct Row {
+    cars: usize,
+    /// Bytes written per vehicle per second it was on its way.
+    written_b_per_vehicle_s: f64,
+    /// Bytes read, the same way.
+    read_b_per_vehicle_s: f64,
+    /// Lease transactions per simulated second, all cars.
+    txns_per_s: f64,
+    /// Lease transactions per car.
+    txns_per_car: f64,
+    /// Transactions that lost a race.
+    conflicts: u64,
+    /// Reads.
+    reads: u64,
+    /// Wall time of one car's lease step (read, decide, commit), ms.
+    step_ms_p50: f64,
+    step_ms_p99: f64,
+    /// Share of a 6 Mbit/s channel all the cars together would use at these rates.
+    channel_share: f64,
+    /// Contacts in the box between cars of different approaches, and lease overlaps.
+    contacts: usize,
+    overlaps: usize,
+    /// The whole study report of this count.
+    study: PolicyReport,
+}
+
+#[derive(Serialize)]
+struct ScaleReport {
+    scale: &'static str,
+    policy: &'static str,
+    store: String,
+    seed: u64,
+    step_ms: i64,
+    rows: Vec<Row>,
+    /// Counts that could not run, with why.
+    failed: Vec<(usize, String)>,
+}
+
+pub fn run(a: ScaleStudyArgs) -> Result<std::process::ExitCode> {
+    if a.cars.is_empty() || a.cars.contains(&0) {
+        bail!("--cars wants car counts of at least 1, e.g. 12,30,60");
+    }
+    if a.step_ms <= 0 || a.step_ms > 1000 {
+        bail!("--step-ms must be in 1..=1000, got {}", a.step_ms);
+    }
+    let store = crate::runcmd::open_store(&a.store)?;
+    let (mut rows, mut failed) = (Vec::new(), Vec::new());
+    for (k, &n) in a.cars.iter().enumerate() {
+        eprintln!("study scale: {n} cars ({} of {})", k + 1, a.cars.len());
+        let setup = Setup {
+            cars: n,
+            scale: a.scale,
+            grid: a.grid,
+            seed: a.seed,
+            step_ms: a.step_ms,
+            max_seconds: a.max_seconds,
+            realtime: false,
+        };
+        let layout = Layout {
+            prefix: format!("{}/scale-{n}", a.store.prefix),
+        };
+        match run_policy(&setup, a.policy, store.kv.clone(), layout) {
+            Ok(r) => rows.push(row(n, r)),
+            Err(e) => {
+                eprintln!("study scale: {n} cars: {e:#}");
+                failed.push((n, format!("{e:#}")));
+            }
+        }
+    }
+    let report = ScaleReport {
+        scale: if a.scale == Scale::Lab { "lab" } else { "city" },
+        policy: match a.policy {
+            PolicyArg::Lock => "lock",
+            PolicyArg::Lease => "lease",
+            PolicyArg::LeaseGrid => "lease-grid",
+        },
+        store: store.kv.describe(),
+        seed: a.seed,
+        step_ms: a.step_ms,
+        rows,
+        failed,
+    };
+    let md = markdown(&report);
+    print!("\n{md}");
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    for (name, text) in [
+        ("scale.md", md),
+        ("scale.json", serde_json::to_string_pretty(&report)?),
+        ("scale.svg", svg(&report)),
+    ] {
+        let p = a.out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+    }
+    println!(
+        "written: {}/scale.md, scale.json, scale.svg",
+        a.out.display()
+    );
+    let bad = !report.failed.is_empty() || report.rows.iter().any(|r| r.overlaps > 0);
+    Ok(if bad {
+        std::process::ExitCode::from(1)
+    } else {
+        std::process::ExitCode::SUCCESS
+    })
+}
+
+fn row(cars: usize, r: PolicyReport) -> Row {
+    let per_car_s = |b: u64| {
+        if r.car_seconds > 0.0 {
+            b as f64 / r.car_seconds
+        } else {
+            0.0
+        }
+    };
+    let (w, rd) = (
+        per_car_s(r.etcd_ops.bytes_written),
+        per_car_s(r.etcd_ops.bytes_read),
+    );
+    Row {
+        cars,
+        written_b_per_vehicle_s: w,
+        read_b_per_vehicle_s: rd,
+        txns_per_s: if r.sim_seconds > 0.0 {
+            r.etcd_ops.txns as f64 / r.sim_seconds
+        } else {
+            0.0
+        },
+        txns_per_car: r.etcd_ops.txns as f64 / cars as f64,
+        conflicts: r.etcd_ops.conflicts,
+        reads: r.etcd_ops.reads,
+        step_ms_p50: r.step_ms_p50,
+        step_ms_p99: r.step_ms_p99,
+        channel_share: (w + rd) * 8.0 * cars as f64 / CHANNEL_BIT_PER_S,
+        contacts: r.collisions,
+        overlaps: r.overlaps,
+        study: r,
+    }
+}
+
+fn markdown(r: &ScaleReport) -> String {
+    let mut s = format!(
+        "# Scaling: {} scale, {} policy, seed {}, {} ms step; store: {}\n\n",
+        r.scale, r.policy, r.seed, r.step_ms, r.store
+    );
+    s.push_str("| cars | written B/veh/s | read B/veh/s | lease txns/s | txns per car | races | reads | step p50 ms | step p99 ms | share of 6 Mbit/s | contacts | overlaps |\n");
+    s.push_str("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for x in &r.rows {
+        let _ = writeln!(
+            s,
+            "| {} | {:.0} | {:.0} | {:.1} | {:.1} | {} | {} | {:.2} | {:.2} | {:.1}% | {} | {} |",
+            x.cars,
+            x.written_b_per_vehicle_s,
+            x.read_b_per_vehicle_s,
+            x.txns_per_s,
+            x.txns_per_car,
+            x.conflicts,
+            x.reads,
+            x.step_ms_p50,
+            x.step_ms_p99,
+            100.0 * x.channel_share,
+            x.contacts,
+            x.overlaps
+        );
+    }
+    for (n, why) in &r.failed {
+        let _ = writeln!(s, "| {n} | could not run: {why} |||||||||||");
+    }
+    let _ = writeln!(
+        s,
+        "\nFor scale: the paper budgets {:.0} B per car per second (4 KB per 100 ms); a J2735 basic safety message stream is about {:.0} B/s (300 B at 10 Hz); one DSRC channel carries 6 Mbit/s for everyone in range. Bytes are counted at the client (keys and values); contacts are between cars of different approaches in the box (the point-mass world has no car following).",
+        PAPER_B_PER_S, BSM_B_PER_S
+    );
+    s
+}
+
+/// Bandwidth and the lease step's time against the number of cars, two panels.
+fn svg(r: &ScaleReport) -> String {
+    let cars: Vec<f64> = r.rows.iter().map(|x| x.cars as f64).collect();
+    let x_range = (
+        cars.iter().copied().fold(f64::INFINITY, f64::min),
+        cars.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let (pw, ph, left, top) = (360.0, 220.0, 70.0, 70.0);
+    let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n", left + 2.0 * (pw + 60.0), top + ph + 60.0);
+    let _ = writeln!(s, "<text x=\"{left}\" y=\"20\" font-size=\"15\">Scaling ({} scale, {}): per vehicle bandwidth and lease step time against cars</text>", r.scale, r.policy);
+    let bytes_max = r
+        .rows
+        .iter()
+        .map(|x| x.written_b_per_vehicle_s + x.read_b_per_vehicle_s)
+        .fold(BSM_B_PER_S, f64::max)
+        * 1.1;
+    let bw = Panel {
+        x: left,
+        y: top,
+        w: pw,
+        h: ph,
+        x_range,
+        y_max: bytes_max,
+    };
+    let ticks = |max: f64, unit: &str| -> Vec<(f64, String)> {
+        (0..=4)
+            .map(|t| {
+                (
+                    max * t as f64 / 4.0,
+                    format!("{:.0}{unit}", max * t as f64 / 4.0),
+                )
+            })
+            .collect()
+    };
+    bw.axes(
+        &mut s,
+        "bytes per vehicle per second (written, read, J2735 BSM dashed)",
+        &cars,
+        &ticks(bytes_max, ""),
+    );
+    let pts = |f: &dyn Fn(&Row) -> f64| -> Vec<(f64, f64, Option<(f64, f64)>)> {
+        r.rows.iter().map(|x| (x.cars as f64, f(x), None)).collect()
+    };
+    bw.line(&mut s, &pts(&|x| x.written_b_per_vehicle_s), COLOURS[0]);
+    bw.line(&mut s, &pts(&|x| x.read_b_per_vehicle_s), COLOURS[1]);
+    let legend = |s: &mut String, p: &Panel, names: [(&str, &str); 2]| {
+        for (i, (name, colour)) in names.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "<text x=\"{}\" y=\"{}\" fill=\"{colour}\">{name}</text>",
+                p.x + 8.0 + 70.0 * i as f64,
+                p.y + 16.0
+            );
+        }
+    };
+    legend(&mut s, &bw, [("written", COLOURS[0]), ("read", COLOURS[1])]);
+    let ((x0, by), (x1, _)) = (bw.at(x_range.0, BSM_B_PER_S), bw.at(x_range.1, BSM_B_PER_S));
+    let _ = writeln!(s, "<line x1=\"{x0:.1}\" y1=\"{by:.1}\" x2=\"{x1:.1}\" y2=\"{by:.1}\" stroke=\"#555\" stroke-dasharray=\"4 3\"/>");
+    let ms_max = r.rows.iter().map(|x| x.step_ms_p99).fold(1.0, f64::max) * 1.1;
+    let lat = Panel {
+        x: left + pw + 60.0,
+        y: top,
+        w: pw,
+        h: ph,
+        x_range,
+        y_max: ms_max,
+    };
+    lat.axes(
+        &mut s,
+        "lease step wall time, ms (p50, p99)",
+        &cars,
+        &ticks(ms_max, ""),
+    );
+    lat.line(&mut s, &pts(&|x| x.step_ms_p50), COLOURS[3]);
+    lat.line(&mut s, &pts(&|x| x.step_ms_p99), COLOURS[2]);
+    legend(&mut s, &lat, [("p50", COLOURS[3]), ("p99", COLOURS[2])]);
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">cars</text>",
+        left + pw + 30.0,
+        top + ph + 40.0
+    );
+    s.push_str("</svg>\n");
+    s
+}
