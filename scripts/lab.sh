@@ -207,7 +207,7 @@ if want link-loss; then
   CUT_CAR=qcar-s CUT_S=3 run_one link-loss lease "--policy lease" "$SOUTH" "$WEST" || failed=1
   r="$OUT/link-loss/lease/report.json"
   if [ -s "$r" ] && [ "$(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["lost_s"] > 1')" = True ]; then
-    row link-loss lease "qcar-s lost $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["lost_s"]') s, handed back $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["hand_overs"]')x"
+    row link-loss lease "qcar-s lost $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["lost_s"]') s, crossed after it came back"
   else row link-loss lease "FAILED: qcar-s was never lost" ok; failed=1; fi
 fi
 if want agent-restart; then
