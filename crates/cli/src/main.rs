@@ -46,7 +46,11 @@ fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
     match cli.command {
         cli::Command::Run(a) => runcmd::run(a),
         cli::Command::Compare(a) => compare::run(a),
-        cli::Command::Study(a) => study::run(a),
+        cli::Command::Study(a) => match a.what {
+            Some(cli::StudyKind::Demand(d)) => demand::run(d),
+            Some(cli::StudyKind::Scale(s)) => scale::run(s),
+            None => study::run(a),
+        },
         cli::Command::Sweep(a) => sweep::run(a),
         cli::Command::Leases(a) => leases::run(a),
         cli::Command::Bench(a) => bench::run(a),

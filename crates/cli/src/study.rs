@@ -132,12 +132,8 @@ fn arrivals(args: &Setup, ix: &Intersection, first_s: f64) -> Vec<Arrival> {
         .collect()
 }
 
+/// The point-mass study under each policy (`leaseway study` without a kind).
 pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
-    match args.what {
-        Some(crate::cli::StudyKind::Demand(a)) => return crate::demand::run(a),
-        Some(crate::cli::StudyKind::Scale(a)) => return crate::scale::run(a),
-        None => {}
-    }
     if args.cars == 0 {
         bail!("--cars must be at least 1");
     }
