@@ -9,6 +9,13 @@ command -v etcd >/dev/null || { echo "etcd not installed: scripts/setup.sh faile
 [ -x .cache/etcd-3.5/usr/bin/etcd ] || { echo "etcd 3.5 not in .cache: scripts/etcd35.sh failed" >&2; exit 1; }
 [ -x .venv/bin/sumo ] || { echo "SUMO not in .venv: scripts/setup.sh failed" >&2; exit 1; }
 [ -s models/yolov3-tiny.onnx ] || { echo "detector model missing: scripts/model.sh failed" >&2; exit 1; }
+# Headless Chromium, Debian's: a test opens a run's report.html in it (the page's text and
+# a screenshot). Only the tests need it.
+if ! command -v chromium >/dev/null; then
+  echo "[test] installing Debian's chromium for the report page test" >&2
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq && apt-get install -y -qq chromium >/dev/null
+fi
 # The Darknet -> ONNX conversion against OpenCV's importer; the on-car agent on a fake pal.
 .venv/bin/python -m pytest -q tests/python 2>&1
 cargo test --workspace --all-targets --features leaseway/libsumo 2>&1

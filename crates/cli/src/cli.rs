@@ -22,7 +22,7 @@ pub enum Command {
     Run(RunArgs),
     /// Run a scenario's demand under leaseway (lease-grid, lock) and SUMO's own junctions
     /// (traffic light, all-way stop, priority); write compare.md, compare.json and
-    /// compare.svg (delay and throughput per policy) to --out.
+    /// compare.svg with compare.png (delay and throughput per policy) to --out.
     Compare(CompareArgs),
     /// Run connected cars through the crossroads under lock, lease and grid lease,
     /// with the lease table in etcd (started here unless --etcd is given) or in
@@ -552,7 +552,7 @@ pub enum StudyKind {
     /// at several connected shares (--penetration), each cell at every junction
     /// (--junction) over several seeds, each a `leaseway run` of its own, several at
     /// once. Writes demand.md (the tables), demand.json (every run and cell) and
-    /// demand.svg (delay and share served against demand, a line per junction, a panel
+    /// demand.svg with demand.png (delay and share served against demand, a line per junction, a panel
     /// per connected share, the spread over seeds as bars) to --out. Delay and service
     /// count every vehicle the demand generated, arrived or not. Exits 1 when leaseway
     /// had a colliding pair with a connected car, a lease overlap or a standstill (120 s
@@ -565,7 +565,7 @@ pub enum StudyKind {
     /// read (counted at the client), lease transactions per second and per car, races,
     /// the lease step's wall time p50/p99, the share of a 6 Mbit/s channel the cars would
     /// use, contacts and overlaps; beside the paper's 4 KB per car per 100 ms and a
-    /// J2735 basic safety message stream. Writes scale.md, scale.json and scale.svg to
+    /// J2735 basic safety message stream. Writes scale.md, scale.json, scale.svg and scale.png to
     /// --out. Exits 1 on a lease overlap or a count that could not run.
     Scale(ScaleStudyArgs),
 }

@@ -81,8 +81,7 @@ pub fn run(a: CompareArgs) -> Result<std::process::ExitCode> {
         serde_json::to_string_pretty(&rows)?,
     )
     .context("writing compare.json")?;
-    std::fs::write(a.out.join("compare.svg"), svg(&sc.name, &rows))
-        .context("writing compare.svg")?;
+    leaseway_picture::write_svg_and_png(&a.out.join("compare.svg"), &svg(&sc.name, &rows))?;
     println!("\n{md}\ncompare: {}", a.out.join("compare.svg").display());
     Ok(std::process::ExitCode::SUCCESS)
 }

@@ -106,13 +106,13 @@ pub fn run(a: ScaleStudyArgs) -> Result<std::process::ExitCode> {
     for (name, text) in [
         ("scale.md", md),
         ("scale.json", serde_json::to_string_pretty(&report)?),
-        ("scale.svg", svg(&report)),
     ] {
         let p = a.out.join(name);
         std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
     }
+    leaseway_picture::write_svg_and_png(&a.out.join("scale.svg"), &svg(&report))?;
     println!(
-        "written: {}/scale.md, scale.json, scale.svg",
+        "written: {}/scale.md, scale.json, scale.svg, scale.png",
         a.out.display()
     );
     let bad = !report.failed.is_empty() || report.rows.iter().any(|r| r.overlaps > 0);

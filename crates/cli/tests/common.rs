@@ -97,3 +97,68 @@ pub fn comparable(mut v: serde_json::Value) -> serde_json::Value {
     strip(&mut v);
     v
 }
+
+/// The SVG at `svg` rendered (resvg, the machine's fonts); fails unless it shows
+/// something (more than 1% of it differs from its background).
+pub fn assert_renders(svg: &std::path::Path) -> leaseway_picture::Raster {
+    let text = std::fs::read_to_string(svg).unwrap();
+    let raster = leaseway_picture::render(&text)
+        .unwrap_or_else(|e| panic!("{} does not render: {e}", svg.display()));
+    let drawn = raster.drawn_share();
+    assert!(drawn > 0.01, "{}: only {drawn} of it drawn", svg.display());
+    raster
+}
+
+/// The share of an image's pixels that differ from its corner pixel (its background).
+pub fn drawn_share(img: &image::RgbaImage) -> f64 {
+    let corner = img.get_pixel(0, 0);
+    img.pixels().filter(|p| *p != corner).count() as f64 / (img.width() * img.height()) as f64
+}
+
+/// Checks that the SVG at `svg` renders to a picture that shows something, and that the
+/// PNG written beside it is that picture: a PNG of the SVG's size, as much drawn.
+pub fn assert_pictured(svg: &std::path::Path) {
+    let raster = assert_renders(svg);
+    let png_path = svg.with_extension("png");
+    let png = image::open(&png_path)
+        .unwrap_or_else(|e| panic!("{}: {e}", png_path.display()))
+        .to_rgba8();
+    assert_eq!((png.width(), png.height()), (raster.width, raster.height));
+    let (png_drawn, drawn) = (drawn_share(&png), raster.drawn_share());
+    assert!((png_drawn - drawn).abs() < 1e-9, "{png_drawn} vs {drawn}");
+}
+
+/// Opens the page at `html` in headless Chromium (Debian's `chromium`, which
+/// scripts/test.sh installs): its text as Chromium has it (the DOM after loading) and a
+/// screenshot of it.
+pub fn open_in_chromium(html: &std::path::Path) -> (String, image::RgbaImage) {
+    let dir = html.with_extension("chromium");
+    std::fs::create_dir_all(&dir).unwrap();
+    let shot = dir.join("page.png");
+    let url = format!("file://{}", html.canonicalize().unwrap().display());
+    let chromium = |extra: &[&str]| {
+        let o = std::process::Command::new("chromium")
+            .args([
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--hide-scrollbars",
+            ])
+            .arg(format!("--user-data-dir={}", dir.join("profile").display()))
+            .args(extra)
+            .arg(&url)
+            .output()
+            .unwrap_or_else(|e| panic!("chromium: {e} (scripts/test.sh installs it)"));
+        assert!(o.status.success(), "chromium {extra:?}: {}", text(&o));
+        o
+    };
+    let dom = String::from_utf8_lossy(&chromium(&["--dump-dom"]).stdout).into_owned();
+    chromium(&[
+        &format!("--screenshot={}", shot.display()),
+        "--window-size=1280,1600",
+    ]);
+    let img = image::open(&shot)
+        .unwrap_or_else(|e| panic!("{}: {e}", shot.display()))
+        .to_rgba8();
+    (dom, img)
+}

@@ -69,6 +69,7 @@ fn the_demand_study_runs_every_cell_and_leaseway_keeps_serving_at_800_per_hour()
     let svg = std::fs::read_to_string(out.join("demand.svg")).unwrap();
     // A line per junction in each of the two panels.
     assert_eq!(svg.matches("<polyline").count(), 2 * 2, "{svg}");
+    assert_pictured(&out.join("demand.svg"));
 }
 
 #[test]

@@ -185,6 +185,7 @@ fn compare_writes_a_table_and_a_plot_for_every_junction() {
     let svg = std::fs::read_to_string(out.join("compare.svg")).unwrap();
     // Background plus one bar per junction in each of the two panels.
     assert_eq!(svg.matches("<rect").count(), 1 + 2 * 6, "{svg}");
+    assert_pictured(&out.join("compare.svg"));
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
     assert_eq!(rows.as_array().unwrap().len(), 6);
@@ -214,6 +215,7 @@ fn a_run_draws_its_leases_and_delays_and_puts_them_on_one_page() {
             let doc = roxmltree::Document::parse(&svg)
                 .unwrap_or_else(|e| panic!("{run}/{pic} is not well-formed: {e}"));
             assert_eq!(doc.root_element().tag_name().name(), "svg");
+            assert_renders(&out.join(run).join(pic));
         }
         let tl = std::fs::read_to_string(out.join(run).join("timeline.svg")).unwrap();
         // Both cars held blocks and drove over them, each inside its own lease.
@@ -232,4 +234,13 @@ fn a_run_draws_its_leases_and_delays_and_puts_them_on_one_page() {
     assert!(page.contains(&format!("{cross:.2}")), "{page:.500}");
     assert!(page.contains("30%"));
     assert_eq!(page.matches("<svg").count(), 6);
+    // As a browser shows it: the numbers are in the page's text, and the page is drawn.
+    let (dom, shot) = open_in_chromium(&out.join("report.html"));
+    assert!(
+        dom.contains(&format!("{cross:.2}")) && dom.contains("30%"),
+        "{dom:.500}"
+    );
+    assert_eq!((shot.width(), shot.height()), (1280, 1600));
+    let drawn = drawn_share(&shot);
+    assert!(drawn > 0.02, "the page's screenshot is {drawn} drawn");
 }

@@ -77,4 +77,5 @@ fn the_scaling_study_reports_bandwidth_and_throughput_per_car_count() {
         svg.starts_with("<svg") && svg.matches("<polyline").count() == 4,
         "{svg}"
     );
+    assert_pictured(&d.join("scale.svg"));
 }

@@ -142,7 +142,7 @@ fn write_outputs(
         std::fs::write(&f, text).with_context(|| format!("writing {}", f.display()))
     };
     write("demand.md", md)?;
-    write("demand.svg", plot::svg(&a.scenario, cells))?;
+    leaseway_picture::write_svg_and_png(&a.out.join("demand.svg"), &plot::svg(&a.scenario, cells))?;
     let runs: Vec<serde_json::Value> = rows
         .iter()
         .flat_map(|(k, rs)| {
