@@ -560,11 +560,14 @@ pub enum StudyKind {
     /// when a run could not run.
     Demand(DemandStudyArgs),
     /// Bandwidth and lease throughput against the number of cars: the point-mass study
-    /// (each car's agent reading the table and committing its own lease changes) at each
-    /// --cars count under one policy. Per count: bytes per vehicle per second written and
-    /// read (counted at the client), lease transactions per second and per car, races,
-    /// the lease step's wall time p50/p99, the share of a 6 Mbit/s channel the cars would
-    /// use, contacts and overlaps; beside the paper's 4 KB per car per 100 ms and a
+    /// (each car's agent keeping its copy of the table by its own watch, brought up to the
+    /// newest lease change before each step, and committing its own lease changes) at
+    /// each --cars count under one policy. Per count: bytes per vehicle per second written
+    /// and read (counted at the client), lease transactions per second and per car,
+    /// races, the lease step's wall time and the sync latency (a lease change sent to a
+    /// watcher of the table having it) p50/p99, the share of a 6 Mbit/s channel the cars
+    /// would use, contacts and overlaps, and over etcd its own figures from its /metrics
+    /// (db size, gRPC bytes, raft proposals, puts, range reads); beside the paper's 4 KB per car per 100 ms and a
     /// J2735 basic safety message stream. Writes scale.md, scale.json, scale.svg and scale.png to
     /// --out. Exits 1 on a lease overlap or a count that could not run.
     Scale(ScaleStudyArgs),

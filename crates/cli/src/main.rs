@@ -12,6 +12,7 @@ mod cli;
 mod compare;
 mod demand;
 mod detect;
+mod etcdmetrics;
 mod hil;
 mod lab;
 mod leases;
@@ -22,6 +23,7 @@ mod runs;
 mod scale;
 mod study;
 mod sweep;
+mod synclatency;
 
 use clap::Parser;
 

@@ -13,6 +13,8 @@ use std::sync::Arc;
 /// The server (if ours) is stopped when this is dropped.
 pub struct Store {
     pub kv: Arc<dyn Kv>,
+    /// The etcd members' client URLs (none for the memory store).
+    pub urls: Vec<String>,
     _server: Option<EtcdServer>,
     _cluster: Option<EtcdCluster>,
 }
@@ -21,6 +23,7 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
     Ok(match a.kind {
         StoreKind::Memory => Store {
             kv: Arc::new(MemoryKv::new()),
+            urls: Vec::new(),
             _server: None,
             _cluster: None,
         },
@@ -49,6 +52,7 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
                 .with_context(|| format!("connecting to etcd at {}", urls.join(",")))?;
             Store {
                 kv: Arc::new(kv),
+                urls,
                 _server: server,
                 _cluster: cluster,
             }

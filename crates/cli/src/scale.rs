@@ -3,11 +3,15 @@
 
 use crate::cli::{PolicyArg, Scale, ScaleStudyArgs};
 use crate::demand::plot::{Panel, COLOURS};
+use crate::etcdmetrics::{EtcdFigures, Reading};
 use crate::study::{run_policy, PolicyReport, Setup};
+use crate::synclatency::{SyncLatency, Timed, Watcher};
 use anyhow::{bail, Context, Result};
 use leaseway_store::Layout;
 use serde::Serialize;
 use std::fmt::Write;
+use std::sync::Arc;
+use std::time::Duration;
 
 /// The paper's budget: 4 KB per car per 100 ms.
 const PAPER_B_PER_S: f64 = 40_000.0;
@@ -40,6 +44,10 @@ struct Row {
     /// Contacts in the box between cars of different approaches, and lease overlaps.
     contacts: usize,
     overlaps: usize,
+    /// From a car sending a lease change to a watcher of the table having it.
+    sync: SyncLatency,
+    /// etcd's own account (its `/metrics`); none for the memory store or TLS.
+    etcd: Option<EtcdFigures>,
     /// The whole study report of this count.
     study: PolicyReport,
 }
@@ -79,8 +87,8 @@ pub fn run(a: ScaleStudyArgs) -> Result<std::process::ExitCode> {
         let layout = Layout {
             prefix: format!("{}/scale-{n}", a.store.prefix),
         };
-        match run_policy(&setup, a.policy, store.kv.clone(), layout) {
-            Ok(r) => rows.push(row(n, r)),
+        match run_count(&setup, a.policy, &store, layout) {
+            Ok(r) => rows.push(r),
             Err(e) => {
                 eprintln!("study scale: {n} cars: {e:#}");
                 failed.push((n, format!("{e:#}")));
@@ -123,7 +131,35 @@ pub fn run(a: ScaleStudyArgs) -> Result<std::process::ExitCode> {
     })
 }
 
-fn row(cars: usize, r: PolicyReport) -> Row {
+/// One count's study, with its sync latency and etcd's figures measured around it.
+fn run_count(
+    setup: &Setup,
+    policy: PolicyArg,
+    store: &crate::runcmd::Store,
+    layout: Layout,
+) -> Result<Row> {
+    let timed = Arc::new(Timed::new(store.kv.clone()));
+    let watcher = Watcher::start(&*timed, &format!("{}/lease/", layout.prefix))?;
+    let metrics = |when: &str| {
+        if store.urls.is_empty() {
+            return None;
+        }
+        Reading::of(&store.urls)
+            .map_err(|e| eprintln!("study scale: etcd's metrics {when} not read: {e:#}"))
+            .ok()
+    };
+    let before = metrics("before");
+    let r = run_policy(setup, policy, timed.clone(), layout);
+    let sync = watcher.finish(&timed, Duration::from_secs(10));
+    let r = r?;
+    let etcd = match (before, metrics("after")) {
+        (Some(b), Some(a)) => Some(a.since(&b, r.car_seconds)),
+        _ => None,
+    };
+    Ok(row(setup.cars, r, sync, etcd))
+}
+
+fn row(cars: usize, r: PolicyReport, sync: SyncLatency, etcd: Option<EtcdFigures>) -> Row {
     let per_car_s = |b: u64| {
         if r.car_seconds > 0.0 {
             b as f64 / r.car_seconds
@@ -152,6 +188,8 @@ fn row(cars: usize, r: PolicyReport) -> Row {
         channel_share: (w + rd) * 8.0 * cars as f64 / CHANNEL_BIT_PER_S,
         contacts: r.collisions,
         overlaps: r.overlaps,
+        sync,
+        etcd,
         study: r,
     }
 }
@@ -161,12 +199,12 @@ fn markdown(r: &ScaleReport) -> String {
         "# Scaling: {} scale, {} policy, seed {}, {} ms step; store: {}\n\n",
         r.scale, r.policy, r.seed, r.step_ms, r.store
     );
-    s.push_str("| cars | written B/veh/s | read B/veh/s | lease txns/s | txns per car | races | reads | step p50 ms | step p99 ms | share of 6 Mbit/s | contacts | overlaps |\n");
-    s.push_str("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    s.push_str("| cars | written B/veh/s | read B/veh/s | lease txns/s | txns per car | races | reads | step p50 ms | step p99 ms | sync p50 ms | sync p99 ms | share of 6 Mbit/s | contacts | overlaps |\n");
+    s.push_str("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for x in &r.rows {
         let _ = writeln!(
             s,
-            "| {} | {:.0} | {:.0} | {:.1} | {:.1} | {} | {} | {:.2} | {:.2} | {:.1}% | {} | {} |",
+            "| {} | {:.0} | {:.0} | {:.1} | {:.1} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1}% | {} | {} |",
             x.cars,
             x.written_b_per_vehicle_s,
             x.read_b_per_vehicle_s,
@@ -176,68 +214,72 @@ fn markdown(r: &ScaleReport) -> String {
             x.reads,
             x.step_ms_p50,
             x.step_ms_p99,
+            x.sync.p50_ms,
+            x.sync.p99_ms,
             100.0 * x.channel_share,
             x.contacts,
             x.overlaps
         );
     }
     for (n, why) in &r.failed {
-        let _ = writeln!(s, "| {n} | could not run: {why} |||||||||||");
+        let _ = writeln!(s, "| {n} | could not run: {why} |||||||||||||");
+    }
+    if r.rows.iter().any(|x| x.etcd.is_some()) {
+        s.push_str("\netcd's own account (its `/metrics`, all members; gRPC bytes include framing and the sync watch):\n\n");
+        s.push_str("| cars | db kB | in use kB | received B/veh/s | sent B/veh/s | raft proposals | puts | range reads |\n");
+        s.push_str("|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+        for x in &r.rows {
+            if let Some(e) = &x.etcd {
+                let _ = writeln!(
+                    s,
+                    "| {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} |",
+                    x.cars,
+                    e.db_bytes / 1e3,
+                    e.db_in_use_bytes / 1e3,
+                    e.received_b_per_vehicle_s,
+                    e.sent_b_per_vehicle_s,
+                    e.proposals_committed,
+                    e.puts,
+                    e.ranges
+                );
+            }
+        }
     }
     let _ = writeln!(
         s,
-        "\nFor scale: the paper budgets {:.0} B per car per second (4 KB per 100 ms); a J2735 basic safety message stream is about {:.0} B/s (300 B at 10 Hz); one DSRC channel carries 6 Mbit/s for everyone in range. Bytes are counted at the client (keys and values); contacts are between cars of different approaches in the box (the point-mass world has no car following).",
+        "\nFor scale: the paper budgets {:.0} B per car per second (4 KB per 100 ms); a J2735 basic safety message stream is about {:.0} B/s (300 B at 10 Hz); one DSRC channel carries 6 Mbit/s for everyone in range. Bytes are counted at the client (keys and values); sync is the time from a car sending a lease change to a watcher of the table having it; contacts are between cars of different approaches in the box (the point-mass world has no car following).",
         PAPER_B_PER_S, BSM_B_PER_S
     );
     s
 }
 
-/// Bandwidth and the lease step's time against the number of cars, two panels.
+/// Bandwidth, latency and lease throughput against the number of cars, three panels.
 fn svg(r: &ScaleReport) -> String {
     let cars: Vec<f64> = r.rows.iter().map(|x| x.cars as f64).collect();
     let x_range = (
         cars.iter().copied().fold(f64::INFINITY, f64::min),
         cars.iter().copied().fold(f64::NEG_INFINITY, f64::max),
     );
-    let (pw, ph, left, top) = (360.0, 220.0, 70.0, 70.0);
-    let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n", left + 2.0 * (pw + 60.0), top + ph + 60.0);
-    let _ = writeln!(s, "<text x=\"{left}\" y=\"20\" font-size=\"15\">Scaling ({} scale, {}): per vehicle bandwidth and lease step time against cars</text>", r.scale, r.policy);
-    let bytes_max = r
-        .rows
-        .iter()
-        .map(|x| x.written_b_per_vehicle_s + x.read_b_per_vehicle_s)
-        .fold(BSM_B_PER_S, f64::max)
-        * 1.1;
-    let bw = Panel {
-        x: left,
+    let (pw, ph, left, top) = (320.0, 220.0, 70.0, 70.0);
+    let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n", left + 3.0 * (pw + 60.0), top + ph + 60.0);
+    let _ = writeln!(s, "<text x=\"{left}\" y=\"20\" font-size=\"15\">Scaling ({} scale, {}): per vehicle bandwidth, latency and lease throughput against cars</text>", r.scale, r.policy);
+    let panel = |k: f64, y_max: f64| Panel {
+        x: left + k * (pw + 60.0),
         y: top,
         w: pw,
         h: ph,
         x_range,
-        y_max: bytes_max,
+        y_max,
     };
-    let ticks = |max: f64, unit: &str| -> Vec<(f64, String)> {
+    let ticks = |max: f64| -> Vec<(f64, String)> {
         (0..=4)
-            .map(|t| {
-                (
-                    max * t as f64 / 4.0,
-                    format!("{:.0}{unit}", max * t as f64 / 4.0),
-                )
-            })
+            .map(|t| (max * t as f64 / 4.0, format!("{:.1}", max * t as f64 / 4.0)))
             .collect()
     };
-    bw.axes(
-        &mut s,
-        "bytes per vehicle per second (written, read, J2735 BSM dashed)",
-        &cars,
-        &ticks(bytes_max, ""),
-    );
     let pts = |f: &dyn Fn(&Row) -> f64| -> Vec<(f64, f64, Option<(f64, f64)>)> {
         r.rows.iter().map(|x| (x.cars as f64, f(x), None)).collect()
     };
-    bw.line(&mut s, &pts(&|x| x.written_b_per_vehicle_s), COLOURS[0]);
-    bw.line(&mut s, &pts(&|x| x.read_b_per_vehicle_s), COLOURS[1]);
-    let legend = |s: &mut String, p: &Panel, names: [(&str, &str); 2]| {
+    let legend = |s: &mut String, p: &Panel, names: &[(&str, &str)]| {
         for (i, (name, colour)) in names.iter().enumerate() {
             let _ = writeln!(
                 s,
@@ -247,31 +289,73 @@ fn svg(r: &ScaleReport) -> String {
             );
         }
     };
-    legend(&mut s, &bw, [("written", COLOURS[0]), ("read", COLOURS[1])]);
-    let ((x0, by), (x1, _)) = (bw.at(x_range.0, BSM_B_PER_S), bw.at(x_range.1, BSM_B_PER_S));
+    let kb_max = r
+        .rows
+        .iter()
+        .map(|x| x.written_b_per_vehicle_s.max(x.read_b_per_vehicle_s))
+        .fold(BSM_B_PER_S, f64::max)
+        * 1.1
+        / 1e3;
+    let bw = panel(0.0, kb_max);
+    bw.axes(
+        &mut s,
+        "kB per vehicle per second (J2735 BSM dashed)",
+        &cars,
+        &ticks(kb_max),
+    );
+    bw.line(
+        &mut s,
+        &pts(&|x| x.written_b_per_vehicle_s / 1e3),
+        COLOURS[0],
+    );
+    bw.line(&mut s, &pts(&|x| x.read_b_per_vehicle_s / 1e3), COLOURS[1]);
+    legend(
+        &mut s,
+        &bw,
+        &[("written", COLOURS[0]), ("read", COLOURS[1])],
+    );
+    let ((x0, by), (x1, _)) = (
+        bw.at(x_range.0, BSM_B_PER_S / 1e3),
+        bw.at(x_range.1, BSM_B_PER_S / 1e3),
+    );
     let _ = writeln!(s, "<line x1=\"{x0:.1}\" y1=\"{by:.1}\" x2=\"{x1:.1}\" y2=\"{by:.1}\" stroke=\"#555\" stroke-dasharray=\"4 3\"/>");
-    let ms_max = r.rows.iter().map(|x| x.step_ms_p99).fold(1.0, f64::max) * 1.1;
-    let lat = Panel {
-        x: left + pw + 60.0,
-        y: top,
-        w: pw,
-        h: ph,
-        x_range,
-        y_max: ms_max,
-    };
+    let ms_max = r
+        .rows
+        .iter()
+        .map(|x| x.step_ms_p99.max(x.sync.p99_ms))
+        .fold(1.0, f64::max)
+        * 1.1;
+    let lat = panel(1.0, ms_max);
     lat.axes(
         &mut s,
-        "lease step wall time, ms (p50, p99)",
+        "ms: lease step and sync, p50 and p99",
         &cars,
-        &ticks(ms_max, ""),
+        &ticks(ms_max),
     );
-    lat.line(&mut s, &pts(&|x| x.step_ms_p50), COLOURS[3]);
-    lat.line(&mut s, &pts(&|x| x.step_ms_p99), COLOURS[2]);
-    legend(&mut s, &lat, [("p50", COLOURS[3]), ("p99", COLOURS[2])]);
+    let lines: [(&str, &str, &dyn Fn(&Row) -> f64); 4] = [
+        ("step p50", COLOURS[3], &|x| x.step_ms_p50),
+        ("step p99", COLOURS[2], &|x| x.step_ms_p99),
+        ("sync p50", COLOURS[4], &|x| x.sync.p50_ms),
+        ("sync p99", COLOURS[5], &|x| x.sync.p99_ms),
+    ];
+    for (_, colour, f) in &lines {
+        lat.line(&mut s, &pts(f), colour);
+    }
+    let names: Vec<(&str, &str)> = lines.iter().map(|(n, c, _)| (*n, *c)).collect();
+    legend(&mut s, &lat, &names);
+    let tx_max = r.rows.iter().map(|x| x.txns_per_s).fold(1.0, f64::max) * 1.1;
+    let tx = panel(2.0, tx_max);
+    tx.axes(
+        &mut s,
+        "lease transactions per second, all cars",
+        &cars,
+        &ticks(tx_max),
+    );
+    tx.line(&mut s, &pts(&|x| x.txns_per_s), COLOURS[0]);
     let _ = writeln!(
         s,
         "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">cars</text>",
-        left + pw + 30.0,
+        left + 1.5 * pw + 60.0,
         top + ph + 40.0
     );
     s.push_str("</svg>\n");

@@ -9,6 +9,10 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use std::sync::Arc;
 
+/// How long a car's watch may take to deliver the newest lease change before the study
+/// gives up (on loopback it takes well under a millisecond).
+const SYNC_PATIENCE: std::time::Duration = std::time::Duration::from_secs(10);
+
 #[derive(Serialize)]
 pub(crate) struct PolicyReport {
     pub(crate) policy: &'static str,
@@ -229,6 +233,9 @@ pub(crate) fn run_policy(
     );
     let mut ideal = vec![0.0; arr.len()];
     let (mut car_seconds, mut step_ms) = (0.0, Vec::new());
+    // Each car's watch of the table, and the newest lease change any car committed.
+    let mut watches: Vec<Option<TableWatch>> = (0..arr.len()).map(|_| None).collect();
+    let mut newest = 0;
     while exited.iter().any(|e: &Option<Time>| e.is_none()) {
         if world.now > limit {
             bar.abandon();
@@ -269,11 +276,27 @@ pub(crate) fn run_policy(
                     }
                 }
             }
-            // Each car's agent: read the table, decide for itself, commit (retrying a lost race).
+            // Each car's agent: its copy of the table, kept by its own watch, brought up to
+            // the newest lease change (the study is the only writer, so it knows which: the
+            // copy is then the table a read would give, and the run is deterministic); then
+            // decide for itself and commit (retrying a lost race).
             let started = std::time::Instant::now();
+            let watch = &mut watches[i];
+            if let Some(w) = watch.as_mut() {
+                w.wait_for(newest, SYNC_PATIENCE, &mut ops)
+                    .with_context(|| format!("{}'s watch at {}", b.p.id, world.now))?;
+            }
             let d = store
-                .step(&sched, world.now, std::slice::from_ref(&b.p), 20, &mut ops)
+                .step_watched(
+                    watch,
+                    &sched,
+                    world.now,
+                    std::slice::from_ref(&b.p),
+                    20,
+                    &mut ops,
+                )
                 .with_context(|| format!("{} at {}", b.p.id, world.now))?;
+            newest = newest.max(watch.as_ref().map_or(0, |w| w.written()));
             step_ms.push(started.elapsed().as_secs_f64() * 1e3);
             if exited[i].is_none() {
                 car_seconds += dt.secs();
@@ -299,6 +322,8 @@ pub(crate) fn run_policy(
         for b in world.bodies.iter() {
             let Some(done) = b.finished else { continue };
             let i: usize = b.p.id.0[3..].parse().expect("car index");
+            // A car that has left no longer takes lease steps: its watch ends.
+            watches[i] = None;
             if exited[i].is_none() {
                 entered[i].get_or_insert(done);
                 exited[i] = Some(done);

@@ -63,6 +63,26 @@ fn the_scaling_study_reports_bandwidth_and_throughput_per_car_count() {
         assert_eq!(study["leases"]["applied"], cars, "every car applied: {row}");
         assert!(row["step_ms_p99"].as_f64().unwrap() >= row["step_ms_p50"].as_f64().unwrap());
         assert_eq!(row["overlaps"], 0, "{row}");
+        // Every lease change committed reached the watcher of the table.
+        let sync = &row["sync"];
+        assert!(sync["committed"].as_u64().unwrap() >= cars, "{row}");
+        assert_eq!(sync["seen"], sync["committed"], "{row}");
+        assert!(sync["p99_ms"].as_f64().unwrap() >= sync["p50_ms"].as_f64().unwrap());
+        // etcd's own account: it stored at least the lease changes and served the reads.
+        let etcd = &row["etcd"];
+        assert!(
+            etcd["puts"].as_f64().unwrap() >= sync["committed"].as_f64().unwrap(),
+            "{row}"
+        );
+        assert!(
+            etcd["ranges"].as_f64().unwrap() >= study["etcd_ops"]["reads"].as_f64().unwrap(),
+            "{row}"
+        );
+        assert!(etcd["db_bytes"].as_f64().unwrap() > 0.0, "{row}");
+        assert!(
+            etcd["received_b_per_vehicle_s"].as_f64().unwrap() > 0.0,
+            "{row}"
+        );
     }
     // Each car reads the whole table each step: more cars, more read per car.
     assert!(
@@ -74,7 +94,7 @@ fn the_scaling_study_reports_bandwidth_and_throughput_per_car_count() {
     assert!(md.contains("| 12 |") && md.contains("J2735"), "{md}");
     let svg = std::fs::read_to_string(d.join("scale.svg")).unwrap();
     assert!(
-        svg.starts_with("<svg") && svg.matches("<polyline").count() == 4,
+        svg.starts_with("<svg") && svg.matches("<polyline").count() == 2 + 4 + 1,
         "{svg}"
     );
     assert_pictured(&d.join("scale.svg"));

@@ -424,7 +424,17 @@ impl Kv for EtcdKv {
             loop {
                 match stream.message().await {
                     Ok(Some(resp)) => {
-                        for ev in resp.events() {
+                        // etcd sends a revision's events in one response (it splits
+                        // responses only between revisions), so the last event of each
+                        // revision in it is the last of that revision.
+                        let events = resp.events();
+                        let revision_of = |i: usize| {
+                            events
+                                .get(i)
+                                .and_then(|e| e.kv())
+                                .map(|kv| kv.mod_revision())
+                        };
+                        for (i, ev) in events.iter().enumerate() {
                             let Some(kv) = ev.kv() else { continue };
                             let value =
                                 (ev.event_type() == EventType::Put).then(|| kv.value().to_vec());
@@ -432,6 +442,7 @@ impl Kv for EtcdKv {
                                 key: String::from_utf8_lossy(kv.key()).into_owned(),
                                 value,
                                 revision: kv.mod_revision(),
+                                last_of_revision: revision_of(i + 1) != Some(kv.mod_revision()),
                             };
                             if tx.send(we).is_err() {
                                 return;

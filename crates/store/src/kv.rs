@@ -34,6 +34,9 @@ pub struct WatchEvent {
     pub value: Option<Vec<u8>>,
     /// Revision of the change.
     pub revision: i64,
+    /// The last change of its revision under the watched prefix: a copy that has applied
+    /// it holds every change up to that revision.
+    pub last_of_revision: bool,
 }
 
 /// What a store must offer.

@@ -70,54 +70,56 @@ impl Inner {
     /// Removes `deletes` that are there (one revision with the puts, as etcd: a delete of
     /// a key that is not there changes nothing).
     fn apply_with_deletes(&mut self, puts: Vec<(String, Vec<u8>)>, deletes: &[String]) -> i64 {
-        let present: Vec<&String> = deletes
+        let present: Vec<String> = deletes
             .iter()
             .filter(|k| self.data.contains_key(*k))
+            .cloned()
             .collect();
         if !deletes.is_empty() && puts.is_empty() && present.is_empty() {
             return self.revision;
         }
-        let rev = self.apply_owned(puts);
-        for k in present {
-            self.data.remove(k);
-            self.order.remove(k);
-            self.watchers.retain(|(p, tx)| {
-                !k.starts_with(p.as_str())
-                    || tx
-                        .send(WatchEvent {
-                            key: k.clone(),
-                            value: None,
-                            revision: rev,
-                        })
-                        .is_ok()
-            });
-        }
-        rev
-    }
-
-    fn apply_owned(&mut self, puts: Vec<(String, Vec<u8>)>) -> i64 {
         self.revision += 1;
         let rev = self.revision;
+        // The keys changed, in order; a put's value is read back from the data when sent.
+        let mut changed: Vec<String> = Vec::with_capacity(puts.len() + present.len());
         for (k, v) in puts {
-            self.watchers.retain(|(p, tx)| {
-                !k.starts_with(p.as_str())
-                    || tx
-                        .send(WatchEvent {
-                            key: k.clone(),
-                            value: Some(v.clone()),
-                            revision: rev,
-                        })
-                        .is_ok()
-            });
             match self.data.get_mut(&k) {
                 Some(held) => *held = (v, rev),
                 None => {
                     self.order.insert(k.clone());
-                    self.data.insert(k, (v, rev));
+                    self.data.insert(k.clone(), (v, rev));
                 }
             }
+            changed.push(k);
         }
+        for k in present {
+            self.data.remove(&k);
+            self.order.remove(&k);
+            changed.push(k);
+        }
+        let data = &self.data;
+        // Each watcher gets the changes under its prefix, in order, the last one marked
+        // (a watcher whose receiver is gone is dropped).
+        self.watchers.retain(|(p, tx)| {
+            let mine: Vec<&String> = changed
+                .iter()
+                .filter(|k| k.starts_with(p.as_str()))
+                .collect();
+            mine.iter().enumerate().all(|(i, k)| {
+                tx.send(WatchEvent {
+                    key: (*k).clone(),
+                    value: data.get(*k).map(|(v, _)| v.clone()),
+                    revision: rev,
+                    last_of_revision: i + 1 == mine.len(),
+                })
+                .is_ok()
+            })
+        });
         rev
+    }
+
+    fn apply_owned(&mut self, puts: Vec<(String, Vec<u8>)>) -> i64 {
+        self.apply_with_deletes(puts, &[])
     }
 }
 
@@ -175,6 +177,7 @@ impl Kv for MemoryKv {
                     key: k.clone(),
                     value: Some(v.clone()),
                     revision: *r,
+                    last_of_revision: true,
                 });
             }
         }

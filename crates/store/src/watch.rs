@@ -19,6 +19,11 @@ pub struct Mirror {
     prefix: String,
     values: BTreeMap<String, (Vec<u8>, i64)>,
     rx: Receiver<WatchEvent>,
+    /// The newest revision the copy holds every change up to (the read's, then each
+    /// event's).
+    revision: i64,
+    /// The newest write this process noted.
+    written: i64,
 }
 
 impl Mirror {
@@ -40,7 +45,47 @@ impl Mirror {
             prefix: prefix.to_string(),
             values,
             rx,
+            revision: rev,
+            written: 0,
         })
+    }
+
+    /// The newest revision the copy holds every change up to.
+    pub fn revision(&self) -> i64 {
+        self.revision
+    }
+
+    /// Waits until the copy holds every change up to `revision` (for at most `patience`);
+    /// whether any changed the copy. For a process that knows the newest write to the
+    /// prefix (its own, when it is the only writer) and wants the copy a read would give.
+    pub fn wait_for(
+        &mut self,
+        revision: i64,
+        patience: std::time::Duration,
+        ops: &mut OpCounts,
+    ) -> Result<bool, StoreError> {
+        let deadline = std::time::Instant::now() + patience;
+        let mut changed = self.sync(ops)?;
+        while self.revision < revision {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match self.rx.recv_timeout(left) {
+                Ok(ev) => {
+                    ops.bytes_read +=
+                        (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
+                    changed |= self.apply(ev);
+                }
+                Err(e) => {
+                    return Err(StoreError::Unavailable {
+                        endpoint: "watch".into(),
+                        why: format!(
+                        "the watch on `{}` did not deliver revision {revision} ({e}; it holds {})",
+                        self.prefix, self.revision
+                    ),
+                    })
+                }
+            }
+        }
+        Ok(changed)
     }
 
     /// Applies every event that has arrived; whether any changed the copy. An error when
@@ -67,6 +112,12 @@ impl Mirror {
 
     /// Whether it changed the copy.
     fn apply(&mut self, ev: WatchEvent) -> bool {
+        let complete = if ev.last_of_revision {
+            ev.revision
+        } else {
+            ev.revision - 1
+        };
+        self.revision = self.revision.max(complete);
         // A change we already hold (our own commit, noted before its event came) or an
         // older one is not applied again.
         if self
@@ -88,6 +139,8 @@ impl Mirror {
     /// Records a write this process made at `revision` (so the copy does not wait for its
     /// own event).
     pub fn note(&mut self, key: &str, value: Vec<u8>, revision: i64) {
+        // Not `self.revision`: changes by others before it may still be on their way.
+        self.written = self.written.max(revision);
         match self.values.get_mut(key) {
             Some(held) if held.1 >= revision => {}
             Some(held) => *held = (value, revision),
@@ -194,6 +247,29 @@ impl TableWatch {
         let t = store.decode_table(self.mirror.iter());
         self.decoded = Some(t.clone());
         Ok(t)
+    }
+
+    /// The newest revision the copy holds every change up to.
+    pub fn revision(&self) -> i64 {
+        self.mirror.revision()
+    }
+
+    /// The revision of the newest commit noted in it (0 for none).
+    pub fn written(&self) -> i64 {
+        self.mirror.written
+    }
+
+    /// Waits until the copy holds every change up to `revision` (see [`Mirror::wait_for`]).
+    pub fn wait_for(
+        &mut self,
+        revision: i64,
+        patience: std::time::Duration,
+        ops: &mut OpCounts,
+    ) -> Result<(), StoreError> {
+        if self.mirror.wait_for(revision, patience, ops)? {
+            self.decoded = None;
+        }
+        Ok(())
     }
 
     /// Records what this process committed at `revision`: the blocks of `new` that

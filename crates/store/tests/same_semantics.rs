@@ -856,3 +856,44 @@ fn a_beacon_sends_a_state_or_object_again_only_when_dead_reckoning_would_be_off(
         );
     }
 }
+
+#[test]
+fn a_mirror_that_waits_for_a_revision_holds_every_change_of_it() {
+    let (ix, _) = lab();
+    for b in common::backends() {
+        let prefix = format!("/waits-{}/", b.name);
+        let store = LeaseStore::new(
+            b.kv.clone(),
+            Layout {
+                prefix: prefix.clone(),
+            },
+            ix.clone(),
+        );
+        let mut ops = OpCounts::default();
+        let mut m = Mirror::start(&store, &prefix, &mut ops).unwrap();
+        let start = m.revision();
+        // Many keys in each transaction, each waited for at once: a copy that has one
+        // event of a revision does not yet hold the revision.
+        let mut last = start;
+        for t in 0..20 {
+            let puts: Vec<(String, Vec<u8>)> = (0..60)
+                .map(|k| (format!("{prefix}k{t}-{k}"), vec![b'x'; 100]))
+                .collect();
+            last = b.kv.txn(&[], &puts).unwrap().expect("no guards");
+            m.wait_for(last, std::time::Duration::from_secs(10), &mut ops)
+                .unwrap();
+            assert!(m.revision() >= last, "{}", b.name);
+            assert_eq!(
+                m.iter().count(),
+                (t + 1) * 60,
+                "{}: every key of every transaction up to {t}",
+                b.name
+            );
+        }
+        // A revision nobody writes is not waited for for ever.
+        let e = m
+            .wait_for(last + 100, std::time::Duration::from_millis(200), &mut ops)
+            .unwrap_err();
+        assert!(e.to_string().contains("did not deliver"), "{e}");
+    }
+}
