@@ -122,6 +122,9 @@ pub struct SchedulerOverrides {
     pub max_priority_window_ms: Option<i64>,
     /// Bring a lease forward only if it gains more than this, ms (default 100).
     pub bring_forward_min_gain_ms: Option<i64>,
+    /// A perceived participant's window is kept while it covers the new estimate and
+    /// exceeds it by at most this, ms (default 100).
+    pub priority_tolerance_ms: Option<i64>,
     /// Platoons: a car queued behind a connected car applies for an entry at least this
     /// long after that car's, ms; 0 turns them off (a queued car applies once first in
     /// its lane). Default: off.
@@ -142,6 +145,7 @@ impl SchedulerOverrides {
         set(&mut cfg.pedestrian_margin, self.pedestrian_margin_ms);
         set(&mut cfg.stationary_hold, self.stationary_hold_ms);
         set(&mut cfg.max_priority_window, self.max_priority_window_ms);
+        set(&mut cfg.priority_tolerance, self.priority_tolerance_ms);
         set(
             &mut cfg.bring_forward_min_gain,
             self.bring_forward_min_gain_ms,

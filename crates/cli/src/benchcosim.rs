@@ -32,8 +32,10 @@ pub fn run(
             etcd_members: 1,
             auth: Default::default(),
             prefix: "/leaseway-bench".into(),
-            fresh: true,
-            reuse: false,
+            leftovers: crate::cli::LeftoversArgs {
+                fresh: true,
+                reuse: false,
+            },
         },
         backend: Some(backend),
         seed: None,

@@ -256,12 +256,8 @@ pub struct IntersectionArgs {
     /// Key prefix (the agents' --prefix).
     #[arg(long, default_value = "/leaseway")]
     pub prefix: String,
-    /// The prefix holds an earlier run's table or states: delete them first.
-    #[arg(long, conflicts_with = "reuse")]
-    pub fresh: bool,
-    /// The prefix holds an earlier run's table or states: run on them as they are.
-    #[arg(long)]
-    pub reuse: bool,
+    #[command(flatten)]
+    pub leftovers: LeftoversArgs,
     /// Step (clock, traffic, referee), ms.
     #[arg(long, default_value_t = 100)]
     pub step_ms: u64,
@@ -291,7 +287,18 @@ pub struct IntersectionArgs {
     pub out: PathBuf,
 }
 
-impl IntersectionArgs {
+/// What a run does with an earlier run's keys under its prefix (refused unless told).
+#[derive(Args, Debug, Clone, Copy)]
+pub struct LeftoversArgs {
+    /// The prefix holds an earlier run's table or states: delete them first.
+    #[arg(long, conflicts_with = "reuse")]
+    pub fresh: bool,
+    /// The prefix holds an earlier run's table or states: run on them as they are.
+    #[arg(long)]
+    pub reuse: bool,
+}
+
+impl LeftoversArgs {
     /// What the run does with what it finds under its prefix.
     pub fn leftovers(&self) -> leaseway_store::Leftovers {
         match (self.fresh, self.reuse) {
@@ -710,23 +717,8 @@ pub struct StoreArgs {
     /// Key prefix in the store.
     #[arg(long, default_value = "/leaseway")]
     pub prefix: String,
-    /// The prefix holds an earlier run's table or states: delete them first.
-    #[arg(long, conflicts_with = "reuse")]
-    pub fresh: bool,
-    /// The prefix holds an earlier run's table or states: run on them as they are.
-    #[arg(long)]
-    pub reuse: bool,
-}
-
-impl StoreArgs {
-    /// What a run does with what it finds under its prefix.
-    pub fn leftovers(&self) -> leaseway_cosim::Leftovers {
-        match (self.fresh, self.reuse) {
-            (true, _) => leaseway_cosim::Leftovers::Clear,
-            (_, true) => leaseway_cosim::Leftovers::Keep,
-            _ => leaseway_cosim::Leftovers::Refuse,
-        }
-    }
+    #[command(flatten)]
+    pub leftovers: LeftoversArgs,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

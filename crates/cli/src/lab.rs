@@ -57,7 +57,7 @@ pub fn intersection(a: IntersectionArgs) -> Result<ExitCode> {
         obstacles,
         blind,
         lost_after_s: a.lost_after,
-        leftovers: a.leftovers(),
+        leftovers: a.leftovers.leftovers(),
     };
     let mut svc = IntersectionService::start(cfg, kv)?;
     eprintln!(

@@ -179,7 +179,7 @@ pub fn run(a: RunArgs) -> Result<std::process::ExitCode> {
         backend: backend.name(),
         monitor: &crate::progress::Bars::new(),
         trace: crate::progress::trace_from_env(),
-        leftovers: a.sim.store.leftovers(),
+        leftovers: a.sim.store.leftovers.leftovers(),
     };
     let report = run_scenario(&sc, &opt, &mut *start)
         .with_context(|| format!("scenario {}", a.scenario.display()))?;

@@ -225,8 +225,10 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
                 etcd_members: 1,
                 auth: Default::default(),
                 prefix: "/leaseway".into(),
-                fresh: false,
-                reuse: false,
+                leftovers: crate::cli::LeftoversArgs {
+                    fresh: false,
+                    reuse: false,
+                },
             },
             backend: a.backend,
             seed: None,

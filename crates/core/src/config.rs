@@ -45,6 +45,10 @@ pub struct SchedulerConfig {
     pub stationary_speed: f64,
     /// Longest window given to a perceived participant, refreshed while it is seen.
     pub max_priority_window: Dur,
+    /// A perceived participant's window as the table holds it is kept, not rewritten,
+    /// while it covers the new estimate and exceeds it by at most this at either end
+    /// (the estimate moves by milliseconds from step to step with perception's speed).
+    pub priority_tolerance: Dur,
     /// Give up placing a lease further ahead than this (the car then stops and retries).
     pub max_horizon: Dur,
     /// A car waiting without a lease stops this far before its first block, metres.
@@ -105,6 +109,7 @@ impl SchedulerConfig {
             stationary_hold: Dur::ms(2000),
             stationary_speed: 0.02,
             max_priority_window: Dur::ms(20_000),
+            priority_tolerance: Dur::ms(100),
             max_horizon: Dur::ms(300_000),
             stop_buffer: 0.02,
             line_tolerance: 0.0,
@@ -154,6 +159,7 @@ impl SchedulerConfig {
             ("non_v2v_margin", self.non_v2v_margin),
             ("pedestrian_margin", self.pedestrian_margin),
             ("late_tolerance", self.late_tolerance),
+            ("priority_tolerance", self.priority_tolerance),
         ] {
             if d.0 < 0 {
                 return bad(field, format!("must be >= 0 ms, got {}", d.0));

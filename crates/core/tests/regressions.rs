@@ -2273,3 +2273,67 @@ fn a_non_v2v_car_a_hair_under_its_cap_still_gets_its_priority_window() {
         );
     }
 }
+
+#[test]
+fn a_perceived_cars_window_that_moved_by_milliseconds_is_kept_not_rewritten() {
+    // Re-registering each step's estimate rewrote the block every step: half the table's
+    // writes in the city. The window held is kept while it covers the estimate and exceeds
+    // it by at most `priority_tolerance` (100 ms) at either end; else the estimate is
+    // registered.
+    let ix = Intersection::build(IntersectionSpec::lab(BlockLayout::Single)).unwrap();
+    let sched = Scheduler::new(ix.clone(), SchedulerConfig::lab(Policy::Lease)).unwrap();
+    let path = ix.find_path(Approach::West, 0, Turn::Straight).unwrap().id;
+    let nv = Participant {
+        id: "nv".into(),
+        kind: ParticipantKind::NonV2v,
+        path,
+        s: 1.0,
+        speed: 0.3,
+        seen_at: None,
+        follows: None,
+    };
+    let now = Time(1_000);
+    let estimate = sched
+        .decide(now, std::slice::from_ref(&nv), &LeaseTable::new(1))
+        .table
+        .windows_of(&nv.id)[0]
+        .1;
+    assert!(estimate.start > now);
+    let holding = |start: i64, end: i64| {
+        let mut t = LeaseTable::new(1);
+        t.block_mut(BlockId(0)).insert(Lease::new(
+            nv.id.clone(),
+            nv.kind,
+            Window::new(estimate.start + Dur::ms(start), estimate.end + Dur::ms(end)),
+        ));
+        t
+    };
+    let registered = |t: &LeaseTable| {
+        let d = sched.decide(now, std::slice::from_ref(&nv), t);
+        d.table.windows_of(&nv.id)[0].1
+    };
+    // Covering it, 60 ms early and 80 ms late: kept as it is (nothing to write).
+    let t = holding(-60, 80);
+    let d = sched.decide(now, std::slice::from_ref(&nv), &t);
+    assert!(d.table.block(BlockId(0)).same_leases(t.block(BlockId(0))));
+    // Starting 10 ms after the estimate, ending 150 ms after it, or beginning 150 ms
+    // before it: the estimate.
+    for (start, end) in [(10, 50), (-50, 150), (-150, 50)] {
+        assert_eq!(registered(&holding(start, end)), estimate, "{start}, {end}");
+    }
+    // The time beyond the estimate belongs to a connected car: the estimate, so that the
+    // car is not displaced from what the estimate leaves it.
+    let mut t = holding(-60, 80);
+    t.block_mut(BlockId(0)).insert(Lease::new(
+        "c".into(),
+        ParticipantKind::V2v,
+        Window::new(estimate.end + Dur::ms(20), estimate.end + Dur::ms(2_000)),
+    ));
+    assert_eq!(registered(&t), estimate);
+    // With no tolerance, every estimate is registered as it is.
+    let mut cfg = SchedulerConfig::lab(Policy::Lease);
+    cfg.priority_tolerance = Dur::ms(0);
+    let exact = Scheduler::new(ix.clone(), cfg).unwrap();
+    let d = exact.decide(now, std::slice::from_ref(&nv), &holding(-60, 80));
+    assert_eq!(d.table.windows_of(&nv.id)[0].1, estimate);
+}

@@ -292,7 +292,7 @@ impl Scheduler {
             })
             .collect();
         for p in prio {
-            self.observe_priority(now, p, &committed, &mut t, &mut events);
+            self.observe_priority(now, p, &committed, table, &mut t, &mut events);
         }
         // Crosswalk blocks a pedestrian is on now (by where it is, not by its window).
         let walked: Vec<BlockId> = participants

@@ -8,11 +8,13 @@ impl Scheduler {
     /// Registers a perceived participant's predicted windows. They take precedence:
     /// connected leases in the way are postponed; overlapping priority windows are
     /// merged so that the table covers both and stays free of overlaps.
+    /// `held` is the table as read, with the participant's windows of the last step.
     pub(super) fn observe_priority(
         &self,
         now: Time,
         p: &Participant,
         committed: &[BlockId],
+        held: &LeaseTable,
         t: &mut LeaseTable,
         events: &mut Vec<Event>,
     ) {
@@ -41,6 +43,11 @@ impl Scheduler {
                 continue;
             }
             any = true;
+            let w = if moving {
+                self.steady_window(now, p, b.block, w, held, t)
+            } else {
+                w
+            };
             self.take_block(now, p, b, w, t, events);
         }
         if any {
@@ -49,6 +56,48 @@ impl Scheduler {
                 kind: EventKind::Observed,
             });
         }
+    }
+
+    /// The window to register for moving `p` on `block`, given its estimate `w`: the
+    /// window it held there (in `held`) while that covers `w`, exceeds it by at most
+    /// `priority_tolerance` at either end, and the time beyond `w` is no connected car's
+    /// (in `t`), so that it takes from nobody what `w` would not; else `w`. Registering
+    /// every step's estimate, which moves by milliseconds with perception's speed,
+    /// rewrote its blocks every step: half of all the table's writes in the city. (A
+    /// standing participant's hold moves with the clock; held a little further instead,
+    /// it stood still a connected car and a non-V2V driver, city-60 seed 119.)
+    fn steady_window(
+        &self,
+        now: Time,
+        p: &Participant,
+        block: BlockId,
+        w: Window,
+        held: &LeaseTable,
+        t: &LeaseTable,
+    ) -> Window {
+        let free = |x: Window| {
+            x.is_empty()
+                || !t
+                    .block(block)
+                    .leases
+                    .iter()
+                    .any(|l| l.kind == ParticipantKind::V2v && l.window.overlaps(&x))
+        };
+        let slack = self.cfg.priority_tolerance;
+        held.block(block)
+            .of(&p.id)
+            .filter(|l| l.kind == p.kind)
+            .map(|l| l.window)
+            .filter(|h| {
+                let from = h.start.max(now);
+                h.start <= w.start
+                    && h.end >= w.end
+                    && w.start - from <= slack
+                    && h.end - w.end <= slack
+                    && free(Window::new(from, w.start))
+                    && free(Window::new(w.end, h.end))
+            })
+            .unwrap_or(w)
     }
 
     /// A perceived participant's window on block `b`: from its position and speed, or a
