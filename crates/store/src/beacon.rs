@@ -6,7 +6,7 @@
 //! see every car within the tolerance while the store carries a fraction of the bytes.
 //! Pure: what was sent and what is now in; whether to send out.
 
-use leaseway_core::{Dur, Time, Vec2};
+use leaseway_core::{Dur, ParticipantKind, Phase, Time, Vec2};
 
 /// When to send again.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,8 +26,24 @@ pub struct Sent {
     pub vel: Vec2,
     /// When it was measured.
     pub time: Time,
-    /// What it is, beyond where (a car's stage and path): a change is always sent.
-    pub what: String,
+    /// What it is, beyond where: a change is always sent.
+    pub what: What,
+}
+
+/// What a sent value is, beyond where it is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum What {
+    /// A car's state: its kind, stage and path.
+    Car {
+        /// Its kind.
+        kind: ParticipantKind,
+        /// Its stage.
+        stage: Phase,
+        /// Its path.
+        path: String,
+    },
+    /// An object a car perceives, of this kind.
+    Object(ParticipantKind),
 }
 
 impl Beacon {
@@ -59,12 +75,20 @@ impl Beacon {
 mod tests {
     use super::*;
 
-    fn sent(x: f64, v: f64, ms: i64, what: &str) -> Sent {
+    fn sent(x: f64, v: f64, ms: i64, stage: &str) -> Sent {
         Sent {
             pos: Vec2::new(x, 0.0),
             vel: Vec2::new(v, 0.0),
             time: Time(ms),
-            what: what.into(),
+            what: What::Car {
+                kind: ParticipantKind::V2v,
+                stage: if stage == "planning" {
+                    Phase::Planning
+                } else {
+                    Phase::Crossing
+                },
+                path: "s0-straight".into(),
+            },
         }
     }
 

@@ -13,7 +13,7 @@
 //! mod revision of every block it read and rewrites: two cars racing for a block can
 //! never both win, and nobody's lease is overwritten (the original did get-modify-put).
 
-use crate::beacon::{Beacon, Sent};
+use crate::beacon::{Beacon, Sent, What};
 pub use crate::json::{
     BlockDoc, ClockDoc, SurroundingObject, TrafficDoc, TrafficObject, VehicleState,
 };
@@ -242,20 +242,21 @@ impl LeaseStore {
         self
     }
 
-    /// Of `puts` (key, document, what it says), those the beacon says are due, each
-    /// recorded as sent; all of them without a beacon.
-    fn due(&self, puts: Vec<(String, Vec<u8>, Sent)>) -> Vec<(String, Vec<u8>)> {
+    /// Of `puts` (key, what it says, its document), those the beacon says are due,
+    /// encoded and each recorded as sent; all of them without a beacon. (Only what goes is
+    /// encoded: most of a simulated car's values do not.)
+    fn due(&self, puts: Vec<(String, Sent, Doc<'_>)>) -> Vec<(String, Vec<u8>)> {
         let Some(beacon) = &self.beacon else {
-            return puts.into_iter().map(|(k, v, _)| (k, v)).collect();
+            return puts.into_iter().map(|(k, _, d)| (k, d.encode())).collect();
         };
         let mut sent = self.sent.lock().unwrap_or_else(|p| p.into_inner());
         puts.into_iter()
-            .filter_map(|(k, v, now)| {
+            .filter_map(|(k, now, d)| {
                 if !beacon.due(sent.get(&k), &now) {
                     return None;
                 }
                 sent.insert(k.clone(), now);
-                Some((k, v))
+                Some((k, d.encode()))
             })
             .collect()
     }
@@ -754,33 +755,38 @@ impl LeaseStore {
         sent
     }
 
-    /// A car's state and surrounding objects as puts, each with what it says.
+    /// A car's state and surrounding objects as puts, each with what it says, not yet
+    /// encoded.
     fn car_puts<'a>(
         &self,
-        st: &VehicleState,
+        st: &'a VehicleState,
         objects: impl Iterator<Item = (&'a str, &'a SurroundingObject)>,
-    ) -> Vec<(String, Vec<u8>, Sent)> {
+    ) -> Vec<(String, Sent, Doc<'a>)> {
         let v = |a: [f64; 2]| leaseway_core::Vec2::new(a[0], a[1]);
         let mut puts = vec![(
             self.layout.state_key(&st.name),
-            crate::json::vehicle_state(st),
             Sent {
                 pos: v(st.location),
                 vel: v(st.speed),
                 time: st.time,
-                what: format!("{:?} {:?} {}", st.kind, st.stage, st.path),
+                what: What::Car {
+                    kind: st.kind,
+                    stage: st.stage,
+                    path: st.path.clone(),
+                },
             },
+            Doc::State(st),
         )];
         for (id, o) in objects {
             puts.push((
                 self.layout.surrounding_key(&st.name, id),
-                crate::json::surrounding(o),
                 Sent {
                     pos: v(o.location),
                     vel: v(o.speed),
                     time: o.time,
-                    what: format!("{:?}", o.kind),
+                    what: What::Object(o.kind),
                 },
+                Doc::Object(o),
             ));
         }
         puts
@@ -918,5 +924,20 @@ impl LeaseStore {
     pub fn watch(&self, after: i64) -> Result<Receiver<WatchEvent>, StoreError> {
         self.kv
             .watch_prefix(&self.layout.lease_prefix(&self.ix.spec.name), after)
+    }
+}
+
+/// A car's value to put, encoded only when it goes.
+enum Doc<'a> {
+    State(&'a VehicleState),
+    Object(&'a SurroundingObject),
+}
+
+impl Doc<'_> {
+    fn encode(&self) -> Vec<u8> {
+        match self {
+            Doc::State(st) => crate::json::vehicle_state(st),
+            Doc::Object(o) => crate::json::surrounding(o),
+        }
     }
 }
