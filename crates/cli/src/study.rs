@@ -120,7 +120,10 @@ fn arrivals(args: &Setup, ix: &Intersection, first_s: f64) -> Vec<Arrival> {
             let turns: Vec<Turn> = ix
                 .paths
                 .iter()
-                .filter(|p| p.from == from && p.lane == lane)
+                // A car's paths only: the city's crosswalks are paths too (a car sent
+                // over one at full speed, spawned a metre from its zone, could not wait
+                // for its lease).
+                .filter(|p| p.from == from && p.lane == lane && p.turn != Turn::Walk)
                 .map(|p| p.turn)
                 .collect();
             let turn = turns[rng.gen_range(0..turns.len())];

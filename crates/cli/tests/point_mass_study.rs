@@ -31,6 +31,34 @@ fn the_city_study_runs_with_more_than_two_cars() {
     }
 }
 
+#[test]
+fn the_city_study_sends_its_cars_over_car_paths_only_and_nobody_touches_at_120_cars() {
+    // The city's crosswalks are paths too: cars once sent over them at full speed, a metre
+    // from their zone, drove into crossing cars (3 contacts at 120 cars, 4 at 240).
+    let d = tmp("study-city-120");
+    let o = leaseway(&[
+        "study",
+        "--scale",
+        "city",
+        "--cars",
+        "120",
+        "--policy",
+        "lease-grid",
+        "--store",
+        "memory",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    let r = report(&d);
+    for p in r["policies"].as_array().expect("policies") {
+        assert_eq!(p["leases"]["applied"], 120, "every car applied: {p}");
+        assert_eq!(p["collisions"], 0, "{p}");
+        assert_eq!(p["overlaps"], 0, "{p}");
+    }
+}
+
 /// The scaling mode over a real etcd (started by leaseway): a row per car count, rates
 /// per vehicle that a reader can check against the totals, and the plot.
 #[test]
