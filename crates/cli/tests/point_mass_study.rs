@@ -4,27 +4,29 @@
 mod common;
 use common::*;
 
-#[test]
-fn the_city_study_runs_with_more_than_two_cars() {
-    let d = tmp("study-city");
-    let o = leaseway(&[
-        "study",
-        "--scale",
-        "city",
-        "--cars",
-        "12",
-        "--store",
-        "memory",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
+/// `leaseway study --scale city --cars N --store memory` and `extra`: its report's
+/// policies, once it exited 0.
+fn city_study(tag: &str, cars: u32, extra: &[&str]) -> Vec<serde_json::Value> {
+    let d = tmp(tag);
+    let cars = cars.to_string();
+    let mut args = vec![
+        "study", "--scale", "city", "--cars", &cars, "--store", "memory",
+    ];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--out", d.to_str().unwrap()]);
+    let o = leaseway(&args);
     let t = text(&o);
     assert_eq!(o.status.code(), Some(0), "{t}");
     assert!(!t.contains("not every car crossed"), "{t}");
     let r = report(&d);
-    let policies = r["policies"].as_array().expect("policies");
-    assert_eq!(policies.len(), 3, "{r}");
-    for p in policies {
+    r["policies"].as_array().expect("policies").clone()
+}
+
+#[test]
+fn the_city_study_runs_with_more_than_two_cars() {
+    let policies = city_study("study-city", 12, &[]);
+    assert_eq!(policies.len(), 3, "{policies:?}");
+    for p in &policies {
         assert_eq!(p["leases"]["applied"], 12, "every car applied: {p}");
         assert_eq!(p["collisions"], 0, "{p}");
         assert!(p["crossing_time_s"].as_f64().unwrap() > 0.0, "{p}");
@@ -35,24 +37,9 @@ fn the_city_study_runs_with_more_than_two_cars() {
 fn the_city_study_sends_its_cars_over_car_paths_only_and_nobody_touches_at_120_cars() {
     // The city's crosswalks are paths too: cars once sent over them at full speed, a metre
     // from their zone, drove into crossing cars (3 contacts at 120 cars, 4 at 240).
-    let d = tmp("study-city-120");
-    let o = leaseway(&[
-        "study",
-        "--scale",
-        "city",
-        "--cars",
-        "120",
-        "--policy",
-        "lease-grid",
-        "--store",
-        "memory",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
-    let t = text(&o);
-    assert_eq!(o.status.code(), Some(0), "{t}");
-    let r = report(&d);
-    for p in r["policies"].as_array().expect("policies") {
+    let policies = city_study("study-city-120", 120, &["--policy", "lease-grid"]);
+    assert_eq!(policies.len(), 1, "{policies:?}");
+    for p in &policies {
         assert_eq!(p["leases"]["applied"], 120, "every car applied: {p}");
         assert_eq!(p["collisions"], 0, "{p}");
         assert_eq!(p["overlaps"], 0, "{p}");
