@@ -423,6 +423,12 @@ impl Kv for EtcdKv {
         self.rt.spawn(async move {
             loop {
                 match stream.message().await {
+                    Ok(Some(resp)) if resp.canceled() => {
+                        // A start revision etcd has compacted away (or a watch it
+                        // dropped): the watcher reads afresh.
+                        tracing::warn!(%endpoint, compacted = resp.compact_revision(), reason = resp.cancel_reason(), "etcd cancelled a watch");
+                        return;
+                    }
                     Ok(Some(resp)) => {
                         // etcd sends a revision's events in one response (it splits
                         // responses only between revisions), so the last event of each

@@ -103,6 +103,8 @@ pub struct OpCounts {
     pub bytes_read: u64,
     /// Plain puts (state and surroundings).
     pub puts: u64,
+    /// Watches that ended and were started again from the revision their copy held.
+    pub watch_resumes: u64,
 }
 
 impl OpCounts {
@@ -118,6 +120,7 @@ impl OpCounts {
         self.bytes_written += o.bytes_written;
         self.bytes_read += o.bytes_read;
         self.puts += o.puts;
+        self.watch_resumes += o.watch_resumes;
     }
 }
 

@@ -24,6 +24,8 @@ pub struct Mirror {
     revision: i64,
     /// The newest write this process noted.
     written: i64,
+    /// The watch was started again from `revision` and has delivered nothing since.
+    resumed: bool,
 }
 
 impl Mirror {
@@ -47,6 +49,7 @@ impl Mirror {
             rx,
             revision: rev,
             written: 0,
+            resumed: false,
         })
     }
 
@@ -88,6 +91,28 @@ impl Mirror {
         Ok(changed)
     }
 
+    /// As [`Mirror::sync`]; a watch that ended is started again from the revision the
+    /// copy holds, with no read: etcd sends every change since, deletes included, while
+    /// its history still has them (leaseway's etcd keeps 30 s). An error when that cannot
+    /// be done, or when the watch started again ended before it delivered anything (a
+    /// revision compacted away): the caller reads afresh.
+    pub fn sync_or_resume(
+        &mut self,
+        kv: &dyn crate::Kv,
+        ops: &mut OpCounts,
+    ) -> Result<bool, StoreError> {
+        match self.sync(ops) {
+            Err(StoreError::Unavailable { .. }) if !self.resumed => {
+                self.rx = kv.watch_prefix(&self.prefix, self.revision)?;
+                self.resumed = true;
+                tracing::info!(prefix = %self.prefix, revision = self.revision, "watch started again from the revision held");
+                ops.watch_resumes += 1;
+                self.sync(ops)
+            }
+            r => r,
+        }
+    }
+
     /// Applies every event that has arrived; whether any changed the copy. An error when
     /// the watch has ended (etcd went away): the caller starts a new mirror.
     pub fn sync(&mut self, ops: &mut OpCounts) -> Result<bool, StoreError> {
@@ -97,6 +122,7 @@ impl Mirror {
                 Ok(ev) => {
                     ops.bytes_read +=
                         (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
+                    self.resumed = false;
                     changed |= self.apply(ev);
                 }
                 Err(TryRecvError::Empty) => return Ok(changed),
@@ -176,7 +202,7 @@ impl LeaseStore {
             *mirror = Some(Mirror::start(self, key, ops)?);
         }
         let m = mirror.as_mut().expect("started above");
-        if let Err(e) = m.sync(ops) {
+        if let Err(e) = m.sync_or_resume(&**self.kv(), ops) {
             tracing::warn!(key, error = %e, "watch ended; reading instead");
             *mirror = None;
             return self.get_json(key, ops);
@@ -238,7 +264,7 @@ impl TableWatch {
         store: &LeaseStore,
         ops: &mut OpCounts,
     ) -> Result<LeaseTable, StoreError> {
-        if self.mirror.sync(ops)? {
+        if self.mirror.sync_or_resume(&**store.kv(), ops)? {
             self.decoded = None;
         }
         if let Some(t) = &self.decoded {
