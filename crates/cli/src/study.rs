@@ -46,6 +46,83 @@ struct Counts {
     cancelled: usize,
 }
 
+impl Counts {
+    fn tally(&mut self, events: &[Event]) {
+        for e in events {
+            match e.kind {
+                EventKind::Applied => self.applied += 1,
+                EventKind::Postponed => self.postponed += 1,
+                EventKind::BroughtForward => self.brought_forward += 1,
+                EventKind::Extended => self.extended += 1,
+                EventKind::Cancelled => self.cancelled += 1,
+                EventKind::Observed => {}
+            }
+        }
+    }
+}
+
+/// The cars' agents against the store: each car's copy of the table, kept by its own
+/// watch, and what their steps cost.
+struct Agents {
+    store: LeaseStore,
+    watches: Vec<Option<TableWatch>>,
+    /// The newest lease change any car committed.
+    newest: i64,
+    ops: OpCounts,
+    /// Wall time of each step, ms.
+    step_ms: Vec<f64>,
+}
+
+impl Agents {
+    fn new(store: LeaseStore, cars: usize) -> Agents {
+        Agents {
+            store,
+            watches: (0..cars).map(|_| None).collect(),
+            newest: 0,
+            ops: OpCounts::default(),
+            step_ms: Vec::new(),
+        }
+    }
+
+    /// Car `i`'s agent step: its copy brought up to the newest lease change (the study is
+    /// the only writer, so it knows which: the copy is then the table a read would give,
+    /// and the run is deterministic); then it decides for itself and commits (retrying a
+    /// lost race).
+    fn step(
+        &mut self,
+        i: usize,
+        sched: &Scheduler,
+        now: Time,
+        p: &Participant,
+    ) -> Result<Decision> {
+        let started = std::time::Instant::now();
+        let watch = &mut self.watches[i];
+        if let Some(w) = watch.as_mut() {
+            w.wait_for(self.newest, SYNC_PATIENCE, &mut self.ops)
+                .with_context(|| format!("{}'s watch at {now}", p.id))?;
+        }
+        let d = self
+            .store
+            .step_watched(
+                watch,
+                sched,
+                now,
+                std::slice::from_ref(p),
+                20,
+                &mut self.ops,
+            )
+            .with_context(|| format!("{} at {now}", p.id))?;
+        self.newest = self.newest.max(watch.as_ref().map_or(0, |w| w.written()));
+        self.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        Ok(d)
+    }
+
+    /// Car `i` has left and takes no more lease steps: its watch ends.
+    fn leave(&mut self, i: usize) {
+        self.watches[i] = None;
+    }
+}
+
 #[derive(Serialize)]
 struct Report {
     study: String,
@@ -201,6 +278,33 @@ pub fn run(args: StudyArgs) -> Result<std::process::ExitCode> {
     })
 }
 
+/// Spawns every car whose arrival has come, noting its trip time at the speed limit.
+fn spawn_due(
+    world: &mut PointMassWorld,
+    arr: &[Arrival],
+    spawned: &mut [bool],
+    ideal: &mut [f64],
+    ix: &Intersection,
+    cfg: &SchedulerConfig,
+) {
+    for (i, a) in arr.iter().enumerate() {
+        if !spawned[i] && a.at <= world.now {
+            let path = ix.find_path(a.from, a.lane, a.turn).expect("path exists");
+            world.spawn(
+                &format!("car{i}"),
+                ParticipantKind::V2v,
+                path.id,
+                a.s,
+                cfg.limits.v_max,
+                cfg.limits,
+                cfg.v2v_footprint,
+            );
+            spawned[i] = true;
+            ideal[i] = (ix.paths[path.id.0 as usize].line.length() - a.s) / cfg.limits.v_max;
+        }
+    }
+}
+
 pub(crate) fn run_policy(
     args: &Setup,
     pol: PolicyArg,
@@ -209,7 +313,6 @@ pub(crate) fn run_policy(
 ) -> Result<PolicyReport> {
     let (ix, sched) = scheduler_of(args, pol)?;
     let cfg = sched.config().clone();
-    let store = LeaseStore::new(kv, layout, ix.clone());
     let probe = ix
         .find_path(Approach::South, 0, Turn::Straight)
         .expect("south straight path");
@@ -219,11 +322,11 @@ pub(crate) fn run_policy(
         .map(|b| b.s_enter)
         .fold(f64::INFINITY, f64::min);
     let arr = arrivals(args, &ix, first_s);
+    let mut agents = Agents::new(LeaseStore::new(kv, layout, ix.clone()), arr.len());
     let mut world = PointMassWorld::new();
     let mut spawned = vec![false; arr.len()];
     let (mut entered, mut exited) = (vec![None; arr.len()], vec![None; arr.len()]);
     let mut counts = Counts::default();
-    let mut ops = OpCounts::default();
     let (mut stops, mut collisions, mut overlaps) = (0, 0, 0);
     let dt = Dur(args.step_ms);
     let limit = Time::from_secs(args.max_seconds);
@@ -235,10 +338,7 @@ pub(crate) fn run_policy(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut ideal = vec![0.0; arr.len()];
-    let (mut car_seconds, mut step_ms) = (0.0, Vec::new());
-    // Each car's watch of the table, and the newest lease change any car committed.
-    let mut watches: Vec<Option<TableWatch>> = (0..arr.len()).map(|_| None).collect();
-    let mut newest = 0;
+    let mut car_seconds = 0.0;
     while exited.iter().any(|e: &Option<Time>| e.is_none()) {
         if world.now > limit {
             bar.abandon();
@@ -247,22 +347,7 @@ pub(crate) fn run_policy(
                 args.max_seconds
             );
         }
-        for (i, a) in arr.iter().enumerate() {
-            if !spawned[i] && a.at <= world.now {
-                let path = ix.find_path(a.from, a.lane, a.turn).expect("path exists");
-                world.spawn(
-                    &format!("car{i}"),
-                    ParticipantKind::V2v,
-                    path.id,
-                    a.s,
-                    cfg.limits.v_max,
-                    cfg.limits,
-                    cfg.v2v_footprint,
-                );
-                spawned[i] = true;
-                ideal[i] = (ix.paths[path.id.0 as usize].line.length() - a.s) / cfg.limits.v_max;
-            }
-        }
+        spawn_due(&mut world, &arr, &mut spawned, &mut ideal, &ix, &cfg);
         let mut commands = Vec::new();
         for b in world.bodies.iter().filter(|b| b.finished.is_none()) {
             let i: usize = b.p.id.0[3..].parse().expect("car index");
@@ -279,45 +364,19 @@ pub(crate) fn run_policy(
                     }
                 }
             }
-            // Each car's agent: its copy of the table, kept by its own watch, brought up to
-            // the newest lease change (the study is the only writer, so it knows which: the
-            // copy is then the table a read would give, and the run is deterministic); then
-            // decide for itself and commit (retrying a lost race).
-            let started = std::time::Instant::now();
-            let watch = &mut watches[i];
-            if let Some(w) = watch.as_mut() {
-                w.wait_for(newest, SYNC_PATIENCE, &mut ops)
-                    .with_context(|| format!("{}'s watch at {}", b.p.id, world.now))?;
-            }
-            let d = store
-                .step_watched(
-                    watch,
-                    &sched,
-                    world.now,
-                    std::slice::from_ref(&b.p),
-                    20,
-                    &mut ops,
-                )
-                .with_context(|| format!("{} at {}", b.p.id, world.now))?;
-            newest = newest.max(watch.as_ref().map_or(0, |w| w.written()));
-            step_ms.push(started.elapsed().as_secs_f64() * 1e3);
+            let d = agents.step(i, &sched, world.now, &b.p)?;
             if exited[i].is_none() {
                 car_seconds += dt.secs();
             }
-            for e in &d.events {
-                match e.kind {
-                    EventKind::Applied => counts.applied += 1,
-                    EventKind::Postponed => counts.postponed += 1,
-                    EventKind::BroughtForward => counts.brought_forward += 1,
-                    EventKind::Extended => counts.extended += 1,
-                    EventKind::Cancelled => counts.cancelled += 1,
-                    EventKind::Observed => {}
-                }
-            }
+            counts.tally(&d.events);
             commands.extend(d.commands);
         }
         // The study's own check, not a car's read: not counted in the cars' traffic.
-        overlaps += store.read(&mut OpCounts::default())?.overlaps().len();
+        overlaps += agents
+            .store
+            .read(&mut OpCounts::default())?
+            .overlaps()
+            .len();
         world.step(&ix, dt, &commands);
         // A car that reached its path's end within the step has left its zone too (a
         // city car at speed passes the short stretch after the box within one step and was
@@ -325,8 +384,7 @@ pub(crate) fn run_policy(
         for b in world.bodies.iter() {
             let Some(done) = b.finished else { continue };
             let i: usize = b.p.id.0[3..].parse().expect("car index");
-            // A car that has left no longer takes lease steps: its watch ends.
-            watches[i] = None;
+            agents.leave(i);
             if exited[i].is_none() {
                 entered[i].get_or_insert(done);
                 exited[i] = Some(done);
@@ -357,6 +415,7 @@ pub(crate) fn run_policy(
         .filter_map(|(i, b)| b.finished.map(|f| (f - b.spawned).secs() - ideal[i]))
         .collect();
     let mean_delay_s = delays.iter().sum::<f64>() / delays.len().max(1) as f64;
+    let mut step_ms = std::mem::take(&mut agents.step_ms);
     step_ms.sort_by(f64::total_cmp);
     let pct = |q: f64| {
         step_ms
@@ -381,7 +440,7 @@ pub(crate) fn run_policy(
         collisions,
         overlaps,
         leases: counts,
-        etcd_ops: ops,
+        etcd_ops: agents.ops,
         lease_saving_vs_lock: None,
     })
 }

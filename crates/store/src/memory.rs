@@ -101,25 +101,23 @@ impl Inner {
         // Each watcher gets the changes under its prefix, in order, the last one marked
         // (a watcher whose receiver is gone is dropped).
         self.watchers.retain(|(p, tx)| {
-            let mine: Vec<&String> = changed
+            let under = |k: &String| k.starts_with(p.as_str());
+            let last = changed.iter().rposition(under);
+            changed
                 .iter()
-                .filter(|k| k.starts_with(p.as_str()))
-                .collect();
-            mine.iter().enumerate().all(|(i, k)| {
-                tx.send(WatchEvent {
-                    key: (*k).clone(),
-                    value: data.get(*k).map(|(v, _)| v.clone()),
-                    revision: rev,
-                    last_of_revision: i + 1 == mine.len(),
+                .enumerate()
+                .filter(|(_, k)| under(k))
+                .all(|(i, k)| {
+                    tx.send(WatchEvent {
+                        key: k.clone(),
+                        value: data.get(k).map(|(v, _)| v.clone()),
+                        revision: rev,
+                        last_of_revision: Some(i) == last,
+                    })
+                    .is_ok()
                 })
-                .is_ok()
-            })
         });
         rev
-    }
-
-    fn apply_owned(&mut self, puts: Vec<(String, Vec<u8>)>) -> i64 {
-        self.apply_with_deletes(puts, &[])
     }
 }
 
@@ -162,7 +160,7 @@ impl Kv for MemoryKv {
     fn put(&self, key: &str, value: &[u8]) -> Result<i64, StoreError> {
         Ok(self
             .lock()
-            .apply_owned(vec![(key.to_string(), value.to_vec())]))
+            .apply_with_deletes(vec![(key.to_string(), value.to_vec())], &[]))
     }
 
     fn watch_prefix(&self, prefix: &str, after: i64) -> Result<Receiver<WatchEvent>, StoreError> {

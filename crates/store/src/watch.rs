@@ -72,11 +72,7 @@ impl Mirror {
         while self.revision < revision {
             let left = deadline.saturating_duration_since(std::time::Instant::now());
             match self.rx.recv_timeout(left) {
-                Ok(ev) => {
-                    ops.bytes_read +=
-                        (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
-                    changed |= self.apply(ev);
-                }
+                Ok(ev) => changed |= self.take(ev, ops),
                 Err(e) => {
                     return Err(StoreError::Unavailable {
                         endpoint: "watch".into(),
@@ -119,12 +115,7 @@ impl Mirror {
         let mut changed = false;
         loop {
             match self.rx.try_recv() {
-                Ok(ev) => {
-                    ops.bytes_read +=
-                        (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
-                    self.resumed = false;
-                    changed |= self.apply(ev);
-                }
+                Ok(ev) => changed |= self.take(ev, ops),
                 Err(TryRecvError::Empty) => return Ok(changed),
                 Err(TryRecvError::Disconnected) => {
                     return Err(StoreError::Unavailable {
@@ -134,6 +125,13 @@ impl Mirror {
                 }
             }
         }
+    }
+
+    /// An event as it arrives: counted as read, and applied; whether it changed the copy.
+    fn take(&mut self, ev: WatchEvent, ops: &mut OpCounts) -> bool {
+        ops.bytes_read += (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
+        self.resumed = false;
+        self.apply(ev)
     }
 
     /// Whether it changed the copy.
