@@ -8,7 +8,10 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 dest="$root/.cache/etcd-3.5"
 log() { printf '[setup] %s\n' "$*" >&2; }
-if [ -x "$dest/usr/bin/etcd" ] && "$dest/usr/bin/etcd" --version 2>/dev/null | grep -q '^etcd Version: 3\.5\.'; then
+# The version is read whole before it is matched: `etcd --version | grep -q` lets grep exit
+# at the first line, etcd dies of SIGPIPE writing the rest, and pipefail fails the check.
+version_of() { "$1" --version 2>/dev/null || true; }
+if [ -x "$dest/usr/bin/etcd" ] && [[ "$(version_of "$dest/usr/bin/etcd")" == "etcd Version: 3.5."* ]]; then
   exit 0
 fi
 apt_dir="$root/.cache/apt-trixie"
@@ -24,6 +27,6 @@ apt-get "${opts[@]}" -qq update
 (cd "$apt_dir/debs" && rm -f ./*.deb && apt-get "${opts[@]}" -qq download etcd-server etcd-client)
 rm -rf "$dest.tmp" && mkdir -p "$dest.tmp"
 for deb in "$apt_dir"/debs/*.deb; do dpkg-deb -x "$deb" "$dest.tmp"; done
-"$dest.tmp/usr/bin/etcd" --version | head -1 | grep -q '3\.5\.' || { echo "etcd 3.5 did not unpack" >&2; exit 1; }
+[[ "$(version_of "$dest.tmp/usr/bin/etcd")" == "etcd Version: 3.5."* ]] || { echo "etcd 3.5 did not unpack" >&2; exit 1; }
 rm -rf "$dest" && mv "$dest.tmp" "$dest"
-log "ok: $("$dest/usr/bin/etcd" --version | head -1)"
+log "ok: $(version_of "$dest/usr/bin/etcd" | sed -n 1p)"
