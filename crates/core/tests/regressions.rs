@@ -2337,3 +2337,66 @@ fn a_perceived_cars_window_that_moved_by_milliseconds_is_kept_not_rewritten() {
     let d = exact.decide(now, std::slice::from_ref(&nv), &holding(-60, 80));
     assert_eq!(d.table.windows_of(&nv.id)[0].1, estimate);
 }
+
+#[test]
+fn a_walker_no_longer_seen_keeps_only_its_own_window_beside_another_walker() {
+    // Found in the city demand study (1,000 vehicles/h per approach): two walkers on one
+    // crosswalk block had their windows merged into the lease already there. Once its
+    // owner was no longer seen (it walked on), the lease was widened every step by the
+    // walker still seen, and never expired: a crosswalk held 18 s for nobody.
+    let (ix, sched) = city();
+    let path = ix.paths.iter().find(|p| p.turn == Turn::Walk).unwrap().id;
+    let first = sched.spans(ParticipantKind::Pedestrian, path)[0];
+    let walker = |id: &str, s: f64, speed: f64| Participant {
+        id: id.into(),
+        kind: ParticipantKind::Pedestrian,
+        path,
+        s,
+        speed,
+        seen_at: None,
+        follows: None,
+    };
+    let mut t = LeaseTable::new(ix.blocks.len());
+    let mut now = Time(100_000);
+    // Both walking towards the block, one a metre behind the other, more slowly.
+    let d = sched.decide(
+        now,
+        &[
+            walker("a", first.s_enter - 1.0, 1.2),
+            walker("b", first.s_enter - 2.0, 0.6),
+        ],
+        &t,
+    );
+    t = d.table;
+    let a_end = t.windows_of(&"a".into()).iter().map(|(_, w)| w.end).max().unwrap();
+    // From now on only `b` is seen, walking on; `a` has gone out of sight.
+    let mut s_b = first.s_enter - 2.0;
+    while now < a_end + Dur::ms(500) {
+        now = now + Dur::ms(100);
+        s_b += 0.06;
+        t = sched.decide(now, &[walker("b", s_b, 0.6)], &t).table;
+        for (_, w) in t.windows_of(&"a".into()) {
+            assert!(w.end <= a_end, "a's window grew past its own end {a_end:?}: {w:?}");
+        }
+        assert!(t.overlaps().is_empty(), "{:?}", t.overlaps());
+    }
+    assert!(
+        t.windows_of(&"a".into()).is_empty(),
+        "a's lease outlived its window: {:?}",
+        t.windows_of(&"a".into())
+    );
+    // The block `b` walks in (or comes to next) is covered by b's own window.
+    let next = sched
+        .spans(ParticipantKind::Pedestrian, path)
+        .into_iter()
+        .find(|sp| sp.s_exit > s_b)
+        .unwrap();
+    assert!(
+        t.windows_of(&"b".into())
+            .iter()
+            .any(|(bl, w)| *bl == next.block && w.start <= now + Dur::ms(1_000)),
+        "b at {s_b:.1} m does not hold {:?}: {:?}",
+        next.block,
+        t.windows_of(&"b".into())
+    );
+}

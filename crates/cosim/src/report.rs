@@ -66,6 +66,8 @@ pub struct LeaseCounts {
     pub outside_lease_steps: usize,
     /// Of those, the steps on a block a priority participant held then (clearing it).
     pub clearing_steps: usize,
+    /// The block-time connected cars' leases held in force, s, by how the car used it.
+    pub block_time: crate::timeline::LeaseUse,
 }
 
 impl LeaseCounts {

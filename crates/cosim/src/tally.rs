@@ -292,6 +292,7 @@ impl Tally {
         self.leases.overlaps = self.overlaps.len();
         self.leases.outside_lease_steps = self.timeline.outside_lease_steps();
         self.leases.clearing_steps = self.timeline.clearing_steps();
+        self.leases.block_time = self.timeline.lease_use();
         let bytes = self.ops.bytes_read + self.ops.bytes_written;
         RunReport {
             name: v.name.clone(),

@@ -14,6 +14,24 @@ struct Span {
     end: f64,
 }
 
+/// Block-time held by connected cars' leases in force, s, by how the car used it
+/// (`Timeline::lease_use`): `held_s` is the sum of the others.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct LeaseUse {
+    /// All of it.
+    pub held_s: f64,
+    /// Before the car's body came onto the block.
+    pub lead_s: f64,
+    /// With the body on the block.
+    pub on_s: f64,
+    /// Off the block between two times on it.
+    pub between_s: f64,
+    /// After the body left the block.
+    pub tail_s: f64,
+    /// Stretches the body never came onto the block in.
+    pub unused_s: f64,
+}
+
 /// What a run's timeline records, step by step.
 #[derive(Clone, Debug, Default)]
 pub struct Timeline {
@@ -133,6 +151,44 @@ impl Timeline {
             }
         }
         out
+    }
+
+    /// How connected cars used the block-time their leases held: for each stretch a lease
+    /// of a connected car was in force on a block, the time before its body came onto the
+    /// block (`lead`), on it (`on`), after it left (`tail`), or the whole stretch when the
+    /// body never came (`unused`). What is not `on` is what the windows' margins and
+    /// conservative timing cost the other cars.
+    pub fn lease_use(&self) -> LeaseUse {
+        let mut u = LeaseUse::default();
+        for ((b, owner), spans) in &self.held {
+            if self.kinds.get(owner) != Some(&ParticipantKind::V2v) {
+                continue;
+            }
+            let body = self.occupied.get(&(*b, owner.clone()));
+            for h in spans {
+                let inside: Vec<Span> = body
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|o| {
+                        let (start, end) = (o.start.max(h.start), o.end.min(h.end));
+                        (end > start + 1e-9).then_some(Span { start, end })
+                    })
+                    .collect();
+                let len = h.end - h.start;
+                u.held_s += len;
+                match (inside.first(), inside.last()) {
+                    (Some(first), Some(last)) => {
+                        let on: f64 = inside.iter().map(|o| o.end - o.start).sum();
+                        u.lead_s += first.start - h.start;
+                        u.tail_s += h.end - last.end;
+                        u.on_s += on;
+                        u.between_s += (last.end - first.start) - on;
+                    }
+                    _ => u.unused_s += len,
+                }
+            }
+        }
+        u
     }
 
     /// The timeline as an SVG: blocks down the side, time across, each lease in force a bar

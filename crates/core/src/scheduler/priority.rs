@@ -233,43 +233,36 @@ impl Scheduler {
         for (o, _) in &displaced {
             t.remove_owner(o);
         }
+        // Only priority windows remain in the way: two uncontrolled participants can
+        // genuinely share a block. Each takes the parts of its window the others leave
+        // free, in its own name, so the table covers their union without overlaps and
+        // each keeps only its own. (Widening the lease already there to the union gave
+        // the newcomer's time to that lease's owner: one no longer seen was widened
+        // every step by those still seen, and never expired: a walker who had left held
+        // a crosswalk for 18 s. Merged into a non-V2V car's lease, an obstacle's cover
+        // went when that car was observed again: the block a lost physical car stood
+        // in was nobody's, HIL agent-restart run.)
         let bl = t.block_mut(b.block);
-        if !bl.leases.iter().any(|l| l.window.overlaps(&w)) {
-            bl.insert(Lease::new(p.id.clone(), p.kind, w));
-        } else if p.kind == ParticipantKind::Obstacle {
-            // Only priority windows remain in the way. An obstacle (a lost physical
-            // car's stand-in too) takes the parts of its window the others leave
-            // free, in its own name. (Merged into a non-V2V car's lease, its cover
-            // went when that car was observed again and re-registered: the block a
-            // lost physical car stood in was nobody's, HIL agent-restart run.)
-            let mut taken: Vec<Window> = bl
-                .leases
-                .iter()
-                .filter(|l| l.window.overlaps(&w))
-                .map(|l| l.window)
-                .collect();
-            taken.sort_by_key(|x| x.start);
-            let mut from = w.start;
-            for x in taken
-                .iter()
-                .chain(std::iter::once(&Window::new(w.end, w.end)))
-            {
-                if x.start > from {
-                    let piece = Window::new(from, x.start.min(w.end));
-                    bl.insert(Lease::new(p.id.clone(), p.kind, piece));
-                }
-                from = from.max(x.end);
-                if from >= w.end {
-                    break;
-                }
+        let mut taken: Vec<Window> = bl
+            .leases
+            .iter()
+            .filter(|l| l.window.overlaps(&w))
+            .map(|l| l.window)
+            .collect();
+        taken.sort_by_key(|x| x.start);
+        let mut from = w.start;
+        for x in taken
+            .iter()
+            .chain(std::iter::once(&Window::new(w.end, w.end)))
+        {
+            if x.start > from {
+                let piece = Window::new(from, x.start.min(w.end));
+                bl.insert(Lease::new(p.id.clone(), p.kind, piece));
             }
-        } else {
-            // Two uncontrolled participants can genuinely conflict: cover their union
-            // instead of overlapping.
-            for l in bl.leases_mut().iter_mut().filter(|l| l.window.overlaps(&w)) {
-                l.window = Window::new(l.window.start.min(w.start), l.window.end.max(w.end));
+            from = from.max(x.end);
+            if from >= w.end {
+                break;
             }
-            fold_overlaps(bl);
         }
         for (o, old) in displaced {
             self.displace(now, &o, old, t, events);
