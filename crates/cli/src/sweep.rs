@@ -89,6 +89,9 @@ pub struct SeedRow {
     pub overlaps: u64,
     /// Where the connected cars' delay went (report.json `delay_budget`).
     pub delay_budget: serde_json::Value,
+    /// The share of the block-time connected cars' leases held in force that a car's body
+    /// was on the block (`leases.block_time`; none without connected leases).
+    pub block_time_used: Option<f64>,
     pub colliding_pairs: Vec<String>,
     pub kerb_contacts: usize,
     pub braking_steps_over: u64,
@@ -112,6 +115,7 @@ pub fn row(seed: u64, exit: i32, dir: &Path) -> SeedRow {
         throughput_veh_per_h: f64::NAN,
         overlaps: 0,
         delay_budget: serde_json::Value::Null,
+        block_time_used: None,
         colliding_pairs: Vec::new(),
         kerb_contacts: 0,
         braking_steps_over: 0,
@@ -148,6 +152,11 @@ pub fn row(seed: u64, exit: i32, dir: &Path) -> SeedRow {
     r.throughput_veh_per_h = j["throughput_veh_per_h"].as_f64().unwrap_or(f64::NAN);
     r.overlaps = u(&j["leases"]["overlaps"]);
     r.delay_budget = j["delay_budget"].clone();
+    let block_time = &j["leases"]["block_time"];
+    r.block_time_used = match (block_time["on_s"].as_f64(), block_time["held_s"].as_f64()) {
+        (Some(on), Some(held)) if held > 0.0 => Some(on / held),
+        _ => None,
+    };
     let strings = |v: &serde_json::Value| -> Vec<String> {
         v.as_array()
             .map(|a| {

@@ -60,6 +60,15 @@ fn the_demand_study_runs_every_cell_and_leaseway_keeps_serving_at_800_per_hour()
     assert_eq!(leaseway800["generated"], r["demand"]["generated"], "{r}");
     assert_eq!(leaseway800["arrived"], r["arrived"]);
     assert_eq!(r["leases"]["overlaps"], 0);
+    // The block-time its connected leases held: the parts add up, and a car was on the
+    // block for some but not all of it (the windows' margins).
+    let bt = &r["leases"]["block_time"];
+    let part = |k: &str| bt[k].as_f64().unwrap();
+    let parts = ["lead_s", "on_s", "between_s", "tail_s", "unused_s"].map(part);
+    assert!((parts.iter().sum::<f64>() - part("held_s")).abs() < 1e-6, "{bt}");
+    let used = part("on_s") / part("held_s");
+    assert!(used > 0.0 && used < 1.0, "{bt}");
+    assert!((leaseway800["block_time_used"].as_f64().unwrap() - used).abs() < 1e-9);
     // A higher demand generates more vehicles.
     let r200 = report(&out.join("p0.8/d200/leaseway/s2"));
     assert!(r200["demand"]["generated"].as_u64() < r["demand"]["generated"].as_u64());

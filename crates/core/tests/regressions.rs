@@ -2368,7 +2368,12 @@ fn a_walker_no_longer_seen_keeps_only_its_own_window_beside_another_walker() {
         &t,
     );
     t = d.table;
-    let a_end = t.windows_of(&"a".into()).iter().map(|(_, w)| w.end).max().unwrap();
+    let a_end = t
+        .windows_of(&"a".into())
+        .iter()
+        .map(|(_, w)| w.end)
+        .max()
+        .unwrap();
     // From now on only `b` is seen, walking on; `a` has gone out of sight.
     let mut s_b = first.s_enter - 2.0;
     while now < a_end + Dur::ms(500) {
@@ -2376,7 +2381,10 @@ fn a_walker_no_longer_seen_keeps_only_its_own_window_beside_another_walker() {
         s_b += 0.06;
         t = sched.decide(now, &[walker("b", s_b, 0.6)], &t).table;
         for (_, w) in t.windows_of(&"a".into()) {
-            assert!(w.end <= a_end, "a's window grew past its own end {a_end:?}: {w:?}");
+            assert!(
+                w.end <= a_end,
+                "a's window grew past its own end {a_end:?}: {w:?}"
+            );
         }
         assert!(t.overlaps().is_empty(), "{:?}", t.overlaps());
     }

@@ -57,6 +57,9 @@ pub struct Cell {
     pub longest_standing_in_zone_s: f64,
     /// Where the connected cars' delay went, s per car, mean over seeds (leaseway).
     pub delay_budget: std::collections::BTreeMap<String, f64>,
+    /// The share of the block-time connected leases held that a car was on the block,
+    /// mean over seeds (leaseway).
+    pub block_time_used: Option<f64>,
 }
 
 /// A mean with its least and greatest value over seeds.
@@ -139,6 +142,10 @@ impl Cell {
                 .filter_map(|r| r.delay_budget["longest_standing_in_zone_s"].as_f64())
                 .fold(0.0, f64::max),
             delay_budget: budget(&ran),
+            block_time_used: {
+                let used: Vec<f64> = ran.iter().filter_map(|r| r.block_time_used).collect();
+                (!used.is_empty()).then(|| Spread::of(&used).mean)
+            },
         }
     }
 

@@ -56,27 +56,33 @@ fn budget_table(md: &mut String, cells: &[Cell], p: f64) {
         .collect();
     let _ = writeln!(
         md,
-        "| leaseway's connected cars, s per car: veh/h per approach | {} | total_s |",
+        "| leaseway's connected cars, s per car: veh/h per approach | {} | total_s | leased block-time used |",
         causes
             .iter()
             .map(|k| k.as_str())
             .collect::<Vec<_>>()
             .join(" | ")
     );
-    let _ = writeln!(md, "|---:|{}---:|", "---:|".repeat(causes.len()));
+    let _ = writeln!(md, "|---:|{}---:|---:|", "---:|".repeat(causes.len()));
     for c in mine {
         let row: Vec<String> = causes
             .iter()
             .chain(std::iter::once(&&"total_s".to_string()))
             .map(|k| format!("{:.1}", c.delay_budget.get(*k).copied().unwrap_or(f64::NAN)))
             .collect();
+        let used = c
+            .block_time_used
+            .map_or("-".to_string(), |u| format!("{:.0}%", 100.0 * u));
         let _ = writeln!(
             md,
-            "| {} | {} |",
+            "| {} | {} | {used} |",
             c.demand_veh_per_h_per_approach,
             row.join(" | ")
         );
     }
+    md.push_str(
+        "Leased block-time used: of the time connected cars' leases were in force on a block, the share a car's body was on it (`leases.block_time`); the rest is the windows' margins and their conservative timing.\n",
+    );
     md.push('\n');
 }
 
@@ -236,18 +242,24 @@ impl Panel {
                 format!("{px:.1},{py:.1}")
             })
             .collect();
-        let _ = writeln!(
-            s,
-            "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\"/>",
-            path.join(" ")
-        );
+        // (One demand is a point, drawn below: a line needs two.)
+        if path.len() >= 2 {
+            let _ = writeln!(
+                s,
+                "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\"/>",
+                path.join(" ")
+            );
+        }
         for &(x, y, range) in pts.iter().filter(|p| p.1.is_finite()) {
             let (px, py) = self.at(x, y);
             let _ = writeln!(
                 s,
                 "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"3\" fill=\"{colour}\"/>"
             );
-            if let Some((lo, hi)) = range.filter(|r| r.0.is_finite() && r.1.is_finite()) {
+            // (A range of one seed is no bar.)
+            if let Some((lo, hi)) =
+                range.filter(|r| r.0.is_finite() && r.1.is_finite() && r.1 > r.0)
+            {
                 let ((_, a), (_, b)) = (self.at(x, lo), self.at(x, hi));
                 let _ = writeln!(s, "<line x1=\"{px:.1}\" y1=\"{a:.1}\" x2=\"{px:.1}\" y2=\"{b:.1}\" stroke=\"{colour}\" stroke-opacity=\"0.5\" stroke-width=\"5\"/>");
             }
