@@ -431,6 +431,25 @@ fn gate_speed(d: f64, secs: f64) -> f64 {
     }
 }
 
+fn fold_overlaps(bl: &mut crate::lease::BlockLeases) {
+    let leases = bl.leases_mut();
+    leases.sort_by_key(|l| l.window.start);
+    let mut i = 0;
+    while i + 1 < leases.len() {
+        if leases[i].window.end > leases[i + 1].window.start {
+            let end = leases[i].window.end.max(leases[i + 1].window.end);
+            leases[i].window.end = end;
+            leases[i + 1].window.start = end;
+            leases[i + 1].window.end = leases[i + 1].window.end.max(end);
+            if leases[i + 1].window.is_empty() {
+                leases.remove(i + 1);
+                continue;
+            }
+        }
+        i += 1;
+    }
+}
+
 /// Where participants physically are now, whatever the table says.
 struct Occupied<'a> {
     /// Crosswalk blocks a pedestrian is on.

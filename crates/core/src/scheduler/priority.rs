@@ -236,25 +236,40 @@ impl Scheduler {
         let bl = t.block_mut(b.block);
         if !bl.leases.iter().any(|l| l.window.overlaps(&w)) {
             bl.insert(Lease::new(p.id.clone(), p.kind, w));
-        } else if p.kind == ParticipantKind::NonV2v {
-            // Only priority windows remain in the way: a non-V2V car and another
-            // uncontrolled participant can genuinely conflict. Cover their union in the
-            // lease already there. (That lease's owner, once no longer seen, keeps the
-            // union widened by those still seen until they are gone: over city-60's seeds
-            // that wider cover of non-V2V cars was safer than each keeping its own.)
+        } else if p.kind == ParticipantKind::Obstacle {
+            // Only priority windows remain in the way. An obstacle (a lost physical
+            // car's stand-in too) takes the parts of its window the others leave
+            // free, in its own name. (Merged into a non-V2V car's lease, its cover
+            // went when that car was observed again and re-registered: the block a
+            // lost physical car stood in was nobody's, HIL agent-restart run.)
+            let mut taken: Vec<Window> = bl
+                .leases
+                .iter()
+                .filter(|l| l.window.overlaps(&w))
+                .map(|l| l.window)
+                .collect();
+            taken.sort_by_key(|x| x.start);
+            let mut from = w.start;
+            for x in taken
+                .iter()
+                .chain(std::iter::once(&Window::new(w.end, w.end)))
+            {
+                if x.start > from {
+                    let piece = Window::new(from, x.start.min(w.end));
+                    bl.insert(Lease::new(p.id.clone(), p.kind, piece));
+                }
+                from = from.max(x.end);
+                if from >= w.end {
+                    break;
+                }
+            }
+        } else {
+            // Two uncontrolled participants can genuinely conflict: cover their union
+            // instead of overlapping.
             for l in bl.leases_mut().iter_mut().filter(|l| l.window.overlaps(&w)) {
                 l.window = Window::new(l.window.start.min(w.start), l.window.end.max(w.end));
             }
             fold_overlaps(bl);
-        } else {
-            // A walker or an obstacle takes the parts of its window the others leave
-            // free, in its own name, so it keeps only its own. (Widened into the lease
-            // already there, a walker's time went to that lease's owner: one no longer
-            // seen was widened every step by walkers still seen and never expired, a
-            // crosswalk held 18 s for nobody. Merged into a non-V2V car's lease, an
-            // obstacle's cover went when that car was observed again: the block a lost
-            // physical car stood in was nobody's, HIL agent-restart run.)
-            take_free_parts(bl, &p.id, p.kind, w);
         }
         for (o, old) in displaced {
             self.displace(now, &o, old, t, events);
@@ -288,55 +303,5 @@ fn after_committed(now: Time, b: &BlockSpan, w: Window, t: &LeaseTable) -> Optio
         Some(e) if e >= w.end => None,
         Some(e) => Some(Window::new(w.start.max(e), w.end)),
         None => Some(w),
-    }
-}
-
-/// Inserts the parts of `w` that no lease on `bl` covers, as leases of `owner`.
-fn take_free_parts(
-    bl: &mut crate::lease::BlockLeases,
-    owner: &ParticipantId,
-    kind: ParticipantKind,
-    w: Window,
-) {
-    let mut taken: Vec<Window> = bl
-        .leases
-        .iter()
-        .filter(|l| l.window.overlaps(&w))
-        .map(|l| l.window)
-        .collect();
-    taken.sort_by_key(|x| x.start);
-    let mut from = w.start;
-    for x in taken
-        .iter()
-        .chain(std::iter::once(&Window::new(w.end, w.end)))
-    {
-        if x.start > from {
-            let piece = Window::new(from, x.start.min(w.end));
-            bl.insert(Lease::new(owner.clone(), kind, piece));
-        }
-        from = from.max(x.end);
-        if from >= w.end {
-            break;
-        }
-    }
-}
-
-/// Folds overlapping leases on `bl` so that none overlap, each keeping its start.
-fn fold_overlaps(bl: &mut crate::lease::BlockLeases) {
-    let leases = bl.leases_mut();
-    leases.sort_by_key(|l| l.window.start);
-    let mut i = 0;
-    while i + 1 < leases.len() {
-        if leases[i].window.end > leases[i + 1].window.start {
-            let end = leases[i].window.end.max(leases[i + 1].window.end);
-            leases[i].window.end = end;
-            leases[i + 1].window.start = end;
-            leases[i + 1].window.end = leases[i + 1].window.end.max(end);
-            if leases[i + 1].window.is_empty() {
-                leases.remove(i + 1);
-                continue;
-            }
-        }
-        i += 1;
     }
 }
