@@ -65,7 +65,10 @@ fn the_demand_study_runs_every_cell_and_leaseway_keeps_serving_at_800_per_hour()
     let bt = &r["leases"]["block_time"];
     let part = |k: &str| bt[k].as_f64().unwrap();
     let parts = ["lead_s", "on_s", "between_s", "tail_s", "unused_s"].map(part);
-    assert!((parts.iter().sum::<f64>() - part("held_s")).abs() < 1e-6, "{bt}");
+    assert!(
+        (parts.iter().sum::<f64>() - part("held_s")).abs() < 1e-6,
+        "{bt}"
+    );
     let used = part("on_s") / part("held_s");
     assert!(used > 0.0 && used < 1.0, "{bt}");
     assert!((leaseway800["block_time_used"].as_f64().unwrap() - used).abs() < 1e-9);

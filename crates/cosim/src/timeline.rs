@@ -455,18 +455,22 @@ mod tests {
         let mut tl = Timeline::new(vec!["g0".into(), "g1".into()], 0.1);
         let mut table = LeaseTable::new(2);
         for (b, end) in [(0, 1.0), (1, 2.0)] {
-            table.block_mut(leaseway_core::BlockId(b)).insert(Lease::new(
-                "a".into(),
-                ParticipantKind::V2v,
-                Window::new(Time::from_secs(0.0), Time::from_secs(end)),
-            ));
+            table
+                .block_mut(leaseway_core::BlockId(b))
+                .insert(Lease::new(
+                    "a".into(),
+                    ParticipantKind::V2v,
+                    Window::new(Time::from_secs(0.0), Time::from_secs(end)),
+                ));
         }
         // A walker's lease is no connected car's block-time.
-        table.block_mut(leaseway_core::BlockId(1)).insert(Lease::new(
-            "ped".into(),
-            ParticipantKind::Pedestrian,
-            Window::new(Time::from_secs(2.0), Time::from_secs(3.0)),
-        ));
+        table
+            .block_mut(leaseway_core::BlockId(1))
+            .insert(Lease::new(
+                "ped".into(),
+                ParticipantKind::Pedestrian,
+                Window::new(Time::from_secs(2.0), Time::from_secs(3.0)),
+            ));
         for k in 0..30 {
             let t = k as f64 * 0.1;
             tl.leases(t, &table);
@@ -478,7 +482,10 @@ mod tests {
         let u = tl.lease_use();
         let near = |a: f64, b: f64| (a - b).abs() < 1e-6;
         assert!(near(u.held_s, 3.0), "{u:?}");
-        assert!(near(u.lead_s, 0.3) && near(u.on_s, 0.4) && near(u.tail_s, 0.3), "{u:?}");
+        assert!(
+            near(u.lead_s, 0.3) && near(u.on_s, 0.4) && near(u.tail_s, 0.3),
+            "{u:?}"
+        );
         assert!(near(u.unused_s, 2.0) && near(u.between_s, 0.0), "{u:?}");
     }
 }
