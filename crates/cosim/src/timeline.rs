@@ -406,17 +406,29 @@ mod tests {
     use super::*;
     use leaseway_core::{Lease, Time, Window};
 
+    /// `owner` (of `kind`) holds block `b` from `from` to `to` seconds.
+    fn hold(
+        table: &mut LeaseTable,
+        b: u16,
+        owner: &str,
+        kind: ParticipantKind,
+        from: f64,
+        to: f64,
+    ) {
+        table
+            .block_mut(leaseway_core::BlockId(b))
+            .insert(Lease::new(
+                owner.into(),
+                kind,
+                Window::new(Time::from_secs(from), Time::from_secs(to)),
+            ));
+    }
+
     #[test]
     fn a_car_on_a_block_without_its_lease_is_marked() {
         let mut tl = Timeline::new(vec!["g0".into(), "g1".into()], 0.1);
         let mut table = LeaseTable::new(2);
-        table
-            .block_mut(leaseway_core::BlockId(0))
-            .insert(Lease::new(
-                "a".into(),
-                ParticipantKind::V2v,
-                Window::new(Time::from_secs(0.0), Time::from_secs(1.0)),
-            ));
+        hold(&mut table, 0, "a", ParticipantKind::V2v, 0.0, 1.0);
         for k in 0..15 {
             let t = k as f64 * 0.1;
             tl.leases(t, &table);
@@ -454,23 +466,10 @@ mod tests {
     fn the_block_time_a_lease_held_is_split_by_where_the_car_was() {
         let mut tl = Timeline::new(vec!["g0".into(), "g1".into()], 0.1);
         let mut table = LeaseTable::new(2);
-        for (b, end) in [(0, 1.0), (1, 2.0)] {
-            table
-                .block_mut(leaseway_core::BlockId(b))
-                .insert(Lease::new(
-                    "a".into(),
-                    ParticipantKind::V2v,
-                    Window::new(Time::from_secs(0.0), Time::from_secs(end)),
-                ));
-        }
+        hold(&mut table, 0, "a", ParticipantKind::V2v, 0.0, 1.0);
+        hold(&mut table, 1, "a", ParticipantKind::V2v, 0.0, 2.0);
         // A walker's lease is no connected car's block-time.
-        table
-            .block_mut(leaseway_core::BlockId(1))
-            .insert(Lease::new(
-                "ped".into(),
-                ParticipantKind::Pedestrian,
-                Window::new(Time::from_secs(2.0), Time::from_secs(3.0)),
-            ));
+        hold(&mut table, 1, "ped", ParticipantKind::Pedestrian, 2.0, 3.0);
         for k in 0..30 {
             let t = k as f64 * 0.1;
             tl.leases(t, &table);

@@ -80,9 +80,6 @@ fn budget_table(md: &mut String, cells: &[Cell], p: f64) {
             row.join(" | ")
         );
     }
-    md.push_str(
-        "Leased block-time used: of the time connected cars' leases were in force on a block, the share a car's body was on it (`leases.block_time`); the rest is the windows' margins and their conservative timing.\n",
-    );
     md.push('\n');
 }
 
@@ -93,7 +90,10 @@ pub fn markdown(scenario: &Path, seeds: &str, n: usize, cells: &[Cell]) -> Strin
          Delay: the mean over every vehicle the demand generated of the time it lost on the \
          road and waited to be inserted (SUMO's `timeLoss + departDelay`), averaged over the \
          seeds, with their range. Served: arrived of generated. Stops: SUMO's `waitingCount` \
-         per arrived vehicle. Fuel: SUMO's emissions device (HBEFA), g per vehicle-km.\n\n",
+         per arrived vehicle. Fuel: SUMO's emissions device (HBEFA), g per vehicle-km. \
+         Leased block-time used: of the time connected cars' leases were in force on a block, \
+         the share a car's body was on it (`leases.block_time`); the rest is the windows' \
+         margins and their conservative timing.\n\n",
         scenario.display()
     );
     for p in distinct(cells, |c| c.penetration) {
