@@ -129,6 +129,11 @@ pub struct SchedulerOverrides {
     /// long after that car's, ms; 0 turns them off (a queued car applies once first in
     /// its lane). Default: off.
     pub platoon_headway_ms: Option<i64>,
+    /// The drivers' reaction time behind a car merging ahead of them into their exit
+    /// lane, ms: a car is not booked onto its exit so soon after such a car that it would
+    /// catch it in the box (`leaseway_core::SchedulerConfig::exit_follow`). 0 turns the
+    /// check off. Default: SUMO's 1000 in the city, off on the mat.
+    pub exit_follow_tau_ms: Option<i64>,
 }
 
 impl SchedulerOverrides {
@@ -152,6 +157,20 @@ impl SchedulerOverrides {
         );
         if let Some(ms) = self.platoon_headway_ms {
             cfg.platoon_headway = (ms > 0).then_some(Dur::ms(ms));
+        }
+        match self.exit_follow_tau_ms {
+            Some(ms) if ms <= 0 => cfg.exit_follow = None,
+            Some(ms) => {
+                cfg.exit_follow = Some(leaseway_core::Following {
+                    tau: Dur::ms(ms),
+                    // On the mat: the lab's SUMO QCars' 1 m minGap at their scale of 10.
+                    ..cfg.exit_follow.unwrap_or(leaseway_core::Following {
+                        tau: Dur::ms(ms),
+                        min_gap: 0.1,
+                    })
+                })
+            }
+            None => {}
         }
         cfg
     }

@@ -90,6 +90,23 @@ pub struct SchedulerConfig {
     /// drivers (tau 1 s, a 2.5 m gap, 5 m cars) follow at 1.5 s at the city's limit.
     #[serde(default)]
     pub platoon_headway: Option<Dur>,
+    /// The car-following the drivers keep behind a car that leaves by the same exit from
+    /// another approach (a turner merging ahead of a car going straight on): a car is not
+    /// booked onto its last block so soon after such a car that it would catch it there,
+    /// brake in the box and overstay its windows. `None`: not checked.
+    #[serde(default)]
+    pub exit_follow: Option<Following>,
+}
+
+/// A driver's car-following, as SUMO's Krauss model has it: it keeps a gap from which it
+/// can brake at `limits.brake` to the leader's speed after a reaction time `tau`, plus a
+/// standstill gap.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Following {
+    /// Reaction time (SUMO's `tau`).
+    pub tau: Dur,
+    /// The gap kept at a standstill, metres (SUMO's `minGap`).
+    pub min_gap: f64,
 }
 
 impl SchedulerConfig {
@@ -126,6 +143,9 @@ impl SchedulerConfig {
             pedestrian_exit_speed: 0.1,
             non_v2v_exit_accel: 0.0,
             platoon_headway: None,
+            // On the mat no driver follows another through its exit: a QCar does as its
+            // agent says.
+            exit_follow: None,
         }
     }
 
@@ -147,6 +167,11 @@ impl SchedulerConfig {
             pedestrian_footprint: Footprint::PEDESTRIAN,
             pedestrian_exit_speed: 1.0,
             non_v2v_exit_accel: 1.0,
+            // SUMO's drivers in leaseway's vTypes (tau 1 s, minGap 2.5 m).
+            exit_follow: Some(Following {
+                tau: Dur::ms(1000),
+                min_gap: 2.5,
+            }),
             ..SchedulerConfig::lab(policy)
         }
     }
@@ -179,6 +204,20 @@ impl SchedulerConfig {
                 "non_v2v_exit_accel",
                 format!("must be >= 0, got {}", self.non_v2v_exit_accel),
             );
+        }
+        if let Some(f) = self.exit_follow {
+            if f.tau.0 < 0 {
+                return bad(
+                    "exit_follow.tau",
+                    format!("must be >= 0 ms, got {}", f.tau.0),
+                );
+            }
+            if !(f.min_gap >= 0.0 && f.min_gap.is_finite()) {
+                return bad(
+                    "exit_follow.min_gap",
+                    format!("must be a distance >= 0, got {}", f.min_gap),
+                );
+            }
         }
         if self.extend_by.0 <= 0 {
             return bad("extend_by", "must be > 0 ms".into());

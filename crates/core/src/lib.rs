@@ -17,7 +17,7 @@ mod scheduler;
 mod swept;
 mod time;
 
-pub use config::{Policy, SchedulerConfig};
+pub use config::{Following, Policy, SchedulerConfig};
 pub use geometry::{OrientedBox, Rect, RectTest, Vec2};
 pub use intersection::{
     Approach, Block, BlockId, BlockLayout, BlockSpan, Intersection, IntersectionSpec, Path, PathId,

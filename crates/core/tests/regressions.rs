@@ -699,6 +699,86 @@ fn a_pedestrian_on_a_crosswalk_block_ahead_stops_a_car_whose_lease_holds_it() {
     assert_eq!(cmd.reason, Reason::FollowLease, "{cmd:?}");
 }
 
+/// Krauss's safe speed (SUMO's drivers) for a follower `gap` metres behind a leader at
+/// `v_leader`, with reaction time `tau` and braking `b`.
+fn krauss_safe_speed(tau: f64, b: f64, v_leader: f64, gap: f64) -> f64 {
+    -tau * b + ((tau * b).powi(2) + v_leader * v_leader + 2.0 * b * gap).sqrt()
+}
+
+#[test]
+fn a_car_is_not_booked_to_catch_a_turner_merging_ahead_of_it_in_its_exit() {
+    // Found in the demand study (platoons, 800/h, seed 5): a car crossing at the limit
+    // was booked onto its exit 0.2 s after a slower right-turner from the side had left
+    // it. Its driver braked in the box to keep its gap, overstayed its windows, and
+    // stopped in a block a committed car was booked on next, which hit it.
+    let (ix, sched) = city();
+    let cfg = SchedulerConfig::city(Policy::Lease);
+    let f = cfg.exit_follow.expect("checked in the city");
+    let straight = car("f", &ix, Approach::East, Turn::Straight, 0.0, 13.89);
+    let sp = sched.spans(ParticipantKind::V2v, straight.path).to_vec();
+    let (exit, before) = (sp[sp.len() - 1].block, sp[sp.len() - 2].block);
+    // A turn from another approach into the same exit lane, through the same block last
+    // but one of the straight path.
+    let turn = ix
+        .paths
+        .iter()
+        .filter(|p| p.turn == Turn::Right || p.turn == Turn::Left)
+        .find(|p| {
+            let s = sched.spans(ParticipantKind::V2v, p.id);
+            s.last().is_some_and(|b| b.block == exit) && s.iter().any(|b| b.block == before)
+        })
+        .expect("a turn into the same exit");
+    let at = |id: &str, path: PathId, d: f64| Participant {
+        id: id.into(),
+        kind: ParticipantKind::V2v,
+        path,
+        s: sched.zone(ParticipantKind::V2v, path).0 - d,
+        speed: 13.89,
+        seen_at: None,
+        follows: None,
+    };
+    let now = Time(100_000);
+    let booked = |sched: &Scheduler| {
+        let empty = LeaseTable::new(ix.blocks.len());
+        let t = sched.decide(now, &[at("l", turn.id, 30.0)], &empty).table;
+        let t = sched.decide(now, &[at("f", straight.path, 40.0)], &t).table;
+        let on_exit = |id: &str| t.block(exit).of(&id.into()).map(|l| l.window).unwrap();
+        assert!(t.overlaps().is_empty());
+        (on_exit("l"), on_exit("f"))
+    };
+    // The follower's speed as it leaves the exit block, at the earliest it can, against
+    // Krauss's safe speed behind the turner: leaving at the latest, at the speed of a car
+    // that came as early and left as late as its window allows, then picking up speed.
+    let kept = |(l, fw): (Window, Window)| {
+        assert!(l.start < fw.start, "the turner goes first: {l:?} {fw:?}");
+        let m = cfg.v2v_margin.secs();
+        let span = sp[sp.len() - 1].s_exit - sp[sp.len() - 1].s_enter;
+        let lim = cfg.limits;
+        let v_l = (span / ((l.end - l.start).secs() - 2.0 * m)).min(lim.v_max);
+        let dt = ((fw.start - l.end).secs() + 2.0 * m + span / lim.v_max).max(0.0);
+        let a = lim.accel * cfg.crossing_accel_factor;
+        let t_acc = ((lim.v_max - v_l) / a).min(dt);
+        let x = v_l * t_acc + 0.5 * a * t_acc * t_acc + (dt - t_acc) * lim.v_max;
+        let gap = x - 5.0 - f.min_gap;
+        let v = (v_l + a * dt).min(lim.v_max);
+        krauss_safe_speed(f.tau.secs(), lim.brake, v, gap) >= lim.v_max - 0.05
+    };
+    assert!(
+        kept(booked(&sched)),
+        "booked to keep its gap: {:?}",
+        booked(&sched)
+    );
+    // Without the check it is booked right behind the turner, and would brake.
+    let (_, unchecked) = built(
+        IntersectionSpec::city(BlockLayout::Grid { n: 4 }),
+        SchedulerConfig {
+            exit_follow: None,
+            ..SchedulerConfig::city(Policy::Lease)
+        },
+    );
+    assert!(!kept(booked(&unchecked)), "{:?}", booked(&unchecked));
+}
+
 #[test]
 fn a_car_refused_a_block_holds_until_the_refusing_lease_ends_not_the_last_lease_there() {
     // Found in city-60 (seed 1): a crossing car refused a block by a committed car held the

@@ -739,6 +739,26 @@ mod tests {
     }
 
     #[test]
+    fn the_exit_following_check_is_on_in_the_city_and_a_zero_tau_turns_it_off() {
+        let city = SchedulerConfig::city(leaseway_core::Policy::Lease);
+        let f = city.exit_follow.expect("on in the city");
+        assert_eq!((f.tau, f.min_gap), (leaseway_core::Dur::ms(1000), 2.5));
+        assert_eq!(
+            SchedulerConfig::lab(leaseway_core::Policy::Lease).exit_follow,
+            None
+        );
+        let slower: SchedulerOverrides = toml::from_str("exit_follow_tau_ms = 1500\n").unwrap();
+        let cfg = slower.apply(city.clone());
+        assert_eq!(
+            cfg.exit_follow.map(|f| f.tau),
+            Some(leaseway_core::Dur::ms(1500))
+        );
+        assert_eq!(cfg.exit_follow.map(|f| f.min_gap), Some(2.5));
+        let off: SchedulerOverrides = toml::from_str("exit_follow_tau_ms = 0\n").unwrap();
+        assert_eq!(off.apply(city).exit_follow, None);
+    }
+
+    #[test]
     fn emergency_stops_default_to_physical_and_a_bad_value_is_named() {
         let base = "name = \"x\"\nscale = \"city\"\nduration_s = 10\n";
         let s: Scenario = toml::from_str(base).unwrap();

@@ -13,6 +13,7 @@ use crate::time::{Dur, Time, Window};
 use serde::{Deserialize, Serialize};
 
 mod crossing;
+mod following;
 mod placement;
 mod planning;
 mod priority;
@@ -146,6 +147,8 @@ pub struct Scheduler {
     /// decision).
     zones: [Vec<(f64, f64)>; 4],
     swept: SweptPaths,
+    /// How long a car follows another out of the box by the same exit.
+    exit_gaps: following::ExitGaps,
     /// The last arrival plan asked for, keyed by its exact arguments. One decision asks
     /// for the same plan two or three times (placing or checking the lease, then
     /// commanding the speed), each a bisection; the plan is a pure function of the
@@ -206,6 +209,7 @@ impl Scheduler {
             of(&cfg.non_v2v_footprint),
         ];
         let swept = SweptPaths::new(&ix, &cfg.v2v_footprint);
+        let exit_gaps = following::ExitGaps::new(&cfg, ix.blocks.len(), &spans[0]);
         let zones = spans
             .each_ref()
             .map(|by_path| by_path.iter().map(|sp| zone(sp)).collect::<Vec<_>>());
@@ -215,6 +219,7 @@ impl Scheduler {
             spans,
             zones,
             swept,
+            exit_gaps,
             arrival_memo: ArrivalMemo::default(),
         })
     }

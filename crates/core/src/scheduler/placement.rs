@@ -75,28 +75,30 @@ impl Scheduler {
     ) -> Option<(Time, Vec<Offset>)> {
         let mut te = t_min;
         for _ in 0..4 {
-            let offs = self.offsets(
-                p.path,
-                self.cfg.v2v_margin,
-                self.entry_speed(now, d, p.speed, te),
-            );
-            let next = self.place(now, &p.id, &offs, te, t)?;
+            let v_entry = self.entry_speed(now, d, p.speed, te);
+            let offs = self.offsets(p.path, self.cfg.v2v_margin, v_entry);
+            let v_exit = self.fastest_at_exit(p.path, v_entry);
+            let next = self.place(now, &p.id, &offs, v_exit, te, t)?;
             if next == te {
                 return Some((te, offs));
             }
             te = next;
         }
         let offs = self.offsets(p.path, self.cfg.v2v_margin, 0.0);
-        self.place(now, &p.id, &offs, te, t).map(|te| (te, offs))
+        let v_exit = self.fastest_at_exit(p.path, 0.0);
+        self.place(now, &p.id, &offs, v_exit, te, t)
+            .map(|te| (te, offs))
     }
 
     /// The earliest entry time at or after `t_min` at which every offset window is
-    /// free (of leases not held by `owner`), or `None` beyond the horizon.
+    /// free (of leases not held by `owner`) and its exit keeps the drivers' following gap
+    /// (the car entering its last block at up to `v_exit`), or `None` beyond the horizon.
     pub(super) fn place(
         &self,
         now: Time,
         owner: &ParticipantId,
         offs: &[Offset],
+        v_exit: f64,
         t_min: Time,
         t: &LeaseTable,
     ) -> Option<Time> {
@@ -113,6 +115,7 @@ impl Scheduler {
                     next = next.max(c.window.end - o.start);
                 }
             }
+            let next = next.max(self.exit_follow_entry(owner, offs, v_exit, te, t));
             if next == te {
                 return Some(te);
             }
@@ -170,7 +173,8 @@ impl Scheduler {
                 end: w.end - start,
             })
             .collect();
-        match self.place(now, owner, &offs, start, t) {
+        // Its path is not known here: it may leave at the limit.
+        match self.place(now, owner, &offs, self.cfg.limits.v_max, start, t) {
             Some(te) => {
                 self.insert_at(owner, &offs, te, t);
                 events.push(Event {
