@@ -48,15 +48,21 @@ impl ExitGaps {
         let l = &cfg.limits;
         let steps = (l.v_max / SPEED_STEP).ceil() as usize;
         let speed = |i: usize| (i as f64 * SPEED_STEP).clamp(SPEED_STEP, l.v_max);
+        // The same for every block but for the time across it.
+        let catch_up: Vec<Vec<f64>> = (0..=steps)
+            .map(|i| {
+                (0..=steps)
+                    .map(|j| catch_up_time(cfg, &f, speed(i), speed(j)))
+                    .collect()
+            })
+            .collect();
         for g in by_block.iter_mut().flatten() {
-            g.after_ms = (0..=steps)
-                .map(|i| {
-                    (0..=steps)
-                        .map(|j| {
-                            let (lead, follow) = (speed(i), speed(j));
-                            let t = catch_up_time(cfg, &f, lead, follow) - g.span / follow;
-                            (t * 1000.0).ceil() as i64
-                        })
+            g.after_ms = catch_up
+                .iter()
+                .map(|row| {
+                    row.iter()
+                        .enumerate()
+                        .map(|(j, t)| ((t - g.span / speed(j)) * 1000.0).ceil() as i64)
                         .collect()
                 })
                 .collect();
