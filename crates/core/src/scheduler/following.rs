@@ -7,8 +7,8 @@
 use super::*;
 use crate::config::Following;
 
-/// Leader speeds are looked up in steps of this, m/s (rounded down: a slower leader
-/// needs the longer gap).
+/// Speeds are looked up in steps of this, m/s (a leader's rounded down, a follower's up:
+/// the longer gap).
 const SPEED_STEP: f64 = 0.25;
 
 /// For every block that is the last of some connected car's path, how long a car must
