@@ -14,11 +14,32 @@ pub fn scenario(name: &str) -> PathBuf {
     repo().join("scenarios").join(format!("{name}.toml"))
 }
 
+/// A fresh directory for this test's outputs, `leaseway-e2e-{tag}-{pid}` under the system's
+/// temporary directory. It is kept after the test, to be read when one fails; those of
+/// earlier test processes that have ended are removed here, so one run's worth stays.
 pub fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("leaseway-e2e-{tag}-{}", std::process::id()));
+    let prefix = format!("leaseway-e2e-{tag}-");
+    let base = std::env::temp_dir();
+    for e in std::fs::read_dir(&base).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let pid = name
+            .strip_prefix(&prefix)
+            .and_then(|p| p.parse::<u32>().ok());
+        if pid.is_some_and(|p| p != std::process::id() && !process_alive(p)) {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+    let d = base.join(format!("{prefix}{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Whether process `pid` still runs (Linux's /proc; elsewhere taken to, so nothing of it
+/// is removed).
+fn process_alive(pid: u32) -> bool {
+    let proc = std::path::Path::new("/proc");
+    !proc.is_dir() || proc.join(pid.to_string()).exists()
 }
 
 pub fn leaseway(args: &[&str]) -> Output {

@@ -53,4 +53,5 @@ fn a_broken_network_is_an_error_and_sumo_can_start_again() {
         other => panic!("expected a refusal, got {other:?}"),
     }
     sumo.close().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -160,4 +160,5 @@ fn a_broken_network_names_the_file_and_the_problem() {
     std::fs::write(&f, "<net><location").unwrap();
     let e = NetInfo::read(&f, "C").unwrap_err().to_string();
     assert!(e.contains("not valid XML"), "{e}");
+    let _ = std::fs::remove_file(&f);
 }
