@@ -234,7 +234,7 @@ fn connected(pid: &str) -> bool {
 }
 
 /// Polls `cond` every 20 ms for up to two minutes.
-fn wait_for(cond: impl Fn() -> bool) -> bool {
+fn wait_for(mut cond: impl FnMut() -> bool) -> bool {
     (0..6000).any(|_| {
         cond() || {
             std::thread::sleep(std::time::Duration::from_millis(20));
@@ -565,6 +565,28 @@ fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
         .output()
         .unwrap();
     assert!(made.status.success(), "{}", text(&made));
+    // A free port can be taken by another test's process between the probe and this
+    // etcd's bind; this etcd then exits, and the port answers for someone else. Such a
+    // try is made again on fresh ports.
+    let (without, with) = (0..3)
+        .find_map(|_| tls_runs(&d, &certs))
+        .expect("an etcd over TLS of this test's own served both runs");
+    assert_eq!(without.status.code(), Some(2), "{}", text(&without));
+    assert!(
+        text(&without).contains("refused") && text(&without).contains("--etcd-cert"),
+        "{}",
+        text(&without)
+    );
+    assert_eq!(with.status.code(), Some(0), "{}", text(&with));
+}
+
+/// `leaseway run` twice against an etcd over TLS started here on fresh ports, requiring
+/// client certificates: without one, then with one. `None` when that etcd had exited (its
+/// port was taken) by the end.
+fn tls_runs(
+    d: &std::path::Path,
+    certs: &std::path::Path,
+) -> Option<(std::process::Output, std::process::Output)> {
     let port = || {
         std::net::TcpListener::bind("127.0.0.1:0")
             .unwrap()
@@ -581,7 +603,7 @@ fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
             "--name",
             "tls",
             "--data-dir",
-            d.join("data").to_str().unwrap(),
+            d.join(format!("data-{cp}")).to_str().unwrap(),
         ])
         .args([
             "--listen-client-urls",
@@ -608,10 +630,14 @@ fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    assert!(
-        wait_for(|| std::net::TcpStream::connect(("127.0.0.1", cp)).is_ok()),
-        "etcd over TLS did not start"
-    );
+    let up = wait_for(|| {
+        std::net::TcpStream::connect(("127.0.0.1", cp)).is_ok()
+            || etcd.try_wait().is_ok_and(|s| s.is_some())
+    });
+    assert!(up, "etcd over TLS did not start");
+    if etcd.try_wait().is_ok_and(|s| s.is_some()) {
+        return None;
+    }
     let f = scenario("paper-1-efficiency");
     let run = |extra: &[&str]| {
         let mut args = vec![
@@ -632,13 +658,9 @@ fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
     let without = run(&[]);
     let (cert, key) = (c("client.pem"), c("client.key"));
     let with = run(&["--etcd-cert", &cert, "--etcd-key", &key]);
+    // Still running: it was this etcd that answered.
+    let ours = etcd.try_wait().is_ok_and(|s| s.is_none());
     let _ = etcd.kill();
     let _ = etcd.wait();
-    assert_eq!(without.status.code(), Some(2), "{}", text(&without));
-    assert!(
-        text(&without).contains("refused") && text(&without).contains("--etcd-cert"),
-        "{}",
-        text(&without)
-    );
-    assert_eq!(with.status.code(), Some(0), "{}", text(&with));
+    ours.then_some((without, with))
 }
