@@ -161,13 +161,11 @@ impl SchedulerOverrides {
         match self.exit_follow_tau_ms {
             Some(ms) if ms <= 0 => cfg.exit_follow = None,
             Some(ms) => {
+                // On the mat: the lab's SUMO QCars' 1 m minGap at their scale of 10.
+                let min_gap = cfg.exit_follow.map_or(0.1, |f| f.min_gap);
                 cfg.exit_follow = Some(leaseway_core::Following {
                     tau: Dur::ms(ms),
-                    // On the mat: the lab's SUMO QCars' 1 m minGap at their scale of 10.
-                    ..cfg.exit_follow.unwrap_or(leaseway_core::Following {
-                        tau: Dur::ms(ms),
-                        min_gap: 0.1,
-                    })
+                    min_gap,
                 })
             }
             None => {}

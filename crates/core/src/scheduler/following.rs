@@ -147,15 +147,14 @@ impl Scheduler {
             {
                 continue;
             }
-            let margin = m;
-            // Both windows are padded: the leader may leave as late as its end less its
-            // margin, the follower arrive as early as its start plus its own.
-            let behind_it = x.window.end - margin - m + gap.after(x.window, margin, v_exit);
+            // Both windows are padded: the leader may leave as late as its end less the
+            // margin, the follower arrive as early as its start plus the margin.
+            let behind_it = x.window.end - m - m + gap.after(x.window, m, v_exit);
             let clear = if x.window.start <= mine.start {
                 mine.start >= behind_it
             } else {
                 // (A car behind it may come at the limit.)
-                x.window.start >= mine.end - m - margin + gap.after(mine, m, v_max)
+                x.window.start >= mine.end - m - m + gap.after(mine, m, v_max)
             };
             if !clear {
                 next = next.max(behind_it - exit.start);
@@ -181,9 +180,7 @@ impl Scheduler {
         };
         b.window.start < on_exit.start && offs.iter().any(|o| t.block(o.block).of(other).is_none())
     }
-}
 
-impl Scheduler {
     /// The fastest a car entering its zone at `v_entry` on `path` can be entering its last
     /// block: full acceleration from the speed `offsets` takes for its earliest arrival.
     pub(super) fn fastest_at_exit(&self, path: PathId, v_entry: f64) -> f64 {
@@ -192,7 +189,7 @@ impl Scheduler {
         let Some(last) = self.spans(ParticipantKind::V2v, path).last() else {
             return l.v_max;
         };
-        let v_in = (v_entry + (2.0 * l.accel * self.cfg.stop_buffer).sqrt()).min(l.v_max);
+        let v_in = self.fastest_entry(v_entry);
         (v_in * v_in + 2.0 * l.accel * (last.s_enter - first).max(0.0))
             .sqrt()
             .min(l.v_max)

@@ -23,7 +23,7 @@ impl Scheduler {
         // car held at the line gains over its stop buffer). A car entering at speed is at
         // v_max already; one starting from the line is seconds later at the far blocks,
         // which is what makes a standing start not hold the whole box.
-        let v_in = (v_entry + (2.0 * l.accel * self.cfg.stop_buffer).sqrt()).min(l.v_max);
+        let v_in = self.fastest_entry(v_entry);
         sp.iter()
             .map(|b| {
                 let fast = earliest_time(b.s_enter - first, v_in, l.accel, l.v_max);
@@ -35,6 +35,13 @@ impl Scheduler {
                 }
             })
             .collect()
+    }
+
+    /// The fastest a car planned to enter at `v_entry` may be entering: what full
+    /// acceleration over its stop buffer gains a car held at the line, up to the limit.
+    pub(super) fn fastest_entry(&self, v_entry: f64) -> f64 {
+        let l = &self.cfg.limits;
+        (v_entry + (2.0 * l.accel * self.cfg.stop_buffer).sqrt()).min(l.v_max)
     }
 
     /// The time a car aims to enter when its lease says `te`: a little into the
