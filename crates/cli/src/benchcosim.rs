@@ -30,6 +30,7 @@ pub fn run(
             kind: store,
             etcd: vec![],
             etcd_members: 1,
+            etcd_tls: None,
             auth: Default::default(),
             prefix: "/leaseway-bench".into(),
             leftovers: crate::cli::LeftoversArgs {

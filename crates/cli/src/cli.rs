@@ -714,6 +714,12 @@ pub struct StoreArgs {
     /// Without --etcd: how many etcd members to start (3 rides out one member's loss).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=7), conflicts_with = "etcd")]
     pub etcd_members: u8,
+    /// Without --etcd: the etcd started here serves over TLS, to its clients and between
+    /// its members, with the certificates in DIR (`scripts/etcd-certs.sh DIR` makes them),
+    /// and asks every client and member for a certificate its CA signed; this run connects
+    /// with DIR/client.pem.
+    #[arg(long, value_name = "DIR", env = "LEASEWAY_ETCD_TLS", conflicts_with_all = ["etcd", "etcd_cacert"])]
+    pub etcd_tls: Option<PathBuf>,
     /// Key prefix in the store.
     #[arg(long, default_value = "/leaseway")]
     pub prefix: String,

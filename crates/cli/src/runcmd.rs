@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use leaseway_cosim::run::StartSumo;
 use leaseway_cosim::scenario::{PolicyName, Scenario};
 use leaseway_cosim::{run_scenario, RunOptions};
-use leaseway_store::{shared_runtime, EtcdCluster, EtcdKv, EtcdServer, Kv, MemoryKv};
+use leaseway_store::{shared_runtime, EtcdCluster, EtcdKv, EtcdServer, Kv, MemoryKv, ServerTls};
 use leaseway_sumo::{find_sumo_home, SumoBackend, SumoLaunch};
 use std::sync::Arc;
 
@@ -29,26 +29,37 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
         },
         StoreKind::Etcd => {
             let (mut server, mut cluster) = (None, None);
+            let own_tls = match &a.etcd_tls {
+                Some(dir) => {
+                    Some(ServerTls::from_dir(dir).map_err(|e| anyhow::anyhow!("--etcd-tls {e}"))?)
+                }
+                None => None,
+            };
             let urls = if !a.etcd.is_empty() {
                 a.etcd.clone()
             } else if a.etcd_members > 1 {
-                let c = EtcdCluster::start(a.etcd_members.into()).with_context(|| {
-                    format!(
-                        "starting {} etcd members (run scripts/setup.sh)",
-                        a.etcd_members
-                    )
-                })?;
+                let c = EtcdCluster::start_with(a.etcd_members.into(), own_tls.as_ref())
+                    .with_context(|| {
+                        format!(
+                            "starting {} etcd members (run scripts/setup.sh)",
+                            a.etcd_members
+                        )
+                    })?;
                 let u = c.client_urls();
                 cluster = Some(c);
                 u
             } else {
-                let s = EtcdServer::start()
+                let s = EtcdServer::start_with(own_tls.as_ref())
                     .context("starting etcd (is etcd-server installed? run scripts/setup.sh)")?;
                 let u = vec![s.client_url.clone()];
                 server = Some(s);
                 u
             };
-            let kv = EtcdKv::connect_as(shared_runtime()?, &urls, a.auth.access()?)
+            let mut access = a.auth.access()?;
+            if let Some(t) = &own_tls {
+                access.tls = Some(t.client().map_err(|e| anyhow::anyhow!("--etcd-tls {e}"))?);
+            }
+            let kv = EtcdKv::connect_as(shared_runtime()?, &urls, access)
                 .with_context(|| format!("connecting to etcd at {}", urls.join(",")))?;
             Store {
                 kv: Arc::new(kv),

@@ -232,6 +232,7 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
                 kind: StoreKind::Memory,
                 etcd: vec![],
                 etcd_members: 1,
+                etcd_tls: None,
                 auth: Default::default(),
                 prefix: "/leaseway".into(),
                 leftovers: crate::cli::LeftoversArgs {

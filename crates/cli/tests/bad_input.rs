@@ -664,3 +664,57 @@ fn tls_runs(
     let _ = etcd.wait();
     ours.then_some((without, with))
 }
+
+#[test]
+fn a_run_starts_its_own_etcd_over_tls_between_members_and_to_itself() {
+    let d = tmp("own-tls");
+    let certs = d.join("certs");
+    let made = std::process::Command::new("bash")
+        .arg(repo().join("scripts/etcd-certs.sh"))
+        .arg(&certs)
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", text(&made));
+    for members in ["1", "3"] {
+        let out = d.join(format!("out-{members}"));
+        let o = leaseway(&[
+            "run",
+            scenario("paper-1-efficiency").to_str().unwrap(),
+            "--etcd-members",
+            members,
+            "--etcd-tls",
+            certs.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{members} member(s): {}",
+            text(&o)
+        );
+        let r = report(&out);
+        let store = r["store"].as_str().unwrap();
+        assert_eq!(
+            store.matches("https://").count(),
+            members.parse::<usize>().unwrap(),
+            "{store}"
+        );
+        assert_eq!(r["arrived"], 2, "{r}");
+    }
+    // A directory without the certificates is named, before any etcd starts.
+    let o = leaseway(&[
+        "run",
+        scenario("paper-1-efficiency").to_str().unwrap(),
+        "--etcd-tls",
+        d.join("nothing").to_str().unwrap(),
+        "--out",
+        d.join("out-none").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("--etcd-tls") && text(&o).contains("ca.pem"),
+        "{}",
+        text(&o)
+    );
+}

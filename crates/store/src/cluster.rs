@@ -1,7 +1,8 @@
 //! A cluster of etcd members of our own on loopback (`leaseway run --etcd-members 3`, and
 //! the fault tests), each of which can be killed, paused, resumed and restarted.
 
-use crate::etcd::{free_ports, new_data_dir, spawn_member, EtcdMember};
+use crate::etcd::{free_ports, new_data_dir, options, spawn_member, EtcdMember, ServerTls};
+use crate::Access;
 use crate::StoreError;
 use std::path::PathBuf;
 use std::process::Child;
@@ -21,19 +22,27 @@ struct Member {
 pub struct EtcdCluster {
     members: Vec<Member>,
     initial_cluster: String,
+    tls: Option<ServerTls>,
 }
 
 impl EtcdCluster {
     /// Starts `n` members and waits until the cluster has a leader.
     pub fn start(n: usize) -> Result<EtcdCluster, StoreError> {
+        EtcdCluster::start_with(n, None)
+    }
+
+    /// As [`EtcdCluster::start`], the members serving their clients and each other over
+    /// TLS with `tls`' certificates if given.
+    pub fn start_with(n: usize, tls: Option<&ServerTls>) -> Result<EtcdCluster, StoreError> {
+        let scheme = ServerTls::scheme(tls);
         let mut members = Vec::with_capacity(n);
         for i in 0..n {
             let (cp, pp) = free_ports()?;
             members.push(Member {
                 name: format!("m{i}"),
                 data_dir: new_data_dir(),
-                client_url: format!("http://127.0.0.1:{cp}"),
-                peer_url: format!("http://127.0.0.1:{pp}"),
+                client_url: format!("{scheme}://127.0.0.1:{cp}"),
+                peer_url: format!("{scheme}://127.0.0.1:{pp}"),
                 child: None,
             });
         }
@@ -45,6 +54,7 @@ impl EtcdCluster {
         let mut c = EtcdCluster {
             members,
             initial_cluster,
+            tls: tls.cloned(),
         };
         for i in 0..n {
             c.spawn(i)?;
@@ -66,6 +76,7 @@ impl EtcdCluster {
             client_url: &m.client_url,
             peer_url: &m.peer_url,
             initial_cluster: &self.initial_cluster,
+            tls: self.tls.as_ref(),
         })?;
         self.members[i].child = Some(child);
         Ok(())
@@ -113,8 +124,12 @@ impl EtcdCluster {
             .build()
             .ok()?;
         rt.block_on(async {
+            let access = Access {
+                user: None,
+                tls: self.tls.as_ref().and_then(|t| t.client().ok()),
+            };
             for m in self.members.iter().filter(|m| m.child.is_some()) {
-                let opts = etcd_client::ConnectOptions::new()
+                let opts = options(&access)
                     .with_connect_timeout(Duration::from_millis(500))
                     .with_timeout(Duration::from_millis(500));
                 let Ok(mut c) =

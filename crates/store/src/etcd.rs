@@ -119,6 +119,76 @@ impl Tls {
     }
 }
 
+/// The certificates leaseway's own etcd serves with, in one directory as
+/// `scripts/etcd-certs.sh DIR` makes them: `ca.pem`, `server.pem` and `server.key` for
+/// etcd (to its clients, and each member to the others: the server certificate is for
+/// both ends), `client.pem` and `client.key` for leaseway's own connection. Clients must
+/// show a certificate the CA signed, and so must peers.
+#[derive(Clone, Debug)]
+pub struct ServerTls {
+    dir: PathBuf,
+}
+
+impl ServerTls {
+    /// The certificates in `dir`; an error naming the first file missing.
+    pub fn from_dir(dir: &std::path::Path) -> Result<ServerTls, String> {
+        for f in [
+            "ca.pem",
+            "server.pem",
+            "server.key",
+            "client.pem",
+            "client.key",
+        ] {
+            if !dir.join(f).is_file() {
+                return Err(format!(
+                    "{}: no {f} (scripts/etcd-certs.sh {} makes them)",
+                    dir.display(),
+                    dir.display()
+                ));
+            }
+        }
+        Ok(ServerTls {
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    /// TLS for a client of this etcd, with the directory's client certificate.
+    pub fn client(&self) -> Result<Tls, String> {
+        let f = |n: &str| self.dir.join(n);
+        Tls::from_files(&f("ca.pem"), Some((&f("client.pem"), &f("client.key"))))
+    }
+
+    /// etcd's arguments for serving its clients and peers over TLS.
+    fn args(&self) -> Vec<std::ffi::OsString> {
+        let f = |n: &str| self.dir.join(n).into_os_string();
+        let mut a = Vec::new();
+        for (prefix, auth) in [
+            ("--", "--client-cert-auth"),
+            ("--peer-", "--peer-client-cert-auth"),
+        ] {
+            for (flag, file) in [
+                ("cert-file", "server.pem"),
+                ("key-file", "server.key"),
+                ("trusted-ca-file", "ca.pem"),
+            ] {
+                a.push(format!("{prefix}{flag}").into());
+                a.push(f(file));
+            }
+            a.push(auth.into());
+        }
+        a
+    }
+
+    /// The scheme of its URLs.
+    pub(crate) fn scheme(tls: Option<&ServerTls>) -> &'static str {
+        if tls.is_some() {
+            "https"
+        } else {
+            "http"
+        }
+    }
+}
+
 /// How to reach an etcd that asks for more than a connection: a user, TLS, or both.
 #[derive(Clone, Debug, Default)]
 pub struct Access {
@@ -128,7 +198,7 @@ pub struct Access {
     pub tls: Option<Tls>,
 }
 
-fn options(access: &Access) -> etcd_client::ConnectOptions {
+pub(crate) fn options(access: &Access) -> etcd_client::ConnectOptions {
     let mut o = etcd_client::ConnectOptions::new()
         .with_connect_timeout(REQUEST_TIMEOUT)
         .with_timeout(REQUEST_TIMEOUT);
@@ -560,6 +630,8 @@ pub(crate) struct EtcdMember<'a> {
     pub peer_url: &'a str,
     /// Every member's `name=peer_url`.
     pub initial_cluster: &'a str,
+    /// TLS to its clients and peers (its URLs are then `https://`).
+    pub tls: Option<&'a ServerTls>,
 }
 
 /// Starts member `m` ([`etcd_binary`], [`BOUNDED`], loopback URLs, quiet).
@@ -580,6 +652,7 @@ pub(crate) fn spawn_member(m: &EtcdMember) -> Result<Child, StoreError> {
             "error",
         ])
         .args(BOUNDED)
+        .args(m.tls.map(ServerTls::args).unwrap_or_default())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -622,11 +695,16 @@ pub(crate) fn free_ports() -> Result<(u16, u16), StoreError> {
 impl EtcdServer {
     /// Starts `etcd` (from PATH, or `$LEASEWAY_ETCD`) and waits until it answers.
     pub fn start() -> Result<EtcdServer, StoreError> {
+        EtcdServer::start_with(None)
+    }
+
+    /// As [`EtcdServer::start`], serving over TLS with `tls`' certificates if given.
+    pub fn start_with(tls: Option<&ServerTls>) -> Result<EtcdServer, StoreError> {
         // A free port can be taken by another process between the probe and etcd's bind
         // (tests start etcds in parallel): etcd then exits at once. Try fresh ports then.
         let mut tries = 0;
         loop {
-            match Self::start_once() {
+            match Self::start_once(tls) {
                 Err(StoreError::Unavailable { why, .. })
                     if why.starts_with("etcd exited at start") && tries < 2 =>
                 {
@@ -637,17 +715,19 @@ impl EtcdServer {
         }
     }
 
-    fn start_once() -> Result<EtcdServer, StoreError> {
+    fn start_once(tls: Option<&ServerTls>) -> Result<EtcdServer, StoreError> {
         let data_dir = new_data_dir();
         let (cp, pp) = free_ports()?;
-        let client_url = format!("http://127.0.0.1:{cp}");
-        let peer_url = format!("http://127.0.0.1:{pp}");
+        let scheme = ServerTls::scheme(tls);
+        let client_url = format!("{scheme}://127.0.0.1:{cp}");
+        let peer_url = format!("{scheme}://127.0.0.1:{pp}");
         let child = spawn_member(&EtcdMember {
             name: "leaseway",
             data_dir: &data_dir,
             client_url: &client_url,
             peer_url: &peer_url,
             initial_cluster: &format!("leaseway={peer_url}"),
+            tls,
         })?;
         let mut server = EtcdServer {
             child,

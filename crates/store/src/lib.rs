@@ -15,7 +15,9 @@ mod watch;
 
 pub use beacon::Beacon;
 pub use cluster::EtcdCluster;
-pub use etcd::{etcd_binary, shared_runtime, Access, Credentials, EtcdKv, EtcdServer, Tls};
+pub use etcd::{
+    etcd_binary, shared_runtime, Access, Credentials, EtcdKv, EtcdServer, ServerTls, Tls,
+};
 pub use kv::{Guard, KeyValue, Kv, Outages, WatchEvent};
 pub use leftovers::{leftovers, Leftovers, LeftoversError};
 pub use memory::MemoryKv;
