@@ -555,9 +555,8 @@ fn an_etcd_with_authentication_on_is_joined_as_its_user_and_refuses_anyone_else(
     assert!(!text(&o).contains("s3cret"), "the password was printed");
 }
 
-#[test]
-fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
-    let d = tmp("etcd-tls");
+/// A CA, a server and a client certificate made by the project's script in `d/certs`.
+fn certificates(d: &std::path::Path) -> std::path::PathBuf {
     let certs = d.join("certs");
     let made = std::process::Command::new("bash")
         .arg(repo().join("scripts/etcd-certs.sh"))
@@ -565,6 +564,13 @@ fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
         .output()
         .unwrap();
     assert!(made.status.success(), "{}", text(&made));
+    certs
+}
+
+#[test]
+fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
+    let d = tmp("etcd-tls");
+    let certs = certificates(&d);
     // A free port can be taken by another test's process between the probe and this
     // etcd's bind; this etcd then exits, and the port answers for someone else. Such a
     // try is made again on fresh ports.
@@ -668,13 +674,7 @@ fn tls_runs(
 #[test]
 fn a_run_starts_its_own_etcd_over_tls_between_members_and_to_itself() {
     let d = tmp("own-tls");
-    let certs = d.join("certs");
-    let made = std::process::Command::new("bash")
-        .arg(repo().join("scripts/etcd-certs.sh"))
-        .arg(&certs)
-        .output()
-        .unwrap();
-    assert!(made.status.success(), "{}", text(&made));
+    let certs = certificates(&d);
     for members in ["1", "3"] {
         let out = d.join(format!("out-{members}"));
         let o = leaseway(&[
