@@ -23,6 +23,8 @@ pub struct EtcdCluster {
     members: Vec<Member>,
     initial_cluster: String,
     tls: Option<ServerTls>,
+    /// How the leader probe connects (with the directory's client certificate under TLS).
+    probe: Access,
 }
 
 impl EtcdCluster {
@@ -34,15 +36,14 @@ impl EtcdCluster {
     /// As [`EtcdCluster::start`], the members serving their clients and each other over
     /// TLS with `tls`' certificates if given.
     pub fn start_with(n: usize, tls: Option<&ServerTls>) -> Result<EtcdCluster, StoreError> {
-        let scheme = ServerTls::scheme(tls);
         let mut members = Vec::with_capacity(n);
         for i in 0..n {
             let (cp, pp) = free_ports()?;
             members.push(Member {
                 name: format!("m{i}"),
                 data_dir: new_data_dir(),
-                client_url: format!("{scheme}://127.0.0.1:{cp}"),
-                peer_url: format!("{scheme}://127.0.0.1:{pp}"),
+                client_url: ServerTls::url(tls, cp),
+                peer_url: ServerTls::url(tls, pp),
                 child: None,
             });
         }
@@ -51,10 +52,21 @@ impl EtcdCluster {
             .map(|m| format!("{}={}", m.name, m.peer_url))
             .collect::<Vec<_>>()
             .join(",");
+        let probe = Access {
+            user: None,
+            tls: match tls {
+                Some(t) => Some(t.client().map_err(|why| StoreError::Unavailable {
+                    endpoint: "etcd TLS".into(),
+                    why,
+                })?),
+                None => None,
+            },
+        };
         let mut c = EtcdCluster {
             members,
             initial_cluster,
             tls: tls.cloned(),
+            probe,
         };
         for i in 0..n {
             c.spawn(i)?;
@@ -124,12 +136,8 @@ impl EtcdCluster {
             .build()
             .ok()?;
         rt.block_on(async {
-            let access = Access {
-                user: None,
-                tls: self.tls.as_ref().and_then(|t| t.client().ok()),
-            };
             for m in self.members.iter().filter(|m| m.child.is_some()) {
-                let opts = options(&access)
+                let opts = options(&self.probe)
                     .with_connect_timeout(Duration::from_millis(500))
                     .with_timeout(Duration::from_millis(500));
                 let Ok(mut c) =

@@ -179,13 +179,10 @@ impl ServerTls {
         a
     }
 
-    /// The scheme of its URLs.
-    pub(crate) fn scheme(tls: Option<&ServerTls>) -> &'static str {
-        if tls.is_some() {
-            "https"
-        } else {
-            "http"
-        }
+    /// A loopback URL on `port`: `https://` with TLS, else `http://`.
+    pub(crate) fn url(tls: Option<&ServerTls>, port: u16) -> String {
+        let scheme = if tls.is_some() { "https" } else { "http" };
+        format!("{scheme}://127.0.0.1:{port}")
     }
 }
 
@@ -718,9 +715,8 @@ impl EtcdServer {
     fn start_once(tls: Option<&ServerTls>) -> Result<EtcdServer, StoreError> {
         let data_dir = new_data_dir();
         let (cp, pp) = free_ports()?;
-        let scheme = ServerTls::scheme(tls);
-        let client_url = format!("{scheme}://127.0.0.1:{cp}");
-        let peer_url = format!("{scheme}://127.0.0.1:{pp}");
+        let client_url = ServerTls::url(tls, cp);
+        let peer_url = ServerTls::url(tls, pp);
         let child = spawn_member(&EtcdMember {
             name: "leaseway",
             data_dir: &data_dir,
