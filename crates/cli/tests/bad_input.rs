@@ -403,20 +403,14 @@ fn junk_and_forged_values_written_mid_run_are_quarantined_and_the_run_finishes()
     } else {
         forged_key
     };
-    let name = other.rsplit('/').next().unwrap();
-    let forged = format!(
-        r#"{{"block":"{name}","leases":[{{"owner":"intruder","kind":"v2v","start":0,"end":1000000000000,"committed":true}}]}}"#
-    );
+    let forged = r#"[["intruder","v2v",0,1000000000000,true]]"#;
     kv.put(&other, forged.as_bytes()).unwrap();
     // And a lease that passes every check but names no car of the run.
     let third = [format!("{ix_prefix}/g2_2"), format!("{ix_prefix}/g3_3")]
         .into_iter()
         .find(|k| *k != first.key && *k != other)
         .unwrap();
-    let name3 = third.rsplit('/').next().unwrap();
-    let plausible = format!(
-        r#"{{"block":"{name3}","leases":[{{"owner":"stranger","kind":"v2v","start":0,"end":3000000,"committed":true}}]}}"#
-    );
+    let plausible = r#"[["stranger","v2v",0,3000000,true]]"#;
     kv.put(&third, plausible.as_bytes()).unwrap();
     let o = child.wait_with_output().unwrap();
     let t = text(&o);

@@ -98,6 +98,8 @@ pub struct Latency {
 pub struct Comm {
     /// Bytes to and from the store per connected car per second it was active.
     pub bytes_per_vehicle_per_s: f64,
+    /// The same, by what the bytes were.
+    pub bytes_by_kind: BytesByKind,
     /// Requests to the store (reads, transactions, puts).
     pub etcd_ops: u64,
     /// Lease transactions.
@@ -106,6 +108,35 @@ pub struct Comm {
     pub conflicts: u64,
     /// Latency of one agent step.
     pub latency_ms: Latency,
+}
+
+/// [`Comm::bytes_per_vehicle_per_s`] split by what the bytes were: the lease table's
+/// keys (written by guarded transactions; read by reads and the table's watch) and
+/// everything else (cars' states and surroundings written; the clock, the traffic and
+/// physical cars' states read).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct BytesByKind {
+    /// Lease table written.
+    pub leases_written: f64,
+    /// Lease table read.
+    pub leases_read: f64,
+    /// Everything else written.
+    pub other_written: f64,
+    /// Everything else read.
+    pub other_read: f64,
+}
+
+impl BytesByKind {
+    /// `ops`' bytes per second of `seconds` (nothing for none).
+    pub fn of(ops: &leaseway_store::OpCounts, seconds: f64) -> BytesByKind {
+        let per = |b: u64| if seconds > 0.0 { b as f64 / seconds } else { 0.0 };
+        BytesByKind {
+            leases_written: per(ops.lease_bytes_written),
+            leases_read: per(ops.lease_bytes_read),
+            other_written: per(ops.bytes_written - ops.lease_bytes_written),
+            other_read: per(ops.bytes_read - ops.lease_bytes_read),
+        }
+    }
 }
 
 /// One run's results.

@@ -360,6 +360,7 @@ impl Tally {
                 } else {
                     0.0
                 },
+                bytes_by_kind: crate::report::BytesByKind::of(&self.ops, self.agent_seconds),
                 etcd_ops: self.ops.total(),
                 txns: self.ops.txns,
                 conflicts: self.ops.conflicts,

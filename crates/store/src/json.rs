@@ -51,14 +51,82 @@ pub struct TrafficObject {
     pub speed: [f64; 2],
 }
 
-/// One block's document.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// One block's document: its leases, sorted by start, each as a row
+/// `[owner, kind, start, end]` with a fifth element `true` when the lease is committed
+/// (`[["e12","v2v",41200,43900],["w3","pedestrian",40000,52000,true]]`). Rows, not
+/// objects: every commit rewrites the documents of the blocks it changes and every
+/// watcher receives them, and field names were half their bytes. The key names the block.
+#[derive(Clone, Debug, PartialEq)]
 pub struct BlockDoc {
-    /// The block's name.
-    pub block: String,
     /// Its leases, sorted by start.
     pub leases: Arc<Vec<Lease>>,
+}
+
+impl Serialize for BlockDoc {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeSeq;
+        let mut seq = s.serialize_seq(Some(self.leases.len()))?;
+        for l in self.leases.iter() {
+            let (owner, kind) = (l.owner.as_str(), l.kind);
+            let (start, end) = (l.window.start.0, l.window.end.0);
+            if l.committed {
+                seq.serialize_element(&(owner, kind, start, end, true))?;
+            } else {
+                seq.serialize_element(&(owner, kind, start, end))?;
+            }
+        }
+        seq.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for BlockDoc {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let rows: Vec<Row> = Vec::deserialize(d)?;
+        Ok(BlockDoc {
+            leases: Arc::new(rows.into_iter().map(|r| r.0).collect()),
+        })
+    }
+}
+
+/// One row of [`BlockDoc`]. (The window is taken as written, not through
+/// `Window::new`: a window that ends before it starts must reach the screen.)
+struct Row(Lease);
+
+impl<'de> Deserialize<'de> for Row {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_seq(RowVisitor)
+    }
+}
+
+struct RowVisitor;
+
+impl<'de> serde::de::Visitor<'de> for RowVisitor {
+    type Value = Row;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a lease [owner, kind, start, end] or [owner, kind, start, end, committed]")
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Row, A::Error> {
+        use serde::de::Error;
+        let owner: String = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
+        let kind = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(1, &self))?;
+        let start: i64 = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(2, &self))?;
+        let end: i64 = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(3, &self))?;
+        let committed: bool = seq.next_element()?.unwrap_or(false);
+        if seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+            return Err(A::Error::invalid_length(6, &self));
+        }
+        Ok(Row(Lease {
+            owner: owner.into(),
+            kind,
+            window: leaseway_core::Window {
+                start: Time(start),
+                end: Time(end),
+            },
+            committed,
+        }))
+    }
 }
 
 /// A car's published state (the paper's `state`: metadata and dynamics).
@@ -162,15 +230,31 @@ fn float(out: &mut Vec<u8>, x: f64) {
     }
 }
 
+/// `x` to the nearest `1 / per_unit` (1000: millimetres): what a state says beyond that
+/// is noise no reader uses, and it was a third of the document's bytes. Values too large
+/// to scale are kept as they are.
+pub(crate) fn rounded(x: f64, per_unit: f64) -> f64 {
+    if x.is_finite() && x.abs() < 1e12 {
+        (x * per_unit).round() / per_unit
+    } else {
+        x
+    }
+}
+
+/// Positions, speeds and arc lengths: to the millimetre (per second).
+const MM: f64 = 1e3;
+/// Headings: to 0.1 mrad.
+const TENTH_MRAD: f64 = 1e4;
+
 fn int(out: &mut Vec<u8>, x: i64) {
     out.extend_from_slice(itoa::Buffer::new().format(x).as_bytes());
 }
 
-fn pair(out: &mut Vec<u8>, v: [f64; 2]) {
+fn pair_mm(out: &mut Vec<u8>, v: [f64; 2]) {
     out.push(b'[');
-    float(out, v[0]);
+    float(out, rounded(v[0], MM));
     out.push(b',');
-    float(out, v[1]);
+    float(out, rounded(v[1], MM));
     out.push(b']');
 }
 
@@ -179,12 +263,13 @@ fn kind_location_speed(out: &mut Vec<u8>, kind: ParticipantKind, at: [f64; 2], v
     out.extend_from_slice(b"\"kind\":");
     out.extend_from_slice(kind_name(kind));
     out.extend_from_slice(b",\"location\":");
-    pair(out, at);
+    pair_mm(out, at);
     out.extend_from_slice(b",\"speed\":");
-    pair(out, v);
+    pair_mm(out, v);
 }
 
-/// A car's state document.
+/// A car's state document (positions, speeds and `s` to the millimetre, the heading to
+/// 0.1 mrad).
 pub(crate) fn vehicle_state(st: &VehicleState) -> Vec<u8> {
     let mut out = Vec::with_capacity(160 + st.name.len() + st.path.len());
     out.extend_from_slice(b"{\"name\":");
@@ -192,11 +277,11 @@ pub(crate) fn vehicle_state(st: &VehicleState) -> Vec<u8> {
     out.push(b',');
     kind_location_speed(&mut out, st.kind, st.location, st.speed);
     out.extend_from_slice(b",\"heading\":");
-    float(&mut out, st.heading);
+    float(&mut out, rounded(st.heading, TENTH_MRAD));
     out.extend_from_slice(b",\"path\":");
     string(&mut out, &st.path);
     out.extend_from_slice(b",\"s\":");
-    float(&mut out, st.s);
+    float(&mut out, rounded(st.s, MM));
     out.extend_from_slice(b",\"stage\":");
     out.extend_from_slice(phase_name(st.stage));
     out.extend_from_slice(b",\"time\":");
@@ -205,7 +290,7 @@ pub(crate) fn vehicle_state(st: &VehicleState) -> Vec<u8> {
     out
 }
 
-/// A surrounding object's document.
+/// A surrounding object's document (to the millimetre).
 pub(crate) fn surrounding(o: &SurroundingObject) -> Vec<u8> {
     let mut out = Vec::with_capacity(112);
     out.push(b'{');
@@ -216,30 +301,28 @@ pub(crate) fn surrounding(o: &SurroundingObject) -> Vec<u8> {
     out
 }
 
-/// A block's document (`BlockDoc`: its name and lease list).
-pub(crate) fn block_doc(block: &str, leases: &[Lease]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(32 + block.len() + 72 * leases.len());
-    out.extend_from_slice(b"{\"block\":");
-    string(&mut out, block);
-    out.extend_from_slice(b",\"leases\":[");
+/// A block's document ([`BlockDoc`]: its lease rows).
+pub(crate) fn block_doc(leases: &[Lease]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(2 + 40 * leases.len());
+    out.push(b'[');
     for (i, l) in leases.iter().enumerate() {
         if i > 0 {
             out.push(b',');
         }
-        out.extend_from_slice(b"{\"owner\":");
+        out.push(b'[');
         string(&mut out, l.owner.as_str());
-        out.extend_from_slice(b",\"kind\":");
+        out.push(b',');
         out.extend_from_slice(kind_name(l.kind));
-        out.extend_from_slice(b",\"start\":");
+        out.push(b',');
         int(&mut out, l.window.start.0);
-        out.extend_from_slice(b",\"end\":");
+        out.push(b',');
         int(&mut out, l.window.end.0);
         if l.committed {
-            out.extend_from_slice(b",\"committed\":true");
+            out.extend_from_slice(b",true");
         }
-        out.push(b'}');
+        out.push(b']');
     }
-    out.extend_from_slice(b"]}");
+    out.push(b']');
     out
 }
 
@@ -282,6 +365,40 @@ mod tests {
     }
 
     #[test]
+    fn a_state_reads_back_within_half_a_millimetre() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        for _ in 0..3000 {
+            let x: f64 = rng.gen_range(-500.0..500.0);
+            let h: f64 = rng.gen_range(-4.0..4.0);
+            let st = VehicleState {
+                name: "c".into(),
+                kind: ParticipantKind::V2v,
+                location: [x, -x],
+                speed: [x / 20.0, 0.0],
+                heading: h,
+                path: "p".into(),
+                s: x.abs(),
+                stage: Phase::Crossing,
+                time: Time(0),
+            };
+            let back: VehicleState = serde_json::from_slice(&vehicle_state(&st)).unwrap();
+            for (a, b) in [
+                (back.location[0], x),
+                (back.location[1], -x),
+                (back.speed[0], x / 20.0),
+                (back.s, x.abs()),
+            ] {
+                assert!((a - b).abs() <= 0.5e-3 + 1e-12, "{a} for {b}");
+            }
+            assert!((back.heading - h).abs() <= 0.5e-4 + 1e-12);
+            // And no more digits than that: a position on a city map is at most
+            // "-500.000" long.
+            let text = String::from_utf8(vehicle_state(&st)).unwrap();
+            assert!(text.len() < 150, "{text}");
+        }
+    }
+
+    #[test]
     fn the_documents_are_the_bytes_serde_json_writes() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for i in 0..3000 {
@@ -296,9 +413,17 @@ mod tests {
                 stage: PHASES[i % 3],
                 time: Time(rng.gen_range(-1_000_000_000_000..1_000_000_000_000)),
             };
+            let mm = |v: [f64; 2]| v.map(|x| rounded(x, MM));
+            let as_sent = VehicleState {
+                location: mm(st.location),
+                speed: mm(st.speed),
+                heading: rounded(st.heading, TENTH_MRAD),
+                s: rounded(st.s, MM),
+                ..st.clone()
+            };
             assert_eq!(
                 String::from_utf8(vehicle_state(&st)).unwrap(),
-                serde_json::to_string(&st).unwrap()
+                serde_json::to_string(&as_sent).unwrap()
             );
             let o = SurroundingObject {
                 kind: KINDS[(i / 4) % 4],
@@ -306,9 +431,14 @@ mod tests {
                 speed: st.speed,
                 time: Time(i64::MIN + i as i64),
             };
+            let o_sent = SurroundingObject {
+                location: mm(o.location),
+                speed: mm(o.speed),
+                ..o.clone()
+            };
             assert_eq!(
                 String::from_utf8(surrounding(&o)).unwrap(),
-                serde_json::to_string(&o).unwrap()
+                serde_json::to_string(&o_sent).unwrap()
             );
             let leases: Vec<Lease> = (0..i % 4)
                 .map(|k| Lease {
@@ -319,13 +449,14 @@ mod tests {
                 })
                 .collect();
             let doc = BlockDoc {
-                block: text(&mut rng),
                 leases: Arc::new(leases),
             };
+            let bytes = block_doc(&doc.leases);
             assert_eq!(
-                String::from_utf8(block_doc(&doc.block, &doc.leases)).unwrap(),
+                String::from_utf8(bytes.clone()).unwrap(),
                 serde_json::to_string(&doc).unwrap()
             );
+            assert_eq!(serde_json::from_slice::<BlockDoc>(&bytes).unwrap(), doc);
         }
     }
 }

@@ -2,8 +2,9 @@
 //!
 //! Layout under one prefix (default `/leaseway`), JSON values readable with
 //! `etcdctl get --prefix /leaseway`:
-//! - `{prefix}/lease/{intersection}/{block}`: `{"block": .., "leases": [{owner, kind, start, end}]}`
-//!   with times in milliseconds on the intersection's time base;
+//! - `{prefix}/lease/{intersection}/{block}`: the block's leases as rows
+//!   `[owner, kind, start, end(, true when committed)]` (a [`BlockDoc`]), times in
+//!   milliseconds on the intersection's time base;
 //! - `{prefix}/car/{id}/state`: a [`VehicleState`];
 //! - `{prefix}/car/{id}/surrounding/{object}`: a [`SurroundingObject`], one per object the car
 //!   reports now (one it no longer reports is deleted with its next publish);
@@ -101,6 +102,10 @@ pub struct OpCounts {
     pub bytes_written: u64,
     /// Bytes read.
     pub bytes_read: u64,
+    /// Of `bytes_written`, those of the lease table's keys.
+    pub lease_bytes_written: u64,
+    /// Of `bytes_read`, those of the lease table's keys (its reads and its watch).
+    pub lease_bytes_read: u64,
     /// Plain puts (state and surroundings).
     pub puts: u64,
     /// Watches that ended and were started again from the revision their copy held.
@@ -112,6 +117,11 @@ impl OpCounts {
     pub fn total(&self) -> u64 {
         self.reads + self.txns + self.puts
     }
+    /// `bytes` of the lease table read.
+    pub fn read_leases(&mut self, bytes: usize) {
+        self.bytes_read += bytes as u64;
+        self.lease_bytes_read += bytes as u64;
+    }
     /// Adds another counter.
     pub fn add(&mut self, o: &OpCounts) {
         self.reads += o.reads;
@@ -119,6 +129,8 @@ impl OpCounts {
         self.conflicts += o.conflicts;
         self.bytes_written += o.bytes_written;
         self.bytes_read += o.bytes_read;
+        self.lease_bytes_written += o.lease_bytes_written;
+        self.lease_bytes_read += o.lease_bytes_read;
         self.puts += o.puts;
         self.watch_resumes += o.watch_resumes;
     }
@@ -309,9 +321,7 @@ impl LeaseStore {
             .kv
             .get_prefix(&self.layout.lease_prefix(&self.ix.spec.name))?;
         ops.reads += 1;
-        for kv in &kvs {
-            ops.bytes_read += (kv.key.len() + kv.value.len()) as u64;
-        }
+        ops.read_leases(kvs.iter().map(|kv| kv.key.len() + kv.value.len()).sum());
         Ok(self.decode_table(
             kvs.iter()
                 .map(|kv| (kv.key.as_str(), kv.value.as_slice(), kv.mod_revision)),
@@ -353,7 +363,7 @@ impl LeaseStore {
         {
             return q.held();
         }
-        match self.trusted(&self.ix.blocks[i].name, value) {
+        match self.trusted(value) {
             Ok(leases) => {
                 let block = BlockLeases {
                     leases,
@@ -382,12 +392,9 @@ impl LeaseStore {
         }
     }
 
-    /// Block `name`'s leases from its document, if they can be taken as they are.
-    fn trusted(&self, name: &str, value: &[u8]) -> Result<Arc<Vec<leaseway_core::Lease>>, String> {
+    /// A block's leases from its document, if they can be taken as they are.
+    fn trusted(&self, value: &[u8]) -> Result<Arc<Vec<leaseway_core::Lease>>, String> {
         let doc: BlockDoc = serde_json::from_slice(value).map_err(|e| e.to_string())?;
-        if doc.block != name {
-            return Err(format!("document names block `{}`", doc.block));
-        }
         self.screen.check(&doc.leases)?;
         Ok(doc.leases)
     }
@@ -492,12 +499,8 @@ impl LeaseStore {
 
     /// Block `b` of `table` as stored: its key and JSON document.
     pub fn block_doc(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
-        let name = &self.ix.blocks[b.0 as usize].name;
         let key = self.block_key(b).to_string();
-        (
-            key,
-            crate::json::block_doc(name, &written(&table.block(b).leases)),
-        )
+        (key, crate::json::block_doc(&written(&table.block(b).leases)))
     }
 
     /// Block `b`'s document as `table` has it: the one this process committed when the
@@ -540,6 +543,7 @@ impl LeaseStore {
                 Guard::ModRevision(key.clone(), v)
             });
             ops.bytes_written += (key.len() + bytes.len()) as u64;
+            ops.lease_bytes_written += (key.len() + bytes.len()) as u64;
             puts.push((key, bytes));
         }
         ops.txns += 1;

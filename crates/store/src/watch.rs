@@ -26,6 +26,8 @@ pub struct Mirror {
     written: i64,
     /// The watch was started again from `revision` and has delivered nothing since.
     resumed: bool,
+    /// It mirrors the lease table: its bytes are counted as the table's.
+    leases: bool,
 }
 
 impl Mirror {
@@ -38,6 +40,13 @@ impl Mirror {
         let kv = store.kv();
         let (kvs, rev) = kv.get_prefix(prefix)?;
         ops.reads += 1;
+        let leases = prefix == store.layout().lease_prefix(&store.intersection().spec.name);
+        let bytes = kvs.iter().map(|k| k.key.len() + k.value.len()).sum();
+        if leases {
+            ops.read_leases(bytes);
+        } else {
+            ops.bytes_read += bytes as u64;
+        }
         let rx = kv.watch_prefix(prefix, rev)?;
         let values = kvs
             .into_iter()
@@ -50,6 +59,7 @@ impl Mirror {
             revision: rev,
             written: 0,
             resumed: false,
+            leases,
         })
     }
 
@@ -129,7 +139,12 @@ impl Mirror {
 
     /// An event as it arrives: counted as read, and applied; whether it changed the copy.
     fn take(&mut self, ev: WatchEvent, ops: &mut OpCounts) -> bool {
-        ops.bytes_read += (ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len())) as u64;
+        let bytes = ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len());
+        if self.leases {
+            ops.read_leases(bytes);
+        } else {
+            ops.bytes_read += bytes as u64;
+        }
         self.resumed = false;
         self.apply(ev)
     }

@@ -43,9 +43,9 @@ proptest! {
         let (store, kv) = store();
         let list: Vec<String> = leases
             .iter()
-            .map(|(o, s, e, c)| format!(r#"{{"owner":"{o}","kind":"{kind}","start":{s},"end":{e},"committed":{c}}}"#))
+            .map(|(o, s, e, c)| format!(r#"["{o}","{kind}",{s},{e},{c}]"#))
             .collect();
-        let doc = format!(r#"{{"block":"g0_0","leases":[{}]}}"#, list.join(","));
+        let doc = format!("[{}]", list.join(","));
         kv.put(&Layout::default().block_key("lab", "g0_0"), doc.as_bytes()).unwrap();
         let mut ops = OpCounts::default();
         let t = store.read(&mut ops).unwrap();

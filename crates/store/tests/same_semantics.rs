@@ -151,7 +151,7 @@ fn an_undecodable_value_quarantines_its_block_and_nothing_is_lost() {
         let (kvs, _) = b.kv.get_prefix(&bad_key).unwrap();
         let doc = String::from_utf8_lossy(&kvs[0].value).to_string();
         assert!(
-            doc.contains("\"owner\":\"a\"") && !doc.contains(QUARANTINE_OWNER),
+            doc.contains("[\"a\",") && !doc.contains(QUARANTINE_OWNER),
             "{doc}"
         );
         assert!(store.faults()[0].repaired_at.is_some(), "{}", b.name);
@@ -159,7 +159,7 @@ fn an_undecodable_value_quarantines_its_block_and_nothing_is_lost() {
         // A key naming no block is recorded and left out.
         b.kv.put(
             &Layout::default().block_key("lab", "zz"),
-            br#"{"block":"zz","leases":[]}"#,
+            b"[]",
         )
         .unwrap();
         store.read(&mut ops).unwrap();
@@ -181,14 +181,9 @@ fn a_forged_lease_for_ever_on_every_block_is_quarantined_and_repaired() {
             .step(&sched, Time(0), std::slice::from_ref(&a), 3, &mut ops)
             .unwrap();
         let held = d.table.windows_of(&"a".into());
-        let forged = |name: &str| {
-            format!(
-                r#"{{"block":"{name}","leases":[{{"owner":"x","kind":"v2v","start":0,"end":1000000000000,"committed":true}}]}}"#
-            )
-        };
+        let forged = r#"[["x","v2v",0,1000000000000,true]]"#;
         for bl in &ix.blocks {
-            b.kv.put(store.block_key(bl.id), forged(&bl.name).as_bytes())
-                .unwrap();
+            b.kv.put(store.block_key(bl.id), forged.as_bytes()).unwrap();
         }
         let t = store.read(&mut ops).unwrap();
         assert_eq!(store.faults().len(), ix.blocks.len(), "{}", b.name);
@@ -229,8 +224,7 @@ fn a_repair_loses_to_a_write_made_after_the_bad_value() {
         b.kv.put(&key, b"junk").unwrap();
         store.read(&mut ops).unwrap();
         // Someone else writes a good value before the repair: it is kept.
-        let name = &ix.blocks[0].name;
-        let good = format!(r#"{{"block":"{name}","leases":[]}}"#);
+        let good = "[]";
         b.kv.put(&key, good.as_bytes()).unwrap();
         let mut watch = None;
         store.repair(&mut watch, &mut ops).unwrap();
