@@ -136,10 +136,18 @@ fn shortened_city_60_on_etcd_reports_and_never_overlaps_leases() {
     // The split by kind adds up to the whole; the lease table is written (every commit)
     // and so are the cars' states.
     let kind = |k: &str| comm["bytes_by_kind"][k].as_f64().unwrap();
-    let parts = ["leases_written", "leases_read", "other_written", "other_read"];
+    let parts = [
+        "leases_written",
+        "leases_read",
+        "other_written",
+        "other_read",
+    ];
     let sum: f64 = parts.iter().map(|k| kind(k)).sum();
     assert!((sum - bytes).abs() < 1e-6 * bytes, "{comm}");
-    assert!(kind("leases_written") > 0.0 && kind("other_written") > 0.0, "{comm}");
+    assert!(
+        kind("leases_written") > 0.0 && kind("other_written") > 0.0,
+        "{comm}"
+    );
     assert!(r["sim_seconds"].as_f64().unwrap() >= 149.9);
     // Emergency stops are braked at the car's limit (scenario default `emergency_stops =
     // "physical"`), not made within one SUMO step: some car braked harder than SUMO's

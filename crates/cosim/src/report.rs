@@ -129,7 +129,13 @@ pub struct BytesByKind {
 impl BytesByKind {
     /// `ops`' bytes per second of `seconds` (nothing for none).
     pub fn of(ops: &leaseway_store::OpCounts, seconds: f64) -> BytesByKind {
-        let per = |b: u64| if seconds > 0.0 { b as f64 / seconds } else { 0.0 };
+        let per = |b: u64| {
+            if seconds > 0.0 {
+                b as f64 / seconds
+            } else {
+                0.0
+            }
+        };
         BytesByKind {
             leases_written: per(ops.lease_bytes_written),
             leases_read: per(ops.lease_bytes_read),

@@ -109,10 +109,18 @@ impl<'de> serde::de::Visitor<'de> for RowVisitor {
 
     fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Row, A::Error> {
         use serde::de::Error;
-        let owner: String = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
-        let kind = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(1, &self))?;
-        let start: i64 = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(2, &self))?;
-        let end: i64 = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(3, &self))?;
+        let owner: String = seq
+            .next_element()?
+            .ok_or_else(|| A::Error::invalid_length(0, &self))?;
+        let kind = seq
+            .next_element()?
+            .ok_or_else(|| A::Error::invalid_length(1, &self))?;
+        let start: i64 = seq
+            .next_element()?
+            .ok_or_else(|| A::Error::invalid_length(2, &self))?;
+        let end: i64 = seq
+            .next_element()?
+            .ok_or_else(|| A::Error::invalid_length(3, &self))?;
         let committed: bool = seq.next_element()?.unwrap_or(false);
         if seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
             return Err(A::Error::invalid_length(6, &self));

@@ -500,7 +500,10 @@ impl LeaseStore {
     /// Block `b` of `table` as stored: its key and JSON document.
     pub fn block_doc(&self, b: BlockId, table: &LeaseTable) -> (String, Vec<u8>) {
         let key = self.block_key(b).to_string();
-        (key, crate::json::block_doc(&written(&table.block(b).leases)))
+        (
+            key,
+            crate::json::block_doc(&written(&table.block(b).leases)),
+        )
     }
 
     /// Block `b`'s document as `table` has it: the one this process committed when the

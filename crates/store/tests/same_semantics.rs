@@ -157,11 +157,8 @@ fn an_undecodable_value_quarantines_its_block_and_nothing_is_lost() {
         assert!(store.faults()[0].repaired_at.is_some(), "{}", b.name);
         assert!(store.repair(&mut watch, &mut ops).unwrap().is_none());
         // A key naming no block is recorded and left out.
-        b.kv.put(
-            &Layout::default().block_key("lab", "zz"),
-            b"[]",
-        )
-        .unwrap();
+        b.kv.put(&Layout::default().block_key("lab", "zz"), b"[]")
+            .unwrap();
         store.read(&mut ops).unwrap();
         assert!(store
             .faults()
