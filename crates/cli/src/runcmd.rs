@@ -13,8 +13,10 @@ use std::sync::Arc;
 /// The server (if ours) is stopped when this is dropped.
 pub struct Store {
     pub kv: Arc<dyn Kv>,
-    /// The etcd members' client URLs (none for the memory store).
-    pub urls: Vec<String>,
+    /// Where the etcd members serve their `/metrics` page over plain HTTP: their client
+    /// URLs, or for an etcd of our own over TLS its own metrics ports (none for the memory
+    /// store).
+    pub metrics_urls: Vec<String>,
     _server: Option<EtcdServer>,
     _cluster: Option<EtcdCluster>,
 }
@@ -23,7 +25,7 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
     Ok(match a.kind {
         StoreKind::Memory => Store {
             kv: Arc::new(MemoryKv::new()),
-            urls: Vec::new(),
+            metrics_urls: Vec::new(),
             _server: None,
             _cluster: None,
         },
@@ -35,8 +37,8 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
                 }
                 None => None,
             };
-            let urls = if !a.etcd.is_empty() {
-                a.etcd.clone()
+            let (urls, metrics_urls) = if !a.etcd.is_empty() {
+                (a.etcd.clone(), a.etcd.clone())
             } else if a.etcd_members > 1 {
                 let c = EtcdCluster::start_with(a.etcd_members.into(), own_tls.as_ref())
                     .with_context(|| {
@@ -45,13 +47,13 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
                             a.etcd_members
                         )
                     })?;
-                let u = c.client_urls();
+                let u = (c.client_urls(), c.metrics_urls());
                 cluster = Some(c);
                 u
             } else {
                 let s = EtcdServer::start_with(own_tls.as_ref())
                     .context("starting etcd (is etcd-server installed? run scripts/setup.sh)")?;
-                let u = vec![s.client_url.clone()];
+                let u = (vec![s.client_url.clone()], vec![s.metrics_url.clone()]);
                 server = Some(s);
                 u
             };
@@ -63,7 +65,7 @@ pub fn open_store(a: &StoreArgs) -> Result<Store> {
                 .with_context(|| format!("connecting to etcd at {}", urls.join(",")))?;
             Store {
                 kv: Arc::new(kv),
-                urls,
+                metrics_urls,
                 _server: server,
                 _cluster: cluster,
             }

@@ -46,7 +46,8 @@ struct Row {
     overlaps: usize,
     /// From a car sending a lease change to a watcher of the table having it.
     sync: SyncLatency,
-    /// etcd's own account (its `/metrics`); none for the memory store or TLS.
+    /// etcd's own account (its `/metrics`); none for the memory store, nor for an etcd
+    /// joined over TLS (its page wants a client certificate).
     etcd: Option<EtcdFigures>,
     /// The whole study report of this count.
     study: PolicyReport,
@@ -141,10 +142,10 @@ fn run_count(
     let timed = Arc::new(Timed::new(store.kv.clone()));
     let watcher = Watcher::start(&*timed, &format!("{}/lease/", layout.prefix))?;
     let metrics = |when: &str| {
-        if store.urls.is_empty() {
+        if store.metrics_urls.is_empty() {
             return None;
         }
-        Reading::of(&store.urls)
+        Reading::of(&store.metrics_urls)
             .map_err(|e| eprintln!("study scale: etcd's metrics {when} not read: {e:#}"))
             .ok()
     };

@@ -549,18 +549,6 @@ fn an_etcd_with_authentication_on_is_joined_as_its_user_and_refuses_anyone_else(
     assert!(!text(&o).contains("s3cret"), "the password was printed");
 }
 
-/// A CA, a server and a client certificate made by the project's script in `d/certs`.
-fn certificates(d: &std::path::Path) -> std::path::PathBuf {
-    let certs = d.join("certs");
-    let made = std::process::Command::new("bash")
-        .arg(repo().join("scripts/etcd-certs.sh"))
-        .arg(&certs)
-        .output()
-        .unwrap();
-    assert!(made.status.success(), "{}", text(&made));
-    certs
-}
-
 #[test]
 fn an_etcd_over_tls_with_client_certificates_serves_only_clients_with_one() {
     let d = tmp("etcd-tls");

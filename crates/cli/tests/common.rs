@@ -183,3 +183,15 @@ pub fn open_in_chromium(html: &std::path::Path) -> (String, image::RgbaImage) {
         .to_rgba8();
     (dom, img)
 }
+
+/// A CA, a server and a client certificate made by the project's script in `d/certs`.
+pub fn certificates(d: &std::path::Path) -> std::path::PathBuf {
+    let certs = d.join("certs");
+    let made = std::process::Command::new("bash")
+        .arg(repo().join("scripts/etcd-certs.sh"))
+        .arg(&certs)
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", text(&made));
+    certs
+}

@@ -114,3 +114,33 @@ fn the_scaling_study_reports_bandwidth_and_throughput_per_car_count() {
     );
     assert_pictured(&d.join("scale.svg"));
 }
+
+#[test]
+fn the_scaling_study_reads_etcds_own_figures_from_an_etcd_it_starts_over_tls() {
+    let d = tmp("study-scale-tls");
+    let certs = certificates(&d);
+    let o = leaseway(&[
+        "study",
+        "scale",
+        "--cars",
+        "4",
+        "--etcd-tls",
+        certs.to_str().unwrap(),
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    assert!(!t.contains("metrics before not read"), "{t}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("scale.json")).unwrap()).unwrap();
+    assert!(r["store"].as_str().unwrap().contains("https://"), "{r}");
+    // etcd's page came over its plain loopback metrics port: it saw the lease changes.
+    let row = &r["rows"][0];
+    let etcd = &row["etcd"];
+    assert!(etcd["db_bytes"].as_f64().unwrap() > 0.0, "{row}");
+    assert!(
+        etcd["puts"].as_f64().unwrap() >= row["sync"]["committed"].as_f64().unwrap(),
+        "{row}"
+    );
+}

@@ -1,7 +1,9 @@
 //! A cluster of etcd members of our own on loopback (`leaseway run --etcd-members 3`, and
 //! the fault tests), each of which can be killed, paused, resumed and restarted.
 
-use crate::etcd::{free_ports, new_data_dir, options, spawn_member, EtcdMember, ServerTls};
+use crate::etcd::{
+    free_ports, metrics_url, new_data_dir, options, spawn_member, EtcdMember, ServerTls,
+};
 use crate::Access;
 use crate::StoreError;
 use std::path::PathBuf;
@@ -14,6 +16,8 @@ struct Member {
     data_dir: PathBuf,
     client_url: String,
     peer_url: String,
+    /// Where it serves `/metrics` over plain HTTP (see `EtcdServer::metrics_url`).
+    metrics_url: String,
     child: Option<Child>,
 }
 
@@ -39,10 +43,12 @@ impl EtcdCluster {
         let mut members = Vec::with_capacity(n);
         for i in 0..n {
             let (cp, pp) = free_ports()?;
+            let client_url = ServerTls::url(tls, cp);
             members.push(Member {
                 name: format!("m{i}"),
                 data_dir: new_data_dir(),
-                client_url: ServerTls::url(tls, cp),
+                metrics_url: metrics_url(tls, &client_url)?,
+                client_url,
                 peer_url: ServerTls::url(tls, pp),
                 child: None,
             });
@@ -80,6 +86,11 @@ impl EtcdCluster {
         self.members.iter().map(|m| m.client_url.clone()).collect()
     }
 
+    /// Every member's plain-HTTP `/metrics` URL, in order.
+    pub fn metrics_urls(&self) -> Vec<String> {
+        self.members.iter().map(|m| m.metrics_url.clone()).collect()
+    }
+
     fn spawn(&mut self, i: usize) -> Result<(), StoreError> {
         let m = &self.members[i];
         let child = spawn_member(&EtcdMember {
@@ -89,6 +100,7 @@ impl EtcdCluster {
             peer_url: &m.peer_url,
             initial_cluster: &self.initial_cluster,
             tls: self.tls.as_ref(),
+            metrics_url: self.tls.as_ref().map(|_| m.metrics_url.as_str()),
         })?;
         self.members[i].child = Some(child);
         Ok(())

@@ -549,6 +549,9 @@ pub struct EtcdServer {
     data_dir: PathBuf,
     /// Its client URL.
     pub client_url: String,
+    /// Where its `/metrics` page is served over plain HTTP: the client URL, or under TLS
+    /// a loopback port of its own.
+    pub metrics_url: String,
 }
 
 /// The etcd leaseway starts: `$LEASEWAY_ETCD` (e.g. `etcd` for the one on PATH), else the
@@ -629,6 +632,9 @@ pub(crate) struct EtcdMember<'a> {
     pub initial_cluster: &'a str,
     /// TLS to its clients and peers (its URLs are then `https://`).
     pub tls: Option<&'a ServerTls>,
+    /// Where it serves `/metrics` over plain HTTP besides its client URL (under TLS the
+    /// client URL's page wants a client certificate).
+    pub metrics_url: Option<&'a str>,
 }
 
 /// Starts member `m` ([`etcd_binary`], [`BOUNDED`], loopback URLs, quiet).
@@ -650,6 +656,12 @@ pub(crate) fn spawn_member(m: &EtcdMember) -> Result<Child, StoreError> {
         ])
         .args(BOUNDED)
         .args(m.tls.map(ServerTls::args).unwrap_or_default())
+        .args(
+            m.metrics_url
+                .map(|u| ["--listen-metrics-urls", u])
+                .into_iter()
+                .flatten(),
+        )
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -671,6 +683,20 @@ pub(crate) fn new_data_dir() -> PathBuf {
     static SEQ: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let n = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     base.join(format!("leaseway-etcd-{}-{n}", std::process::id()))
+}
+
+/// The plain HTTP URL a member with client URL `client_url` serves `/metrics` on: that
+/// URL without TLS, a free loopback port with it.
+pub(crate) fn metrics_url(tls: Option<&ServerTls>, client_url: &str) -> Result<String, StoreError> {
+    if tls.is_none() {
+        return Ok(client_url.to_string());
+    }
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| StoreError::Unavailable {
+        endpoint: "127.0.0.1:0".into(),
+        why: e.to_string(),
+    })?;
+    let port = l.local_addr().map(|a| a.port()).unwrap_or_default();
+    Ok(format!("http://127.0.0.1:{port}"))
 }
 
 /// Two distinct free loopback ports (both probed before either is released).
@@ -717,6 +743,7 @@ impl EtcdServer {
         let (cp, pp) = free_ports()?;
         let client_url = ServerTls::url(tls, cp);
         let peer_url = ServerTls::url(tls, pp);
+        let metrics_url = metrics_url(tls, &client_url)?;
         let child = spawn_member(&EtcdMember {
             name: "leaseway",
             data_dir: &data_dir,
@@ -724,11 +751,13 @@ impl EtcdServer {
             peer_url: &peer_url,
             initial_cluster: &format!("leaseway={peer_url}"),
             tls,
+            metrics_url: tls.map(|_| metrics_url.as_str()),
         })?;
         let mut server = EtcdServer {
             child,
             data_dir,
             client_url,
+            metrics_url,
         };
         let deadline = Instant::now() + Duration::from_secs(15);
         loop {
