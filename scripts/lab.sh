@@ -17,8 +17,12 @@
 #   agent-restart  one car's agent killed while it crosses, a new one 5 s later: a stopped
 #               obstacle stands in for the car once its lease runs out, the other car
 #               waits, and the new agent takes the car and its blocks over
+#   access      etcd's authentication turned on (`leaseway etcd-access`), each car's agent
+#               its own user and the intersection another: the lease run as before, and
+#               one car's user refused when it writes the other car's state or the clock
+#               (run last: the lab's etcd keeps authentication on)
 # Usage: scripts/lab.sh [EXPERIMENT...]  (efficiency, safety, non-v2v, obstacle, link-loss,
-# agent-restart;
+# agent-restart, access;
 # default all)
 # Variables: OUT (default out/lab), LINK=http|udp (the agents' link to the cars),
 # LEASEWAY (the binary). Each run's files: OUT/EXPERIMENT/RUN/{report.json, intersection.log,
@@ -66,7 +70,10 @@ run_one() {
   rm -rf "$dir"; mkdir -p "$dir"
   for car in "$@"; do read -r id _ <<<"$car"; ids+=("$id"); done
   # shellcheck disable=SC2086
-  "$BIN" intersection --etcd "http://127.0.0.1:$EP" --prefix "$prefix" --fresh \
+  local ix_user="" car_user=""
+  [ -z "${ACCESS:-}" ] || ix_user="--etcd-user intersection --etcd-password-file $ACCESS/intersection.password"
+  # shellcheck disable=SC2086
+  "$BIN" intersection --etcd "http://127.0.0.1:$EP" --prefix "$prefix" --fresh $ix_user \
     --cars "$(IFS=,; echo "${ids[*]}")" --duration 60 --out "$dir" $ix_args >"$dir/summary.txt" 2>"$dir/intersection.log" &
   local ix=$!; pids+=($ix)
   for _ in $(seq 100); do
@@ -105,9 +112,10 @@ run_one() {
         exec "$BIN" netem $proxy_args >>"$dir/netem-$id.log" 2>&1 ) 2>>"$dir/intersection.log" &
       pids+=($!)
     fi
+    [ -z "${ACCESS:-}" ] || car_user="--etcd-user car-$id --etcd-password-file $ACCESS/car-$id.password"
     # shellcheck disable=SC2206
     local cmd=("$BIN" agent $link --etcd "http://127.0.0.1:$EP" --prefix "$prefix" --id "$id" --turn "$turn"
-      --depart-at "$depart" --duration 90 $extra)
+      --depart-at "$depart" --duration 90 $extra $car_user)
     "${cmd[@]}" --report "$dir/agent-$id.json" >"$dir/agent-$id.log" 2>&1 &
     local agent=$!
     agents+=($agent); pids+=($agent)
@@ -216,6 +224,22 @@ if want agent-restart; then
   if [ -s "$r" ] && [ "$(field "$r" '(lambda c: c["lost_s"] > 2 and c["hand_overs"] >= 1)(next(c for c in r["cars"] if c["id"] == "qcar-s"))')" = True ]; then
     row agent-restart lease "qcar-s lost $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["lost_s"]') s, its stand-in's blocks handed back $(field "$r" 'next(c for c in r["cars"] if c["id"] == "qcar-s")["hand_overs"]')x"
   else row agent-restart lease "FAILED: qcar-s was never lost, or its stand-in's blocks never handed back" ok; failed=1; fi
+fi
+if want access; then
+  # Each car's own user, the intersection's, and root's (for this script's etcdctl), made
+  # on the lab's etcd, which then has authentication on.
+  prefix=/leaseway/lab/access/lease
+  if "$BIN" etcd-access --etcd "http://127.0.0.1:$EP" --prefix "$prefix" --cars qcar-s,qcar-w \
+      --out "$OUT/access/users" >"$OUT/access-users.txt" 2>&1; then
+    ETCDCTL_USER="root:$(cat "$OUT/access/users/root.password")"; export ETCDCTL_USER
+    ACCESS="$OUT/access/users" run_one access lease "--policy lease" "$SOUTH" "$WEST" || failed=1
+    as_s() { ETCDCTL_USER="car-qcar-s:$(cat "$OUT/access/users/car-qcar-s.password")" etcdctl --endpoints "127.0.0.1:$EP" put "$1" x >/dev/null 2>&1; }
+    if ! as_s "$prefix/car/qcar-w/state" && ! as_s "$prefix/clock" && as_s "$prefix/car/qcar-s/probe"; then
+      row access lease "qcar-s's user refused on qcar-w's state and the clock"
+    else row access lease "FAILED: qcar-s's user wrote qcar-w's state or the clock, or not its own keys" ok; failed=1; fi
+  else
+    note "| access | lease | - | - | - | - | - | FAILED: etcd-access: $(tail -1 "$OUT/access-users.txt") |"; failed=1
+  fi
 fi
 echo
 cat "$OUT/lab.md"

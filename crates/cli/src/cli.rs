@@ -88,6 +88,34 @@ pub enum Command {
     /// on the car (or `leaseway qcar-emulator --car-key`). Every datagram between them is
     /// sealed with it (HMAC-SHA256); nothing else can drive the car.
     CarKey(CarKeyArgs),
+    /// Give an intersection's cars etcd users of their own: each car's user (`car-ID`)
+    /// may write only its own state and surroundings and the lease table, the
+    /// intersection's user (`intersection`) everything under --prefix, and nobody else
+    /// anything. Turns authentication on, with a new root, when it is off (root's
+    /// credentials are needed when it is on). Writes each user's new password to
+    /// --out/USER.password (readable by its owner only), never prints them: give them to
+    /// `leaseway agent --etcd-user car-ID --etcd-password-file` and to `leaseway
+    /// intersection` (or `run`) `--etcd-user intersection`. Run it again for new passwords.
+    EtcdAccess(EtcdAccessArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct EtcdAccessArgs {
+    /// etcd endpoints.
+    #[arg(long, value_delimiter = ',', default_value = "http://127.0.0.1:2379")]
+    pub etcd: Vec<String>,
+    /// root's, when authentication is on already; TLS.
+    #[command(flatten)]
+    pub auth: EtcdAuthArgs,
+    /// Key prefix (the agents' and the intersection's --prefix).
+    #[arg(long, default_value = "/leaseway")]
+    pub prefix: String,
+    /// The cars' names (each agent's --id).
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub cars: Vec<String>,
+    /// Where the password files go.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
 }
 
 /// An etcd user, for an etcd with authentication on.

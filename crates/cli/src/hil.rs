@@ -176,8 +176,43 @@ pub fn car_key(a: CarKeyArgs) -> Result<std::process::ExitCode> {
     Ok(std::process::ExitCode::SUCCESS)
 }
 
-/// A key file readable by its owner only.
-fn write_key(file: &std::path::Path, key: &CarKey) -> Result<()> {
+/// `leaseway etcd-access`: the users and roles, each password to its own file.
+pub fn etcd_access(a: crate::cli::EtcdAccessArgs) -> Result<std::process::ExitCode> {
+    for id in &a.cars {
+        anyhow::ensure!(
+            !id.is_empty() && !id.contains('/'),
+            "--cars: `{id}` cannot name a car (empty, or with a `/`)"
+        );
+    }
+    let access = a.auth.access()?;
+    let rt = leaseway_store::shared_runtime()?;
+    let g = leaseway_store::grant::grant(&rt, &a.etcd, &access, &a.prefix, &a.cars)
+        .with_context(|| format!("making the users in the etcd at {}", a.etcd.join(",")))?;
+    let prefix = a.prefix.trim_end_matches('/');
+    let mut rows = vec![(
+        g.intersection.clone(),
+        format!("everything under {prefix}/"),
+    )];
+    for (c, id) in g.cars.iter().zip(&a.cars) {
+        rows.push((
+            c.clone(),
+            format!("{prefix}/car/{id}/ and {prefix}/lease/ (reads {prefix}/)"),
+        ));
+    }
+    if let Some(root) = &g.root {
+        rows.push((root.clone(), "everything (authentication turned on)".into()));
+    }
+    println!("{:<16} {:<56} password file", "user", "may write");
+    for (c, may) in &rows {
+        let file = a.out.join(format!("{}.password", c.user));
+        write_secret(&file, &c.password)?;
+        println!("{:<16} {:<56} {}", c.user, may, file.display());
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// A file readable by its owner only, holding `line`.
+fn write_secret(file: &std::path::Path, line: &str) -> Result<()> {
     use std::io::Write;
     use std::os::unix::fs::OpenOptionsExt;
     if let Some(d) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -190,8 +225,12 @@ fn write_key(file: &std::path::Path, key: &CarKey) -> Result<()> {
         .mode(0o600)
         .open(file)
         .with_context(|| format!("writing {}", file.display()))?;
-    writeln!(f, "{}", key.to_hex()).with_context(|| format!("writing {}", file.display()))?;
-    Ok(())
+    writeln!(f, "{line}").with_context(|| format!("writing {}", file.display()))
+}
+
+/// A key file readable by its owner only.
+fn write_key(file: &std::path::Path, key: &CarKey) -> Result<()> {
+    write_secret(file, &key.to_hex())
 }
 
 /// The key in `file`, made there first if there is none.

@@ -63,5 +63,6 @@ fn run(cli: cli::Cli) -> anyhow::Result<std::process::ExitCode> {
         cli::Command::QcarEmulator(a) => hil::emulator(a),
         cli::Command::Netem(a) => hil::netem(a),
         cli::Command::CarKey(a) => hil::car_key(a),
+        cli::Command::EtcdAccess(a) => hil::etcd_access(a),
     }
 }

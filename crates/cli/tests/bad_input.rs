@@ -700,3 +700,66 @@ fn a_run_starts_its_own_etcd_over_tls_between_members_and_to_itself() {
         text(&o)
     );
 }
+
+#[test]
+fn etcd_access_gives_each_car_a_user_and_needs_root_once_authentication_is_on() {
+    let etcd = leaseway_store::EtcdServer::start().expect("etcd (scripts/setup.sh)");
+    let d = tmp("etcd-access");
+    let users = d.join("users");
+    let grant = |extra: &[&str]| {
+        let mut args = vec![
+            "etcd-access",
+            "--etcd",
+            &etcd.client_url,
+            "--prefix",
+            "/lab",
+            "--cars",
+            "s,w",
+            "--out",
+            users.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        leaseway(&args)
+    };
+    let o = grant(&[]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    for user in ["intersection", "car-s", "car-w", "root"] {
+        let pw = std::fs::read_to_string(users.join(format!("{user}.password"))).unwrap();
+        assert!(pw.trim().len() >= 32, "{user}");
+        assert!(!t.contains(pw.trim()), "{user}'s password was printed: {t}");
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(users.join(format!("{user}.password")))
+            .unwrap()
+            .permissions()
+            .mode();
+        assert_eq!(
+            mode & 0o077,
+            0,
+            "{user}'s password file is readable by others"
+        );
+    }
+    assert!(
+        t.contains("/lab/car/s/") && t.contains("authentication turned on"),
+        "{t}"
+    );
+    // Authentication is on now: without root, refused with the reason; with it, new
+    // passwords.
+    let o = grant(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("refused"), "{}", text(&o));
+    let root = d.join("root.password");
+    std::fs::copy(users.join("root.password"), &root).unwrap();
+    let o = grant(&[
+        "--etcd-user",
+        "root",
+        "--etcd-password-file",
+        root.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(
+        !text(&o).contains("authentication turned on"),
+        "{}",
+        text(&o)
+    );
+}

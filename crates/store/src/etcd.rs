@@ -214,7 +214,7 @@ pub(crate) fn options(access: &Access) -> etcd_client::ConnectOptions {
 }
 
 /// Errors no retry changes: the request itself is refused.
-fn refused(e: &etcd_client::Error) -> bool {
+pub(crate) fn refused(e: &etcd_client::Error) -> bool {
     // InvalidArgument ("user name is empty"), PermissionDenied, Unauthenticated.
     let code =
         matches!(e, etcd_client::Error::GRpcStatus(s) if matches!(s.code() as i32, 3 | 7 | 16));

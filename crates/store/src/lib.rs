@@ -5,6 +5,7 @@
 pub mod beacon;
 mod cluster;
 mod etcd;
+pub mod grant;
 mod json;
 mod kv;
 mod leftovers;

@@ -1,0 +1,80 @@
+//! Per-car users and roles in a real etcd: each car writes only its own keys and the
+//! lease table; the intersection writes everything under the prefix; nobody else anything.
+
+use leaseway_store::grant::{car_user, grant};
+use leaseway_store::{shared_runtime, Access, EtcdKv, EtcdServer, Guard, Kv, StoreError};
+
+fn as_user(url: &str, c: &leaseway_store::Credentials) -> EtcdKv {
+    let access = Access {
+        user: Some(c.clone()),
+        tls: None,
+    };
+    EtcdKv::connect_as(shared_runtime().unwrap(), &[url.to_string()], access).unwrap()
+}
+
+fn refused<T: std::fmt::Debug>(r: Result<T, StoreError>) -> bool {
+    matches!(r, Err(StoreError::Refused { .. }))
+}
+
+#[test]
+fn each_car_writes_only_its_own_keys_and_the_lease_table() {
+    let etcd = EtcdServer::start().expect("etcd (scripts/setup.sh)");
+    let urls = [etcd.client_url.clone()];
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let cars = ["a".to_string(), "b".to_string()];
+    let g = grant(&rt, &urls, &Access::default(), "/lw", &cars).unwrap();
+    assert!(!format!("{g:?}").contains(&g.cars[0].password), "{g:?}");
+    assert_eq!(g.cars[0].user, car_user("a"));
+    let root = g
+        .root
+        .clone()
+        .expect("authentication was off: a root was made");
+
+    let a = as_user(&etcd.client_url, &g.cars[0]);
+    a.put("/lw/car/a/state", b"{}").unwrap();
+    a.put("/lw/car/a/surrounding/p1", b"{}").unwrap();
+    let lease = "/lw/lease/lab/g0_0".to_string();
+    assert!(a
+        .txn(
+            &[Guard::Absent(lease.clone())],
+            &[(lease.clone(), b"[]".to_vec())]
+        )
+        .unwrap()
+        .is_some());
+    // It reads everything under the prefix, and writes nothing of anyone else's.
+    assert!(a.get_prefix("/lw/").unwrap().0.len() >= 3);
+    assert!(refused(a.put("/lw/car/b/state", b"{}")));
+    assert!(refused(a.put("/lw/clock", b"{}")));
+    assert!(refused(a.put("/lw/traffic", b"{}")));
+    assert!(refused(a.put("/elsewhere", b"{}")));
+
+    let ix = as_user(&etcd.client_url, &g.intersection);
+    ix.put("/lw/clock", b"{}").unwrap();
+    ix.put("/lw/car/b/frame", b"{}").unwrap();
+    assert!(refused(ix.put("/elsewhere", b"{}")));
+
+    // Anyone without a user is refused.
+    let anonymous = EtcdKv::connect(shared_runtime().unwrap(), &urls).unwrap();
+    assert!(refused(anonymous.get_prefix("/lw/")));
+
+    // Granted again, as root, with authentication on: new passwords, the old ones refused.
+    let admin = Access {
+        user: Some(root),
+        tls: None,
+    };
+    let again = grant(&rt, &urls, &admin, "/lw", &cars[..1]).unwrap();
+    assert!(again.root.is_none());
+    let old = Access {
+        user: Some(g.cars[0].clone()),
+        tls: None,
+    };
+    assert!(
+        EtcdKv::connect_as(shared_runtime().unwrap(), &urls, old.clone())
+            .and_then(|kv| kv.get_prefix("/lw/").map(|_| ()))
+            .is_err(),
+        "the old password still works"
+    );
+    as_user(&etcd.client_url, &again.cars[0])
+        .put("/lw/car/a/state", b"{}")
+        .unwrap();
+}
