@@ -315,10 +315,9 @@ fn svg(r: &ScaleReport) -> String {
         &bw,
         &[("written", COLOURS[0]), ("read", COLOURS[1])],
     );
-    let ((x0, by), (x1, _)) = (
-        bw.at(x_range.0, BSM_B_PER_S / 1e3),
-        bw.at(x_range.1, BSM_B_PER_S / 1e3),
-    );
+    // Across the panel's frame (one car count has no x range to span).
+    let (_, by) = bw.at(x_range.0, BSM_B_PER_S / 1e3);
+    let (x0, x1) = (bw.x, bw.x + bw.w);
     let _ = writeln!(s, "<line x1=\"{x0:.1}\" y1=\"{by:.1}\" x2=\"{x1:.1}\" y2=\"{by:.1}\" stroke=\"#555\" stroke-dasharray=\"4 3\"/>");
     let ms_max = r
         .rows
