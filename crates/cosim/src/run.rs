@@ -819,36 +819,10 @@ impl CoSim<'_> {
             return Ok(());
         };
         if let Some(f) = self.fleet.as_mut() {
-            // It becomes a QCar where SUMO inserted it, once, before its zone.
-            if tr.owner != Owner::Qcar
-                && !tr.released
-                && tr.entered.is_none()
-                && truth.phase == Phase::Planning
-            {
-                f.spawn(
-                    &veh.id,
-                    &ix.paths[truth.path.0 as usize].line,
-                    pos,
-                    dir,
-                    truth.fix.speed,
-                    (cfg.limits.accel, f64::INFINITY),
-                );
-                tr.owner = Owner::Qcar;
-                // A QCar drives the path it was spawned on.
-                agent.keep_path();
-            }
+            become_qcar(f, tr, agent, &self.sched, &veh.id, &truth, (pos, dir));
         }
         self.tally
-            .zone_and_braking(tr, &self.sched, &truth, t, self.sc.step_s);
-        let cause = if tr.released {
-            DelayCause::After
-        } else {
-            tr.cause
-        };
-        self.tally
-            .budget
-            .add(cause, truth.fix.speed, cfg.limits.v_max, self.sc.step_s);
-        self.tally.occupancy(&self.sched, &truth, t);
+            .connected_period(tr, &self.sched, &truth, t, self.sc.step_s);
         let qcar = tr.owner == Owner::Qcar;
         if !self.v.communication {
             // No communication: it drives through at its speed, trusting nobody comes.
@@ -889,19 +863,9 @@ impl CoSim<'_> {
             t,
             source,
         };
-        if self.pacer.is_some() {
-            let objects = ready
-                .surroundings
-                .iter()
-                .map(|(id, o)| (id.to_string(), o.clone()))
-                .collect();
-            a.batch.push((ready.state, objects));
-        } else {
-            self.store
-                .publish(&ready.state, &ready.surroundings, ops)
-                .map_err(store_err)?;
-        }
-        let command = match ready.next {
+        let batch = self.pacer.is_some().then_some(&mut a.batch);
+        let next = send_state(&self.store, batch, ready, ops).map_err(store_err)?;
+        let command = match next {
             Next::Command(command) => {
                 self.tally.latency_ms(started);
                 tr.cause = DelayCause::of_speed_command(&command, ahead.is_some());
@@ -922,14 +886,15 @@ impl CoSim<'_> {
                         true_s: truth.s_measured,
                         true_speed: truth.fix.speed,
                     };
+                    let (dumped, spans) = (&mut a.table_dumped, &mut self.spans_traced);
                     trace_decision(
                         self.monitor,
                         self.trace,
                         &self.sched,
                         &traced,
                         &d,
-                        &mut a.table_dumped,
-                        &mut self.spans_traced,
+                        dumped,
+                        spans,
                     );
                 }
                 if let Some(c) = d.commands.iter().find(|c| c.id == tr.pid) {
@@ -1297,6 +1262,54 @@ fn actuate(
 }
 
 /// One agent's decision, for `trace.decisions`.
+/// A car's state and surroundings: into the step's batch when the run is paced to the
+/// wall clock (published together at the end of the step), else published at once. What
+/// the car does next.
+fn send_state(
+    store: &LeaseStore,
+    batch: Option<&mut Vec<(VehicleState, Vec<(String, SurroundingObject)>)>>,
+    ready: leaseway_agent::Ready,
+    ops: &mut leaseway_store::OpCounts,
+) -> Result<Next, StoreError> {
+    match batch {
+        Some(batch) => {
+            let objects = ready
+                .surroundings
+                .iter()
+                .map(|(id, o)| (id.to_string(), o.clone()))
+                .collect();
+            batch.push((ready.state, objects));
+        }
+        None => store.publish(&ready.state, &ready.surroundings, ops)?,
+    }
+    Ok(ready.next)
+}
+
+/// A connected car of a run with QCars becomes one where SUMO inserted it, once, before
+/// its zone; from then on its agent keeps the path it was spawned on.
+fn become_qcar(
+    f: &mut QcarFleet,
+    tr: &mut Tracked,
+    agent: &mut LeaseAgent,
+    sched: &Scheduler,
+    id: &str,
+    truth: &Period,
+    (pos, dir): (Vec2, Vec2),
+) {
+    if tr.owner == Owner::Qcar
+        || tr.released
+        || tr.entered.is_some()
+        || truth.phase != Phase::Planning
+    {
+        return;
+    }
+    let accel = sched.config().limits.accel;
+    let line = &sched.intersection().paths[truth.path.0 as usize].line;
+    f.spawn(id, line, pos, dir, truth.fix.speed, (accel, f64::INFINITY));
+    tr.owner = Owner::Qcar;
+    agent.keep_path();
+}
+
 struct Traced<'a> {
     t: f64,
     id: &'a str,

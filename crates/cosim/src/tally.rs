@@ -1,5 +1,6 @@
 //! What a run counts as it goes, and the report made of it at the end.
 
+use crate::budget::DelayCause;
 use crate::monitor::Monitor;
 use crate::physical::PhysicalReport;
 use crate::qcars::QcarReport;
@@ -89,6 +90,27 @@ impl Tally {
         if !self.pedestrians.contains(id) {
             self.pedestrians.insert(id.to_string());
         }
+    }
+
+    /// What a connected car's period adds to the accounts, from the truth: its zone
+    /// entry and exit and its braking, a step of delay by its cause, the blocks it covers.
+    pub(crate) fn connected_period(
+        &mut self,
+        tr: &mut Tracked,
+        sched: &Scheduler,
+        truth: &Period,
+        t: f64,
+        step_s: f64,
+    ) {
+        self.zone_and_braking(tr, sched, truth, t, step_s);
+        let cause = if tr.released {
+            DelayCause::After
+        } else {
+            tr.cause
+        };
+        let v_max = sched.config().limits.v_max;
+        self.budget.add(cause, truth.fix.speed, v_max, step_s);
+        self.occupancy(sched, truth, t);
     }
 
     /// The blocks a connected car's body covers now (from the truth).
