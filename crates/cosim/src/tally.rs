@@ -114,7 +114,7 @@ impl Tally {
     }
 
     /// The blocks a connected car's body covers now (from the truth).
-    pub(crate) fn occupancy(&mut self, sched: &Scheduler, truth: &Period, t: f64) {
+    fn occupancy(&mut self, sched: &Scheduler, truth: &Period, t: f64) {
         if truth.phase != Phase::Crossing {
             return;
         }
@@ -145,7 +145,7 @@ impl Tally {
     /// A connected car's zone entry and exit, interpolated between steps (a 0.1 s step
     /// would otherwise quantize a 6 s crossing by up to 3%), and how hard it braked since
     /// the last step; from the truth.
-    pub(crate) fn zone_and_braking(
+    fn zone_and_braking(
         &mut self,
         tr: &mut Tracked,
         sched: &Scheduler,
