@@ -49,8 +49,9 @@ echo "hil runs: 4 passed, 0 failed"
 # over the on-car protocol the two-car race and the blind car. Each exits 1 on a contact,
 # an overlap, a car on a block without its lease, a car not crossing, the grid lease
 # saving under 20% against the lock, the blind car unleased (or, unseen, hitting nobody),
-# a car entering before the obstacle clears, or a car whose agent died not being stood in
-# for and handed its blocks back.
+# a car entering before the obstacle clears, a car whose agent died not being stood in
+# for and handed its blocks back, or (last, with authentication on and a user per car) a
+# car's user writing another car's state or the clock.
 LEASEWAY="$BIN" OUT=target/ci-lab-http scripts/lab.sh all
 LEASEWAY="$BIN" OUT=target/ci-lab-udp LINK=udp scripts/lab.sh safety non-v2v
-echo "lab runs: 15 passed, 0 failed"
+echo "lab runs: 16 passed, 0 failed"
