@@ -106,6 +106,42 @@ fn load(
     Ok((rate, pct(&mut all, 0.5), pct(&mut all, 0.99)))
 }
 
+type Op = Arc<dyn Fn(usize, usize) -> Result<()> + Send + Sync>;
+
+/// A bare guarded put as a watching client makes it: each client watches its own key and
+/// takes the events that have come before each put, as a lease op's table watch does.
+fn watched_txn_op(
+    kvs: &[Arc<dyn Kv>],
+    clients: usize,
+    doc_len: Arc<std::sync::atomic::AtomicUsize>,
+) -> Result<Op> {
+    type Watched = (i64, std::sync::mpsc::Receiver<leaseway_store::WatchEvent>);
+    let key = move |c: usize| format!("/bench/wtxn/{clients}/c{c}");
+    let watched: Vec<std::sync::Mutex<Watched>> = kvs
+        .iter()
+        .enumerate()
+        .map(|(c, kv)| Ok(std::sync::Mutex::new((0, kv.watch_prefix(&key(c), 0)?))))
+        .collect::<Result<_>>()?;
+    let kvs = kvs.to_vec();
+    Ok(Arc::new(move |c: usize, _i: usize| -> Result<()> {
+        let size = doc_len.load(std::sync::atomic::Ordering::Relaxed).max(64);
+        let mut held = watched[c].lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
+        let (rev, events) = &mut *held;
+        // The events that have come, as a table watch takes them before deciding (it does
+        // not wait for its own: the commit is noted).
+        while events.try_recv().is_ok() {}
+        let guard = if *rev == 0 {
+            Guard::Absent(key(c))
+        } else {
+            Guard::ModRevision(key(c), *rev)
+        };
+        *rev = kvs[c]
+            .txn(&[guard], &[(key(c), vec![b'x'; size])])?
+            .ok_or_else(|| anyhow::anyhow!("unexpected race on a private key"))?;
+        Ok(())
+    }))
+}
+
 fn etcd_bench(ops: usize) -> Result<()> {
     let server = EtcdServer::start().context("starting etcd for the benchmark")?;
     let rt = shared_runtime()?;
@@ -114,7 +150,7 @@ fn etcd_bench(ops: usize) -> Result<()> {
     println!();
     println!("etcd {} (one member, data dir on tmpfs), {ops} operations per client, best of {ROUNDS} interleaved rounds", server.client_url);
     println!(
-        "{:>7} {:>12} {:>7} {:>7} {:>12} {:>7} {:>7} {:>6} {:>12} {:>8} {:>10}",
+        "{:>7} {:>12} {:>7} {:>7} {:>12} {:>7} {:>7} {:>6} {:>12} {:>8} {:>10} {:>12} {:>9} {:>11}",
         "clients",
         "lease ops/s",
         "p50 ms",
@@ -125,7 +161,10 @@ fn etcd_bench(ops: usize) -> Result<()> {
         "ratio",
         "bare txn/s",
         "txn/raw",
-        "lease/txn"
+        "lease/txn",
+        "watched/s",
+        "w/raw",
+        "lease/w"
     );
     for clients in [1usize, 8, 60] {
         let kvs: Vec<Arc<dyn Kv>> = (0..clients)
@@ -216,18 +255,21 @@ fn etcd_bench(ops: usize) -> Result<()> {
                 .ok_or_else(|| anyhow::anyhow!("unexpected race on a private key"))?;
             Ok(())
         });
+        let watched_op = watched_txn_op(&kvs, clients, doc_len.clone())?;
         let best = |a: (f64, f64, f64), b: (f64, f64, f64)| if b.0 > a.0 { b } else { a };
-        let (mut l, mut r, mut x) = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0));
+        let (mut l, mut r, mut x, mut w) = Default::default();
         for _ in 0..ROUNDS {
             l = best(l, load(clients, ops, lease_op.clone())?);
             r = best(r, load(clients, ops, raw_op.clone())?);
             x = best(x, load(clients, ops, txn_op.clone())?);
+            w = best(w, load(clients, ops, watched_op.clone())?);
         }
         println!(
-            "{:>7} {:>12.0} {:>7.2} {:>7.2} {:>12.0} {:>7.2} {:>7.2} {:>5.0}% {:>12.0} {:>7.0}% {:>9.0}%",
-            clients, l.0, l.1, l.2, r.0, r.1, r.2, 100.0 * l.0 / r.0, x.0, 100.0 * x.0 / r.0, 100.0 * l.0 / x.0
+            "{:>7} {:>12.0} {:>7.2} {:>7.2} {:>12.0} {:>7.2} {:>7.2} {:>5.0}% {:>12.0} {:>7.0}% {:>9.0}% {:>12.0} {:>8.0}% {:>10.0}%",
+            clients, l.0, l.1, l.2, r.0, r.1, r.2, 100.0 * l.0 / r.0, x.0, 100.0 * x.0 / r.0, 100.0 * l.0 / x.0,
+            w.0, 100.0 * w.0 / r.0, 100.0 * l.0 / w.0
         );
     }
-    println!("(lease op = the table from the watch, one transaction guarded by the block's mod revision, the commit noted; raw = one unconditional put of the same value size; bare txn = etcd's guarded put alone)");
+    println!("(lease op = the table from the watch, one transaction guarded by the block's mod revision, the commit noted; raw = one unconditional put of the same value size; bare txn = etcd's guarded put alone; watched txn = the same with the client watching its key and taking the events that came before each op: what the watch costs etcd and the client, without leaseway)");
     Ok(())
 }
