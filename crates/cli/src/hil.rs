@@ -186,8 +186,16 @@ pub fn etcd_access(a: crate::cli::EtcdAccessArgs) -> Result<std::process::ExitCo
     }
     let access = a.auth.access()?;
     let rt = leaseway_store::shared_runtime()?;
-    let g = leaseway_store::grant::grant(&rt, &a.etcd, &access, &a.prefix, &a.cars)
-        .with_context(|| format!("making the users in the etcd at {}", a.etcd.join(",")))?;
+    let mut files = PasswordFiles(a.out.clone());
+    let granted =
+        leaseway_store::grant::grant(&rt, &a.etcd, &access, &a.prefix, &a.cars, &mut files);
+    // A password staged for a user etcd then refused was never set: not left lying about.
+    let users = ["root", "intersection"].map(String::from).into_iter();
+    for user in users.chain(a.cars.iter().map(|id| leaseway_store::grant::car_user(id))) {
+        let _ = std::fs::remove_file(files.file(&user, true));
+    }
+    let g =
+        granted.with_context(|| format!("making the users in the etcd at {}", a.etcd.join(",")))?;
     let prefix = a.prefix.trim_end_matches('/');
     let mut rows = vec![(
         g.intersection.clone(),
@@ -205,10 +213,35 @@ pub fn etcd_access(a: crate::cli::EtcdAccessArgs) -> Result<std::process::ExitCo
     println!("{:<16} {:<56} password file", "user", "may write");
     for (c, may) in &rows {
         let file = a.out.join(format!("{}.password", c.user));
-        write_secret(&file, &c.password)?;
         println!("{:<16} {:<56} {}", c.user, may, file.display());
     }
     Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// `DIR/USER.password`, each new one first as `USER.password.new`.
+struct PasswordFiles(std::path::PathBuf);
+
+impl PasswordFiles {
+    fn file(&self, user: &str, staged: bool) -> std::path::PathBuf {
+        let new = if staged { ".new" } else { "" };
+        self.0.join(format!("{user}.password{new}"))
+    }
+}
+
+impl leaseway_store::grant::Passwords for PasswordFiles {
+    fn stage(&mut self, c: &leaseway_store::Credentials) -> Result<(), String> {
+        write_secret(&self.file(&c.user, true), &c.password).map_err(|e| format!("{e:#}"))
+    }
+    fn keep(&mut self, user: &str) -> Result<(), String> {
+        let (from, to) = (self.file(user, true), self.file(user, false));
+        std::fs::rename(&from, &to).map_err(|e| {
+            format!(
+                "{} -> {}: {e} (the new password is in the first)",
+                from.display(),
+                to.display()
+            )
+        })
+    }
 }
 
 /// A file readable by its owner only, holding `line`.
@@ -225,6 +258,10 @@ fn write_secret(file: &std::path::Path, line: &str) -> Result<()> {
         .mode(0o600)
         .open(file)
         .with_context(|| format!("writing {}", file.display()))?;
+    // (`mode` applies to a new file only.)
+    use std::os::unix::fs::PermissionsExt;
+    f.set_permissions(std::fs::Permissions::from_mode(0o600))
+        .with_context(|| format!("making {} its owner's only", file.display()))?;
     writeln!(f, "{line}").with_context(|| format!("writing {}", file.display()))
 }
 

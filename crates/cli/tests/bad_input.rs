@@ -748,6 +748,13 @@ fn etcd_access_gives_each_car_a_user_and_needs_root_once_authentication_is_on() 
     let o = grant(&[]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("refused"), "{}", text(&o));
+    // The password it made for root was never set: the file holds the one that works,
+    // and nothing staged is left behind.
+    let names: Vec<String> = std::fs::read_dir(&users)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| n.ends_with(".password")), "{names:?}");
     let root = d.join("root.password");
     std::fs::copy(users.join("root.password"), &root).unwrap();
     let o = grant(&[

@@ -52,16 +52,29 @@ fn password() -> Result<String, StoreError> {
         })
 }
 
+/// Where the new passwords go. Each is staged before etcd is told it, so that one that
+/// cannot be kept is never set (a root password set and lost would lock everyone out),
+/// and kept for good only once etcd has it, so that one etcd refused never replaces the
+/// password that still holds.
+pub trait Passwords {
+    /// Holds `c` aside (e.g. in `USER.password.new`).
+    fn stage(&mut self, c: &Credentials) -> Result<(), String>;
+    /// etcd has `user`'s staged password: it is the one now.
+    fn keep(&mut self, user: &str) -> Result<(), String>;
+}
+
 /// Makes (or, when they exist, gives new passwords to) the intersection's user and each
 /// car's, with the roles above, in the etcd at `endpoints`. `admin` is root's access when
 /// authentication is on; without a user, authentication must be off, and it is turned
-/// on with a new `root` (its password in the answer).
+/// on with a new `root` (its password in the answer). Each password goes through
+/// `passwords` (see [`Passwords`]).
 pub fn grant(
     rt: &tokio::runtime::Runtime,
     endpoints: &[String],
     admin: &Access,
     prefix: &str,
     cars: &[String],
+    passwords: &mut dyn Passwords,
 ) -> Result<Granted, StoreError> {
     let prefix = prefix.trim_end_matches('/');
     rt.block_on(async {
@@ -71,7 +84,7 @@ pub fn grant(
         let root = match admin.user {
             Some(_) => None,
             None => {
-                let root = user(&mut c, endpoints, "root", &["root"]).await?;
+                let root = user(&mut c, endpoints, "root", &["root"], passwords).await?;
                 Some(root)
             }
         };
@@ -88,6 +101,7 @@ pub fn grant(
             endpoints,
             "intersection",
             &["leaseway-intersection"],
+            passwords,
         )
         .await?;
         let mut granted = Vec::with_capacity(cars.len());
@@ -104,7 +118,16 @@ pub fn grant(
                 ],
             )
             .await?;
-            granted.push(user(&mut c, endpoints, &car_user(id), &[name.as_str()]).await?);
+            granted.push(
+                user(
+                    &mut c,
+                    endpoints,
+                    &car_user(id),
+                    &[name.as_str()],
+                    passwords,
+                )
+                .await?,
+            );
         }
         if root.is_some() {
             c.auth_enable()
@@ -160,15 +183,25 @@ async fn role(
     Ok(())
 }
 
-/// User `name` with a new password and `roles`.
+/// User `name` with a new password (staged first, kept once etcd has it) and `roles`.
 async fn user(
     c: &mut Client,
     endpoints: &[String],
     name: &str,
     roles: &[&str],
+    passwords: &mut dyn Passwords,
 ) -> Result<Credentials, StoreError> {
     let at = |what: &str, e| failed(endpoints, &format!("{what} user {name}"), e);
     let pw = password()?;
+    let new = Credentials {
+        user: name.to_string(),
+        password: pw.clone(),
+    };
+    let kept = |why| StoreError::Unavailable {
+        endpoint: format!("where {name}'s password goes"),
+        why,
+    };
+    passwords.stage(&new).map_err(kept)?;
     match c.user_add(name, pw.clone(), None).await {
         Ok(_) => {}
         Err(e) if exists(&e) => {
@@ -178,13 +211,11 @@ async fn user(
         }
         Err(e) => return Err(at("adding", e)),
     }
+    passwords.keep(name).map_err(kept)?;
     for r in roles {
         c.user_grant_role(name, *r)
             .await
             .map_err(|e| at("granting a role to", e))?;
     }
-    Ok(Credentials {
-        user: name.to_string(),
-        password: pw,
-    })
+    Ok(new)
 }

@@ -1,7 +1,7 @@
 //! Per-car users and roles in a real etcd: each car writes only its own keys and the
 //! lease table; the intersection writes everything under the prefix; nobody else anything.
 
-use leaseway_store::grant::{car_user, grant};
+use leaseway_store::grant::{car_user, grant, Passwords};
 use leaseway_store::{shared_runtime, Access, EtcdKv, EtcdServer, Guard, Kv, StoreError};
 
 fn as_user(url: &str, c: &leaseway_store::Credentials) -> EtcdKv {
@@ -10,6 +10,28 @@ fn as_user(url: &str, c: &leaseway_store::Credentials) -> EtcdKv {
         tls: None,
     };
     EtcdKv::connect_as(shared_runtime().unwrap(), &[url.to_string()], access).unwrap()
+}
+
+/// Which users' passwords were staged and kept; `full`: none can be staged.
+#[derive(Default)]
+struct Kept {
+    staged: Vec<String>,
+    kept: Vec<String>,
+    full: bool,
+}
+
+impl Passwords for Kept {
+    fn stage(&mut self, c: &leaseway_store::Credentials) -> Result<(), String> {
+        if self.full {
+            return Err("disk full".into());
+        }
+        self.staged.push(c.user.clone());
+        Ok(())
+    }
+    fn keep(&mut self, user: &str) -> Result<(), String> {
+        self.kept.push(user.to_string());
+        Ok(())
+    }
 }
 
 fn refused<T: std::fmt::Debug>(r: Result<T, StoreError>) -> bool {
@@ -22,7 +44,10 @@ fn each_car_writes_only_its_own_keys_and_the_lease_table() {
     let urls = [etcd.client_url.clone()];
     let rt = tokio::runtime::Runtime::new().unwrap();
     let cars = ["a".to_string(), "b".to_string()];
-    let g = grant(&rt, &urls, &Access::default(), "/lw", &cars).unwrap();
+    let mut kept = Kept::default();
+    let g = grant(&rt, &urls, &Access::default(), "/lw", &cars, &mut kept).unwrap();
+    assert_eq!(kept.kept, ["root", "intersection", "car-a", "car-b"]);
+    assert_eq!(kept.staged, kept.kept);
     assert!(!format!("{g:?}").contains(&g.cars[0].password), "{g:?}");
     assert_eq!(g.cars[0].user, car_user("a"));
     let root = g
@@ -62,7 +87,19 @@ fn each_car_writes_only_its_own_keys_and_the_lease_table() {
         user: Some(root),
         tls: None,
     };
-    let again = grant(&rt, &urls, &admin, "/lw", &cars[..1]).unwrap();
+    // Without root now: refused, and the password staged for root never kept.
+    let mut refused_kept = Kept::default();
+    assert!(grant(
+        &rt,
+        &urls,
+        &Access::default(),
+        "/lw",
+        &cars,
+        &mut refused_kept
+    )
+    .is_err());
+    assert!(refused_kept.kept.is_empty(), "{:?}", refused_kept.kept);
+    let again = grant(&rt, &urls, &admin, "/lw", &cars[..1], &mut Kept::default()).unwrap();
     assert!(again.root.is_none());
     let old = Access {
         user: Some(g.cars[0].clone()),
@@ -77,4 +114,27 @@ fn each_car_writes_only_its_own_keys_and_the_lease_table() {
     as_user(&etcd.client_url, &again.cars[0])
         .put("/lw/car/a/state", b"{}")
         .unwrap();
+}
+
+#[test]
+fn a_password_that_cannot_be_kept_is_never_set() {
+    let etcd = EtcdServer::start().expect("etcd (scripts/setup.sh)");
+    let urls = [etcd.client_url.clone()];
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    // Keeping root's password fails: nothing is changed, authentication stays off.
+    let mut full = Kept {
+        full: true,
+        ..Kept::default()
+    };
+    let e = grant(
+        &rt,
+        &urls,
+        &Access::default(),
+        "/lw",
+        &["a".into()],
+        &mut full,
+    );
+    assert!(e.unwrap_err().to_string().contains("disk full"));
+    let anonymous = EtcdKv::connect(shared_runtime().unwrap(), &urls).unwrap();
+    anonymous.put("/lw/car/a/state", b"{}").unwrap();
 }
