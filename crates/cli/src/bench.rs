@@ -108,28 +108,37 @@ fn load(
 
 type Op = Arc<dyn Fn(usize, usize) -> Result<()> + Send + Sync>;
 
-/// A bare guarded put as a watching client makes it: each client watches its own key and
-/// takes the events that have come before each put, as a lease op's table watch does.
-fn watched_txn_op(
+/// A bare guarded put of `doc_len` bytes on each client's own key. `watched`: the client
+/// watches its key and takes the events that have come before each put, as a lease op's
+/// table watch does (it does not wait for its own: the commit is noted).
+fn txn_op(
     kvs: &[Arc<dyn Kv>],
     clients: usize,
     doc_len: Arc<std::sync::atomic::AtomicUsize>,
+    watched: bool,
 ) -> Result<Op> {
-    type Watched = (i64, std::sync::mpsc::Receiver<leaseway_store::WatchEvent>);
-    let key = move |c: usize| format!("/bench/wtxn/{clients}/c{c}");
-    let watched: Vec<std::sync::Mutex<Watched>> = kvs
+    type Held = (
+        i64,
+        Option<std::sync::mpsc::Receiver<leaseway_store::WatchEvent>>,
+    );
+    let dir = if watched { "wtxn" } else { "txn" };
+    let key = move |c: usize| format!("/bench/{dir}/{clients}/c{c}");
+    let held: Vec<std::sync::Mutex<Held>> = kvs
         .iter()
         .enumerate()
-        .map(|(c, kv)| Ok(std::sync::Mutex::new((0, kv.watch_prefix(&key(c), 0)?))))
+        .map(|(c, kv)| {
+            let events = watched.then(|| kv.watch_prefix(&key(c), 0)).transpose()?;
+            Ok(std::sync::Mutex::new((0, events)))
+        })
         .collect::<Result<_>>()?;
     let kvs = kvs.to_vec();
     Ok(Arc::new(move |c: usize, _i: usize| -> Result<()> {
         let size = doc_len.load(std::sync::atomic::Ordering::Relaxed).max(64);
-        let mut held = watched[c].lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
-        let (rev, events) = &mut *held;
-        // The events that have come, as a table watch takes them before deciding (it does
-        // not wait for its own: the commit is noted).
-        while events.try_recv().is_ok() {}
+        let mut h = held[c].lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
+        let (rev, events) = &mut *h;
+        if let Some(events) = events {
+            while events.try_recv().is_ok() {}
+        }
         let guard = if *rev == 0 {
             Guard::Absent(key(c))
         } else {
@@ -236,32 +245,16 @@ fn etcd_bench(ops: usize) -> Result<()> {
             Ok(())
         });
         // etcd's own cost of a guard: a bare transaction comparing one key's mod revision
-        // and putting the same bytes (a lease op underneath, without leaseway).
-        let kv3 = kvs.clone();
-        let dl3 = doc_len.clone();
-        let revs: Arc<Vec<std::sync::Mutex<i64>>> =
-            Arc::new((0..clients).map(|_| std::sync::Mutex::new(0)).collect());
-        let txn_op = Arc::new(move |c: usize, _i: usize| -> Result<()> {
-            let size = dl3.load(std::sync::atomic::Ordering::Relaxed).max(64);
-            let key = format!("/bench/txn/{clients}/c{c}");
-            let mut r = revs[c].lock().map_err(|_| anyhow::anyhow!("poisoned"))?;
-            let guard = if *r == 0 {
-                Guard::Absent(key.clone())
-            } else {
-                Guard::ModRevision(key.clone(), *r)
-            };
-            *r = kv3[c]
-                .txn(&[guard], &[(key, vec![b'x'; size])])?
-                .ok_or_else(|| anyhow::anyhow!("unexpected race on a private key"))?;
-            Ok(())
-        });
-        let watched_op = watched_txn_op(&kvs, clients, doc_len.clone())?;
+        // and putting the same bytes (a lease op underneath, without leaseway); and the
+        // same by a client watching its key, as the table's watch does.
+        let bare_op = txn_op(&kvs, clients, doc_len.clone(), false)?;
+        let watched_op = txn_op(&kvs, clients, doc_len.clone(), true)?;
         let best = |a: (f64, f64, f64), b: (f64, f64, f64)| if b.0 > a.0 { b } else { a };
         let (mut l, mut r, mut x, mut w) = Default::default();
         for _ in 0..ROUNDS {
             l = best(l, load(clients, ops, lease_op.clone())?);
             r = best(r, load(clients, ops, raw_op.clone())?);
-            x = best(x, load(clients, ops, txn_op.clone())?);
+            x = best(x, load(clients, ops, bare_op.clone())?);
             w = best(w, load(clients, ops, watched_op.clone())?);
         }
         println!(

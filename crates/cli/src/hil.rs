@@ -186,13 +186,15 @@ pub fn etcd_access(a: crate::cli::EtcdAccessArgs) -> Result<std::process::ExitCo
     }
     let access = a.auth.access()?;
     let rt = leaseway_store::shared_runtime()?;
-    let mut files = PasswordFiles(a.out.clone());
+    let mut files = PasswordFiles {
+        dir: a.out.clone(),
+        staged: Vec::new(),
+    };
     let granted =
         leaseway_store::grant::grant(&rt, &a.etcd, &access, &a.prefix, &a.cars, &mut files);
     // A password staged for a user etcd then refused was never set: not left lying about.
-    let users = ["root", "intersection"].map(String::from).into_iter();
-    for user in users.chain(a.cars.iter().map(|id| leaseway_store::grant::car_user(id))) {
-        let _ = std::fs::remove_file(files.file(&user, true));
+    for user in &files.staged {
+        let _ = std::fs::remove_file(files.file(user, true));
     }
     let g =
         granted.with_context(|| format!("making the users in the etcd at {}", a.etcd.join(",")))?;
@@ -212,27 +214,33 @@ pub fn etcd_access(a: crate::cli::EtcdAccessArgs) -> Result<std::process::ExitCo
     }
     println!("{:<16} {:<56} password file", "user", "may write");
     for (c, may) in &rows {
-        let file = a.out.join(format!("{}.password", c.user));
+        let file = files.file(&c.user, false);
         println!("{:<16} {:<56} {}", c.user, may, file.display());
     }
     Ok(std::process::ExitCode::SUCCESS)
 }
 
 /// `DIR/USER.password`, each new one first as `USER.password.new`.
-struct PasswordFiles(std::path::PathBuf);
+struct PasswordFiles {
+    dir: std::path::PathBuf,
+    /// The users whose staged password is not kept (yet).
+    staged: Vec<String>,
+}
 
 impl PasswordFiles {
     fn file(&self, user: &str, staged: bool) -> std::path::PathBuf {
         let new = if staged { ".new" } else { "" };
-        self.0.join(format!("{user}.password{new}"))
+        self.dir.join(format!("{user}.password{new}"))
     }
 }
 
 impl leaseway_store::grant::Passwords for PasswordFiles {
     fn stage(&mut self, c: &leaseway_store::Credentials) -> Result<(), String> {
+        self.staged.push(c.user.clone());
         write_secret(&self.file(&c.user, true), &c.password).map_err(|e| format!("{e:#}"))
     }
     fn keep(&mut self, user: &str) -> Result<(), String> {
+        self.staged.retain(|u| u != user);
         let (from, to) = (self.file(user, true), self.file(user, false));
         std::fs::rename(&from, &to).map_err(|e| {
             format!(

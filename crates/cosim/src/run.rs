@@ -1261,7 +1261,6 @@ fn actuate(
     Ok(())
 }
 
-/// One agent's decision, for `trace.decisions`.
 /// A car's state and surroundings: into the step's batch when the run is paced to the
 /// wall clock (published together at the end of the step), else published at once. What
 /// the car does next.
@@ -1310,6 +1309,7 @@ fn become_qcar(
     agent.keep_path();
 }
 
+/// One agent's decision, for `trace.decisions`.
 struct Traced<'a> {
     t: f64,
     id: &'a str,

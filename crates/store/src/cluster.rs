@@ -42,12 +42,12 @@ impl EtcdCluster {
     pub fn start_with(n: usize, tls: Option<&ServerTls>) -> Result<EtcdCluster, StoreError> {
         let mut members = Vec::with_capacity(n);
         for i in 0..n {
-            let (cp, pp) = free_ports()?;
+            let [cp, pp, mp] = free_ports()?;
             let client_url = ServerTls::url(tls, cp);
             members.push(Member {
                 name: format!("m{i}"),
                 data_dir: new_data_dir(),
-                metrics_url: metrics_url(tls, &client_url)?,
+                metrics_url: metrics_url(tls, &client_url, mp),
                 client_url,
                 peer_url: ServerTls::url(tls, pp),
                 child: None,
@@ -100,7 +100,7 @@ impl EtcdCluster {
             peer_url: &m.peer_url,
             initial_cluster: &self.initial_cluster,
             tls: self.tls.as_ref(),
-            metrics_url: self.tls.as_ref().map(|_| m.metrics_url.as_str()),
+            metrics_url: &m.metrics_url,
         })?;
         self.members[i].child = Some(child);
         Ok(())

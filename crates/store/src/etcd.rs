@@ -632,9 +632,9 @@ pub(crate) struct EtcdMember<'a> {
     pub initial_cluster: &'a str,
     /// TLS to its clients and peers (its URLs are then `https://`).
     pub tls: Option<&'a ServerTls>,
-    /// Where it serves `/metrics` over plain HTTP besides its client URL (under TLS the
-    /// client URL's page wants a client certificate).
-    pub metrics_url: Option<&'a str>,
+    /// Where it serves `/metrics` over plain HTTP: its client URL, or under TLS (whose
+    /// client URL's page wants a client certificate) a port of its own.
+    pub metrics_url: &'a str,
 }
 
 /// Starts member `m` ([`etcd_binary`], [`BOUNDED`], loopback URLs, quiet).
@@ -657,8 +657,8 @@ pub(crate) fn spawn_member(m: &EtcdMember) -> Result<Child, StoreError> {
         .args(BOUNDED)
         .args(m.tls.map(ServerTls::args).unwrap_or_default())
         .args(
-            m.metrics_url
-                .map(|u| ["--listen-metrics-urls", u])
+            m.tls
+                .map(|_| ["--listen-metrics-urls", m.metrics_url])
                 .into_iter()
                 .flatten(),
         )
@@ -685,34 +685,30 @@ pub(crate) fn new_data_dir() -> PathBuf {
     base.join(format!("leaseway-etcd-{}-{n}", std::process::id()))
 }
 
-/// The plain HTTP URL a member with client URL `client_url` serves `/metrics` on: that
-/// URL without TLS, a free loopback port with it.
-pub(crate) fn metrics_url(tls: Option<&ServerTls>, client_url: &str) -> Result<String, StoreError> {
-    if tls.is_none() {
-        return Ok(client_url.to_string());
+/// Where a member with client URL `client_url` serves `/metrics` over plain HTTP: that
+/// URL without TLS; with it, loopback `port` (given to etcd as `--listen-metrics-urls`).
+pub(crate) fn metrics_url(tls: Option<&ServerTls>, client_url: &str, port: u16) -> String {
+    match tls {
+        None => client_url.to_string(),
+        Some(_) => format!("http://127.0.0.1:{port}"),
     }
-    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| StoreError::Unavailable {
-        endpoint: "127.0.0.1:0".into(),
-        why: e.to_string(),
-    })?;
-    let port = l.local_addr().map(|a| a.port()).unwrap_or_default();
-    Ok(format!("http://127.0.0.1:{port}"))
 }
 
-/// Two distinct free loopback ports (both probed before either is released).
-pub(crate) fn free_ports() -> Result<(u16, u16), StoreError> {
-    let bind = || {
-        let l = std::net::TcpListener::bind("127.0.0.1:0")?;
-        let port = l.local_addr()?.port();
-        Ok::<_, std::io::Error>((l, port))
-    };
+/// `N` distinct free loopback ports (all probed before any is released): a member's
+/// client, peer and metrics ports.
+pub(crate) fn free_ports<const N: usize>() -> Result<[u16; N], StoreError> {
     let err = |e: std::io::Error| StoreError::Unavailable {
         endpoint: "127.0.0.1:0".into(),
         why: e.to_string(),
     };
-    let (_a, cp) = bind().map_err(err)?;
-    let (_b, pp) = bind().map_err(err)?;
-    Ok((cp, pp))
+    let held = (0..N)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").map_err(err))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut ports = [0; N];
+    for (p, l) in ports.iter_mut().zip(&held) {
+        *p = l.local_addr().map_err(err)?.port();
+    }
+    Ok(ports)
 }
 
 impl EtcdServer {
@@ -740,10 +736,10 @@ impl EtcdServer {
 
     fn start_once(tls: Option<&ServerTls>) -> Result<EtcdServer, StoreError> {
         let data_dir = new_data_dir();
-        let (cp, pp) = free_ports()?;
+        let [cp, pp, mp] = free_ports()?;
         let client_url = ServerTls::url(tls, cp);
         let peer_url = ServerTls::url(tls, pp);
-        let metrics_url = metrics_url(tls, &client_url)?;
+        let metrics_url = metrics_url(tls, &client_url, mp);
         let child = spawn_member(&EtcdMember {
             name: "leaseway",
             data_dir: &data_dir,
@@ -751,7 +747,7 @@ impl EtcdServer {
             peer_url: &peer_url,
             initial_cluster: &format!("leaseway={peer_url}"),
             tls,
-            metrics_url: tls.map(|_| metrics_url.as_str()),
+            metrics_url: &metrics_url,
         })?;
         let mut server = EtcdServer {
             child,

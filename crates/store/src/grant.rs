@@ -83,10 +83,7 @@ pub fn grant(
             .map_err(|e| failed(endpoints, "connecting", e))?;
         let root = match admin.user {
             Some(_) => None,
-            None => {
-                let root = user(&mut c, endpoints, "root", &["root"], passwords).await?;
-                Some(root)
-            }
+            None => Some(user(&mut c, endpoints, "root", &["root"], passwords).await?),
         };
         let everything = format!("{prefix}/");
         role(

@@ -117,10 +117,17 @@ impl OpCounts {
     pub fn total(&self) -> u64 {
         self.reads + self.txns + self.puts
     }
-    /// `bytes` of the lease table read.
-    pub fn read_leases(&mut self, bytes: usize) {
+    /// `bytes` read, of the lease table's keys or not.
+    pub fn read_bytes(&mut self, bytes: usize, leases: bool) {
         self.bytes_read += bytes as u64;
-        self.lease_bytes_read += bytes as u64;
+        if leases {
+            self.lease_bytes_read += bytes as u64;
+        }
+    }
+    /// `bytes` of the lease table's keys written.
+    fn wrote_leases(&mut self, bytes: usize) {
+        self.bytes_written += bytes as u64;
+        self.lease_bytes_written += bytes as u64;
     }
     /// Adds another counter.
     pub fn add(&mut self, o: &OpCounts) {
@@ -321,7 +328,10 @@ impl LeaseStore {
             .kv
             .get_prefix(&self.layout.lease_prefix(&self.ix.spec.name))?;
         ops.reads += 1;
-        ops.read_leases(kvs.iter().map(|kv| kv.key.len() + kv.value.len()).sum());
+        ops.read_bytes(
+            kvs.iter().map(|kv| kv.key.len() + kv.value.len()).sum(),
+            true,
+        );
         Ok(self.decode_table(
             kvs.iter()
                 .map(|kv| (kv.key.as_str(), kv.value.as_slice(), kv.mod_revision)),
@@ -545,8 +555,7 @@ impl LeaseStore {
             } else {
                 Guard::ModRevision(key.clone(), v)
             });
-            ops.bytes_written += (key.len() + bytes.len()) as u64;
-            ops.lease_bytes_written += (key.len() + bytes.len()) as u64;
+            ops.wrote_leases(key.len() + bytes.len());
             puts.push((key, bytes));
         }
         ops.txns += 1;

@@ -37,16 +37,23 @@ impl Mirror {
         prefix: &str,
         ops: &mut OpCounts,
     ) -> Result<Mirror, StoreError> {
+        Mirror::start_counted(store, prefix, false, ops)
+    }
+
+    /// As [`Mirror::start`]; `leases`: its bytes are counted as the lease table's.
+    fn start_counted(
+        store: &LeaseStore,
+        prefix: &str,
+        leases: bool,
+        ops: &mut OpCounts,
+    ) -> Result<Mirror, StoreError> {
         let kv = store.kv();
         let (kvs, rev) = kv.get_prefix(prefix)?;
         ops.reads += 1;
-        let leases = prefix == store.layout().lease_prefix(&store.intersection().spec.name);
-        let bytes = kvs.iter().map(|k| k.key.len() + k.value.len()).sum();
-        if leases {
-            ops.read_leases(bytes);
-        } else {
-            ops.bytes_read += bytes as u64;
-        }
+        ops.read_bytes(
+            kvs.iter().map(|k| k.key.len() + k.value.len()).sum(),
+            leases,
+        );
         let rx = kv.watch_prefix(prefix, rev)?;
         let values = kvs
             .into_iter()
@@ -139,12 +146,10 @@ impl Mirror {
 
     /// An event as it arrives: counted as read, and applied; whether it changed the copy.
     fn take(&mut self, ev: WatchEvent, ops: &mut OpCounts) -> bool {
-        let bytes = ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len());
-        if self.leases {
-            ops.read_leases(bytes);
-        } else {
-            ops.bytes_read += bytes as u64;
-        }
+        ops.read_bytes(
+            ev.key.len() + ev.value.as_ref().map_or(0, |v| v.len()),
+            self.leases,
+        );
         self.resumed = false;
         self.apply(ev)
     }
@@ -265,7 +270,7 @@ impl TableWatch {
     pub fn start(store: &LeaseStore, ops: &mut OpCounts) -> Result<TableWatch, StoreError> {
         let prefix = store.layout().lease_prefix(&store.intersection().spec.name);
         Ok(TableWatch {
-            mirror: Mirror::start(store, &prefix, ops)?,
+            mirror: Mirror::start_counted(store, &prefix, true, ops)?,
             decoded: None,
         })
     }
