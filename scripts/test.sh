@@ -34,15 +34,32 @@ echo "study runs: 2 passed, 0 failed"
 # expectations).
 cargo build --release -q -p leaseway --features libsumo
 BIN="${CARGO_TARGET_DIR:-target}/release/leaseway"
-LEASEWAY="$BIN" OUT=target/ci-hil-two-cars SCENARIO=scenarios/city-60-hil-two-cars.toml scripts/hil-demo.sh
-LEASEWAY="$BIN" OUT=target/ci-hil-netem-udp NETEM="50 0.05" LINK=udp scripts/hil-demo.sh
+# Two at a time: each run is real time and mostly waits on its clock (a run's step work is
+# about a tenth of its period), and each has its own etcd, ports and output directory. Each
+# one's output is shown once both have ended; either failing fails the suite.
+together() {
+  local logs; logs=$(mktemp -d)
+  "$1" >"$logs/1" 2>&1 & local first=$!
+  "$2" >"$logs/2" 2>&1 & local second=$!
+  local rc1=0 rc2=0
+  wait "$first" || rc1=$?
+  wait "$second" || rc2=$?
+  cat "$logs/1" "$logs/2"
+  rm -rf "$logs"
+  [ "$rc1" = 0 ] || { echo "$1 failed (exit $rc1)" >&2; return 1; }
+  [ "$rc2" = 0 ] || { echo "$2 failed (exit $rc2)" >&2; return 1; }
+}
+hil_two_cars() { LEASEWAY="$BIN" OUT=target/ci-hil-two-cars SCENARIO=scenarios/city-60-hil-two-cars.toml scripts/hil-demo.sh; }
+hil_netem_udp() { LEASEWAY="$BIN" OUT=target/ci-hil-netem-udp NETEM="50 0.05" LINK=udp scripts/hil-demo.sh; }
 # Link loss: the link to the car is cut while it crosses; it must stand as a stopped
 # obstacle, keep its lease, stay in SUMO, and nobody may hit it.
-LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENARIO=scenarios/city-60-hil-link-loss.toml scripts/hil-demo.sh
+hil_link_loss() { LEASEWAY="$BIN" OUT=target/ci-hil-link-loss NETEM="0 0" CUT_LINK=crossing SCENARIO=scenarios/city-60-hil-link-loss.toml scripts/hil-demo.sh; }
 # The agent dies mid-crossing (SIGKILL) and a new one starts 3 s later: it must take the
 # car and its lease over (and its stand-in's blocks, where its leases ran out meanwhile) and
 # finish the crossing inside the lease.
-LEASEWAY="$BIN" OUT=target/ci-hil-agent-restart CUT_AGENT=crossing RESTART_AGENT=3 LINK=udp SCENARIO=scenarios/city-60-hil-agent-restart.toml scripts/hil-demo.sh
+hil_agent_restart() { LEASEWAY="$BIN" OUT=target/ci-hil-agent-restart CUT_AGENT=crossing RESTART_AGENT=3 LINK=udp SCENARIO=scenarios/city-60-hil-agent-restart.toml scripts/hil-demo.sh; }
+together hil_two_cars hil_netem_udp
+together hil_agent_restart hil_link_loss
 echo "hil runs: 4 passed, 0 failed"
 # The paper's four experiments on physical cars alone (no co-simulation): `leaseway
 # intersection` and an agent per emulated QCar; over the lab's HTTP interface every run,
@@ -51,7 +68,8 @@ echo "hil runs: 4 passed, 0 failed"
 # saving under 20% against the lock, the blind car unleased (or, unseen, hitting nobody),
 # a car entering before the obstacle clears, a car whose agent died not being stood in
 # for and handed its blocks back, or (last, with authentication on and a user per car) a
-# car's user writing another car's state or the clock.
+# car's user writing another car's state or the clock. One after another: their crossing
+# times are compared.
 LEASEWAY="$BIN" OUT=target/ci-lab-http scripts/lab.sh all
 LEASEWAY="$BIN" OUT=target/ci-lab-udp LINK=udp scripts/lab.sh safety non-v2v
 echo "lab runs: 16 passed, 0 failed"

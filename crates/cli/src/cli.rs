@@ -95,7 +95,8 @@ pub enum Command {
     /// credentials are needed when it is on). Writes each user's new password to
     /// --out/USER.password (readable by its owner only), never prints them: give them to
     /// `leaseway agent --etcd-user car-ID --etcd-password-file` and to `leaseway
-    /// intersection` (or `run`) `--etcd-user intersection`. Run it again for new passwords.
+    /// intersection` (or `run`) `--etcd-user intersection`. Run it again for new passwords;
+    /// with --revoke (as root), takes the cars' users away instead.
     EtcdAccess(EtcdAccessArgs),
 }
 
@@ -113,9 +114,14 @@ pub struct EtcdAccessArgs {
     /// The cars' names (each agent's --id).
     #[arg(long, value_delimiter = ',', required = true)]
     pub cars: Vec<String>,
-    /// Where the password files go.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// Where the password files go (with --revoke: where the cars' are removed from).
+    #[arg(long, value_name = "DIR", required_unless_present = "revoke")]
+    pub out: Option<PathBuf>,
+    /// Take --cars' users and roles away (a car leaving the lab, a password lost): their
+    /// agents are refused from their next request on, whatever connection they hold.
+    /// Needs root (--etcd-user root --etcd-password-file DIR/root.password).
+    #[arg(long, requires = "etcd_user")]
+    pub revoke: bool,
 }
 
 /// An etcd user, for an etcd with authentication on.

@@ -185,9 +185,12 @@ pub fn etcd_access(a: crate::cli::EtcdAccessArgs) -> Result<std::process::ExitCo
         );
     }
     let access = a.auth.access()?;
+    if a.revoke {
+        return revoke_access(&a, &access);
+    }
     let rt = leaseway_store::shared_runtime()?;
     let mut files = PasswordFiles {
-        dir: a.out.clone(),
+        dir: a.out.clone().context("--out is needed to make users")?,
         staged: Vec::new(),
     };
     let granted =
@@ -216,6 +219,38 @@ pub fn etcd_access(a: crate::cli::EtcdAccessArgs) -> Result<std::process::ExitCo
     for (c, may) in &rows {
         let file = files.file(&c.user, false);
         println!("{:<16} {:<56} {}", c.user, may, file.display());
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// `etcd-access --revoke`: each car's user and role removed, and its password file where
+/// --out names the directory.
+fn revoke_access(
+    a: &crate::cli::EtcdAccessArgs,
+    access: &leaseway_store::Access,
+) -> Result<std::process::ExitCode> {
+    let rt = leaseway_store::shared_runtime()?;
+    let done = leaseway_store::grant::revoke(&rt, &a.etcd, access, &a.cars)
+        .with_context(|| format!("removing users in the etcd at {}", a.etcd.join(",")))?;
+    println!("{:<16} {:<24} password file", "user", "etcd");
+    for (id, r) in a.cars.iter().zip(done) {
+        let user = leaseway_store::grant::car_user(id);
+        let what = match r {
+            leaseway_store::grant::Revoked::Removed => "user and role removed",
+            leaseway_store::grant::Revoked::Absent => "had no user",
+        };
+        let file = match &a.out {
+            Some(dir) => {
+                let f = dir.join(format!("{user}.password"));
+                match std::fs::remove_file(&f) {
+                    Ok(()) => format!("{} removed", f.display()),
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => "none".to_string(),
+                    Err(e) => return Err(e).with_context(|| format!("removing {}", f.display())),
+                }
+            }
+            None => "-".to_string(),
+        };
+        println!("{user:<16} {what:<24} {file}");
     }
     Ok(std::process::ExitCode::SUCCESS)
 }

@@ -769,4 +769,32 @@ fn etcd_access_gives_each_car_a_user_and_needs_root_once_authentication_is_on() 
         "{}",
         text(&o)
     );
+    // Revoking needs root; with it, car s's user goes and so does its password file.
+    let revoke = |extra: &[&str]| {
+        let mut args = vec![
+            "etcd-access",
+            "--revoke",
+            "--etcd",
+            &etcd.client_url,
+            "--cars",
+            "s",
+            "--out",
+            users.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        leaseway(&args)
+    };
+    let o = revoke(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("--etcd-user"), "{}", text(&o));
+    let o = revoke(&[
+        "--etcd-user",
+        "root",
+        "--etcd-password-file",
+        root.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("user and role removed"), "{}", text(&o));
+    assert!(!users.join("car-s.password").exists());
+    assert!(users.join("car-w.password").exists());
 }

@@ -139,6 +139,57 @@ pub fn grant(
     })
 }
 
+/// What [`revoke`] did for one car.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Revoked {
+    /// Its user and role were removed.
+    Removed,
+    /// It had neither (never granted, or revoked before).
+    Absent,
+}
+
+/// Takes each car's user and role away, as root (`admin`): from its next request on, its
+/// agent is refused, whatever connection it holds (etcd drops a deleted user's tokens).
+/// A car that has neither is `Absent`, not an error, so that revoking again is harmless.
+pub fn revoke(
+    rt: &tokio::runtime::Runtime,
+    endpoints: &[String],
+    admin: &Access,
+    cars: &[String],
+) -> Result<Vec<Revoked>, StoreError> {
+    rt.block_on(async {
+        let mut c = Client::connect(endpoints, Some(options(admin)))
+            .await
+            .map_err(|e| failed(endpoints, "connecting", e))?;
+        let mut out = Vec::with_capacity(cars.len());
+        for id in cars {
+            let user = car_user(id);
+            let role = format!("leaseway-{user}");
+            let had_user = gone(c.user_delete(user.as_str()).await, endpoints, &user)?;
+            let had_role = gone(c.role_delete(role.as_str()).await, endpoints, &role)?;
+            out.push(if had_user || had_role {
+                Revoked::Removed
+            } else {
+                Revoked::Absent
+            });
+        }
+        Ok(out)
+    })
+}
+
+/// Whether a delete removed something: `false` where there was nothing to remove.
+fn gone<T>(
+    r: Result<T, etcd_client::Error>,
+    endpoints: &[String],
+    name: &str,
+) -> Result<bool, StoreError> {
+    match r {
+        Ok(_) => Ok(true),
+        Err(e) if e.to_string().contains("not found") => Ok(false),
+        Err(e) => Err(failed(endpoints, &format!("removing {name}"), e)),
+    }
+}
+
 fn failed(endpoints: &[String], what: &str, e: etcd_client::Error) -> StoreError {
     let why = format!("{what}: {e}");
     if crate::etcd::refused(&e) {

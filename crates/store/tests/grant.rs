@@ -1,7 +1,7 @@
 //! Per-car users and roles in a real etcd: each car writes only its own keys and the
 //! lease table; the intersection writes everything under the prefix; nobody else anything.
 
-use leaseway_store::grant::{car_user, grant, Passwords};
+use leaseway_store::grant::{car_user, grant, revoke, Passwords, Revoked};
 use leaseway_store::{shared_runtime, Access, EtcdKv, EtcdServer, Guard, Kv, StoreError};
 
 fn as_user(url: &str, c: &leaseway_store::Credentials) -> EtcdKv {
@@ -137,4 +137,54 @@ fn a_password_that_cannot_be_kept_is_never_set() {
     assert!(e.unwrap_err().to_string().contains("disk full"));
     let anonymous = EtcdKv::connect(shared_runtime().unwrap(), &urls).unwrap();
     anonymous.put("/lw/car/a/state", b"{}").unwrap();
+}
+
+#[test]
+fn a_revoked_car_is_refused_on_the_connection_it_holds_and_the_others_are_not() {
+    let etcd = EtcdServer::start().expect("etcd (scripts/setup.sh)");
+    let urls = [etcd.client_url.clone()];
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let cars = ["a".to_string(), "b".to_string()];
+    let g = grant(
+        &rt,
+        &urls,
+        &Access::default(),
+        "/lw",
+        &cars,
+        &mut Kept::default(),
+    )
+    .unwrap();
+    let root = Access {
+        user: g.root.clone(),
+        tls: None,
+    };
+    let a = as_user(&etcd.client_url, &g.cars[0]);
+    let b = as_user(&etcd.client_url, &g.cars[1]);
+    a.put("/lw/car/a/state", b"{}").unwrap();
+    b.put("/lw/car/b/state", b"{}").unwrap();
+
+    // Only root may revoke.
+    assert!(refused(revoke(&rt, &urls, &Access::default(), &cars[..1])));
+    a.put("/lw/car/a/state", b"{}").unwrap();
+
+    let done = revoke(&rt, &urls, &root, &cars[..1]).unwrap();
+    assert_eq!(done, [Revoked::Removed]);
+    // The connection car a already holds is refused from its next request on, and a new
+    // one cannot be made; car b goes on.
+    assert!(refused(a.put("/lw/car/a/state", b"{}")));
+    assert!(EtcdKv::connect_as(
+        shared_runtime().unwrap(),
+        &urls,
+        Access {
+            user: Some(g.cars[0].clone()),
+            tls: None
+        }
+    )
+    .and_then(|kv| kv.get_prefix("/lw/").map(|_| ()))
+    .is_err());
+    b.put("/lw/car/b/state", b"{}").unwrap();
+
+    // Again, and a car never granted: nothing to remove, no error.
+    let again = revoke(&rt, &urls, &root, &["a".to_string(), "z".to_string()]).unwrap();
+    assert_eq!(again, [Revoked::Absent, Revoked::Absent]);
 }
