@@ -85,6 +85,36 @@ fn the_demand_study_runs_every_cell_and_leaseway_keeps_serving_at_800_per_hour()
 }
 
 #[test]
+fn sumos_all_way_stop_serves_city_traffic_with_no_colliding_pair() {
+    // At SUMO's own junctions SUMO drives the connected cars. Moved up into the box to
+    // wait (SUMO's default), its left-turners stood in the oncoming lane: at 800
+    // vehicles/h per approach, every car connected, seed 2, the all-way stop locked up
+    // (3% of the demand served) and SUMO's walkers walked into the cars standing on the
+    // crosswalks. Waiting at the line, it serves about three quarters.
+    let out = tmp("allway-stop");
+    let o = leaseway(&[
+        "run",
+        scenario("city-platoons").to_str().unwrap(),
+        "--junction",
+        "allway-stop",
+        "--demand",
+        "800",
+        "--seed",
+        "2",
+        "--store",
+        "memory",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    // (Exit 1: city-platoons expects 97% served, which no SUMO junction gives here.)
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
+    let r = report(&out);
+    assert_eq!(r["collisions"], 0, "{}", r["colliding_pairs"]);
+    let served = r["demand_served"].as_f64().unwrap();
+    assert!(served > 0.6, "served {served}");
+}
+
+#[test]
 fn a_demand_study_of_a_scenario_without_flows_is_refused_up_front() {
     let out = tmp("demand-study-bad");
     let o = leaseway(&[

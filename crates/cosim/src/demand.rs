@@ -2,7 +2,7 @@
 //! pedestrians, one route per movement, explicit vehicles and seeded random flows.
 //! Written by leaseway for every run, so the same scenario and seed give the same file.
 
-use crate::scenario::{Scale, Scenario, VehicleKind};
+use crate::scenario::{Junction, Scale, Scenario, VehicleKind};
 pub use crate::spec::{side, turn};
 use leaseway_core::{Approach, Turn};
 use leaseway_sumo::netfile::{exit_side, NetInfo};
@@ -57,7 +57,7 @@ struct Veh {
 }
 
 /// Writes the routes XML for `sc` on `net`.
-pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
+pub fn routes_xml(sc: &Scenario, net: &NetInfo, junction: Junction) -> String {
     let lanes: u16 = if sc.scale == Scale::City { 2 } else { 1 };
     let sidewalk: u16 = if sc.scale == Scale::City { 1 } else { 0 };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(sc.seed);
@@ -200,7 +200,17 @@ pub fn routes_xml(sc: &Scenario, net: &NetInfo) -> String {
         }
         Scale::City => {
             let car = "length=\"5.0\" width=\"1.8\" minGap=\"2.5\" maxSpeed=\"13.89\" accel=\"2.6\" decel=\"4.5\" emergencyDecel=\"9.0\"";
-            let _ = writeln!(x, "  <vType id=\"v2v\" {car} speedFactor=\"1\" speedDev=\"0\" sigma=\"0\" tau=\"{tau}\" color=\"0,0.4,1\"/>");
+            // At SUMO's own junctions SUMO drives the connected cars too, and one that must
+            // wait does so at its stop line, as the yielding drivers below do (moved up
+            // into the box, a left-turner waiting there for the oncoming cars stood in
+            // their lane and SUMO drove them into it). Under leaseway they ignore SUMO's
+            // right of way, and the vType is left as it was.
+            let wait = if junction == Junction::Leaseway {
+                ""
+            } else {
+                " jmAdvance=\"0\""
+            };
+            let _ = writeln!(x, "  <vType id=\"v2v\" {car} speedFactor=\"1\" speedDev=\"0\" sigma=\"0\" tau=\"{tau}\"{wait} color=\"0,0.4,1\"/>");
             // impatience (default 1): a driver waiting at the line goes when a car with right
             // of way stands still there (a connected car waiting for its lease), as people
             // do; at 0 it waits, and both wait for each other until the lease table gives

@@ -189,7 +189,7 @@ pub fn sumo_alone(
     std::fs::create_dir_all(out)
         .map_err(|e| RunError::Input(format!("creating {}: {e}", out.display())))?;
     let routes = out.join("routes.rou.xml");
-    std::fs::write(&routes, demand::routes_xml(sc, &net))
+    std::fs::write(&routes, demand::routes_xml(sc, &net, v.junction))
         .map_err(|e| RunError::Input(e.to_string()))?;
     let launch = leaseway_sumo::SumoLaunch {
         net: net_file,

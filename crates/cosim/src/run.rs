@@ -206,7 +206,7 @@ impl<'a> CoSim<'a> {
         std::fs::create_dir_all(out_dir)
             .map_err(|e| RunError::Input(format!("creating {}: {e}", out_dir.display())))?;
         let routes = out_dir.join("routes.rou.xml");
-        std::fs::write(&routes, routes_xml(sc, &net))
+        std::fs::write(&routes, routes_xml(sc, &net, v.junction))
             .map_err(|e| RunError::Input(format!("writing {}: {e}", routes.display())))?;
         let launch = SumoLaunch {
             net: net_file.clone(),

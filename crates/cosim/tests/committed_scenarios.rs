@@ -5,7 +5,7 @@
 //! other lane would have its agent lease one lane's blocks while its mirror drives the other.
 
 use leaseway_core::{BlockLayout, IntersectionSpec, Vec2};
-use leaseway_cosim::scenario::{Scale, Scenario};
+use leaseway_cosim::scenario::{Junction, Scale, Scenario};
 
 /// The direction a car from `side` drives in, towards the box.
 fn heading_of(side: &str) -> Vec2 {
@@ -81,7 +81,7 @@ fn the_drivers_impatience_is_the_scenarios() {
     let routes = |s: &Scenario| {
         let v = &s.variants(None)[0];
         let net = leaseway_sumo::netfile::NetInfo::read(&s.network(v.junction), "C").unwrap();
-        leaseway_cosim::demand::routes_xml(s, &net)
+        leaseway_cosim::demand::routes_xml(s, &net, v.junction)
     };
     let mut s = Scenario::load(&dir.join("city-60.toml")).unwrap();
     let vtype = |xml: &str, id: &str| {
@@ -107,6 +107,13 @@ fn the_drivers_impatience_is_the_scenarios() {
         assert!(!vtype(&xml, other).contains("jmAdvance"), "{xml}");
     }
     assert!(!vtype(&xml, "v2v").contains("impatience"), "{xml}");
+    // At SUMO's own junctions SUMO drives the connected cars, and they wait at their line.
+    let mut sumos = Scenario::load(&dir.join("city-60.toml")).unwrap();
+    for j in [Junction::AllwayStop, Junction::TrafficLight] {
+        sumos.at_junction(j).unwrap();
+        let xml = routes(&sumos);
+        assert!(vtype(&xml, "v2v").contains("jmAdvance=\"0\""), "{xml}");
+    }
     // At lab scale SUMO's own unless set.
     let mut lab = Scenario::load(&dir.join("paper-3-non-v2v.toml")).unwrap();
     let xml = routes(&lab);
