@@ -233,15 +233,19 @@ fn revoke_access(
     let done = leaseway_store::grant::revoke(&rt, &a.etcd, access, &a.cars)
         .with_context(|| format!("removing users in the etcd at {}", a.etcd.join(",")))?;
     println!("{:<16} {:<24} password file", "user", "etcd");
+    let files = a.out.clone().map(|dir| PasswordFiles {
+        dir,
+        staged: Vec::new(),
+    });
     for (id, r) in a.cars.iter().zip(done) {
         let user = leaseway_store::grant::car_user(id);
         let what = match r {
             leaseway_store::grant::Revoked::Removed => "user and role removed",
             leaseway_store::grant::Revoked::Absent => "had no user",
         };
-        let file = match &a.out {
-            Some(dir) => {
-                let f = dir.join(format!("{user}.password"));
+        let file = match &files {
+            Some(files) => {
+                let f = files.file(&user, false);
                 match std::fs::remove_file(&f) {
                     Ok(()) => format!("{} removed", f.display()),
                     Err(e) if e.kind() == std::io::ErrorKind::NotFound => "none".to_string(),

@@ -42,6 +42,11 @@ pub fn car_user(id: &str) -> String {
     format!("car-{id}")
 }
 
+/// The etcd role of car `id`'s user.
+fn car_role(id: &str) -> String {
+    format!("leaseway-{}", car_user(id))
+}
+
 /// A fresh password: 32 random bytes in hex.
 fn password() -> Result<String, StoreError> {
     leaseway_seal::Key::generate()
@@ -103,7 +108,7 @@ pub fn grant(
         .await?;
         let mut granted = Vec::with_capacity(cars.len());
         for id in cars {
-            let name = format!("leaseway-{}", car_user(id));
+            let name = car_role(id);
             role(
                 &mut c,
                 endpoints,
@@ -163,8 +168,7 @@ pub fn revoke(
             .map_err(|e| failed(endpoints, "connecting", e))?;
         let mut out = Vec::with_capacity(cars.len());
         for id in cars {
-            let user = car_user(id);
-            let role = format!("leaseway-{user}");
+            let (user, role) = (car_user(id), car_role(id));
             let had_user = gone(c.user_delete(user.as_str()).await, endpoints, &user)?;
             let had_role = gone(c.role_delete(role.as_str()).await, endpoints, &role)?;
             out.push(if had_user || had_role {
