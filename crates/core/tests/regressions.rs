@@ -2417,3 +2417,63 @@ fn a_perceived_cars_window_that_moved_by_milliseconds_is_kept_not_rewritten() {
     let d = exact.decide(now, std::slice::from_ref(&nv), &holding(-60, 80));
     assert_eq!(d.table.windows_of(&nv.id)[0].1, estimate);
 }
+
+#[test]
+fn a_car_standing_in_the_box_extends_past_the_non_v2v_cars_queued_behind_it_on_its_path() {
+    // Found in the demand study (600 vehicles/h per approach, 80% connected, seed 2): a
+    // connected car stopped in the box to turn left could not extend its windows past the
+    // priority windows of the non-V2V drivers behind it on its path, each placed right after
+    // its own, and stood there for minutes; everyone waited for it.
+    let (ix, sched) = city();
+    let path = ix.find_path(Approach::South, 1, Turn::Left).unwrap().id;
+    let spans = sched.spans(ParticipantKind::V2v, path).to_vec();
+    let inside = spans
+        .iter()
+        .find(|b| !ix.blocks[b.block.0 as usize].crosswalk)
+        .expect("a box block");
+    let now = Time(300_000);
+    let c = Participant {
+        id: "c".into(),
+        kind: ParticipantKind::V2v,
+        path,
+        s: 0.5 * (inside.s_enter + inside.s_exit),
+        speed: 0.0,
+        seen_at: None,
+        follows: None,
+    };
+    let ahead: Vec<&BlockSpan> = spans.iter().filter(|b| b.s_exit > c.s).collect();
+    let mut t = LeaseTable::new(ix.blocks.len());
+    hold_committed(
+        &mut t,
+        &c.id,
+        ahead.iter().copied(),
+        Window::new(now - Dur::ms(3_000), now + Dur::ms(800)),
+    );
+    // A driver coming up behind it on the same path, 20 m before the box.
+    let nv = Participant {
+        id: "nv~s1-left".into(),
+        kind: ParticipantKind::NonV2v,
+        path,
+        s: sched.zone(ParticipantKind::NonV2v, path).0 - 20.0,
+        speed: 8.0,
+        seen_at: None,
+        follows: None,
+    };
+    let d = sched.decide(now, &[c.clone(), nv.clone()], &t);
+    let cmd = d.commands.iter().find(|x| x.id == c.id).unwrap();
+    assert_ne!(cmd.reason, Reason::Preempted, "{cmd:?}");
+    assert!(cmd.speed > 0.0, "{cmd:?}");
+    for b in &ahead {
+        let bl = d.table.block(b.block);
+        let own = bl.of(&c.id).map(|l| l.window).expect("it keeps its blocks");
+        assert!(
+            own.end > now + Dur::ms(800),
+            "not extended on {:?}: {own:?}",
+            b.block
+        );
+        if let Some(l) = bl.of(&nv.id) {
+            assert!(l.window.start >= own.end, "{:?} vs {own:?}", l.window);
+        }
+    }
+    assert!(d.table.overlaps().is_empty());
+}

@@ -7,6 +7,8 @@ use super::*;
 struct Crosser<'a> {
     now: Time,
     p: &'a Participant,
+    /// The priority participants following it on its own path, wholly behind it.
+    followers: Vec<&'a ParticipantId>,
     /// Barely moving.
     standing: bool,
     /// How far it needs to stop, braking as hard as it can.
@@ -60,18 +62,25 @@ impl Scheduler {
         &self,
         now: Time,
         p: &Participant,
-        walked: &[BlockId],
-        slow: &[OrientedBox],
+        occupied: &Occupied,
         t: &mut LeaseTable,
         events: &mut Vec<Event>,
         phase: Phase,
     ) -> Command {
+        let (walked, slow) = (occupied.walked, occupied.slow);
         let l = self.cfg.limits;
         let sp = self.spans(p.kind, p.path);
         let remaining: Vec<&BlockSpan> = sp.iter().filter(|b| b.s_exit > p.s).collect();
+        let rear = p.s - self.cfg.v2v_footprint.tail - self.cfg.non_v2v_footprint.head;
         let c = Crosser {
             now,
             p,
+            followers: occupied
+                .on_paths
+                .iter()
+                .filter(|f| f.path == p.path && f.s <= rear)
+                .map(|f| &f.id)
+                .collect(),
             standing: p.speed <= self.cfg.stationary_speed,
             stop: p.speed * p.speed / (2.0 * l.emergency_brake),
         };
@@ -205,7 +214,13 @@ impl Scheduler {
                 now
             }),
         );
-        // Priority windows are never moved: cap the extension at the first one.
+        // Priority windows are never moved: cap the extension at the first one. Not at a
+        // follower's: it cannot be on the block before this car has left it, and its
+        // window goes after the extension. (Capped there, a car standing in the box could
+        // never extend past the windows of the non-V2V drivers queued behind it on its
+        // path, each placed right after its own, and stood there for minutes: the demand
+        // study at 600 vehicles/h per approach, 80% connected, seed 2.)
+        self.move_followers_after(c, b.block, want, t);
         let cap = t
             .block(b.block)
             .leases
@@ -236,6 +251,26 @@ impl Scheduler {
         // overstays the blocks it is in by far more than it would have driving on:
         // city-60 seed 10, 28 ms short, stopped in a block a committed car then crossed.)
         self.note_refusal(c, b, got, want, out_by, reach, t, st);
+    }
+
+    /// The windows on `block` of the priority participants following the crossing car,
+    /// moved to begin after `want` (dropped where nothing is left of them).
+    fn move_followers_after(&self, c: &Crosser, block: BlockId, want: Window, t: &mut LeaseTable) {
+        let bl = t.block_mut(block);
+        let behind = |x: &Lease| {
+            x.kind.has_priority() && c.followers.contains(&&x.owner) && x.window.overlaps(&want)
+        };
+        if !bl.leases.iter().any(behind) {
+            return;
+        }
+        let moved: Vec<Lease> = bl.leases.iter().filter(|x| behind(x)).cloned().collect();
+        bl.leases_mut().retain(|x| !behind(x));
+        for mut x in moved {
+            x.window = Window::new(x.window.start.max(want.end), x.window.end);
+            if !x.window.is_empty() && bl.first_conflict(&x.window, None).is_none() {
+                bl.insert(x);
+            }
+        }
     }
 
     /// `want` capped at the first priority window on the block (`cap`), or `None` when

@@ -343,11 +343,16 @@ impl Scheduler {
             .map(|p| body(p))
             .chain(stood.iter().copied())
             .collect();
+        let on_paths: Vec<&Participant> = participants
+            .iter()
+            .filter(|p| p.kind == ParticipantKind::NonV2v)
+            .collect();
         let occupied = Occupied {
             walked: &walked,
             stood: &stood,
             starting: &starting,
             slow: &slow,
+            on_paths: &on_paths,
         };
         let mut cars: Vec<(f64, &Participant)> = participants
             .iter()
@@ -465,6 +470,8 @@ struct Occupied<'a> {
     slow: &'a [OrientedBox],
     /// The non-V2V cars pulling away slowly.
     starting: &'a [&'a Participant],
+    /// The non-V2V cars on each path they may take.
+    on_paths: &'a [&'a Participant],
 }
 
 /// Below this speed (m/s) a moving car is pulling away: a non-V2V one may reach the blocks

@@ -34,7 +34,7 @@ impl Scheduler {
                 }
                 cmd(l.v_max, false, Reason::Cruise)
             }
-            Phase::Crossing => self.cross(now, p, occupied.walked, occupied.slow, t, events, phase),
+            Phase::Crossing => self.cross(now, p, occupied, t, events, phase),
             Phase::Planning => {
                 let own_arrival =
                     now + Dur::from_secs_ceil(earliest_time(d, p.speed, l.accel, l.v_max));
