@@ -78,8 +78,10 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
                     && (o.speed < 0.2
                         || to_start.dot(o.dir) > 0.0
                         || to_start.norm() < 0.75 * ix.spec.crosswalk_width);
-                if on_it || at_corner {
+                if on_it {
                     push(p, s.max(0.0), o.speed);
+                } else if at_corner {
+                    push(p, corner_s(ix, s, to_start.norm(), o.speed), o.speed);
                 }
             }
         }
@@ -100,6 +102,28 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
         }
     }
     out
+}
+
+/// Where a pedestrian near the corner a crosswalk starts at is placed on it: `s` its
+/// position along the crosswalk's line, `d` metres from the line's start, at `speed`.
+/// Standing, or within three quarters of a crosswalk's width of the start, where it is
+/// along the line (at least its start), held from now. Walking towards it from further,
+/// that far before it less all but those three quarters of a width, so that its window
+/// opens when it can be there with that much to spare (it may cut the corner or step on
+/// from the side). (Held from now wherever it was, a walker still seconds away held the
+/// crosswalk from the corner every step, and the cars booked across it waited: at 1,000
+/// vehicles/h per approach, every car connected, that took the box below its demand.
+/// Placed at the line's start when near, a walker beside the crosswalk, already level
+/// with SUMO's crosswalk, which starts at the box's edge, was taken to be 1.5 m behind
+/// where it steps on, and a car turning right was let by under its feet: city-60 seeds
+/// 584, 611, 761, 765, 946.)
+fn corner_s(ix: &Intersection, s: f64, d: f64, speed: f64) -> f64 {
+    let along = s.max(0.0);
+    if speed >= 0.2 {
+        along - (d - 0.75 * ix.spec.crosswalk_width).max(0.0)
+    } else {
+        along
+    }
 }
 
 /// A perceived object as the lease core's input wants it: a car's reference point (its
@@ -198,6 +222,60 @@ mod tests {
             .collect();
         assert!(!names.is_empty(), "{names:?}");
         assert!(names.iter().all(|n| n.starts_with("p~walk-")), "{names:?}");
+    }
+
+    #[test]
+    fn a_pedestrian_walking_up_to_a_corner_is_placed_before_the_crosswalk() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Single)).unwrap();
+        let walk = ix
+            .paths
+            .iter()
+            .find(|p| p.turn == Turn::Walk)
+            .expect("a crosswalk");
+        let (start, tangent) = walk.line.pose_at(0.0);
+        // Walking along the crosswalk's line towards its start, `d` metres before it.
+        let at = |d: f64, speed: f64| {
+            let o = Seen {
+                id: "p".into(),
+                kind: ParticipantKind::Pedestrian,
+                pos: start - tangent * d,
+                dir: tangent,
+                speed,
+                obstacle: false,
+            };
+            participants(&ix, &o)
+                .into_iter()
+                .find(|p| p.path == walk.id)
+                .map(|p| p.s)
+        };
+        let w = ix.spec.crosswalk_width;
+        // Seconds away: placed before the start by all but three quarters of a width.
+        let far = at(1.5 * w, 1.3).expect("on its crosswalk");
+        assert!((far + 0.75 * w).abs() < 1e-9, "{far}");
+        // Coming nearer, it moves up without a jump; about to step on, or standing there:
+        // held from now.
+        let nearer = at(1.0 * w, 1.3).unwrap();
+        assert!((nearer + 0.25 * w).abs() < 1e-9, "{nearer}");
+        assert_eq!(at(0.5 * w, 1.3), Some(0.0));
+        assert_eq!(at(1.5 * w, 0.0), Some(0.0));
+        // Beside the crosswalk, level with a point 1.5 m along it (where SUMO's crosswalk
+        // starts, at the box's edge), walking across towards it: there, not at the start
+        // (city-60 seed 761).
+        let normal = leaseway_core::Vec2::new(-tangent.y, tangent.x);
+        let beside = Seen {
+            id: "p".into(),
+            kind: ParticipantKind::Pedestrian,
+            pos: start + tangent * 1.5 + normal * 1.6,
+            dir: normal * -1.0,
+            speed: 1.0,
+            obstacle: false,
+        };
+        let s = participants(&ix, &beside)
+            .into_iter()
+            .find(|p| p.path == walk.id)
+            .expect("at the corner of its crosswalk")
+            .s;
+        assert!((s - 1.5).abs() < 1e-9, "{s}");
     }
 
     #[test]
