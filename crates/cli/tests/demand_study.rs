@@ -115,6 +115,38 @@ fn sumos_all_way_stop_serves_city_traffic_with_no_colliding_pair() {
 }
 
 #[test]
+fn a_car_standing_in_the_box_is_not_held_there_by_the_drivers_queued_behind_it() {
+    // 600 vehicles/h per approach, 80% connected, seed 2: a connected car stopped in the
+    // box to turn left could not extend its windows past the predicted windows of the
+    // non-V2V drivers behind it on its path, each placed right after its own, and stood
+    // there 123 s while the approaches filled (82.5% of the demand served).
+    let out = tmp("queued-behind");
+    let o = leaseway(&[
+        "run",
+        scenario("city-platoons").to_str().unwrap(),
+        "--demand",
+        "600",
+        "--penetration",
+        "0.8",
+        "--seed",
+        "2",
+        "--store",
+        "memory",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    // (Exit 1 allowed: city-platoons expects 97% served.)
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
+    let r = report(&out);
+    assert_eq!(r["collisions"], 0, "{}", r["colliding_pairs"]);
+    assert_eq!(r["leases"]["overlaps"], 0);
+    let stood = r["delay_budget"]["longest_standing_in_zone_s"].as_f64().unwrap();
+    assert!(stood < 60.0, "a connected car stood {stood} s in its zone");
+    let served = r["demand_served"].as_f64().unwrap();
+    assert!(served > 0.9, "served {served}");
+}
+
+#[test]
 fn a_demand_study_of_a_scenario_without_flows_is_refused_up_front() {
     let out = tmp("demand-study-bad");
     let o = leaseway(&[
