@@ -140,7 +140,9 @@ fn a_car_standing_in_the_box_is_not_held_there_by_the_drivers_queued_behind_it()
     let r = report(&out);
     assert_eq!(r["collisions"], 0, "{}", r["colliding_pairs"]);
     assert_eq!(r["leases"]["overlaps"], 0);
-    let stood = r["delay_budget"]["longest_standing_in_zone_s"].as_f64().unwrap();
+    let stood = r["delay_budget"]["longest_standing_in_zone_s"]
+        .as_f64()
+        .unwrap();
     assert!(stood < 60.0, "a connected car stood {stood} s in its zone");
     let served = r["demand_served"].as_f64().unwrap();
     assert!(served > 0.9, "served {served}");
