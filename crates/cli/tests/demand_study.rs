@@ -84,6 +84,20 @@ fn the_demand_study_runs_every_cell_and_leaseway_keeps_serving_at_800_per_hour()
     assert_pictured(&out.join("demand.svg"));
 }
 
+/// One cell of the demand study on its own: `leaseway run` of city-platoons with `args`
+/// (memory store), its report. Exit 1 is allowed: city-platoons expects 97% served, which
+/// not every cell gives.
+fn one_cell(tag: &str, args: &[&str]) -> serde_json::Value {
+    let out = tmp(tag);
+    let scenario = scenario("city-platoons");
+    let mut all = vec!["run", scenario.to_str().unwrap()];
+    all.extend_from_slice(args);
+    all.extend(["--store", "memory", "--out", out.to_str().unwrap()]);
+    let o = leaseway(&all);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
+    report(&out)
+}
+
 #[test]
 fn sumos_all_way_stop_serves_city_traffic_with_no_colliding_pair() {
     // At SUMO's own junctions SUMO drives the connected cars. Moved up into the box to
@@ -91,24 +105,17 @@ fn sumos_all_way_stop_serves_city_traffic_with_no_colliding_pair() {
     // vehicles/h per approach, every car connected, seed 2, the all-way stop locked up
     // (3% of the demand served) and SUMO's walkers walked into the cars standing on the
     // crosswalks. Waiting at the line, it serves about three quarters.
-    let out = tmp("allway-stop");
-    let o = leaseway(&[
-        "run",
-        scenario("city-platoons").to_str().unwrap(),
-        "--junction",
+    let r = one_cell(
         "allway-stop",
-        "--demand",
-        "800",
-        "--seed",
-        "2",
-        "--store",
-        "memory",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    // (Exit 1: city-platoons expects 97% served, which no SUMO junction gives here.)
-    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
-    let r = report(&out);
+        &[
+            "--junction",
+            "allway-stop",
+            "--demand",
+            "800",
+            "--seed",
+            "2",
+        ],
+    );
     assert_eq!(r["collisions"], 0, "{}", r["colliding_pairs"]);
     let served = r["demand_served"].as_f64().unwrap();
     assert!(served > 0.6, "served {served}");
@@ -120,24 +127,10 @@ fn a_car_standing_in_the_box_is_not_held_there_by_the_drivers_queued_behind_it()
     // box to turn left could not extend its windows past the predicted windows of the
     // non-V2V drivers behind it on its path, each placed right after its own, and stood
     // there 123 s while the approaches filled (82.5% of the demand served).
-    let out = tmp("queued-behind");
-    let o = leaseway(&[
-        "run",
-        scenario("city-platoons").to_str().unwrap(),
-        "--demand",
-        "600",
-        "--penetration",
-        "0.8",
-        "--seed",
-        "2",
-        "--store",
-        "memory",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    // (Exit 1 allowed: city-platoons expects 97% served.)
-    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
-    let r = report(&out);
+    let r = one_cell(
+        "queued-behind",
+        &["--demand", "600", "--penetration", "0.8", "--seed", "2"],
+    );
     assert_eq!(r["collisions"], 0, "{}", r["colliding_pairs"]);
     assert_eq!(r["leases"]["overlaps"], 0);
     let stood = r["delay_budget"]["longest_standing_in_zone_s"]
