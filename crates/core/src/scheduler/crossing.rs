@@ -57,7 +57,6 @@ impl Stops {
 impl Scheduler {
     /// Crossing-phase upkeep: extend windows that are about to run out on blocks not yet
     /// left (postponing later connected leases), and stop if preempted.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn cross(
         &self,
         now: Time,
