@@ -26,6 +26,10 @@ pub struct Seen {
     pub obstacle: bool,
 }
 
+/// Below this speed (m/s) a perceived pedestrian is taken to stand: its heading says
+/// nothing of where it will walk.
+const WALKER_STANDING: f64 = 0.2;
+
 /// The priority participants for one perceived object. A pedestrian walking a crosswalk
 /// towards its end is not taken to cross back: from a traced collision (city-60 seed 6),
 /// regression test `a_pedestrian_finishing_a_crossing_is_not_taken_to_cross_back`.
@@ -69,13 +73,13 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
                 // 20 s; a car turning across it stood at the box's edge all that time, in
                 // a non-V2V driver's way, who waited for it: city-60 seed 6.)
                 let to_start = start - o.pos;
-                let walking_back = o.speed >= 0.2
+                let walking_back = o.speed >= WALKER_STANDING
                     && d < 0.6 * ix.spec.crosswalk_width
                     && s > 0.0
                     && tangent.dot(o.dir) < -0.3;
                 let at_corner = !walking_back
                     && to_start.norm() < 2.0 * ix.spec.crosswalk_width
-                    && (o.speed < 0.2
+                    && (o.speed < WALKER_STANDING
                         || to_start.dot(o.dir) > 0.0
                         || to_start.norm() < 0.75 * ix.spec.crosswalk_width);
                 if on_it {
@@ -119,7 +123,7 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
 /// 584, 611, 761, 765, 946.)
 fn corner_s(ix: &Intersection, s: f64, d: f64, speed: f64) -> f64 {
     let along = s.max(0.0);
-    if speed >= 0.2 {
+    if speed >= WALKER_STANDING {
         along - (d - 0.75 * ix.spec.crosswalk_width).max(0.0)
     } else {
         along

@@ -189,10 +189,7 @@ pub fn etcd_access(a: crate::cli::EtcdAccessArgs) -> Result<std::process::ExitCo
         return revoke_access(&a, &access);
     }
     let rt = leaseway_store::shared_runtime()?;
-    let mut files = PasswordFiles {
-        dir: a.out.clone().context("--out is needed to make users")?,
-        staged: Vec::new(),
-    };
+    let mut files = PasswordFiles::in_dir(a.out.clone().context("--out is needed to make users")?);
     let granted =
         leaseway_store::grant::grant(&rt, &a.etcd, &access, &a.prefix, &a.cars, &mut files);
     // A password staged for a user etcd then refused was never set: not left lying about.
@@ -233,10 +230,7 @@ fn revoke_access(
     let done = leaseway_store::grant::revoke(&rt, &a.etcd, access, &a.cars)
         .with_context(|| format!("removing users in the etcd at {}", a.etcd.join(",")))?;
     println!("{:<16} {:<24} password file", "user", "etcd");
-    let files = a.out.clone().map(|dir| PasswordFiles {
-        dir,
-        staged: Vec::new(),
-    });
+    let files = a.out.clone().map(PasswordFiles::in_dir);
     for (id, r) in a.cars.iter().zip(done) {
         let user = leaseway_store::grant::car_user(id);
         let what = match r {
@@ -267,6 +261,13 @@ struct PasswordFiles {
 }
 
 impl PasswordFiles {
+    /// The password files in `dir`, none staged yet.
+    fn in_dir(dir: std::path::PathBuf) -> PasswordFiles {
+        PasswordFiles {
+            dir,
+            staged: Vec::new(),
+        }
+    }
     fn file(&self, user: &str, staged: bool) -> std::path::PathBuf {
         let new = if staged { ".new" } else { "" };
         self.dir.join(format!("{user}.password{new}"))

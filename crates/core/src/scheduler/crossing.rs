@@ -255,6 +255,9 @@ impl Scheduler {
     /// The windows on `block` of the priority participants following the crossing car,
     /// moved to begin after `want` (dropped where nothing is left of them).
     fn move_followers_after(&self, c: &Crosser, block: BlockId, want: Window, t: &mut LeaseTable) {
+        if c.followers.is_empty() {
+            return;
+        }
         let bl = t.block_mut(block);
         let behind = |x: &Lease| {
             x.kind.has_priority() && c.followers.contains(&&x.owner) && x.window.overlaps(&want)
