@@ -47,8 +47,15 @@ for p in sys.argv[1:]:
 import libsumo, traci, sumolib, onnxruntime, onnx, cv2
 PY
 then
-  log "installing SUMO 1.28, onnxruntime, onnx, OpenCV into $venv (about 1.2 GB, a few minutes cold)"
-  "$venv/bin/pip" install -q --disable-pip-version-check "${pins[@]}"
+  # About 1.4 GB installed, and as much again unpacking: say so plainly when the disk
+  # cannot hold it, rather than leave pip's "No space left on device" half-way through.
+  free_mb=$(df -Pm "$venv" | awk 'NR == 2 { print $4 }')
+  if [ "${free_mb:-0}" -lt 3000 ]; then
+    log "error: ${free_mb:-?} MB free on the disk of $venv; the SUMO virtualenv needs about 3000 MB while it installs"
+    exit 1
+  fi
+  log "installing SUMO 1.28, onnxruntime, onnx, OpenCV into $venv (about 1.4 GB, a few minutes cold)"
+  "$venv/bin/pip" install -q --disable-pip-version-check --no-cache-dir "${pins[@]}"
 fi
 "$root/scripts/model.sh"
 log "ok: etcd $("$root/.cache/etcd-3.5/usr/bin/etcd" --version 2>/dev/null | head -1 | awk '{print $3}') (and $(etcd --version 2>/dev/null | head -1 | awk '{print $3}') on PATH), SUMO $("$venv/bin/python" -c 'import importlib.metadata as m; print(m.version("eclipse-sumo"))')"
