@@ -476,41 +476,9 @@ impl Scenario {
         }
     }
 
+    /// Checks every key: the first bad one is reported, named.
     fn check(&self) -> Result<(), crate::spec::Invalid> {
-        let within = |v: f64, lo: f64, hi: f64, key: &str| -> Result<(), String> {
-            // (`!(..)` so that NaN fails too; infinity passes only an infinite bound.)
-            if !(v >= lo && v <= hi) || (v.is_infinite() && hi.is_finite()) {
-                Err(format!(
-                    "{key} must be a number within {lo}..={hi}, got {v}"
-                ))
-            } else {
-                Ok(())
-            }
-        };
-        let pos = |v: f64, f: &str| {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("{f} must be a positive number, got {v}"))
-            }
-        };
-        pos(self.duration_s, "duration_s")?;
-        // (SUMO takes times to the millisecond in a 64-bit count; a week is plenty.)
-        within(self.duration_s, 0.0, MAX_DURATION_S, "duration_s")?;
-        pos(self.step_s, "step_s")?;
-        if self.step_s > 1.0 {
-            return Err(format!("step_s must be at most 1 s, got {}", self.step_s).into());
-        }
-        if ((self.step_s * 1000.0).round() - self.step_s * 1000.0).abs() > 1e-9 {
-            return Err(format!(
-                "step_s must be a whole number of milliseconds, got {}",
-                self.step_s
-            )
-            .into());
-        }
-        if self.grid == 0 || self.grid > 16 {
-            return Err(format!("grid must be 1..=16, got {}", self.grid).into());
-        }
+        self.check_timing()?;
         let base = match self.scale {
             Scale::Lab => leaseway_core::SchedulerConfig::lab(leaseway_core::Policy::Lease),
             Scale::City => leaseway_core::SchedulerConfig::city(leaseway_core::Policy::Lease),
@@ -520,9 +488,52 @@ impl Scenario {
             .validate()
             .map_err(|e| format!("[scheduler]: {e}"))?;
         if let Some(r) = self.perception_range_m {
-            pos(r, "perception_range_m")?;
+            positive(r, "perception_range_m")?;
         }
-        let net = self.network(self.junction);
+        self.check_runs()?;
+        self.check_listed_vehicles()?;
+        self.check_drivers()?;
+        if let Some(f) = &self.demand.flows {
+            f.check(self.scale)?;
+        }
+        self.perception.validate(self.step_s)?;
+        if let Some(q) = &self.qcar {
+            q.check(self.scale)?;
+        }
+        self.check_physical()?;
+        for (i, o) in self.obstacle.iter().enumerate() {
+            o.check(i)?;
+        }
+        for (i, e) in self.expect.iter().enumerate() {
+            if e.min.is_none() && e.max.is_none() {
+                return Err(format!("expect[{i}] ({}): give min, max or both", e.name).into());
+            }
+        }
+        Ok(())
+    }
+
+    fn check_timing(&self) -> Result<(), String> {
+        positive(self.duration_s, "duration_s")?;
+        // (SUMO takes times to the millisecond in a 64-bit count; a week is plenty.)
+        within(self.duration_s, 0.0, MAX_DURATION_S, "duration_s")?;
+        positive(self.step_s, "step_s")?;
+        if self.step_s > 1.0 {
+            return Err(format!("step_s must be at most 1 s, got {}", self.step_s));
+        }
+        if ((self.step_s * 1000.0).round() - self.step_s * 1000.0).abs() > 1e-9 {
+            return Err(format!(
+                "step_s must be a whole number of milliseconds, got {}",
+                self.step_s
+            ));
+        }
+        if self.grid == 0 || self.grid > 16 {
+            return Err(format!("grid must be 1..=16, got {}", self.grid));
+        }
+        Ok(())
+    }
+
+    /// Each run's network exists, and no two runs share a name.
+    fn check_runs(&self) -> Result<(), String> {
         for v in self.variants(None) {
             let n = self.network(v.junction);
             if !n.is_file() {
@@ -530,16 +541,18 @@ impl Scenario {
                     "run {}: network {} does not exist (run `bash sumo/generate.sh`?)",
                     v.name,
                     n.display()
-                )
-                .into());
+                ));
             }
         }
-        let _ = net;
         let mut names: Vec<String> = self.variants(None).into_iter().map(|v| v.name).collect();
         names.sort();
         if names.windows(2).any(|w| w[0] == w[1]) {
             return Err("two runs have the same name; give them `name = ...`".into());
         }
+        Ok(())
+    }
+
+    fn check_listed_vehicles(&self) -> Result<(), String> {
         for (i, v) in self.demand.vehicle.iter().enumerate() {
             let at = format!("demand.vehicle[{i}] ({})", v.id);
             crate::spec::side(&v.from).map_err(|e| format!("{at}: from: {e}"))?;
@@ -558,119 +571,40 @@ impl Scenario {
         let mut ids: Vec<&str> = self.demand.vehicle.iter().map(|v| v.id.as_str()).collect();
         ids.sort();
         if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
-            return Err(format!("demand.vehicle: id \"{}\" is used twice", w[0]).into());
+            return Err(format!("demand.vehicle: id \"{}\" is used twice", w[0]));
         }
+        Ok(())
+    }
+
+    /// The yielding drivers' impatience and advance.
+    fn check_drivers(&self) -> Result<(), String> {
         if let Some(i) = self.demand.non_v2v_impatience {
             if !(0.0..=1.0).contains(&i) {
-                return Err(
-                    format!("demand.non_v2v_impatience must be within 0..=1, got {i}").into(),
-                );
+                return Err(format!(
+                    "demand.non_v2v_impatience must be within 0..=1, got {i}"
+                ));
             }
         }
         if let Some(a) = self.demand.non_v2v_advance {
             if !(a >= 0.0 && a.is_finite()) {
                 return Err(format!(
                     "demand.non_v2v_advance must be a distance >= 0 (metres), got {a}"
-                )
-                .into());
+                ));
             }
         }
-        if let Some(f) = &self.demand.flows {
-            if !(0.0..=1.0).contains(&f.penetration) {
-                return Err(format!(
-                    "demand.flows.penetration must be within 0..=1, got {}",
-                    f.penetration
-                )
-                .into());
-            }
-            if !(f.veh_per_h_per_approach >= 0.0 && f.veh_per_h_per_approach < 3600.0) {
-                return Err(format!(
-                    "demand.flows.veh_per_h_per_approach must be within 0..3600, got {}",
-                    f.veh_per_h_per_approach
-                )
-                .into());
-            }
-            if !f.turn_shares.iter().all(|x| x.is_finite() && *x >= 0.0)
-                || f.turn_shares.iter().sum::<f64>() <= 0.0
-            {
-                return Err(
-                    "demand.flows.turn_shares must be three non-negative numbers, not all zero"
-                        .into(),
-                );
-            }
-            if f.non_v2v_behaviour == VehicleKind::V2v {
-                return Err("demand.flows.non_v2v_behaviour must be non-v2v or blind".into());
-            }
-            // (A crossing takes a few thousand walkers an hour at most; more only makes the
-            // demand file endless.)
-            within(
-                f.pedestrians_per_h_per_crossing,
-                0.0,
-                10_000.0,
-                "demand.flows.pedestrians_per_h_per_crossing",
-            )?;
-            // (Beyond the run's end is allowed: a shortened run keeps its demand file.)
-            if let Some(e) = f.end_s {
-                within(e, 0.0, MAX_DURATION_S, "demand.flows.end_s")?;
-            }
-            if f.pedestrians_per_h_per_crossing > 0.0 && self.scale == Scale::Lab {
-                return Err(
-                    "demand.flows.pedestrians_per_h_per_crossing: the lab network has no crossings"
-                        .into(),
-                );
-            }
-        }
-        self.perception.validate(self.step_s)?;
-        if let Some(q) = &self.qcar {
-            if q.simulate && self.scale == Scale::City {
-                return Err("qcar.simulate: simulated QCars drive on the lab mat; use scale = \"lab\" (or simulate = false)".into());
-            }
-            q.params
-                .validate()
-                .map_err(|e| format!("qcar.params: {e}"))?;
-            let g = q.speed;
-            if ![g.k_ff, g.k_p, g.k_i]
-                .iter()
-                .all(|x| x.is_finite() && *x >= 0.0)
-            {
-                return Err(format!(
-                    "qcar.speed: gains must be finite and >= 0, got k_ff {} k_p {} k_i {}",
-                    g.k_ff, g.k_p, g.k_i
-                )
-                .into());
-            }
-        }
+        Ok(())
+    }
+
+    /// Each physical car, and that they join one run at a leaseway junction.
+    fn check_physical(&self) -> Result<(), String> {
+        let lanes = if self.scale == Scale::City { 2 } else { 1 };
         for (i, p) in self.physical.iter().enumerate() {
             let at = format!("physical[{i}] ({})", p.id);
-            crate::spec::side(&p.from).map_err(|e| format!("{at}: from: {e}"))?;
-            crate::spec::turn(&p.turn).map_err(|e| format!("{at}: turn: {e}"))?;
-            if !(p.lost_after_s > 0.0 && p.lost_after_s.is_finite()) {
-                return Err(
-                    format!("{at}: lost_after_s must be a positive number of seconds").into(),
-                );
-            }
-            let lanes = if self.scale == Scale::City { 2 } else { 1 };
-            if p.lane >= lanes {
-                return Err(format!(
-                    "{at}: lane {} does not exist (the approach has {lanes})",
-                    p.lane
-                )
-                .into());
-            }
+            p.check(lanes).map_err(|e| format!("{at}: {e}"))?;
             if self.demand.vehicle.iter().any(|v| v.id == p.id)
                 || self.physical[..i].iter().any(|q| q.id == p.id)
             {
-                return Err(format!("{at}: id \"{}\" is used twice", p.id).into());
-            }
-            if let Some(f) = &p.frame {
-                let file = leaseway_agent::matframe::IntersectionFile {
-                    frame: f.clone(),
-                    ..Default::default()
-                };
-                file.check().map_err(|e| format!("{at}: {e}"))?;
-            }
-            if p.id.is_empty() || p.id.contains('/') {
-                return Err(format!("{at}: id must be non-empty and without '/'").into());
+                return Err(format!("{at}: id \"{}\" is used twice", p.id));
             }
         }
         if !self.physical.is_empty()
@@ -680,23 +614,140 @@ impl Scenario {
         {
             return Err("physical cars join one run at a leaseway junction with communication: give a single run".into());
         }
-        for (i, o) in self.obstacle.iter().enumerate() {
-            let at = |k: &str| format!("obstacle[{i}].{k}");
-            within(o.x, -1_000.0, 1_000.0, &at("x"))?;
-            within(o.y, -1_000.0, 1_000.0, &at("y"))?;
-            within(o.size, 0.0, 100.0, &at("size"))?;
-            within(o.appears_s, 0.0, MAX_DURATION_S, &at("appears_s"))?;
-            within(o.clears_s, 0.0, f64::INFINITY, &at("clears_s"))?;
-            if !(o.size > 0.0) || o.clears_s <= o.appears_s {
-                return Err(
-                    format!("obstacle[{i}]: needs size > 0 and clears_s > appears_s").into(),
-                );
-            }
+        Ok(())
+    }
+}
+
+/// `Ok` when `v` is a number within `lo..=hi`, else why not, naming `key`. (`!(..)` so
+/// that NaN fails too; infinity passes only an infinite bound.)
+fn within(v: f64, lo: f64, hi: f64, key: &str) -> Result<(), String> {
+    if !(v >= lo && v <= hi) || (v.is_infinite() && hi.is_finite()) {
+        Err(format!(
+            "{key} must be a number within {lo}..={hi}, got {v}"
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// `Ok` when `v` is a finite positive number, else why not, naming `key`.
+fn positive(v: f64, key: &str) -> Result<(), String> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("{key} must be a positive number, got {v}"))
+    }
+}
+
+impl FlowSpec {
+    fn check(&self, scale: Scale) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&self.penetration) {
+            return Err(format!(
+                "demand.flows.penetration must be within 0..=1, got {}",
+                self.penetration
+            ));
         }
-        for (i, e) in self.expect.iter().enumerate() {
-            if e.min.is_none() && e.max.is_none() {
-                return Err(format!("expect[{i}] ({}): give min, max or both", e.name).into());
-            }
+        if !(self.veh_per_h_per_approach >= 0.0 && self.veh_per_h_per_approach < 3600.0) {
+            return Err(format!(
+                "demand.flows.veh_per_h_per_approach must be within 0..3600, got {}",
+                self.veh_per_h_per_approach
+            ));
+        }
+        if !self.turn_shares.iter().all(|x| x.is_finite() && *x >= 0.0)
+            || self.turn_shares.iter().sum::<f64>() <= 0.0
+        {
+            return Err(
+                "demand.flows.turn_shares must be three non-negative numbers, not all zero".into(),
+            );
+        }
+        if self.non_v2v_behaviour == VehicleKind::V2v {
+            return Err("demand.flows.non_v2v_behaviour must be non-v2v or blind".into());
+        }
+        // (A crossing takes a few thousand walkers an hour at most; more only makes the
+        // demand file endless.)
+        within(
+            self.pedestrians_per_h_per_crossing,
+            0.0,
+            10_000.0,
+            "demand.flows.pedestrians_per_h_per_crossing",
+        )?;
+        // (Beyond the run's end is allowed: a shortened run keeps its demand file.)
+        if let Some(e) = self.end_s {
+            within(e, 0.0, MAX_DURATION_S, "demand.flows.end_s")?;
+        }
+        if self.pedestrians_per_h_per_crossing > 0.0 && scale == Scale::Lab {
+            return Err(
+                "demand.flows.pedestrians_per_h_per_crossing: the lab network has no crossings"
+                    .into(),
+            );
+        }
+        Ok(())
+    }
+}
+
+impl crate::spec::QcarSpec {
+    fn check(&self, scale: Scale) -> Result<(), String> {
+        if self.simulate && scale == Scale::City {
+            return Err("qcar.simulate: simulated QCars drive on the lab mat; use scale = \"lab\" (or simulate = false)".into());
+        }
+        self.params
+            .validate()
+            .map_err(|e| format!("qcar.params: {e}"))?;
+        let g = self.speed;
+        if ![g.k_ff, g.k_p, g.k_i]
+            .iter()
+            .all(|x| x.is_finite() && *x >= 0.0)
+        {
+            return Err(format!(
+                "qcar.speed: gains must be finite and >= 0, got k_ff {} k_p {} k_i {}",
+                g.k_ff, g.k_p, g.k_i
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl crate::spec::PhysicalSpec {
+    /// This car's own keys, on an approach of `lanes` lanes.
+    fn check(&self, lanes: u16) -> Result<(), String> {
+        crate::spec::side(&self.from).map_err(|e| format!("from: {e}"))?;
+        crate::spec::turn(&self.turn).map_err(|e| format!("turn: {e}"))?;
+        if !(self.lost_after_s > 0.0 && self.lost_after_s.is_finite()) {
+            return Err("lost_after_s must be a positive number of seconds".into());
+        }
+        if self.lane >= lanes {
+            return Err(format!(
+                "lane {} does not exist (the approach has {lanes})",
+                self.lane
+            ));
+        }
+        if let Some(f) = &self.frame {
+            let file = leaseway_agent::matframe::IntersectionFile {
+                frame: f.clone(),
+                ..Default::default()
+            };
+            file.check().map_err(|e| e.to_string())?;
+        }
+        if self.id.is_empty() || self.id.contains('/') {
+            return Err("id must be non-empty and without '/'".into());
+        }
+        Ok(())
+    }
+}
+
+impl ObstacleSpec {
+    /// The `i`th obstacle's keys.
+    fn check(&self, i: usize) -> Result<(), String> {
+        let at = |k: &str| format!("obstacle[{i}].{k}");
+        within(self.x, -1_000.0, 1_000.0, &at("x"))?;
+        within(self.y, -1_000.0, 1_000.0, &at("y"))?;
+        within(self.size, 0.0, 100.0, &at("size"))?;
+        within(self.appears_s, 0.0, MAX_DURATION_S, &at("appears_s"))?;
+        within(self.clears_s, 0.0, f64::INFINITY, &at("clears_s"))?;
+        if !(self.size > 0.0) || self.clears_s <= self.appears_s {
+            return Err(format!(
+                "obstacle[{i}]: needs size > 0 and clears_s > appears_s"
+            ));
         }
         Ok(())
     }
