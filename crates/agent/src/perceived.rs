@@ -24,6 +24,10 @@ pub struct Seen {
     pub speed: f64,
     /// A static obstacle.
     pub obstacle: bool,
+    /// The movement a car's turn signals announce, where they are read and can be taken
+    /// at their word (`None`: not known). A car that announces one is a participant on
+    /// that movement's paths alone; one that announces none, on every path it may take.
+    pub signalled: Option<Turn>,
 }
 
 /// Below this speed (m/s) a perceived pedestrian is taken to stand: its heading says
@@ -91,15 +95,27 @@ pub fn participants(ix: &Intersection, o: &Seen) -> Vec<Participant> {
         }
         _ => {
             // (A non-V2V car on its paths as it drives them: see `non_v2v_turn_shape`.)
-            for p in ix.paths_of(o.kind).iter().filter(|p| p.turn != Turn::Walk) {
-                let Some((s, _)) = p.line.project_within(o.pos, 0.6 * lane_w) else {
-                    continue;
-                };
-                if s <= 0.0 || s >= p.line.length() {
-                    continue;
-                }
-                let (_, tangent) = p.line.pose_at(s);
-                if tangent.dot(o.dir) > 0.7 {
+            let on: Vec<(&leaseway_core::Path, f64)> = ix
+                .paths_of(o.kind)
+                .iter()
+                .filter(|p| p.turn != Turn::Walk)
+                .filter_map(|p| {
+                    let (s, _) = p.line.project_within(o.pos, 0.6 * lane_w)?;
+                    let ahead = s > 0.0 && s < p.line.length();
+                    (ahead && p.line.pose_at(s).1.dot(o.dir) > 0.7).then_some((p, s))
+                })
+                .collect();
+            // What its signals announce, where that is a movement from the one lane it is
+            // in. (A blinker for a lane change is none; nor is a car between two lanes,
+            // changing over, taken at its blinker's word.)
+            let one_lane = on
+                .windows(2)
+                .all(|w| (w[0].0.from, w[0].0.lane) == (w[1].0.from, w[1].0.lane));
+            let announced = o
+                .signalled
+                .filter(|&turn| one_lane && on.iter().any(|(p, _)| p.turn == turn));
+            for (p, s) in on {
+                if announced.is_none_or(|turn| p.turn == turn) {
                     push(p, s, o.speed);
                 }
             }
@@ -169,6 +185,7 @@ pub fn seen_of(f: &PerceivedObject, ix: &Intersection, cfg: &SchedulerConfig, k:
         dir,
         speed,
         obstacle: false,
+        signalled: None,
     }
 }
 
@@ -187,6 +204,7 @@ mod tests {
             dir: Vec2::new(0.0, 1.0),
             speed: 0.3,
             obstacle: false,
+            signalled: None,
         };
         let mut names: Vec<String> = participants(&ix, &o)
             .iter()
@@ -219,6 +237,7 @@ mod tests {
             dir: Vec2::new(0.0, 1.0),
             speed: 0.0,
             obstacle: false,
+            signalled: None,
         };
         let names: Vec<String> = participants(&ix, &o)
             .iter()
@@ -246,6 +265,7 @@ mod tests {
                 dir: tangent,
                 speed,
                 obstacle: false,
+                signalled: None,
             };
             participants(&ix, &o)
                 .into_iter()
@@ -273,6 +293,7 @@ mod tests {
             dir: normal * -1.0,
             speed: 1.0,
             obstacle: false,
+            signalled: None,
         };
         let s = participants(&ix, &beside)
             .into_iter()
@@ -293,6 +314,7 @@ mod tests {
             dir: Vec2::new(0.0, 1.0),
             speed: 1.4,
             obstacle: false,
+            signalled: None,
         };
         let names: Vec<String> = participants(&ix, &o)
             .iter()
@@ -322,6 +344,7 @@ mod tests {
             dir: Vec2::new(-1.0, 1.0) * std::f64::consts::FRAC_1_SQRT_2,
             speed: 5.0,
             obstacle: false,
+            signalled: None,
         };
         let ps = participants(&ix, &o);
         let left = ps
@@ -336,5 +359,77 @@ mod tests {
         // The connected cars' quarter circle is nearly a metre off where it drives.
         let (_, off) = ix.paths[left.path.0 as usize].line.project(o.pos);
         assert!(off > 0.5, "{off}");
+    }
+
+    /// The paths a car on the south approach `at` metres along `lane`'s straight path is a
+    /// participant on, with its signals announcing `signalled`.
+    fn paths_signalled(
+        ix: &Intersection,
+        lane: &str,
+        at: f64,
+        signalled: Option<Turn>,
+    ) -> Vec<String> {
+        let straight = ix.paths.iter().find(|p| p.name == lane).unwrap();
+        let (pos, dir) = straight.line.pose_at(at);
+        let o = Seen {
+            id: "h".into(),
+            kind: ParticipantKind::NonV2v,
+            pos,
+            dir,
+            speed: 8.0,
+            obstacle: false,
+            signalled,
+        };
+        let mut names: Vec<String> = participants(ix, &o)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn a_car_that_signals_a_movement_is_a_participant_on_that_movement_alone() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+        // The kerb lane: straight on or right.
+        let kerb = |s| paths_signalled(&ix, "s0-straight", 5.0, s);
+        assert_eq!(kerb(None), ["h~s0-right", "h~s0-straight"]);
+        assert_eq!(kerb(Some(Turn::Right)), ["h~s0-right"]);
+        assert_eq!(kerb(Some(Turn::Straight)), ["h~s0-straight"]);
+        // A left blinker in the kerb lane is for a lane change: no movement from here.
+        assert_eq!(kerb(Some(Turn::Left)), ["h~s0-right", "h~s0-straight"]);
+        let inner = |s| paths_signalled(&ix, "s1-straight", 5.0, s);
+        assert_eq!(inner(None), ["h~s1-left", "h~s1-straight"]);
+        assert_eq!(inner(Some(Turn::Left)), ["h~s1-left"]);
+    }
+
+    #[test]
+    fn a_car_between_two_lanes_is_not_taken_at_its_blinkers_word() {
+        let ix = Intersection::build(IntersectionSpec::city(BlockLayout::Grid { n: 4 })).unwrap();
+        let (kerb, inner) = (
+            ix.paths.iter().find(|p| p.name == "s0-straight").unwrap(),
+            ix.paths.iter().find(|p| p.name == "s1-straight").unwrap(),
+        );
+        let (a, dir) = kerb.line.pose_at(5.0);
+        let (b, _) = inner.line.pose_at(5.0);
+        // Half-way over from the kerb lane to the inner one, signalling left.
+        let o = Seen {
+            id: "h".into(),
+            kind: ParticipantKind::NonV2v,
+            pos: (a + b) * 0.5,
+            dir,
+            speed: 8.0,
+            obstacle: false,
+            signalled: Some(Turn::Left),
+        };
+        let mut names: Vec<String> = participants(&ix, &o)
+            .iter()
+            .map(|p| p.id.0.to_string())
+            .collect();
+        names.sort();
+        assert_eq!(
+            names,
+            ["h~s0-right", "h~s0-straight", "h~s1-left", "h~s1-straight"]
+        );
     }
 }

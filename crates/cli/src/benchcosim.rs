@@ -42,6 +42,7 @@ pub fn run(
         seed: None,
         duration,
         perception: None,
+        turn_signals: false,
         emergency_stops: None,
         junction: None,
         demand: None,

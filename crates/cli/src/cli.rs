@@ -664,6 +664,9 @@ pub struct DemandStudyArgs {
     /// Runs at once (default: one per core).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Reads the non-V2V drivers' turn signals in every run (as `run --turn-signals`).
+    #[arg(long)]
+    pub turn_signals: bool,
     /// Overrides the scenario's duration, simulated seconds.
     #[arg(long)]
     pub duration: Option<f64>,
@@ -811,6 +814,11 @@ pub struct SimArgs {
     /// Kalman tracking; tracking accuracy goes into report.json `perception`).
     #[arg(long, value_enum)]
     pub perception: Option<PerceptionArg>,
+    /// Reads the non-V2V drivers' turn signals and takes them at their word (scenario key
+    /// `[perception] turn_signals`): a car that announces its movement, or none near the
+    /// junction, holds that movement's path alone (ground-truth perception).
+    #[arg(long)]
+    pub turn_signals: bool,
     /// Overrides how connected cars' emergency stops reach SUMO (scenario key
     /// `emergency_stops`; default physical).
     #[arg(long, value_enum)]
@@ -885,6 +893,9 @@ pub struct SweepArgs {
     /// Overrides the flows' connected share, 0..=1.
     #[arg(long)]
     pub penetration: Option<f64>,
+    /// Reads the non-V2V drivers' turn signals in every run (as `run --turn-signals`).
+    #[arg(long)]
+    pub turn_signals: bool,
 }
 
 #[derive(Args, Debug)]

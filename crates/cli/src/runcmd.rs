@@ -154,6 +154,7 @@ pub fn load(path: &std::path::Path, a: &SimArgs) -> Result<Scenario> {
             crate::cli::PerceptionArg::Sensors => leaseway_cosim::sensing::PerceptionMode::Sensors,
         };
     }
+    sc.perception.turn_signals |= a.turn_signals;
     Ok(sc)
 }
 

@@ -215,6 +215,9 @@ fn run_args(a: &SweepArgs, seed: u64, dir: &Path) -> Vec<String> {
     if let Some(p) = a.penetration {
         v.extend(["--penetration".into(), p.to_string()]);
     }
+    if a.turn_signals {
+        v.push("--turn-signals".into());
+    }
     v
 }
 
@@ -244,6 +247,7 @@ pub fn run(a: SweepArgs) -> Result<std::process::ExitCode> {
             seed: None,
             duration: a.duration,
             perception: None,
+            turn_signals: a.turn_signals,
             emergency_stops: a.emergency_stops,
             junction: a.junction,
             demand: a.demand,

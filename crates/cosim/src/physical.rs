@@ -387,6 +387,7 @@ impl PhysicalBridge {
                     dir,
                     speed: 0.0,
                     obstacle: true,
+                    signalled: None,
                 });
             }
             if let Some(table) = table {

@@ -16,7 +16,9 @@ use crate::scenario::{
 };
 use crate::sensing::{Observer, PerceptionMode, Sensing};
 use crate::tally::Tally;
-use crate::world::{obstacle_shape, person_shape, vehicle_shape, Owner, Shape, Tracked};
+use crate::world::{
+    obstacle_shape, person_shape, signalled, vehicle_shape, Owner, Shape, Tracked, SIGNALLING_SHARE,
+};
 use leaseway_agent::{participants, Fix, LeaseAgent, Next, Perceived, Period, Seen, SpeedCommand};
 use leaseway_core::*;
 use leaseway_store::{
@@ -476,10 +478,34 @@ impl<'a> CoSim<'a> {
         Ok(())
     }
 
+    /// Notes what each non-V2V car's turn signals announce while it is on its approach
+    /// lane (in the box it keeps what it announced there: SUMO's blinker then speaks of
+    /// the junction's internal lanes).
+    fn read_signals(&mut self, d: &StepData) {
+        let frames = &self.geo.frames;
+        for veh in &d.vehicles {
+            let Some(limit) = self.geo.net.edge_speed.get(&veh.road) else {
+                continue;
+            };
+            let Some(tr) = self.tracked.get_mut(&veh.id) else {
+                continue;
+            };
+            if tr.kind == VehicleKind::V2v || !self.geo.net.incoming.contains_key(&veh.road) {
+                continue;
+            }
+            let (pos, _) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, 0.0);
+            let range = SIGNALLING_SHARE * 7.0 * frames.speed_to_ix(*limit);
+            tr.signalled = signalled(veh.signals, pos.norm() < range);
+        }
+    }
+
     /// What perception can see: the ground truth, replaced by the simulated sensors'
     /// tracks where they are on (obstacles stay: the sensors do not model them).
     fn perceive(&mut self, d: &mut StepData) {
-        let (t, frames, sc) = (self.t, &self.geo.frames, self.sc);
+        if self.sc.perception.turn_signals {
+            self.read_signals(d);
+        }
+        let (t, frames, sc, tracked) = (self.t, &self.geo.frames, self.sc, &self.tracked);
         let nv_head = self.sched.config().non_v2v_footprint.head;
         // A car queued behind another on its approach lane cannot reach the box first:
         // only the first in each lane is given a priority lease (else a non-V2V car
@@ -488,7 +514,7 @@ impl<'a> CoSim<'a> {
             .vehicles
             .iter()
             .zip(&d.ahead)
-            .filter(|(x, q)| self.tracked[&x.id].kind != VehicleKind::V2v && q.is_none())
+            .filter(|(x, q)| tracked[&x.id].kind != VehicleKind::V2v && q.is_none())
         {
             let (pos, dir) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, nv_head);
             d.seen.push(Seen {
@@ -498,6 +524,7 @@ impl<'a> CoSim<'a> {
                 dir,
                 speed: frames.speed_to_ix(veh.speed),
                 obstacle: false,
+                signalled: tracked[&veh.id].signalled,
             });
         }
         for p in &d.persons {
@@ -508,6 +535,7 @@ impl<'a> CoSim<'a> {
                 dir: dir_from_sumo_angle(p.angle),
                 speed: frames.speed_to_ix(p.speed),
                 obstacle: false,
+                signalled: None,
             });
         }
         for (i, o) in sc.obstacle.iter().enumerate() {
@@ -519,6 +547,7 @@ impl<'a> CoSim<'a> {
                     dir: Vec2::new(1.0, 0.0),
                     speed: 0.0,
                     obstacle: true,
+                    signalled: None,
                 });
             }
         }

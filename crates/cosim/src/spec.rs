@@ -109,6 +109,12 @@ pub struct PerceptionSpec {
     /// Error of each camera's true pixel line against the nominal one perception uses:
     /// degrees of bias (an uncalibrated camera).
     pub camera_bias_error_deg: f64,
+    /// Whether the non-V2V cars' turn signals are read and taken at their word (with the
+    /// ground truth: SUMO's blinkers). A car that announces a turn, or none near the
+    /// junction, is then a priority participant on that movement's paths alone. Off by
+    /// default: every path a car may take is held (see docs/perception.md for what it
+    /// gains and what it costs).
+    pub turn_signals: bool,
 }
 
 impl Default for PerceptionSpec {
@@ -122,6 +128,7 @@ impl Default for PerceptionSpec {
             false_positive_rate: rig.false_positive_rate,
             pixel_noise: rig.pixel_noise,
             camera_bias_error_deg: 0.0,
+            turn_signals: false,
         }
     }
 }

@@ -55,6 +55,9 @@ pub struct Tracked {
     pub cause: crate::budget::DelayCause,
     /// Since when it has stood still in its zone (connected cars).
     pub standing_in_zone_since: Option<f64>,
+    /// The movement its turn signals announced on its approach lane, kept through the box
+    /// (non-V2V cars; see [`signalled`]).
+    pub signalled: Option<Turn>,
 }
 
 impl Tracked {
@@ -82,9 +85,31 @@ impl Tracked {
             cause: crate::budget::DelayCause::Approach,
             standing_in_zone_since: None,
             lane_kept: false,
+            signalled: None,
         }
     }
 }
+
+/// The movement SUMO's signal bits announce for a car on its approach lane. SUMO lights a
+/// turn's blinker from 7 s at the car's speed limit before the lane's end, and a blinker for
+/// a lane change (`MSVehicle::setBlinkerInformation`); `within`: the car is near enough the
+/// lane's end that a driver who will turn signals by now, so no blinker means straight on.
+/// Both blinkers (hazard lights), or none before then, announce nothing.
+pub fn signalled(bits: i32, within: bool) -> Option<Turn> {
+    const RIGHT: i32 = 1;
+    const LEFT: i32 = 2;
+    match (bits & RIGHT != 0, bits & LEFT != 0) {
+        (true, false) => Some(Turn::Right),
+        (false, true) => Some(Turn::Left),
+        (false, false) if within => Some(Turn::Straight),
+        _ => None,
+    }
+}
+
+/// How near the junction's centre a car must be for [`signalled`]'s `within`, as a share
+/// of the 7 s at its lane's speed limit SUMO signals from: its lane ends before the centre,
+/// and a driver whose speed factor is as low as this share signals from as near.
+pub const SIGNALLING_SHARE: f64 = 0.6;
 
 /// An object's footprint for the overlap check, in the intersection frame.
 #[derive(Clone, Debug)]
@@ -346,6 +371,7 @@ mod tests {
             speed: 0.0,
             road: String::new(),
             lane: 0,
+            signals: 0,
             length: 5.0,
             width: 1.8,
         }
@@ -480,5 +506,17 @@ mod tests {
         trails.update(&mut far, 10.0);
         trails.update(&mut far, 10.0);
         assert!(far[0].spine.is_none() && trails.fronts.is_empty());
+    }
+
+    #[test]
+    fn sumo_s_blinkers_announce_a_turn_and_none_near_the_junction_straight_on() {
+        // SUMO's bits: 1 the right blinker, 2 the left, 8 the brake light.
+        assert_eq!(signalled(1, false), Some(Turn::Right));
+        assert_eq!(signalled(2 | 8, true), Some(Turn::Left));
+        assert_eq!(signalled(8, true), Some(Turn::Straight));
+        // Too far out for a turning driver to have signalled yet: nothing known.
+        assert_eq!(signalled(0, false), None);
+        // Hazard lights.
+        assert_eq!(signalled(3, true), None);
     }
 }

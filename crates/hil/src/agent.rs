@@ -682,6 +682,7 @@ impl Agent {
                     dir: if sp > 1e-6 { v * (1.0 / sp) } else { dir },
                     speed: sp,
                     obstacle: false,
+                    signalled: None,
                 }
             })
             .collect();
@@ -858,6 +859,7 @@ impl Agent {
                     },
                     speed: sp,
                     obstacle: o.kind == ParticipantKind::Obstacle,
+                    signalled: None,
                 }
             })
             .collect())

@@ -441,6 +441,7 @@ impl Referee {
                 dir: Vec2::from_heading(s.heading),
                 speed: 0.0,
                 obstacle: true,
+                signalled: None,
             })
             .collect()
     }

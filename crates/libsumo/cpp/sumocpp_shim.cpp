@@ -45,6 +45,7 @@ struct LwVehicle {
     const char* road;
     double x, y, angle, speed;
     int lane;
+    int signals;
 };
 
 struct LwPerson {
@@ -125,7 +126,8 @@ int lw_vehicles(const LwVehicle** out, size_t* n) {
             }
             vehicle_buf[i] = LwVehicle{id.c_str(), vehicle_roads[i].c_str(), p.x, p.y,
                                        libsumo::Vehicle::getAngle(id),
-                                       libsumo::Vehicle::getSpeed(id), index};
+                                       libsumo::Vehicle::getSpeed(id), index,
+                                       libsumo::Vehicle::getSignals(id)};
         }
         *out = vehicle_buf.data();
         *n = vehicle_buf.size();

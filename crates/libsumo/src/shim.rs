@@ -30,6 +30,7 @@ struct LwVehicle {
     angle: c_double,
     speed: c_double,
     lane: c_int,
+    signals: c_int,
 }
 
 #[repr(C)]
@@ -293,6 +294,7 @@ impl ShimSumo {
                 angle: v.angle,
                 speed: v.speed,
                 lane: v.lane,
+                signals: v.signals,
                 length,
                 width,
             });

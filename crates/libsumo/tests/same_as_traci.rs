@@ -38,9 +38,14 @@ fn launch(tag: &str) -> SumoLaunch {
 
 fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
     let mut log = Vec::new();
+    let mut left_blinker = false;
     for k in 0..600 {
         let t = sumo.step().unwrap();
         let vs = sumo.vehicles().unwrap();
+        // The flow turning left (f3) signals it: SUMO's blinker bits are read.
+        left_blinker |= vs
+            .iter()
+            .any(|v| v.id.starts_with("f3.") && v.road == "E2C" && v.signals & 2 != 0);
         for v in &vs {
             // Every third vehicle ignores the junction and is slowed: commands in the mix.
             if v.id.ends_with(".0") || v.id.ends_with(".3") {
@@ -77,6 +82,7 @@ fn drive(sumo: &mut dyn SumoBackend) -> Vec<String> {
         ));
     }
     sumo.close().unwrap();
+    assert!(left_blinker, "no left-turning car showed its left blinker");
     log
 }
 

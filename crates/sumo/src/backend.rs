@@ -45,6 +45,8 @@ pub struct VehicleObs {
     pub road: String,
     /// Lane index on that edge (0 is the rightmost lane, a sidewalk where there is one).
     pub lane: i32,
+    /// SUMO's signal bits (`VEH_SIGNAL_*`: bit 0 the right blinker, bit 1 the left).
+    pub signals: i32,
     /// Length, metres.
     pub length: f64,
     /// Width, metres.

@@ -21,6 +21,8 @@ pub struct NetInfo {
     pub junction_type: String,
     /// Length of each normal edge (its first lane), metres.
     pub edge_length: BTreeMap<String, f64>,
+    /// Speed limit of each normal edge (its fastest lane), m/s.
+    pub edge_speed: BTreeMap<String, f64>,
 }
 
 /// Why a network could not be used.
@@ -100,8 +102,12 @@ impl NetInfo {
                 Approach::West
             }
         };
-        let (mut incoming, mut outgoing, mut edge_length) =
-            (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
+        let (mut incoming, mut outgoing, mut edge_length, mut edge_speed) = (
+            BTreeMap::new(),
+            BTreeMap::new(),
+            BTreeMap::new(),
+            BTreeMap::new(),
+        );
         for e in root.children().filter(|n| n.has_tag_name("edge")) {
             if e.attribute("function").is_some() {
                 continue; // internal edges, crossings, walking areas
@@ -113,6 +119,14 @@ impl NetInfo {
             );
             if let Some(lane) = e.children().find(|n| n.has_tag_name("lane")) {
                 edge_length.insert(id.to_string(), num(&lane, "length")?);
+            }
+            // (netconvert writes every lane's speed; a network without any has none here.)
+            for lane in e.children().filter(|n| n.has_tag_name("lane")) {
+                if lane.attribute("speed").is_some() {
+                    let v = num(&lane, "speed")?;
+                    let fastest = edge_speed.entry(id.to_string()).or_insert(v);
+                    *fastest = v.max(*fastest);
+                }
             }
             if to == junction {
                 let p = nodes
@@ -136,6 +150,7 @@ impl NetInfo {
             outgoing,
             junction_type,
             edge_length,
+            edge_speed,
         })
     }
 

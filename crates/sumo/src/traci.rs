@@ -35,8 +35,10 @@ pub mod var {
     pub const ROAD_ID: u8 = 0x50;
     /// Lane index.
     pub const LANE_INDEX: u8 = 0x52;
+    /// Signal bits (blinkers, brake light).
+    pub const SIGNALS: u8 = 0x5b;
     /// What changes as a vehicle moves (read every step).
-    pub const VEHICLE_MOVING: [u8; 5] = [POSITION, ANGLE, SPEED, ROAD_ID, LANE_INDEX];
+    pub const VEHICLE_MOVING: [u8; 6] = [POSITION, ANGLE, SPEED, ROAD_ID, LANE_INDEX, SIGNALS];
     /// What stays as it was at departure (read once per vehicle).
     pub const VEHICLE_FIXED: [u8; 3] = [TYPE, LENGTH, WIDTH];
     /// What leaseway reads of a person, in [`crate::PersonObs`] order.
@@ -509,6 +511,7 @@ impl SumoBackend for TraciBackend {
             let speed = as_f64(next()?, "vehicle speed")?;
             let road = as_string(next()?, "vehicle road")?;
             let lane = as_i32(next()?, "vehicle lane index")?;
+            let signals = as_i32(next()?, "vehicle signals")?;
             out.push(VehicleObs {
                 id,
                 vtype,
@@ -518,6 +521,7 @@ impl SumoBackend for TraciBackend {
                 speed,
                 road,
                 lane,
+                signals,
                 length,
                 width,
             });

@@ -102,6 +102,9 @@ fn committed_networks_match_the_core_geometry() {
             assert_eq!(net.junction_type, want, "{}", f.display());
             assert_eq!(net.incoming_from(Approach::South), "S2C");
             assert_eq!(net.outgoing_to(Approach::West), "C2W");
+            // The approaches' speed limit, which SUMO's drivers signal their turns by.
+            let limit = if scale == "lab" { 3.0 } else { 13.89 };
+            assert_eq!(net.edge_speed.get("S2C"), Some(&limit), "{}", f.display());
             let text = std::fs::read_to_string(&f).unwrap();
             if want == "traffic_light" {
                 // The program netconvert generates, with an all-red clearance after each yellow.

@@ -33,6 +33,9 @@ fn run_args(a: &DemandStudyArgs, k: CellKey, seed: u64, dir: &std::path::Path) -
     if let Some(b) = a.backend {
         v.extend(["--backend".into(), b.name()]);
     }
+    if a.turn_signals {
+        v.push("--turn-signals".into());
+    }
     v
 }
 
