@@ -127,9 +127,17 @@ fn listed_vehicles(sc: &Scenario, lanes: u16, rng: &mut Rng8) -> Vec<Veh> {
         .collect()
 }
 
-/// Seconds to the next of a Poisson stream's arrivals at `rate` per second.
-fn next_arrival(rate: f64, rng: &mut Rng8) -> f64 {
-    -(1.0 - rng.gen::<f64>()).ln() / rate
+/// A Poisson stream at `rate` per second until `end`: `each(n, t, rng)` for its `n`th
+/// arrival, at `t` seconds.
+fn poisson(rate: f64, end: f64, rng: &mut Rng8, mut each: impl FnMut(usize, f64, &mut Rng8)) {
+    let mut t = 0.0;
+    for n in 0.. {
+        t += -(1.0 - rng.gen::<f64>()).ln() / rate;
+        if t > end {
+            break;
+        }
+        each(n, t, rng);
+    }
 }
 
 /// The flows' vehicles until `end`: Poisson arrivals on each approach, each connected with
@@ -142,12 +150,7 @@ fn flow_vehicles(f: &FlowSpec, end: f64, lanes: u16, rng: &mut Rng8) -> Vec<Veh>
     }
     let total: f64 = f.turn_shares.iter().sum();
     for a in Approach::ALL {
-        let mut t = 0.0;
-        for n in 0.. {
-            t += next_arrival(rate, rng);
-            if t > end {
-                break;
-            }
+        poisson(rate, end, rng, |n, t, rng| {
             let kind = if rng.gen::<f64>() < f.penetration {
                 VehicleKind::V2v
             } else {
@@ -171,7 +174,7 @@ fn flow_vehicles(f: &FlowSpec, end: f64, lanes: u16, rng: &mut Rng8) -> Vec<Veh>
                 speed: None,
                 lane: lane_for(lanes, tr, rng),
             });
-        }
+        });
     }
     vehs
 }
@@ -183,12 +186,7 @@ fn pedestrians(f: &FlowSpec, end: f64, net: &NetInfo, rng: &mut Rng8) -> Vec<Ent
     let rate = f.pedestrians_per_h_per_crossing / 3600.0;
     let mut entries = Vec::new();
     for a in Approach::ALL {
-        let mut t = 0.0;
-        for n in 0.. {
-            t += next_arrival(rate, rng);
-            if t > end {
-                break;
-            }
+        poisson(rate, end, rng, |n, t, rng| {
             let (inc, out) = (net.incoming_from(a), net.outgoing_to(a));
             let near_end = net.edge_length.get(inc).copied().unwrap_or(20.0) - 10.0;
             let walk = if rng.gen::<bool>() {
@@ -201,7 +199,7 @@ fn pedestrians(f: &FlowSpec, end: f64, net: &NetInfo, rng: &mut Rng8) -> Vec<Ent
                 "  <person id=\"{id}\" type=\"ped\" depart=\"{depart:.1}\">{walk}</person>\n"
             );
             entries.push((depart, id, line));
-        }
+        });
     }
     entries
 }
