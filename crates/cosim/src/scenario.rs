@@ -623,10 +623,21 @@ impl Scenario {
 fn within(v: f64, lo: f64, hi: f64, key: &str) -> Result<(), String> {
     if !(v >= lo && v <= hi) || (v.is_infinite() && hi.is_finite()) {
         Err(format!(
-            "{key} must be a number within {lo}..={hi}, got {v}"
+            "{key} must be a number within {lo}..={hi}, got {}",
+            shown(v)
         ))
     } else {
         Ok(())
+    }
+}
+
+/// A number as a message shows it: a huge one in exponent form (`1e308`, not its 309
+/// digits).
+fn shown(v: f64) -> String {
+    if v.is_finite() && v.abs() >= 1e9 {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
 }
 
@@ -635,7 +646,7 @@ fn positive(v: f64, key: &str) -> Result<(), String> {
     if v > 0.0 && v.is_finite() {
         Ok(())
     } else {
-        Err(format!("{key} must be a positive number, got {v}"))
+        Err(format!("{key} must be a positive number, got {}", shown(v)))
     }
 }
 
@@ -756,6 +767,19 @@ impl ObstacleSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_huge_number_is_shown_in_exponent_form() {
+        let e = within(1e308, 0.0, MAX_DURATION_S, "duration_s").unwrap_err();
+        assert_eq!(
+            e,
+            "duration_s must be a number within 0..=604800, got 1e308"
+        );
+        assert_eq!(
+            positive(-2.5, "step_s").unwrap_err(),
+            "step_s must be a positive number, got -2.5"
+        );
+    }
 
     #[test]
     fn scheduler_overrides_change_only_what_they_name() {
