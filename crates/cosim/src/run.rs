@@ -17,7 +17,8 @@ use crate::scenario::{
 use crate::sensing::{Observer, PerceptionMode, Sensing};
 use crate::tally::Tally;
 use crate::world::{
-    obstacle_shape, person_shape, signalled, vehicle_shape, Owner, Shape, Tracked, SIGNALLING_SHARE,
+    obstacle_shape, person_shape, signalled, vehicle_shape, Owner, Shape, Tracked,
+    SIGNALLING_SHARE, SIGNAL_LEAD_S,
 };
 use leaseway_agent::{participants, Fix, LeaseAgent, Next, Perceived, Period, Seen, SpeedCommand};
 use leaseway_core::*;
@@ -494,7 +495,7 @@ impl<'a> CoSim<'a> {
                 continue;
             }
             let (pos, _) = frames.vehicle_to_ix(veh.x, veh.y, veh.angle, 0.0);
-            let range = SIGNALLING_SHARE * 7.0 * frames.speed_to_ix(*limit);
+            let range = SIGNALLING_SHARE * SIGNAL_LEAD_S * frames.speed_to_ix(*limit);
             tr.signalled = signalled(veh.signals, pos.norm() < range);
         }
     }

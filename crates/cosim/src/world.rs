@@ -106,9 +106,12 @@ pub fn signalled(bits: i32, within: bool) -> Option<Turn> {
     }
 }
 
+/// How long before its lane's end, at its speed limit, SUMO's driver signals a turn, s.
+pub const SIGNAL_LEAD_S: f64 = 7.0;
+
 /// How near the junction's centre a car must be for [`signalled`]'s `within`, as a share
-/// of the 7 s at its lane's speed limit SUMO signals from: its lane ends before the centre,
-/// and a driver whose speed factor is as low as this share signals from as near.
+/// of [`SIGNAL_LEAD_S`] at its lane's speed limit: its lane ends before the centre, and a
+/// driver whose speed factor is as low as this share signals from as near.
 pub const SIGNALLING_SHARE: f64 = 0.6;
 
 /// An object's footprint for the overlap check, in the intersection frame.
